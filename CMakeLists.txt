@@ -1,0 +1,33 @@
+cmake_minimum_required(VERSION 3.25)
+project(ups VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(tomlplusplus REQUIRED)
+find_package(NLopt REQUIRED CONFIG PATHS /usr/lib/x86_64-linux-gnu/cmake/nlopt_cxx NO_DEFAULT_PATH)
+find_package(CLI11 REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+find_package(orocos_kdl QUIET)
+
+# Project-wide warnings: every target of ours links this.
+add_library(ups_warnings INTERFACE)
+target_compile_options(ups_warnings INTERFACE -Wall -Wextra -Wpedantic)
+
+enable_testing()
+include(GoogleTest)
+
+add_subdirectory(kinematics)
+add_subdirectory(planner)
+add_subdirectory(runtime)
+add_subdirectory(lang)
+add_subdirectory(apps)
+add_subdirectory(tests)
+add_subdirectory(bench)

@@ -1,0 +1,204 @@
+// ups/kinematics.hpp — the leaf every other room may use.
+//
+// Three coordinate spaces (Cheng, §2): actuator q (what motors and encoders see), effective
+// joint φ (a serial chain in modified D-H, Table 1 / Eq. 1) and Cartesian T (4×4 pose of the
+// TCP in the world frame). Four maps between them (§3): direct q→φ, forward φ→T, inverse
+// T→φ, indirect φ→q.
+//
+// Units inside the code: inches and radians. The robot file and the language speak inches
+// and degrees; `Unit` records which an axis uses so the edges can convert.
+//
+// A `Robot` is an immutable model (Pinocchio's Model); everything that varies per call is
+// passed in (seeds, options) or returned, so one Robot may serve several threads and the hot
+// path allocates nothing: vectors are `Vec`, Eigen vectors with inline storage for up to
+// kMaxAxes values.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace ups::kin {
+
+inline constexpr int kMaxAxes = 16;
+
+/// A vector of actuator or joint values: dynamic size, fixed capacity, never on the heap.
+using Vec = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxAxes, 1>;
+/// Geometric Jacobian (6 × n, linear part on top), inline storage.
+using Jacobian = Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::ColMajor, 6, kMaxAxes>;
+/// A pose of the TCP (or any frame): rotation and translation, inches.
+using Pose = Eigen::Isometry3d;
+
+inline constexpr double kPi = 3.14159265358979323846;
+inline constexpr double deg2rad(double d) { return d * kPi / 180.0; }
+inline constexpr double rad2deg(double r) { return r * 180.0 / kPi; }
+
+/// The unit an axis is written in at the edges (robot file, language, trace).
+enum class Unit { Inch, Degree };
+std::string_view unit_name(Unit u);                  // "in" or "deg"
+/// Internal value (in or rad) → external (in or deg), and back.
+inline double to_external(Unit u, double v) { return u == Unit::Degree ? rad2deg(v) : v; }
+inline double to_internal(Unit u, double v) { return u == Unit::Degree ? deg2rad(v) : v; }
+
+/// One actuator: limits in internal units (in, in/s, in/s² or rad, rad/s, rad/s²).
+struct ActuatorSpec {
+  std::string name;
+  Unit unit = Unit::Inch;
+  double min = 0, max = 0;       // travel
+  double vmax = 0, amax = 0, dmax = 0;
+  double home = 0;               // calibrated home
+  double counts_per_unit = 1;    // encoder counts per inch or per degree (external unit)
+};
+
+/// One effective joint: limits in internal units.
+struct JointSpec {
+  std::string name;
+  Unit unit = Unit::Inch;
+  double min = 0, max = 0;
+};
+
+/// Modal defaults of the language, per the robot (PAPER-NOTES F2: 20 % of each maximum).
+struct MotionDefaults {
+  double speed = 0.2, acceleration = 0.2, deceleration = 0.2;
+};
+
+/// Timing of the controller (PAPER-NOTES F1).
+struct Timing {
+  double clock_ms = 1.0;   // T_c: real-time clock
+  double servo_ms = 1.0;   // T_s: servo sample
+  int tick_ms = 32;        // T_t: trajectory update, a whole number of clock periods
+};
+
+/// What every robot description has, whatever its kinematics.
+struct RobotInfo {
+  std::string name;
+  std::string source;              // file it came from ("<built-in>" for the default)
+  Timing timing;
+  MotionDefaults defaults;
+  std::vector<ActuatorSpec> actuators;
+  std::vector<JointSpec> joints;
+  Pose base = Pose::Identity();    // T_b^w
+  Pose tool = Pose::Identity();    // T_t^{last}
+};
+
+/// The three spaces a position can be written in.
+enum class Space { Actuator, Joint, Cartesian };
+std::string_view space_name(Space s);   // "actuator", "joint", "trans"
+
+/// A tagged position: values in one space (internal units), converted only through a Robot.
+struct Position {
+  Space space = Space::Actuator;
+  Vec values;                       // actuator or joint values (unused for Cartesian)
+  Pose pose = Pose::Identity();     // Cartesian pose in the world frame (unused otherwise)
+
+  static Position actuator(const Vec& q) { return {Space::Actuator, q, Pose::Identity()}; }
+  static Position joint(const Vec& phi) { return {Space::Joint, phi, Pose::Identity()}; }
+  static Position trans(const Pose& T) { return {Space::Cartesian, Vec(), T}; }
+};
+
+/// rxyz(a, b, c): rotations about the fixed X, then Y, then Z axes, R = Rz(c)·Ry(b)·Rx(a)
+/// (radians here; the language passes degrees through deg2rad).
+Eigen::Matrix3d rxyz(double a, double b, double c);
+/// The inverse of rxyz: angles (a, b, c) with b in [-π/2, π/2].
+Eigen::Vector3d to_rxyz(const Eigen::Matrix3d& R);
+
+/// Redundancy choice of the UPSarm (§3.3): φ7 = 0 (front) or π (top).
+enum class LoadingMode { Front, Top };
+
+enum class KinStatus {
+  Ok,
+  Unreachable,          // no configuration reaches the pose
+  Singular,             // at or too near a singularity (UPSarm wrist: φ9 = 0)
+  NoConvergence,        // an iterative solver ran out of iterations or time
+  OutOfLimits,          // a solution exists but violates a joint or actuator limit
+  ConfigurationChange,  // the solution is on another branch than the seed / start
+  InvalidInput,         // wrong size, NaN, ...
+};
+std::string_view status_name(KinStatus s);
+
+/// The outcome of a kinematic map. `detail` names the axis or condition when it failed.
+struct KinResult {
+  KinStatus status = KinStatus::Ok;
+  int iterations = 0;     // iterations of the numeric solver, when one ran
+  int axis = -1;          // 0-based index of the offending axis, if any
+  std::string_view detail;
+  explicit operator bool() const { return status == KinStatus::Ok; }
+};
+
+/// Options of the inverse map.
+struct InverseOptions {
+  LoadingMode loading = LoadingMode::Front;
+  /// Current (or previous set point's) joints: chooses the branch, seeds numeric solvers.
+  const Vec* seed = nullptr;
+  /// Eq. 33: along a trajectory φ1 is interpolated linearly in P_z between the values the
+  /// planner found at the segment's ends. Unused when not set.
+  struct PathContext {
+    double phi1_begin, phi1_end, pz_begin, pz_end;
+  };
+  std::optional<PathContext> path;
+};
+
+/// The kinematic model of one robot. Immutable after construction.
+class Robot {
+ public:
+  explicit Robot(RobotInfo info) : info_(std::move(info)) {}
+  virtual ~Robot() = default;
+  Robot(const Robot&) = delete;
+  Robot& operator=(const Robot&) = delete;
+
+  const RobotInfo& info() const { return info_; }
+  int num_actuators() const { return static_cast<int>(info_.actuators.size()); }
+  int num_joints() const { return static_cast<int>(info_.joints.size()); }
+  /// The calibrated home in actuator space.
+  Vec home() const;
+
+  /// direct: q → φ. `seed` (joints of the previous set point) speeds numeric parts up;
+  /// without it a model uses its cold-start method (UPSarm: the wrist look-up table).
+  virtual KinResult direct(const Vec& q, Vec& phi, const Vec* seed = nullptr) const = 0;
+  /// indirect: φ → q.
+  virtual KinResult indirect(const Vec& phi, Vec& q) const = 0;
+  /// forward: φ → T, the TCP in the world frame (T_b^w · chain · T_t).
+  virtual Pose forward(const Vec& phi) const = 0;
+  /// inverse: T → φ under the model's redundancy rules.
+  virtual KinResult inverse(const Pose& T, const InverseOptions& opt, Vec& phi) const = 0;
+  /// Geometric Jacobian of the TCP w.r.t. the effective joints, in the world frame.
+  virtual void jacobian(const Vec& phi, Jacobian& J) const = 0;
+
+  /// Limit checks; return the first offending axis (0-based) or -1.
+  int actuator_out_of_limits(const Vec& q, double tol = 1e-9) const;
+  int joint_out_of_limits(const Vec& phi, double tol = 1e-9) const;
+
+  /// Any position → actuator values. `current_q` is where the arm is (branch, seed).
+  KinResult to_actuator(const Position& p, const Vec& current_q, const InverseOptions& opt,
+                        Vec& q) const;
+  /// Any position → joint values.
+  KinResult to_joint(const Position& p, const Vec& current_q, const InverseOptions& opt,
+                     Vec& phi) const;
+  /// Any position → pose.
+  KinResult to_pose(const Position& p, Pose& T) const;
+
+ protected:
+  RobotInfo info_;
+};
+
+/// A bad or missing field in a robot description: what() reads
+/// "FILE: KEY: expected ..., found ...".
+class DescriptionError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Load a robot description (TOML). Throws DescriptionError.
+std::unique_ptr<Robot> load_robot_file(const std::string& path);
+std::unique_ptr<Robot> parse_robot(std::string_view toml_text, const std::string& source_name);
+/// The default robot, compiled in from examples/robots/upsarm.toml.
+std::string_view default_robot_toml();
+std::unique_ptr<Robot> default_robot();
+
+}  // namespace ups::kin

@@ -1,0 +1,343 @@
+// Robot description loader: the parts every robot has (name, timing, defaults, actuators,
+// joints, base and tool), then the model named by [kinematics].type.
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "models.hpp"
+
+namespace ups::kin {
+
+namespace detail {
+
+std::string describe(const toml::node* n) {
+  if (!n) return "nothing";
+  switch (n->type()) {
+    case toml::node_type::string: return "the string \"" + std::string(*n->as_string()) + "\"";
+    case toml::node_type::integer: return "the integer " + std::to_string(n->as_integer()->get());
+    case toml::node_type::floating_point: {
+      std::ostringstream o;
+      o << "the number " << n->as_floating_point()->get();
+      return o.str();
+    }
+    case toml::node_type::boolean: return n->as_boolean()->get() ? "true" : "false";
+    case toml::node_type::table: return "a table";
+    case toml::node_type::array: return "an array";
+    default: return "a date or time";
+  }
+}
+
+void Fields::fail(const std::string& key, const std::string& expected,
+                  const std::string& found) const {
+  throw DescriptionError(file_ + ": " + path(key) + ": expected " + expected + ", found " + found);
+}
+
+double Fields::number(const char* key) const {
+  const toml::node* n = t_.get(key);
+  if (!n || !(n->is_integer() || n->is_floating_point())) fail(key, "a number", describe(n));
+  double v = n->value<double>().value();
+  if (!std::isfinite(v)) fail(key, "a finite number", describe(n));
+  return v;
+}
+double Fields::number_or(const char* key, double fallback) const {
+  return t_.contains(key) ? number(key) : fallback;
+}
+std::string Fields::string(const char* key) const {
+  const toml::node* n = t_.get(key);
+  if (!n || !n->is_string()) fail(key, "a string", describe(n));
+  return std::string(*n->as_string());
+}
+std::string Fields::string_or(const char* key, std::string fallback) const {
+  return t_.contains(key) ? string(key) : fallback;
+}
+Eigen::Vector3d Fields::vec3(const char* key) const {
+  const toml::node* n = t_.get(key);
+  const toml::array* a = n ? n->as_array() : nullptr;
+  if (!a || a->size() != 3) fail(key, "an array of 3 numbers", describe(n));
+  Eigen::Vector3d v;
+  for (int i = 0; i < 3; ++i) {
+    const toml::node& e = *a->get(i);
+    if (!(e.is_integer() || e.is_floating_point())) fail(key, "an array of 3 numbers", "an array holding " + describe(&e));
+    v[i] = e.value<double>().value();
+  }
+  return v;
+}
+Eigen::Vector3d Fields::vec3_or(const char* key, const Eigen::Vector3d& fallback) const {
+  return t_.contains(key) ? vec3(key) : fallback;
+}
+const toml::table& Fields::table(const char* key) const {
+  const toml::node* n = t_.get(key);
+  if (!n || !n->is_table()) fail(key, "a table", describe(n));
+  return *n->as_table();
+}
+const toml::array& Fields::array(const char* key) const {
+  const toml::node* n = t_.get(key);
+  if (!n || !n->is_array()) fail(key, "an array", describe(n));
+  return *n->as_array();
+}
+
+}  // namespace detail
+
+using detail::Fields;
+
+std::string_view unit_name(Unit u) { return u == Unit::Degree ? "deg" : "in"; }
+
+std::string_view space_name(Space s) {
+  switch (s) {
+    case Space::Actuator: return "actuator";
+    case Space::Joint: return "joint";
+    case Space::Cartesian: return "trans";
+  }
+  return "?";
+}
+
+std::string_view status_name(KinStatus s) {
+  switch (s) {
+    case KinStatus::Ok: return "ok";
+    case KinStatus::Unreachable: return "unreachable";
+    case KinStatus::Singular: return "singular";
+    case KinStatus::NoConvergence: return "no convergence";
+    case KinStatus::OutOfLimits: return "out of limits";
+    case KinStatus::ConfigurationChange: return "configuration change";
+    case KinStatus::InvalidInput: return "invalid input";
+  }
+  return "?";
+}
+
+Eigen::Matrix3d rxyz(double a, double b, double c) {
+  return (Eigen::AngleAxisd(c, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(b, Eigen::Vector3d::UnitY()) *
+          Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+Eigen::Vector3d to_rxyz(const Eigen::Matrix3d& R) {
+  // R = Rz(c) Ry(b) Rx(a): R(2,0) = -sin b.
+  double sb = std::clamp(-R(2, 0), -1.0, 1.0);
+  double b = std::asin(sb);
+  double a, c;
+  if (std::abs(sb) < 1.0 - 1e-12) {
+    a = std::atan2(R(2, 1), R(2, 2));
+    c = std::atan2(R(1, 0), R(0, 0));
+  } else {  // gimbal lock (b = ±90°): only a ∓ c is defined; put it all in a, c = 0.
+    c = 0.0;
+    a = std::atan2(-R(1, 2), R(1, 1));
+  }
+  return {a, b, c};
+}
+
+Vec Robot::home() const {
+  Vec q(num_actuators());
+  for (int i = 0; i < num_actuators(); ++i) q[i] = info_.actuators[i].home;
+  return q;
+}
+
+int Robot::actuator_out_of_limits(const Vec& q, double tol) const {
+  for (int i = 0; i < num_actuators(); ++i) {
+    const auto& a = info_.actuators[i];
+    if (!(q[i] >= a.min - tol && q[i] <= a.max + tol)) return i;
+  }
+  return -1;
+}
+
+int Robot::joint_out_of_limits(const Vec& phi, double tol) const {
+  for (int i = 0; i < num_joints(); ++i) {
+    const auto& j = info_.joints[i];
+    if (!(phi[i] >= j.min - tol && phi[i] <= j.max + tol)) return i;
+  }
+  return -1;
+}
+
+KinResult Robot::to_actuator(const Position& p, const Vec& current_q, const InverseOptions& opt,
+                             Vec& q) const {
+  switch (p.space) {
+    case Space::Actuator:
+      if (p.values.size() != num_actuators()) return {KinStatus::InvalidInput, 0, -1, "wrong number of actuator values"};
+      q = p.values;
+      return {};
+    case Space::Joint:
+      if (p.values.size() != num_joints()) return {KinStatus::InvalidInput, 0, -1, "wrong number of joint values"};
+      return indirect(p.values, q);
+    case Space::Cartesian: {
+      Vec phi_now(num_joints());
+      KinResult r = direct(current_q, phi_now);
+      if (!r) return r;
+      InverseOptions o = opt;
+      if (!o.seed) o.seed = &phi_now;
+      Vec phi(num_joints());
+      r = inverse(p.pose, o, phi);
+      if (!r) return r;
+      return indirect(phi, q);
+    }
+  }
+  return {KinStatus::InvalidInput};
+}
+
+KinResult Robot::to_joint(const Position& p, const Vec& current_q, const InverseOptions& opt,
+                          Vec& phi) const {
+  switch (p.space) {
+    case Space::Actuator:
+      if (p.values.size() != num_actuators()) return {KinStatus::InvalidInput, 0, -1, "wrong number of actuator values"};
+      return direct(p.values, phi);
+    case Space::Joint:
+      if (p.values.size() != num_joints()) return {KinStatus::InvalidInput, 0, -1, "wrong number of joint values"};
+      phi = p.values;
+      return {};
+    case Space::Cartesian: {
+      Vec phi_now(num_joints());
+      KinResult r = direct(current_q, phi_now);
+      if (!r) return r;
+      InverseOptions o = opt;
+      if (!o.seed) o.seed = &phi_now;
+      return inverse(p.pose, o, phi);
+    }
+  }
+  return {KinStatus::InvalidInput};
+}
+
+KinResult Robot::to_pose(const Position& p, Pose& T) const {
+  if (p.space == Space::Cartesian) {
+    T = p.pose;
+    return {};
+  }
+  Vec phi(num_joints());
+  if (p.space == Space::Actuator) {
+    if (p.values.size() != num_actuators()) return {KinStatus::InvalidInput, 0, -1, "wrong number of actuator values"};
+    KinResult r = direct(p.values, phi);
+    if (!r) return r;
+  } else {
+    if (p.values.size() != num_joints()) return {KinStatus::InvalidInput, 0, -1, "wrong number of joint values"};
+    phi = p.values;
+  }
+  T = forward(phi);
+  return {};
+}
+
+namespace {
+
+Unit parse_unit(const Fields& f) {
+  std::string u = f.string("unit");
+  if (u == "in") return Unit::Inch;
+  if (u == "deg") return Unit::Degree;
+  f.fail("unit", "\"in\" or \"deg\"", "\"" + u + "\"");
+}
+
+Pose parse_transform(const Fields& parent, const char* key) {
+  if (!parent.has(key)) return Pose::Identity();
+  Fields f(parent.table(key), parent.file(), parent.path(key));
+  Eigen::Vector3d r = f.vec3_or("rxyz", Eigen::Vector3d::Zero());
+  Eigen::Vector3d t = f.vec3_or("vect", Eigen::Vector3d::Zero());
+  Pose T = Pose::Identity();
+  T.linear() = rxyz(deg2rad(r[0]), deg2rad(r[1]), deg2rad(r[2]));
+  T.translation() = t;
+  return T;
+}
+
+const toml::table& array_table(const Fields& f, const toml::array& arr, std::size_t i,
+                               const char* key) {
+  const toml::node* n = arr.get(i);
+  if (!n->is_table())
+    f.fail(std::string(key) + "[" + std::to_string(i + 1) + "]", "a table", detail::describe(n));
+  return *n->as_table();
+}
+
+double fraction(const Fields& f, const char* key, double fallback) {
+  double v = f.number_or(key, fallback);
+  if (!(v > 0 && v <= 1)) f.fail(key, "a fraction in (0, 1]", detail::describe(f.raw().get(key)));
+  return v;
+}
+
+}  // namespace
+
+std::unique_ptr<Robot> parse_robot(std::string_view text, const std::string& source) {
+  toml::table root;
+  try {
+    root = toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    const auto& b = e.source().begin;
+    throw DescriptionError(source + ":" + std::to_string(b.line) + ":" + std::to_string(b.column) +
+                           ": " + std::string(e.description()));
+  }
+  Fields top(root, source, "");
+  RobotInfo info;
+  info.source = source;
+  info.name = top.string("name");
+
+  if (top.has("timing")) {
+    Fields t(top.table("timing"), source, "timing");
+    info.timing.clock_ms = t.number_or("clock_ms", 1.0);
+    info.timing.servo_ms = t.number_or("servo_ms", 1.0);
+    double tick = t.number_or("tick_ms", 32);
+    if (!(tick >= 1 && tick == std::floor(tick) && tick <= 1000))
+      t.fail("tick_ms", "a whole number of milliseconds from 1 to 1000", detail::describe(t.raw().get("tick_ms")));
+    info.timing.tick_ms = static_cast<int>(tick);
+    if (!(info.timing.clock_ms > 0)) t.fail("clock_ms", "a positive number", detail::describe(t.raw().get("clock_ms")));
+    if (!(info.timing.servo_ms > 0)) t.fail("servo_ms", "a positive number", detail::describe(t.raw().get("servo_ms")));
+  }
+  if (top.has("defaults")) {
+    Fields d(top.table("defaults"), source, "defaults");
+    info.defaults.speed = fraction(d, "speed", 0.2);
+    info.defaults.acceleration = fraction(d, "acceleration", 0.2);
+    info.defaults.deceleration = fraction(d, "deceleration", 0.2);
+  }
+
+  const toml::array& acts = top.array("actuators");
+  if (acts.empty() || acts.size() > static_cast<std::size_t>(kMaxAxes))
+    top.fail("actuators", "1 to " + std::to_string(kMaxAxes) + " [[actuators]] tables",
+             std::to_string(acts.size()));
+  for (std::size_t i = 0; i < acts.size(); ++i) {
+    Fields f(array_table(top, acts, i, "actuators"), source, "actuators[" + std::to_string(i + 1) + "]");
+    ActuatorSpec a;
+    a.name = f.string("name");
+    a.unit = parse_unit(f);
+    auto in = [&](const char* k) { return to_internal(a.unit, f.number(k)); };
+    a.min = in("min");
+    a.max = in("max");
+    a.vmax = in("vmax");
+    a.amax = in("amax");
+    a.dmax = in("dmax");
+    a.home = in("home");
+    a.counts_per_unit = f.number_or("counts_per_unit", 1000.0);
+    if (!(a.min < a.max)) f.fail("max", "a value above min", detail::describe(f.raw().get("max")));
+    for (const char* k : {"vmax", "amax", "dmax"})
+      if (!(f.number(k) > 0)) f.fail(k, "a positive number", detail::describe(f.raw().get(k)));
+    if (!(a.counts_per_unit > 0)) f.fail("counts_per_unit", "a positive number", detail::describe(f.raw().get("counts_per_unit")));
+    if (a.home < a.min || a.home > a.max) f.fail("home", "a value within [min, max]", detail::describe(f.raw().get("home")));
+    info.actuators.push_back(std::move(a));
+  }
+
+  const toml::array& joints = top.array("joints");
+  if (joints.empty() || joints.size() > static_cast<std::size_t>(kMaxAxes))
+    top.fail("joints", "1 to " + std::to_string(kMaxAxes) + " [[joints]] tables", std::to_string(joints.size()));
+  for (std::size_t i = 0; i < joints.size(); ++i) {
+    Fields f(array_table(top, joints, i, "joints"), source, "joints[" + std::to_string(i + 1) + "]");
+    JointSpec j;
+    j.name = f.string("name");
+    j.unit = parse_unit(f);
+    j.min = to_internal(j.unit, f.number("min"));
+    j.max = to_internal(j.unit, f.number("max"));
+    if (!(j.min < j.max)) f.fail("max", "a value above min", detail::describe(f.raw().get("max")));
+    info.joints.push_back(std::move(j));
+  }
+
+  info.base = parse_transform(top, "base");
+  info.tool = parse_transform(top, "tool");
+
+  Fields kin(top.table("kinematics"), source, "kinematics");
+  std::string type = kin.string("type");
+  if (type == "upsarm") return detail::make_upsarm(std::move(info), kin);
+  if (type == "dh") return detail::make_dh_robot(std::move(info), kin);
+  kin.fail("type", "\"upsarm\" or \"dh\"", "\"" + type + "\"");
+}
+
+std::unique_ptr<Robot> load_robot_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw DescriptionError(path + ": cannot open the robot description");
+  std::ostringstream s;
+  s << in.rdbuf();
+  return parse_robot(s.str(), path);
+}
+
+std::unique_ptr<Robot> default_robot() { return parse_robot(default_robot_toml(), "<built-in upsarm>"); }
+
+}  // namespace ups::kin

@@ -1,0 +1,45 @@
+// Internal: the model factories the description loader dispatches to, by [kinematics].type.
+#pragma once
+
+#include <toml++/toml.h>
+
+#include <memory>
+#include <string>
+
+#include "ups/kinematics.hpp"
+
+namespace ups::kin::detail {
+
+/// Reads typed fields of a TOML table, throwing DescriptionError "FILE: KEY: expected ...".
+class Fields {
+ public:
+  Fields(const toml::table& t, std::string file, std::string prefix)
+      : t_(t), file_(std::move(file)), prefix_(std::move(prefix)) {}
+  double number(const char* key) const;
+  double number_or(const char* key, double fallback) const;
+  std::string string(const char* key) const;
+  std::string string_or(const char* key, std::string fallback) const;
+  Eigen::Vector3d vec3(const char* key) const;
+  Eigen::Vector3d vec3_or(const char* key, const Eigen::Vector3d& fallback) const;
+  const toml::table& table(const char* key) const;
+  const toml::array& array(const char* key) const;
+  bool has(const char* key) const { return t_.contains(key); }
+  [[noreturn]] void fail(const std::string& key, const std::string& expected,
+                         const std::string& found) const;
+  std::string path(const std::string& key) const { return prefix_.empty() ? key : prefix_ + "." + key; }
+  const std::string& file() const { return file_; }
+  const toml::table& raw() const { return t_; }
+
+ private:
+  const toml::table& t_;
+  std::string file_, prefix_;
+};
+
+std::string describe(const toml::node* n);   // "a string", "nothing", ...
+
+/// The UPSarm of the paper ([kinematics] type = "upsarm").
+std::unique_ptr<Robot> make_upsarm(RobotInfo info, const Fields& kin);
+/// A generic serial robot in modified D-H ([kinematics] type = "dh").
+std::unique_ptr<Robot> make_dh_robot(RobotInfo info, const Fields& kin);
+
+}  // namespace ups::kin::detail
