@@ -7,6 +7,9 @@
 #pragma once
 
 #include <iosfwd>
+#include <memory>
+#include <stdexcept>
+#include <string_view>
 #include <string>
 #include <vector>
 
@@ -36,5 +39,80 @@ class Machine {
   /// actuator space.
   virtual kin::Vec here(const SourceLoc& loc) = 0;
 };
+
+
+/// A compile or runtime diagnostic. The CLI prints `format(d)`:
+///   FILE:LINE:COL: error: message
+///     <the source line>
+///     <spaces>^~~~
+/// followed, for runtime errors, by one line per active procedure call.
+struct Diagnostic {
+  std::string file;
+  int line = 0, column = 0, length = 1;
+  std::string message;
+  std::string source_line;              // the text of that line, without its newline
+  std::vector<std::string> call_stack;  // runtime errors: "in NAME called at FILE:LINE", innermost first
+};
+std::string format(const Diagnostic& d);
+
+class Program;   // compiled bytecode, constants, line/column table; immutable
+
+struct CompileResult {
+  std::shared_ptr<const Program> program;   // null when there are errors
+  std::vector<Diagnostic> errors;           // every error of every file, in one run
+};
+
+/// Compile a file (and what it includes, relative to the including file). The robot checks
+/// what can be known at compile time (value counts of actuator()/joint(), axis indices).
+CompileResult compile_file(const std::string& path, const kin::Robot& robot);
+CompileResult compile_source(std::string_view text, const std::string& name, const kin::Robot& robot);
+
+/// The bytecode listing (`upsrun --disasm`).
+void disassemble(const Program& p, std::ostream& out);
+
+/// A runtime error: its diagnostic carries the statement's location and the call stack.
+/// A plan::PlanError thrown by the Machine reaches the caller as a RuntimeError.
+class RuntimeError : public std::runtime_error {
+ public:
+  explicit RuntimeError(Diagnostic d) : std::runtime_error(d.message), diag(std::move(d)) {}
+  Diagnostic diag;
+};
+
+/// Runs programs against a Machine; `print` goes to `out`. Globals persist across run()
+/// calls (the REPL keeps one Vm).
+class Vm {
+ public:
+  Vm(const kin::Robot& robot, Machine& machine, std::ostream& out);
+  ~Vm();
+  Vm(const Vm&) = delete;
+  Vm& operator=(const Vm&) = delete;
+  void run(const Program& p);   // throws RuntimeError
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// A Machine that prints every call (one line each) to `out` and forwards it to `inner`
+/// (may be null: then `here` is the last commanded target as the program wrote it).
+class TraceMachine : public Machine {
+ public:
+  TraceMachine(const kin::Robot& robot, Machine* inner, std::ostream& out);
+  void motion(const plan::MotionCommand& cmd) override;
+  void sync(const SourceLoc& loc) override;
+  void dwell(double seconds, const SourceLoc& loc) override;
+  void set_output(int n, bool on, const SourceLoc& loc) override;
+  void wait_input(int n, bool on, const SourceLoc& loc) override;
+  kin::Vec here(const SourceLoc& loc) override;
+ private:
+  const kin::Robot& robot_;
+  Machine* inner_;
+  std::ostream& out_;
+  kin::Vec last_;
+};
+
+/// The interactive loop: reads statements (libedit when `interactive`), runs each as it is
+/// complete, reports errors without leaving. Returns the exit code (0 at end of input).
+int run_repl(const kin::Robot& robot, Machine& machine, std::istream& in, std::ostream& out,
+             std::ostream& err, bool interactive);
 
 }  // namespace ups::lang

@@ -1,0 +1,6 @@
+# One folder per room; each has its own CMakeLists.txt.
+foreach(room planner runtime kinematics lang cli)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${room}/CMakeLists.txt)
+    add_subdirectory(${room})
+  endif()
+endforeach()
