@@ -170,7 +170,7 @@ KinResult Robot::to_actuator(const Position& p, const Vec& current_q, const Inve
       return indirect(phi, q);
     }
   }
-  return {KinStatus::InvalidInput};
+  return {KinStatus::InvalidInput, 0, -1, "unknown space"};
 }
 
 KinResult Robot::to_joint(const Position& p, const Vec& current_q, const InverseOptions& opt,
@@ -192,7 +192,7 @@ KinResult Robot::to_joint(const Position& p, const Vec& current_q, const Inverse
       return inverse(p.pose, o, phi);
     }
   }
-  return {KinStatus::InvalidInput};
+  return {KinStatus::InvalidInput, 0, -1, "unknown space"};
 }
 
 KinResult Robot::to_pose(const Position& p, Pose& T) const {

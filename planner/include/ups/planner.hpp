@@ -27,6 +27,7 @@
 // by min(Nd₁, Na₂) per blend (Listing 1: 269 → 245 ticks).
 #pragma once
 
+#include <deque>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -115,6 +116,17 @@ struct AxisTimes {
 };
 AxisTimes axis_times(double distance, double v, double a, double d, Profile accel, Profile decel);
 
+/// The cubic transition of one blend (exposed for tests): Hermite data at both ends.
+struct BlendPiece {
+  long start_tick = 0;   // end of the first segment's slew
+  int ticks = 0;         // Nb = max(Nd1, Na2); 0 = no blend
+  Vec p0, v0, p1, v1;    // position and velocity at both ends (per second)
+  void eval(double tau, double T, Vec& q, Vec& qd, Vec& qdd) const;
+};
+
+/// The actuator curve of a Cartesian path (defined in the planner's sources).
+struct PathTable;
+
 /// A planned segment: a curve in actuator space with its phase ticks in the open.
 struct Segment {
   int index = 0;             // 1-based, in program order
@@ -123,7 +135,13 @@ struct Segment {
   Vec q0, q1;                // start and end, actuator space
   TimeLaw law;
   long start_tick = 0;       // global tick at which its acceleration starts
-  int blend_ticks = 0;       // transition into the next segment (0: stops at its end)
+  bool continuous = false;   // asked to blend into the next segment (modal continuouspath)
+  bool blended_in = false;   // the previous segment blends into this one
+  BlendPiece blend_out;      // transition into the next segment (ticks 0: stops at its end)
+  /// Cartesian paths: the actuator curve q(s), s in [0, 1], sampled at plan time (null for
+  /// point-to-point, where q(s) = q0 + (q1 − q0)·s).
+  std::shared_ptr<const PathTable> path;
+  int blend_ticks() const { return blend_out.ticks; }
   long end_tick() const { return start_tick + law.total_ticks(); }
   long slew_begin_tick() const { return start_tick + law.accel_ticks; }
   long slew_end_tick() const { return start_tick + law.accel_ticks + law.slew_ticks; }
@@ -139,14 +157,6 @@ struct Setpoint {
   bool blending = false;
 };
 
-/// The cubic transition of one blend (exposed for tests): Hermite data at both ends.
-struct BlendPiece {
-  long start_tick = 0;   // end of the first segment's slew
-  int ticks = 0;         // Nb = max(Nd1, Na2); 0 = no blend
-  Vec p0, v0, p1, v1;    // position and velocity at both ends (per second)
-  void eval(double tau, double T, Vec& q, Vec& qd, Vec& qdd) const;
-};
-
 /// Plans segments one after another from the end of the previous one, keeps the timeline
 /// (start ticks, blends) and samples it. Planning is pure: the same commands and robot give
 /// the same segments.
@@ -154,10 +164,12 @@ class Planner {
  public:
   Planner(const kin::Robot& robot, const Vec& start_q);
 
-  /// Plan `cmd` from the current end of the timeline and append it. When the previous
-  /// segment asked for a continuous path and its slew has not ended before `now_tick`, the
-  /// two are blended; otherwise the new one starts when the previous one stops (or at
-  /// now_tick, whichever is later). Throws PlanError, leaving the timeline unchanged.
+  /// Plan `cmd` from the current end of the timeline and append it. `now_tick` is the
+  /// earliest tick the new segment may start at (the runtime passes the last tick whose set
+  /// point it has sent). When the previous segment asked for a continuous path and its slew
+  /// has not ended before `now_tick`, the two are blended; otherwise the new one starts when
+  /// the previous one stops (or at now_tick, whichever is later): a continuous path degrades
+  /// to point-to-point when planning is late. Throws PlanError, leaving the timeline unchanged.
   const Segment& append(const MotionCommand& cmd, long now_tick = 0);
 
   /// Plan without appending (what `append` would make, start_tick relative to 0).
@@ -170,25 +182,30 @@ class Planner {
   const Vec& end_q() const { return end_q_; }
   /// Tick at which the arm stops after everything appended so far.
   long end_tick() const;
-  const std::vector<Segment>& segments() const { return segments_; }
+  const std::deque<Segment>& segments() const { return segments_; }
 
   /// Set point at global tick k (any order; fastest when k increases).
   Setpoint sample(long k) const;
 
   /// Forget segments that end before tick k (they can no longer affect sampling).
   void retire_before(long k);
+  /// Forget everything; the arm is at rest at q from now on.
+  void reset(const Vec& q);
 
   const kin::Robot& robot() const { return robot_; }
   double tick_seconds() const { return tick_; }
 
  private:
+  Segment plan_from(const MotionCommand& cmd, const Vec& from) const;
+  TimeLaw time_law(const Modal& m, const Vec& distance) const;
+  void check_limits(const SourceLoc& loc, const Vec& q) const;
+  bool blend_within_limits(const BlendPiece& b) const;
+
   const kin::Robot& robot_;
   double tick_;
   Vec end_q_;
-  std::vector<Segment> segments_;
-  std::vector<BlendPiece> blends_;   // blends_[i] joins segments_[i] and segments_[i+1]
+  std::deque<Segment> segments_;
   int next_index_ = 1;
-  mutable std::size_t cursor_ = 0;
 };
 
 }  // namespace ups::plan

@@ -1,0 +1,303 @@
+// upsrun — run a robot program on the UPSarm (or another robot description).
+//
+//   upsrun [--robot FILE] [--plan-json PATH|-] [--trace PATH] [--check] [--disasm]
+//          [--describe-robot] [SCRIPT]
+//
+// Wiring only: options, the Machine adapter from the language to the controller, printing.
+// Exit codes (sysexits): 0 ok, 64 usage, 65 compile error (or a bad robot description),
+// 70 runtime error, 74 I/O error.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <sstream>
+#include <unistd.h>
+
+#include "ups/kinematics.hpp"
+#include "ups/lang.hpp"
+#include "ups/planner.hpp"
+#include "ups/runtime.hpp"
+
+namespace {
+
+constexpr int kOk = 0, kUsage = 64, kCompile = 65, kRuntime = 70, kIo = 74;
+
+using ups::kin::Robot;
+
+/// The language's view of the arm, over the runtime's controller.
+class ControllerMachine : public ups::lang::Machine {
+ public:
+  explicit ControllerMachine(ups::rt::Controller& c) : c_(c) {}
+  void motion(const ups::plan::MotionCommand& cmd) override { c_.submit(cmd); }
+  void sync(const ups::plan::SourceLoc&) override { c_.sync(); }
+  void dwell(double seconds, const ups::plan::SourceLoc&) override { c_.dwell(seconds); }
+  void set_output(int n, bool on, const ups::plan::SourceLoc& loc) override { c_.set_output(n, on, loc); }
+  void wait_input(int n, bool on, const ups::plan::SourceLoc& loc) override { c_.wait_input(n, on, loc); }
+  ups::kin::Vec here(const ups::plan::SourceLoc&) override { return c_.here(); }
+
+ private:
+  ups::rt::Controller& c_;
+};
+
+std::string num(double v, int prec = 6) {
+  std::ostringstream o;
+  o << std::setprecision(prec) << v;
+  return o.str();
+}
+
+std::string json_string(const std::string& s) {
+  std::string o = "\"";
+  for (char ch : s) {
+    if (ch == '"' || ch == '\\') o += '\\', o += ch;
+    else if (static_cast<unsigned char>(ch) < 0x20) {
+      char b[8];
+      std::snprintf(b, sizeof b, "\\u%04x", ch);
+      o += b;
+    } else o += ch;
+  }
+  return o + "\"";
+}
+
+void describe_robot(const Robot& r, std::ostream& out) {
+  const auto& info = r.info();
+  out << "{\"name\": " << json_string(info.name) << ", \"tick_ms\": " << info.timing.tick_ms << ", \"actuators\": [";
+  for (std::size_t i = 0; i < info.actuators.size(); ++i) {
+    const auto& a = info.actuators[i];
+    auto x = [&](double v) { return num(ups::kin::to_external(a.unit, v), 10); };
+    out << (i ? ", " : "") << "{\"name\": " << json_string(a.name) << ", \"unit\": \""
+        << ups::kin::unit_name(a.unit) << "\", \"min\": " << x(a.min) << ", \"max\": " << x(a.max)
+        << ", \"vmax\": " << x(a.vmax) << ", \"amax\": " << x(a.amax) << ", \"dmax\": " << x(a.dmax)
+        << ", \"home\": " << x(a.home) << "}";
+  }
+  out << "], \"joints\": [";
+  for (std::size_t i = 0; i < info.joints.size(); ++i) {
+    const auto& j = info.joints[i];
+    auto x = [&](double v) { return num(ups::kin::to_external(j.unit, v), 10); };
+    out << (i ? ", " : "") << "{\"name\": " << json_string(j.name) << ", \"unit\": \"" << ups::kin::unit_name(j.unit)
+        << "\", \"min\": " << x(j.min) << ", \"max\": " << x(j.max) << "}";
+  }
+  out << "]}\n";
+}
+
+long total_ticks(const ups::rt::Controller& c) {
+  return c.report().empty() ? 0 : c.end_tick();
+}
+
+void plan_json(const ups::rt::Controller& c, int tick_ms, std::ostream& out) {
+  out << "{\"tick_ms\": " << tick_ms << ", \"total_ticks\": " << total_ticks(c) << ", \"segments\": [";
+  bool first = true;
+  for (const auto& s : c.report()) {
+    out << (first ? "" : ", ") << "{\"index\": " << s.index << ", \"line\": " << s.line << ", \"command\": "
+        << json_string(s.command) << ", \"start_tick\": " << s.start_tick << ", \"accel_ticks\": " << s.accel_ticks
+        << ", \"slew_ticks\": " << s.slew_ticks << ", \"decel_ticks\": " << s.decel_ticks
+        << ", \"blend_ticks\": " << s.blend_ticks << "}";
+    first = false;
+  }
+  out << "]}\n";
+}
+
+void segment_table(const ups::rt::Controller& c, std::ostream& out) {
+  out << " seg  line  command   start  accel   slew  decel  blend     end\n";
+  for (const auto& s : c.report()) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "%4d  %4d  %-7s  %6ld  %5d  %5d  %5d  %5d  %6ld\n", s.index, s.line,
+                  s.command.c_str(), s.start_tick, s.accel_ticks, s.slew_ticks, s.decel_ticks, s.blend_ticks,
+                  s.end_tick);
+    out << buf;
+  }
+  const long total = total_ticks(c);
+  out << "total " << total << " ticks (" << num(total * c.tick_seconds(), 6) << " s)\n";
+}
+
+/// The trace: one row per trajectory tick, external units.
+class TraceWriter {
+ public:
+  TraceWriter(std::ostream& out, const Robot& r) : out_(out), r_(r) {
+    out_ << "tick,t";
+    for (const char* p : {"q", "qd", "qdd"})
+      for (int i = 1; i <= r.num_actuators(); ++i) out_ << ',' << p << i;
+    for (int i = 1; i <= r.num_actuators(); ++i) out_ << ",m" << i;
+    out_ << '\n';
+    out_ << std::setprecision(10);
+  }
+  void row(const ups::rt::Command& c, const ups::kin::Vec& measured, double tick_s) {
+    out_ << c.tick << ',' << c.tick * tick_s;
+    const auto& acts = r_.info().actuators;
+    for (const ups::kin::Vec* v : {&c.q, &c.qd, &c.qdd, &measured})
+      for (int i = 0; i < r_.num_actuators(); ++i) out_ << ',' << ups::kin::to_external(acts[i].unit, (*v)[i]);
+    out_ << '\n';
+  }
+
+ private:
+  std::ostream& out_;
+  const Robot& r_;
+};
+
+void print_diag(const ups::lang::Diagnostic& d) { std::cerr << ups::lang::format(d); }
+
+std::string loc_prefix(const ups::plan::SourceLoc& loc) {
+  return loc.file_name() + ":" + std::to_string(loc.line) + ":" + std::to_string(loc.column) + ": error: ";
+}
+
+/// Runs `prog` once on a fresh controller. Errors are printed; returns the exit code.
+int run_once(const Robot& robot, const ups::lang::Program& prog, ups::rt::Driver& driver, std::ostream& out,
+             bool trace_calls, std::unique_ptr<ups::rt::Controller>& owner) {
+  owner = std::make_unique<ups::rt::Controller>(robot, driver);
+  ControllerMachine cm(*owner);
+  std::unique_ptr<ups::lang::TraceMachine> tm;
+  ups::lang::Machine* m = &cm;
+  if (trace_calls) {
+    tm = std::make_unique<ups::lang::TraceMachine>(robot, &cm, out);
+    m = tm.get();
+  }
+  try {
+    ups::lang::Vm vm(robot, *m, out);
+    vm.run(prog);
+    owner->sync();
+  } catch (const ups::lang::RuntimeError& e) {
+    out.flush();
+    print_diag(e.diag);
+    return kRuntime;
+  } catch (const ups::plan::PlanError& e) {
+    out.flush();
+    std::cerr << loc_prefix(e.loc) << e.what() << "\n";
+    return kRuntime;
+  } catch (const ups::rt::RuntimeFault& e) {
+    out.flush();
+    std::cerr << loc_prefix(e.loc) << e.what() << "\n";
+    return kRuntime;
+  }
+  return kOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"upsrun: run a robot program (Cheng's UPSarm language) on the built-in emulator"};
+  std::string robot_file, plan_json_path, trace_path, script;
+  bool check = false, describe = false, disasm = false;
+  app.add_option("--robot", robot_file, "robot description (TOML); default: the built-in UPSarm");
+  app.add_option("--plan-json", plan_json_path, "write the planned segments as JSON to PATH (- for stdout)");
+  app.add_option("--trace", trace_path, "write one CSV row per trajectory tick to PATH");
+  app.add_flag("--check", check, "compile and plan, move nothing; print each motion command");
+  app.add_flag("--disasm", disasm, "print the bytecode listing and run nothing");
+  app.add_flag("--describe-robot", describe, "print the loaded robot as JSON");
+  app.add_option("SCRIPT", script, "program to run; without it, an interactive session");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return kUsage;
+  }
+
+  std::unique_ptr<Robot> robot;
+  try {
+    robot = robot_file.empty() ? ups::kin::default_robot() : ups::kin::load_robot_file(robot_file);
+  } catch (const ups::kin::DescriptionError& e) {
+    std::cerr << "upsrun: error: " << e.what() << "\n";
+    std::string w = e.what();
+    return w.find("cannot open") != std::string::npos ? kIo : kCompile;
+  }
+  if (describe) {
+    describe_robot(*robot, std::cout);
+    if (script.empty()) return kOk;
+  }
+
+  ups::rt::IdealDriver driver(robot->num_actuators());
+  if (script.empty()) {
+    std::unique_ptr<ups::rt::Controller> owner = std::make_unique<ups::rt::Controller>(*robot, driver);
+    ControllerMachine cm(*owner);
+    return ups::lang::run_repl(*robot, cm, std::cin, std::cout, std::cerr, isatty(0) != 0);
+  }
+  {
+    std::ifstream probe(script);
+    if (!probe) {
+      std::cerr << "upsrun: error: cannot open '" << script << "'\n";
+      return kIo;
+    }
+  }
+  ups::lang::CompileResult compiled = ups::lang::compile_file(script, *robot);
+  if (!compiled.program) {
+    for (const auto& d : compiled.errors) print_diag(d);
+    return kCompile;
+  }
+  if (disasm) {
+    ups::lang::disassemble(*compiled.program, std::cout);
+    return kOk;
+  }
+
+  // Planning pass: the whole program runs against the planner in virtual time, so that a
+  // target beyond a limit (or any runtime error) is found before the arm moves at all.
+  std::unique_ptr<ups::rt::Controller> owner;
+  ups::rt::Controller* ctl = nullptr;
+  {
+    ups::rt::IdealDriver dry(robot->num_actuators());
+    std::ostringstream sink;
+    std::ostream& out = check ? std::cout : static_cast<std::ostream&>(sink);
+    int rc = run_once(*robot, *compiled.program, dry, out, check, owner);
+    if (rc != kOk) return rc;
+    ctl = owner.get();
+  }
+  if (!check) {
+    // The real run, on the driver.
+    std::ofstream trace_file;
+    std::unique_ptr<TraceWriter> trace;
+    if (!trace_path.empty()) {
+      trace_file.open(trace_path);
+      if (!trace_file) {
+        std::cerr << "upsrun: error: cannot write '" << trace_path << "'\n";
+        return kIo;
+      }
+      trace = std::make_unique<TraceWriter>(trace_file, *robot);
+    }
+    owner = std::make_unique<ups::rt::Controller>(*robot, driver);
+    ctl = owner.get();
+    if (trace) {
+      const double ts = ctl->tick_seconds();
+      ctl->on_tick([&](const ups::rt::Command& c, const ups::kin::Vec& m) { trace->row(c, m, ts); });
+    }
+    ControllerMachine cm(*ctl);
+    try {
+      ups::lang::Vm vm(*robot, cm, std::cout);
+      vm.run(*compiled.program);
+      ctl->sync();
+    } catch (const ups::lang::RuntimeError& e) {
+      std::cout.flush();
+      print_diag(e.diag);
+      return kRuntime;
+    } catch (const ups::plan::PlanError& e) {
+      std::cerr << loc_prefix(e.loc) << e.what() << "\n";
+      return kRuntime;
+    } catch (const ups::rt::RuntimeFault& e) {
+      std::cerr << loc_prefix(e.loc) << e.what() << "\n";
+      return kRuntime;
+    }
+    if (trace) {
+      trace_file.flush();
+      if (!trace_file) {
+        std::cerr << "upsrun: error: writing '" << trace_path << "' failed\n";
+        return kIo;
+      }
+    }
+  }
+
+  if (!plan_json_path.empty()) {
+    if (plan_json_path == "-") {
+      plan_json(*ctl, robot->info().timing.tick_ms, std::cout);
+    } else {
+      std::ofstream f(plan_json_path);
+      if (!f) {
+        std::cerr << "upsrun: error: cannot write '" << plan_json_path << "'\n";
+        return kIo;
+      }
+      plan_json(*ctl, robot->info().timing.tick_ms, f);
+    }
+  }
+  if (plan_json_path != "-") segment_table(*ctl, std::cout);
+  return kOk;
+}

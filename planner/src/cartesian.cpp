@@ -1,0 +1,270 @@
+// Cartesian paths: geometry, orientation interpolation, and the plan-time table in actuator
+// space. See path.hpp.
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "path.hpp"
+
+namespace ups::plan {
+
+using Eigen::Matrix3d;
+using Eigen::Vector3d;
+
+Matrix3d two_rotation(const Matrix3d& R0, const Matrix3d& R1, double s) {
+  const Vector3d z0 = R0.col(2), z1 = R1.col(2);
+  Vector3d n = z0.cross(z1);
+  const double sn = n.norm(), cn = std::clamp(z0.dot(z1), -1.0, 1.0);
+  double theta1 = std::atan2(sn, cn);
+  if (sn < 1e-12) {
+    if (cn > 0) {
+      n = Vector3d::UnitX();   // approach unchanged: no first rotation
+      theta1 = 0;
+    } else {
+      n = R0.col(0);           // approach reversed: turn about the tool's x
+      theta1 = kin::kPi;
+    }
+  } else {
+    n /= sn;
+  }
+  const Matrix3d Ra = Eigen::AngleAxisd(theta1, n).toRotationMatrix() * R0;
+  const Matrix3d Rz = Ra.transpose() * R1;   // a rotation about the tool z
+  const double theta2 = std::atan2(Rz(1, 0), Rz(0, 0));
+  return Eigen::AngleAxisd(s * theta1, n).toRotationMatrix() * R0 *
+         Eigen::AngleAxisd(s * theta2, Vector3d::UnitZ()).toRotationMatrix();
+}
+
+void PathTable::eval(double s, double sd, double sdd, Vec& qq, Vec& qd, Vec& qdd) const {
+  const int n = static_cast<int>(q.size()) - 1;
+  s = std::clamp(s, 0.0, 1.0);
+  int k = std::min(static_cast<int>(s * n), n - 1);
+  const double h = 1.0 / n;
+  const double u = (s - k * h) / h;
+  const double u2 = u * u, u3 = u2 * u;
+  const Vec &p0 = q[k], &p1 = q[k + 1], &m0 = dq[k], &m1 = dq[k + 1];
+  const double h00 = 2 * u3 - 3 * u2 + 1, h10 = u3 - 2 * u2 + u, h01 = -2 * u3 + 3 * u2, h11 = u3 - u2;
+  const double d00 = 6 * u2 - 6 * u, d10 = 3 * u2 - 4 * u + 1, d01 = -6 * u2 + 6 * u, d11 = 3 * u2 - 2 * u;
+  const double e00 = 12 * u - 6, e10 = 6 * u - 4, e01 = -12 * u + 6, e11 = 6 * u - 2;
+  qq = h00 * p0 + (h10 * h) * m0 + h01 * p1 + (h11 * h) * m1;
+  const Vec d1 = (d00 * p0 + (d10 * h) * m0 + d01 * p1 + (d11 * h) * m1) / h;          // dq/ds
+  const Vec d2 = (e00 * p0 + (e10 * h) * m0 + e01 * p1 + (e11 * h) * m1) / (h * h);    // d²q/ds²
+  qd = d1 * sd;
+  qdd = d2 * (sd * sd) + d1 * sdd;
+}
+
+namespace {
+
+struct Geometry {
+  virtual ~Geometry() = default;
+  virtual kin::Pose at(double s) const = 0;
+  double length = 0;     // inches, for the node count
+  double turn = 0;       // radians of orientation change, likewise
+};
+
+kin::Pose make_pose(const Matrix3d& R, const Vector3d& p) {
+  kin::Pose T = kin::Pose::Identity();
+  T.linear() = R;
+  T.translation() = p;
+  return T;
+}
+
+double angle_between(const Matrix3d& A, const Matrix3d& B) {
+  return Eigen::AngleAxisd(A.transpose() * B).angle();
+}
+
+struct Line : Geometry {
+  kin::Pose a, b;
+  Line(const kin::Pose& a_, const kin::Pose& b_) : a(a_), b(b_) {
+    length = (b.translation() - a.translation()).norm();
+    turn = angle_between(a.linear(), b.linear());
+  }
+  kin::Pose at(double s) const override {
+    return make_pose(two_rotation(a.linear(), b.linear(), s),
+                     a.translation() + s * (b.translation() - a.translation()));
+  }
+};
+
+struct Arc : Geometry {
+  kin::Pose a, b;
+  Vector3d c, n, r0;
+  double theta = 0;
+  Arc(const kin::Pose& a_, const Vector3d& via, const kin::Pose& b_, const SourceLoc& loc) : a(a_), b(b_) {
+    const Vector3d pa = a.translation(), pc = b.translation();
+    const Vector3d u = via - pa, w = pc - pa;
+    const Vector3d uw = u.cross(w);
+    const double d = uw.squaredNorm();
+    if (d < 1e-12 * std::max(1.0, u.squaredNorm() * w.squaredNorm()))
+      throw PlanError(loc, "movec: the start, via and end points are on one line (or coincide); no circle passes through them");
+    c = pa + (u.squaredNorm() * w.cross(uw) + w.squaredNorm() * uw.cross(u)) / (2 * d);
+    n = uw.normalized();
+    r0 = pa - c;
+    const Vector3d r1 = pc - c;
+    theta = std::atan2(n.dot(r0.cross(r1)), r0.dot(r1));
+    if (theta <= 0) theta += 2 * kin::kPi;
+    length = theta * r0.norm();
+    turn = angle_between(a.linear(), b.linear());
+  }
+  kin::Pose at(double s) const override {
+    return make_pose(two_rotation(a.linear(), b.linear(), s), c + Eigen::AngleAxisd(s * theta, n) * r0);
+  }
+};
+
+// A C1 cubic through the knots (non-uniform Catmull-Rom tangents, chord-length parameter).
+struct Spline : Geometry {
+  std::vector<kin::Pose> k;
+  std::vector<double> u;      // knot parameters in [0, 1]
+  std::vector<Vector3d> m;    // tangents dp/du
+  Spline(std::vector<kin::Pose> knots, const SourceLoc& loc) : k(std::move(knots)) {
+    const int n = static_cast<int>(k.size());
+    u.assign(n, 0.0);
+    for (int i = 1; i < n; ++i) {
+      const double chord = (k[i].translation() - k[i - 1].translation()).norm();
+      if (chord < 1e-9)
+        throw PlanError(loc, "movesp: points " + std::to_string(i) + " and " + std::to_string(i + 1) +
+                                 " of the spline (counting the start) coincide");
+      u[i] = u[i - 1] + chord;
+      turn += angle_between(k[i - 1].linear(), k[i].linear());
+    }
+    length = u[n - 1];
+    for (double& x : u) x /= length;
+    m.resize(n);
+    for (int i = 0; i < n; ++i) {
+      const int lo = std::max(0, i - 1), hi = std::min(n - 1, i + 1);
+      m[i] = (k[hi].translation() - k[lo].translation()) / (u[hi] - u[lo]);
+    }
+  }
+  kin::Pose at(double s) const override {
+    const int n = static_cast<int>(k.size());
+    int i = static_cast<int>(std::upper_bound(u.begin(), u.end(), s) - u.begin()) - 1;
+    i = std::clamp(i, 0, n - 2);
+    const double h = u[i + 1] - u[i];
+    const double t = std::clamp((s - u[i]) / h, 0.0, 1.0);
+    const double t2 = t * t, t3 = t2 * t;
+    const Vector3d p = (2 * t3 - 3 * t2 + 1) * k[i].translation() + (t3 - 2 * t2 + t) * h * m[i] +
+                       (-2 * t3 + 3 * t2) * k[i + 1].translation() + (t3 - t2) * h * m[i + 1];
+    return make_pose(two_rotation(k[i].linear(), k[i + 1].linear(), t), p);
+  }
+};
+
+std::string deg(double rad) {
+  std::ostringstream o;
+  o.precision(4);
+  o << kin::rad2deg(rad);
+  return o.str();
+}
+
+}  // namespace
+
+std::shared_ptr<const PathTable> plan_cartesian(
+    const kin::Robot& robot, const MotionCommand& cmd, const Vec& from,
+    const std::function<void(const SourceLoc&, const Vec&)>& check) {
+  const SourceLoc& loc = cmd.loc;
+  const std::string word(motion_word(cmd.kind));
+  auto pose_of = [&](const kin::Position& p, const char* what) {
+    kin::Pose T;
+    kin::KinResult r = robot.to_pose(p, T);
+    if (!r) throw PlanError(loc, word + ": cannot find the pose of the " + what + " (" + std::string(kin::status_name(r.status)) + ")");
+    return T;
+  };
+  Vec phi0(robot.num_joints());
+  {
+    kin::KinResult r = robot.direct(from, phi0);
+    if (!r) throw PlanError(loc, word + ": cannot find the joint values of the start (" + std::string(kin::status_name(r.status)) + ")");
+  }
+  const kin::Pose start = robot.forward(phi0);
+  if (cmd.points.empty()) throw PlanError(loc, word + " needs a target");
+  std::unique_ptr<Geometry> g;
+  switch (cmd.kind) {
+    case MotionKind::Line:
+      g = std::make_unique<Line>(start, pose_of(cmd.points.back(), "target"));
+      break;
+    case MotionKind::Arc:
+      if (cmd.points.size() != 2) throw PlanError(loc, "movec needs a via point and an end point");
+      g = std::make_unique<Arc>(start, pose_of(cmd.points[0], "via point").translation(),
+                                pose_of(cmd.points[1], "end point"), loc);
+      break;
+    case MotionKind::Spline: {
+      std::vector<kin::Pose> knots{start};
+      for (std::size_t i = 0; i < cmd.points.size(); ++i) knots.push_back(pose_of(cmd.points[i], "spline point"));
+      g = std::make_unique<Spline>(std::move(knots), loc);
+      break;
+    }
+    case MotionKind::PointToPoint:
+      throw PlanError(loc, "internal: point-to-point motion is not a Cartesian path");
+  }
+
+  kin::InverseOptions opt;
+  opt.loading = cmd.modal.loading;
+  // Plan-phase solution at the end (Eq. 31-32), then Eq. 33 along the path.
+  const kin::Pose end = g->at(1.0);
+  Vec phi_end(robot.num_joints());
+  {
+    opt.seed = &phi0;
+    kin::KinResult r = robot.inverse(end, opt, phi_end);
+    if (!r) throw PlanError(loc, word + ": the end of the path cannot be reached (" + std::string(kin::status_name(r.status)) + ")");
+  }
+  opt.path = kin::InverseOptions::PathContext{phi0[0], phi_end[0], start.translation().z(), end.translation().z()};
+
+  const int nodes = std::clamp(static_cast<int>(std::ceil(std::max(g->length / 0.25, g->turn / kin::deg2rad(0.5)))), 32, 4096) + 1;
+  auto table = std::make_shared<PathTable>();
+  table->q.reserve(nodes);
+  Vec phi = phi0, offset;
+  Vec q(robot.num_actuators());
+  for (int k = 0; k < nodes; ++k) {
+    const double s = static_cast<double>(k) / (nodes - 1);
+    Vec sol(robot.num_joints());
+    opt.seed = &phi;
+    kin::KinResult r = robot.inverse(g->at(s), opt, sol);
+    if (!r) {
+      std::string why(kin::status_name(r.status));
+      if (!r.detail.empty()) why += ": " + std::string(r.detail);
+      throw PlanError(loc, word + ": the path leaves the reachable space at " + std::to_string(static_cast<int>(std::round(100 * s))) +
+                               " % of its length (" + why + ")");
+    }
+    if (k == 0) {
+      // The path's own redundancy resolution may differ from how the arm stands (e.g. φ7
+      // not exactly 0): fade the difference out linearly along the path, if it is small.
+      offset = phi0 - sol;
+      for (int i = 0; i < offset.size(); ++i) {
+        const bool angular = robot.info().joints[i].unit == kin::Unit::Degree;
+        if (std::abs(offset[i]) > (angular ? kin::deg2rad(5.0) : 1.0))
+          throw PlanError(loc, word + ": the arm's configuration at the start differs from the path's (joint " +
+                                   std::to_string(i + 1) + " by " + (angular ? deg(offset[i]) + " deg" : std::to_string(offset[i]) + " in") +
+                                   "); a straight-line path cannot change configuration — move there point-to-point first");
+      }
+    }
+    // Branch continuity: a jump between neighbouring nodes is a configuration change.
+    if (k > 0) {
+      for (int i = 0; i < sol.size(); ++i) {
+        const bool angular = robot.info().joints[i].unit == kin::Unit::Degree;
+        if (angular && std::abs(sol[i] - phi[i]) > kin::deg2rad(20.0))
+          throw PlanError(loc, word + ": the path needs a configuration change at " + std::to_string(static_cast<int>(std::round(100 * s))) +
+                                   " % of its length (joint " + std::to_string(i + 1) + " jumps by " + deg(sol[i] - phi[i]) +
+                                   " deg): it cannot be tracked; choose another path");
+      }
+    }
+    phi = sol;
+    Vec faded = sol + (1.0 - s) * offset;
+    kin::KinResult ri = robot.indirect(faded, q);
+    if (!ri) throw PlanError(loc, word + ": no actuator values for the path at " + std::to_string(static_cast<int>(std::round(100 * s))) + " % (" + std::string(kin::status_name(ri.status)) + ")");
+    int j = robot.joint_out_of_limits(faded);
+    if (j >= 0)
+      throw PlanError(loc, word + ": the path leaves the limits of joint " + std::to_string(j + 1) + " (" + robot.info().joints[j].name +
+                               ") at " + std::to_string(static_cast<int>(std::round(100 * s))) + " % of its length");
+    check(loc, q);
+    table->q.push_back(q);
+  }
+  table->q.front() = from;   // exactly where the arm is
+  const int n = nodes - 1;
+  const double h = 1.0 / n;
+  table->dq.resize(nodes);
+  table->rate = Vec::Zero(robot.num_actuators());
+  for (int k = 0; k <= n; ++k) {
+    const int lo = std::max(0, k - 1), hi = std::min(n, k + 1);
+    table->dq[k] = (table->q[hi] - table->q[lo]) / ((hi - lo) * h);
+    table->rate = table->rate.cwiseMax(table->dq[k].cwiseAbs());
+  }
+  return table;
+}
+
+}  // namespace ups::plan

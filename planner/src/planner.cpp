@@ -1,0 +1,266 @@
+// Planner: resolves targets, applies the timing law, keeps the timeline with its blends,
+// samples it. See ups/planner.hpp for the laws.
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "path.hpp"
+#include "ups/planner.hpp"
+
+namespace ups::plan {
+
+namespace {
+
+std::string fmt_num(double v) {
+  std::ostringstream o;
+  o.precision(6);
+  o << v;
+  return o.str();
+}
+
+std::string axis_value(const kin::Unit u, double internal) {
+  return fmt_num(kin::to_external(u, internal)) + " " + std::string(kin::unit_name(u));
+}
+
+int ceil_ticks(double seconds, double tick) {
+  if (seconds <= 0) return 0;
+  return static_cast<int>(std::ceil(seconds / tick - 1e-9));
+}
+
+}  // namespace
+
+// ---- BlendPiece: cubic Hermite from (p0, v0) to (p1, v1) over T seconds. ----
+void BlendPiece::eval(double tau, double T, Vec& q, Vec& qd, Vec& qdd) const {
+  const double u = std::clamp(tau / T, 0.0, 1.0);
+  const double u2 = u * u, u3 = u2 * u;
+  const double h00 = 2 * u3 - 3 * u2 + 1, h10 = u3 - 2 * u2 + u, h01 = -2 * u3 + 3 * u2, h11 = u3 - u2;
+  const double d00 = (6 * u2 - 6 * u) / T, d10 = 3 * u2 - 4 * u + 1, d01 = (-6 * u2 + 6 * u) / T, d11 = 3 * u2 - 2 * u;
+  const double e00 = (12 * u - 6) / (T * T), e10 = (6 * u - 4) / T, e01 = (-12 * u + 6) / (T * T), e11 = (6 * u - 2) / T;
+  q = h00 * p0 + (h10 * T) * v0 + h01 * p1 + (h11 * T) * v1;
+  qd = d00 * p0 + d10 * v0 + d01 * p1 + d11 * v1;
+  qdd = e00 * p0 + e10 * v0 + e01 * p1 + e11 * v1;
+}
+
+// ---- Segment ----
+void Segment::eval(double t, Vec& q, Vec& qd, Vec& qdd) const {
+  double s, sd, sdd;
+  law.eval(t, s, sd, sdd);
+  if (path) {
+    path->eval(s, sd, sdd, q, qd, qdd);
+    return;
+  }
+  const Vec dq = q1 - q0;
+  q = q0 + dq * s;
+  qd = dq * sd;
+  qdd = dq * sdd;
+}
+
+// ---- Planner ----
+Planner::Planner(const kin::Robot& robot, const Vec& start_q)
+    : robot_(robot), tick_(robot.info().timing.tick_ms / 1000.0), end_q_(start_q) {}
+
+void Planner::reset(const Vec& q) {
+  segments_.clear();
+  end_q_ = q;
+}
+
+long Planner::end_tick() const { return segments_.empty() ? 0 : segments_.back().end_tick(); }
+
+Vec Planner::resolve_target(const MotionCommand& cmd, const Vec& from) const {
+  const auto& info = robot_.info();
+  kin::InverseOptions opt;
+  opt.loading = cmd.modal.loading;
+  Vec q(robot_.num_actuators());
+  if (cmd.single) {
+    const SingleAxis& a = *cmd.single;
+    if (a.space == kin::Space::Actuator) {
+      if (a.index < 0 || a.index >= robot_.num_actuators())
+        throw PlanError(cmd.loc, "actuator " + std::to_string(a.index + 1) + " does not exist (the robot has " +
+                                     std::to_string(robot_.num_actuators()) + ")");
+      q = from;
+      q[a.index] = a.value;
+      return q;
+    }
+    if (a.index < 0 || a.index >= robot_.num_joints())
+      throw PlanError(cmd.loc, "joint " + std::to_string(a.index + 1) + " does not exist (the robot has " +
+                                   std::to_string(robot_.num_joints()) + ")");
+    Vec phi(robot_.num_joints());
+    kin::KinResult r = robot_.direct(from, phi);
+    if (!r)
+      throw PlanError(cmd.loc, "cannot find the joint values of the current position (" +
+                                   std::string(kin::status_name(r.status)) + ")");
+    phi[a.index] = a.value;
+    const auto& j = info.joints[a.index];
+    if (phi[a.index] < j.min - 1e-9 || phi[a.index] > j.max + 1e-9)
+      throw PlanError(cmd.loc, "target beyond the limit of joint " + std::to_string(a.index + 1) + " (" + j.name +
+                                   "): " + axis_value(j.unit, a.value) + " is outside [" + axis_value(j.unit, j.min) +
+                                   ", " + axis_value(j.unit, j.max) + "]");
+    r = robot_.indirect(phi, q);
+    if (!r) throw PlanError(cmd.loc, "cannot convert joint values to actuator values (" + std::string(kin::status_name(r.status)) + ")");
+    return q;
+  }
+  if (cmd.points.empty()) throw PlanError(cmd.loc, "motion without a target");
+  kin::KinResult r = robot_.to_actuator(cmd.points.back(), from, opt, q);
+  if (!r) {
+    std::string what = std::string(kin::status_name(r.status));
+    if (!r.detail.empty()) what += ": " + std::string(r.detail);
+    throw PlanError(cmd.loc, "target " + std::string(kin::space_name(cmd.points.back().space)) +
+                                 " position cannot be reached (" + what + ")");
+  }
+  return q;
+}
+
+void Planner::check_limits(const SourceLoc& loc, const Vec& q) const {
+  const auto& info = robot_.info();
+  int i = robot_.actuator_out_of_limits(q);
+  if (i >= 0) {
+    const auto& a = info.actuators[i];
+    throw PlanError(loc, "target beyond the limit of actuator " + std::to_string(i + 1) + " (" + a.name + "): " +
+                             axis_value(a.unit, q[i]) + " is outside [" + axis_value(a.unit, a.min) + ", " +
+                             axis_value(a.unit, a.max) + "]");
+  }
+}
+
+TimeLaw Planner::time_law(const Modal& m, const Vec& distance) const {
+  const auto& acts = robot_.info().actuators;
+  TimeLaw law;
+  law.tick = tick_;
+  law.accel_profile = m.accel_profile;
+  law.decel_profile = m.decel_profile;
+  double ta = 0, ts = 0, td = 0;
+  for (int i = 0; i < distance.size(); ++i) {
+    const double D = std::abs(distance[i]);
+    if (!(D > 1e-12)) continue;
+    const auto& a = acts[i];
+    AxisTimes t = axis_times(D, m.speed * a.vmax, m.acceleration * a.amax, m.deceleration * a.dmax,
+                             m.accel_profile, m.decel_profile);
+    ta = std::max(ta, t.accel);
+    ts = std::max(ts, t.slew);
+    td = std::max(td, t.decel);
+  }
+  law.accel_ticks = ceil_ticks(ta, tick_);
+  law.slew_ticks = ceil_ticks(ts, tick_);
+  law.decel_ticks = ceil_ticks(td, tick_);
+  return law;
+}
+
+Segment Planner::plan_from(const MotionCommand& cmd, const Vec& from) const {
+  const Modal& m = cmd.modal;
+  for (double f : {m.speed, m.acceleration, m.deceleration})
+    if (!(f > 0 && f <= 1)) throw PlanError(cmd.loc, "speed, acceleration and deceleration must be in (0, 1]");
+  Segment seg;
+  seg.loc = cmd.loc;
+  seg.kind = cmd.kind;
+  seg.q0 = from;
+  seg.continuous = m.continuous;
+  if (cmd.kind == MotionKind::PointToPoint) {
+    seg.q1 = resolve_target(cmd, from);
+    check_limits(cmd.loc, seg.q1);
+    Vec phi(robot_.num_joints());
+    if (robot_.direct(seg.q1, phi)) {
+      int j = robot_.joint_out_of_limits(phi);
+      if (j >= 0) {
+        const auto& js = robot_.info().joints[j];
+        throw PlanError(cmd.loc, "target beyond the limit of joint " + std::to_string(j + 1) + " (" + js.name +
+                                     "): " + axis_value(js.unit, phi[j]) + " is outside [" + axis_value(js.unit, js.min) +
+                                     ", " + axis_value(js.unit, js.max) + "]");
+      }
+    }
+    seg.law = time_law(m, seg.q1 - seg.q0);
+  } else {
+    auto table = plan_cartesian(robot_, cmd, from, [this](const SourceLoc& l, const Vec& q) { check_limits(l, q); });
+    seg.q1 = table->end();
+    seg.law = time_law(m, table->max_rate());
+    seg.path = std::move(table);
+  }
+  return seg;
+}
+
+Segment Planner::plan(const MotionCommand& cmd) const { return plan_from(cmd, end_q_); }
+
+bool Planner::blend_within_limits(const BlendPiece& b) const {
+  // The cubic's speed and acceleration are extremal at its ends or where their derivative
+  // vanishes; check a fine sampling against each actuator's absolute limits.
+  const auto& acts = robot_.info().actuators;
+  const double T = b.ticks * tick_;
+  Vec q, qd, qdd;
+  for (int k = 0; k <= 64; ++k) {
+    b.eval(T * k / 64.0, T, q, qd, qdd);
+    for (int i = 0; i < qd.size(); ++i) {
+      if (std::abs(qd[i]) > acts[i].vmax * (1 + 1e-9)) return false;
+      if (std::abs(qdd[i]) > std::min(acts[i].amax, acts[i].dmax) * (1 + 1e-9)) return false;
+      if (q[i] < acts[i].min - 1e-9 || q[i] > acts[i].max + 1e-9) return false;
+    }
+  }
+  return true;
+}
+
+const Segment& Planner::append(const MotionCommand& cmd, long now_tick) {
+  Segment seg = plan(cmd);
+  seg.index = next_index_;
+  seg.start_tick = std::max(now_tick, end_tick());
+  if (!segments_.empty()) {
+    Segment& prev = segments_.back();
+    if (prev.continuous && now_tick <= prev.slew_end_tick() && prev.law.total_ticks() > 0 &&
+        seg.law.total_ticks() > 0) {
+      BlendPiece b;
+      b.start_tick = prev.slew_end_tick();
+      b.ticks = std::max(prev.law.decel_ticks, seg.law.accel_ticks);
+      Vec qdd;
+      prev.eval(prev.law.accel_ticks * tick_ + prev.law.slew_ticks * tick_, b.p0, b.v0, qdd);
+      seg.eval(seg.law.accel_ticks * tick_, b.p1, b.v1, qdd);
+      if (b.ticks > 0 && blend_within_limits(b)) {
+        seg.start_tick = b.start_tick + b.ticks - seg.law.accel_ticks;
+        seg.blended_in = true;
+        prev.blend_out = b;
+      }
+    }
+  }
+  ++next_index_;
+  end_q_ = seg.q1;
+  segments_.push_back(std::move(seg));
+  return segments_.back();
+}
+
+Setpoint Planner::sample(long k) const {
+  Setpoint sp;
+  sp.tick = k;
+  const int n = robot_.num_actuators();
+  sp.qd = Vec::Zero(n);
+  sp.qdd = Vec::Zero(n);
+  // The segment that owns tick k: the last whose own time has begun.
+  auto own_begin = [](const Segment& s) { return s.blended_in ? s.slew_begin_tick() : s.start_tick; };
+  auto it = std::upper_bound(segments_.begin(), segments_.end(), k,
+                             [&](long kk, const Segment& s) { return kk < own_begin(s); });
+  if (it == segments_.begin()) {
+    sp.q = segments_.empty() ? end_q_ : segments_.front().q0;
+    return sp;
+  }
+  const Segment& s = *std::prev(it);
+  const long own_end = s.blend_out.ticks > 0 ? s.slew_end_tick() : s.end_tick();
+  if (k < own_end) {
+    s.eval((k - s.start_tick) * tick_, sp.q, sp.qd, sp.qdd);
+    sp.segment = s.index;
+    return sp;
+  }
+  if (s.blend_out.ticks > 0 && k < s.blend_out.start_tick + s.blend_out.ticks) {
+    s.blend_out.eval((k - s.blend_out.start_tick) * tick_, s.blend_out.ticks * tick_, sp.q, sp.qd, sp.qdd);
+    sp.segment = s.index;
+    sp.blending = true;
+    return sp;
+  }
+  sp.q = s.q1;   // at rest after the segment, before the next one starts
+  return sp;
+}
+
+void Planner::retire_before(long k) {
+  // Keep the last segment always (it defines the rest position); a blended pair stays whole.
+  while (segments_.size() > 1) {
+    const Segment& s = segments_.front();
+    const long done = s.blend_out.ticks > 0 ? s.blend_out.start_tick + s.blend_out.ticks : s.end_tick();
+    if (done >= k) break;
+    segments_.pop_front();
+  }
+}
+
+}  // namespace ups::plan

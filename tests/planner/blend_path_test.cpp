@@ -1,0 +1,180 @@
+// Blends (§4.2 / §7.1) and Cartesian paths, on the gantry test robot.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "gantry_robot.hpp"
+#include "ups/planner.hpp"
+
+using namespace ups;
+using plan::Profile;
+
+namespace {
+constexpr double kTick = 0.032;
+
+plan::MotionCommand cmd(plan::MotionKind kind, std::vector<kin::Position> pts, plan::Modal m) {
+  plan::MotionCommand c;
+  c.kind = kind;
+  c.points = std::move(pts);
+  c.modal = m;
+  return c;
+}
+kin::Vec vec6(double x, double y, double z, double a = 0, double b = 0, double c = 0) {
+  kin::Vec v(6);
+  v << x, y, z, kin::deg2rad(a), kin::deg2rad(b), kin::deg2rad(c);
+  return v;
+}
+kin::Position act(const kin::Vec& q) { return kin::Position::actuator(q); }
+kin::Position pose(double x, double y, double z, double a = 0, double b = 0, double c = 0) {
+  kin::Pose T = kin::Pose::Identity();
+  T.linear() = kin::rxyz(kin::deg2rad(a), kin::deg2rad(b), kin::deg2rad(c));
+  T.translation() << x, y, z;
+  return kin::Position::trans(T);
+}
+}  // namespace
+
+TEST(Blend, TransitionLastsTheLongerRampAndShortensTheTotal) {
+  test::GantryRobot robot;
+  plan::Planner p(robot, robot.home());
+  plan::Modal m;
+  m.continuous = true;
+  m.acceleration = 0.5;
+  const auto& s1 = p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(60, 0, 0))}, m));
+  const int d1 = s1.law.decel_ticks;
+  m.accel_profile = m.decel_profile = Profile::Square;
+  m.acceleration = 0.2;
+  m.speed = 0.15;
+  const auto& s2 = p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(90, 0, 0))}, m));
+  const auto& first = p.segments()[0];
+  const int a2 = s2.law.accel_ticks;
+  EXPECT_EQ(first.blend_ticks(), std::max(d1, a2));
+  EXPECT_TRUE(s2.blended_in);
+  const long unblended = first.law.total_ticks() + s2.law.total_ticks();
+  EXPECT_EQ(p.end_tick(), unblended - std::min(d1, a2));
+  EXPECT_EQ(s2.slew_begin_tick(), first.slew_end_tick() + first.blend_ticks());
+}
+
+TEST(Blend, PositionAndVelocityAreContinuousAtBothEnds) {
+  test::GantryRobot robot;
+  plan::Planner p(robot, robot.home());
+  plan::Modal m;
+  m.continuous = true;
+  p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(40, 10, 0, 20))}, m));
+  p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(10, 50, 20, -10))}, m));
+  const auto& a = p.segments()[0];
+  const auto& b = p.segments()[1];
+  ASSERT_GT(a.blend_ticks(), 0);
+  kin::Vec q, qd, qdd, bq, bqd, bqdd;
+  // At the start of the transition: the first segment's end of slew.
+  a.eval(a.law.accel_ticks * kTick + a.law.slew_ticks * kTick, q, qd, qdd);
+  a.blend_out.eval(0, a.blend_ticks() * kTick, bq, bqd, bqdd);
+  EXPECT_LT((q - bq).norm(), 1e-12);
+  EXPECT_LT((qd - bqd).norm(), 1e-12);
+  // At its end: the second segment's start of slew.
+  b.eval(b.law.accel_ticks * kTick, q, qd, qdd);
+  a.blend_out.eval(a.blend_ticks() * kTick, a.blend_ticks() * kTick, bq, bqd, bqdd);
+  EXPECT_LT((q - bq).norm(), 1e-12);
+  EXPECT_LT((qd - bqd).norm(), 1e-12);
+  // Sampled: no jump anywhere.
+  auto prev = p.sample(0);
+  for (long k = 1; k <= p.end_tick(); ++k) {
+    auto sp = p.sample(k);
+    EXPECT_LT((sp.q - prev.q).cwiseAbs().maxCoeff(), 20 * kTick * 1.0001 + 1e-9) << k;
+    prev = sp;
+  }
+  EXPECT_LT((p.sample(p.end_tick()).q - vec6(10, 50, 20, -10)).norm(), 1e-12);
+}
+
+TEST(Blend, LatePlanningDegradesToPointToPoint) {
+  test::GantryRobot robot;
+  plan::Planner p(robot, robot.home());
+  plan::Modal m;
+  m.continuous = true;
+  const auto& s1 = p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(40, 0, 0))}, m));
+  const long late = s1.slew_end_tick() + 1;   // the arm is already decelerating
+  const long s1_end = s1.end_tick();
+  const auto& s2 = p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(40, 30, 0))}, m), late);
+  EXPECT_EQ(p.segments()[0].blend_ticks(), 0);
+  EXPECT_FALSE(s2.blended_in);
+  EXPECT_EQ(s2.start_tick, s1_end);
+}
+
+TEST(Blend, WithoutContinuousPathTheArmStopsBetweenSegments) {
+  test::GantryRobot robot;
+  plan::Planner p(robot, robot.home());
+  plan::Modal m;
+  p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(40, 0, 0))}, m));
+  p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(0, 0, 0))}, m));
+  const auto& a = p.segments()[0];
+  EXPECT_EQ(a.blend_ticks(), 0);
+  auto sp = p.sample(a.end_tick());
+  EXPECT_EQ(sp.qd.norm(), 0.0);
+  EXPECT_DOUBLE_EQ(sp.q[0], 40);
+}
+
+TEST(CartesianPath, LineKeepsTheTcpOnTheLine) {
+  test::GantryRobot robot;
+  plan::Planner p(robot, robot.home());
+  plan::Modal m;
+  const auto& s = p.append(cmd(plan::MotionKind::Line, {pose(30, 40, 10, 0, 0, 45)}, m));
+  ASSERT_GT(s.law.total_ticks(), 0);
+  const Eigen::Vector3d a(0, 0, 0), b(30, 40, 10);
+  for (long k = 0; k <= s.end_tick(); ++k) {
+    auto sp = p.sample(k);
+    const Eigen::Vector3d x = robot.forward(sp.q).translation();
+    const double t = (x - a).dot(b - a) / (b - a).squaredNorm();
+    EXPECT_LT((a + t * (b - a) - x).norm(), 1e-6) << k;
+  }
+  auto end = p.sample(s.end_tick());
+  EXPECT_LT((robot.forward(end.q).translation() - b).norm(), 1e-9);
+  EXPECT_NEAR(end.q[5], kin::deg2rad(45), 1e-9);
+}
+
+TEST(CartesianPath, ArcPassesThroughItsViaPoint) {
+  test::GantryRobot robot;
+  plan::Planner p(robot, robot.home());
+  plan::Modal m;
+  const auto& s = p.append(cmd(plan::MotionKind::Arc, {pose(20, 20, 0), pose(40, 0, 0)}, m));
+  const Eigen::Vector3d c(20, 0, 0);   // circle through (0,0), (20,20), (40,0): centre (20,0), r 20
+  double closest = 1e9;
+  for (long k = 0; k <= s.end_tick(); ++k) {
+    const Eigen::Vector3d x = robot.forward(p.sample(k).q).translation();
+    EXPECT_NEAR((x - c).norm(), 20, 1e-4) << k;
+    closest = std::min(closest, (x - Eigen::Vector3d(20, 20, 0)).norm());
+  }
+  EXPECT_LT(closest, 0.5);
+}
+
+TEST(CartesianPath, CollinearArcIsAnError) {
+  test::GantryRobot robot;
+  plan::Planner p(robot, robot.home());
+  EXPECT_THROW(p.append(cmd(plan::MotionKind::Arc, {pose(10, 0, 0), pose(20, 0, 0)}, {})), plan::PlanError);
+}
+
+TEST(CartesianPath, SplinePassesThroughEveryPoint) {
+  test::GantryRobot robot;
+  plan::Planner p(robot, robot.home());
+  const std::vector<Eigen::Vector3d> pts{{10, 5, 0}, {20, -5, 5}, {30, 0, 0}};
+  const auto& s = p.append(cmd(plan::MotionKind::Spline, {pose(10, 5, 0), pose(20, -5, 5), pose(30, 0, 0)}, {}));
+  for (const auto& want : pts) {
+    double best = 1e9;
+    // Finer than ticks: evaluate the segment directly.
+    for (int i = 0; i <= 20000; ++i) {
+      kin::Vec q, qd, qdd;
+      s.eval(s.law.duration() * i / 20000.0, q, qd, qdd);
+      best = std::min(best, (robot.forward(q).translation() - want).norm());
+    }
+    EXPECT_LT(best, 1e-3);
+  }
+}
+
+TEST(CartesianPath, OrientationFollowsTheTwoRotationMethod) {
+  // Approach vector turns about the common normal; the end orientation is reached exactly.
+  test::GantryRobot robot;
+  plan::Planner p(robot, robot.home());
+  const auto& s = p.append(cmd(plan::MotionKind::Line, {pose(10, 0, 0, 30, 0, 60)}, {}));
+  auto end = p.sample(s.end_tick());
+  const Eigen::Matrix3d want = kin::rxyz(kin::deg2rad(30), 0, kin::deg2rad(60));
+  EXPECT_LT((robot.forward(end.q).linear() - want).norm(), 1e-9);
+}
