@@ -259,9 +259,17 @@ std::shared_ptr<const PathTable> plan_cartesian(
   const double h = 1.0 / n;
   table->dq.resize(nodes);
   table->rate = Vec::Zero(robot.num_actuators());
+  const auto& Q = table->q;
   for (int k = 0; k <= n; ++k) {
-    const int lo = std::max(0, k - 1), hi = std::min(n, k + 1);
-    table->dq[k] = (table->q[hi] - table->q[lo]) / ((hi - lo) * h);
+    if (k >= 2 && k <= n - 2) {   // fourth-order central difference: Hermite error O(h⁴)
+      table->dq[k] = (-Q[k + 2] + 8 * Q[k + 1] - 8 * Q[k - 1] + Q[k - 2]) / (12 * h);
+    } else if (k == 0) {          // second-order one-sided at the ends
+      table->dq[k] = (-3 * Q[0] + 4 * Q[1] - Q[2]) / (2 * h);
+    } else if (k == n) {
+      table->dq[k] = (3 * Q[n] - 4 * Q[n - 1] + Q[n - 2]) / (2 * h);
+    } else {
+      table->dq[k] = (Q[k + 1] - Q[k - 1]) / (2 * h);
+    }
     table->rate = table->rate.cwiseMax(table->dq[k].cwiseAbs());
   }
   return table;

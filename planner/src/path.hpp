@@ -8,7 +8,7 @@
 // The planner turns the path into actuator space once, at plan time (the paper puts every
 // computation it can in the planning task): inverse and indirect kinematics at N nodes of the
 // path parameter s ∈ [0, 1], each seeded from the previous node and with φ1 interpolated in
-// P_z (Eq. 33); a C1 Hermite curve through the nodes (tangents by central differences) gives
+// P_z (Eq. 33); a C1 Hermite curve through the nodes (tangents by fourth-order central differences) gives
 // q(s), q'(s), q''(s); the trajectory then has q̇ = q'·ṡ, q̈ = q''·ṡ² + q'·s̈.
 // The time law of the segment treats each actuator as moving max|q_i'| over unit s, so its
 // speed never exceeds the programmed v (the curvature term q''ṡ² is not bounded by the law;

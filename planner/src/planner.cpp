@@ -157,7 +157,11 @@ Segment Planner::plan_from(const MotionCommand& cmd, const Vec& from) const {
     seg.q1 = resolve_target(cmd, from);
     check_limits(cmd.loc, seg.q1);
     Vec phi(robot_.num_joints());
-    if (robot_.direct(seg.q1, phi)) {
+    kin::KinResult r = robot_.direct(seg.q1, phi);
+    if (!r)
+      throw PlanError(cmd.loc, "the target's actuator values correspond to no configuration of the arm (" +
+                                   std::string(kin::status_name(r.status)) + (r.detail.empty() ? "" : ": " + std::string(r.detail)) + ")");
+    {
       int j = robot_.joint_out_of_limits(phi);
       if (j >= 0) {
         const auto& js = robot_.info().joints[j];

@@ -1,0 +1,106 @@
+// Golden test: the paper's Listing 1 (§7.1), planned and run by the controller with the
+// UPSarm description that ships in examples/robots/upsarm.toml (compiled in).
+//   segment 1 (acceleration 0.5, move @3 50.75, half-sine):  accel 20, slew 92, decel 50
+//   segment 2 (speed 0.15, acceleration 0.2, square, move #3 90): accel 24, slew 59, decel 24
+//   total 269 ticks; with enable continuouspath 245, the transition max(50, 24) = 50 ticks.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "ups/kinematics.hpp"
+#include "ups/planner.hpp"
+#include "ups/runtime.hpp"
+
+using namespace ups;
+
+namespace {
+
+struct Listing1 {
+  std::unique_ptr<kin::Robot> robot = kin::default_robot();
+  rt::IdealDriver driver{robot->num_actuators()};
+  rt::Controller ctl{*robot, driver};
+
+  plan::MotionCommand single(kin::Space space, int index, double value, const plan::Modal& m, int line) {
+    plan::MotionCommand c;
+    c.loc = {std::make_shared<const std::string>("listing1.ups"), line, 1};
+    c.single = plan::SingleAxis{space, index, value};
+    c.modal = m;
+    return c;
+  }
+  // Runs Listing 1; `second` is either `move #3 90` or `move @3 73.3`.
+  void run(bool continuous, bool second_in_actuator_space = false) {
+    plan::Modal m = plan::Modal::defaults(robot->info());
+    m.continuous = continuous;
+    m.acceleration = 0.5;                                                    // acceleration 0.5
+    ctl.submit(single(kin::Space::Actuator, 2, 50.75, m, 2));                // move @3 50.75
+    m.speed = 0.15;                                                          // speed 0.15
+    m.acceleration = 0.2;                                                    // acceleration 0.2
+    m.accel_profile = plan::Profile::Square;                                 // disable sinusoidalaccel
+    m.decel_profile = plan::Profile::Square;                                 // disable sinusoidaldecel
+    if (second_in_actuator_space)
+      ctl.submit(single(kin::Space::Actuator, 2, 73.3, m, 7));               // move @3 73.3
+    else
+      ctl.submit(single(kin::Space::Joint, 2, kin::deg2rad(90), m, 7));      // move #3 90
+    ctl.sync();
+  }
+};
+
+}  // namespace
+
+TEST(Listing1, PointToPointTicksAreThePapers) {
+  Listing1 l;
+  l.run(false);
+  const auto& r = l.ctl.report();
+  ASSERT_EQ(r.size(), 2u);
+  EXPECT_EQ(r[0].accel_ticks, 20);
+  EXPECT_EQ(r[0].slew_ticks, 92);
+  EXPECT_EQ(r[0].decel_ticks, 50);
+  EXPECT_EQ(r[0].blend_ticks, 0);
+  EXPECT_EQ(r[1].accel_ticks, 24);
+  EXPECT_EQ(r[1].slew_ticks, 59);
+  EXPECT_EQ(r[1].decel_ticks, 24);
+  EXPECT_EQ(r[1].start_tick, 162);
+  EXPECT_EQ(l.ctl.end_tick(), 269);
+  EXPECT_EQ(r[0].line, 2);
+  EXPECT_EQ(r[1].line, 7);
+}
+
+TEST(Listing1, ContinuousPathTakes245TicksWithA50TickTransition) {
+  Listing1 l;
+  l.run(true);
+  const auto& r = l.ctl.report();
+  ASSERT_EQ(r.size(), 2u);
+  EXPECT_EQ(r[0].blend_ticks, 50);   // max(decel 50, accel 24)
+  EXPECT_EQ(r[1].start_tick, 20 + 92 + 50 - 24);
+  EXPECT_EQ(l.ctl.end_tick(), 245);
+  // The segments themselves keep their planned phases.
+  EXPECT_EQ(r[0].accel_ticks, 20);
+  EXPECT_EQ(r[0].slew_ticks, 92);
+  EXPECT_EQ(r[1].slew_ticks, 59);
+  EXPECT_EQ(r[1].decel_ticks, 24);
+}
+
+TEST(Listing1, Joint3At90DegreesIsActuator3At73Point3Inches) {   // F6
+  Listing1 a, b;
+  a.run(false, false);
+  b.run(false, true);
+  ASSERT_EQ(a.ctl.report().size(), 2u);
+  ASSERT_EQ(b.ctl.report().size(), 2u);
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(a.ctl.report()[i].accel_ticks, b.ctl.report()[i].accel_ticks);
+    EXPECT_EQ(a.ctl.report()[i].slew_ticks, b.ctl.report()[i].slew_ticks);
+    EXPECT_EQ(a.ctl.report()[i].decel_ticks, b.ctl.report()[i].decel_ticks);
+  }
+  EXPECT_NEAR(a.ctl.here()[2], 73.3, 5e-4);
+  EXPECT_NEAR(b.ctl.here()[2], 73.3, 1e-12);
+}
+
+TEST(Listing1, StartsFromTheCalibratedHomeAndEndsOnTarget) {
+  Listing1 l;
+  kin::Vec home = l.robot->home();
+  l.run(false, true);
+  kin::Vec end = l.ctl.here();
+  for (int i = 0; i < home.size(); ++i)
+    if (i != 2) EXPECT_EQ(end[i], home[i]) << "actuator " << i + 1 << " must hold";
+  EXPECT_EQ(l.driver.measured()[2], 73.3);
+}

@@ -1,0 +1,143 @@
+// Properties of the sampled trajectory, at every trajectory tick, on the UPSarm:
+//  - positions continuous (no step larger than vmax·T_t), within the actuator limits;
+//  - velocities and accelerations within the programmed limits outside blends, and within
+//    each actuator's absolute limits everywhere;
+//  - velocities consistent with positions (analytic derivatives, not differences);
+//  - each segment ends exactly on its target.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <random>
+
+#include "ups/kinematics.hpp"
+#include "ups/planner.hpp"
+#include "ups/runtime.hpp"
+
+using namespace ups;
+
+namespace {
+
+struct Recorder {
+  std::vector<rt::Command> ticks;
+  std::vector<int> segment;
+  std::vector<bool> blending;
+};
+
+void check_trace(const kin::Robot& robot, const rt::Controller& ctl, const Recorder& rec,
+                 const std::map<int, plan::Modal>& modal, const std::string& what) {
+  const auto& acts = robot.info().actuators;
+  const double T = ctl.tick_seconds();
+  ASSERT_FALSE(rec.ticks.empty());
+  for (std::size_t k = 0; k < rec.ticks.size(); ++k) {
+    const rt::Command& c = rec.ticks[k];
+    ASSERT_EQ(c.tick, static_cast<long>(k)) << what;
+    for (int i = 0; i < robot.num_actuators(); ++i) {
+      const auto& a = acts[i];
+      ASSERT_GE(c.q[i], a.min - 1e-9) << what << " tick " << k << " actuator " << i + 1;
+      ASSERT_LE(c.q[i], a.max + 1e-9) << what << " tick " << k << " actuator " << i + 1;
+      ASSERT_LE(std::abs(c.qd[i]), a.vmax * (1 + 1e-9)) << what << " tick " << k << " actuator " << i + 1;
+      ASSERT_LE(std::abs(c.qdd[i]), std::max(a.amax, a.dmax) * (1 + 1e-9)) << what << " tick " << k << " actuator " << i + 1;
+      const int seg = rec.segment[k];
+      if (seg > 0 && !rec.blending[k]) {
+        const plan::Modal& m = modal.at(seg);
+        ASSERT_LE(std::abs(c.qd[i]), m.speed * a.vmax * (1 + 1e-9)) << what << " tick " << k << " actuator " << i + 1;
+        ASSERT_LE(std::abs(c.qdd[i]), std::max(m.acceleration * a.amax, m.deceleration * a.dmax) * (1 + 1e-9))
+            << what << " tick " << k << " actuator " << i + 1;
+      }
+      if (k > 0) {
+        const rt::Command& p = rec.ticks[k - 1];
+        ASSERT_LE(std::abs(c.q[i] - p.q[i]), a.vmax * T * (1 + 1e-9)) << what << " tick " << k;
+        // Trapezoid rule on the analytic velocity reproduces the step in position.
+        const double step = c.q[i] - p.q[i], trap = T * (c.qd[i] + p.qd[i]) / 2;
+        ASSERT_NEAR(step, trap, 2e-3 * a.vmax * T + 1e-9) << what << " tick " << k << " actuator " << i + 1;
+      }
+    }
+  }
+  const rt::Command& last = rec.ticks.back();
+  ASSERT_EQ(last.qd.norm(), 0.0) << what;
+}
+
+struct Run {
+  std::unique_ptr<kin::Robot> robot = kin::default_robot();
+  rt::IdealDriver driver{robot->num_actuators()};
+  rt::Controller ctl{*robot, driver};
+  Recorder rec;
+  std::map<int, plan::Modal> modal;
+  int next = 1;
+  Run() {
+    ctl.on_tick([this](const rt::Command& c, const kin::Vec&) {
+      rec.ticks.push_back(c);
+      auto sp = ctl.planner().sample(c.tick);
+      rec.segment.push_back(sp.segment);
+      rec.blending.push_back(sp.blending);
+    });
+  }
+  void submit(const plan::MotionCommand& c) {
+    ctl.submit(c);
+    modal[next++] = c.modal;
+  }
+};
+
+plan::MotionCommand single(kin::Space s, int i, double v, const plan::Modal& m) {
+  plan::MotionCommand c;
+  c.single = plan::SingleAxis{s, i, v};
+  c.modal = m;
+  return c;
+}
+
+}  // namespace
+
+TEST(Trace, Listing1BothWays) {
+  for (bool cp : {false, true}) {
+    Run r;
+    plan::Modal m = plan::Modal::defaults(r.robot->info());
+    m.continuous = cp;
+    m.acceleration = 0.5;
+    r.submit(single(kin::Space::Actuator, 2, 50.75, m));
+    m.speed = 0.15;
+    m.acceleration = 0.2;
+    m.accel_profile = m.decel_profile = plan::Profile::Square;
+    r.submit(single(kin::Space::Joint, 2, kin::deg2rad(90), m));
+    r.ctl.sync();
+    check_trace(*r.robot, r.ctl, r.rec, r.modal, cp ? "listing 1 continuous" : "listing 1");
+    EXPECT_EQ(r.rec.ticks.size(), cp ? 246u : 270u);   // ticks 0..total
+    EXPECT_NEAR(r.rec.ticks.back().q[2], 73.3, 5e-4);
+  }
+}
+
+TEST(Trace, RandomProgramsRespectEveryLimit) {
+  std::mt19937 rng(2026);
+  std::uniform_real_distribution<double> U(0, 1);
+  auto robot = kin::default_robot();
+  const auto& joints = robot->info().joints;
+  int checked = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    Run r;
+    for (int s = 0; s < 5; ++s) {
+      plan::Modal m = plan::Modal::defaults(r.robot->info());
+      m.speed = 0.05 + 0.95 * U(rng);
+      m.acceleration = 0.05 + 0.95 * U(rng);
+      m.deceleration = 0.05 + 0.95 * U(rng);
+      m.accel_profile = U(rng) < 0.5 ? plan::Profile::Square : plan::Profile::Sinusoidal;
+      m.decel_profile = U(rng) < 0.5 ? plan::Profile::Square : plan::Profile::Sinusoidal;
+      m.continuous = U(rng) < 0.6;
+      // A random reachable target: random joints inside the limits, through the indirect map.
+      kin::Vec phi(robot->num_joints()), q(robot->num_actuators());
+      bool ok = false;
+      for (int attempt = 0; attempt < 100 && !ok; ++attempt) {
+        for (int i = 0; i < phi.size(); ++i) phi[i] = joints[i].min + (joints[i].max - joints[i].min) * (0.05 + 0.9 * U(rng));
+        ok = robot->indirect(phi, q) && robot->actuator_out_of_limits(q) < 0;
+      }
+      ASSERT_TRUE(ok);
+      plan::MotionCommand c;
+      c.points.push_back(kin::Position::actuator(q));
+      c.modal = m;
+      r.submit(c);
+    }
+    r.ctl.sync();
+    check_trace(*r.robot, r.ctl, r.rec, r.modal, "trial " + std::to_string(trial));
+    ++checked;
+  }
+  EXPECT_EQ(checked, 40);
+}
