@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# End-to-end tests of upsrun: output formats, exit codes, error messages.
+# Usage: cli_test.sh UPSRUN SOURCE_DIR CASE
+set -u
+UPSRUN=$1; SRC=$2; CASE=$3
+T=$(mktemp -d); trap 'rm -rf "$T"' EXIT
+fail() { echo "FAIL ($CASE): $*"; exit 1; }
+expect_rc() { local want=$1; shift; "$@" >"$T/out" 2>"$T/err"; local rc=$?; [ $rc -eq "$want" ] || { cat "$T/out" "$T/err"; fail "exit $rc, expected $want: $*"; }; }
+
+case "$CASE" in
+listing1_json)
+  expect_rc 0 "$UPSRUN" --plan-json - "$SRC/examples/listing1.ups"
+  want='{"tick_ms": 32, "total_ticks": 269, "segments": [{"index": 1, "line": 5, "command": "move", "start_tick": 0, "accel_ticks": 20, "slew_ticks": 92, "decel_ticks": 50, "blend_ticks": 0}, {"index": 2, "line": 10, "command": "move", "start_tick": 162, "accel_ticks": 24, "slew_ticks": 59, "decel_ticks": 24, "blend_ticks": 0}]}'
+  [ "$(cat "$T/out")" = "$want" ] || fail "got $(cat "$T/out")" ;;
+listing1_continuous_json)
+  expect_rc 0 "$UPSRUN" --plan-json - "$SRC/examples/listing1-continuous.ups"
+  want='{"tick_ms": 32, "total_ticks": 245, "segments": [{"index": 1, "line": 4, "command": "move", "start_tick": 0, "accel_ticks": 20, "slew_ticks": 92, "decel_ticks": 50, "blend_ticks": 50}, {"index": 2, "line": 9, "command": "move", "start_tick": 138, "accel_ticks": 24, "slew_ticks": 59, "decel_ticks": 24, "blend_ticks": 0}]}'
+  [ "$(cat "$T/out")" = "$want" ] || fail "got $(cat "$T/out")" ;;
+listing1_table)
+  expect_rc 0 "$UPSRUN" "$SRC/examples/listing1.ups"
+  grep -qE '^ +1 +5 +move +0 +20 +92 +50 +0 +162$' "$T/out" || fail "segment 1 row: $(cat "$T/out")"
+  grep -qE '^ +2 +10 +move +162 +24 +59 +24 +0 +269$' "$T/out" || fail "segment 2 row: $(cat "$T/out")"
+  grep -q '^total 269 ticks' "$T/out" || fail "total: $(cat "$T/out")" ;;
+plan_json_file)
+  expect_rc 0 "$UPSRUN" --plan-json "$T/plan.json" "$SRC/examples/listing1.ups"
+  grep -q '"total_ticks": 269' "$T/plan.json" || fail "plan file: $(cat "$T/plan.json")"
+  grep -q '^total 269 ticks' "$T/out" || fail "table still printed" ;;
+trace)
+  expect_rc 0 "$UPSRUN" --trace "$T/trace.csv" "$SRC/examples/listing1.ups"
+  head -1 "$T/trace.csv" | grep -q '^tick,t,q1,q2,q3,q4,q5,q6,q7,q8,q9,q10,qd1,qd2,qd3,qd4,qd5,qd6,qd7,qd8,qd9,qd10,qdd1,qdd2,qdd3,qdd4,qdd5,qdd6,qdd7,qdd8,qdd9,qdd10' || fail "header: $(head -1 "$T/trace.csv")"
+  rows=$(($(wc -l <"$T/trace.csv") - 1))
+  [ "$rows" -eq 270 ] || fail "expected 270 rows (ticks 0..269), got $rows"
+  last=$(tail -1 "$T/trace.csv")
+  [ "$(echo "$last" | cut -d, -f1)" = 269 ] || fail "last tick: $last"
+  awk -F, -v q="$(echo "$last" | cut -d, -f5)" 'BEGIN { d = q - 73.3; if (d < 0) d = -d; exit !(d < 5e-4) }' || fail "final q3: $last"
+  [ "$(echo "$last" | cut -d, -f15)" = 0 ] || fail "final qd3 not 0: $last"
+  first=$(sed -n 2p "$T/trace.csv")
+  [ "$(echo "$first" | cut -d, -f5)" = 4.6 ] || fail "starts at home q3 = 4.6: $first" ;;
+describe)
+  expect_rc 0 "$UPSRUN" --describe-robot
+  grep -q '^{"name": "UPSarm", "tick_ms": 32, "actuators": \[{"name": "q1", "unit": "in", "min": ' "$T/out" || fail "$(cat "$T/out")"
+  grep -q '{"name": "q3", "unit": "in", "min": [0-9.]*, "max": [0-9.]*, "vmax": 57.3, "amax": 57.3, "dmax": 57.3, "home": 4.6}' "$T/out" || fail "q3: $(cat "$T/out")"
+  grep -q '"joints": \[{"name": "phi1", "unit": "in", "min": ' "$T/out" || fail "joints: $(cat "$T/out")"
+  if command -v python3 >/dev/null; then python3 -m json.tool "$T/out" >/dev/null || fail "not JSON"; fi ;;
+check)
+  expect_rc 0 "$UPSRUN" --check "$SRC/examples/listing1.ups"
+  grep -q '^total 269 ticks' "$T/out" || fail "$(cat "$T/out")" ;;
+usage)
+  expect_rc 64 "$UPSRUN" --no-such-flag "$SRC/examples/listing1.ups" ;;
+missing_script)
+  expect_rc 74 "$UPSRUN" "$T/nope.ups"
+  grep -q "nope.ups" "$T/err" || fail "$(cat "$T/err")" ;;
+compile_error)
+  printf 'speed 0.5\nspeed\nmove @3 50\n' >"$T/bad.ups"
+  expect_rc 65 "$UPSRUN" "$T/bad.ups"
+  grep -qE "^$T/bad.ups:2:[0-9]+: error: " "$T/err" || fail "$(cat "$T/err")" ;;
+limit_before_motion)
+  printf 'move @3 50\nmove @3 500\n' >"$T/limit.ups"
+  expect_rc 70 "$UPSRUN" --trace "$T/trace.csv" "$T/limit.ups"
+  grep -qE "^$T/limit.ups:2:[0-9]+: error: .*actuator 3" "$T/err" || fail "$(cat "$T/err")"
+  [ ! -s "$T/trace.csv" ] || fail "the arm moved before the error was found" ;;
+bad_robot)
+  sed 's/^vmax = 57.3/vmax = "fast"/' "$SRC/examples/robots/upsarm.toml" >"$T/robot.toml"
+  expect_rc 65 "$UPSRUN" --robot "$T/robot.toml" "$SRC/examples/listing1.ups"
+  grep -q "$T/robot.toml: actuators\[3\].vmax: expected a number, found the string \"fast\"" "$T/err" || fail "$(cat "$T/err")" ;;
+missing_robot)
+  expect_rc 74 "$UPSRUN" --robot "$T/none.toml" "$SRC/examples/listing1.ups" ;;
+robot_file_same_as_builtin)
+  expect_rc 0 "$UPSRUN" --robot "$SRC/examples/robots/upsarm.toml" --plan-json - "$SRC/examples/listing1.ups"
+  grep -q '"total_ticks": 269' "$T/out" || fail "$(cat "$T/out")" ;;
+*) fail "unknown case" ;;
+esac
+echo "ok $CASE"
