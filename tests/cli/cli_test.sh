@@ -14,7 +14,7 @@ listing1_json)
   [ "$(cat "$T/out")" = "$want" ] || fail "got $(cat "$T/out")" ;;
 listing1_continuous_json)
   expect_rc 0 "$UPSRUN" --plan-json - "$SRC/examples/listing1-continuous.ups"
-  want='{"tick_ms": 32, "total_ticks": 245, "segments": [{"index": 1, "line": 4, "command": "move", "start_tick": 0, "accel_ticks": 20, "slew_ticks": 92, "decel_ticks": 50, "blend_ticks": 50}, {"index": 2, "line": 9, "command": "move", "start_tick": 138, "accel_ticks": 24, "slew_ticks": 59, "decel_ticks": 24, "blend_ticks": 0}]}'
+  want='{"tick_ms": 32, "total_ticks": 245, "segments": [{"index": 1, "line": 5, "command": "move", "start_tick": 0, "accel_ticks": 20, "slew_ticks": 92, "decel_ticks": 50, "blend_ticks": 50}, {"index": 2, "line": 10, "command": "move", "start_tick": 138, "accel_ticks": 24, "slew_ticks": 59, "decel_ticks": 24, "blend_ticks": 0}]}'
   [ "$(cat "$T/out")" = "$want" ] || fail "got $(cat "$T/out")" ;;
 listing1_table)
   expect_rc 0 "$UPSRUN" "$SRC/examples/listing1.ups"
