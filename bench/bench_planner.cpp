@@ -1,0 +1,96 @@
+// Planner and trajectory benchmarks: planning one 10-actuator point-to-point segment (the
+// planning task's work for a `move`), and one trajectory tick (the trajectory task's work
+// every 32 ms: sample the plan, hand the set point to the driver).
+#include <benchmark/benchmark.h>
+
+#include "ups/kinematics.hpp"
+#include "ups/planner.hpp"
+#include "ups/runtime.hpp"
+
+using namespace ups;
+
+namespace {
+
+plan::MotionCommand move_all(const kin::Robot& r, double f) {
+  kin::Vec q(r.num_actuators());
+  for (int i = 0; i < q.size(); ++i) {
+    const auto& a = r.info().actuators[i];
+    q[i] = a.home + f * (a.max - a.home) * 0.5;
+  }
+  plan::MotionCommand c;
+  c.points.push_back(kin::Position::actuator(q));
+  c.modal = plan::Modal::defaults(r.info());
+  return c;
+}
+
+void BM_PlanPointToPoint10(benchmark::State& st) {
+  auto robot = kin::default_robot();
+  plan::Planner p(*robot, robot->home());
+  auto cmd = move_all(*robot, 0.7);
+  for (auto _ : st) {
+    plan::Segment s = p.plan(cmd);
+    benchmark::DoNotOptimize(s);
+  }
+}
+BENCHMARK(BM_PlanPointToPoint10);
+
+void BM_PlanBlendedPair(benchmark::State& st) {
+  auto robot = kin::default_robot();
+  auto a = move_all(*robot, 0.7), b = move_all(*robot, 0.2);
+  a.modal.continuous = b.modal.continuous = true;
+  for (auto _ : st) {
+    plan::Planner p(*robot, robot->home());
+    p.append(a);
+    p.append(b);
+    benchmark::DoNotOptimize(p.end_tick());
+  }
+}
+BENCHMARK(BM_PlanBlendedPair);
+
+void BM_TrajectoryTick(benchmark::State& st) {
+  auto robot = kin::default_robot();
+  plan::Planner p(*robot, robot->home());
+  auto a = move_all(*robot, 0.7), b = move_all(*robot, 0.2);
+  a.modal.continuous = true;
+  p.append(a);
+  p.append(b);
+  const long n = p.end_tick();
+  rt::IdealDriver d(robot->num_actuators());
+  long k = 0;
+  for (auto _ : st) {
+    plan::Setpoint sp = p.sample(k);
+    d.send({k, sp.q, sp.qd, sp.qdd, kin::Vec::Zero(robot->num_actuators())});
+    benchmark::DoNotOptimize(d);
+    if (++k > n) k = 0;
+  }
+}
+BENCHMARK(BM_TrajectoryTick);
+
+void BM_ControllerListing1(benchmark::State& st) {
+  // The whole of Listing 1 in virtual time: plan both segments, run 270 trajectory ticks.
+  auto robot = kin::default_robot();
+  for (auto _ : st) {
+    rt::IdealDriver d(robot->num_actuators());
+    rt::Controller c(*robot, d);
+    plan::Modal m = plan::Modal::defaults(robot->info());
+    m.acceleration = 0.5;
+    plan::MotionCommand c1;
+    c1.single = plan::SingleAxis{kin::Space::Actuator, 2, 50.75};
+    c1.modal = m;
+    c.submit(c1);
+    m.speed = 0.15;
+    m.acceleration = 0.2;
+    m.accel_profile = m.decel_profile = plan::Profile::Square;
+    plan::MotionCommand c2;
+    c2.single = plan::SingleAxis{kin::Space::Joint, 2, kin::deg2rad(90)};
+    c2.modal = m;
+    c.submit(c2);
+    c.sync();
+    benchmark::DoNotOptimize(c.now());
+  }
+}
+BENCHMARK(BM_ControllerListing1);
+
+}  // namespace
+
+BENCHMARK_MAIN();
