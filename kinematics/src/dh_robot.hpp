@@ -1,0 +1,34 @@
+// Internal: the generic modified-D-H robot ([kinematics] type = "dh"). See dh_robot.cpp.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "chain.hpp"
+#include "models.hpp"
+#include "numeric_ik.hpp"
+
+namespace ups::kin::detail {
+
+class DhRobot final : public Robot {
+ public:
+  DhRobot(RobotInfo info, std::vector<DhLink> links, std::vector<double> scale, std::vector<double> offset,
+          IkSettings ik);
+  ~DhRobot() override;
+
+  KinResult direct(const Vec& q, Vec& phi, const Vec* seed = nullptr) const override;
+  KinResult indirect(const Vec& phi, Vec& q) const override;
+  Pose forward(const Vec& phi) const override;
+  KinResult inverse(const Pose& T, const InverseOptions& opt, Vec& phi) const override;
+  void jacobian(const Vec& phi, Jacobian& J) const override;
+
+  const std::vector<DhLink>& links() const { return links_; }
+  NumericIk& ik() const { return *ik_; }
+
+ private:
+  std::vector<DhLink> links_;
+  std::vector<double> scale_, offset_;
+  std::unique_ptr<NumericIk> ik_;
+};
+
+}  // namespace ups::kin::detail

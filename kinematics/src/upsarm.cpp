@@ -1,0 +1,560 @@
+// The UPSarm of H. H. Cheng's paper: actuator space q, effective joint space φ (the serial
+// chain of Table 1) and Cartesian space T, with the four maps between them.
+//
+// DIRECT (q → φ), §3.1
+//   φ_i = q_i for i = 4..8                                                        (Eq. 2)
+//   Shoulder, two parallel slides l1 apart (Fig. 3):
+//     φ1 = q2                                                                     (Eq. 3)
+//     φ2 = atan((q1 − q2) / l1)                                                   (Eq. 4)
+//   Joint 3, a planar slider-crank (Fig. 4): the screw length q3 = |P − F| between the
+//   pivot F (fixed in the 3b frame) and the pin P (on body 3, P0 at φ3 = 0):
+//     φ3 = β − β0                                                                 (Eq. 5)
+//     β  = acos((|F|² + |P0|² − q3²) / (2 |F| |P0|))                              (Eq. 6)
+//     β0 = ∠F O3 P0, here atan2(y_p0, x_p0) − atan2(y_f, x_f)                     (Eq. 7)
+//   (Eq. 7 is printed with absolute values, i.e. for F and P0 in the fourth quadrant;
+//   atan2 of the signed coordinates is the same angle there and right everywhere.)
+//   The stroke is |F| − |P0| < q3 < |F| + |P0|; outside it the map fails (Unreachable).
+//   Wrist (Fig. 5): q8 = φ8 rolls the ball joint; q9, q10 are the lengths of the links
+//   R1–R6 and L1–L6 (Eqs. 15–16). With u = (T_8^8b Rx(90°))ᵀ R1 (a function of φ8 only)
+//   and w(φ10) = Rx(90°) Rz(φ10) R6, Eq. 15 squared is uᵀ Rz(φ9) w(φ10) = K with
+//   K = (|R1|² + |R6|² − q9²)/2, which expands to Eq. 17
+//     A1 s9 + A2 c9 + A3 s10 + A4 c10 + A5 c9c10 + A6 c9s10 + A7 s9c10 + A8 s9s10 = A9
+//     A1 = u_x R6_z, A2 = −u_y R6_z, A3 = u_z R6_x, A4 = u_z R6_y, A5 = u_x R6_x,
+//     A6 = −u_x R6_y, A7 = u_y R6_x, A8 = −u_y R6_y, A9 = K
+//   (the paper prints A7 twice; the last term is A8), and Eq. 18 likewise with L1, L6.
+//   With x = tan(φ9/2), y = tan(φ10/2) (Eq. 19) and both sides times (1+x²)(1+y²) these are
+//   the biquadratics of Eqs. 20–21, coefficients of x²y², x²y, xy², x², y², xy, x, y, 1:
+//     −A2−A4+A5−A9, 2A3−2A6, 2A1−2A7, −A2+A4−A5−A9, A2−A4−A5−A9, 4A8, 2A1+2A7,
+//     2A3+2A6, A2+A4+A5−A9.
+//   They are solved by Newton-Raphson (damped by halving when the residual grows), seeded
+//   from the previous set point's φ9, φ10 when the caller has them, else from a 3-D look-up
+//   table over (q8, q9, q10) (§3.1). The table is built once, on first use, by continuation:
+//   for every q8 node, a breadth-first walk over the (q9, q10) grid solves each node from
+//   its already-solved neighbour, so every entry is on the branch that contains the
+//   joint-limit box; entries whose solution leaves the box by more than 10° stay empty.
+//   Seeds are interpolated trilinearly from the 8 corners of the cell (nearest filled
+//   node if a corner is empty). Iterations are reported; no convergence, a singular
+//   Jacobian or a root outside the box are errors, never returned as values.
+//
+// INDIRECT (φ → q), §3.4
+//   q1 = l1 tan φ2 + q2, q2 = φ1                                               (Eqs. 43–44)
+//   q3 = |P − F|, P = Rz(φ3) P0                                                (Eqs. 45–46)
+//   q9, q10 from Eqs. 12–16 in closed form:
+//     P_8b,R6 = T_8^8b T_9^8 T_10^9 P_10,R6, T_8^8b = Rz(φ8 − 90°)             (Eqs. 12, 14)
+//
+// FORWARD (φ → T), §3.2: T = T_b^w · Π T_{i-1}^i(φ_i) · T_t^10                (Eq. 22)
+//   with the modified D-H rows of Table 1 (chain.hpp); T_b^w and T_t^10 come from the
+//   description's [base] and [tool] (Eqs. 23–24 would give the paper's world frame, but the
+//   paper's example poses are in the base frame, PAPER-NOTES).
+//
+// INVERSE (T → φ), §3.3, closed form under the paper's redundancy rules:
+//   T_10^b = (T_b^w)⁻¹ T (T_t^10)⁻¹; P = its translation, the wrist centre     (Eq. 25–26)
+//   φ7 = 0 (front-loading) or π (top-loading).
+//   φ1 = clamp(P_z, φ1min, φ1max), joint 2 locked (φ2 = 0) unless P_z is outside
+//   φ1's limits                                                             (Eqs. 31–32)
+//   or, along a trajectory, φ1 linear in P_z between the segment's ends      (Eq. 33)
+//   φ2 from Eq. 30: P_x s2 + (P_z − φ1) c2 = a7 s7 (= 0 for φ7 ∈ {0, π})      (Eq. 34)
+//     solved as φ2 = atan2(−h, P_x) + asin(a7 s7 / √(P_x² + h²)), h = P_z − φ1.
+//   φ3 from Eq. 28, k c3 + P_y s3 = a7 c7, k = P_x c2 − P_z s2 − a2 + φ1 s2   (Eq. 35)
+//     φ3 = atan2(P_y, k) + acos(a7 c7 / √(k² + P_y²)) — the branch with S > 0.
+//   S = √(k² + P_y² − a7² c7²) − d8                                          (Eq. 36)
+//   φ_i = S φ_i,max / (φ4,max + φ5,max + φ6,max), i = 4, 5, 6                 (Eq. 37)
+//   R_10^7 = (R_7^b)ᵀ R_10^b                                                   (Eq. 38)
+//   and, from Table 1 (Eq. 39 is misprinted, PAPER-NOTES):
+//     R_10^7 = [[c8c9c10+s8s10, −c8c9s10+s8c10, c8s9],
+//               [s8c9c10−c8s10, −s8c9s10−c8c10, s8s9],
+//               [s9c10,          −s9s10,         −c9 ]]
+//   φ9 = atan2(√(r31² + r32²), −r33) ∈ (0, π),  φ8 = atan2(r23, r13),  φ10 = atan2(−r32, r31)
+//   (Eqs. 40–42 in atan2 form). s9 → 0 is the wrist singularity: reported, never solved.
+//   The result is checked against the joint limits (OutOfLimits) and, when a seed is
+//   given, against the seed's configuration (loading mode of φ7, sign of φ9).
+//
+// JACOBIAN: geometric, of the TCP over the effective joints (chain.hpp).
+#include "upsarm.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace ups::kin::detail {
+
+namespace {
+
+constexpr double kHalfPi = kPi / 2;
+
+bool finite(const Vec& v) { return v.allFinite(); }
+
+// Rx(90°) v = (x, −z, y); its transpose (x, z, −y).
+inline Eigen::Vector3d rx90(const Eigen::Vector3d& v) { return {v.x(), -v.z(), v.y()}; }
+inline Eigen::Vector3d rx90t(const Eigen::Vector3d& v) { return {v.x(), v.z(), -v.y()}; }
+inline Eigen::Vector3d rz(double c, double s, const Eigen::Vector3d& v) {
+  return {c * v.x() - s * v.y(), s * v.x() + c * v.y(), v.z()};
+}
+
+// Eq. 17's coefficients → Eq. 20's.
+void to_poly(const double A[9], double* p) {
+  p[0] = -A[1] - A[3] + A[4] - A[8];
+  p[1] = 2 * A[2] - 2 * A[5];
+  p[2] = 2 * A[0] - 2 * A[6];
+  p[3] = -A[1] + A[3] - A[4] - A[8];
+  p[4] = A[1] - A[3] - A[4] - A[8];
+  p[5] = 4 * A[7];
+  p[6] = 2 * A[0] + 2 * A[6];
+  p[7] = 2 * A[2] + 2 * A[5];
+  p[8] = A[1] + A[3] + A[4] - A[8];
+}
+
+// Value and partial derivatives of a biquadratic of Eq. 20.
+inline void poly_eval(const double* p, double x, double y, double& f, double& fx, double& fy) {
+  double x2 = x * x, y2 = y * y;
+  f = p[0] * x2 * y2 + p[1] * x2 * y + p[2] * x * y2 + p[3] * x2 + p[4] * y2 + p[5] * x * y + p[6] * x + p[7] * y + p[8];
+  fx = 2 * p[0] * x * y2 + 2 * p[1] * x * y + p[2] * y2 + 2 * p[3] * x + p[5] * y + p[6];
+  fy = 2 * p[0] * x2 * y + p[1] * x2 + 2 * p[2] * x * y + 2 * p[4] * y + p[5] * x + p[7];
+}
+
+}  // namespace
+
+UpsArm::UpsArm(RobotInfo info, const UpsArmGeometry& g) : Robot(std::move(info)), g_(g) {
+  const double D90 = kHalfPi;
+  // Table 1: (α_{i-1}, a_{i-1}, d_i, θ_i), prismatic joints 1, 4, 5, 6.
+  links_[0] = {0, 0, 0, 0, true};
+  links_[1] = {-D90, 0, 0, 0, false};
+  links_[2] = {D90, g.a2, 0, 0, false};
+  links_[3] = {D90, 0, 0, 0, true};
+  links_[4] = {0, 0, 0, 0, true};
+  links_[5] = {0, 0, 0, 0, true};
+  links_[6] = {0, 0, 0, 0, false};
+  links_[7] = {0, g.a7, g.d8, 0, false};
+  links_[8] = {D90, 0, 0, 0, false};
+  links_[9] = {D90, 0, 0, 0, false};
+  for (auto& L : links_) L.prepare();
+  f_len_ = g.f.norm();
+  p_len_ = g.p0.norm();
+  beta0_ = std::atan2(g.p0.y(), g.p0.x()) - std::atan2(g.f.y(), g.f.x());
+  while (beta0_ <= -kPi) beta0_ += 2 * kPi;
+  while (beta0_ > kPi) beta0_ -= 2 * kPi;
+  r1sq_ = g.r1.squaredNorm();
+  l1sq_ = g.l1w.squaredNorm();
+  r6sq_ = g.r6.squaredNorm();
+  l6sq_ = g.l6.squaredNorm();
+  sum_tele_max_ = info_.joints[3].max + info_.joints[4].max + info_.joints[5].max;
+  for (int k = 0; k < 3; ++k) lut_n_[k] = std::max(2, g.lut[k]);
+  const ActuatorSpec* a[3] = {&info_.actuators[7], &info_.actuators[8], &info_.actuators[9]};
+  for (int k = 0; k < 3; ++k) {
+    lut_lo_[k] = a[k]->min;
+    lut_step_[k] = (a[k]->max - a[k]->min) / (lut_n_[k] - 1);
+  }
+}
+
+// ---- shoulder and slider-crank -----------------------------------------------------------
+
+KinResult UpsArm::slider_crank_direct(double q3, double& phi3) const {
+  double c = (f_len_ * f_len_ + p_len_ * p_len_ - q3 * q3) / (2 * f_len_ * p_len_);
+  if (!(c >= -1.0 && c <= 1.0)) return {KinStatus::Unreachable, 0, 2, "q3 is outside the slider-crank's stroke"};
+  phi3 = std::acos(c) - beta0_;  // Eqs. 5–6
+  return {};
+}
+
+KinResult UpsArm::slider_crank_indirect(double phi3, double& q3) const {
+  double beta = beta0_ + phi3;
+  if (!(beta >= 0.0 && beta <= kPi))
+    return {KinStatus::Unreachable, 0, 2, "phi3 is outside the slider-crank's range"};
+  double c = std::cos(phi3), s = std::sin(phi3);
+  Eigen::Vector2d P(c * g_.p0.x() - s * g_.p0.y(), s * g_.p0.x() + c * g_.p0.y());  // Eq. 46
+  q3 = (P - g_.f).norm();                                                            // Eq. 45
+  return {};
+}
+
+// ---- wrist --------------------------------------------------------------------------------
+
+void UpsArm::wrist_indirect(double phi8, double phi9, double phi10, double& q9, double& q10) const {
+  // T_8^8b = Rz(φ8 − 90°): cos = sin φ8, sin = −cos φ8 (Eq. 14).
+  double c8 = std::sin(phi8), s8 = -std::cos(phi8);
+  double c9 = std::cos(phi9), s9 = std::sin(phi9), c10 = std::cos(phi10), s10 = std::sin(phi10);
+  auto place = [&](const Eigen::Vector3d& p) {  // Eqs. 12–13
+    return rz(c8, s8, rx90(rz(c9, s9, rx90(rz(c10, s10, p)))));
+  };
+  q9 = (g_.r1 - place(g_.r6)).norm();    // Eq. 15
+  q10 = (g_.l1w - place(g_.l6)).norm();  // Eq. 16
+}
+
+WristPolys UpsArm::wrist_polys(double q8, double q9, double q10) const {
+  double c8 = std::sin(q8), s8 = -std::cos(q8);  // φ8 = q8, T_8^8b = Rz(φ8 − 90°)
+  WristPolys P;
+  auto one = [&](const Eigen::Vector3d& h1, double h1sq, const Eigen::Vector3d& h6, double h6sq, double len,
+                 double* out) {
+    Eigen::Vector3d u = rx90t(rz(c8, -s8, h1));  // (Rz(φ8') Rx(90))ᵀ h1
+    double A[9] = {u.x() * h6.z(),  -u.y() * h6.z(), u.z() * h6.x(), u.z() * h6.y(), u.x() * h6.x(),
+                   -u.x() * h6.y(), u.y() * h6.x(),  -u.y() * h6.y(), 0.5 * (h1sq + h6sq - len * len)};
+    to_poly(A, out);
+  };
+  one(g_.r1, r1sq_, g_.r6, r6sq_, q9, P.a);
+  one(g_.l1w, l1sq_, g_.l6, l6sq_, q10, P.b);
+  return P;
+}
+
+KinResult UpsArm::wrist_newton(const WristPolys& P, double& phi9, double& phi10, int max_iter) const {
+  // Newton in x = tan(φ9/2), y = tan(φ10/2) (Eqs. 19–21).
+  if (!(std::abs(phi9) < kPi * 0.999 && std::abs(phi10) < kPi * 0.999))
+    return {KinStatus::InvalidInput, 0, -1, "wrist seed at +-180 degrees"};
+  double x = std::tan(phi9 / 2), y = std::tan(phi10 / 2);
+  double scale = 0;
+  for (int k = 0; k < 9; ++k) scale = std::max({scale, std::abs(P.a[k]), std::abs(P.b[k])});
+  const double tol = 1e-13 * scale;
+  double f, fx, fy, g, gx, gy;
+  poly_eval(P.a, x, y, f, fx, fy);
+  poly_eval(P.b, x, y, g, gx, gy);
+  double norm = std::hypot(f, g);
+  for (int it = 0; it <= max_iter; ++it) {
+    if (norm <= tol) {
+      phi9 = 2 * std::atan(x);
+      phi10 = 2 * std::atan(y);
+      return {KinStatus::Ok, it, -1, {}};
+    }
+    if (it == max_iter) break;
+    double det = fx * gy - fy * gx;
+    double jscale = std::abs(fx * gy) + std::abs(fy * gx);
+    if (!(std::abs(det) > 1e-12 * jscale) || jscale == 0)
+      return {KinStatus::Singular, it, 8, "wrist Jacobian is singular"};
+    double dx = (f * gy - g * fy) / det, dy = (g * fx - f * gx) / det;
+    // Damping: halve the step while the residual grows (at most 20 halvings).
+    double t = 1.0;
+    for (int h = 0; h < 20; ++h) {
+      double xn = x - t * dx, yn = y - t * dy;
+      double fn, fxn, fyn, gn, gxn, gyn;
+      poly_eval(P.a, xn, yn, fn, fxn, fyn);
+      poly_eval(P.b, xn, yn, gn, gxn, gyn);
+      double nn = std::hypot(fn, gn);
+      if (nn < norm || h == 19) {
+        x = xn, y = yn, f = fn, fx = fxn, fy = fyn, g = gn, gx = gxn, gy = gyn, norm = nn;
+        break;
+      }
+      t *= 0.5;
+    }
+  }
+  return {KinStatus::NoConvergence, max_iter, 8, "wrist direct kinematics did not converge"};
+}
+
+void UpsArm::build_lut() const {
+  std::call_once(lut_once_, [this] {
+    const int n8 = lut_n_[0], n9 = lut_n_[1], n10 = lut_n_[2];
+    lut_.assign(static_cast<std::size_t>(n8) * n9 * n10 * 2, std::numeric_limits<float>::quiet_NaN());
+    const double margin = deg2rad(10);
+    const JointSpec &j9 = info_.joints[8], &j10 = info_.joints[9];
+    auto inside = [&](double p9, double p10) {
+      return p9 > j9.min - margin && p9 < j9.max + margin && p10 > j10.min - margin && p10 < j10.max + margin;
+    };
+    std::vector<int> queue;
+    std::vector<double> sol(static_cast<std::size_t>(n9) * n10 * 2);
+    std::vector<char> seen(static_cast<std::size_t>(n9) * n10);
+    for (int i8 = 0; i8 < n8; ++i8) {
+      double q8 = lut_lo_[0] + i8 * lut_step_[0];
+      std::fill(seen.begin(), seen.end(), 0);
+      queue.clear();
+      // Start at the node nearest the centre of the joint box, solved from the centre.
+      double c9 = 0.5 * (j9.min + j9.max), c10 = 0.5 * (j10.min + j10.max), q9c, q10c;
+      wrist_indirect(q8, c9, c10, q9c, q10c);
+      int s9 = std::clamp(static_cast<int>(std::lround((q9c - lut_lo_[1]) / lut_step_[1])), 0, n9 - 1);
+      int s10 = std::clamp(static_cast<int>(std::lround((q10c - lut_lo_[2]) / lut_step_[2])), 0, n10 - 1);
+      double p9 = c9, p10 = c10;
+      WristPolys P = wrist_polys(q8, lut_lo_[1] + s9 * lut_step_[1], lut_lo_[2] + s10 * lut_step_[2]);
+      if (!wrist_newton(P, p9, p10, 60) || !inside(p9, p10)) continue;
+      int start = s9 * n10 + s10;
+      seen[start] = 1;
+      sol[2 * start] = p9;
+      sol[2 * start + 1] = p10;
+      queue.push_back(start);
+      for (std::size_t head = 0; head < queue.size(); ++head) {
+        int node = queue[head];
+        int i9 = node / n10, i10 = node % n10;
+        float* cell = &lut_[((static_cast<std::size_t>(i8) * n9 + i9) * n10 + i10) * 2];
+        cell[0] = static_cast<float>(sol[2 * node]);
+        cell[1] = static_cast<float>(sol[2 * node + 1]);
+        const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
+        for (int k = 0; k < 4; ++k) {
+          int a = i9 + di[k], b = i10 + dj[k];
+          if (a < 0 || a >= n9 || b < 0 || b >= n10) continue;
+          int nb = a * n10 + b;
+          if (seen[nb]) continue;
+          double x9 = sol[2 * node], x10 = sol[2 * node + 1];
+          WristPolys Pn = wrist_polys(q8, lut_lo_[1] + a * lut_step_[1], lut_lo_[2] + b * lut_step_[2]);
+          if (!wrist_newton(Pn, x9, x10, 40) || !inside(x9, x10)) continue;
+          // Continuation: a small step of q must give a small step of φ (same branch).
+          if (std::abs(x9 - sol[2 * node]) > 0.5 || std::abs(x10 - sol[2 * node + 1]) > 0.5) continue;
+          seen[nb] = 1;
+          sol[2 * nb] = x9;
+          sol[2 * nb + 1] = x10;
+          queue.push_back(nb);
+        }
+      }
+    }
+  });
+}
+
+void UpsArm::wrist_seed(double q8, double q9, double q10, double& phi9, double& phi10) const {
+  build_lut();
+  const double q[3] = {q8, q9, q10};
+  int i0[3];
+  double t[3];
+  for (int k = 0; k < 3; ++k) {
+    double u = (q[k] - lut_lo_[k]) / lut_step_[k];
+    u = std::clamp(u, 0.0, static_cast<double>(lut_n_[k] - 1));
+    int i = std::min(static_cast<int>(u), lut_n_[k] - 2);
+    i0[k] = i;
+    t[k] = u - i;
+  }
+  auto at = [&](int a, int b, int c) -> const float* {
+    return &lut_[((static_cast<std::size_t>(a) * lut_n_[1] + b) * lut_n_[2] + c) * 2];
+  };
+  double s9 = 0, s10 = 0, wsum = 0, best = 1e9;
+  const float* nearest = nullptr;
+  bool all = true;
+  for (int c = 0; c < 8; ++c) {
+    int a = i0[0] + (c & 1), b = i0[1] + ((c >> 1) & 1), d = i0[2] + ((c >> 2) & 1);
+    double w = ((c & 1) ? t[0] : 1 - t[0]) * (((c >> 1) & 1) ? t[1] : 1 - t[1]) * (((c >> 2) & 1) ? t[2] : 1 - t[2]);
+    const float* e = at(a, b, d);
+    if (std::isnan(e[0])) {
+      all = false;
+      continue;
+    }
+    s9 += w * e[0];
+    s10 += w * e[1];
+    wsum += w;
+    double dist = 1 - w;
+    if (dist < best) best = dist, nearest = e;
+  }
+  if (all && wsum > 0) {
+    phi9 = s9 / wsum;
+    phi10 = s10 / wsum;
+    return;
+  }
+  if (nearest) {
+    phi9 = nearest[0];
+    phi10 = nearest[1];
+    return;
+  }
+  // No filled corner: the nearest filled node in the q8 slice, else the joint box centre.
+  int a = std::clamp(static_cast<int>(std::lround((q8 - lut_lo_[0]) / lut_step_[0])), 0, lut_n_[0] - 1);
+  double bd = 1e300;
+  for (int b = 0; b < lut_n_[1]; ++b)
+    for (int d = 0; d < lut_n_[2]; ++d) {
+      const float* e = at(a, b, d);
+      if (std::isnan(e[0])) continue;
+      double db = (lut_lo_[1] + b * lut_step_[1] - q9), dd = (lut_lo_[2] + d * lut_step_[2] - q10);
+      double dist = db * db + dd * dd;
+      if (dist < bd) bd = dist, nearest = e;
+    }
+  if (nearest) {
+    phi9 = nearest[0];
+    phi10 = nearest[1];
+  } else {
+    phi9 = 0.5 * (info_.joints[8].min + info_.joints[8].max);
+    phi10 = 0.5 * (info_.joints[9].min + info_.joints[9].max);
+  }
+}
+
+KinResult UpsArm::wrist_direct(double q8, double q9, double q10, const double* seed9, const double* seed10,
+                               double& phi9, double& phi10) const {
+  WristPolys P = wrist_polys(q8, q9, q10);
+  double p9, p10;
+  KinResult r;
+  bool warm = seed9 && seed10 && std::isfinite(*seed9) && std::isfinite(*seed10);
+  if (warm) {
+    p9 = *seed9, p10 = *seed10;
+    r = wrist_newton(P, p9, p10);
+  }
+  if (!warm || !r) {  // cold start, or a warm start that failed: the table
+    int used = r.iterations;
+    wrist_seed(q8, q9, q10, p9, p10);
+    r = wrist_newton(P, p9, p10);
+    r.iterations += used;
+    if (!r) return r;
+  }
+  // The root must lie on the working branch: inside the joint box, with a small margin.
+  const double margin = deg2rad(10);
+  const JointSpec &j9 = info_.joints[8], &j10 = info_.joints[9];
+  if (!(p9 > j9.min - margin && p9 < j9.max + margin && p10 > j10.min - margin && p10 < j10.max + margin))
+    return {KinStatus::OutOfLimits, r.iterations, p9 > j9.min - margin && p9 < j9.max + margin ? 9 : 8,
+            "wrist solution is outside the joint limits"};
+  phi9 = p9;
+  phi10 = p10;
+  return r;
+}
+
+// ---- the four maps ------------------------------------------------------------------------
+
+KinResult UpsArm::direct(const Vec& q, Vec& phi, const Vec* seed) const {
+  if (q.size() != 10) return {KinStatus::InvalidInput, 0, -1, "expected 10 actuator values"};
+  if (!finite(q)) return {KinStatus::InvalidInput, 0, -1, "actuator value is not finite"};
+  phi.resize(10);
+  phi[0] = q[1];                             // Eq. 3
+  phi[1] = std::atan((q[0] - q[1]) / g_.l1);  // Eq. 4
+  KinResult r = slider_crank_direct(q[2], phi[2]);
+  if (!r) return r;
+  for (int i = 3; i < 8; ++i) phi[i] = q[i];  // Eq. 2
+  const double* s9 = nullptr;
+  const double* s10 = nullptr;
+  if (seed && seed->size() == 10) s9 = &(*seed)[8], s10 = &(*seed)[9];
+  return wrist_direct(q[7], q[8], q[9], s9, s10, phi[8], phi[9]);
+}
+
+KinResult UpsArm::indirect(const Vec& phi, Vec& q) const {
+  if (phi.size() != 10) return {KinStatus::InvalidInput, 0, -1, "expected 10 joint values"};
+  if (!finite(phi)) return {KinStatus::InvalidInput, 0, -1, "joint value is not finite"};
+  if (!(std::abs(phi[1]) < kHalfPi)) return {KinStatus::Unreachable, 0, 1, "phi2 must lie within +-90 degrees"};
+  q.resize(10);
+  q[1] = phi[0];                             // Eq. 44
+  q[0] = g_.l1 * std::tan(phi[1]) + q[1];    // Eq. 43
+  KinResult r = slider_crank_indirect(phi[2], q[2]);
+  if (!r) return r;
+  for (int i = 3; i < 8; ++i) q[i] = phi[i];
+  wrist_indirect(phi[7], phi[8], phi[9], q[8], q[9]);
+  return {};
+}
+
+Pose UpsArm::forward(const Vec& phi) const {
+  return chain_forward(links_.data(), 10, phi, info_.base, info_.tool);
+}
+
+void UpsArm::jacobian(const Vec& phi, Jacobian& J) const {
+  chain_jacobian(links_.data(), 10, phi, info_.base, info_.tool, J);
+}
+
+KinResult UpsArm::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) const {
+  if (!T.matrix().allFinite()) return {KinStatus::InvalidInput, 0, -1, "pose is not finite"};
+  const JointSpec* J = info_.joints.data();
+  Pose Tb = info_.base.inverse(Eigen::Isometry) * T * info_.tool.inverse(Eigen::Isometry);  // Eq. 25
+  const Eigen::Vector3d P = Tb.translation();
+  Vec out(10);
+  const double phi7 = opt.loading == LoadingMode::Front ? 0.0 : kPi;
+  const double c7 = opt.loading == LoadingMode::Front ? 1.0 : -1.0, s7 = 0.0;
+  out[6] = phi7;
+
+  // Joints 1 and 2 (Eqs. 31–34).
+  double phi1;
+  if (opt.path) {
+    const auto& c = *opt.path;
+    double dz = c.pz_end - c.pz_begin;
+    phi1 = std::abs(dz) > 1e-12 ? c.phi1_begin + (c.phi1_end - c.phi1_begin) / dz * (P.z() - c.pz_begin)  // Eq. 33
+                                : c.phi1_begin;
+  } else {
+    phi1 = std::clamp(P.z(), J[0].min, J[0].max);  // Eq. 31
+  }
+  double h = P.z() - phi1;
+  double rho2 = std::hypot(P.x(), h);
+  double phi2;
+  if (std::abs(h) < 1e-12 && s7 == 0.0) {
+    phi2 = 0.0;  // joint 2 locked (Eq. 32)
+  } else {
+    if (!(rho2 > 1e-9)) return {KinStatus::Singular, 0, 1, "wrist centre on the joint 2 axis"};
+    double sa = std::clamp(g_.a7 * s7 / rho2, -1.0, 1.0);
+    phi2 = std::atan2(-h, P.x()) + std::asin(sa);  // Eq. 34
+    if (phi2 > kHalfPi) phi2 -= kPi;
+    if (phi2 < -kHalfPi) phi2 += kPi;
+  }
+  out[0] = phi1;
+  out[1] = phi2;
+
+  // Joint 3 and the telescope (Eqs. 35–37).
+  double c2 = std::cos(phi2), s2 = std::sin(phi2);
+  double k = P.x() * c2 - P.z() * s2 - g_.a2 + phi1 * s2;
+  double rho = std::hypot(k, P.y());
+  double ax = g_.a7 * c7;
+  if (!(rho > std::abs(ax) + 1e-12)) return {KinStatus::Unreachable, 0, 2, "wrist centre too close to the joint 3 axis"};
+  double phi3 = std::atan2(P.y(), k) + std::acos(ax / rho);
+  while (phi3 > kPi) phi3 -= 2 * kPi;
+  while (phi3 <= -kPi) phi3 += 2 * kPi;
+  out[2] = phi3;
+  double S = std::sqrt(rho * rho - ax * ax) - g_.d8;  // Eq. 36
+  if (S < -1e-9 || S > sum_tele_max_ + 1e-9)
+    return {KinStatus::OutOfLimits, 0, S < 0 ? 3 : 5, "telescope cannot reach the wrist centre"};
+  for (int i = 3; i < 6; ++i) out[i] = S * J[i].max / sum_tele_max_;  // Eq. 37
+
+  // The wrist (Eqs. 38–42, R_10^7 derived from Table 1).
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  for (int i = 0; i < 7; ++i) apply_link(links_[i], out[i], R, p);
+  Eigen::Matrix3d R107 = R.transpose() * Tb.linear();
+  double r13 = R107(0, 2), r23 = R107(1, 2), r31 = R107(2, 0), r32 = R107(2, 1), r33 = R107(2, 2);
+  double s9 = std::hypot(r31, r32);
+  if (s9 < 1e-6) return {KinStatus::Singular, 0, 8, "wrist singularity (phi9 = 0)"};
+  out[8] = std::atan2(s9, -r33);
+  out[7] = std::atan2(r23, r13);
+  out[9] = std::atan2(-r32, r31);
+
+  phi = out;
+  int bad = joint_out_of_limits(out);
+  if (bad >= 0) return {KinStatus::OutOfLimits, 0, bad, "joint limit"};
+  if (opt.seed && opt.seed->size() == 10) {
+    const Vec& sd = *opt.seed;
+    bool seed_top = std::cos(sd[6]) < 0;
+    if (seed_top != (opt.loading == LoadingMode::Top) || sd[8] <= 0)
+      return {KinStatus::ConfigurationChange, 0, seed_top != (opt.loading == LoadingMode::Top) ? 6 : 8,
+              "solution is in another configuration than the seed"};
+  }
+  return {};
+}
+
+// ---- description --------------------------------------------------------------------------
+
+namespace {
+
+Eigen::Vector2d vec2(const Fields& f, const char* key) {
+  const toml::array& a = f.array(key);
+  if (a.size() != 2) f.fail(key, "an array of 2 numbers", "an array of " + std::to_string(a.size()));
+  Eigen::Vector2d v;
+  for (int i = 0; i < 2; ++i) {
+    const toml::node& e = *a.get(i);
+    if (!(e.is_integer() || e.is_floating_point())) f.fail(key, "an array of 2 numbers", "an array holding " + describe(&e));
+    v[i] = e.value<double>().value();
+  }
+  return v;
+}
+
+}  // namespace
+
+std::unique_ptr<Robot> make_upsarm(RobotInfo info, const Fields& kin) {
+  if (info.actuators.size() != 10) kin.fail("type", "10 [[actuators]] for an upsarm", std::to_string(info.actuators.size()));
+  if (info.joints.size() != 10) kin.fail("type", "10 [[joints]] for an upsarm", std::to_string(info.joints.size()));
+  static constexpr int kAngles[] = {1, 2, 6, 7, 8, 9};
+  for (int i = 0; i < 10; ++i) {
+    bool angle = std::find(std::begin(kAngles), std::end(kAngles), i) != std::end(kAngles);
+    if ((info.joints[i].unit == Unit::Degree) != angle)
+      throw DescriptionError(kin.file() + ": joints[" + std::to_string(i + 1) + "].unit: expected \"" +
+                             (angle ? "deg" : "in") + "\" for joint " + std::to_string(i + 1) + " of an upsarm, found \"" +
+                             std::string(unit_name(info.joints[i].unit)) + "\"");
+  }
+  for (int i = 3; i < 6; ++i)
+    if (!(info.joints[i].min >= 0 && info.joints[i].max > 0))
+      throw DescriptionError(kin.file() + ": joints[" + std::to_string(i + 1) +
+                             "].min: expected a telescope stage from 0 (Eq. 37), found " + std::to_string(info.joints[i].min));
+  UpsArmGeometry g;
+  g.l1 = kin.number("l1");
+  if (!(g.l1 > 0)) kin.fail("l1", "a positive distance", describe(kin.raw().get("l1")));
+  g.a2 = kin.number("a2");
+  g.a7 = kin.number("a7");
+  g.d8 = kin.number("d8");
+  Fields sc(kin.table("slider_crank"), kin.file(), kin.path("slider_crank"));
+  g.f = vec2(sc, "f");
+  g.p0 = vec2(sc, "p0");
+  if (!(g.f.norm() > 0)) sc.fail("f", "a point away from O3", "the origin");
+  if (!(g.p0.norm() > 0)) sc.fail("p0", "a point away from O3", "the origin");
+  Fields w(kin.table("wrist"), kin.file(), kin.path("wrist"));
+  g.r1 = w.vec3("r1");
+  g.l1w = w.vec3("l1");
+  g.r6 = w.vec3("r6");
+  g.l6 = w.vec3("l6");
+  if (w.has("lut")) {
+    const toml::array& a = w.array("lut");
+    if (a.size() != 3) w.fail("lut", "an array of 3 node counts", "an array of " + std::to_string(a.size()));
+    for (int i = 0; i < 3; ++i) {
+      const toml::node& e = *a.get(i);
+      if (!e.is_integer() || e.as_integer()->get() < 2 || e.as_integer()->get() > 200)
+        w.fail("lut", "3 node counts from 2 to 200", "an array holding " + describe(&e));
+      g.lut[i] = static_cast<int>(e.as_integer()->get());
+    }
+  }
+  return std::make_unique<UpsArm>(std::move(info), g);
+}
+
+}  // namespace ups::kin::detail

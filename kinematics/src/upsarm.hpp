@@ -1,0 +1,78 @@
+// Internal: the UPSarm model (Cheng §2–3). See upsarm.cpp for the algorithms.
+#pragma once
+
+#include <array>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "chain.hpp"
+#include "models.hpp"
+
+namespace ups::kin::detail {
+
+/// Geometry of the UPSarm, internal units (inches, radians).
+struct UpsArmGeometry {
+  double l1 = 48.0;                 // distance between the two shoulder slides (Eq. 4)
+  double a2 = 0, a7 = 0, d8 = 0;    // Table 1
+  // Slider-crank of joint 3 (Fig. 4): pivot F in the 3b frame, pin P0 in body 3.
+  Eigen::Vector2d f{0, 0}, p0{0, 0};
+  // Wrist (Fig. 5): hinge points R1, L1 on body 7 in the 8b frame (Eqs. 8–9); R6, L6 on
+  // body 10 in frame 10 (Eqs. 10–11).
+  Eigen::Vector3d r1{0, 0, 0}, l1w{0, 0, 0}, r6{0, 0, 0}, l6{0, 0, 0};
+  std::array<int, 3> lut{9, 25, 25};   // look-up table nodes over (q8, q9, q10)
+};
+
+/// The two wrist equations (Eqs. 17–18) for given q8, q9, q10, as polynomials in
+/// x = tan(φ9/2), y = tan(φ10/2) (Eqs. 19–21): c[k] multiplies
+/// x²y², x²y, xy², x², y², xy, x, y, 1.
+struct WristPolys {
+  double a[9], b[9];
+};
+
+class UpsArm final : public Robot {
+ public:
+  UpsArm(RobotInfo info, const UpsArmGeometry& g);
+
+  KinResult direct(const Vec& q, Vec& phi, const Vec* seed = nullptr) const override;
+  KinResult indirect(const Vec& phi, Vec& q) const override;
+  Pose forward(const Vec& phi) const override;
+  KinResult inverse(const Pose& T, const InverseOptions& opt, Vec& phi) const override;
+  void jacobian(const Vec& phi, Jacobian& J) const override;
+
+  const UpsArmGeometry& geometry() const { return g_; }
+
+  // Pieces, public for tests and benchmarks (internal header).
+  /// Eqs. 5–7: φ3 from q3. Fails when q3 is outside the mechanism's stroke.
+  KinResult slider_crank_direct(double q3, double& phi3) const;
+  /// Eqs. 45–46: q3 from φ3. Fails when β = β0 + φ3 is outside (0, π).
+  KinResult slider_crank_indirect(double phi3, double& q3) const;
+  /// Eqs. 12–16: (q9, q10) from (φ8, φ9, φ10), closed form.
+  void wrist_indirect(double phi8, double phi9, double phi10, double& q9, double& q10) const;
+  /// Eqs. 17–21: the two polynomials for known actuator values.
+  WristPolys wrist_polys(double q8, double q9, double q10) const;
+  /// Newton-Raphson on Eqs. 20–21 from (φ9, φ10); on success overwrites them.
+  KinResult wrist_newton(const WristPolys& P, double& phi9, double& phi10, int max_iter = 30) const;
+  /// The cold-start seed from the 3-D look-up table (built on first use).
+  void wrist_seed(double q8, double q9, double q10, double& phi9, double& phi10) const;
+  /// Wrist direct kinematics: (φ9, φ10) from (q8, q9, q10); seeded or cold.
+  KinResult wrist_direct(double q8, double q9, double q10, const double* seed9, const double* seed10,
+                         double& phi9, double& phi10) const;
+  /// Builds the look-up table now (otherwise on the first cold start).
+  void build_lut() const;
+
+ private:
+  UpsArmGeometry g_;
+  std::array<DhLink, 10> links_;
+  double f_len_, p_len_, beta0_;      // |F|, |P0|, β0 (Eq. 7)
+  double r1sq_, l1sq_, r6sq_, l6sq_;  // squared norms of the hinge vectors
+  double sum_tele_max_;               // Σ φ_{i,max}, i = 4..6 (Eq. 37)
+
+  // Look-up table over (q8, q9, q10): (φ9, φ10) as floats, NaN where unreachable.
+  mutable std::once_flag lut_once_;
+  mutable std::vector<float> lut_;
+  double lut_lo_[3], lut_step_[3];
+  int lut_n_[3];
+};
+
+}  // namespace ups::kin::detail
