@@ -55,11 +55,11 @@ void Controller::trajectory_tick() {
     started_ = true;
   }
   const plan::Setpoint sp = planner_.sample(now_);
-  Command c{now_, sp.q, sp.qd, sp.qdd, Vec::Zero(robot_.num_actuators())};
+  Command c{now_, sp.q, sp.qd, sp.qdd, feedforward(opt_.dynamics, sp.qd, sp.qdd)};
   driver_.send(c);
-  if (on_tick_) on_tick_(c, driver_.measured());
   const double dt = tick_ / clocks_per_tick_;
   for (int i = 0; i < clocks_per_tick_; ++i) driver_.clock(dt);
+  if (on_tick_) on_tick_(c, driver_.measured());
   ++now_;
   planner_.retire_before(now_ - 1);
 }

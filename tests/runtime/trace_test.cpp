@@ -58,14 +58,14 @@ void check_trace(const kin::Robot& robot, const rt::Controller& ctl, const Recor
   ASSERT_EQ(last.qd.norm(), 0.0) << what;
 }
 
-struct Run {
+struct TracedRun {
   std::unique_ptr<kin::Robot> robot = kin::default_robot();
   rt::IdealDriver driver{robot->num_actuators()};
   rt::Controller ctl{*robot, driver};
   Recorder rec;
   std::map<int, plan::Modal> modal;
   int next = 1;
-  Run() {
+  TracedRun() {
     ctl.on_tick([this](const rt::Command& c, const kin::Vec&) {
       rec.ticks.push_back(c);
       auto sp = ctl.planner().sample(c.tick);
@@ -90,7 +90,7 @@ plan::MotionCommand single(kin::Space s, int i, double v, const plan::Modal& m) 
 
 TEST(Trace, Listing1BothWays) {
   for (bool cp : {false, true}) {
-    Run r;
+    TracedRun r;
     plan::Modal m = plan::Modal::defaults(r.robot->info());
     m.continuous = cp;
     m.acceleration = 0.5;
@@ -113,7 +113,7 @@ TEST(Trace, RandomProgramsRespectEveryLimit) {
   const auto& joints = robot->info().joints;
   int checked = 0;
   for (int trial = 0; trial < 40; ++trial) {
-    Run r;
+    TracedRun r;
     for (int s = 0; s < 5; ++s) {
       plan::Modal m = plan::Modal::defaults(r.robot->info());
       m.speed = 0.05 + 0.95 * U(rng);

@@ -81,6 +81,84 @@ class IdealDriver : public Driver {
   std::vector<Event> schedule_;
 };
 
+/// The simplified dynamics of one actuator (Cheng §5, Eq. 47 reduced as the paper does):
+/// principal inertia, gravity, Coulomb friction C·atan(q̇)·2/π, and — in the emulated plant
+/// only — viscous friction, which the feedforward ignores. Force units are arbitrary but
+/// consistent (force per unit of actuator acceleration = `inertia`).
+struct AxisDynamics {
+  double inertia = 1.0;    // reflected to the actuator (per in/s² or per rad/s²)
+  double gravity = 0.0;    // constant load the actuator holds
+  double coulomb = 0.0;    // C of C·atan(q̇)·2/π
+  double viscous = 0.0;    // V of V·q̇ (plant only: the feedforward leaves it out, §5)
+  double force_limit = 0;  // actuator saturation (0: none)
+};
+
+/// The feedforward the trajectory task sends with each set point (§5): for every actuator
+/// f = M·q̈ + g + C·atan(q̇)·2/π. Coriolis, centrifugal and viscous terms are left out, as in
+/// the paper.
+Vec feedforward(const std::vector<AxisDynamics>& model, const Vec& qd, const Vec& qdd);
+
+/// Default dynamics for a robot description: unit inertia, a force limit of 3× what the
+/// axis's maximum acceleration needs, gravity on the vertical slides and the crank (q1–q3),
+/// Coulomb friction of 5 % of the force limit.
+std::vector<AxisDynamics> default_dynamics(const kin::RobotInfo& info);
+
+/// The servo boards, emulated cycle by cycle. Each axis runs, at every servo sample T_s
+/// (1 ms), the PID-with-feedforward law of the Galil boards (§5, §6):
+///
+///     r(t)  = set point interpolated linearly over the trajectory cycle from the previous
+///             set point to the new one (contour mode), in encoder counts
+///     e_k   = r_k − y_k                           (y: quantised encoder reading, counts)
+///     u_k   = Kp·e_k + Ki·T_s·Σe + Kd·(e_k − e_{k−1})/T_s + f_ff          (clamped to ±F)
+///
+/// u is held for the sample (zero-order hold) and drives the plant
+///     m·q̈ = u − g − C·atan(q̇)·2/π − V·q̇
+/// integrated with 8 semi-implicit Euler sub-steps per sample. The integrator is clamped
+/// while the output saturates (anti-windup). Gains are set by pole placement for the model
+/// inertia: a critically damped pair at ωn = 2π·8 Hz and an integral pole at ωn/4.
+/// The plant's inertia is 10 % above the model's, and it has viscous friction the
+/// feedforward does not know: tracking is good, not perfect, as on a real arm.
+class ServoEmulator : public Driver {
+ public:
+  explicit ServoEmulator(const kin::RobotInfo& info);
+  ServoEmulator(const kin::RobotInfo& info, std::vector<AxisDynamics> model);
+  std::string name() const override { return "servo emulator"; }
+  void start(const Vec& q) override;
+  void send(const Command& c) override;
+  void clock(double dt_seconds) override;
+  Vec measured() const override;
+  void set_output(int n, bool on) override { io_.set_output(n, on); }
+  bool output(int n) const override { return io_.output(n); }
+  bool input(int n) const override { return io_.input(n); }
+  double next_input_event() const override { return io_.next_input_event(); }
+  IdealDriver& io() { return io_; }
+
+  const std::vector<AxisDynamics>& model() const { return model_; }
+  /// Largest |set point − measured| seen per axis since start (internal units).
+  const Vec& max_following_error() const { return max_err_; }
+  /// Servo samples run since start.
+  long samples() const { return samples_; }
+
+ private:
+  struct Axis {
+    double counts_per_internal = 1;   // encoder counts per inch or per radian
+    double kp = 0, ki = 0, kd = 0;
+    double q = 0, qd = 0;             // plant state
+    double integral = 0, prev_err = 0;
+    double r_from = 0, r_to = 0;      // set point interpolation over the cycle
+    double ff = 0;
+    double u = 0;
+  };
+  const kin::RobotInfo& info_;
+  std::vector<AxisDynamics> model_, plant_;
+  std::vector<Axis> axes_;
+  IdealDriver io_;
+  double cycle_ = 0.032, phase_ = 0;
+  long samples_ = 0;
+  Vec max_err_;
+  Vec last_sp_;
+};
+
 /// A summary of one planned segment, as the CLI and the golden tests read it.
 struct SegmentReport {
   int index = 0;
@@ -102,6 +180,8 @@ class Controller {
  public:
   struct Options {
     int lookahead = 4;   // segments planned ahead of the one moving (enough to blend)
+    /// The model the trajectory task computes feedforward from (empty: none is sent).
+    std::vector<AxisDynamics> dynamics;
   };
   Controller(const kin::Robot& robot, Driver& driver, Options opt);
   Controller(const kin::Robot& robot, Driver& driver) : Controller(robot, driver, Options{}) {}
@@ -118,7 +198,8 @@ class Controller {
   /// The commanded position after everything submitted (waits for the arm, as `here` does).
   Vec here();
 
-  /// Called with each set point, every trajectory tick, after it was sent.
+  /// Called with each set point, every trajectory tick, at the end of its cycle (so
+  /// `measured` is where the driver got to while that set point was in force).
   void on_tick(std::function<void(const Command&, const Vec& measured)> f) { on_tick_ = std::move(f); }
 
   long now() const { return now_; }

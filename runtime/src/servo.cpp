@@ -1,0 +1,134 @@
+// The feedforward model and the cycle-accurate servo emulator. The laws are stated in
+// ups/runtime.hpp, above the declarations.
+#include <algorithm>
+#include <cmath>
+
+#include "ups/runtime.hpp"
+
+namespace ups::rt {
+
+namespace {
+constexpr double kPi = kin::kPi;
+double coulomb_term(double C, double qd) { return C * std::atan(qd) * 2 / kPi; }
+}  // namespace
+
+Vec feedforward(const std::vector<AxisDynamics>& model, const Vec& qd, const Vec& qdd) {
+  Vec f = Vec::Zero(qd.size());
+  if (model.empty()) return f;
+  for (int i = 0; i < qd.size(); ++i) {
+    const AxisDynamics& m = model[i];
+    f[i] = m.inertia * qdd[i] + m.gravity + coulomb_term(m.coulomb, qd[i]);
+  }
+  return f;
+}
+
+std::vector<AxisDynamics> default_dynamics(const kin::RobotInfo& info) {
+  std::vector<AxisDynamics> d(info.actuators.size());
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    const auto& a = info.actuators[i];
+    d[i].inertia = 1.0;
+    d[i].force_limit = 3.0 * std::max(a.amax, a.dmax) * d[i].inertia;
+    d[i].gravity = i < 3 ? 0.25 * d[i].force_limit : 0.0;
+    d[i].coulomb = 0.05 * d[i].force_limit;
+    d[i].viscous = 0.0;
+  }
+  return d;
+}
+
+ServoEmulator::ServoEmulator(const kin::RobotInfo& info) : ServoEmulator(info, default_dynamics(info)) {}
+
+ServoEmulator::ServoEmulator(const kin::RobotInfo& info, std::vector<AxisDynamics> model)
+    : info_(info), model_(std::move(model)), io_(static_cast<int>(info.actuators.size())) {
+  const int n = static_cast<int>(info.actuators.size());
+  cycle_ = info.timing.tick_ms / 1000.0;
+  plant_ = model_;
+  axes_.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const auto& a = info.actuators[i];
+    plant_[i].inertia = 1.1 * model_[i].inertia;                              // 10 % heavier than modelled
+    plant_[i].viscous = 0.02 * model_[i].force_limit / std::max(a.vmax, 1e-9);  // 2 % of F at vmax
+    Axis& ax = axes_[i];
+    // Encoder counts per internal unit: the file gives counts per inch or per degree.
+    ax.counts_per_internal = a.unit == kin::Unit::Degree ? a.counts_per_unit * 180.0 / kPi : a.counts_per_unit;
+    const double wn = 2 * kPi * 8.0, m = model_[i].inertia;
+    // PID in counts: u [force] = K·e [counts]; gains on the physical error divided by counts.
+    const double k = 1.0 / ax.counts_per_internal;
+    ax.kp = m * wn * wn * k;              // with kd: s² + 2ζωn s + ωn², ζ = 1
+    ax.kd = 2.0 * m * wn * k;
+    ax.ki = ax.kp * wn / 4.0;
+  }
+  max_err_ = Vec::Zero(n);
+  last_sp_ = Vec::Zero(n);
+}
+
+void ServoEmulator::start(const Vec& q) {
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    Axis& ax = axes_[i];
+    ax.q = q[i];
+    ax.qd = 0;
+    ax.integral = 0;
+    ax.prev_err = 0;
+    ax.r_from = ax.r_to = q[i] * ax.counts_per_internal;
+    // Hold the arm against gravity from the first sample.
+    ax.ff = plant_[i].gravity;
+  }
+  last_sp_ = q;
+  phase_ = 0;
+}
+
+void ServoEmulator::send(const Command& c) {
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    Axis& ax = axes_[i];
+    ax.r_from = ax.r_to;
+    ax.r_to = c.q[i] * ax.counts_per_internal;
+    ax.ff = c.feedforward.size() == static_cast<int>(axes_.size()) ? c.feedforward[i] : 0.0;
+  }
+  last_sp_ = c.q;
+  phase_ = 0;
+}
+
+void ServoEmulator::clock(double dt) {
+  io_.clock(dt);
+  phase_ += dt;
+  const double f = std::min(phase_ / cycle_, 1.0);
+  constexpr int kSub = 8;
+  const double h = dt / kSub;
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    Axis& ax = axes_[i];
+    const AxisDynamics& p = plant_[i];
+    // The servo sample: read the encoder, compute the law, hold u for the sample.
+    const double r = ax.r_from + (ax.r_to - ax.r_from) * f;
+    const double y = std::round(ax.q * ax.counts_per_internal);
+    const double e = r - y;
+    const double deriv = (e - ax.prev_err) / dt;
+    double u = ax.kp * e + ax.ki * (ax.integral + e * dt) + ax.kd * deriv + ax.ff;
+    const double F = model_[i].force_limit;
+    if (F > 0 && std::abs(u) > F) {
+      u = std::clamp(u, -F, F);   // saturated: do not integrate (anti-windup)
+    } else {
+      ax.integral += e * dt;
+    }
+    ax.prev_err = e;
+    ax.u = u;
+    // The plant over the sample.
+    for (int s = 0; s < kSub; ++s) {
+      const double acc = (u - p.gravity - coulomb_term(p.coulomb, ax.qd) - p.viscous * ax.qd) / p.inertia;
+      ax.qd += acc * h;
+      ax.q += ax.qd * h;
+    }
+  }
+  ++samples_;
+  // Following error against the set point in force at the end of the cycle.
+  if (f >= 1.0 - 1e-12)
+    for (std::size_t i = 0; i < axes_.size(); ++i)
+      max_err_[i] = std::max(max_err_[i], std::abs(last_sp_[i] - axes_[i].q));
+}
+
+Vec ServoEmulator::measured() const {
+  Vec m(static_cast<int>(axes_.size()));
+  for (std::size_t i = 0; i < axes_.size(); ++i)
+    m[i] = std::round(axes_[i].q * axes_[i].counts_per_internal) / axes_[i].counts_per_internal;
+  return m;
+}
+
+}  // namespace ups::rt
