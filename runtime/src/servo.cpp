@@ -70,7 +70,7 @@ void ServoEmulator::start(const Vec& q) {
     ax.prev_err = 0;
     ax.r_from = ax.r_to = q[i] * ax.counts_per_internal;
     // Hold the arm against gravity from the first sample.
-    ax.ff = plant_[i].gravity;
+    ax.ff_from = ax.ff_to = model_[i].gravity;
   }
   last_sp_ = q;
   phase_ = 0;
@@ -81,7 +81,8 @@ void ServoEmulator::send(const Command& c) {
     Axis& ax = axes_[i];
     ax.r_from = ax.r_to;
     ax.r_to = c.q[i] * ax.counts_per_internal;
-    ax.ff = c.feedforward.size() == static_cast<int>(axes_.size()) ? c.feedforward[i] : 0.0;
+    ax.ff_from = ax.ff_to;
+    ax.ff_to = c.feedforward.size() == static_cast<int>(axes_.size()) ? c.feedforward[i] : 0.0;
   }
   last_sp_ = c.q;
   phase_ = 0;
@@ -89,8 +90,9 @@ void ServoEmulator::send(const Command& c) {
 
 void ServoEmulator::clock(double dt) {
   io_.clock(dt);
-  phase_ += dt;
+  // The sample happens at the start of this clock period; the plant then runs to its end.
   const double f = std::min(phase_ / cycle_, 1.0);
+  phase_ += dt;
   constexpr int kSub = 8;
   const double h = dt / kSub;
   for (std::size_t i = 0; i < axes_.size(); ++i) {
@@ -98,10 +100,11 @@ void ServoEmulator::clock(double dt) {
     const AxisDynamics& p = plant_[i];
     // The servo sample: read the encoder, compute the law, hold u for the sample.
     const double r = ax.r_from + (ax.r_to - ax.r_from) * f;
+    const double ff = ax.ff_from + (ax.ff_to - ax.ff_from) * f;
     const double y = std::round(ax.q * ax.counts_per_internal);
     const double e = r - y;
     const double deriv = (e - ax.prev_err) / dt;
-    double u = ax.kp * e + ax.ki * (ax.integral + e * dt) + ax.kd * deriv + ax.ff;
+    double u = ax.kp * e + ax.ki * (ax.integral + e * dt) + ax.kd * deriv + ff;
     const double F = model_[i].force_limit;
     if (F > 0 && std::abs(u) > F) {
       u = std::clamp(u, -F, F);   // saturated: do not integrate (anti-windup)
@@ -119,7 +122,7 @@ void ServoEmulator::clock(double dt) {
   }
   ++samples_;
   // Following error against the set point in force at the end of the cycle.
-  if (f >= 1.0 - 1e-12)
+  if (phase_ >= cycle_ - 1e-12)
     for (std::size_t i = 0; i < axes_.size(); ++i)
       max_err_[i] = std::max(max_err_[i], std::abs(last_sp_[i] - axes_[i].q));
 }

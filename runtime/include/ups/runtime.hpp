@@ -107,7 +107,8 @@ std::vector<AxisDynamics> default_dynamics(const kin::RobotInfo& info);
 /// (1 ms), the PID-with-feedforward law of the Galil boards (§5, §6):
 ///
 ///     r(t)  = set point interpolated linearly over the trajectory cycle from the previous
-///             set point to the new one (contour mode), in encoder counts
+///             set point to the new one (contour mode), in encoder counts; the feedforward
+///             f_ff is interpolated the same way, so it stays in phase with r
 ///     e_k   = r_k − y_k                           (y: quantised encoder reading, counts)
 ///     u_k   = Kp·e_k + Ki·T_s·Σe + Kd·(e_k − e_{k−1})/T_s + f_ff          (clamped to ±F)
 ///
@@ -146,7 +147,7 @@ class ServoEmulator : public Driver {
     double q = 0, qd = 0;             // plant state
     double integral = 0, prev_err = 0;
     double r_from = 0, r_to = 0;      // set point interpolation over the cycle
-    double ff = 0;
+    double ff_from = 0, ff_to = 0;   // feedforward, interpolated like the set point
     double u = 0;
   };
   const kin::RobotInfo& info_;
