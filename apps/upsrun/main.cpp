@@ -178,6 +178,7 @@ int run_once(const Robot& robot, const ups::lang::Program& prog, ups::rt::Driver
 int main(int argc, char** argv) {
   CLI::App app{"upsrun: run a robot program (Cheng's UPSarm language) on the built-in emulator"};
   std::string robot_file, plan_json_path, trace_path, script;
+  std::string driver_name = "emulator";
   bool check = false, describe = false, disasm = false;
   app.add_option("--robot", robot_file, "robot description (TOML); default: the built-in UPSarm");
   app.add_option("--plan-json", plan_json_path, "write the planned segments as JSON to PATH (- for stdout)");
@@ -185,6 +186,8 @@ int main(int argc, char** argv) {
   app.add_flag("--check", check, "compile and plan, move nothing; print each motion command");
   app.add_flag("--disasm", disasm, "print the bytecode listing and run nothing");
   app.add_flag("--describe-robot", describe, "print the loaded robot as JSON");
+  app.add_option("--driver", driver_name, "emulator (PID servo emulation, default) or ideal (follows exactly)")
+      ->check(CLI::IsMember({"emulator", "ideal"}));
   app.add_option("SCRIPT", script, "program to run; without it, an interactive session");
   try {
     app.parse(argc, argv);
@@ -208,9 +211,17 @@ int main(int argc, char** argv) {
     if (script.empty()) return kOk;
   }
 
-  ups::rt::IdealDriver driver(robot->num_actuators());
+  std::unique_ptr<ups::rt::Driver> driver;
+  ups::rt::Controller::Options ctl_opt;
+  if (driver_name == "ideal") {
+    driver = std::make_unique<ups::rt::IdealDriver>(robot->num_actuators());
+  } else {
+    auto servo = std::make_unique<ups::rt::ServoEmulator>(robot->info());
+    ctl_opt.dynamics = servo->model();
+    driver = std::move(servo);
+  }
   if (script.empty()) {
-    std::unique_ptr<ups::rt::Controller> owner = std::make_unique<ups::rt::Controller>(*robot, driver);
+    std::unique_ptr<ups::rt::Controller> owner = std::make_unique<ups::rt::Controller>(*robot, *driver, ctl_opt);
     ControllerMachine cm(*owner);
     return ups::lang::run_repl(*robot, cm, std::cin, std::cout, std::cerr, isatty(0) != 0);
   }
@@ -255,7 +266,7 @@ int main(int argc, char** argv) {
       }
       trace = std::make_unique<TraceWriter>(trace_file, *robot);
     }
-    owner = std::make_unique<ups::rt::Controller>(*robot, driver);
+    owner = std::make_unique<ups::rt::Controller>(*robot, *driver, ctl_opt);
     ctl = owner.get();
     if (trace) {
       const double ts = ctl->tick_seconds();
@@ -298,6 +309,24 @@ int main(int argc, char** argv) {
       plan_json(*ctl, robot->info().timing.tick_ms, f);
     }
   }
-  if (plan_json_path != "-") segment_table(*ctl, std::cout);
+  if (plan_json_path != "-") {
+    segment_table(*ctl, std::cout);
+    if (const auto* servo = dynamic_cast<const ups::rt::ServoEmulator*>(driver.get()); servo && !check) {
+      // The worst following error, in the axis's own unit.
+      int worst = 0;
+      double worst_rel = -1;
+      const auto& acts = robot->info().actuators;
+      for (int i = 0; i < robot->num_actuators(); ++i) {
+        const double rel = servo->max_following_error()[i] * acts[i].counts_per_unit *
+                           (acts[i].unit == ups::kin::Unit::Degree ? 180.0 / ups::kin::kPi : 1.0);
+        if (rel > worst_rel) worst_rel = rel, worst = i;
+      }
+      const auto& a = acts[worst];
+      std::cout << driver->name() << ": " << servo->samples() << " servo samples; largest following error "
+                << num(ups::kin::to_external(a.unit, servo->max_following_error()[worst]), 3) << " "
+                << ups::kin::unit_name(a.unit) << " (" << a.name << ", " << num(worst_rel, 3) << " counts)
+";
+    }
+  }
   return kOk;
 }
