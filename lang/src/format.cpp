@@ -1,0 +1,322 @@
+// Printing: numbers, positions, diagnostics, the bytecode listing and TraceMachine.
+#include <cmath>
+#include <cstdio>
+#include <ostream>
+#include <sstream>
+
+#include "internal.hpp"
+
+namespace ups::lang {
+
+const char* op_name(Op op) {
+  static const char* const kNames[] = {
+#define OP(name, operands, doc) #name,
+#include "opcodes.def"
+#undef OP
+  };
+  const int i = static_cast<int>(op);
+  return i < kNumOps ? kNames[i] : "?";
+}
+
+const char* op_operands(Op op) {
+  static const char* const kOperands[] = {
+#define OP(name, operands, doc) operands,
+#include "opcodes.def"
+#undef OP
+  };
+  const int i = static_cast<int>(op);
+  return i < kNumOps ? kOperands[i] : "";
+}
+
+std::string format_number(double x) {
+  if (std::isnan(x)) return "nan";
+  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
+  char buf[32];
+  std::string s;
+  const int n = std::snprintf(buf, sizeof buf, "%.6f", x);
+  if (n >= static_cast<int>(sizeof buf)) {
+    s.resize(static_cast<std::size_t>(n) + 1);
+    std::snprintf(s.data(), s.size(), "%.6f", x);
+    s.resize(static_cast<std::size_t>(n));
+  } else {
+    s.assign(buf, static_cast<std::size_t>(n));
+  }
+  const auto dot = s.find('.');
+  if (dot != std::string::npos) {
+    std::size_t end = s.size();
+    while (end > dot + 1 && s[end - 1] == '0') --end;
+    if (end == dot + 1) end = dot;
+    s.resize(end);
+  }
+  if (s == "-0") s = "0";
+  return s;
+}
+
+std::string format_position(const kin::Robot& robot, const kin::Position& p) {
+  std::string s;
+  const auto& info = robot.info();
+  if (p.space == kin::Space::Cartesian) {
+    const Eigen::Vector3d a = kin::to_rxyz(p.pose.linear());
+    const Eigen::Vector3d t = p.pose.translation();
+    s = "trans(rxyz(" + format_number(kin::rad2deg(a[0])) + ", " + format_number(kin::rad2deg(a[1])) + ", " +
+        format_number(kin::rad2deg(a[2])) + "), vect(" + format_number(t[0]) + ", " + format_number(t[1]) + ", " +
+        format_number(t[2]) + "))";
+    return s;
+  }
+  const bool joint = p.space == kin::Space::Joint;
+  s = joint ? "joint(" : "actuator(";
+  for (int i = 0; i < p.values.size(); ++i) {
+    if (i) s += ", ";
+    kin::Unit u = kin::Unit::Inch;
+    if (joint && i < static_cast<int>(info.joints.size())) u = info.joints[i].unit;
+    if (!joint && i < static_cast<int>(info.actuators.size())) u = info.actuators[i].unit;
+    s += format_number(kin::to_external(u, p.values[i]));
+  }
+  return s + ")";
+}
+
+std::string describe(const Value& v) {
+  switch (v.tag) {
+    case Tag::Undef: return "no value";
+    case Tag::Nil: return "nothing";
+    case Tag::Num: return "a number";
+    case Tag::Bool: return v.b ? "true" : "false";
+    case Tag::Str: return "a string";
+    case Tag::Pos:
+      switch (v.as_pos().space) {
+        case kin::Space::Actuator: return "an actuator position";
+        case kin::Space::Joint: return "a joint position";
+        case kin::Space::Cartesian: return "a trans position";
+      }
+  }
+  return "a value";
+}
+
+std::string format_value(const kin::Robot& robot, const Value& v) {
+  switch (v.tag) {
+    case Tag::Num: return format_number(v.n);
+    case Tag::Bool: return v.b ? "true" : "false";
+    case Tag::Str: return v.as_str();
+    case Tag::Pos: return format_position(robot, v.as_pos());
+    case Tag::Nil: return "nothing";
+    case Tag::Undef: return "undefined";
+  }
+  return "?";
+}
+
+std::string format(const Diagnostic& d) {
+  std::string s = d.file;
+  if (d.line > 0) s += ":" + std::to_string(d.line) + ":" + std::to_string(d.column);
+  s += ": error: " + d.message + "\n";
+  if (d.line > 0 && !d.source_line.empty()) {
+    s += "  " + d.source_line + "\n  ";
+    const std::size_t col = d.column > 0 ? static_cast<std::size_t>(d.column - 1) : 0;
+    for (std::size_t i = 0; i < col && i < d.source_line.size(); ++i) s += d.source_line[i] == '\t' ? '\t' : ' ';
+    s += '^';
+    std::size_t len = static_cast<std::size_t>(std::max(1, d.length));
+    if (col + len > d.source_line.size()) len = d.source_line.size() > col ? d.source_line.size() - col : 1;
+    for (std::size_t i = 1; i < len; ++i) s += '~';
+    s += '\n';
+  }
+  for (const auto& c : d.call_stack) s += "  " + c + "\n";
+  return s;
+}
+
+// ---- disassembler ----------------------------------------------------------------------
+
+namespace {
+
+const char* const kMath1Names[] = {"sin", "cos", "tan", "asin", "acos", "sqrt", "abs"};
+const char* const kModeNames[] = {"sinusoidalaccel", "sinusoidaldecel", "continuouspath"};
+
+void disassemble_function(const kin::Robot* robot, const Function& f, std::ostream& out) {
+  const Unit& u = *f.unit;
+  out << "== " << f.name;
+  if (f.name != "<main>") out << "(" << f.arity << " params, " << f.num_locals << " locals)";
+  out << " " << *u.file_names[static_cast<std::size_t>(f.def_file)];
+  if (f.def_line) out << ":" << f.def_line;
+  out << " ==\n";
+  const std::size_t n = f.code.size();
+  std::size_t pc = 0;
+  const LineEntry* last = nullptr;
+  char buf[64];
+  while (pc < n) {
+    const Op op = static_cast<Op>(f.code[pc]);
+    const LineEntry* e = f.find_line(pc);
+    std::snprintf(buf, sizeof buf, "%04zu ", pc);
+    out << buf;
+    if (e && e != last && (!last || e->line != last->line || e->file != last->file)) {
+      std::snprintf(buf, sizeof buf, "%5d:%-3d ", e->line, e->col);
+    } else {
+      std::snprintf(buf, sizeof buf, "%9s ", "|");
+    }
+    last = e;
+    out << buf;
+    std::snprintf(buf, sizeof buf, "%-14s", op_name(op));
+    out << buf;
+    std::size_t at = pc + 1;
+    std::string comment;
+    for (const char* c = op_operands(op); *c; ++c) {
+      unsigned v;
+      if (*c == 'n' || *c == 'm') {
+        v = at < n ? f.code[at] : 0;
+        at += 1;
+      } else {
+        v = at + 1 < n ? static_cast<unsigned>(f.code[at] | (f.code[at + 1] << 8)) : 0;
+        at += 2;
+      }
+      out << ' ';
+      switch (*c) {
+        case 'k':
+          out << v;
+          if (v < f.constants.size()) {
+            const Value& k = f.constants[v];
+            comment = k.tag == Tag::Str ? "\"" + k.as_str() + "\"" : robot ? format_value(*robot, k) : format_number(k.n);
+          }
+          break;
+        case 'g': out << v; if (v < u.globals.size()) comment = u.globals[v]; break;
+        case 'l': out << v; if (v < f.local_names.size()) comment = f.local_names[v]; break;
+        case 'p': out << v; if (v < u.procs.size()) comment = u.procs[v]; break;
+        case 'j': std::snprintf(buf, sizeof buf, "-> %04zu", at + v); out << buf; break;
+        case 'b': std::snprintf(buf, sizeof buf, "-> %04zu", at - v); out << buf; break;
+        case 'n': out << v; break;
+        case 'm':
+          out << v;
+          if (op == Op::MATH1 && v < 7) comment = kMath1Names[v];
+          else if (op == Op::MODE && (v >> 1) < 3) comment = std::string((v & 1) ? "enable " : "disable ") + kModeNames[v >> 1];
+          else if (op == Op::LOADING) comment = v ? "top" : "front";
+          else if (op == Op::MOVE) comment = std::string(motion_keyword(static_cast<plan::MotionKind>(v)));
+          else if (op == Op::MOVE_AXIS) comment = v ? "#" : "@";
+          else if (op == Op::SET_OUTPUT || op == Op::WAIT_INPUT) comment = v ? "on" : "off";
+          break;
+      }
+    }
+    if (!comment.empty()) out << "    ; " << comment;
+    out << '\n';
+    pc = at;
+  }
+}
+
+}  // namespace
+
+void disassemble(const Program& p, std::ostream& out) {
+  disassemble_function(nullptr, *p.main, out);
+  for (const auto& f : p.procs)
+    if (f) {
+      out << '\n';
+      disassemble_function(nullptr, *f, out);
+    }
+}
+
+// ---- TraceMachine ----------------------------------------------------------------------
+
+namespace {
+std::string where(const SourceLoc& loc) {
+  std::string f = loc.file_name();
+  const auto slash = f.find_last_of('/');
+  if (slash != std::string::npos) f = f.substr(slash + 1);
+  return "@" + f + ":" + std::to_string(loc.line) + " ";
+}
+const char* profile_word(plan::Profile p) { return p == plan::Profile::Sinusoidal ? "sin" : "sq"; }
+}  // namespace
+
+TraceMachine::TraceMachine(const kin::Robot& robot, Machine* inner, std::ostream& out)
+    : robot_(robot), inner_(inner), out_(out), last_(robot.home()) {}
+
+void TraceMachine::motion(const plan::MotionCommand& cmd) {
+  const auto& info = robot_.info();
+  std::string text(motion_keyword(cmd.kind));
+  if (cmd.single) {
+    const auto& s = *cmd.single;
+    const bool joint = s.space == kin::Space::Joint;
+    const kin::Unit u = joint ? info.joints[s.index].unit : info.actuators[s.index].unit;
+    text += std::string(joint ? " #" : " @") + std::to_string(s.index + 1) + " " + format_number(kin::to_external(u, s.value));
+  } else {
+    for (std::size_t i = 0; i < cmd.points.size(); ++i)
+      text += (i ? ", " : " ") + format_position(robot_, cmd.points[i]);
+  }
+  const auto& m = cmd.modal;
+  text += " | speed " + format_number(m.speed) + " accel " + format_number(m.acceleration) + " " +
+          profile_word(m.accel_profile) + " decel " + format_number(m.deceleration) + " " + profile_word(m.decel_profile);
+  if (m.continuous) text += " cp";
+  if (m.loading == kin::LoadingMode::Top) text += " top";
+
+  if (inner_) {
+    inner_->motion(cmd);
+  } else {
+    // No planner behind us: resolve the target through the robot so that `here` and the
+    // limit checks still mean something.
+    kin::InverseOptions opt;
+    opt.loading = m.loading;
+    auto fail = [&](const std::string& msg) { throw plan::PlanError(cmd.loc, msg); };
+    auto check = [&](const kin::Vec& q) {
+      const int a = robot_.actuator_out_of_limits(q);
+      if (a >= 0) {
+        const auto& s = info.actuators[static_cast<std::size_t>(a)];
+        const std::string unit(kin::unit_name(s.unit));
+        fail(std::string(motion_keyword(cmd.kind)) + ": actuator " + std::to_string(a + 1) + " (" + s.name + ") target " +
+             format_number(kin::to_external(s.unit, q[a])) + " " + unit + " is beyond its limits [" +
+             format_number(kin::to_external(s.unit, s.min)) + ", " + format_number(kin::to_external(s.unit, s.max)) + "] " + unit);
+      }
+    };
+    kin::Vec q = last_;
+    if (cmd.single) {
+      const auto& s = *cmd.single;
+      if (s.space == kin::Space::Actuator) {
+        q[s.index] = s.value;
+      } else {
+        kin::Vec phi(robot_.num_joints());
+        kin::KinResult r = robot_.direct(last_, phi);
+        if (r) {
+          phi[s.index] = s.value;
+          r = robot_.indirect(phi, q);
+        }
+        if (!r) fail("move #" + std::to_string(s.index + 1) + ": " + std::string(kin::status_name(r.status)));
+      }
+      check(q);
+    } else {
+      kin::Vec from = last_;
+      for (const auto& p : cmd.points) {
+        const kin::KinResult r = robot_.to_actuator(p, from, opt, q);
+        if (!r) {
+          std::string msg = std::string(motion_keyword(cmd.kind)) + ": " + format_position(robot_, p) + " is " +
+                            std::string(kin::status_name(r.status));
+          if (!r.detail.empty()) msg += " (" + std::string(r.detail) + ")";
+          fail(msg);
+        }
+        check(q);
+        from = q;
+      }
+    }
+    last_ = q;
+  }
+  out_ << where(cmd.loc) << text << '\n';
+}
+
+void TraceMachine::sync(const SourceLoc& loc) {
+  if (inner_) inner_->sync(loc);
+  out_ << where(loc) << "sync\n";
+}
+
+void TraceMachine::dwell(double seconds, const SourceLoc& loc) {
+  if (inner_) inner_->dwell(seconds, loc);
+  out_ << where(loc) << "wait " << format_number(seconds) << '\n';
+}
+
+void TraceMachine::set_output(int n, bool on, const SourceLoc& loc) {
+  if (inner_) inner_->set_output(n, on, loc);
+  out_ << where(loc) << "set output " << n << (on ? " on" : " off") << '\n';
+}
+
+void TraceMachine::wait_input(int n, bool on, const SourceLoc& loc) {
+  if (inner_) inner_->wait_input(n, on, loc);
+  out_ << where(loc) << "wait input " << n << (on ? " on" : " off") << '\n';
+}
+
+kin::Vec TraceMachine::here(const SourceLoc& loc) {
+  kin::Vec q = inner_ ? inner_->here(loc) : last_;
+  out_ << where(loc) << "here " << format_position(robot_, kin::Position::actuator(q)) << '\n';
+  return q;
+}
+
+}  // namespace ups::lang

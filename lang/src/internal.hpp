@@ -1,0 +1,181 @@
+// Internal to ups_lang: values, bytecode, programs, shared by compiler, VM, disassembler.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "ups/lang.hpp"
+
+namespace ups::lang {
+
+enum class Op : std::uint8_t {
+#define OP(name, operands, doc) name,
+#include "opcodes.def"
+#undef OP
+  COUNT_
+};
+inline constexpr int kNumOps = static_cast<int>(Op::COUNT_);
+const char* op_name(Op op);
+const char* op_operands(Op op);
+
+/// One-argument math built-ins (operand of MATH1).
+enum class Math1 : std::uint8_t { Sin, Cos, Tan, Asin, Acos, Sqrt, Abs };
+/// enable/disable modes (operand of MODE is mode*2 + on).
+enum class Mode : std::uint8_t { SinusoidalAccel, SinusoidalDecel, ContinuousPath };
+
+// ---- values ---------------------------------------------------------------------------
+
+enum class Tag : std::uint8_t { Undef, Nil, Num, Bool, Str, Pos };
+
+struct Obj {
+  mutable int rc = 0;
+  virtual ~Obj() = default;
+};
+struct StrObj final : Obj {
+  explicit StrObj(std::string v) : s(std::move(v)) {}
+  std::string s;
+};
+struct PosObj final : Obj {
+  explicit PosObj(kin::Position v) : p(std::move(v)) {}
+  kin::Position p;
+};
+
+/// A small tagged value. Numbers and booleans live inline; strings and positions are
+/// immutable, reference-counted objects (copying a value never copies them).
+struct Value {
+  Tag tag = Tag::Undef;
+  union {
+    double n;
+    bool b;
+    const Obj* o;
+  };
+  Value() : n(0) {}
+  static Value num(double x) { Value v; v.tag = Tag::Num; v.n = x; return v; }
+  static Value boolean(bool x) { Value v; v.tag = Tag::Bool; v.n = 0; v.b = x; return v; }
+  static Value nil() { Value v; v.tag = Tag::Nil; return v; }
+  static Value obj(Tag t, const Obj* p) { Value v; v.tag = t; v.o = p; ++p->rc; return v; }
+  static Value str(std::string s) { return obj(Tag::Str, new StrObj(std::move(s))); }
+  static Value pos(kin::Position p) { return obj(Tag::Pos, new PosObj(std::move(p))); }
+
+  Value(const Value& v) : tag(v.tag), n(v.n) {
+    if (heap()) ++o->rc;
+  }
+  Value(Value&& v) noexcept : tag(v.tag), n(v.n) { v.tag = Tag::Undef; }
+  Value& operator=(const Value& v) {
+    if (v.heap()) ++v.o->rc;
+    if (heap()) release();
+    tag = v.tag;
+    n = v.n;
+    return *this;
+  }
+  Value& operator=(Value&& v) noexcept {
+    if (this != &v) {
+      if (heap()) release();
+      tag = v.tag;
+      n = v.n;
+      v.tag = Tag::Undef;
+    }
+    return *this;
+  }
+  ~Value() {
+    if (heap()) release();
+  }
+  void set_num(double x) {
+    if (heap()) release();
+    tag = Tag::Num;
+    n = x;
+  }
+  void set_bool(bool x) {
+    if (heap()) release();
+    tag = Tag::Bool;
+    n = 0;
+    b = x;
+  }
+  bool heap() const { return tag >= Tag::Str; }
+  const std::string& as_str() const { return static_cast<const StrObj*>(o)->s; }
+  const kin::Position& as_pos() const { return static_cast<const PosObj*>(o)->p; }
+
+ private:
+  void release() {
+    if (--o->rc == 0) delete o;
+  }
+};
+
+/// "move", "moves", "movec", "movesp" (the language's words; no link to the planner needed).
+inline std::string_view motion_keyword(plan::MotionKind k) {
+  switch (k) {
+    case plan::MotionKind::PointToPoint: return "move";
+    case plan::MotionKind::Line: return "moves";
+    case plan::MotionKind::Arc: return "movec";
+    case plan::MotionKind::Spline: return "movesp";
+  }
+  return "move";
+}
+
+/// "a number", "an actuator position", ... for messages.
+std::string describe(const Value& v);
+/// Shortest form with at most 6 decimals: 0.25, 3.333333, 45, -0 -> 0.
+std::string format_number(double x);
+/// A position in the language's syntax (external units), so it can be pasted back.
+std::string format_position(const kin::Robot& robot, const kin::Position& p);
+std::string format_value(const kin::Robot& robot, const Value& v);
+
+// ---- programs -------------------------------------------------------------------------
+
+/// What all functions of one compilation share: file names and texts (for locations and
+/// diagnostics), and the names behind global and procedure indices (linked by the VM).
+struct Unit {
+  std::vector<std::shared_ptr<const std::string>> file_names;
+  std::vector<std::shared_ptr<const std::string>> file_texts;
+  std::vector<std::string> globals;
+  std::vector<std::string> procs;
+};
+
+/// Line/column table entry: from code offset `pc` on, code comes from (file, line, col).
+struct LineEntry {
+  std::uint32_t pc;
+  std::uint16_t file;
+  int line, col;
+};
+
+struct Function {
+  std::string name;                 // "<main>" for the top level
+  int arity = 0;
+  int num_locals = 0;               // parameters included
+  int max_stack = 0;                // temporaries above the locals, at most
+  std::vector<std::uint8_t> code;
+  std::vector<Value> constants;
+  std::vector<LineEntry> lines;
+  std::vector<std::string> local_names;
+  int def_file = 0, def_line = 0;
+  std::shared_ptr<const Unit> unit;
+  const LineEntry* find_line(std::size_t pc) const;
+};
+
+}  // namespace ups::lang
+
+namespace ups::lang {
+class Program {
+ public:
+  std::shared_ptr<const Unit> unit;
+  std::shared_ptr<const Function> main;
+  /// For each unit->procs[i]: the function defined in this program, or null (REPL: a
+  /// procedure defined by an earlier program of the same Vm).
+  std::vector<std::shared_ptr<const Function>> procs;
+};
+
+struct CompileOptions {
+  /// Allow calls to procedures and reads of globals this program does not define (the
+  /// REPL: an earlier input defined them); checked at run time instead.
+  bool allow_unresolved = false;
+};
+CompileResult compile_source_with(std::string_view text, const std::string& name,
+                                  const kin::Robot& robot, const CompileOptions& opt);
+
+/// The text of line `line` (1-based) of `text`, without its newline.
+std::string source_line(std::string_view text, int line);
+
+}  // namespace ups::lang

@@ -1,0 +1,48 @@
+// Internal: the hand-written lexer. Tokens carry line, column (1-based, bytes) and length.
+#pragma once
+
+#include <string>
+#include <string_view>
+
+namespace ups::lang {
+
+enum class Tok {
+  Eof, Newline, Number, String, Ident, Error,
+  LParen, RParen, LBracket, RBracket, Comma, Assign,
+  Eq, Ne, Lt, Le, Gt, Ge, Plus, Minus, Star, Slash, At, Hash,
+  // keywords (lowercase)
+  And, Or, Not, If, Then, Elif, Else, End, While, Do, For, Def, Return, Print, True, False,
+  Speed, Acceleration, Deceleration, Enable, Disable, Move, Moves, Movec, Movesp, Wait, Sync,
+  Set, Include, Global, Loading,
+};
+
+struct Token {
+  Tok type = Tok::Eof;
+  std::string_view text;   // the token's characters in the source
+  int line = 1, col = 1;
+  double number = 0;       // Number
+  std::string str;         // String (escapes resolved); Error: the message
+  int length() const { return text.empty() ? 1 : static_cast<int>(text.size()); }
+};
+
+/// `#` starts a comment, except right after `move` where `#3` / `#(i)` names a joint.
+class Lexer {
+ public:
+  explicit Lexer(std::string_view src) : src_(src) {}
+  Token next();
+  /// Whether `w` is a keyword (and so cannot name a variable or procedure).
+  static bool is_keyword(std::string_view w);
+
+ private:
+  Token make(Tok t, std::size_t start, int line, int col);
+  std::string_view src_;
+  std::size_t pos_ = 0;
+  int line_ = 1;
+  std::size_t line_start_ = 0;
+  Tok prev_ = Tok::Newline;
+};
+
+/// How a token reads in a message: 'x', number 3, end of line, end of file, "text".
+std::string describe(const Token& t);
+
+}  // namespace ups::lang

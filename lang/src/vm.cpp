@@ -1,0 +1,777 @@
+// The stack VM: one dispatch loop (computed goto), values on a fixed stack, procedures in
+// frames whose locals are stack slots. It talks to the arm only through the Machine.
+#include <cmath>
+#include <deque>
+#include <sstream>
+#include <unordered_map>
+
+#include "internal.hpp"
+
+namespace ups::lang {
+
+namespace {
+
+constexpr int kMaxFrames = 2000;
+constexpr std::size_t kStackSlots = 1u << 18;
+
+struct Link {
+  std::shared_ptr<const Unit> unit;
+  std::vector<std::uint32_t> gmap, pmap;   // program's global / procedure index -> VM slot
+};
+
+struct Proc {
+  std::shared_ptr<const Function> fn;
+  const Link* link = nullptr;
+};
+
+struct Frame {
+  const Function* fn;
+  const std::uint8_t* ip;
+  Value* base;
+  const Link* link;
+};
+
+bool values_equal(const Value& a, const Value& b) {
+  if (a.tag != b.tag) return false;
+  switch (a.tag) {
+    case Tag::Num: return a.n == b.n;
+    case Tag::Bool: return a.b == b.b;
+    case Tag::Str: return a.as_str() == b.as_str();
+    case Tag::Pos: {
+      const auto &p = a.as_pos(), &q = b.as_pos();
+      if (p.space != q.space) return false;
+      if (p.space == kin::Space::Cartesian) return p.pose.matrix() == q.pose.matrix();
+      return p.values.size() == q.values.size() && p.values == q.values;
+    }
+    default: return true;
+  }
+}
+
+std::string what_of(const Value& a, const Value& b) { return describe(a) + " and " + describe(b); }
+
+}  // namespace
+
+struct Vm::Impl {
+  Impl(const kin::Robot& r, Machine& m, std::ostream& o)
+      : robot(r), machine(m), out(o), modal(plan::Modal::defaults(r.info())), seed(r.home()),
+        stack(new Value[kStackSlots]) {}
+
+  const kin::Robot& robot;
+  Machine& machine;
+  std::ostream& out;
+  plan::Modal modal;
+  kin::Vec seed;   // actuator values that choose the branch of conversions (last `here`, else home)
+
+  std::vector<Value> globals;
+  std::vector<std::string> global_names;
+  std::unordered_map<std::string, std::uint32_t> global_ids;
+  std::vector<Proc> procs;
+  std::vector<std::string> proc_names;
+  std::unordered_map<std::string, std::uint32_t> proc_ids;
+  std::deque<Link> links;
+
+  std::unique_ptr<Value[]> stack;
+  Frame frames[kMaxFrames];
+  int frame_count = 0;
+
+  const Link& link(const Program& p);
+  void run(const Program& p);
+  void execute(const Function& main, const Link& link);
+
+  // ---- errors ---------------------------------------------------------------------
+  SourceLoc loc_of(const Frame& f, const std::uint8_t* ip) const {
+    SourceLoc loc;
+    const std::size_t pc = static_cast<std::size_t>(ip - f.fn->code.data());
+    const LineEntry* e = f.fn->find_line(pc > 0 ? pc - 1 : 0);
+    if (e) {
+      loc.file = f.fn->unit->file_names[e->file];
+      loc.line = e->line;
+      loc.column = e->col;
+    }
+    return loc;
+  }
+  const std::string* text_of(const Function& fn, const SourceLoc& loc) const {
+    const auto& names = fn.unit->file_names;
+    for (std::size_t i = 0; i < names.size(); ++i)
+      if (names[i] == loc.file || (loc.file && *names[i] == *loc.file)) return fn.unit->file_texts[i].get();
+    return nullptr;
+  }
+  [[noreturn]] void fail_at(const SourceLoc& loc, const std::string& msg) {
+    Diagnostic d;
+    d.file = loc.file_name();
+    d.line = loc.line;
+    d.column = loc.column;
+    d.message = msg;
+    if (frame_count > 0) {
+      if (const std::string* text = text_of(*frames[frame_count - 1].fn, loc)) d.source_line = source_line(*text, loc.line);
+    }
+    const int shown = 20;
+    for (int i = frame_count - 1; i >= 1; --i) {
+      if (frame_count - 1 - i == shown) {
+        d.call_stack.push_back("... " + std::to_string(i) + " more calls");
+        break;
+      }
+      const SourceLoc call = loc_of(frames[i - 1], frames[i - 1].ip);
+      d.call_stack.push_back("in " + frames[i].fn->name + " called at " + call.file_name() + ":" + std::to_string(call.line));
+    }
+    frame_count = 0;
+    throw RuntimeError(std::move(d));
+  }
+  [[noreturn]] void fail(const std::string& msg) {
+    const Frame& f = frames[frame_count - 1];
+    fail_at(loc_of(f, f.ip), msg);
+  }
+  SourceLoc here_loc() const {
+    const Frame& f = frames[frame_count - 1];
+    return loc_of(f, f.ip);
+  }
+
+  // ---- helpers --------------------------------------------------------------------
+  double number(const Value& v, const char* what) {
+    if (v.tag != Tag::Num) fail(std::string(what) + " must be a number, found " + describe(v));
+    return v.n;
+  }
+  int whole(const Value& v, const char* what, int lo, int hi, const char* range_hint) {
+    const double x = number(v, what);
+    if (x != std::floor(x) || x < lo || x > hi)
+      fail(std::string(what) + " " + format_number(x) + " is out of range: " + range_hint);
+    return static_cast<int>(x);
+  }
+  const kin::Position& position(const Value& v, const char* what) {
+    if (v.tag != Tag::Pos) fail(std::string(what) + " needs a position (actuator, joint or trans), found " + describe(v));
+    return v.as_pos();
+  }
+  kin::InverseOptions inverse_options() const {
+    kin::InverseOptions o;
+    o.loading = modal.loading;
+    return o;
+  }
+  [[noreturn]] void conversion_failed(const kin::Position& p, const char* to, const kin::KinResult& r) {
+    std::string msg = "cannot convert " + format_position(robot, p) + " to " + to + ": " + std::string(kin::status_name(r.status));
+    if (!r.detail.empty()) msg += " (" + std::string(r.detail) + ")";
+    if (r.axis >= 0) msg += ", axis " + std::to_string(r.axis + 1);
+    fail(msg);
+  }
+  template <class F>
+  auto machine_call(F&& f) -> decltype(f()) {
+    try {
+      return f();
+    } catch (const RuntimeError&) {
+      throw;
+    } catch (const plan::PlanError& e) {
+      SourceLoc loc = e.loc.line > 0 ? e.loc : here_loc();
+      fail_at(loc, e.what());
+    } catch (const std::exception& e) {
+      fail(e.what());
+    }
+  }
+};
+
+const LineEntry* Function::find_line(std::size_t pc) const {
+  if (lines.empty()) return nullptr;
+  std::size_t lo = 0, hi = lines.size();
+  while (hi - lo > 1) {
+    const std::size_t mid = (lo + hi) / 2;
+    if (lines[mid].pc <= pc) lo = mid;
+    else hi = mid;
+  }
+  return &lines[lo];
+}
+
+const Link& Vm::Impl::link(const Program& p) {
+  Link& l = links.emplace_back();
+  l.unit = p.unit;
+  l.gmap.reserve(p.unit->globals.size());
+  for (const auto& name : p.unit->globals) {
+    auto [it, fresh] = global_ids.emplace(name, static_cast<std::uint32_t>(globals.size()));
+    if (fresh) {
+      globals.emplace_back();
+      global_names.push_back(name);
+    }
+    l.gmap.push_back(it->second);
+  }
+  for (const auto& name : p.unit->procs) {
+    auto [it, fresh] = proc_ids.emplace(name, static_cast<std::uint32_t>(procs.size()));
+    if (fresh) {
+      procs.emplace_back();
+      proc_names.push_back(name);
+    }
+    l.pmap.push_back(it->second);
+  }
+  for (std::size_t i = 0; i < p.procs.size(); ++i)
+    if (p.procs[i]) procs[l.pmap[i]] = Proc{p.procs[i], &l};
+  return l;
+}
+
+void Vm::Impl::run(const Program& p) {
+  const Link& l = link(p);
+  try {
+    execute(*p.main, l);
+  } catch (...) {
+    frame_count = 0;
+    for (std::size_t i = 0; i < kStackSlots; ++i) stack[i] = Value();
+    throw;
+  }
+}
+
+#if defined(__GNUC__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpedantic"
+#endif
+
+void Vm::Impl::execute(const Function& main, const Link& entry) {
+  static void* const kLabels[] = {
+#define OP(name, operands, doc) &&L_##name,
+#include "opcodes.def"
+#undef OP
+  };
+
+  Value* const stack_end = stack.get() + kStackSlots;
+  frame_count = 1;
+  Frame* frame = &frames[0];
+  frame->fn = &main;
+  frame->ip = main.code.data();
+  frame->base = stack.get();
+  frame->link = &entry;
+  Value* sp = stack.get() + main.num_locals;
+  if (sp + main.max_stack + 1 > stack_end) fail("program needs too much stack");
+
+  const std::uint8_t* ip = frame->ip;
+  Value* base = frame->base;
+  const Value* k = main.constants.data();
+  const std::uint32_t* gmap = entry.gmap.data();
+  Value* G = globals.data();
+
+#define READ8() (*ip++)
+#define READ16() (ip += 2, static_cast<unsigned>(ip[-2] | (ip[-1] << 8)))
+#define DISPATCH() goto* kLabels[*ip++]
+#define SAVE() (frame->ip = ip)
+#define FAIL(msg) \
+  do {            \
+    SAVE();       \
+    fail(msg);    \
+  } while (0)
+
+  DISPATCH();
+
+L_CONST : {
+  const unsigned i = READ16();
+  *sp++ = k[i];
+  DISPATCH();
+}
+L_TRUE:
+  (sp++)->set_bool(true);
+  DISPATCH();
+L_FALSE:
+  (sp++)->set_bool(false);
+  DISPATCH();
+L_POP:
+  --sp;
+  DISPATCH();
+L_POPN:
+  sp -= READ8();
+  DISPATCH();
+L_GET_LOCAL : {
+  const Value& v = base[READ16()];
+  if (v.tag == Tag::Undef) [[unlikely]]
+    FAIL("variable '" + frame->fn->local_names[static_cast<std::size_t>(&v - base)] + "' is used before it has a value");
+  *sp++ = v;
+  DISPATCH();
+}
+L_SET_LOCAL : {
+  Value& v = base[READ16()];
+  --sp;
+  v = std::move(*sp);
+  DISPATCH();
+}
+L_GET_GLOBAL : {
+  const std::uint32_t g = gmap[READ16()];
+  const Value& v = G[g];
+  if (v.tag == Tag::Undef) [[unlikely]]
+    FAIL("variable '" + global_names[g] + "' is used before it has a value");
+  *sp++ = v;
+  DISPATCH();
+}
+L_SET_GLOBAL : {
+  Value& v = G[gmap[READ16()]];
+  --sp;
+  v = std::move(*sp);
+  DISPATCH();
+}
+
+#define ARITH(label, op, word)                                                     \
+  label : {                                                                        \
+    Value& a = sp[-2];                                                             \
+    const Value& b = sp[-1];                                                       \
+    if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {                       \
+      a.n = a.n op b.n;                                                            \
+      --sp;                                                                        \
+      DISPATCH();                                                                  \
+    }                                                                              \
+    FAIL("operands of '" word "' must be numbers, found " + what_of(a, b));        \
+  }
+L_ADD : {
+  Value& a = sp[-2];
+  const Value& b = sp[-1];
+  if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
+    a.n = a.n + b.n;
+    --sp;
+    DISPATCH();
+  }
+  if (a.tag == Tag::Str && b.tag == Tag::Str) {
+    a = Value::str(a.as_str() + b.as_str());
+    --sp;
+    DISPATCH();
+  }
+  FAIL("operands of '+' must be two numbers or two strings, found " + what_of(a, b));
+}
+  ARITH(L_SUB, -, "-")
+  ARITH(L_MUL, *, "*")
+L_DIV : {
+  Value& a = sp[-2];
+  const Value& b = sp[-1];
+  if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
+    if (b.n == 0) FAIL("division by zero");
+    a.n = a.n / b.n;
+    --sp;
+    DISPATCH();
+  }
+  FAIL("operands of '/' must be numbers, found " + what_of(a, b));
+}
+L_NEG : {
+  Value& a = sp[-1];
+  if (a.tag != Tag::Num) FAIL("operand of unary '-' must be a number, found " + describe(a));
+  a.n = -a.n;
+  DISPATCH();
+}
+L_EQ : {
+  const bool r = values_equal(sp[-2], sp[-1]);
+  sp[-2].set_bool(r);
+  --sp;
+  DISPATCH();
+}
+L_NE : {
+  const bool r = !values_equal(sp[-2], sp[-1]);
+  sp[-2].set_bool(r);
+  --sp;
+  DISPATCH();
+}
+#define COMPARE(label, op, word)                                               \
+  label : {                                                                    \
+    Value& a = sp[-2];                                                         \
+    const Value& b = sp[-1];                                                   \
+    if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {                   \
+      const bool r = a.n op b.n;                                               \
+      a.tag = Tag::Bool;                                                       \
+      a.n = 0;                                                                 \
+      a.b = r;                                                                 \
+      --sp;                                                                    \
+      DISPATCH();                                                              \
+    }                                                                          \
+    FAIL("operands of '" word "' must be numbers, found " + what_of(a, b));    \
+  }
+  COMPARE(L_LT, <, "<")
+  COMPARE(L_LE, <=, "<=")
+  COMPARE(L_GT, >, ">")
+  COMPARE(L_GE, >=, ">=")
+L_NOT : {
+  Value& a = sp[-1];
+  if (a.tag != Tag::Bool) FAIL("operand of 'not' must be true or false, found " + describe(a));
+  a.b = !a.b;
+  DISPATCH();
+}
+L_TEST_BOOL:
+  if (sp[-1].tag != Tag::Bool) FAIL("operands of 'and' / 'or' must be true or false, found " + describe(sp[-1]));
+  DISPATCH();
+L_JUMP : {
+  const unsigned off = READ16();
+  ip += off;
+  DISPATCH();
+}
+L_JUMP_IF_FALSE : {
+  const unsigned off = READ16();
+  --sp;
+  if (sp->tag != Tag::Bool) [[unlikely]]
+    FAIL("a condition must be true or false, found " + describe(*sp));
+  if (!sp->b) ip += off;
+  DISPATCH();
+}
+L_AND : {
+  const unsigned off = READ16();
+  if (sp[-1].tag != Tag::Bool) FAIL("operands of 'and' must be true or false, found " + describe(sp[-1]));
+  if (!sp[-1].b) ip += off;
+  else --sp;
+  DISPATCH();
+}
+L_OR : {
+  const unsigned off = READ16();
+  if (sp[-1].tag != Tag::Bool) FAIL("operands of 'or' must be true or false, found " + describe(sp[-1]));
+  if (sp[-1].b) ip += off;
+  else --sp;
+  DISPATCH();
+}
+L_LOOP : {
+  const unsigned off = READ16();
+  ip -= off;
+  DISPATCH();
+}
+L_FOR_PREP:
+  if (sp[-2].tag != Tag::Num) FAIL("the limit of 'for' must be a number, found " + describe(sp[-2]));
+  if (sp[-1].tag != Tag::Num) FAIL("the step of 'for' must be a number, found " + describe(sp[-1]));
+  if (sp[-1].n == 0) FAIL("the step of 'for' must not be 0");
+  DISPATCH();
+
+#define FOR_IN(v) (sp[-1].n > 0 ? (v) <= sp[-2].n : (v) >= sp[-2].n)
+L_FOR_TEST_L : {
+  Value& v = base[READ16()];
+  const unsigned off = READ16();
+  if (v.tag != Tag::Num) FAIL("the loop variable must be a number, found " + describe(v));
+  if (!FOR_IN(v.n)) ip += off;
+  DISPATCH();
+}
+L_FOR_TEST_G : {
+  Value& v = G[gmap[READ16()]];
+  const unsigned off = READ16();
+  if (v.tag != Tag::Num) FAIL("the loop variable must be a number, found " + describe(v));
+  if (!FOR_IN(v.n)) ip += off;
+  DISPATCH();
+}
+L_FOR_NEXT_L : {
+  Value& v = base[READ16()];
+  const unsigned off = READ16();
+  if (v.tag != Tag::Num) [[unlikely]]
+    FAIL("the loop variable was given " + describe(v) + " inside the loop");
+  v.n += sp[-1].n;
+  if (FOR_IN(v.n)) ip -= off;
+  DISPATCH();
+}
+L_FOR_NEXT_G : {
+  Value& v = G[gmap[READ16()]];
+  const unsigned off = READ16();
+  if (v.tag != Tag::Num) [[unlikely]]
+    FAIL("the loop variable was given " + describe(v) + " inside the loop");
+  v.n += sp[-1].n;
+  if (FOR_IN(v.n)) ip -= off;
+  DISPATCH();
+}
+
+L_CALL : {
+  const unsigned p = READ16();
+  const int argc = READ8();
+  const std::uint32_t slot = frame->link->pmap[p];
+  const Proc& pr = procs[slot];
+  if (!pr.fn) [[unlikely]]
+    FAIL("no procedure named '" + proc_names[slot] + "'");
+  const Function* f = pr.fn.get();
+  if (f->arity != argc) [[unlikely]]
+    FAIL("procedure '" + f->name + "' takes " + std::to_string(f->arity) + " arguments, found " + std::to_string(argc));
+  if (frame_count == kMaxFrames) [[unlikely]]
+    FAIL("too many nested procedure calls (more than " + std::to_string(kMaxFrames) + "): runaway recursion?");
+  Value* nb = sp - argc;
+  if (nb + f->num_locals + f->max_stack + 1 > stack_end) [[unlikely]]
+    FAIL("out of stack space");
+  SAVE();
+  for (Value* s = sp; s < nb + f->num_locals; ++s) *s = Value();
+  sp = nb + f->num_locals;
+  frame = &frames[frame_count++];
+  frame->fn = f;
+  frame->ip = ip = f->code.data();
+  frame->base = base = nb;
+  frame->link = pr.link;
+  k = f->constants.data();
+  gmap = pr.link->gmap.data();
+  DISPATCH();
+}
+L_NEED_VALUE : {
+  const unsigned p = READ16();
+  if (sp[-1].tag == Tag::Nil) [[unlikely]]
+    FAIL("procedure '" + proc_names[frame->link->pmap[p]] + "' returned no value (it ended without 'return VALUE')");
+  DISPATCH();
+}
+L_RETURN : {
+  Value result = std::move(sp[-1]);
+  sp = base;
+  *sp++ = std::move(result);
+  goto do_return;
+}
+L_RETURN_NIL:
+  sp = base;
+  *sp++ = Value::nil();
+do_return:
+  --frame_count;
+  frame = &frames[frame_count - 1];
+  ip = frame->ip;
+  base = frame->base;
+  k = frame->fn->constants.data();
+  gmap = frame->link->gmap.data();
+  DISPATCH();
+L_HALT:
+  frame_count = 0;
+  for (Value* s = stack.get(); s < sp; ++s) *s = Value();
+  return;
+
+L_PRINT : {
+  const int n = READ8();
+  SAVE();
+  std::string line;
+  for (int i = 0; i < n; ++i) {
+    if (i) line += ' ';
+    line += format_value(robot, sp[i - n]);
+  }
+  line += '\n';
+  out << line;
+  sp -= n;
+  DISPATCH();
+}
+L_ACTUATOR:
+L_JOINT : {
+  const bool joint = ip[-1] == static_cast<std::uint8_t>(Op::JOINT);
+  const int n = READ8();
+  SAVE();
+  kin::Vec v(n);
+  const auto& info = robot.info();
+  for (int i = 0; i < n; ++i) {
+    const Value& x = sp[i - n];
+    if (x.tag != Tag::Num)
+      fail(std::string(joint ? "joint " : "actuator ") + std::to_string(i + 1) + " must be a number, found " + describe(x));
+    v[i] = kin::to_internal(joint ? info.joints[i].unit : info.actuators[i].unit, x.n);
+  }
+  sp -= n;
+  *sp++ = Value::pos(joint ? kin::Position::joint(v) : kin::Position::actuator(v));
+  DISPATCH();
+}
+L_TRANS6 : {
+  SAVE();
+  double x[6];
+  for (int i = 0; i < 6; ++i) {
+    const Value& a = sp[i - 6];
+    if (a.tag != Tag::Num) fail("trans(rxyz(a, b, c), vect(x, y, z)) needs numbers, found " + describe(a));
+    x[i] = a.n;
+  }
+  kin::Pose T = kin::Pose::Identity();
+  T.linear() = kin::rxyz(kin::deg2rad(x[0]), kin::deg2rad(x[1]), kin::deg2rad(x[2]));
+  T.translation() = Eigen::Vector3d(x[3], x[4], x[5]);
+  sp -= 6;
+  *sp++ = Value::pos(kin::Position::trans(T));
+  DISPATCH();
+}
+L_TO_ACTUATOR : {
+  SAVE();
+  const kin::Position& p = position(sp[-1], "actuator(P)");
+  if (p.space != kin::Space::Actuator) {
+    kin::Vec q(robot.num_actuators());
+    const kin::KinResult r = robot.to_actuator(p, seed, inverse_options(), q);
+    if (!r) conversion_failed(p, "actuator", r);
+    sp[-1] = Value::pos(kin::Position::actuator(q));
+  }
+  DISPATCH();
+}
+L_TO_JOINT : {
+  SAVE();
+  const kin::Position& p = position(sp[-1], "joint(P)");
+  if (p.space != kin::Space::Joint) {
+    kin::Vec phi(robot.num_joints());
+    const kin::KinResult r = robot.to_joint(p, seed, inverse_options(), phi);
+    if (!r) conversion_failed(p, "joint", r);
+    sp[-1] = Value::pos(kin::Position::joint(phi));
+  }
+  DISPATCH();
+}
+L_TO_TRANS : {
+  SAVE();
+  const kin::Position& p = position(sp[-1], "trans(P)");
+  if (p.space != kin::Space::Cartesian) {
+    kin::Pose T;
+    const kin::KinResult r = robot.to_pose(p, T);
+    if (!r) conversion_failed(p, "trans", r);
+    sp[-1] = Value::pos(kin::Position::trans(T));
+  }
+  DISPATCH();
+}
+L_INDEX : {
+  SAVE();
+  const kin::Position& p = position(sp[-2], "P[i]");
+  const int n = p.space == kin::Space::Cartesian ? 6 : static_cast<int>(p.values.size());
+  const std::string hint = "a " + std::string(kin::space_name(p.space)) + " position has components 1 to " + std::to_string(n);
+  const int i = whole(sp[-1], "index", 1, n, hint.c_str()) - 1;
+  double r;
+  if (p.space == kin::Space::Cartesian) {
+    if (i < 3) r = kin::rad2deg(kin::to_rxyz(p.pose.linear())[i]);
+    else r = p.pose.translation()[i - 3];
+  } else {
+    const auto& info = robot.info();
+    const kin::Unit u = p.space == kin::Space::Joint ? info.joints[i].unit : info.actuators[i].unit;
+    r = kin::to_external(u, p.values[i]);
+  }
+  sp[-2].set_num(r);
+  --sp;
+  DISPATCH();
+}
+L_MATH1 : {
+  const auto m = static_cast<Math1>(READ8());
+  static const char* const kNames[] = {"sin", "cos", "tan", "asin", "acos", "sqrt", "abs"};
+  Value& a = sp[-1];
+  if (a.tag != Tag::Num) FAIL(std::string(kNames[static_cast<int>(m)]) + "() needs a number, found " + describe(a));
+  const double x = a.n;
+  switch (m) {
+    case Math1::Sin: a.n = std::sin(kin::deg2rad(x)); break;
+    case Math1::Cos: a.n = std::cos(kin::deg2rad(x)); break;
+    case Math1::Tan: a.n = std::tan(kin::deg2rad(x)); break;
+    case Math1::Asin:
+      if (x < -1 || x > 1) FAIL("asin() needs a value in [-1, 1], found " + format_number(x));
+      a.n = kin::rad2deg(std::asin(x));
+      break;
+    case Math1::Acos:
+      if (x < -1 || x > 1) FAIL("acos() needs a value in [-1, 1], found " + format_number(x));
+      a.n = kin::rad2deg(std::acos(x));
+      break;
+    case Math1::Sqrt:
+      if (x < 0) FAIL("sqrt() of a negative number (" + format_number(x) + ")");
+      a.n = std::sqrt(x);
+      break;
+    case Math1::Abs: a.n = std::fabs(x); break;
+  }
+  DISPATCH();
+}
+L_ATAN2 : {
+  Value& y = sp[-2];
+  const Value& x = sp[-1];
+  if (y.tag != Tag::Num || x.tag != Tag::Num) FAIL("atan2() needs two numbers, found " + what_of(y, x));
+  y.n = kin::rad2deg(std::atan2(y.n, x.n));
+  --sp;
+  DISPATCH();
+}
+L_MIN:
+L_MAX : {
+  const bool is_min = ip[-1] == static_cast<std::uint8_t>(Op::MIN);
+  const int n = READ8();
+  double r = 0;
+  for (int i = 0; i < n; ++i) {
+    const Value& a = sp[i - n];
+    if (a.tag != Tag::Num) FAIL(std::string(is_min ? "min" : "max") + "() needs numbers, found " + describe(a));
+    if (i == 0 || (is_min ? a.n < r : a.n > r)) r = a.n;
+  }
+  sp -= n;
+  (sp++)->set_num(r);
+  DISPATCH();
+}
+L_HERE : {
+  SAVE();
+  const SourceLoc loc = here_loc();
+  kin::Vec q = machine_call([&] { return machine.here(loc); });
+  seed = q;
+  *sp++ = Value::pos(kin::Position::actuator(q));
+  DISPATCH();
+}
+#define MODAL(label, field, word)                                                                      \
+  label : {                                                                                            \
+    const Value& a = sp[-1];                                                                           \
+    if (a.tag != Tag::Num) FAIL(word " must be a number, found " + describe(a));                       \
+    if (!(a.n > 0 && a.n <= 1))                                                                        \
+      FAIL(word " must be a fraction of the maximum in (0, 1], found " + format_number(a.n));          \
+    modal.field = a.n;                                                                                 \
+    --sp;                                                                                              \
+    DISPATCH();                                                                                        \
+  }
+  MODAL(L_SPEED, speed, "speed")
+  MODAL(L_ACCEL, acceleration, "acceleration")
+  MODAL(L_DECEL, deceleration, "deceleration")
+L_MODE : {
+  const int m = READ8();
+  const bool on = m & 1;
+  switch (static_cast<Mode>(m >> 1)) {
+    case Mode::SinusoidalAccel: modal.accel_profile = on ? plan::Profile::Sinusoidal : plan::Profile::Square; break;
+    case Mode::SinusoidalDecel: modal.decel_profile = on ? plan::Profile::Sinusoidal : plan::Profile::Square; break;
+    case Mode::ContinuousPath: modal.continuous = on; break;
+  }
+  DISPATCH();
+}
+L_LOADING:
+  modal.loading = READ8() ? kin::LoadingMode::Top : kin::LoadingMode::Front;
+  DISPATCH();
+L_MOVE : {
+  const auto kind = static_cast<plan::MotionKind>(READ8());
+  const int n = READ8();
+  SAVE();
+  plan::MotionCommand cmd;
+  cmd.loc = here_loc();
+  cmd.kind = kind;
+  cmd.modal = modal;
+  cmd.points.reserve(static_cast<std::size_t>(n));
+  const std::string word(kind == plan::MotionKind::PointToPoint ? "move"
+                         : kind == plan::MotionKind::Line       ? "moves"
+                         : kind == plan::MotionKind::Arc        ? "movec"
+                                                                : "movesp");
+  for (int i = 0; i < n; ++i) cmd.points.push_back(position(sp[i - n], ("'" + word + "'").c_str()));
+  sp -= n;
+  machine_call([&] { machine.motion(cmd); });
+  DISPATCH();
+}
+L_MOVE_AXIS : {
+  const bool joint = READ8() != 0;
+  SAVE();
+  const int count = joint ? robot.num_joints() : robot.num_actuators();
+  const std::string hint = "the robot has " + std::to_string(count) + (joint ? " joints" : " actuators") + " (1 to " +
+                           std::to_string(count) + ")";
+  const int i = whole(sp[-2], joint ? "joint index" : "actuator index", 1, count, hint.c_str()) - 1;
+  const double v = number(sp[-1], "the axis target");
+  plan::MotionCommand cmd;
+  cmd.loc = here_loc();
+  cmd.kind = plan::MotionKind::PointToPoint;
+  cmd.modal = modal;
+  const auto& info = robot.info();
+  const kin::Unit u = joint ? info.joints[i].unit : info.actuators[i].unit;
+  cmd.single = plan::SingleAxis{joint ? kin::Space::Joint : kin::Space::Actuator, i, kin::to_internal(u, v)};
+  sp -= 2;
+  machine_call([&] { machine.motion(cmd); });
+  DISPATCH();
+}
+L_WAIT : {
+  SAVE();
+  const double s = number(sp[-1], "the time of 'wait'");
+  if (!(s >= 0)) fail("wait needs a time of 0 seconds or more, found " + format_number(s));
+  --sp;
+  const SourceLoc loc = here_loc();
+  machine_call([&] { machine.dwell(s, loc); });
+  DISPATCH();
+}
+L_SYNC : {
+  SAVE();
+  const SourceLoc loc = here_loc();
+  machine_call([&] { machine.sync(loc); });
+  DISPATCH();
+}
+L_SET_OUTPUT:
+L_WAIT_INPUT : {
+  const bool set = ip[-1] == static_cast<std::uint8_t>(Op::SET_OUTPUT);
+  const bool on = READ8() != 0;
+  SAVE();
+  const int n = whole(sp[-1], set ? "output number" : "input number", 1, 1 << 30, "I/O numbers are whole numbers from 1");
+  --sp;
+  const SourceLoc loc = here_loc();
+  if (set) machine_call([&] { machine.set_output(n, on, loc); });
+  else machine_call([&] { machine.wait_input(n, on, loc); });
+  DISPATCH();
+}
+
+#undef READ8
+#undef READ16
+#undef DISPATCH
+#undef SAVE
+#undef FAIL
+#undef ARITH
+#undef COMPARE
+#undef MODAL
+#undef FOR_IN
+}
+
+#if defined(__GNUC__)
+#pragma GCC diagnostic pop
+#endif
+
+Vm::Vm(const kin::Robot& robot, Machine& machine, std::ostream& out)
+    : impl_(std::make_unique<Impl>(robot, machine, out)) {}
+Vm::~Vm() = default;
+void Vm::run(const Program& p) { impl_->run(p); }
+
+}  // namespace ups::lang

@@ -1,0 +1,213 @@
+// The golden-test driver of the language (Wren / craftinginterpreters style).
+//
+//   lang_golden FILE.ups      compile and run FILE against TraceMachine (null inner) and
+//                             compare with the `# expect ...` comments of FILE; exit 0 = pass
+//   lang_golden FILE.repl     feed FILE to run_repl (non-interactive) and compare the same way
+//   lang_golden --run FILE    just run it: stdout, stderr and exit code as upsrun --check would
+//   lang_golden --disasm FILE print the bytecode listing
+//
+// Expectations, one per comment, in the order the output appears:
+//   # expect: TEXT                     a line printed by `print`
+//   # expect motion: LINE TEXT         a TraceMachine line "@FILE:LINE TEXT" (motion, sync,
+//                                      wait, set output, wait input, here)
+//   # expect error [FILE:]L:C: MSG     a compile error (the program does not run; exit 65)
+//   # expect runtime error L: MSG      the runtime error that stops the program (exit 70)
+//   # expect stack: in F called at FILE:LINE   the runtime error's call stack, innermost first
+//   # expect stderr: TEXT              (REPL files) a diagnostic's first line, verbatim
+// Directives: `# robot: upsarm` runs FILE against kin::default_robot() instead of the test
+// robot (tests/lang/test_robot.hpp).
+// Every output line must be expected and every expectation met; exit code must match.
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "test_robot.hpp"
+#include "ups/lang.hpp"
+
+namespace fs = std::filesystem;
+using namespace ups;
+
+namespace {
+
+struct Outcome {
+  std::string out, err;
+  int code = 0;
+};
+
+std::string basename_of(const std::string& p) {
+  const auto s = p.find_last_of('/');
+  return s == std::string::npos ? p : p.substr(s + 1);
+}
+
+std::unique_ptr<kin::Robot> make_robot(const std::string& text) {
+  if (text.find("# robot: upsarm") != std::string::npos) return kin::default_robot();
+  return std::make_unique<lang::test::TestRobot>();
+}
+
+Outcome run_file(const std::string& path, const kin::Robot& robot) {
+  Outcome o;
+  std::ostringstream out, err;
+  lang::CompileResult r = lang::compile_file(path, robot);
+  if (!r.program) {
+    for (const auto& d : r.errors) err << lang::format(d);
+    o.code = 65;
+  } else {
+    lang::TraceMachine trace(robot, nullptr, out);
+    lang::Vm vm(robot, trace, out);
+    try {
+      vm.run(*r.program);
+    } catch (const lang::RuntimeError& e) {
+      err << lang::format(e.diag);
+      o.code = 70;
+    }
+  }
+  o.out = out.str();
+  o.err = err.str();
+  return o;
+}
+
+Outcome run_repl_file(const std::string& path, const kin::Robot& robot) {
+  Outcome o;
+  std::ifstream in(path);
+  std::ostringstream out, err;
+  lang::TraceMachine trace(robot, nullptr, out);
+  o.code = lang::run_repl(robot, trace, in, out, err, false);
+  o.out = out.str();
+  o.err = err.str();
+  return o;
+}
+
+std::vector<std::string> lines_of(const std::string& s) {
+  std::vector<std::string> v;
+  std::istringstream in(s);
+  for (std::string l; std::getline(in, l);) v.push_back(l);
+  return v;
+}
+
+int check(const std::string& path, bool repl) {
+  std::ifstream f(path);
+  if (!f) {
+    std::cerr << path << ": cannot open\n";
+    return 2;
+  }
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string text = ss.str();
+  auto robot = make_robot(text);
+  const Outcome o = repl ? run_repl_file(path, *robot) : run_file(path, *robot);
+
+  static const std::regex kPrint(R"(# expect: ?(.*)$)");
+  static const std::regex kMotion(R"(# expect motion: (.*)$)");
+  static const std::regex kError(R"(# expect error (?:([^ :]+):)?(\d+):(\d+): (.*)$)");
+  static const std::regex kRuntime(R"(# expect runtime error (\d+): (.*)$)");
+  static const std::regex kStack(R"(# expect stack: (.*)$)");
+  static const std::regex kStderr(R"(# expect stderr: (.*)$)");
+  std::vector<std::string> want_out, want_err, want_stack;
+  int want_code = 0;
+  const std::string base = basename_of(path);
+  int lineno = 0;
+  for (const std::string& l : lines_of(text)) {
+    ++lineno;
+    std::smatch m;
+    if (std::regex_search(l, m, kMotion)) want_out.push_back("@" + m[1].str());
+    else if (std::regex_search(l, m, kError)) {
+      want_err.push_back((m[1].matched ? m[1].str() : base) + ":" + m[2].str() + ":" + m[3].str() + ": error: " + m[4].str());
+      want_code = 65;
+    } else if (std::regex_search(l, m, kRuntime)) {
+      want_err.push_back(base + ":" + m[1].str() + ": error: " + m[2].str());
+      want_code = 70;
+    } else if (std::regex_search(l, m, kStack)) want_stack.push_back(m[1].str());
+    else if (std::regex_search(l, m, kStderr)) want_err.push_back(m[1].str());
+    else if (std::regex_search(l, m, kPrint)) want_out.push_back(m[1].str());
+  }
+  if (repl) want_code = 0;
+
+  // Actual stdout: trace lines "@FILE:LINE TEXT" become "@LINE TEXT".
+  static const std::regex kTrace(R"(^@[^ ]*:(\d+ .*)$)");
+  std::vector<std::string> got_out;
+  for (const auto& l : lines_of(o.out)) {
+    std::smatch m;
+    got_out.push_back(std::regex_match(l, m, kTrace) ? "@" + m[1].str() : l);
+  }
+  // Actual stderr: the first line of each diagnostic (basename of its file; runtime errors
+  // lose the column), and the call-stack lines.
+  static const std::regex kDiag(R"(^(\S+?):(\d+):(\d+): error: (.*)$)");
+  static const std::regex kCall(R"(^  in (\S+) called at (\S+):(\d+)$)");
+  std::vector<std::string> got_err, got_stack;
+  for (const auto& l : lines_of(o.err)) {
+    std::smatch m;
+    if (std::regex_match(l, m, kDiag)) {
+      if (repl) got_err.push_back(l);
+      else if (o.code == 70) got_err.push_back(basename_of(m[1].str()) + ":" + m[2].str() + ": error: " + m[4].str());
+      else got_err.push_back(basename_of(m[1].str()) + ":" + m[2].str() + ":" + m[3].str() + ": error: " + m[4].str());
+    } else if (std::regex_match(l, m, kCall)) {
+      got_stack.push_back("in " + m[1].str() + " called at " + basename_of(m[2].str()) + ":" + m[3].str());
+    } else if (l.rfind("  ", 0) != 0 && !l.empty()) {
+      got_err.push_back(l);   // anything else on stderr is unexpected (and reported)
+    }
+  }
+
+  int failures = 0;
+  auto compare = [&](const char* what, const std::vector<std::string>& want, const std::vector<std::string>& got) {
+    const std::size_t n = std::max(want.size(), got.size());
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::string w = i < want.size() ? want[i] : "<nothing>";
+      const std::string g = i < got.size() ? got[i] : "<nothing>";
+      if (w != g) {
+        if (failures++ < 10)
+          std::cerr << path << ": " << what << " line " << i + 1 << ":\n  expected: " << w << "\n  got:      " << g << "\n";
+      }
+    }
+  };
+  compare("stdout", want_out, got_out);
+  compare("stderr", want_err, got_err);
+  compare("call stack", want_stack, got_stack);
+  if (o.code != want_code) {
+    ++failures;
+    std::cerr << path << ": exit code " << o.code << ", expected " << want_code << "\n";
+  }
+  if (failures) {
+    std::cerr << "--- stdout ---\n" << o.out << "--- stderr ---\n" << o.err;
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc == 3 && std::string(argv[1]) == "--run") {
+    std::ifstream f(argv[2]);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    auto robot = make_robot(ss.str());
+    const Outcome o = run_file(argv[2], *robot);
+    std::cout << o.out;
+    std::cerr << o.err;
+    return o.code;
+  }
+  if (argc == 3 && std::string(argv[1]) == "--disasm") {
+    std::ifstream f(argv[2]);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    auto robot = make_robot(ss.str());
+    lang::CompileResult r = lang::compile_file(argv[2], *robot);
+    if (!r.program) {
+      for (const auto& d : r.errors) std::cerr << lang::format(d);
+      return 65;
+    }
+    lang::disassemble(*r.program, std::cout);
+    return 0;
+  }
+  if (argc != 2) {
+    std::cerr << "usage: lang_golden FILE.ups|FILE.repl | --run FILE | --disasm FILE\n";
+    return 2;
+  }
+  const std::string path = argv[1];
+  return check(path, fs::path(path).extension() == ".repl");
+}
