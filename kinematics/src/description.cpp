@@ -250,14 +250,22 @@ double fraction(const Fields& f, const char* key, double fallback) {
 }  // namespace
 
 std::unique_ptr<Robot> parse_robot(std::string_view text, const std::string& source) {
-  toml::table root;
+  return detail::build_robot(detail::parse_toml(text, source), source);
+}
+
+namespace detail {
+
+toml::table parse_toml(std::string_view text, const std::string& source) {
   try {
-    root = toml::parse(text, source);
+    return toml::parse(text, source);
   } catch (const toml::parse_error& e) {
     const auto& b = e.source().begin;
     throw DescriptionError(source + ":" + std::to_string(b.line) + ":" + std::to_string(b.column) +
                            ": " + std::string(e.description()));
   }
+}
+
+std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& source) {
   Fields top(root, source, "");
   RobotInfo info;
   info.source = source;
@@ -329,6 +337,8 @@ std::unique_ptr<Robot> parse_robot(std::string_view text, const std::string& sou
   if (type == "dh") return detail::make_dh_robot(std::move(info), kin);
   kin.fail("type", "\"upsarm\" or \"dh\"", "\"" + type + "\"");
 }
+
+}  // namespace detail
 
 std::unique_ptr<Robot> load_robot_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

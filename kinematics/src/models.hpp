@@ -37,6 +37,11 @@ class Fields {
 
 std::string describe(const toml::node* n);   // "a string", "nothing", ...
 
+/// Parses TOML text, throwing DescriptionError "FILE:LINE:COL: message".
+toml::table parse_toml(std::string_view text, const std::string& source);
+/// Builds a robot from a parsed description (what parse_robot does after parsing).
+std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& source);
+
 /// The UPSarm of the paper ([kinematics] type = "upsarm").
 std::unique_ptr<Robot> make_upsarm(RobotInfo info, const Fields& kin);
 /// A generic serial robot in modified D-H ([kinematics] type = "dh").

@@ -197,6 +197,72 @@ class DescriptionError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// ---- Calibration (issue 4 §4; kinematics/src/calibration.cpp) -----------------------------
+//
+// Fits chosen constants of a description to facts — pairs of a position in one space and its
+// expected value in another — by bounded least squares with NLopt (LD_SLSQP with central-
+// difference gradients, or LN_BOBYQA). File format: docs/robot-description.md.
+
+/// One constant to fit: a TOML path into the description ("kinematics.a2", "tool.vect[0]",
+/// "kinematics.slider_crank.f[1]"), with bounds and an optional start (else the file's value).
+struct CalibrationParameter {
+  std::string key;
+  double min = 0, max = 0;
+  std::optional<double> start;
+};
+
+/// A fact: `input` (actuator or joint values) must map to `output` in another space.
+struct CalibrationFact {
+  std::string name;
+  Position input;                 // Space::Actuator or Space::Joint, internal units
+  Space output = Space::Cartesian;
+  Vec expected;                   // for an Actuator or Joint output, internal units
+  Pose expected_pose = Pose::Identity();  // for a Cartesian output
+  /// Per component. Cartesian: x, y, z (per inch), rx, ry, rz (per degree: the rotation
+  /// vector of R·R_expectedᵀ in the world frame). Vectors: one per axis (per in or deg).
+  std::vector<double> weights;
+};
+
+struct CalibrationProblem {
+  std::string facts_source;        // the facts file
+  std::string description_source;  // the description it starts from
+  std::string description_text;
+  std::vector<CalibrationParameter> parameters;
+  std::vector<CalibrationFact> facts;
+  std::string algorithm = "LD_SLSQP";  // or "LN_BOBYQA"
+  double ftol_abs = 1e-20;
+  double xtol_rel = 1e-12;
+  int max_evaluations = 20000;
+};
+
+/// The residual of one fact, in external units (in, deg), unweighted, one per component.
+struct FactResidual {
+  std::string name;
+  KinStatus status = KinStatus::Ok;  // the map failed if not Ok (residual then empty)
+  std::vector<std::string> labels;   // "x", "rz", "q3", ...
+  std::vector<std::string> units;    // "in" or "deg"
+  std::vector<double> residual;      // actual − expected
+  std::vector<double> weights;
+  double weighted_norm = 0;
+};
+
+struct CalibrationResult {
+  bool ok = false;
+  std::string message;              // NLopt's outcome
+  std::vector<double> start, values;  // per parameter
+  double cost_start = 0, cost = 0;  // Σ (weight · residual)²
+  int evaluations = 0;
+  std::vector<FactResidual> residuals;   // after the fit
+  std::string description;          // the fitted description (the input text, values replaced)
+};
+
+/// Reads a facts file (TOML). Throws DescriptionError.
+CalibrationProblem load_calibration_problem(const std::string& facts_path);
+/// Runs the fit.
+CalibrationResult calibrate(const CalibrationProblem& problem);
+/// Residuals of facts for a given robot (no fitting).
+std::vector<FactResidual> evaluate_facts(const Robot& robot, const std::vector<CalibrationFact>& facts);
+
 /// Load a robot description (TOML). Throws DescriptionError.
 std::unique_ptr<Robot> load_robot_file(const std::string& path);
 std::unique_ptr<Robot> parse_robot(std::string_view toml_text, const std::string& source_name);

@@ -1,0 +1,3 @@
+# upscal: fit a robot description's constants to facts (kinematics calibration, issue 4 §4).
+add_executable(upscal main.cpp)
+target_link_libraries(upscal PRIVATE ups_kinematics CLI11::CLI11 ups_warnings)
