@@ -83,7 +83,7 @@ class Compiler {
     FnState fs;
     fs.fn = main.get();
     fs_ = &fs;
-    const int file = add_file(name, text);
+    const int file = add_file(name, text, opt_.first_line);
     main->def_file = file;
     SourceFile src{file, std::move(text), std::move(dir), std::move(canonical)};
     parse_file(src);
@@ -116,9 +116,10 @@ class Compiler {
 
  private:
   // ---- files and errors ---------------------------------------------------------------
-  int add_file(const std::string& name, const std::string& text) {
+  int add_file(const std::string& name, const std::string& text, int first_line = 1) {
     unit_->file_names.push_back(std::make_shared<const std::string>(name));
     unit_->file_texts.push_back(std::make_shared<const std::string>(text));
+    unit_->first_lines.push_back(first_line);
     return static_cast<int>(unit_->file_names.size()) - 1;
   }
   void sort_errors() {
@@ -138,7 +139,7 @@ class Compiler {
     d.column = col;
     d.length = std::max(1, length);
     d.message = msg;
-    d.source_line = source_line(*unit_->file_texts[file], line);
+    d.source_line = source_line(*unit_->file_texts[file], line, unit_->first_lines[file]);
     errors_.push_back(std::move(d));
   }
   /// An error that does not stop the statement (the parse can go on).
@@ -318,7 +319,7 @@ class Compiler {
     std::unique_ptr<Lexer> saved_lex = std::move(lex_);
     Token saved_cur = std::move(cur_), saved_prev = std::move(prev_);
     src_ = &src;
-    lex_ = std::make_unique<Lexer>(src.text);
+    lex_ = std::make_unique<Lexer>(src.text, unit_->first_lines[src.index]);
     include_stack_.push_back(src.canonical);
     advance();
     while (!check(Tok::Eof)) {
@@ -772,6 +773,12 @@ class Compiler {
       patch_jump(next);
       next = -1;
       block();
+      while (check(Tok::Else) || check(Tok::Elif)) {   // keep the if together; report once each
+        report(cur_, "a second '" + std::string(cur_.text) + "' in the 'if' of line " + std::to_string(kw.line) +
+                         " (elif comes before the one else)");
+        synchronize();
+        block();
+      }
     }
     if (next >= 0) patch_jump(next);
     for (int e : exits) patch_jump(e);
@@ -906,7 +913,6 @@ class Compiler {
         } while (match(Tok::Comma));
       }
       consume(Tok::RParen, "')' after the parameters");
-      if (!at_statement_end()) fail_expected("end of line after the parameters");
       header_ok = true;
     });
     fs_ = &state;
@@ -1291,10 +1297,10 @@ class Compiler {
 
 }  // namespace
 
-std::string source_line(std::string_view text, int line) {
-  if (line < 1) return {};
+std::string source_line(std::string_view text, int line, int first) {
+  if (line < first) return {};
   std::size_t pos = 0;
-  for (int l = 1; l < line; ++l) {
+  for (int l = first; l < line; ++l) {
     pos = text.find('\n', pos);
     if (pos == std::string_view::npos) return {};
     ++pos;

@@ -130,6 +130,7 @@ std::string format_value(const kin::Robot& robot, const Value& v);
 struct Unit {
   std::vector<std::shared_ptr<const std::string>> file_names;
   std::vector<std::shared_ptr<const std::string>> file_texts;
+  std::vector<int> first_lines;   // line number of each text's first line (1, or more in the REPL)
   std::vector<std::string> globals;
   std::vector<std::string> procs;
 };
@@ -171,11 +172,13 @@ struct CompileOptions {
   /// Allow calls to procedures and reads of globals this program does not define (the
   /// REPL: an earlier input defined them); checked at run time instead.
   bool allow_unresolved = false;
+  /// Line number of the first line of the text (the REPL numbers lines across inputs).
+  int first_line = 1;
 };
 CompileResult compile_source_with(std::string_view text, const std::string& name,
                                   const kin::Robot& robot, const CompileOptions& opt);
 
-/// The text of line `line` (1-based) of `text`, without its newline.
-std::string source_line(std::string_view text, int line);
+/// The text of line `line` of `text` (whose first line is numbered `first`), no newline.
+std::string source_line(std::string_view text, int line, int first = 1);
 
 }  // namespace ups::lang

@@ -28,7 +28,7 @@ struct Token {
 /// `#` starts a comment, except right after `move` where `#3` / `#(i)` names a joint.
 class Lexer {
  public:
-  explicit Lexer(std::string_view src) : src_(src) {}
+  explicit Lexer(std::string_view src, int first_line = 1) : src_(src), line_(first_line) {}
   Token next();
   /// Whether `w` is a keyword (and so cannot name a variable or procedure).
   static bool is_keyword(std::string_view w);
@@ -37,7 +37,7 @@ class Lexer {
   Token make(Tok t, std::size_t start, int line, int col);
   std::string_view src_;
   std::size_t pos_ = 0;
-  int line_ = 1;
+  int line_;
   std::size_t line_start_ = 0;
   Tok prev_ = Tok::Newline;
 };

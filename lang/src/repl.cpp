@@ -48,9 +48,10 @@ int run_repl(const kin::Robot& robot, Machine& machine, std::istream& in, std::o
   CompileOptions opt;
   opt.allow_unresolved = true;
   std::string chunk, line;
-  int chunks = 0;
+  int next_line = 1, chunk_line = 1;
   auto run_chunk = [&] {
-    ++chunks;
+    opt.first_line = chunk_line;
+    chunk_line = next_line;
     CompileResult r = compile_source_with(chunk, "<repl>", robot, opt);
     chunk.clear();
     if (!r.program) {
@@ -70,12 +71,12 @@ int run_repl(const kin::Robot& robot, Machine& machine, std::istream& in, std::o
   while (read_line(interactive, !chunk.empty(), in, line)) {
     chunk += line;
     chunk += '\n';
+    ++next_line;
     if (open_blocks(chunk) > 0) continue;
     run_chunk();
   }
   if (!chunk.empty()) run_chunk();   // an unfinished block: its compile error says so
   if (interactive) out << '\n';
-  (void)chunks;
   return 0;
 }
 

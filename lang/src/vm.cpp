@@ -90,11 +90,12 @@ struct Vm::Impl {
     }
     return loc;
   }
-  const std::string* text_of(const Function& fn, const SourceLoc& loc) const {
+  std::string text_of(const Function& fn, const SourceLoc& loc) const {
     const auto& names = fn.unit->file_names;
     for (std::size_t i = 0; i < names.size(); ++i)
-      if (names[i] == loc.file || (loc.file && *names[i] == *loc.file)) return fn.unit->file_texts[i].get();
-    return nullptr;
+      if (names[i] == loc.file || (loc.file && *names[i] == *loc.file))
+        return source_line(*fn.unit->file_texts[i], loc.line, fn.unit->first_lines[i]);
+    return {};
   }
   [[noreturn]] void fail_at(const SourceLoc& loc, const std::string& msg) {
     Diagnostic d;
@@ -103,7 +104,7 @@ struct Vm::Impl {
     d.column = loc.column;
     d.message = msg;
     if (frame_count > 0) {
-      if (const std::string* text = text_of(*frames[frame_count - 1].fn, loc)) d.source_line = source_line(*text, loc.line);
+      d.source_line = text_of(*frames[frame_count - 1].fn, loc);
     }
     const int shown = 20;
     for (int i = frame_count - 1; i >= 1; --i) {
@@ -592,7 +593,7 @@ L_INDEX : {
   SAVE();
   const kin::Position& p = position(sp[-2], "P[i]");
   const int n = p.space == kin::Space::Cartesian ? 6 : static_cast<int>(p.values.size());
-  const std::string hint = "a " + std::string(kin::space_name(p.space)) + " position has components 1 to " + std::to_string(n);
+  const std::string hint = describe(sp[-2]) + " has components 1 to " + std::to_string(n);
   const int i = whole(sp[-1], "index", 1, n, hint.c_str()) - 1;
   double r;
   if (p.space == kin::Space::Cartesian) {

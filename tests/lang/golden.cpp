@@ -11,7 +11,7 @@
 //   # expect motion: LINE TEXT         a TraceMachine line "@FILE:LINE TEXT" (motion, sync,
 //                                      wait, set output, wait input, here)
 //   # expect error [FILE:]L:C: MSG     a compile error (the program does not run; exit 65)
-//   # expect runtime error L: MSG      the runtime error that stops the program (exit 70)
+//   # expect runtime error [FILE:]L: MSG  the runtime error that stops the program (exit 70)
 //   # expect stack: in F called at FILE:LINE   the runtime error's call stack, innermost first
 //   # expect stderr: TEXT              (REPL files) a diagnostic's first line, verbatim
 // Directives: `# robot: upsarm` runs FILE against kin::default_robot() instead of the test
@@ -104,7 +104,7 @@ int check(const std::string& path, bool repl) {
   static const std::regex kPrint(R"(# expect: ?(.*)$)");
   static const std::regex kMotion(R"(# expect motion: (.*)$)");
   static const std::regex kError(R"(# expect error (?:([^ :]+):)?(\d+):(\d+): (.*)$)");
-  static const std::regex kRuntime(R"(# expect runtime error (\d+): (.*)$)");
+  static const std::regex kRuntime(R"(# expect runtime error (?:([^ :]+):)?(\d+): (.*)$)");
   static const std::regex kStack(R"(# expect stack: (.*)$)");
   static const std::regex kStderr(R"(# expect stderr: (.*)$)");
   std::vector<std::string> want_out, want_err, want_stack;
@@ -119,7 +119,7 @@ int check(const std::string& path, bool repl) {
       want_err.push_back((m[1].matched ? m[1].str() : base) + ":" + m[2].str() + ":" + m[3].str() + ": error: " + m[4].str());
       want_code = 65;
     } else if (std::regex_search(l, m, kRuntime)) {
-      want_err.push_back(base + ":" + m[1].str() + ": error: " + m[2].str());
+      want_err.push_back((m[1].matched ? m[1].str() : base) + ":" + m[2].str() + ": error: " + m[3].str());
       want_code = 70;
     } else if (std::regex_search(l, m, kStack)) want_stack.push_back(m[1].str());
     else if (std::regex_search(l, m, kStderr)) want_err.push_back(m[1].str());
