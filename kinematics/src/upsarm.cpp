@@ -49,9 +49,10 @@
 //
 // INVERSE (T → φ), §3.3, closed form under the paper's redundancy rules:
 //   T_10^b = (T_b^w)⁻¹ T (T_t^10)⁻¹; P = its translation, the wrist centre     (Eq. 25–26)
-//   φ7 = 0 (front-loading) or π (top-loading).
-//   φ1 = clamp(P_z, φ1min, φ1max), joint 2 locked (φ2 = 0) unless P_z is outside
-//   φ1's limits                                                             (Eqs. 31–32)
+//   φ7 = 0 (front-loading) or π (top-loading), or an explicit φ7 (InverseOptions::phi7,
+//   for lines that start at a taught position off the rule, like E's φ7 = 1.2°).
+//   φ1 = clamp(P_z − a7 s7, φ1min, φ1max), joint 2 locked (φ2 = 0) unless that is outside
+//   φ1's limits (Eqs. 31–32; the paper has s7 = 0)
 //   or, along a trajectory, φ1 linear in P_z between the segment's ends      (Eq. 33)
 //   φ2 from Eq. 30: P_x s2 + (P_z − φ1) c2 = a7 s7 (= 0 for φ7 ∈ {0, π})      (Eq. 34)
 //     solved as φ2 = atan2(−h, P_x) + asin(a7 s7 / √(P_x² + h²)), h = P_z − φ1.
@@ -200,7 +201,7 @@ KinResult UpsArm::wrist_newton(const WristPolys& P, double& phi9, double& phi10,
   double x = std::tan(phi9 / 2), y = std::tan(phi10 / 2);
   double scale = 0;
   for (int k = 0; k < 9; ++k) scale = std::max({scale, std::abs(P.a[k]), std::abs(P.b[k])});
-  const double tol = 1e-13 * scale;
+  const double tol = 1e-11 * scale;
   double f, fx, fy, g, gx, gy;
   poly_eval(P.a, x, y, f, fx, fy);
   poly_eval(P.b, x, y, g, gx, gy);
@@ -426,8 +427,15 @@ KinResult UpsArm::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) co
   Pose Tb = info_.base.inverse(Eigen::Isometry) * T * info_.tool.inverse(Eigen::Isometry);  // Eq. 25
   const Eigen::Vector3d P = Tb.translation();
   Vec out(10);
-  const double phi7 = opt.loading == LoadingMode::Front ? 0.0 : kPi;
-  const double c7 = opt.loading == LoadingMode::Front ? 1.0 : -1.0, s7 = 0.0;
+  double phi7 = opt.loading == LoadingMode::Front ? 0.0 : kPi;
+  double c7 = opt.loading == LoadingMode::Front ? 1.0 : -1.0, s7 = 0.0;
+  if (opt.phi7) {
+    phi7 = *opt.phi7;
+    c7 = std::cos(phi7);
+    s7 = std::sin(phi7);
+    if (!std::isfinite(phi7) || (c7 < 0) != (opt.loading == LoadingMode::Top))
+      return {KinStatus::InvalidInput, 0, 6, "phi7 disagrees with the loading mode"};
+  }
   out[6] = phi7;
 
   // Joints 1 and 2 (Eqs. 31–34).
@@ -438,12 +446,12 @@ KinResult UpsArm::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) co
     phi1 = std::abs(dz) > 1e-12 ? c.phi1_begin + (c.phi1_end - c.phi1_begin) / dz * (P.z() - c.pz_begin)  // Eq. 33
                                 : c.phi1_begin;
   } else {
-    phi1 = std::clamp(P.z(), J[0].min, J[0].max);  // Eq. 31
+    phi1 = std::clamp(P.z() - g_.a7 * s7, J[0].min, J[0].max);  // Eq. 31 (s7 = 0 in the paper)
   }
   double h = P.z() - phi1;
   double rho2 = std::hypot(P.x(), h);
   double phi2;
-  if (std::abs(h) < 1e-12 && s7 == 0.0) {
+  if (!opt.path && std::abs(h - g_.a7 * s7) < 1e-12) {
     phi2 = 0.0;  // joint 2 locked (Eq. 32)
   } else {
     if (!(rho2 > 1e-9)) return {KinStatus::Singular, 0, 1, "wrist centre on the joint 2 axis"};

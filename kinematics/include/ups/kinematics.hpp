@@ -145,6 +145,10 @@ struct InverseOptions {
     double phi1_begin, phi1_end, pz_begin, pz_end;
   };
   std::optional<PathContext> path;
+  /// UPSarm: an explicit φ7 instead of the loading mode's 0 or π — e.g. interpolated along a
+  /// straight line that starts at a taught position such as Listing 2's E (φ7 = 1.2°). Its
+  /// cosine's sign must agree with `loading`. Eq. 31 then reads φ1 = P_z − a7·sin φ7.
+  std::optional<double> phi7;
 };
 
 /// The kinematic model of one robot. Immutable after construction.

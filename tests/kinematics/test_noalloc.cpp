@@ -1,0 +1,76 @@
+// The hot paths allocate nothing (issue 4 §1): counted by the global operator new of
+// alloc_counter.cpp.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "common.hpp"
+
+namespace kt {
+long alloc_count();
+}
+
+using namespace kt;
+
+TEST(NoAllocation, UpsArmMaps) {
+  Vec phi = joints_ext(arm(), {10, 0, 60, 8, 6.4, 16.1, 0, 95, 80, 100}), q(10), back(10), warm(10);
+  ASSERT_TRUE(arm().indirect(phi, q));
+  ASSERT_TRUE(arm().direct(q, back));  // builds the look-up table (once)
+  Pose T = arm().forward(phi);
+  InverseOptions o;
+  o.seed = &phi;
+  Jacobian J;
+  long before = alloc_count();
+  for (int k = 0; k < 100; ++k) {
+    Pose F = arm().forward(phi);
+    (void)F;
+    ASSERT_TRUE(arm().inverse(T, o, back));
+    ASSERT_TRUE(arm().indirect(back, q));
+    ASSERT_TRUE(arm().direct(q, warm, &phi));  // warm
+    ASSERT_TRUE(arm().direct(q, warm));        // cold (table)
+    arm().jacobian(phi, J);
+  }
+  EXPECT_EQ(alloc_count() - before, 0);
+}
+
+TEST(NoAllocation, GenericForwardAndNewtonInverse) {
+  std::string text;
+  {
+    auto r = load_robot_file(robot_path("puma560.toml"));
+    ASSERT_TRUE(r);
+  }
+  // Newton alone runs on the caller's thread without allocating.
+  std::ifstream f(robot_path("puma560.toml"));
+  std::stringstream s;
+  s << f.rdbuf();
+  text = s.str();
+  auto pos = text.find("solver = \"race\"");
+  ASSERT_NE(pos, std::string::npos);
+  text.replace(pos, 15, "solver = \"newton\"");
+  auto r = parse_robot(text, "puma-newton");
+  std::mt19937_64 rng(9);
+  Vec phi = random_joints(*r, rng, 0.1), out(6), q(6);
+  Pose T = r->forward(phi);
+  InverseOptions o;
+  Vec seed = phi;
+  seed[0] += 0.05;
+  o.seed = &seed;
+  ASSERT_TRUE(r->inverse(T, o, out));
+  long before = alloc_count();
+  for (int k = 0; k < 50; ++k) {
+    Pose F = r->forward(phi);
+    (void)F;
+    ASSERT_TRUE(r->inverse(T, o, out));
+    ASSERT_TRUE(r->indirect(out, q));
+    ASSERT_TRUE(r->direct(q, out));
+  }
+  EXPECT_EQ(alloc_count() - before, 0);
+}
+
+TEST(NoAllocation, CounterWorks) {
+  long before = alloc_count();
+  void* p = ::operator new(16);
+  ::operator delete(p);
+  EXPECT_EQ(alloc_count() - before, 1);
+}
