@@ -993,8 +993,35 @@ class Compiler {
     }
     if (at_statement_end() || check(Tok::Then) || check(Tok::Do))
       fail_expected("a value after '" + std::string(op.text) + "'");
+    const std::size_t before_right = fn().code.size();
     Ex right = expression(prec + 1);
     set_loc(op);
+    // A literal right operand: fuse its CONST into the operator (x + 1, n < 2, i * 2).
+    if (right.constant && fn().code.size() == before_right + 3 &&
+        fn().code[before_right] == static_cast<std::uint8_t>(Op::CONST) && !(op.type == Tok::Slash && right.value == 0)) {
+      Op fused = Op::HALT;
+      switch (op.type) {
+        case Tok::Plus: fused = Op::ADD_K; break;
+        case Tok::Minus: fused = Op::SUB_K; break;
+        case Tok::Star: fused = Op::MUL_K; break;
+        case Tok::Slash: fused = Op::DIV_K; break;
+        case Tok::Lt: fused = Op::LT_K; break;
+        case Tok::Le: fused = Op::LE_K; break;
+        case Tok::Gt: fused = Op::GT_K; break;
+        case Tok::Ge: fused = Op::GE_K; break;
+        default: break;
+      }
+      if (fused != Op::HALT) {
+        const int k = fn().code[before_right + 1] | (fn().code[before_right + 2] << 8);
+        fn().code.resize(before_right);
+        auto& lines = fn().lines;
+        while (!lines.empty() && lines.back().pc >= before_right) lines.pop_back();
+        fs_->depth -= 1;
+        emit_op16(fused, 0, k);
+        const bool cmp = fused == Op::LT_K || fused == Op::LE_K || fused == Op::GT_K || fused == Op::GE_K;
+        return Ex{cmp ? Ex::Bool : Ex::Num};
+      }
+    }
     switch (op.type) {
       case Tok::Plus: emit_op(Op::ADD, -1); break;
       case Tok::Minus: emit_op(Op::SUB, -1); break;

@@ -51,6 +51,7 @@ struct Value {
     double n;
     bool b;
     const Obj* o;
+    std::uint64_t bits;   // copied as a whole: the VM never cares which member is live
   };
   Value() : n(0) {}
   static Value num(double x) { Value v; v.tag = Tag::Num; v.n = x; return v; }
@@ -60,22 +61,22 @@ struct Value {
   static Value str(std::string s) { return obj(Tag::Str, new StrObj(std::move(s))); }
   static Value pos(kin::Position p) { return obj(Tag::Pos, new PosObj(std::move(p))); }
 
-  Value(const Value& v) : tag(v.tag), n(v.n) {
+  Value(const Value& v) : tag(v.tag), bits(v.bits) {
     if (heap()) ++o->rc;
   }
-  Value(Value&& v) noexcept : tag(v.tag), n(v.n) { v.tag = Tag::Undef; }
+  Value(Value&& v) noexcept : tag(v.tag), bits(v.bits) { v.tag = Tag::Undef; }
   Value& operator=(const Value& v) {
     if (v.heap()) ++v.o->rc;
     if (heap()) release();
     tag = v.tag;
-    n = v.n;
+    bits = v.bits;
     return *this;
   }
   Value& operator=(Value&& v) noexcept {
     if (this != &v) {
       if (heap()) release();
       tag = v.tag;
-      n = v.n;
+      bits = v.bits;
       v.tag = Tag::Undef;
     }
     return *this;
@@ -98,7 +99,7 @@ struct Value {
   const std::string& as_str() const { return static_cast<const StrObj*>(o)->s; }
   const kin::Position& as_pos() const { return static_cast<const PosObj*>(o)->p; }
 
- private:
+  /// Drop a reference (the caller then overwrites or forgets the tag).
   void release() {
     if (--o->rc == 0) delete o;
   }

@@ -31,6 +31,22 @@ struct Frame {
   const Link* link;
 };
 
+// The stack invariant: every slot at or above sp holds no heap object (strings and
+// positions are released when popped), so a push is a raw copy with no release check.
+inline void push_copy(Value*& sp, const Value& v) {
+  sp->tag = v.tag;
+  sp->bits = v.bits;
+  if (v.heap()) ++v.o->rc;
+  ++sp;
+}
+inline void drop(Value* v) {
+  if (v->heap()) v->release();
+  v->tag = Tag::Undef;
+}
+inline void drop_range(Value* from, Value* to) {
+  for (; from < to; ++from) drop(from);
+}
+
 bool values_equal(const Value& a, const Value& b) {
   if (a.tag != b.tag) return false;
   switch (a.tag) {
@@ -257,7 +273,7 @@ void Vm::Impl::execute(const Function& main, const Link& entry) {
 
 L_CONST : {
   const unsigned i = READ16();
-  *sp++ = k[i];
+  push_copy(sp, k[i]);
   DISPATCH();
 }
 L_TRUE:
@@ -267,16 +283,19 @@ L_FALSE:
   (sp++)->set_bool(false);
   DISPATCH();
 L_POP:
-  --sp;
+  drop(--sp);
   DISPATCH();
-L_POPN:
-  sp -= READ8();
+L_POPN : {
+  const int n = READ8();
+  drop_range(sp - n, sp);
+  sp -= n;
   DISPATCH();
+}
 L_GET_LOCAL : {
   const Value& v = base[READ16()];
   if (v.tag == Tag::Undef) [[unlikely]]
     FAIL("variable '" + frame->fn->local_names[static_cast<std::size_t>(&v - base)] + "' is used before it has a value");
-  *sp++ = v;
+  push_copy(sp, v);
   DISPATCH();
 }
 L_SET_LOCAL : {
@@ -290,7 +309,7 @@ L_GET_GLOBAL : {
   const Value& v = G[g];
   if (v.tag == Tag::Undef) [[unlikely]]
     FAIL("variable '" + global_names[g] + "' is used before it has a value");
-  *sp++ = v;
+  push_copy(sp, v);
   DISPATCH();
 }
 L_SET_GLOBAL : {
@@ -321,7 +340,7 @@ L_ADD : {
   }
   if (a.tag == Tag::Str && b.tag == Tag::Str) {
     a = Value::str(a.as_str() + b.as_str());
-    --sp;
+    drop(--sp);
     DISPATCH();
   }
   FAIL("operands of '+' must be two numbers or two strings, found " + what_of(a, b));
@@ -348,15 +367,46 @@ L_NEG : {
 L_EQ : {
   const bool r = values_equal(sp[-2], sp[-1]);
   sp[-2].set_bool(r);
-  --sp;
+  drop(--sp);
   DISPATCH();
 }
 L_NE : {
   const bool r = !values_equal(sp[-2], sp[-1]);
   sp[-2].set_bool(r);
-  --sp;
+  drop(--sp);
   DISPATCH();
 }
+#define ARITH_K(label, op, word)                                                        \
+  label : {                                                                             \
+    Value& a = sp[-1];                                                                  \
+    const double kv = k[READ16()].n;                                                    \
+    if (a.tag == Tag::Num) [[likely]] {                                                 \
+      a.n = a.n op kv;                                                                  \
+      DISPATCH();                                                                       \
+    }                                                                                   \
+    FAIL("operands of '" word "' must be numbers, found " + describe(a) + " and a number"); \
+  }
+  ARITH_K(L_ADD_K, +, "+")
+  ARITH_K(L_SUB_K, -, "-")
+  ARITH_K(L_MUL_K, *, "*")
+  ARITH_K(L_DIV_K, /, "/")
+#define COMPARE_K(label, op, word)                                                      \
+  label : {                                                                             \
+    Value& a = sp[-1];                                                                  \
+    const double kv = k[READ16()].n;                                                    \
+    if (a.tag == Tag::Num) [[likely]] {                                                 \
+      const bool r = a.n op kv;                                                         \
+      a.tag = Tag::Bool;                                                                \
+      a.bits = 0;                                                                       \
+      a.b = r;                                                                          \
+      DISPATCH();                                                                       \
+    }                                                                                   \
+    FAIL("operands of '" word "' must be numbers, found " + describe(a) + " and a number"); \
+  }
+  COMPARE_K(L_LT_K, <, "<")
+  COMPARE_K(L_LE_K, <=, "<=")
+  COMPARE_K(L_GT_K, >, ">")
+  COMPARE_K(L_GE_K, >=, ">=")
 #define COMPARE(label, op, word)                                               \
   label : {                                                                    \
     Value& a = sp[-2];                                                         \
@@ -364,7 +414,7 @@ L_NE : {
     if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {                   \
       const bool r = a.n op b.n;                                               \
       a.tag = Tag::Bool;                                                       \
-      a.n = 0;                                                                 \
+      a.bits = 0;                                                              \
       a.b = r;                                                                 \
       --sp;                                                                    \
       DISPATCH();                                                              \
@@ -472,7 +522,7 @@ L_CALL : {
   if (nb + f->num_locals + f->max_stack + 1 > stack_end) [[unlikely]]
     FAIL("out of stack space");
   SAVE();
-  for (Value* s = sp; s < nb + f->num_locals; ++s) *s = Value();
+  for (Value* s = sp; s < nb + f->num_locals; ++s) s->tag = Tag::Undef;   // above sp: never heap
   sp = nb + f->num_locals;
   frame = &frames[frame_count++];
   frame->fn = f;
@@ -490,14 +540,20 @@ L_NEED_VALUE : {
   DISPATCH();
 }
 L_RETURN : {
-  Value result = std::move(sp[-1]);
-  sp = base;
-  *sp++ = std::move(result);
+  Value* top = sp - 1;
+  const Tag tag = top->tag;
+  const std::uint64_t bits = top->bits;   // the result's reference moves to base
+  top->tag = Tag::Undef;
+  drop_range(base, top);
+  base->tag = tag;
+  base->bits = bits;
+  sp = base + 1;
   goto do_return;
 }
 L_RETURN_NIL:
-  sp = base;
-  *sp++ = Value::nil();
+  drop_range(base, sp);
+  base->tag = Tag::Nil;
+  sp = base + 1;
 do_return:
   --frame_count;
   frame = &frames[frame_count - 1];
@@ -521,6 +577,7 @@ L_PRINT : {
   }
   line += '\n';
   out << line;
+  drop_range(sp - n, sp);
   sp -= n;
   DISPATCH();
 }
@@ -704,6 +761,7 @@ L_MOVE : {
                          : kind == plan::MotionKind::Arc        ? "movec"
                                                                 : "movesp");
   for (int i = 0; i < n; ++i) cmd.points.push_back(position(sp[i - n], ("'" + word + "'").c_str()));
+  drop_range(sp - n, sp);
   sp -= n;
   machine_call([&] { machine.motion(cmd); });
   DISPATCH();
@@ -762,6 +820,8 @@ L_WAIT_INPUT : {
 #undef FAIL
 #undef ARITH
 #undef COMPARE
+#undef ARITH_K
+#undef COMPARE_K
 #undef MODAL
 #undef FOR_IN
 }
