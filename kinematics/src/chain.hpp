@@ -46,7 +46,11 @@ struct ChainFrame {
 
 /// Applies one link with joint value q to the frame (R, p), in place.
 inline void apply_link(const DhLink& L, double q, Eigen::Matrix3d& R, Eigen::Vector3d& p) {
-  if (L.sa != 0 || L.ca != 1) {  // R ← R · Rx(α)
+  if (L.ca == 0) {  // R ← R · Rx(±90°): a swap of columns 1 and 2 with a sign
+    Eigen::Vector3d c1 = R.col(1);
+    if (L.sa > 0) R.col(1) = R.col(2), R.col(2) = -c1;
+    else R.col(1) = -R.col(2), R.col(2) = c1;
+  } else if (L.sa != 0 || L.ca != 1) {  // R ← R · Rx(α)
     Eigen::Vector3d c1 = R.col(1), c2 = R.col(2);
     R.col(1) = L.ca * c1 + L.sa * c2;
     R.col(2) = L.ca * c2 - L.sa * c1;
@@ -55,7 +59,8 @@ inline void apply_link(const DhLink& L, double q, Eigen::Matrix3d& R, Eigen::Vec
   double theta = L.theta, d = L.d;
   if (L.prismatic) d += q; else theta += q;
   if (theta != 0) {  // R ← R · Rz(θ)
-    double c = std::cos(theta), s = std::sin(theta);
+    double c, s;
+    ::sincos(theta, &s, &c);
     Eigen::Vector3d c0 = R.col(0), c1 = R.col(1);
     R.col(0) = c * c0 + s * c1;
     R.col(1) = c * c1 - s * c0;
@@ -64,12 +69,14 @@ inline void apply_link(const DhLink& L, double q, Eigen::Matrix3d& R, Eigen::Vec
 }
 
 /// base · Π links(q) · tool. `q` has at least n values.
-inline Pose chain_forward(const DhLink* links, int n, const Vec& q, const Pose& base, const Pose& tool) {
+inline Pose chain_forward(const DhLink* links, int n, const Vec& q, const Pose& base, const Pose& tool,
+                          bool tool_rotates = true) {
   Eigen::Matrix3d R = base.linear();
   Eigen::Vector3d p = base.translation();
   for (int i = 0; i < n; ++i) apply_link(links[i], q[i], R, p);
   Pose T;
-  T.linear() = R * tool.linear();
+  if (tool_rotates) T.linear() = R * tool.linear();
+  else T.linear() = R;
   T.translation() = p + R * tool.translation();
   T.makeAffine();
   return T;

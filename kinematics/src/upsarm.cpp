@@ -414,7 +414,7 @@ KinResult UpsArm::indirect(const Vec& phi, Vec& q) const {
 }
 
 Pose UpsArm::forward(const Vec& phi) const {
-  return chain_forward(links_.data(), 10, phi, info_.base, info_.tool);
+  return chain_forward(links_.data(), 10, phi, info_.base, info_.tool, !info_.tool.linear().isIdentity(0));
 }
 
 void UpsArm::jacobian(const Vec& phi, Jacobian& J) const {

@@ -66,7 +66,7 @@ TEST(Calibration, RecoversPerturbedConstantsFromSyntheticFacts) {
   std::mt19937_64 rng(31);
   for (int k = 0; k < 6; ++k) {
     CalibrationFact f;
-    f.name = "m" + std::to_string(k);
+    f.name = std::string("m").append(std::to_string(k));
     Vec phi = random_rule_joints(*truth, rng);
     f.input = Position::joint(phi);
     f.output = Space::Cartesian;
