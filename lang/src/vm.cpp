@@ -293,6 +293,12 @@ L_POPN : {
 }
 L_GET_LOCAL : {
   const Value& v = base[READ16()];
+  if (v.tag == Tag::Num) [[likely]] {   // one test for the common case
+    sp->tag = Tag::Num;
+    sp->bits = v.bits;
+    ++sp;
+    DISPATCH();
+  }
   if (v.tag == Tag::Undef) [[unlikely]]
     FAIL("variable '" + frame->fn->local_names[static_cast<std::size_t>(&v - base)] + "' is used before it has a value");
   push_copy(sp, v);
@@ -301,12 +307,22 @@ L_GET_LOCAL : {
 L_SET_LOCAL : {
   Value& v = base[READ16()];
   --sp;
-  v = std::move(*sp);
+  if (v.heap()) [[unlikely]]
+    v.release();
+  v.tag = sp->tag;   // the popped slot's reference moves into the variable
+  v.bits = sp->bits;
+  sp->tag = Tag::Undef;
   DISPATCH();
 }
 L_GET_GLOBAL : {
   const std::uint32_t g = gmap[READ16()];
   const Value& v = G[g];
+  if (v.tag == Tag::Num) [[likely]] {
+    sp->tag = Tag::Num;
+    sp->bits = v.bits;
+    ++sp;
+    DISPATCH();
+  }
   if (v.tag == Tag::Undef) [[unlikely]]
     FAIL("variable '" + global_names[g] + "' is used before it has a value");
   push_copy(sp, v);
@@ -315,7 +331,11 @@ L_GET_GLOBAL : {
 L_SET_GLOBAL : {
   Value& v = G[gmap[READ16()]];
   --sp;
-  v = std::move(*sp);
+  if (v.heap()) [[unlikely]]
+    v.release();
+  v.tag = sp->tag;
+  v.bits = sp->bits;
+  sp->tag = Tag::Undef;
   DISPATCH();
 }
 
