@@ -27,7 +27,8 @@ void print_residuals(const std::vector<ups::kin::FactResidual>& rs) {
     }
     for (std::size_t i = 0; i < r.residual.size(); ++i) {
       double w = i < r.weights.size() ? r.weights[i] : 1.0;
-      if (w == 0 && std::abs(r.residual[i]) < 5e-7) continue;  // unfitted and zero: noise
+      bool pose = r.residual.size() == 6 && r.labels[0] == "x";
+      if (w == 0 && (!pose || std::abs(r.residual[i]) < 5e-7)) continue;  // not a fact's component
       std::printf("%-14s %-6s %+12.6f %-3s %5g\n", r.name.c_str(), r.labels[i].c_str(), r.residual[i],
                   r.units[i].c_str(), w);
     }
