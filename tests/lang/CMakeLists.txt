@@ -23,3 +23,29 @@ if(UPS_LANG_UNIT)
   target_include_directories(lang_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/lang/src)
   gtest_discover_tests(lang_tests PROPERTIES LABELS lang TIMEOUT 60)
 endif()
+
+# The same driver through the real CLI (`upsrun --check`, exit codes 65/70 end to end), for
+# corpus files whose output does not depend on the robot model. (Not motion/forward_order:
+# upsrun's emulated inputs never change, so its `wait input 2 on` is an error there.)
+if(TARGET upsrun)
+  foreach(rel listing/listing1 errors/all_in_one_run errors/modes errors/names runtime/call_stack
+              runtime/division runtime/unset control/nesting procs/recursion io/wait_sync
+              modal/settings)
+    add_test(NAME lang-cli/${rel} COMMAND lang_golden --cli $<TARGET_FILE:upsrun> ${rel}.ups
+             WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/corpus)
+    set_tests_properties(lang-cli/${rel} PROPERTIES LABELS "lang;cli" TIMEOUT 30)
+  endforeach()
+endif()
+
+# The driver can fail: each selftest/wrong_*.ups (and friends) has a wrong expectation and
+# must be reported as failing; selftest/right.ups must pass.
+file(GLOB UPS_LANG_SELFTEST CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/selftest/*.ups)
+foreach(file ${UPS_LANG_SELFTEST})
+  get_filename_component(name ${file} NAME_WE)
+  add_test(NAME lang-selftest/${name} COMMAND lang_golden ${name}.ups
+           WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/selftest)
+  if(NOT name STREQUAL "right")
+    set_tests_properties(lang-selftest/${name} PROPERTIES WILL_FAIL TRUE)
+  endif()
+  set_tests_properties(lang-selftest/${name} PROPERTIES LABELS lang TIMEOUT 20)
+endforeach()

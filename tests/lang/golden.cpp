@@ -5,6 +5,9 @@
 //   lang_golden FILE.repl     feed FILE to run_repl (non-interactive) and compare the same way
 //   lang_golden --run FILE    just run it: stdout, stderr and exit code as upsrun --check would
 //   lang_golden --disasm FILE print the bytecode listing
+//   lang_golden --cli UPSRUN FILE   run `UPSRUN --check FILE` as a process and compare: the
+//                             expected stdout lines must appear in order (upsrun adds its
+//                             plan table), stderr and the exit code exactly as above
 //
 // Expectations, one per comment, in the order the output appears:
 //   # expect: TEXT                     a line printed by `print`
@@ -17,6 +20,9 @@
 // Directives: `# robot: upsarm` runs FILE against kin::default_robot() instead of the test
 // robot (tests/lang/test_robot.hpp).
 // Every output line must be expected and every expectation met; exit code must match.
+#include <sys/wait.h>
+
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -71,6 +77,26 @@ Outcome run_file(const std::string& path, const kin::Robot& robot) {
   return o;
 }
 
+std::string slurp(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+Outcome run_cli(const std::string& upsrun, const std::string& path) {
+  Outcome o;
+  const std::string base = (fs::temp_directory_path() / ("lang_golden_" + std::to_string(::getpid()))).string();
+  const std::string cmd = "'" + upsrun + "' --check '" + path + "' >'" + base + ".out' 2>'" + base + ".err' </dev/null";
+  const int status = std::system(cmd.c_str());
+  o.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128;
+  o.out = slurp(base + ".out");
+  o.err = slurp(base + ".err");
+  fs::remove(base + ".out");
+  fs::remove(base + ".err");
+  return o;
+}
+
 Outcome run_repl_file(const std::string& path, const kin::Robot& robot) {
   Outcome o;
   std::ifstream in(path);
@@ -89,7 +115,7 @@ std::vector<std::string> lines_of(const std::string& s) {
   return v;
 }
 
-int check(const std::string& path, bool repl) {
+int check(const std::string& path, bool repl, const std::string& cli = "") {
   std::ifstream f(path);
   if (!f) {
     std::cerr << path << ": cannot open\n";
@@ -99,7 +125,7 @@ int check(const std::string& path, bool repl) {
   ss << f.rdbuf();
   const std::string text = ss.str();
   auto robot = make_robot(text);
-  const Outcome o = repl ? run_repl_file(path, *robot) : run_file(path, *robot);
+  const Outcome o = !cli.empty() ? run_cli(cli, path) : repl ? run_repl_file(path, *robot) : run_file(path, *robot);
 
   static const std::regex kPrint(R"(# expect: ?(.*)$)");
   static const std::regex kMotion(R"(# expect motion: (.*)$)");
@@ -147,7 +173,7 @@ int check(const std::string& path, bool repl) {
       else got_err.push_back(basename_of(m[1].str()) + ":" + m[2].str() + ":" + m[3].str() + ": error: " + m[4].str());
     } else if (std::regex_match(l, m, kCall)) {
       got_stack.push_back("in " + m[1].str() + " called at " + basename_of(m[2].str()) + ":" + m[3].str());
-    } else if (l.rfind("  ", 0) != 0 && !l.empty()) {
+    } else if (l.rfind("  ", 0) != 0 && !l.empty() && cli.empty()) {
       got_err.push_back(l);   // anything else on stderr is unexpected (and reported)
     }
   }
@@ -164,6 +190,13 @@ int check(const std::string& path, bool repl) {
       }
     }
   };
+  if (!cli.empty()) {   // a subsequence: upsrun prints its plan table after the trace
+    std::vector<std::string> kept;
+    std::size_t w = 0;
+    for (const auto& g : got_out)
+      if (w < want_out.size() && g == want_out[w]) kept.push_back(g), ++w;
+    got_out = kept;
+  }
   compare("stdout", want_out, got_out);
   compare("stderr", want_err, got_err);
   compare("call stack", want_stack, got_stack);
@@ -204,6 +237,7 @@ int main(int argc, char** argv) {
     lang::disassemble(*r.program, std::cout);
     return 0;
   }
+  if (argc == 4 && std::string(argv[1]) == "--cli") return check(argv[3], false, argv[2]);
   if (argc != 2) {
     std::cerr << "usage: lang_golden FILE.ups|FILE.repl | --run FILE | --disasm FILE\n";
     return 2;
