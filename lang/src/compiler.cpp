@@ -90,7 +90,7 @@ class Compiler {
     emit_op(Op::HALT, 0);
     fs_ = nullptr;
     finish_checks();
-    finalize(*main, fs);
+    main->num_locals = static_cast<int>(main->local_names.size());
 
     CompileResult r;
     sort_errors();
@@ -105,13 +105,6 @@ class Compiler {
       r.program = program_;
     }
     return r;
-  }
-
-  void error_no_location(const std::string& file, const std::string& msg) {
-    Diagnostic d;
-    d.file = file;
-    d.message = msg;
-    errors_.push_back(std::move(d));
   }
 
  private:
@@ -469,16 +462,13 @@ class Compiler {
     int n = 0;
     if (!at_statement_end()) {
       do {
-        skip_newlines_after_comma(n);
+        if (n > 0) skip_newlines();
         expression();
         if (++n > 255) fail(prev_, "print takes at most 255 values");
       } while (match(Tok::Comma));
     }
     emit_op8(Op::PRINT, -n, n);
     end_statement("the values of 'print'");
-  }
-  void skip_newlines_after_comma(int n) {
-    if (n > 0) skip_newlines();
   }
 
   void modal_statement(Op op, const char* word) {
@@ -882,7 +872,6 @@ class Compiler {
     state.fn = f.get();
     state.is_proc = true;
     int proc = -1;
-    bool header_ok = false;
     const bool nested = outer->is_proc || block_depth_ > 0;
     header([&] {
       if (nested) fail(kw, "procedures are defined only at the top level of a file, outside blocks");
@@ -913,7 +902,6 @@ class Compiler {
         } while (match(Tok::Comma));
       }
       consume(Tok::RParen, "')' after the parameters");
-      header_ok = true;
     });
     fs_ = &state;
     f->arity = static_cast<int>(f->local_names.size());
@@ -925,21 +913,15 @@ class Compiler {
     set_loc(prev_);
     emit_op(Op::RETURN_NIL, 0);
     fs_ = outer;
-    finalize(*f, state);
+    f->num_locals = static_cast<int>(f->local_names.size());
     close_block(kw);
     if (!at_statement_end()) fail_expected("end of line after 'end'");
     if (check(Tok::Newline)) advance();
-    if (proc >= 0 && !proc_fns_[proc]) {
-      (void)header_ok;
+    if (proc >= 0 && !proc_fns_[proc]) {   // even after a header error: no cascade of "no procedure" errors
       proc_fns_[proc] = f;
       proc_def_[proc] = {f->def_file, f->def_line, f->arity};
       functions_.push_back(f);
     }
-  }
-
-  static void finalize(Function& f, FnState& s) {
-    f.num_locals = static_cast<int>(f.local_names.size());
-    (void)s;
   }
 
   // ---- expressions ----------------------------------------------------------------------
@@ -1038,7 +1020,6 @@ class Compiler {
       case Tok::Ge: emit_op(Op::GE, -1); return Ex{Ex::Bool};
       default: break;
     }
-    (void)left;
     return Ex{(left.kind == Ex::Str && op.type == Tok::Plus) ? Ex::Str : Ex::Num};
   }
 
@@ -1353,7 +1334,6 @@ CompileResult compile_source(std::string_view text, const std::string& name, con
 CompileResult compile_file(const std::string& path, const kin::Robot& robot) {
   std::ifstream in(path, std::ios::binary);
   if (!in) {
-    Compiler c(robot, CompileOptions{});
     CompileResult r;
     Diagnostic d;
     d.file = path;

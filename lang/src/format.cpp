@@ -185,7 +185,7 @@ void disassemble_function(const kin::Robot* robot, const Function& f, std::ostre
           if (op == Op::MATH1 && v < 7) comment = kMath1Names[v];
           else if (op == Op::MODE && (v >> 1) < 3) comment = std::string((v & 1) ? "enable " : "disable ") + kModeNames[v >> 1];
           else if (op == Op::LOADING) comment = v ? "top" : "front";
-          else if (op == Op::MOVE) comment = std::string(motion_keyword(static_cast<plan::MotionKind>(v)));
+          else if (op == Op::MOVE) comment = std::string(plan::motion_word(static_cast<plan::MotionKind>(v)));
           else if (op == Op::MOVE_AXIS) comment = v ? "#" : "@";
           else if (op == Op::SET_OUTPUT || op == Op::WAIT_INPUT) comment = v ? "on" : "off";
           break;
@@ -225,7 +225,7 @@ TraceMachine::TraceMachine(const kin::Robot& robot, Machine* inner, std::ostream
 
 void TraceMachine::motion(const plan::MotionCommand& cmd) {
   const auto& info = robot_.info();
-  std::string text(motion_keyword(cmd.kind));
+  std::string text(plan::motion_word(cmd.kind));
   if (cmd.single) {
     const auto& s = *cmd.single;
     const bool joint = s.space == kin::Space::Joint;
@@ -254,7 +254,7 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
       if (a >= 0) {
         const auto& s = info.actuators[static_cast<std::size_t>(a)];
         const std::string unit(kin::unit_name(s.unit));
-        fail(std::string(motion_keyword(cmd.kind)) + ": actuator " + std::to_string(a + 1) + " (" + s.name + ") target " +
+        fail(std::string(plan::motion_word(cmd.kind)) + ": actuator " + std::to_string(a + 1) + " (" + s.name + ") target " +
              format_number(kin::to_external(s.unit, q[a])) + " " + unit + " is beyond its limits [" +
              format_number(kin::to_external(s.unit, s.min)) + ", " + format_number(kin::to_external(s.unit, s.max)) + "] " + unit);
       }
@@ -279,7 +279,7 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
       for (const auto& p : cmd.points) {
         const kin::KinResult r = robot_.to_actuator(p, from, opt, q);
         if (!r) {
-          std::string msg = std::string(motion_keyword(cmd.kind)) + ": " + format_position(robot_, p) + " is " +
+          std::string msg = std::string(plan::motion_word(cmd.kind)) + ": " + format_position(robot_, p) + " is " +
                             std::string(kin::status_name(r.status));
           if (!r.detail.empty()) msg += " (" + std::string(r.detail) + ")";
           fail(msg);

@@ -105,17 +105,6 @@ struct Value {
   }
 };
 
-/// "move", "moves", "movec", "movesp" (the language's words; no link to the planner needed).
-inline std::string_view motion_keyword(plan::MotionKind k) {
-  switch (k) {
-    case plan::MotionKind::PointToPoint: return "move";
-    case plan::MotionKind::Line: return "moves";
-    case plan::MotionKind::Arc: return "movec";
-    case plan::MotionKind::Spline: return "movesp";
-  }
-  return "move";
-}
-
 /// "a number", "an actuator position", ... for messages.
 std::string describe(const Value& v);
 /// Shortest form with at most 6 decimals: 0.25, 3.333333, 45, -0 -> 0.

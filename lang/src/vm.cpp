@@ -776,11 +776,8 @@ L_MOVE : {
   cmd.kind = kind;
   cmd.modal = modal;
   cmd.points.reserve(static_cast<std::size_t>(n));
-  const std::string word(kind == plan::MotionKind::PointToPoint ? "move"
-                         : kind == plan::MotionKind::Line       ? "moves"
-                         : kind == plan::MotionKind::Arc        ? "movec"
-                                                                : "movesp");
-  for (int i = 0; i < n; ++i) cmd.points.push_back(position(sp[i - n], ("'" + word + "'").c_str()));
+  const std::string word = "'" + std::string(plan::motion_word(kind)) + "'";
+  for (int i = 0; i < n; ++i) cmd.points.push_back(position(sp[i - n], word.c_str()));
   drop_range(sp - n, sp);
   sp -= n;
   machine_call([&] { machine.motion(cmd); });

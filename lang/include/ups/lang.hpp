@@ -92,8 +92,12 @@ class Vm {
   std::unique_ptr<Impl> impl_;
 };
 
-/// A Machine that prints every call (one line each) to `out` and forwards it to `inner`
-/// (may be null: then `here` is the last commanded target as the program wrote it).
+/// A Machine that prints every call, one line each once it has returned, to `out` and
+/// forwards it to `inner`. Lines read `@FILE:LINE WHAT` (docs/language.md, "The
+/// TraceMachine line format"), e.g. `@listing1.ups:3 move @3 50.75 | speed 0.2 accel 0.5 sin
+/// decel 0.2 sin`. `inner` may be null: then each target is resolved through the robot and
+/// checked against the actuator limits (a failure throws plan::PlanError), `here` is the last
+/// target, and `wait input` returns at once.
 class TraceMachine : public Machine {
  public:
   TraceMachine(const kin::Robot& robot, Machine* inner, std::ostream& out);
