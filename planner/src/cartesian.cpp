@@ -195,15 +195,44 @@ std::shared_ptr<const PathTable> plan_cartesian(
 
   kin::InverseOptions opt;
   opt.loading = cmd.modal.loading;
+  // The redundant roll φ7 (UPSarm, §3.3): the loading mode's 0 or π at a Cartesian target, the
+  // target's own value at a taught (actuator or joint) one, interpolated along the path from
+  // where the arm stands — so a line may start at a taught position such as Listing 2's E
+  // (φ7 = 1.2°). A path cannot carry the arm from one loading mode to the other.
+  const bool has_roll = robot.num_joints() == 10 && robot.info().joints[6].unit == kin::Unit::Degree;
+  double roll0 = 0, roll1 = 0;
+  if (has_roll) {
+    roll0 = phi0[6];
+    roll1 = cmd.modal.loading == kin::LoadingMode::Top ? kin::kPi : 0.0;
+    const kin::Position& target = cmd.points.back();
+    if (target.space != kin::Space::Cartesian) {
+      Vec pj(robot.num_joints());
+      kin::InverseOptions o;
+      o.loading = cmd.modal.loading;
+      if (robot.to_joint(target, from, o, pj)) roll1 = pj[6];
+    }
+    if ((std::cos(roll0) < 0) != (std::cos(roll1) < 0) || (std::cos(roll0) < 0) != (cmd.modal.loading == kin::LoadingMode::Top))
+      throw PlanError(loc, word + ": the path would change the loading mode (joint 7 from " + deg(roll0) + " to " + deg(roll1) +
+                               " deg); a Cartesian path cannot change configuration — move there point-to-point");
+    opt.phi7 = roll1;
+  }
   // Plan-phase solution at the end (Eq. 31-32), then Eq. 33 along the path.
   const kin::Pose end = g->at(1.0);
   Vec phi_end(robot.num_joints());
   {
     opt.seed = &phi0;
     kin::KinResult r = robot.inverse(end, opt, phi_end);
-    if (!r) throw PlanError(loc, word + ": the end of the path cannot be reached (" + std::string(kin::status_name(r.status)) + ")");
+    if (!r) {
+      std::string why(kin::status_name(r.status));
+      if (!r.detail.empty()) why += ": " + std::string(r.detail);
+      throw PlanError(loc, word + ": the end of the path cannot be reached (" + why + ")");
+    }
   }
-  opt.path = kin::InverseOptions::PathContext{phi0[0], phi_end[0], start.translation().z(), end.translation().z()};
+  // P_z of Eq. 25: the wrist point in the base frame.
+  auto pz = [&](const kin::Pose& T) {
+    return (robot.info().base.inverse(Eigen::Isometry) * T * robot.info().tool.inverse(Eigen::Isometry)).translation().z();
+  };
+  opt.path = kin::InverseOptions::PathContext{phi0[0], phi_end[0], pz(start), pz(end)};
 
   const int nodes = std::clamp(static_cast<int>(std::ceil(std::max(g->length / 0.25, g->turn / kin::deg2rad(0.5)))), 32, 4096) + 1;
   auto table = std::make_shared<PathTable>();
@@ -214,6 +243,7 @@ std::shared_ptr<const PathTable> plan_cartesian(
     const double s = static_cast<double>(k) / (nodes - 1);
     Vec sol(robot.num_joints());
     opt.seed = &phi;
+    if (has_roll) opt.phi7 = roll0 + s * (roll1 - roll0);
     kin::KinResult r = robot.inverse(g->at(s), opt, sol);
     if (!r) {
       std::string why(kin::status_name(r.status));

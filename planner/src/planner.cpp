@@ -101,6 +101,13 @@ Vec Planner::resolve_target(const MotionCommand& cmd, const Vec& from) const {
   }
   if (cmd.points.empty()) throw PlanError(cmd.loc, "motion without a target");
   kin::KinResult r = robot_.to_actuator(cmd.points.back(), from, opt, q);
+  if (r.status == kin::KinStatus::ConfigurationChange && cmd.points.back().space == kin::Space::Cartesian) {
+    // A point-to-point move may change configuration (e.g. the loading mode): solve without
+    // the current configuration as the branch to keep.
+    Vec phi(robot_.num_joints());
+    r = robot_.inverse(cmd.points.back().pose, opt, phi);
+    if (r) r = robot_.indirect(phi, q);
+  }
   if (!r) {
     std::string what = std::string(kin::status_name(r.status));
     if (!r.detail.empty()) what += ": " + std::string(r.detail);

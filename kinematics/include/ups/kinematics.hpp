@@ -137,10 +137,10 @@ struct InverseOptions {
   /// Current (or previous set point's) joints: chooses the branch, seeds numeric solvers.
   const Vec* seed = nullptr;
   /// Eq. 33: along a trajectory φ1 is interpolated linearly in P_z between the values the
-  /// planner found at the segment's ends. Unused when not set. The planner fills pz_begin and
-  /// pz_end with the world z of the TCP at the path's ends (T.translation().z()); the model
-  /// interpolates with the world z of the pose it is solving, so φ1 equals phi1_begin and
-  /// phi1_end exactly at the ends and varies linearly in z between them.
+  /// planner found at the segment's ends. Unused when not set. P_z is the z of Eq. 25's
+  /// P = (T_b^w)⁻¹·T·(T_t)⁻¹ (base frame, tool removed) at the path's ends; the model
+  /// interpolates with the P_z of the pose it is solving, so φ1 equals phi1_begin and
+  /// phi1_end exactly at the ends and varies linearly in P_z between them.
   struct PathContext {
     double phi1_begin, phi1_end, pz_begin, pz_end;
   };
