@@ -152,8 +152,12 @@ void disassemble_function(const kin::Robot* robot, const Function& f, std::ostre
     }
     last = e;
     out << buf;
-    std::snprintf(buf, sizeof buf, "%-14s", op_name(op));
-    out << buf;
+    if (*op_operands(op)) {
+      std::snprintf(buf, sizeof buf, "%-14s", op_name(op));
+      out << buf;
+    } else {
+      out << op_name(op);
+    }
     std::size_t at = pc + 1;
     std::string comment;
     for (const char* c = op_operands(op); *c; ++c) {
