@@ -324,8 +324,7 @@ int main(int argc, char** argv) {
       const auto& a = acts[worst];
       std::cout << driver->name() << ": " << servo->samples() << " servo samples; largest following error "
                 << num(ups::kin::to_external(a.unit, servo->max_following_error()[worst]), 3) << " "
-                << ups::kin::unit_name(a.unit) << " (" << a.name << ", " << num(worst_rel, 3) << " counts)
-";
+                << ups::kin::unit_name(a.unit) << " (" << a.name << ", " << num(worst_rel, 3) << " counts)\n";
     }
   }
   return kOk;

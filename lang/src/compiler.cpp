@@ -579,7 +579,6 @@ class Compiler {
       advance();
       const int count = joint ? robot_.num_joints() : robot_.num_actuators();
       const char* noun = joint ? "joint" : "actuator";
-      int index = 0;
       if (check(Tok::Number)) {
         const Token it = cur_;
         advance();
@@ -589,8 +588,6 @@ class Compiler {
         if (it.number < 1 || it.number > count)
           report(it, std::string(noun) + " index " + std::string(it.text) + " is out of range: the robot has " +
                          std::to_string(count) + " " + noun + "s (1 to " + std::to_string(count) + ")");
-        else
-          index = static_cast<int>(it.number);
         emit_number(it.number, it);
       } else if (check(Tok::LParen)) {
         advance();
@@ -605,7 +602,6 @@ class Compiler {
       Ex v = expression();
       if (v.kind != Ex::Unknown && v.kind != Ex::Num)
         report(vt, std::string("expected a number as the ") + noun + " target, found " + kind_name(v.kind));
-      if (index > 0 && v.constant) check_axis_limit(joint, index - 1, v.value, vt);
       set_loc(kw);
       emit_op8(Op::MOVE_AXIS, -2, joint ? 1 : 0);
       end_statement("the target of 'move'");
@@ -638,21 +634,6 @@ class Compiler {
     emit8(static_cast<int>(kind));
     emit8(n);
     end_statement("the positions");
-  }
-
-  void check_axis_limit(bool joint, int i, double external, const Token& at) {
-    const auto& info = robot_.info();
-    const kin::Unit u = joint ? info.joints[i].unit : info.actuators[i].unit;
-    const double lo = joint ? info.joints[i].min : info.actuators[i].min;
-    const double hi = joint ? info.joints[i].max : info.actuators[i].max;
-    const double v = kin::to_internal(u, external);
-    if (v < lo - 1e-9 || v > hi + 1e-9) {
-      const std::string& name = joint ? info.joints[i].name : info.actuators[i].name;
-      const std::string unit(kin::unit_name(u));
-      report(at, std::string(joint ? "joint " : "actuator ") + std::to_string(i + 1) + " (" + name + ") value " +
-                     format_number(external) + " " + unit + " is beyond its limits [" +
-                     format_number(kin::to_external(u, lo)) + ", " + format_number(kin::to_external(u, hi)) + "] " + unit);
-    }
   }
 
   void global_statement() {
@@ -1156,8 +1137,6 @@ class Compiler {
           if (args[i].second.kind != Ex::Unknown && args[i].second.kind != Ex::Num)
             report(args[i].first, "expected a number for " + n + " " + std::to_string(i + 1) + ", found " +
                                       kind_name(args[i].second.kind));
-          else if (args[i].second.constant)
-            check_axis_limit(joint, static_cast<int>(i), args[i].second.value, args[i].first);
         }
         emit_op8(joint ? Op::JOINT : Op::ACTUATOR, 1 - static_cast<int>(argc), static_cast<int>(argc));
       } else if (argc == 1) {

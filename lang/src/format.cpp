@@ -225,7 +225,9 @@ const char* profile_word(plan::Profile p) { return p == plan::Profile::Sinusoida
 }  // namespace
 
 TraceMachine::TraceMachine(const kin::Robot& robot, Machine* inner, std::ostream& out)
-    : robot_(robot), inner_(inner), out_(out), last_(robot.home()) {}
+    : robot_(robot), inner_(inner), out_(out) {
+  if (!inner_) planner_ = std::make_unique<plan::Planner>(robot, robot.home());
+}
 
 void TraceMachine::motion(const plan::MotionCommand& cmd) {
   const auto& info = robot_.info();
@@ -245,55 +247,10 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
   if (m.continuous) text += " cp";
   if (m.loading == kin::LoadingMode::Top) text += " top";
 
-  if (inner_) {
+  if (inner_)
     inner_->motion(cmd);
-  } else {
-    // No planner behind us: resolve the target through the robot so that `here` and the
-    // limit checks still mean something.
-    kin::InverseOptions opt;
-    opt.loading = m.loading;
-    auto fail = [&](const std::string& msg) { throw plan::PlanError(cmd.loc, msg); };
-    auto check = [&](const kin::Vec& q) {
-      const int a = robot_.actuator_out_of_limits(q);
-      if (a >= 0) {
-        const auto& s = info.actuators[static_cast<std::size_t>(a)];
-        const std::string unit(kin::unit_name(s.unit));
-        fail(std::string(plan::motion_word(cmd.kind)) + ": actuator " + std::to_string(a + 1) + " (" + s.name + ") target " +
-             format_number(kin::to_external(s.unit, q[a])) + " " + unit + " is beyond its limits [" +
-             format_number(kin::to_external(s.unit, s.min)) + ", " + format_number(kin::to_external(s.unit, s.max)) + "] " + unit);
-      }
-    };
-    kin::Vec q = last_;
-    if (cmd.single) {
-      const auto& s = *cmd.single;
-      if (s.space == kin::Space::Actuator) {
-        q[s.index] = s.value;
-      } else {
-        kin::Vec phi(robot_.num_joints());
-        kin::KinResult r = robot_.direct(last_, phi);
-        if (r) {
-          phi[s.index] = s.value;
-          r = robot_.indirect(phi, q);
-        }
-        if (!r) fail("move #" + std::to_string(s.index + 1) + ": " + std::string(kin::status_name(r.status)));
-      }
-      check(q);
-    } else {
-      kin::Vec from = last_;
-      for (const auto& p : cmd.points) {
-        const kin::KinResult r = robot_.to_actuator(p, from, opt, q);
-        if (!r) {
-          std::string msg = std::string(plan::motion_word(cmd.kind)) + ": " + format_position(robot_, p) + " is " +
-                            std::string(kin::status_name(r.status));
-          if (!r.detail.empty()) msg += " (" + std::string(r.detail) + ")";
-          fail(msg);
-        }
-        check(q);
-        from = q;
-      }
-    }
-    last_ = q;
-  }
+  else
+    planner_->append(cmd);   // the real planner: same resolution, checks and messages
   out_ << where(cmd.loc) << text << '\n';
 }
 
@@ -318,7 +275,7 @@ void TraceMachine::wait_input(int n, bool on, const SourceLoc& loc) {
 }
 
 kin::Vec TraceMachine::here(const SourceLoc& loc) {
-  kin::Vec q = inner_ ? inner_->here(loc) : last_;
+  kin::Vec q = inner_ ? inner_->here(loc) : planner_->end_q();
   out_ << where(loc) << "here " << format_position(robot_, kin::Position::actuator(q)) << '\n';
   return q;
 }

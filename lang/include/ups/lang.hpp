@@ -95,9 +95,9 @@ class Vm {
 /// A Machine that prints every call, one line each once it has returned, to `out` and
 /// forwards it to `inner`. Lines read `@FILE:LINE WHAT` (docs/language.md, "The
 /// TraceMachine line format"), e.g. `@listing1.ups:3 move @3 50.75 | speed 0.2 accel 0.5 sin
-/// decel 0.2 sin`. `inner` may be null: then each target is resolved through the robot and
-/// checked against the actuator limits (a failure throws plan::PlanError), `here` is the last
-/// target, and `wait input` returns at once.
+/// decel 0.2 sin`. `inner` may be null: then each command is planned by a plan::Planner of
+/// its own (the same target resolution and limit checks as a real run; a failure throws
+/// plan::PlanError), `here` is the planner's last target, and `wait input` returns at once.
 class TraceMachine : public Machine {
  public:
   TraceMachine(const kin::Robot& robot, Machine* inner, std::ostream& out);
@@ -111,7 +111,7 @@ class TraceMachine : public Machine {
   const kin::Robot& robot_;
   Machine* inner_;
   std::ostream& out_;
-  kin::Vec last_;
+  std::unique_ptr<plan::Planner> planner_;   // only when there is no inner machine
 };
 
 /// The interactive loop: reads statements (libedit when `interactive`), runs each as it is
