@@ -101,6 +101,8 @@ TEST(Listing1, StartsFromTheCalibratedHomeAndEndsOnTarget) {
   l.run(false, true);
   kin::Vec end = l.ctl.here();
   for (int i = 0; i < home.size(); ++i)
-    if (i != 2) EXPECT_EQ(end[i], home[i]) << "actuator " << i + 1 << " must hold";
+    if (i != 2) {
+      EXPECT_EQ(end[i], home[i]) << "actuator " << i + 1 << " must hold";
+    }
   EXPECT_EQ(l.driver.measured()[2], 73.3);
 }
