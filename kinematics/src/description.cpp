@@ -150,27 +150,15 @@ int Robot::joint_out_of_limits(const Vec& phi, double tol) const {
 
 KinResult Robot::to_actuator(const Position& p, const Vec& current_q, const InverseOptions& opt,
                              Vec& q) const {
-  switch (p.space) {
-    case Space::Actuator:
-      if (p.values.size() != num_actuators()) return {KinStatus::InvalidInput, 0, -1, "wrong number of actuator values"};
-      q = p.values;
-      return {};
-    case Space::Joint:
-      if (p.values.size() != num_joints()) return {KinStatus::InvalidInput, 0, -1, "wrong number of joint values"};
-      return indirect(p.values, q);
-    case Space::Cartesian: {
-      Vec phi_now(num_joints());
-      KinResult r = direct(current_q, phi_now);
-      if (!r) return r;
-      InverseOptions o = opt;
-      if (!o.seed) o.seed = &phi_now;
-      Vec phi(num_joints());
-      r = inverse(p.pose, o, phi);
-      if (!r) return r;
-      return indirect(phi, q);
-    }
+  if (p.space == Space::Actuator) {
+    if (p.values.size() != num_actuators()) return {KinStatus::InvalidInput, 0, -1, "wrong number of actuator values"};
+    q = p.values;
+    return {};
   }
-  return {KinStatus::InvalidInput, 0, -1, "unknown space"};
+  Vec phi(num_joints());
+  KinResult r = to_joint(p, current_q, opt, phi);
+  if (!r) return r;
+  return indirect(phi, q);
 }
 
 KinResult Robot::to_joint(const Position& p, const Vec& current_q, const InverseOptions& opt,

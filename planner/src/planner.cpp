@@ -22,6 +22,14 @@ std::string axis_value(const kin::Unit u, double internal) {
   return fmt_num(kin::to_external(u, internal)) + " " + std::string(kin::unit_name(u));
 }
 
+// "target beyond the limit of joint 9 (phi9): 10 deg is outside [50 deg, 130 deg]"
+template <class Spec>
+std::string beyond_limit(const char* what, int index, const Spec& spec, double value) {
+  return std::string("target beyond the limit of ") + what + " " + std::to_string(index + 1) + " (" + spec.name +
+         "): " + axis_value(spec.unit, value) + " is outside [" + axis_value(spec.unit, spec.min) + ", " +
+         axis_value(spec.unit, spec.max) + "]";
+}
+
 int ceil_ticks(double seconds, double tick) {
   if (seconds <= 0) return 0;
   return static_cast<int>(std::ceil(seconds / tick - 1e-9));
@@ -92,9 +100,7 @@ Vec Planner::resolve_target(const MotionCommand& cmd, const Vec& from) const {
     phi[a.index] = a.value;
     const auto& j = info.joints[a.index];
     if (phi[a.index] < j.min - 1e-9 || phi[a.index] > j.max + 1e-9)
-      throw PlanError(cmd.loc, "target beyond the limit of joint " + std::to_string(a.index + 1) + " (" + j.name +
-                                   "): " + axis_value(j.unit, a.value) + " is outside [" + axis_value(j.unit, j.min) +
-                                   ", " + axis_value(j.unit, j.max) + "]");
+      throw PlanError(cmd.loc, beyond_limit("joint", a.index, j, a.value));
     r = robot_.indirect(phi, q);
     if (!r) throw PlanError(cmd.loc, "cannot convert joint values to actuator values (" + std::string(kin::status_name(r.status)) + ")");
     return q;
@@ -121,10 +127,7 @@ void Planner::check_limits(const SourceLoc& loc, const Vec& q) const {
   const auto& info = robot_.info();
   int i = robot_.actuator_out_of_limits(q);
   if (i >= 0) {
-    const auto& a = info.actuators[i];
-    throw PlanError(loc, "target beyond the limit of actuator " + std::to_string(i + 1) + " (" + a.name + "): " +
-                             axis_value(a.unit, q[i]) + " is outside [" + axis_value(a.unit, a.min) + ", " +
-                             axis_value(a.unit, a.max) + "]");
+    throw PlanError(loc, beyond_limit("actuator", i, info.actuators[i], q[i]));
   }
 }
 
@@ -170,12 +173,7 @@ Segment Planner::plan_from(const MotionCommand& cmd, const Vec& from) const {
                                    std::string(kin::status_name(r.status)) + (r.detail.empty() ? "" : ": " + std::string(r.detail)) + ")");
     {
       int j = robot_.joint_out_of_limits(phi);
-      if (j >= 0) {
-        const auto& js = robot_.info().joints[j];
-        throw PlanError(cmd.loc, "target beyond the limit of joint " + std::to_string(j + 1) + " (" + js.name +
-                                     "): " + axis_value(js.unit, phi[j]) + " is outside [" + axis_value(js.unit, js.min) +
-                                     ", " + axis_value(js.unit, js.max) + "]");
-      }
+      if (j >= 0) throw PlanError(cmd.loc, beyond_limit("joint", j, robot_.info().joints[j], phi[j]));
     }
     seg.law = time_law(m, seg.q1 - seg.q0);
   } else {
