@@ -1,7 +1,8 @@
 // upsrun — run a robot program on the UPSarm (or another robot description).
 //
 //   upsrun [--robot FILE] [--plan-json PATH|-] [--trace PATH] [--check] [--disasm]
-//          [--describe-robot] [SCRIPT]
+//          [--describe-robot] [--driver emulator|ideal] [--input N=on@T ...] [--loopback]
+//          [SCRIPT]
 //
 // Wiring only: options, the Machine adapter from the language to the controller, printing.
 // Exit codes (sysexits): 0 ok, 64 usage, 65 compile error (or a bad robot description),
@@ -136,6 +137,37 @@ class TraceWriter {
   const Robot& r_;
 };
 
+/// An emulated input event: "N=on@T" or "N=off@T" (input N changes at T seconds).
+struct InputEvent {
+  int n = 0;
+  bool on = true;
+  double t = 0;
+};
+
+bool parse_input_event(const std::string& spec, InputEvent& ev) {
+  const auto eq = spec.find('='), at = spec.find('@');
+  if (eq == std::string::npos || at == std::string::npos || at < eq) return false;
+  try {
+    std::size_t used = 0;
+    ev.n = std::stoi(spec.substr(0, eq), &used);
+    if (used != eq || ev.n < 0) return false;
+    const std::string state = spec.substr(eq + 1, at - eq - 1);
+    if (state != "on" && state != "off") return false;
+    ev.on = state == "on";
+    const std::string t = spec.substr(at + 1);
+    ev.t = std::stod(t, &used);
+    return used == t.size() && ev.t >= 0;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+/// Emulated I/O as the options ask: scheduled inputs, outputs looped back to inputs.
+void configure_io(ups::rt::IdealDriver& io, const std::vector<InputEvent>& events, bool loopback) {
+  for (const auto& e : events) io.schedule_input(e.n, e.on, e.t);
+  io.set_loopback(loopback);
+}
+
 void print_diag(const ups::lang::Diagnostic& d) { std::cerr << ups::lang::format(d); }
 
 std::string loc_prefix(const ups::plan::SourceLoc& loc) {
@@ -186,6 +218,11 @@ int main(int argc, char** argv) {
   app.add_flag("--check", check, "compile and plan, move nothing; print each motion command");
   app.add_flag("--disasm", disasm, "print the bytecode listing and run nothing");
   app.add_flag("--describe-robot", describe, "print the loaded robot as JSON");
+  std::vector<std::string> input_specs;
+  bool loopback = false;
+  app.add_option("--input", input_specs, "emulated input event N=on@T or N=off@T (seconds from start); repeatable")
+      ->allow_extra_args(false);
+  app.add_flag("--loopback", loopback, "emulated outputs drive the inputs of the same number");
   app.add_option("--driver", driver_name, "emulator (PID servo emulation, default) or ideal (follows exactly)")
       ->check(CLI::IsMember({"emulator", "ideal"}));
   app.add_option("SCRIPT", script, "program to run; without it, an interactive session");
@@ -196,6 +233,16 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     app.exit(e);
     return kUsage;
+  }
+
+  std::vector<InputEvent> inputs;
+  for (const auto& spec : input_specs) {
+    InputEvent ev;
+    if (!parse_input_event(spec, ev)) {
+      std::cerr << "upsrun: error: --input " << spec << ": expected N=on@SECONDS or N=off@SECONDS\n";
+      return kUsage;
+    }
+    inputs.push_back(ev);
   }
 
   std::unique_ptr<Robot> robot;
@@ -214,9 +261,12 @@ int main(int argc, char** argv) {
   std::unique_ptr<ups::rt::Driver> driver;
   ups::rt::Controller::Options ctl_opt;
   if (driver_name == "ideal") {
-    driver = std::make_unique<ups::rt::IdealDriver>(robot->num_actuators());
+    auto ideal = std::make_unique<ups::rt::IdealDriver>(robot->num_actuators());
+    configure_io(*ideal, inputs, loopback);
+    driver = std::move(ideal);
   } else {
     auto servo = std::make_unique<ups::rt::ServoEmulator>(robot->info());
+    configure_io(servo->io(), inputs, loopback);
     ctl_opt.dynamics = servo->model();
     driver = std::move(servo);
   }
@@ -248,6 +298,7 @@ int main(int argc, char** argv) {
   ups::rt::Controller* ctl = nullptr;
   {
     ups::rt::IdealDriver dry(robot->num_actuators());
+    configure_io(dry, inputs, loopback);
     std::ostringstream sink;
     std::ostream& out = check ? std::cout : static_cast<std::ostream&>(sink);
     int rc = run_once(*robot, *compiled.program, dry, out, check, owner);

@@ -99,8 +99,8 @@ void Controller::wait_input(int n, bool on, const plan::SourceLoc& loc) {
   sync();
   while (driver_.input(n) != on) {
     if (driver_.next_input_event() < 0)
-      throw RuntimeFault(loc, "wait input " + std::to_string(n) + (on ? " on" : " off") + ": the " + driver_.name() +
-                                  " driver will never change that input (no input is scheduled)");
+      throw RuntimeFault(loc, "wait input " + std::to_string(n) + (on ? " on" : " off") +
+                                  ": nothing will ever change that input (no emulated input event is scheduled)");
     trajectory_tick();
   }
 }
