@@ -496,7 +496,7 @@ class Compiler {
 
   void mode_statement(bool on) {
     const char* word = on ? "enable" : "disable";
-    static const char* kValid = "sinusoidalaccel, sinusoidaldecel or continuouspath";
+    static const char* kValid = "sinusoidalaccel, sinusoidaldecel, continuouspath or quinticblend";
     if (cur_.type != Tok::Ident) {
       if (cur_.type == Tok::Error) fail(cur_, cur_.str);
       fail(cur_, std::string("expected a mode after '") + word + "' (" + kValid + "), found " + describe(cur_));
@@ -505,6 +505,7 @@ class Compiler {
     if (cur_.text == "sinusoidalaccel") m = Mode::SinusoidalAccel;
     else if (cur_.text == "sinusoidaldecel") m = Mode::SinusoidalDecel;
     else if (cur_.text == "continuouspath") m = Mode::ContinuousPath;
+    else if (cur_.text == "quinticblend") m = Mode::QuinticBlend;
     else fail(cur_, "unknown mode '" + std::string(cur_.text) + "' after '" + word + "': expected " + kValid);
     advance();
     emit_op8(Op::MODE, 0, static_cast<int>(m) * 2 + (on ? 1 : 0));

@@ -127,7 +127,7 @@ std::string format(const Diagnostic& d) {
 namespace {
 
 const char* const kMath1Names[] = {"sin", "cos", "tan", "asin", "acos", "sqrt", "abs"};
-const char* const kModeNames[] = {"sinusoidalaccel", "sinusoidaldecel", "continuouspath"};
+const char* const kModeNames[] = {"sinusoidalaccel", "sinusoidaldecel", "continuouspath", "quinticblend"};
 
 void disassemble_function(const kin::Robot* robot, const Function& f, std::ostream& out) {
   const Unit& u = *f.unit;
@@ -245,6 +245,7 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
   text += " | speed " + format_number(m.speed) + " accel " + format_number(m.acceleration) + " " +
           profile_word(m.accel_profile) + " decel " + format_number(m.deceleration) + " " + profile_word(m.decel_profile);
   if (m.continuous) text += " cp";
+  if (m.quintic_blend) text += " c2";
   if (m.loading == kin::LoadingMode::Top) text += " top";
 
   if (inner_)

@@ -24,7 +24,7 @@ const char* op_operands(Op op);
 /// One-argument math built-ins (operand of MATH1).
 enum class Math1 : std::uint8_t { Sin, Cos, Tan, Asin, Acos, Sqrt, Abs };
 /// enable/disable modes (operand of MODE is mode*2 + on).
-enum class Mode : std::uint8_t { SinusoidalAccel, SinusoidalDecel, ContinuousPath };
+enum class Mode : std::uint8_t { SinusoidalAccel, SinusoidalDecel, ContinuousPath, QuinticBlend };
 
 // ---- values ---------------------------------------------------------------------------
 

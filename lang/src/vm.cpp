@@ -761,6 +761,7 @@ L_MODE : {
     case Mode::SinusoidalAccel: modal.accel_profile = on ? plan::Profile::Sinusoidal : plan::Profile::Square; break;
     case Mode::SinusoidalDecel: modal.decel_profile = on ? plan::Profile::Sinusoidal : plan::Profile::Square; break;
     case Mode::ContinuousPath: modal.continuous = on; break;
+    case Mode::QuinticBlend: modal.quintic_blend = on; break;
   }
   DISPATCH();
 }

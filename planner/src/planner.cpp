@@ -37,16 +37,37 @@ int ceil_ticks(double seconds, double tick) {
 
 }  // namespace
 
-// ---- BlendPiece: cubic Hermite from (p0, v0) to (p1, v1) over T seconds. ----
-void BlendPiece::eval(double tau, double T, Vec& q, Vec& qd, Vec& qdd) const {
-  const double u = std::clamp(tau / T, 0.0, 1.0);
-  const double u2 = u * u, u3 = u2 * u;
-  const double h00 = 2 * u3 - 3 * u2 + 1, h10 = u3 - 2 * u2 + u, h01 = -2 * u3 + 3 * u2, h11 = u3 - u2;
-  const double d00 = (6 * u2 - 6 * u) / T, d10 = 3 * u2 - 4 * u + 1, d01 = (-6 * u2 + 6 * u) / T, d11 = 3 * u2 - 2 * u;
-  const double e00 = (12 * u - 6) / (T * T), e10 = (6 * u - 4) / T, e01 = (-12 * u + 6) / (T * T), e11 = (6 * u - 2) / T;
-  q = h00 * p0 + (h10 * T) * v0 + h01 * p1 + (h11 * T) * v1;
-  qd = d00 * p0 + d10 * v0 + d01 * p1 + d11 * v1;
-  qdd = e00 * p0 + e10 * v0 + e01 * p1 + e11 * v1;
+// ---- BlendPiece: Hermite polynomials in τ seconds. ----
+void BlendPiece::fit(double T, const Vec& p0, const Vec& v0, const Vec& a0, const Vec& p1, const Vec& v1,
+                     const Vec& a1, bool quintic) {
+  const Vec d = p1 - p0;
+  duration = T;
+  c[0] = p0;
+  c[1] = v0;
+  if (!quintic) {   // cubic: q, q̇ at both ends
+    order = 3;
+    c[2] = (3 * d - (2 * v0 + v1) * T) / (T * T);
+    c[3] = (-2 * d + (v0 + v1) * T) / (T * T * T);
+    return;
+  }
+  order = 5;        // quintic: q, q̇, q̈ at both ends
+  const double T2 = T * T, T3 = T2 * T;
+  c[2] = a0 / 2;
+  c[3] = (20 * d - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T2) / (2 * T3);
+  c[4] = (-30 * d + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T2) / (2 * T3 * T);
+  c[5] = (12 * d - 6 * (v1 + v0) * T - (a0 - a1) * T2) / (2 * T3 * T2);
+}
+
+void BlendPiece::eval(double tau, Vec& q, Vec& qd, Vec& qdd) const {
+  tau = std::clamp(tau, 0.0, duration);
+  q = c[order];
+  qd = order * c[order];
+  qdd = (order * (order - 1)) * c[order];
+  for (int k = order - 1; k >= 0; --k) {   // Horner, for the value and both derivatives
+    q = q * tau + c[k];
+    if (k >= 1) qd = qd * tau + k * c[k];
+    if (k >= 2) qdd = qdd * tau + (k * (k - 1)) * c[k];
+  }
 }
 
 // ---- Segment ----
@@ -163,6 +184,7 @@ Segment Planner::plan_from(const MotionCommand& cmd, const Vec& from) const {
   seg.kind = cmd.kind;
   seg.q0 = from;
   seg.continuous = m.continuous;
+  seg.quintic_blend = m.quintic_blend;
   if (cmd.kind == MotionKind::PointToPoint) {
     seg.q1 = resolve_target(cmd, from);
     check_limits(cmd.loc, seg.q1);
@@ -194,7 +216,7 @@ bool Planner::blend_within_limits(const BlendPiece& b) const {
   const double T = b.ticks * tick_;
   Vec q, qd, qdd;
   for (int k = 0; k <= 64; ++k) {
-    b.eval(T * k / 64.0, T, q, qd, qdd);
+    b.eval(T * k / 64.0, q, qd, qdd);
     for (int i = 0; i < qd.size(); ++i) {
       if (std::abs(qd[i]) > acts[i].vmax * (1 + 1e-9)) return false;
       if (std::abs(qdd[i]) > std::min(acts[i].amax, acts[i].dmax) * (1 + 1e-9)) return false;
@@ -215,9 +237,10 @@ const Segment& Planner::append(const MotionCommand& cmd, long now_tick) {
       BlendPiece b;
       b.start_tick = prev.slew_end_tick();
       b.ticks = std::max(prev.law.decel_ticks, seg.law.accel_ticks);
-      Vec qdd;
-      prev.eval(prev.law.accel_ticks * tick_ + prev.law.slew_ticks * tick_, b.p0, b.v0, qdd);
-      seg.eval(seg.law.accel_ticks * tick_, b.p1, b.v1, qdd);
+      Vec p0, v0, a0, p1, v1, a1;
+      prev.eval((prev.law.accel_ticks + prev.law.slew_ticks) * tick_, p0, v0, a0);
+      seg.eval(seg.law.accel_ticks * tick_, p1, v1, a1);
+      if (b.ticks > 0) b.fit(b.ticks * tick_, p0, v0, a0, p1, v1, a1, prev.quintic_blend);
       if (b.ticks > 0 && blend_within_limits(b)) {
         seg.start_tick = b.start_tick + b.ticks - seg.law.accel_ticks;
         seg.blended_in = true;
@@ -253,7 +276,7 @@ Setpoint Planner::sample(long k) const {
     return sp;
   }
   if (s.blend_out.ticks > 0 && k < s.blend_out.start_tick + s.blend_out.ticks) {
-    s.blend_out.eval((k - s.blend_out.start_tick) * tick_, s.blend_out.ticks * tick_, sp.q, sp.qd, sp.qdd);
+    s.blend_out.eval((k - s.blend_out.start_tick) * tick_, sp.q, sp.qd, sp.qdd);
     sp.segment = s.index;
     sp.blending = true;
     return sp;

@@ -68,12 +68,12 @@ TEST(Blend, PositionAndVelocityAreContinuousAtBothEnds) {
   kin::Vec q, qd, qdd, bq, bqd, bqdd;
   // At the start of the transition: the first segment's end of slew.
   a.eval(a.law.accel_ticks * kTick + a.law.slew_ticks * kTick, q, qd, qdd);
-  a.blend_out.eval(0, a.blend_ticks() * kTick, bq, bqd, bqdd);
+  a.blend_out.eval(0, bq, bqd, bqdd);
   EXPECT_LT((q - bq).norm(), 1e-12);
   EXPECT_LT((qd - bqd).norm(), 1e-12);
   // At its end: the second segment's start of slew.
   b.eval(b.law.accel_ticks * kTick, q, qd, qdd);
-  a.blend_out.eval(a.blend_ticks() * kTick, a.blend_ticks() * kTick, bq, bqd, bqdd);
+  a.blend_out.eval(a.blend_ticks() * kTick, bq, bqd, bqdd);
   EXPECT_LT((q - bq).norm(), 1e-12);
   EXPECT_LT((qd - bqd).norm(), 1e-12);
   // Sampled: no jump anywhere.
@@ -84,6 +84,37 @@ TEST(Blend, PositionAndVelocityAreContinuousAtBothEnds) {
     prev = sp;
   }
   EXPECT_LT((p.sample(p.end_tick()).q - vec6(10, 50, 20, -10)).norm(), 1e-12);
+}
+
+TEST(Blend, QuinticTransitionIsContinuousInAccelerationToo) {
+  test::GantryRobot robot;
+  for (bool quintic : {false, true}) {
+    plan::Planner p(robot, robot.home());
+    plan::Modal m;
+    m.continuous = true;
+    m.quintic_blend = quintic;
+    p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(40, 10, 0, 20))}, m));
+    m.accel_profile = m.decel_profile = Profile::Square;   // a jump in acceleration at the slew
+    p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(10, 50, 20, -10))}, m));
+    const auto& a = p.segments()[0];
+    const auto& b = p.segments()[1];
+    ASSERT_GT(a.blend_ticks(), 0);
+    EXPECT_EQ(a.blend_out.order, quintic ? 5 : 3);
+    kin::Vec q, qd, qdd, bq, bqd, bqdd;
+    a.eval((a.law.accel_ticks + a.law.slew_ticks) * kTick, q, qd, qdd);
+    a.blend_out.eval(0, bq, bqd, bqdd);
+    EXPECT_LT((q - bq).norm(), 1e-9);
+    EXPECT_LT((qd - bqd).norm(), 1e-9);
+    b.eval(b.law.accel_ticks * kTick, q, qd, qdd);
+    a.blend_out.eval(a.blend_ticks() * kTick, bq, bqd, bqdd);
+    EXPECT_LT((q - bq).norm(), 1e-9);
+    EXPECT_LT((qd - bqd).norm(), 1e-9);
+    // The acceleration of the second segment's slew is zero; only the quintic lands on it.
+    if (quintic) EXPECT_LT(bqdd.norm(), 1e-9);
+    else EXPECT_GT(bqdd.norm(), 1e-3);
+    // Same timing either way.
+    EXPECT_EQ(p.end_tick(), a.law.total_ticks() + b.law.total_ticks() - std::min(a.law.decel_ticks, b.law.accel_ticks));
+  }
 }
 
 TEST(Blend, LatePlanningDegradesToPointToPoint) {

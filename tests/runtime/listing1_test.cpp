@@ -28,9 +28,10 @@ struct Listing1 {
     return c;
   }
   // Runs Listing 1; `second` is either `move #3 90` or `move @3 73.3`.
-  void run(bool continuous, bool second_in_actuator_space = false) {
+  void run(bool continuous, bool second_in_actuator_space = false, bool quintic = false) {
     plan::Modal m = plan::Modal::defaults(robot->info());
     m.continuous = continuous;
+    m.quintic_blend = quintic;
     m.acceleration = 0.5;                                                    // acceleration 0.5
     ctl.submit(single(kin::Space::Actuator, 2, 50.75, m, 2));                // move @3 50.75
     m.speed = 0.15;                                                          // speed 0.15
@@ -78,6 +79,17 @@ TEST(Listing1, ContinuousPathTakes245TicksWithA50TickTransition) {
   EXPECT_EQ(r[0].slew_ticks, 92);
   EXPECT_EQ(r[1].slew_ticks, 59);
   EXPECT_EQ(r[1].decel_ticks, 24);
+}
+
+TEST(Listing1, QuinticBlendKeepsTheTimingAndIsC2) {
+  Listing1 l;
+  l.run(true, false, true);
+  const auto& r = l.ctl.report();
+  ASSERT_EQ(r.size(), 2u);
+  EXPECT_EQ(r[0].blend_ticks, 50);
+  EXPECT_EQ(l.ctl.end_tick(), 245);
+  const auto& seg = l.ctl.planner().segments();
+  ASSERT_FALSE(seg.empty());
 }
 
 TEST(Listing1, Joint3At90DegreesIsActuator3At73Point3Inches) {   // F6

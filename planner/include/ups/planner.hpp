@@ -22,7 +22,8 @@
 //
 // Blending (§4.2, `enable continuouspath`): the transition starts at the end of the first
 // segment's slew and ends at the start of the second's slew, lasts Nb = max(Nd₁, Na₂) ticks,
-// and is a cubic per actuator matching position and velocity at both ends (C1). The second
+// and is a cubic per actuator matching position and velocity at both ends (C1); with
+// `enable quinticblend`, a quintic that matches acceleration too (C2, the paper's upgrade). The second
 // segment is shifted so its slew begins where the transition ends, which shortens the total
 // by min(Nd₁, Na₂) per blend (Listing 1: 269 → 245 ticks).
 #pragma once
@@ -55,6 +56,7 @@ struct Modal {
   Profile accel_profile = Profile::Sinusoidal;
   Profile decel_profile = Profile::Sinusoidal;
   bool continuous = false;                                      // enable continuouspath
+  bool quintic_blend = false;   // enable quinticblend: C2 transitions instead of the paper's cubic
   kin::LoadingMode loading = kin::LoadingMode::Front;
   static Modal defaults(const kin::RobotInfo& r) {
     Modal m;
@@ -116,12 +118,19 @@ struct AxisTimes {
 };
 AxisTimes axis_times(double distance, double v, double a, double d, Profile accel, Profile decel);
 
-/// The cubic transition of one blend (exposed for tests): Hermite data at both ends.
+/// The transition of one blend: a polynomial per actuator in τ ∈ [0, T] (seconds from its
+/// start), q(τ) = Σ c_k τ^k. Cubic (the paper's): position and velocity match both ends (C1).
+/// Quintic (the paper's suggested upgrade, `enable quinticblend`): acceleration too (C2).
 struct BlendPiece {
   long start_tick = 0;   // end of the first segment's slew
   int ticks = 0;         // Nb = max(Nd1, Na2); 0 = no blend
-  Vec p0, v0, p1, v1;    // position and velocity at both ends (per second)
-  void eval(double tau, double T, Vec& q, Vec& qd, Vec& qdd) const;
+  int order = 3;         // 3 or 5
+  double duration = 0;   // T = ticks · T_t, seconds
+  Vec c[6];              // coefficients c_0 .. c_order
+  /// Fit the polynomial to (p, v, a) at τ = 0 and τ = T (a used only by the quintic).
+  void fit(double T, const Vec& p0, const Vec& v0, const Vec& a0, const Vec& p1, const Vec& v1, const Vec& a1,
+           bool quintic);
+  void eval(double tau, Vec& q, Vec& qd, Vec& qdd) const;
 };
 
 /// The actuator curve of a Cartesian path (defined in the planner's sources).
@@ -136,6 +145,7 @@ struct Segment {
   TimeLaw law;
   long start_tick = 0;       // global tick at which its acceleration starts
   bool continuous = false;   // asked to blend into the next segment (modal continuouspath)
+  bool quintic_blend = false;   // ... with a quintic (C2) rather than a cubic
   bool blended_in = false;   // the previous segment blends into this one
   BlendPiece blend_out;      // transition into the next segment (ticks 0: stops at its end)
   /// Cartesian paths: the actuator curve q(s), s in [0, 1], sampled at plan time (null for
