@@ -82,14 +82,31 @@ TEST(Listing1, ContinuousPathTakes245TicksWithA50TickTransition) {
 }
 
 TEST(Listing1, QuinticBlendKeepsTheTimingAndIsC2) {
-  Listing1 l;
-  l.run(true, false, true);
-  const auto& r = l.ctl.report();
-  ASSERT_EQ(r.size(), 2u);
-  EXPECT_EQ(r[0].blend_ticks, 50);
-  EXPECT_EQ(l.ctl.end_tick(), 245);
-  const auto& seg = l.ctl.planner().segments();
-  ASSERT_FALSE(seg.empty());
+  // The transition runs from tick 112 (end of segment 1's slew) to 162 (start of segment
+  // 2's slew), where both slews have zero acceleration: the quintic starts and ends with
+  // zero acceleration, the paper's cubic does not (Fig. 9's jumps).
+  for (bool quintic : {false, true}) {
+    Listing1 l;
+    std::vector<double> qdd3;
+    l.ctl.on_tick([&](const rt::Command& c, const kin::Vec&) { qdd3.push_back(c.qdd[2]); });
+    l.run(true, false, quintic);
+    const auto& r = l.ctl.report();
+    ASSERT_EQ(r.size(), 2u);
+    EXPECT_EQ(r[0].blend_ticks, 50);
+    EXPECT_EQ(l.ctl.end_tick(), 245);
+    ASSERT_EQ(qdd3.size(), 246u);
+    // Tick 112 is the transition's first sample; 161 its last (162 is segment 2's slew).
+    // The acceleration the transition reaches at its end, extrapolated from its last two
+    // samples (exact for the cubic's linear acceleration, O(T_t²) for the quintic).
+    const double end_acc = 2 * qdd3[161] - qdd3[160];
+    if (quintic) {
+      EXPECT_NEAR(qdd3[112], 0.0, 1e-9);
+      EXPECT_LT(std::abs(end_acc), 0.5) << end_acc;   // the cubic reaches about 6.5 in/s²
+    } else {
+      EXPECT_GT(std::abs(qdd3[112]), 1.0);
+      EXPECT_GT(std::abs(end_acc), 3.0) << end_acc;
+    }
+  }
 }
 
 TEST(Listing1, Joint3At90DegreesIsActuator3At73Point3Inches) {   // F6
