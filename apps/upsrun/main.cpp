@@ -2,7 +2,7 @@
 //
 //   upsrun [--robot FILE] [--plan-json PATH|-] [--trace PATH] [--check] [--disasm]
 //          [--describe-robot] [--driver emulator|ideal] [--input N=on@T ...] [--loopback]
-//          [SCRIPT]
+//          [--realtime [--time-scale X]] [SCRIPT]
 //
 // Wiring only: options, the Machine adapter from the language to the controller, printing.
 // Exit codes (sysexits): 0 ok, 64 usage, 65 compile error (or a bad robot description),
@@ -219,7 +219,11 @@ int main(int argc, char** argv) {
   app.add_flag("--disasm", disasm, "print the bytecode listing and run nothing");
   app.add_flag("--describe-robot", describe, "print the loaded robot as JSON");
   std::vector<std::string> input_specs;
-  bool loopback = false;
+  bool loopback = false, realtime = false;
+  double time_scale = 1.0;
+  app.add_flag("--realtime", realtime, "run the clock and trajectory task on a thread in real time (default: virtual time)");
+  app.add_option("--time-scale", time_scale, "with --realtime: run the clock this many times faster than the wall clock")
+      ->check(CLI::Range(0.01, 1000.0));
   app.add_option("--input", input_specs, "emulated input event N=on@T or N=off@T (seconds from start); repeatable")
       ->allow_extra_args(false);
   app.add_flag("--loopback", loopback, "emulated outputs drive the inputs of the same number");
@@ -260,6 +264,8 @@ int main(int argc, char** argv) {
 
   std::unique_ptr<ups::rt::Driver> driver;
   ups::rt::Controller::Options ctl_opt;
+  ctl_opt.realtime = realtime;
+  ctl_opt.time_scale = time_scale;
   if (driver_name == "ideal") {
     auto ideal = std::make_unique<ups::rt::IdealDriver>(robot->num_actuators());
     configure_io(*ideal, inputs, loopback);
@@ -362,6 +368,12 @@ int main(int argc, char** argv) {
   }
   if (plan_json_path != "-") {
     segment_table(*ctl, std::cout);
+    if (realtime && !check) {
+      const auto st = ctl->timing();
+      std::cout << "real time: " << st.clock_periods << " clock periods of " << num(1.0 / time_scale, 4)
+                << " ms; largest wake-up lateness " << num(st.max_lateness_us, 3) << " us; " << st.late_periods
+                << " later than a period; " << (st.realtime_priority ? "SCHED_FIFO" : "normal priority") << "\n";
+    }
     if (const auto* servo = dynamic_cast<const ups::rt::ServoEmulator*>(driver.get()); servo && !check) {
       // The worst following error, in the axis's own unit.
       int worst = 0;

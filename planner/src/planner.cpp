@@ -226,8 +226,9 @@ bool Planner::blend_within_limits(const BlendPiece& b) const {
   return true;
 }
 
-const Segment& Planner::append(const MotionCommand& cmd, long now_tick) {
-  Segment seg = plan(cmd);
+const Segment& Planner::append(const MotionCommand& cmd, long now_tick) { return attach(plan(cmd), now_tick); }
+
+const Segment& Planner::attach(Segment seg, long now_tick) {
   seg.index = next_index_;
   seg.start_tick = std::max(now_tick, end_tick());
   if (!segments_.empty()) {

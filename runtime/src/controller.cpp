@@ -1,4 +1,8 @@
 // The controller in virtual time: see ups/runtime.hpp.
+#include <pthread.h>
+#include <sched.h>
+
+#include <chrono>
 #include <cmath>
 
 #include "ups/runtime.hpp"
@@ -49,26 +53,103 @@ int Controller::pending_segments() const {
   return n;
 }
 
-void Controller::trajectory_tick() {
+// The trajectory task, in two halves around the clock periods of one trajectory cycle: at
+// its start, send the set point; at its end, report it (with where the driver got to) and
+// move on to the next tick.
+void Controller::tick_send() {
   if (!started_) {
     driver_.start(planner_.sample(now_).q);
     started_ = true;
   }
   const plan::Setpoint sp = planner_.sample(now_);
-  Command c{now_, sp.q, sp.qd, sp.qdd, feedforward(opt_.dynamics, sp.qd, sp.qdd)};
-  driver_.send(c);
-  const double dt = tick_ / clocks_per_tick_;
-  for (int i = 0; i < clocks_per_tick_; ++i) driver_.clock(dt);
-  if (on_tick_) on_tick_(c, driver_.measured());
+  pending_ = Command{now_, sp.q, sp.qd, sp.qdd, feedforward(opt_.dynamics, sp.qd, sp.qdd)};
+  driver_.send(pending_);
+}
+
+void Controller::tick_finish() {
+  if (on_tick_) on_tick_(pending_, driver_.measured());
   ++now_;
   planner_.retire_before(now_ - 1);
 }
 
+void Controller::trajectory_tick() {
+  tick_send();
+  const double dt = tick_ / clocks_per_tick_;
+  for (int i = 0; i < clocks_per_tick_; ++i) driver_.clock(dt);
+  tick_finish();
+}
+
+Controller::~Controller() {
+  stop_ = true;
+  if (clock_.joinable()) clock_.join();
+}
+
+Controller::TimingStats Controller::timing() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return stats_;
+}
+
+// ---- real time ----
+
+void Controller::start_clock() {
+  if (clock_.joinable()) return;
+  clock_ = std::thread([this] { clock_thread(); });
+}
+
+void Controller::clock_thread() {
+  sched_param sp{};
+  sp.sched_priority = sched_get_priority_min(SCHED_FIFO) + 10;
+  const bool fifo = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+  using clk = std::chrono::steady_clock;
+  const auto period = std::chrono::duration_cast<clk::duration>(
+      std::chrono::duration<double>(robot_.info().timing.clock_ms / 1000.0 / opt_.time_scale));
+  const double dt = tick_ / clocks_per_tick_;   // virtual seconds per clock period
+  auto deadline = clk::now();
+  int count = 0;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    stats_.realtime_priority = fifo;
+  }
+  while (!stop_) {
+    deadline += period;
+    std::this_thread::sleep_until(deadline);
+    const double late = std::chrono::duration<double, std::micro>(clk::now() - deadline).count();
+    std::unique_lock<std::mutex> lock(mu_);
+    ++stats_.clock_periods;
+    stats_.max_lateness_us = std::max(stats_.max_lateness_us, late);
+    if (late > std::chrono::duration<double, std::micro>(period).count()) ++stats_.late_periods;
+    // The clock interrupt: count; at T_t/T_c counts, the trajectory task (§6). The driver's
+    // servo loop steps every period.
+    if (count == 0) tick_send();
+    driver_.clock(dt);
+    if (++count == clocks_per_tick_) {
+      count = 0;
+      tick_finish();
+      lock.unlock();
+      cv_.notify_all();
+    }
+  }
+}
+
 void Controller::submit(const plan::MotionCommand& cmd) {
+  if (opt_.realtime) {
+    start_clock();
+    wait_for([&] { return pending_segments() < opt_.lookahead; });
+    // Plan outside the lock: only this thread changes the planner's end position.
+    plan::Segment seg = planner_.plan(cmd);
+    std::lock_guard<std::mutex> lock(mu_);
+    const plan::Segment& s = planner_.attach(std::move(seg), now_ > 0 ? now_ - 1 : 0);
+    record(s);
+    return;
+  }
   while (pending_segments() >= opt_.lookahead) trajectory_tick();
   // A new segment may start at the last tick already sent: its first set point is the rest
   // position that tick held.
   const plan::Segment& s = planner_.append(cmd, now_ > 0 ? now_ - 1 : 0);
+  record(s);
+}
+
+void Controller::record(const plan::Segment& s) {
   // The previous segment's blend is only known now.
   if (!report_.empty() && planner_.segments().size() >= 2) {
     const plan::Segment& prev = planner_.segments()[planner_.segments().size() - 2];
@@ -78,35 +159,68 @@ void Controller::submit(const plan::MotionCommand& cmd) {
                      s.law.slew_ticks, s.law.decel_ticks, 0, s.end_tick()});
 }
 
+template <class Pred>
+void Controller::wait_for(Pred done) {
+  std::unique_lock<std::mutex> lock(mu_);
+  cv_.wait(lock, done);
+}
+
 void Controller::sync() {
   // The tick at which the arm stops is itself a set point: send it, so the driver holds the
   // final target.
+  if (opt_.realtime) {
+    start_clock();
+    wait_for([&] { return now_ > planner_.end_tick(); });
+    return;
+  }
   while (now_ <= planner_.end_tick()) trajectory_tick();
 }
 
 void Controller::dwell(double seconds) {
   sync();
   const long ticks = static_cast<long>(std::ceil(seconds / tick_ - 1e-9));
+  if (opt_.realtime) {
+    long until;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      until = now_ + ticks;
+    }
+    wait_for([&] { return now_ >= until; });
+    return;
+  }
   for (long i = 0; i < ticks; ++i) trajectory_tick();
 }
 
 void Controller::set_output(int n, bool on, const plan::SourceLoc&) {
   sync();
+  std::lock_guard<std::mutex> lock(mu_);
   driver_.set_output(n, on);
 }
 
 void Controller::wait_input(int n, bool on, const plan::SourceLoc& loc) {
   sync();
+  auto never = [&] {
+    return RuntimeFault(loc, "wait input " + std::to_string(n) + (on ? " on" : " off") +
+                                 ": nothing will ever change that input (no emulated input event is scheduled)");
+  };
+  if (opt_.realtime) {
+    bool ok = false;
+    wait_for([&] {
+      ok = driver_.input(n) == on;
+      return ok || driver_.next_input_event() < 0;
+    });
+    if (!ok) throw never();
+    return;
+  }
   while (driver_.input(n) != on) {
-    if (driver_.next_input_event() < 0)
-      throw RuntimeFault(loc, "wait input " + std::to_string(n) + (on ? " on" : " off") +
-                                  ": nothing will ever change that input (no emulated input event is scheduled)");
+    if (driver_.next_input_event() < 0) throw never();
     trajectory_tick();
   }
 }
 
 Vec Controller::here() {
   sync();
+  std::lock_guard<std::mutex> lock(mu_);
   return planner_.end_q();
 }
 

@@ -78,6 +78,11 @@ inputs)
   start2=$(sed -n 's/.*"index": 2, "line": 6, "command": "move", "start_tick": \([0-9]*\).*/\1/p' "$T/out")
   [ -n "$start2" ] && [ "$start2" -ge 109 ] || fail "second move starts at '$start2': $(cat "$T/out")"
   expect_rc 64 "$UPSRUN" --input 2=maybe "$T/io.ups" ;;
+realtime)
+  # The same plan in real time (the clock 16x faster than the wall clock, so 0.5 s).
+  expect_rc 0 "$UPSRUN" --realtime --time-scale 16 --plan-json "$T/plan.json" "$SRC/examples/listing1-continuous.ups"
+  grep -q '"total_ticks": 245' "$T/plan.json" || fail "$(cat "$T/plan.json")"
+  grep -q '^real time: [0-9]* clock periods' "$T/out" || fail "$(cat "$T/out")" ;;
 *) fail "unknown case" ;;
 esac
 echo "ok $CASE"

@@ -184,6 +184,10 @@ class Planner {
 
   /// Plan without appending (what `append` would make, start_tick relative to 0).
   Segment plan(const MotionCommand& cmd) const;
+  /// The second half of `append`: put a segment made by `plan` (from the current end) on
+  /// the timeline, blending it in when allowed. Cheap: a real-time runtime plans outside its
+  /// lock and attaches inside it.
+  const Segment& attach(Segment seg, long now_tick);
 
   /// Resolve a command's target into actuator values from the current end `from`.
   Vec resolve_target(const MotionCommand& cmd, const Vec& from) const;

@@ -10,10 +10,21 @@
 // In virtual time the planning task runs between trajectory ticks and the clock only moves
 // when the program has to wait: when the lookahead queue is full, or a statement needs the
 // arm settled (sync, wait, I/O, here). Runs are deterministic to the bit.
+//
+// In real time (Options::realtime) the same tasks run on threads as in the paper: a clock
+// thread wakes every T_c (steady_clock, absolute deadlines, SCHED_FIFO when permitted), steps
+// the driver, and every T_t/T_c wakes runs the trajectory task; the caller's thread is the
+// planning task. It plans a segment outside the lock and attaches it inside (cheap), so the
+// trajectory task never waits for planning; a segment attached after its predecessor's slew
+// has ended is not blended (a continuous path degrades to point-to-point, §6).
 #pragma once
 
+#include <atomic>
+#include <condition_variable>
 #include <functional>
 #include <map>
+#include <mutex>
+#include <thread>
 #include <string>
 #include <vector>
 
@@ -183,9 +194,23 @@ class Controller {
     int lookahead = 4;   // segments planned ahead of the one moving (enough to blend)
     /// The model the trajectory task computes feedforward from (empty: none is sent).
     std::vector<AxisDynamics> dynamics;
+    /// Run the clock and trajectory task on a thread, in real time.
+    bool realtime = false;
+    /// Real time only: the clock runs this many times faster than the wall clock (tests).
+    double time_scale = 1.0;
+  };
+  /// Real time only: how well the clock kept its deadlines.
+  struct TimingStats {
+    long clock_periods = 0;
+    double max_lateness_us = 0;   // of a clock wake-up past its deadline (wall-clock µs)
+    long late_periods = 0;        // wake-ups later than one whole clock period
+    bool realtime_priority = false;   // SCHED_FIFO was granted
   };
   Controller(const kin::Robot& robot, Driver& driver, Options opt);
   Controller(const kin::Robot& robot, Driver& driver) : Controller(robot, driver, Options{}) {}
+  ~Controller();
+  Controller(const Controller&) = delete;
+  Controller& operator=(const Controller&) = delete;
 
   /// Forward processing: plan the command now (PlanError propagates, nothing moves for it);
   /// if the lookahead is full, let time pass until a segment finishes first.
@@ -204,6 +229,7 @@ class Controller {
   void on_tick(std::function<void(const Command&, const Vec& measured)> f) { on_tick_ = std::move(f); }
 
   long now() const { return now_; }
+  TimingStats timing() const;
   double tick_seconds() const { return tick_; }
   const std::vector<SegmentReport>& report() const { return report_; }
   /// Tick at which the arm stops after everything submitted so far.
@@ -212,7 +238,22 @@ class Controller {
 
  private:
   void trajectory_tick();
+  void tick_send();
+  void tick_finish();
+  void record(const plan::Segment& s);
   int pending_segments() const;
+  // Real time.
+  void start_clock();
+  void clock_thread();
+  template <class Pred>
+  void wait_for(Pred done);
+  Command pending_;   // the set point of the cycle in progress
+
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  std::thread clock_;
+  std::atomic<bool> stop_{false};
+  TimingStats stats_;
 
   const kin::Robot& robot_;
   Driver& driver_;
