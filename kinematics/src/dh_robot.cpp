@@ -17,7 +17,7 @@ DhRobot::DhRobot(RobotInfo info, std::vector<DhLink> links, std::vector<double> 
                  IkSettings ik)
     : Robot(std::move(info)), links_(std::move(links)), scale_(std::move(scale)), offset_(std::move(offset)) {
   for (auto& L : links_) L.prepare();
-  ik_ = std::make_unique<NumericIk>(*this, ik);
+  ik_ = std::make_unique<NumericIk>(*this, ik, links_.data());
 }
 
 DhRobot::~DhRobot() = default;

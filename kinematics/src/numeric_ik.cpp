@@ -1,26 +1,47 @@
-// Numeric inverse kinematics for a serial chain: damped Newton with joint limits raced
-// against NLopt SLSQP, the approach of TRAC-IK (Beeson & Ames, 2015).
+// Numeric inverse kinematics for a serial chain: a Levenberg-Marquardt Newton with joint
+// limits raced against NLopt SLSQP, the approach of TRAC-IK (Beeson & Ames, 2015).
 //
 // PROBLEM. Find φ within [φmin, φmax] with forward(φ) = T: the 6-vector error
-// e(φ) = (p_T − p(φ), rotvec(R_T R(φ)ᵀ)) must fall below the position and orientation
-// tolerances.
+// e(φ) = (p_T − p(φ), rotvec(R_T R(φ)ᵀ)) (world frame) must fall below the position and
+// orientation tolerances (IkSettings, default 1e-10 in and 1e-10 rad).
 //
-// NEWTON (KDL's ChainIkSolverPos_NR_JL, damped): Δφ = Jᵀ (J Jᵀ + λ² I)⁻¹ e for a chain
-// with n ≥ 6 joints (the minimum-norm step) or (JᵀJ + λ² I)⁻¹ Jᵀ e for n < 6, λ = 1e-6;
-// then φ ← clamp(φ + Δφ, limits). When the error stops shrinking (less than 1 % over 10
-// steps, or 100 steps) the solver restarts from a uniformly random φ within the limits.
+// WEIGHTS. Position and orientation are made commensurate by W = diag(w,w,w,1,1,1),
+// w = 1/L², L = a characteristic length of the chain (half the sum of its |a|, |d|, prismatic
+// ranges and tool offset). E(φ) = ½ eᵀ W e. Weights shape the path only; the tolerances above
+// decide success.
 //
-// SLSQP (NLopt LD_SLSQP): minimise ½|e(φ)|² within the bounds, gradient −Jᵀe (exact in
-// position, first order in orientation, as in TRAC-IK), from the seed and then from random
-// restarts. A candidate below 1e-5 is polished by at most 6 Newton steps to full tolerance.
+// EVALUATION. One walk of the chain gives both the pose and the geometric Jacobian J
+// (chain.hpp, chain_jacobian); nothing is allocated (fixed-capacity Eigen types).
 //
-// RACE. Two persistent worker threads (created with the robot, one per solver) receive each
-// call's target, seed and a steady_clock deadline; the first to succeed raises a shared flag,
-// the other sees it within one iteration (SLSQP via nlopt force_stop) and both report back
-// before solve() returns, so a call leaves no work running. Each worker draws its restarts
-// from its own std::mt19937_64 seeded from the description's [kinematics.ik] random_seed.
-// Calls are serialized by a mutex. Newton alone (mode "newton") runs on the caller's thread
-// and allocates nothing; SLSQP allocates inside NLopt.
+// NEWTON (caller's thread; Levenberg-Marquardt with Sugihara's damping, 2011). With
+// B = W^½ J and ε = W^½ e:
+//     Δφ = Bᵀ (B Bᵀ + λ I₆)⁻¹ ε,   λ = E(φ) + λ̄,  λ̄ = 1e-5
+// (the push-through form of (BᵀB + λI)⁻¹Bᵀε: a 6×6 Cholesky for any number of joints). λ is
+// large far from the target (a short gradient-like step) and vanishes near it (Gauss-Newton,
+// fast convergence). Joint limits: a joint sitting on a limit whose step points outward is
+// frozen (its column of B is zeroed and the step recomputed, at most twice); after the step,
+// a revolute joint outside its range is wrapped by ±2π when that lands inside, otherwise every
+// joint is clamped. Restart (KDL-RR's remedy for local minima, rather than iterating at
+// one): when E has not dropped by 10 % in 6 iterations, or after 60 iterations from one
+// start, φ is redrawn uniformly within the limits. The first start is the seed (clamped) or,
+// cold, the middle of the joint box.
+//
+// SLSQP (persistent worker; NLopt LD_SLSQP): minimise E(φ) within the bounds, gradient
+// −Jᵀ W e (exact in position, first order in orientation, as in TRAC-IK), from the seed or the
+// middle and then from random restarts, at most 200 evaluations per start. A candidate with
+// |ε| < 1e-5 is polished by at most 6 Newton steps (λ = λ̄) to the full tolerance.
+//
+// RACE. Newton runs on the caller's thread. The SLSQP worker (created with the robot) is
+// handed the call's target, seed and steady_clock deadline only if Newton has not succeeded
+// within a head start (race_head_start_us, 30 µs): most calls end before that and cost no
+// thread hand-off, while hard ones get both solvers. Whoever succeeds first wins: the
+// worker publishes its result tagged with the call's number and Newton checks for it every
+// iteration; when the call returns it withdraws its number, which stops SLSQP within one
+// evaluation (nlopt force_stop). A late worker result for an old call is ignored. Each
+// solver draws its restarts from its own std::mt19937_64 seeded from [kinematics.ik]
+// random_seed, so a single-solver run is reproducible. Calls are serialized by a mutex.
+// Newton alone (solver "newton") and the caller's side of the race allocate nothing; SLSQP
+// allocates inside NLopt. Deadlines are checked every iteration / evaluation.
 #include "numeric_ik.hpp"
 
 #include <nlopt.hpp>
@@ -37,15 +58,171 @@
 namespace ups::kin::detail {
 
 using Clock = std::chrono::steady_clock;
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+using Mat6 = Eigen::Matrix<double, 6, 6>;
 
 namespace {
 
-struct Job {
-  Pose target = Pose::Identity();
-  Vec seed;
-  bool has_seed = false;
-  Clock::time_point deadline;
+constexpr double kLambdaBar = 1e-12;  // λ̄
+constexpr double kImprove = 0.9;      // progress = E below 90 % of the best so far
+constexpr int kWindow = 4;            // restart after this many steps without progress
+constexpr int kCap = 60;              // or after this many steps from one start
+constexpr double kLscale = 0.2;       // L = kLscale · (Σ|a| + Σ|d| + prismatic ranges + |tool|)
+constexpr int kTable = 256;
+constexpr int kStarts = 16;
+
+constexpr double kTwoPi = 2 * kPi;
+
+// The chain and what the solvers precompute about it.
+struct Model {
+  const Robot* robot = nullptr;
+  const DhLink* links = nullptr;
+  int n = 0;
+  Pose base = Pose::Identity(), tool = Pose::Identity();
+  Vec lo, hi, mid;
+  bool revolute[kMaxAxes] = {};
+  double sw = 1;  // √w, the position weight's square root
+  Vec scale;      // joint-space scaling of the step: each joint's range (revolute: ≤ 2π)
+
+  Model(const Robot& r, const DhLink* chain) : robot(&r), links(chain), n(r.num_joints()) {
+    const auto& J = r.info().joints;
+    base = r.info().base;
+    tool = r.info().tool;
+    lo.resize(n), hi.resize(n), mid.resize(n), scale.resize(n);
+    double len = tool.translation().norm();
+    for (int i = 0; i < n; ++i) {
+      lo[i] = J[i].min, hi[i] = J[i].max, mid[i] = 0.5 * (lo[i] + hi[i]);
+      revolute[i] = links ? !links[i].prismatic : J[i].unit != Unit::Inch;
+      if (links) len += std::abs(links[i].a) + std::abs(links[i].d);
+      if (!revolute[i]) len += hi[i] - lo[i];
+    }
+    sw = 1.0 / std::max(kLscale * len, 1e-3);
+    for (int i = 0; i < n; ++i) {
+      double range = hi[i] - lo[i];
+      if (revolute[i]) range = std::min(range, kTwoPi);
+      scale[i] = std::max(range, 1e-6);
+    }
+  }
+
+  // The start table: kTable configurations drawn uniformly within the limits, with their
+  // poses stored column-wise (p, then R row-major) for a vectorizable nearest search.
+  std::vector<Vec> table_q;
+  std::vector<double> table_pose;  // 12 × kTable
+
+  void build_table(unsigned seed) {
+    std::mt19937_64 rng(seed * 2654435761u + 3);
+    table_q.resize(kTable);
+    table_pose.assign(12 * kTable, 0.0);
+    for (int k = 0; k < kTable; ++k) {
+      random(rng, table_q[k]);
+      Pose F = forward(table_q[k]);
+      for (int r = 0; r < 3; ++r) table_pose[r * kTable + k] = sw * F.translation()[r];
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) table_pose[(3 + 3 * r + c) * kTable + k] = F.linear()(r, c);
+    }
+  }
+
+  // The kStarts table entries nearest to T in ½(w|Δp|² + |ΔR|²_F/2), best first.
+  void nearest(const Pose& T, int* best) const {
+    double score[kTable];
+    double t[12];
+    for (int r = 0; r < 3; ++r) t[r] = sw * T.translation()[r];
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) t[3 + 3 * r + c] = T.linear()(r, c);
+    for (int k = 0; k < kTable; ++k) score[k] = 3.0;
+    for (int r = 0; r < 3; ++r) {
+      const double* col = &table_pose[r * kTable];
+      for (int k = 0; k < kTable; ++k) score[k] += (col[k] - t[r]) * (col[k] - t[r]);
+    }
+    for (int j = 3; j < 12; ++j) {
+      const double* col = &table_pose[j * kTable];
+      for (int k = 0; k < kTable; ++k) score[k] -= col[k] * t[j];
+    }
+    double bs[kStarts];
+    for (int m = 0; m < kStarts; ++m) bs[m] = 1e300, best[m] = 0;
+    for (int k = 0; k < kTable; ++k) {
+      if (score[k] >= bs[kStarts - 1]) continue;
+      int m = kStarts - 1;
+      for (; m > 0 && bs[m - 1] > score[k]; --m) bs[m] = bs[m - 1], best[m] = best[m - 1];
+      bs[m] = score[k], best[m] = k;
+    }
+  }
+
+  Pose eval(const Vec& q, Jacobian& J) const {
+    if (links) return chain_jacobian(links, n, q, base, tool, J);
+    robot->jacobian(q, J);
+    return robot->forward(q);
+  }
+  Pose forward(const Vec& q) const { return links ? chain_forward(links, n, q, base, tool) : robot->forward(q); }
+
+  void random(std::mt19937_64& rng, Vec& q) const {
+    q.resize(n);
+    for (int i = 0; i < n; ++i) q[i] = std::uniform_real_distribution<double>(lo[i], hi[i])(rng);
+  }
+  void clamp(Vec& q) const {
+    for (int i = 0; i < n; ++i) q[i] = std::clamp(q[i], lo[i], hi[i]);
+  }
+  // Wrap revolute joints by ±2π into range where possible, clamp the rest.
+  void limit(Vec& q) const {
+    for (int i = 0; i < n; ++i) {
+      double v = q[i];
+      if (v > hi[i]) {
+        if (revolute[i]) {
+          double w = v - kTwoPi * std::ceil((v - hi[i]) / kTwoPi);
+          if (w >= lo[i]) v = w;
+        }
+        q[i] = std::min(v, hi[i]);
+      } else if (v < lo[i]) {
+        if (revolute[i]) {
+          double w = v + kTwoPi * std::ceil((lo[i] - v) / kTwoPi);
+          if (w <= hi[i]) v = w;
+        }
+        q[i] = std::max(v, lo[i]);
+      }
+    }
+  }
 };
+
+bool converged(const Vec6& e, const IkSettings& s) {
+  return e.head<3>().norm() <= s.position_tolerance && e.tail<3>().norm() <= s.orientation_tolerance;
+}
+
+// Weighted error ε = W^½ e and E = ½|ε|².
+inline double weigh(const Model& M, const Vec6& e, Vec6& ew) {
+  ew.head<3>() = M.sw * e.head<3>();
+  ew.tail<3>() = e.tail<3>();
+  return 0.5 * ew.squaredNorm();
+}
+
+// One Levenberg-Marquardt step from q (whose Jacobian is J and weighted error ew) with
+// damping lambda; freezes joints on a limit whose step points outward; applies the limits.
+void lm_step(const Model& M, Jacobian& J, const Vec6& ew, double lambda, Vec& q) {
+  const int n = M.n;
+  J.topRows<3>() *= M.sw;
+  for (int i = 0; i < n; ++i) J.col(i) *= M.scale[i];
+  Vec dq(n);
+  for (int pass = 0; pass < 3; ++pass) {
+    Mat6 A = Mat6::Zero();
+    for (int i = 0; i < n; ++i) {
+      const Vec6 c = J.col(i);
+      A.noalias() += c * c.transpose();
+    }
+    A.diagonal().array() += lambda;
+    const Vec6 y = A.llt().solve(ew);
+    for (int i = 0; i < n; ++i) dq[i] = J.col(i).dot(y);
+    bool frozen = false;
+    if (pass < 2)
+      for (int i = 0; i < n; ++i)
+        if ((q[i] <= M.lo[i] && dq[i] < 0 && !M.revolute[i]) || (q[i] >= M.hi[i] && dq[i] > 0 && !M.revolute[i]) ||
+            (M.revolute[i] && ((q[i] <= M.lo[i] && dq[i] < 0 && q[i] + kTwoPi > M.hi[i]) ||
+                               (q[i] >= M.hi[i] && dq[i] > 0 && q[i] - kTwoPi < M.lo[i])))) {
+          if (J.col(i).squaredNorm() != 0) J.col(i).setZero(), frozen = true;
+        }
+    if (!frozen) break;
+  }
+  q += dq.cwiseProduct(M.scale);
+  M.limit(q);
+}
 
 struct Outcome {
   bool ok = false;
@@ -53,124 +230,104 @@ struct Outcome {
   int iterations = 0;
 };
 
-bool converged(const Eigen::Matrix<double, 6, 1>& e, const IkSettings& s) {
-  return e.head<3>().norm() <= s.position_tolerance && e.tail<3>().norm() <= s.orientation_tolerance;
-}
-
-void random_config(const Robot& r, std::mt19937_64& rng, Vec& q) {
-  const auto& J = r.info().joints;
-  q.resize(r.num_joints());
-  for (int i = 0; i < r.num_joints(); ++i) {
-    std::uniform_real_distribution<double> d(J[i].min, J[i].max);
-    q[i] = d(rng);
-  }
-}
-
-void clamp_to_limits(const Robot& r, Vec& q) {
-  const auto& J = r.info().joints;
-  for (int i = 0; i < r.num_joints(); ++i) q[i] = std::clamp(q[i], J[i].min, J[i].max);
-}
-
-// One damped Newton step; returns the error before the step.
-Eigen::Matrix<double, 6, 1> newton_step(const Robot& r, const Pose& T, Vec& q, bool clamp) {
-  Jacobian J;
-  r.jacobian(q, J);
-  Eigen::Matrix<double, 6, 1> e = pose_error(T, r.forward(q));
-  const int n = r.num_joints();
-  constexpr double lambda2 = 1e-12;
-  Vec dq(n);
-  if (n >= 6) {
-    Eigen::Matrix<double, 6, 6> A = J * J.transpose();
-    A.diagonal().array() += lambda2;
-    Eigen::Matrix<double, 6, 1> y = A.ldlt().solve(e);
-    dq.noalias() = J.transpose() * y;
-  } else {
-    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxAxes, kMaxAxes> A = J.transpose() * J;
-    A.diagonal().array() += lambda2;
-    Vec g = J.transpose() * e;
-    dq = A.ldlt().solve(g);
-  }
-  q += dq;
-  if (clamp) clamp_to_limits(r, q);
-  return e;
-}
-
-// Damped Newton with joint limits and random restarts, until success, deadline or stop.
-Outcome run_newton(const Robot& r, const IkSettings& s, const Job& job, std::mt19937_64& rng,
-                   const std::atomic<bool>* stop) {
+// Newton (LM) with joint limits and random restarts until success, the deadline or
+// hook(now) returns true (the race: the other solver won). hook may also have side effects
+// (waking the worker).
+template <class Hook>
+Outcome run_newton(const Model& M, const IkSettings& s, const Pose& T, const Vec* seed, Clock::time_point deadline,
+                   std::mt19937_64& rng, Hook&& hook) {
   Outcome out;
-  Vec q(r.num_joints());
-  if (job.has_seed) q = job.seed, clamp_to_limits(r, q);
-  else for (int i = 0; i < r.num_joints(); ++i) q[i] = 0.5 * (r.info().joints[i].min + r.info().joints[i].max);
-  double best_recent = 1e300;
-  int since_progress = 0, steps = 0;
+  int near[kStarts];
+  M.nearest(T, near);
+  int next_start = 0;
+  Vec q = seed ? *seed : M.table_q[near[next_start++]];
+  M.clamp(q);
+  double best = 1e300;
+  int since_best = 0, in_start = 0, steps = 0;
+  Jacobian J;
   for (;;) {
-    Eigen::Matrix<double, 6, 1> e = pose_error(job.target, r.forward(q));
+    Pose F = M.eval(q, J);
+    Vec6 e = pose_error(T, F);
     if (converged(e, s)) {
       out.ok = true;
       out.phi = q;
       out.iterations = steps;
       return out;
     }
-    if ((steps & 7) == 0 && Clock::now() > job.deadline) break;
-    if (stop && stop->load(std::memory_order_relaxed)) break;
-    double err = e.norm();
-    if (err < 0.99 * best_recent) best_recent = err, since_progress = 0;
-    else ++since_progress;
-    if (since_progress > 10) {
-      random_config(r, rng, q);
-      best_recent = 1e300;
-      since_progress = 0;
+    Clock::time_point now = Clock::now();
+    if (now > deadline || hook(now)) break;
+    Vec6 ew;
+    double E = weigh(M, e, ew);
+    if (!(E < kImprove * best)) ++since_best;
+    else since_best = 0;
+    best = std::min(best, E);
+    if (since_best > kWindow || in_start >= kCap || !std::isfinite(E)) {
+      if (next_start < kStarts) q = M.table_q[near[next_start++]];
+      else M.random(rng, q);
+      best = 1e300;
+      since_best = in_start = 0;
+      continue;
     }
-    newton_step(r, job.target, q, true);
+    lm_step(M, J, ew, E + kLambdaBar, q);
     ++steps;
+    ++in_start;
   }
   out.iterations = steps;
   return out;
 }
 
+struct NoHook {
+  bool operator()(Clock::time_point) const { return false; }
+};
+
 struct SlsqpData {
-  const Robot* r;
+  const Model* M;
   const Pose* T;
-  const std::atomic<bool>* stop;
+  const std::atomic<std::uint64_t>* active;  // stop when != id (null: never)
+  std::uint64_t id;
   Clock::time_point deadline;
   nlopt::opt* opt;
   int evals = 0;
+  bool stopped = false;
 };
 
 double slsqp_objective(unsigned n, const double* x, double* grad, void* data) {
   auto* d = static_cast<SlsqpData*>(data);
   ++d->evals;
-  if ((d->stop && d->stop->load(std::memory_order_relaxed)) || ((d->evals & 7) == 0 && Clock::now() > d->deadline))
+  if ((d->active && d->active->load(std::memory_order_relaxed) != d->id) || Clock::now() > d->deadline) {
+    d->stopped = true;
     d->opt->force_stop();
+  }
   Vec q = Eigen::Map<const Eigen::VectorXd>(x, n);
   Jacobian J;
-  d->r->jacobian(q, J);
-  Eigen::Matrix<double, 6, 1> e = pose_error(*d->T, d->r->forward(q));
+  Vec6 e = pose_error(*d->T, d->M->eval(q, J)), ew;
+  double E = weigh(*d->M, e, ew);
   if (grad) {
-    Vec g = -(J.transpose() * e);
+    J.topRows<3>() *= d->M->sw;
+    Vec g = -(J.transpose() * ew);
     for (unsigned i = 0; i < n; ++i) grad[i] = g[static_cast<int>(i)];
   }
-  return 0.5 * e.squaredNorm();
+  return E;
 }
 
-Outcome run_slsqp(const Robot& r, const IkSettings& s, const Job& job, std::mt19937_64& rng,
-                  const std::atomic<bool>* stop, nlopt::opt& opt) {
+Outcome run_slsqp(const Model& M, const IkSettings& s, const Pose& T, const Vec* seed, Clock::time_point deadline,
+                  std::mt19937_64& rng, const std::atomic<std::uint64_t>* active, std::uint64_t id,
+                  nlopt::opt& opt) {
   Outcome out;
-  const int n = r.num_joints();
+  const int n = M.n;
   std::vector<double> x(n);
-  Vec q(n);
-  if (job.has_seed) q = job.seed, clamp_to_limits(r, q);
-  else for (int i = 0; i < n; ++i) q[i] = 0.5 * (r.info().joints[i].min + r.info().joints[i].max);
-  SlsqpData data{&r, &job.target, stop, job.deadline, &opt};
+  Vec q = seed ? *seed : M.mid;
+  M.clamp(q);
+  SlsqpData data{&M, &T, active, id, deadline, &opt};
   opt.set_min_objective(slsqp_objective, &data);
   const double loose = 1e-5;
   opt.set_stopval(0.5 * loose * loose * 1e-4);
   opt.set_ftol_abs(1e-24);
   opt.set_xtol_abs(1e-14);
   opt.set_maxeval(200);
-  for (;;) {
-    if (Clock::now() > job.deadline || (stop && stop->load(std::memory_order_relaxed))) break;
+  Jacobian J;
+  while (!data.stopped) {
+    if (Clock::now() > deadline || (active && active->load(std::memory_order_relaxed) != id)) break;
     for (int i = 0; i < n; ++i) x[i] = q[i];
     double f = 0;
     try {
@@ -179,12 +336,13 @@ Outcome run_slsqp(const Robot& r, const IkSettings& s, const Job& job, std::mt19
       // roundoff-limited or forced stop: look at where it got to
     }
     for (int i = 0; i < n; ++i) q[i] = x[i];
-    Eigen::Matrix<double, 6, 1> e = pose_error(job.target, r.forward(q));
-    if (e.norm() < loose) {
-      // Polish with Newton (clamped) to the full tolerance.
+    Vec6 e = pose_error(T, M.eval(q, J)), ew;
+    weigh(M, e, ew);
+    if (ew.norm() < loose) {
       for (int k = 0; k < 6 && !converged(e, s); ++k) {
-        newton_step(r, job.target, q, true);
-        e = pose_error(job.target, r.forward(q));
+        lm_step(M, J, ew, kLambdaBar, q);
+        e = pose_error(T, M.eval(q, J));
+        weigh(M, e, ew);
       }
       if (converged(e, s)) {
         out.ok = true;
@@ -193,135 +351,161 @@ Outcome run_slsqp(const Robot& r, const IkSettings& s, const Job& job, std::mt19
         return out;
       }
     }
-    random_config(r, rng, q);
+    M.random(rng, q);
   }
   out.iterations = data.evals;
   return out;
 }
 
+std::unique_ptr<nlopt::opt> make_slsqp(const Model& M) {
+  auto opt = std::make_unique<nlopt::opt>(nlopt::LD_SLSQP, static_cast<unsigned>(M.n));
+  std::vector<double> lo(M.lo.data(), M.lo.data() + M.n), hi(M.hi.data(), M.hi.data() + M.n);
+  opt->set_lower_bounds(lo);
+  opt->set_upper_bounds(hi);
+  return opt;
+}
+
 }  // namespace
 
 struct NumericIk::Impl {
-  const Robot& robot;
+  Model model;
   IkSettings s;
   std::mutex call;  // serializes solve()
-  std::mt19937_64 rng_caller;
+  std::mt19937_64 rng_newton, rng_slsqp;
+  std::unique_ptr<nlopt::opt> caller_slsqp;  // solver "slsqp" alone
 
-  // Race workers.
+  // The race's worker. `m` guards the job, the result and quit.
   std::mutex m;
-  std::condition_variable cv_job, cv_done;
-  Job job;
-  std::uint64_t job_id = 0;
-  int finished = 0;
+  std::condition_variable cv;
   bool quit = false;
-  std::atomic<bool> done{false};
-  Outcome winner;
-  int winner_worker = -1;
-  std::thread workers[2];
-  std::mt19937_64 rng[2];
+  std::uint64_t next_id = 0;
+  std::uint64_t job_id = 0;  // last job handed over
+  Pose job_target = Pose::Identity();
+  Vec job_seed;
+  bool job_has_seed = false;
+  Clock::time_point job_deadline;
+  std::atomic<std::uint64_t> active{0};     // the call still wanting an answer
+  std::atomic<std::uint64_t> result_id{0};  // the call the worker's result belongs to
+  Outcome result;
+  std::thread worker;
 
-  Impl(const Robot& r, IkSettings st) : robot(r), s(st), rng_caller(st.seed) {
-    rng[0].seed(st.seed * 2654435761u + 1);
-    rng[1].seed(st.seed * 2654435761u + 2);
+  Impl(const Robot& r, IkSettings st, const DhLink* links) : model(r, links), s(st) {
+    model.build_table(st.seed);
+    reseed();
   }
 
-  void start_workers() {
-    for (int w = 0; w < 2; ++w) workers[w] = std::thread([this, w] { worker(w); });
+  void reseed() {
+    rng_newton.seed(s.seed * 2654435761u + 1);
+    rng_slsqp.seed(s.seed * 2654435761u + 2);
   }
 
-  void stop_workers() {
+  void start_worker() {
+    quit = false;
+    worker = std::thread([this] { run_worker(); });
+  }
+
+  void stop_worker() {
     {
       std::lock_guard<std::mutex> lk(m);
       quit = true;
+      active.store(0);
     }
-    cv_job.notify_all();
-    for (auto& t : workers)
-      if (t.joinable()) t.join();
+    cv.notify_all();
+    if (worker.joinable()) worker.join();
   }
 
-  void worker(int w) {
-    std::unique_ptr<nlopt::opt> opt;
-    if (w == 1) opt = std::make_unique<nlopt::opt>(nlopt::LD_SLSQP, static_cast<unsigned>(robot.num_joints()));
-    if (opt) {
-      std::vector<double> lo, hi;
-      for (const auto& j : robot.info().joints) lo.push_back(j.min), hi.push_back(j.max);
-      opt->set_lower_bounds(lo);
-      opt->set_upper_bounds(hi);
-    }
+  void run_worker() {
+    std::unique_ptr<nlopt::opt> opt = make_slsqp(model);
     std::uint64_t seen = 0;
     for (;;) {
-      Job local;
+      Pose target;
+      Vec seed;
+      bool has_seed;
+      Clock::time_point deadline;
       {
         std::unique_lock<std::mutex> lk(m);
-        cv_job.wait(lk, [&] { return quit || job_id != seen; });
+        cv.wait(lk, [&] { return quit || job_id != seen; });
         if (quit) return;
         seen = job_id;
-        local = job;
+        target = job_target;
+        seed = job_seed;
+        has_seed = job_has_seed;
+        deadline = job_deadline;
       }
-      Outcome o = w == 0 ? run_newton(robot, s, local, rng[0], &done) : run_slsqp(robot, s, local, rng[1], &done, *opt);
-      {
+      if (active.load() != seen) continue;  // withdrawn before we woke
+      Outcome o = run_slsqp(model, s, target, has_seed ? &seed : nullptr, deadline, rng_slsqp, &active, seen, *opt);
+      if (o.ok) {
         std::lock_guard<std::mutex> lk(m);
-        if (o.ok && !done.exchange(true)) {
-          winner = o;
-          winner_worker = w;
+        if (active.load() == seen) {
+          result = o;
+          result_id.store(seen, std::memory_order_release);
         }
-        ++finished;
       }
-      cv_done.notify_all();
     }
+  }
+
+  // Hands the call to the worker.
+  void post(std::uint64_t id, const Pose& T, const Vec* seed, Clock::time_point deadline) {
+    {
+      std::lock_guard<std::mutex> lk(m);
+      job_id = id;
+      job_target = T;
+      job_has_seed = seed != nullptr;
+      if (seed) job_seed = *seed;
+      job_deadline = deadline;
+      active.store(id);
+    }
+    cv.notify_one();
   }
 };
 
-NumericIk::NumericIk(const Robot& robot, IkSettings s) : robot_(robot), s_(s), impl_(std::make_unique<Impl>(robot, s)) {
-  if (s_.mode == IkMode::Race) impl_->start_workers();
+NumericIk::NumericIk(const Robot& robot, IkSettings s, const DhLink* links)
+    : robot_(robot), s_(s), impl_(std::make_unique<Impl>(robot, s, links)) {
+  if (s_.mode == IkMode::Race) impl_->start_worker();
 }
 
-NumericIk::~NumericIk() { impl_->stop_workers(); }
+NumericIk::~NumericIk() { impl_->stop_worker(); }
 
 void NumericIk::set_settings(const IkSettings& s) {
   std::lock_guard<std::mutex> lock(impl_->call);
-  bool had = s_.mode == IkMode::Race;
-  if (had) impl_->stop_workers();
+  impl_->stop_worker();
   s_ = s;
-  IkSettings copy = s;
-  impl_->s = copy;
-  impl_->quit = false;
-  impl_->rng_caller.seed(s.seed);
-  impl_->rng[0].seed(s.seed * 2654435761u + 1);
-  impl_->rng[1].seed(s.seed * 2654435761u + 2);
-  if (s_.mode == IkMode::Race) impl_->start_workers();
+  impl_->s = s;
+  impl_->reseed();
+  if (s_.mode == IkMode::Race) impl_->start_worker();
 }
 
 KinResult NumericIk::solve(const Pose& T, const Vec* seed, Vec& phi) {
   std::lock_guard<std::mutex> lock(impl_->call);
-  Job job;
-  job.target = T;
-  if (seed && seed->size() == robot_.num_joints() && seed->allFinite()) job.seed = *seed, job.has_seed = true;
-  job.deadline = Clock::now() + std::chrono::nanoseconds(static_cast<long long>(s_.timeout_ms * 1e6));
+  Impl& im = *impl_;
+  const Vec* sd = seed && seed->size() == robot_.num_joints() && seed->allFinite() ? seed : nullptr;
+  const Clock::time_point start = Clock::now();
+  const Clock::time_point deadline = start + std::chrono::nanoseconds(static_cast<long long>(s_.timeout_ms * 1e6));
   Outcome o;
   if (s_.mode == IkMode::Newton) {
-    o = run_newton(robot_, s_, job, impl_->rng_caller, nullptr);
+    o = run_newton(im.model, s_, T, sd, deadline, im.rng_newton, NoHook{});
   } else if (s_.mode == IkMode::Slsqp) {
-    nlopt::opt opt(nlopt::LD_SLSQP, static_cast<unsigned>(robot_.num_joints()));
-    std::vector<double> lo, hi;
-    for (const auto& j : robot_.info().joints) lo.push_back(j.min), hi.push_back(j.max);
-    opt.set_lower_bounds(lo);
-    opt.set_upper_bounds(hi);
-    o = run_slsqp(robot_, s_, job, impl_->rng_caller, nullptr, opt);
+    if (!im.caller_slsqp) im.caller_slsqp = make_slsqp(im.model);
+    o = run_slsqp(im.model, s_, T, sd, deadline, im.rng_slsqp, nullptr, 0, *im.caller_slsqp);
   } else {
-    Impl& im = *impl_;
-    {
+    const std::uint64_t id = ++im.next_id;
+    const Clock::time_point wake = start + std::chrono::nanoseconds(static_cast<long long>(s_.race_head_start_us * 1e3));
+    bool posted = false;
+    bool worker_won = false;
+    auto hook = [&](Clock::time_point now) {
+      if (!posted) {
+        if (now >= wake) im.post(id, T, sd, deadline), posted = true;
+        return false;
+      }
+      return worker_won = im.result_id.load(std::memory_order_acquire) == id;
+    };
+    o = run_newton(im.model, s_, T, sd, deadline, im.rng_newton, hook);
+    if (posted) {
+      if (!o.ok && !worker_won) worker_won = im.result_id.load(std::memory_order_acquire) == id;
       std::lock_guard<std::mutex> lk(im.m);
-      im.job = job;
-      im.finished = 0;
-      im.done = false;
-      im.winner_worker = -1;
-      ++im.job_id;
+      im.active.store(0);  // withdraw: SLSQP stops within one evaluation
+      if (!o.ok && worker_won) o = im.result;
     }
-    im.cv_job.notify_all();
-    std::unique_lock<std::mutex> lk(im.m);
-    im.cv_done.wait(lk, [&] { return im.finished == 2; });
-    if (im.winner_worker >= 0) o = im.winner;
   }
   if (!o.ok) return {KinStatus::NoConvergence, o.iterations, -1, "numeric inverse found no solution before the deadline"};
   phi = o.phi;

@@ -1,4 +1,5 @@
-// Internal: numeric inverse kinematics for a serial chain (see numeric_ik.cpp).
+// Internal: numeric inverse kinematics for a serial chain (see numeric_ik.cpp for the
+// algorithm).
 #pragma once
 
 #include <memory>
@@ -7,19 +8,26 @@
 
 namespace ups::kin::detail {
 
+struct DhLink;
+
 enum class IkMode { Race, Newton, Slsqp };
 
 struct IkSettings {
   double timeout_ms = 5.0;                 // steady_clock deadline per call
   double position_tolerance = 1e-10;       // in
   double orientation_tolerance = 1e-10;    // rad
-  unsigned seed = 42;                      // random restarts are seeded (reproducible per worker)
+  unsigned seed = 42;                      // random restarts are seeded (reproducible per solver)
   IkMode mode = IkMode::Race;
+  // Race: the SLSQP worker is woken only when the caller's Newton has not succeeded within
+  // this head start (µs). Most calls end before it, so they cost no thread hand-off.
+  double race_head_start_us = 100.0;
 };
 
 class NumericIk {
  public:
-  NumericIk(const Robot& robot, IkSettings s);
+  /// `links` (optional): the robot's modified-D-H chain, walked directly for pose and
+  /// Jacobian in one pass; without it the solver calls robot.forward and robot.jacobian.
+  NumericIk(const Robot& robot, IkSettings s, const DhLink* links = nullptr);
   ~NumericIk();
   NumericIk(const NumericIk&) = delete;
   NumericIk& operator=(const NumericIk&) = delete;
