@@ -482,6 +482,7 @@ KinResult NumericIk::solve(const Pose& T, const Vec* seed, Vec& phi) {
   const Clock::time_point start = Clock::now();
   const Clock::time_point deadline = start + std::chrono::nanoseconds(static_cast<long long>(s_.timeout_ms * 1e6));
   Outcome o;
+  ++stats_.calls;
   if (s_.mode == IkMode::Newton) {
     o = run_newton(im.model, s_, T, sd, deadline, im.rng_newton, NoHook{});
   } else if (s_.mode == IkMode::Slsqp) {
@@ -491,20 +492,19 @@ KinResult NumericIk::solve(const Pose& T, const Vec* seed, Vec& phi) {
     const std::uint64_t id = ++im.next_id;
     const Clock::time_point wake = start + std::chrono::nanoseconds(static_cast<long long>(s_.race_head_start_us * 1e3));
     bool posted = false;
-    bool worker_won = false;
     auto hook = [&](Clock::time_point now) {
       if (!posted) {
         if (now >= wake) im.post(id, T, sd, deadline), posted = true;
         return false;
       }
-      return worker_won = im.result_id.load(std::memory_order_acquire) == id;
+      return im.result_id.load(std::memory_order_acquire) == id;  // SLSQP won
     };
     o = run_newton(im.model, s_, T, sd, deadline, im.rng_newton, hook);
     if (posted) {
-      if (!o.ok && !worker_won) worker_won = im.result_id.load(std::memory_order_acquire) == id;
+      ++stats_.handed_over;
       std::lock_guard<std::mutex> lk(im.m);
       im.active.store(0);  // withdraw: SLSQP stops within one evaluation
-      if (!o.ok && worker_won) o = im.result;
+      if (!o.ok && im.result_id.load(std::memory_order_acquire) == id) o = im.result, ++stats_.slsqp_won;
     }
   }
   if (!o.ok) return {KinStatus::NoConvergence, o.iterations, -1, "numeric inverse found no solution before the deadline"};

@@ -23,6 +23,13 @@ struct IkSettings {
   double race_head_start_us = 100.0;
 };
 
+/// Counters of the race since construction or the last reset (for tests and benchmarks).
+struct IkStats {
+  long calls = 0;        // solve() calls
+  long handed_over = 0;  // race calls that woke the SLSQP worker (Newton not done in the head start)
+  long slsqp_won = 0;    // race calls answered by SLSQP
+};
+
 class NumericIk {
  public:
   /// `links` (optional): the robot's modified-D-H chain, walked directly for pose and
@@ -36,12 +43,15 @@ class NumericIk {
   KinResult solve(const Pose& T, const Vec* seed, Vec& phi);
   const IkSettings& settings() const { return s_; }
   void set_settings(const IkSettings& s);
+  IkStats stats() const { return stats_; }
+  void reset_stats() { stats_ = {}; }
 
   struct Impl;
 
  private:
   const Robot& robot_;
   IkSettings s_;
+  IkStats stats_;
   std::unique_ptr<Impl> impl_;
 };
 

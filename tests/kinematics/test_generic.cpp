@@ -1,6 +1,7 @@
 // The generic modified-D-H robot and its numeric inverse (issue 4 §5).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -89,6 +90,101 @@ TEST(GenericRobot, EachSolverAloneAlsoSolves) {
       }
     }
     EXPECT_GE(ok, 57) << (m == detail::IkMode::Newton ? "newton" : "slsqp");
+  }
+}
+
+namespace {
+
+// Loads a generic robot with the given solver and a generous deadline (success is asserted,
+// speed is the benchmark's business).
+std::unique_ptr<Robot> generic(const char* file, detail::IkMode mode, double timeout_ms = 50,
+                               double head_start_us = -1) {
+  auto r = load_robot_file(robot_path(file));
+  auto& dh = dynamic_cast<detail::DhRobot&>(*r);
+  detail::IkSettings s = dh.ik().settings();
+  s.mode = mode;
+  s.timeout_ms = timeout_ms;
+  if (head_start_us >= 0) s.race_head_start_us = head_start_us;
+  dh.ik().set_settings(s);
+  return r;
+}
+
+detail::NumericIk& ik_of(Robot& r) { return dynamic_cast<detail::DhRobot&>(r).ik(); }
+
+// Cold inverses of random reachable poses (forward of random joints within the limits);
+// returns how many were solved, each checked to 1e-9 and within the limits.
+int solve_cold(Robot& r, int n, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  int ok = 0;
+  for (int t = 0; t < n; ++t) {
+    Vec phi = random_joints(r, rng, 0.01), out;
+    Pose T = r.forward(phi);
+    if (!r.inverse(T, InverseOptions{}, out)) continue;
+    EXPECT_LT(pose_distance(r.forward(out), T), 1e-9);
+    EXPECT_EQ(r.joint_out_of_limits(out), -1);
+    ++ok;
+  }
+  return ok;
+}
+
+}  // namespace
+
+TEST(GenericRobot, ColdInverseSolvesEveryRandomReachablePose) {
+  // Both benchmark robots, every solver configuration the race can use: with a 50 ms
+  // deadline each pose is solved (the benchmark asks for 1 ms and reports the rate).
+  for (const char* file : {"puma560.toml", "upsarm-chain.toml"}) {
+    auto race = generic(file, detail::IkMode::Race);
+    EXPECT_EQ(solve_cold(*race, 400, 31), 400) << file << " race";
+    auto newton = generic(file, detail::IkMode::Newton);
+    EXPECT_EQ(solve_cold(*newton, 400, 32), 400) << file << " newton";
+  }
+}
+
+TEST(GenericRobot, NewtonNeedsFewIterationsFromAColdStart) {
+  // The start table and the restart rule keep the iteration count low: an iteration
+  // budget, not a time one.
+  for (const char* file : {"puma560.toml", "upsarm-chain.toml"}) {
+    auto r = generic(file, detail::IkMode::Newton);
+    std::mt19937_64 rng(33);
+    std::vector<int> its;
+    for (int t = 0; t < 400; ++t) {
+      Vec phi = random_joints(*r, rng, 0.01), out;
+      KinResult k = r->inverse(r->forward(phi), InverseOptions{}, out);
+      ASSERT_TRUE(k) << file;
+      its.push_back(k.iterations);
+    }
+    std::sort(its.begin(), its.end());
+    EXPECT_LE(its[200], 12) << file << " median";
+    EXPECT_LE(its[396], 200) << file << " 99th percentile";
+  }
+}
+
+TEST(GenericRobot, RaceWithoutHeadStartHandsEveryCallToTheWorker) {
+  // Head start 0: SLSQP is woken at Newton's first iteration; whoever wins, the answer is
+  // exact and within the limits, and a withdrawn worker never leaks into the next call.
+  auto r = generic("puma560.toml", detail::IkMode::Race, 50, 0);
+  ik_of(*r).reset_stats();
+  EXPECT_EQ(solve_cold(*r, 300, 34), 300);
+  EXPECT_EQ(ik_of(*r).stats().calls, 300);
+  EXPECT_GE(ik_of(*r).stats().handed_over, 290);
+}
+
+TEST(GenericRobot, SlsqpAloneSolvesTheUpsArmChain) {
+  auto r = generic("upsarm-chain.toml", detail::IkMode::Slsqp);
+  EXPECT_GE(solve_cold(*r, 60, 35), 57);
+}
+
+TEST(GenericRobot, RestartsAreSeeded) {
+  // Same description (same random_seed), same calls: the same answers, bit for bit.
+  auto a = generic("upsarm-chain.toml", detail::IkMode::Newton);
+  auto b = generic("upsarm-chain.toml", detail::IkMode::Newton);
+  std::mt19937_64 rng(36);
+  for (int t = 0; t < 100; ++t) {
+    Vec phi = random_joints(*a, rng, 0.01), x, y;
+    Pose T = a->forward(phi);
+    ASSERT_TRUE(a->inverse(T, InverseOptions{}, x));
+    ASSERT_TRUE(b->inverse(T, InverseOptions{}, y));
+    EXPECT_EQ(x, y);
   }
 }
 

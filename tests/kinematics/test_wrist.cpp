@@ -7,10 +7,10 @@
 using namespace kt;
 
 namespace {
-struct Box {
+struct WristBox {
   double lo[3], hi[3];
 };
-Box wrist_box() {
+WristBox wrist_box() {
   const auto& J = arm().info().joints;
   return {{J[7].min, J[8].min, J[9].min}, {J[7].max, J[8].max, J[9].max}};
 }
@@ -20,7 +20,7 @@ Box wrist_box() {
 // closed-form indirect map, is recovered by the cold-start direct map: 100 % converged, to
 // the right branch (the grid point itself), to 1e-9.
 TEST(UpsArmWrist, ColdStartConvergesOnDenseGrid) {
-  Box b = wrist_box();
+  WristBox b = wrist_box();
   const int n8 = 31, n9 = 41, n10 = 41;
   int fails = 0, total = 0, max_it = 0;
   double worst = 0;
