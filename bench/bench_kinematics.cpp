@@ -179,12 +179,14 @@ BENCHMARK(BM_UpsJacobian);
 
 // Generic numeric inverse: 10,000 random reachable poses (forward of random joints within
 // the limits), 1 ms deadline per call.
-void generic_ik(benchmark::State& st, const char* file, bool warm, detail::IkMode mode) {
+// head_start_us < 0: the description's default.
+void generic_ik(benchmark::State& st, const char* file, bool warm, detail::IkMode mode, double head_start_us = -1) {
   auto robot = load_robot_file(robot_path(file));
   auto& dh = dynamic_cast<detail::DhRobot&>(*robot);
   detail::IkSettings s = dh.ik().settings();
   s.timeout_ms = 1.0;
   s.mode = mode;
+  if (head_start_us >= 0) s.race_head_start_us = head_start_us;
   dh.ik().set_settings(s);
   const int n = 10000;
   std::mt19937_64 rng(77);
@@ -195,6 +197,7 @@ void generic_ik(benchmark::State& st, const char* file, bool warm, detail::IkMod
     Ts.push_back(robot->forward(phis.back()));
   }
   for (auto _ : st) {
+    dh.ik().reset_stats();
     int ok = 0;
     std::vector<double> us;
     us.reserve(n);
@@ -217,7 +220,11 @@ void generic_ik(benchmark::State& st, const char* file, bool warm, detail::IkMod
     st.counters["mean_us"] = sum / n;
     st.counters["median_us"] = us[n / 2];
     st.counters["p99_us"] = us[n * 99 / 100];
+    st.counters["p999_us"] = us[n * 999 / 1000];
     st.counters["max_us"] = us.back();
+    detail::IkStats k = dh.ik().stats();
+    st.counters["handed_over_pct"] = 100.0 * k.handed_over / n;
+    st.counters["slsqp_won_pct"] = 100.0 * k.slsqp_won / n;
   }
 }
 BENCHMARK_CAPTURE(generic_ik, puma_cold_race, "puma560.toml", false, detail::IkMode::Race)->Iterations(1)->Unit(benchmark::kMillisecond);
@@ -226,6 +233,11 @@ BENCHMARK_CAPTURE(generic_ik, puma_cold_newton, "puma560.toml", false, detail::I
 BENCHMARK_CAPTURE(generic_ik, puma_cold_slsqp, "puma560.toml", false, detail::IkMode::Slsqp)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(generic_ik, upsarm_chain_cold_race, "upsarm-chain.toml", false, detail::IkMode::Race)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(generic_ik, upsarm_chain_warm_race, "upsarm-chain.toml", true, detail::IkMode::Race)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(generic_ik, upsarm_chain_cold_newton, "upsarm-chain.toml", false, detail::IkMode::Newton)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(generic_ik, upsarm_chain_cold_slsqp, "upsarm-chain.toml", false, detail::IkMode::Slsqp)->Iterations(1)->Unit(benchmark::kMillisecond);
+// The race with no head start: SLSQP is woken at every call (the hand-off's cost).
+BENCHMARK_CAPTURE(generic_ik, puma_cold_race_no_head_start, "puma560.toml", false, detail::IkMode::Race, 0.0)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(generic_ik, upsarm_chain_cold_race_no_head_start, "upsarm-chain.toml", false, detail::IkMode::Race, 0.0)->Iterations(1)->Unit(benchmark::kMillisecond);
 
 #ifdef UPS_HAVE_KDL
 // The same effective chain in KDL: a fixed first segment with Rx(α0)Tx(a0), then per joint

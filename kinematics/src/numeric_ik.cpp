@@ -5,43 +5,50 @@
 // e(φ) = (p_T − p(φ), rotvec(R_T R(φ)ᵀ)) (world frame) must fall below the position and
 // orientation tolerances (IkSettings, default 1e-10 in and 1e-10 rad).
 //
-// WEIGHTS. Position and orientation are made commensurate by W = diag(w,w,w,1,1,1),
-// w = 1/L², L = a characteristic length of the chain (half the sum of its |a|, |d|, prismatic
-// ranges and tool offset). E(φ) = ½ eᵀ W e. Weights shape the path only; the tolerances above
-// decide success.
+// WEIGHTS AND SCALES. Position and orientation are made commensurate by W = diag(w,w,w,1,1,1),
+// w = 1/L², L = 0.2 · (Σ|a| + Σ|d| + prismatic ranges + |tool offset|); E(φ) = ½ eᵀ W e.
+// Joints are scaled by their ranges, D = diag(φmax − φmin) (revolute: at most 2π), so the
+// damped step moves a narrow joint (the UPSarm's 30° wrist) proportionally less than a long
+// slide. Weights and scales shape the path only; the tolerances above decide success.
 //
 // EVALUATION. One walk of the chain gives both the pose and the geometric Jacobian J
 // (chain.hpp, chain_jacobian); nothing is allocated (fixed-capacity Eigen types).
 //
+// STARTS. At construction 256 configurations are drawn uniformly within the limits (seeded)
+// and their poses stored. A call without a seed starts from the table entry nearest to T in
+// w|Δp|² + (3 − tr(R_Tᵀ R)); the next 15 nearest are the first restarts, then uniform random
+// configurations. A seeded call starts from the seed (clamped), then the same sequence.
+//
 // NEWTON (caller's thread; Levenberg-Marquardt with Sugihara's damping, 2011). With
-// B = W^½ J and ε = W^½ e:
-//     Δφ = Bᵀ (B Bᵀ + λ I₆)⁻¹ ε,   λ = E(φ) + λ̄,  λ̄ = 1e-5
-// (the push-through form of (BᵀB + λI)⁻¹Bᵀε: a 6×6 Cholesky for any number of joints). λ is
-// large far from the target (a short gradient-like step) and vanishes near it (Gauss-Newton,
-// fast convergence). Joint limits: a joint sitting on a limit whose step points outward is
-// frozen (its column of B is zeroed and the step recomputed, at most twice); after the step,
-// a revolute joint outside its range is wrapped by ±2π when that lands inside, otherwise every
-// joint is clamped. Restart (KDL-RR's remedy for local minima, rather than iterating at
-// one): when E has not dropped by 10 % in 6 iterations, or after 60 iterations from one
-// start, φ is redrawn uniformly within the limits. The first start is the seed (clamped) or,
-// cold, the middle of the joint box.
+// B = W^½ J D and ε = W^½ e:
+//     Δφ = D Bᵀ (B Bᵀ + λ I₆)⁻¹ ε,   λ = E(φ) + λ̄,  λ̄ = 1e-12
+// (the push-through form of D (BᵀB + λI)⁻¹ Bᵀ ε: a 6×6 Cholesky for any number of joints).
+// λ is large far from the target (a short, gradient-like step) and vanishes near it
+// (Gauss-Newton, quadratic convergence even close to a singularity such as the PUMA's
+// stretched elbow). Joint limits: a joint on a limit whose step points outward is frozen (its
+// column of B zeroed, the step recomputed, at most twice); after the step a revolute joint
+// outside its range is wrapped by ±2π when that lands inside, otherwise every joint is
+// clamped. Restart (KDL-RR's remedy for local minima, rather than iterating at one): when E
+// has not fallen below 90 % of its best for 4 steps, or after 60 steps from one start.
 //
 // SLSQP (persistent worker; NLopt LD_SLSQP): minimise E(φ) within the bounds, gradient
-// −Jᵀ W e (exact in position, first order in orientation, as in TRAC-IK), from the seed or the
-// middle and then from random restarts, at most 200 evaluations per start. A candidate with
-// |ε| < 1e-5 is polished by at most 6 Newton steps (λ = λ̄) to the full tolerance.
+// −Jᵀ W e (exact in position, first order in orientation, as in TRAC-IK), from the same
+// starts, at most 200 evaluations each. A candidate with |ε| < 1e-5 is polished by at most 6
+// Newton steps (λ = λ̄) to the full tolerance.
 //
 // RACE. Newton runs on the caller's thread. The SLSQP worker (created with the robot) is
 // handed the call's target, seed and steady_clock deadline only if Newton has not succeeded
-// within a head start (race_head_start_us, 30 µs): most calls end before that and cost no
-// thread hand-off, while hard ones get both solvers. Whoever succeeds first wins: the
-// worker publishes its result tagged with the call's number and Newton checks for it every
-// iteration; when the call returns it withdraws its number, which stops SLSQP within one
-// evaluation (nlopt force_stop). A late worker result for an old call is ignored. Each
-// solver draws its restarts from its own std::mt19937_64 seeded from [kinematics.ik]
-// random_seed, so a single-solver run is reproducible. Calls are serialized by a mutex.
-// Newton alone (solver "newton") and the caller's side of the race allocate nothing; SLSQP
-// allocates inside NLopt. Deadlines are checked every iteration / evaluation.
+// within a head start (race_head_start_us, 100 µs): nearly every call ends before that and
+// costs no thread hand-off (waking a worker costs tens of µs on a 2-core machine, and a
+// running worker takes CPU from the caller on a loaded one), while hard calls get both
+// solvers. Whoever succeeds first wins: the worker publishes its result tagged with the
+// call's number, which Newton checks every iteration; when the call returns it withdraws its
+// number, which stops SLSQP within one evaluation (nlopt force_stop), without waiting for
+// it. A late result for an old call is ignored. Each solver draws its restarts from its own
+// std::mt19937_64 seeded from [kinematics.ik] random_seed, so a single-solver run is
+// reproducible. Calls are serialized by a mutex. Newton alone (solver "newton") and the
+// caller's side of the race allocate nothing; SLSQP allocates inside NLopt. The deadline is
+// checked every iteration / evaluation.
 #include "numeric_ik.hpp"
 
 #include <nlopt.hpp>
@@ -79,7 +86,7 @@ struct Model {
   const DhLink* links = nullptr;
   int n = 0;
   Pose base = Pose::Identity(), tool = Pose::Identity();
-  Vec lo, hi, mid;
+  Vec lo, hi;
   bool revolute[kMaxAxes] = {};
   double sw = 1;  // √w, the position weight's square root
   Vec scale;      // joint-space scaling of the step: each joint's range (revolute: ≤ 2π)
@@ -88,10 +95,10 @@ struct Model {
     const auto& J = r.info().joints;
     base = r.info().base;
     tool = r.info().tool;
-    lo.resize(n), hi.resize(n), mid.resize(n), scale.resize(n);
+    lo.resize(n), hi.resize(n), scale.resize(n);
     double len = tool.translation().norm();
     for (int i = 0; i < n; ++i) {
-      lo[i] = J[i].min, hi[i] = J[i].max, mid[i] = 0.5 * (lo[i] + hi[i]);
+      lo[i] = J[i].min, hi[i] = J[i].max;
       revolute[i] = links ? !links[i].prismatic : J[i].unit != Unit::Inch;
       if (links) len += std::abs(links[i].a) + std::abs(links[i].d);
       if (!revolute[i]) len += hi[i] - lo[i];
@@ -316,7 +323,10 @@ Outcome run_slsqp(const Model& M, const IkSettings& s, const Pose& T, const Vec*
   Outcome out;
   const int n = M.n;
   std::vector<double> x(n);
-  Vec q = seed ? *seed : M.mid;
+  int near[kStarts];
+  M.nearest(T, near);
+  int next_start = 0;
+  Vec q = seed ? *seed : M.table_q[near[next_start++]];
   M.clamp(q);
   SlsqpData data{&M, &T, active, id, deadline, &opt};
   opt.set_min_objective(slsqp_objective, &data);
@@ -351,7 +361,8 @@ Outcome run_slsqp(const Model& M, const IkSettings& s, const Pose& T, const Vec*
         return out;
       }
     }
-    M.random(rng, q);
+    if (next_start < kStarts) q = M.table_q[near[next_start++]];
+    else M.random(rng, q);
   }
   out.iterations = data.evals;
   return out;
