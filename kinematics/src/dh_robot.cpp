@@ -4,8 +4,8 @@
 // DIRECT / INDIRECT: actuator = joint, optionally through a per-axis linear map
 //   q_i = scale_i · φ_i + offset_i  (both from the link's table; identity by default).
 // FORWARD: T = T_b^w · Π T_{i-1}^i(φ_i) · T_t^n (chain.hpp, Eq. 1).
-// INVERSE: numeric, see numeric_ik.hpp (damped Newton with joint limits raced against NLopt
-//   SLSQP, TRAC-IK style).
+// INVERSE: numeric, see numeric_ik.cpp (Levenberg-Marquardt Newton with joint limits raced
+//   against NLopt SLSQP, TRAC-IK style); the solver walks this robot's links directly.
 #include <cmath>
 
 #include "chain.hpp"

@@ -201,6 +201,35 @@ inline double weigh(const Model& M, const Vec6& e, Vec6& ew) {
   return 0.5 * ew.squaredNorm();
 }
 
+// Solves A y = b for a symmetric positive definite 6×6 A (lower triangle used), in place:
+// an unrolled-by-the-compiler Cholesky, cheaper than a general LLT object.
+inline Vec6 spd_solve(Mat6& A, const Vec6& b) {
+  for (int j = 0; j < 6; ++j) {
+    double d = A(j, j);
+    for (int k = 0; k < j; ++k) d -= A(j, k) * A(j, k);
+    d = std::sqrt(std::max(d, 1e-300));
+    A(j, j) = d;
+    const double inv = 1.0 / d;
+    for (int i = j + 1; i < 6; ++i) {
+      double v = A(i, j);
+      for (int k = 0; k < j; ++k) v -= A(i, k) * A(j, k);
+      A(i, j) = v * inv;
+    }
+  }
+  Vec6 y;
+  for (int i = 0; i < 6; ++i) {
+    double v = b[i];
+    for (int k = 0; k < i; ++k) v -= A(i, k) * y[k];
+    y[i] = v / A(i, i);
+  }
+  for (int i = 5; i >= 0; --i) {
+    double v = y[i];
+    for (int k = i + 1; k < 6; ++k) v -= A(k, i) * y[k];
+    y[i] = v / A(i, i);
+  }
+  return y;
+}
+
 // One Levenberg-Marquardt step from q (whose Jacobian is J and weighted error ew) with
 // damping lambda; freezes joints on a limit whose step points outward; applies the limits.
 void lm_step(const Model& M, Jacobian& J, const Vec6& ew, double lambda, Vec& q) {
@@ -215,7 +244,7 @@ void lm_step(const Model& M, Jacobian& J, const Vec6& ew, double lambda, Vec& q)
       A.noalias() += c * c.transpose();
     }
     A.diagonal().array() += lambda;
-    const Vec6 y = A.llt().solve(ew);
+    const Vec6 y = spd_solve(A, ew);
     for (int i = 0; i < n; ++i) dq[i] = J.col(i).dot(y);
     bool frozen = false;
     if (pass < 2)
