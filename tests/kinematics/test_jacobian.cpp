@@ -40,7 +40,9 @@ TEST(Jacobian, BaseAndToolAreIncluded) {
   std::string text = std::string(default_robot_toml());
   auto pos = text.find("[base]");
   ASSERT_NE(pos, std::string::npos);
-  text.replace(pos, std::string("[base]").size(), "[base]\nrxyz = [10.0, 20.0, 30.0]\nvect = [1.0, 2.0, 3.0]\n[unused_base]");
+  auto end = text.find("\n[", pos);  // the next table: replace the whole [base] table
+  ASSERT_NE(end, std::string::npos);
+  text.replace(pos, end + 1 - pos, "[base]\nrxyz = [10.0, 20.0, 30.0]\nvect = [1.0, 2.0, 3.0]\n");
   auto r = parse_robot(text, "moved base");
   check_jacobian(*r, 50, 7);
 }
