@@ -33,6 +33,17 @@ void Fields::fail(const std::string& key, const std::string& expected,
   throw DescriptionError(file_ + ": " + path(key) + ": expected " + expected + ", found " + found);
 }
 
+void Fields::only(std::initializer_list<const char*> known) const {
+  for (const auto& [k, v] : t_) {
+    bool ok = false;
+    for (const char* n : known) ok = ok || k.str() == n;
+    if (ok) continue;
+    std::string list;
+    for (const char* n : known) list += (list.empty() ? "" : ", ") + std::string(n);
+    throw DescriptionError(file_ + ": " + path(std::string(k.str())) + ": unknown key (expected one of " + list + ")");
+  }
+}
+
 double Fields::number(const char* key) const {
   const toml::node* n = t_.get(key);
   if (!n || !(n->is_integer() || n->is_floating_point())) fail(key, "a number", describe(n));
@@ -213,6 +224,7 @@ Unit parse_unit(const Fields& f) {
 Pose parse_transform(const Fields& parent, const char* key) {
   if (!parent.has(key)) return Pose::Identity();
   Fields f(parent.table(key), parent.file(), parent.path(key));
+  f.only({"rxyz", "vect"});
   Eigen::Vector3d r = f.vec3_or("rxyz", Eigen::Vector3d::Zero());
   Eigen::Vector3d t = f.vec3_or("vect", Eigen::Vector3d::Zero());
   Pose T = Pose::Identity();
@@ -255,12 +267,14 @@ toml::table parse_toml(std::string_view text, const std::string& source) {
 
 std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& source) {
   Fields top(root, source, "");
+  top.only({"name", "timing", "defaults", "actuators", "joints", "base", "tool", "workspace", "obstacles", "kinematics"});
   RobotInfo info;
   info.source = source;
   info.name = top.string("name");
 
   if (top.has("timing")) {
     Fields t(top.table("timing"), source, "timing");
+    t.only({"clock_ms", "servo_ms", "tick_ms"});
     info.timing.clock_ms = t.number_or("clock_ms", 1.0);
     info.timing.servo_ms = t.number_or("servo_ms", 1.0);
     double tick = t.number_or("tick_ms", 32);
@@ -272,6 +286,7 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
   }
   if (top.has("defaults")) {
     Fields d(top.table("defaults"), source, "defaults");
+    d.only({"speed", "acceleration", "deceleration"});
     info.defaults.speed = fraction(d, "speed", 0.2);
     info.defaults.acceleration = fraction(d, "acceleration", 0.2);
     info.defaults.deceleration = fraction(d, "deceleration", 0.2);
@@ -283,6 +298,7 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
              std::to_string(acts.size()));
   for (std::size_t i = 0; i < acts.size(); ++i) {
     Fields f(array_table(top, acts, i, "actuators"), source, "actuators[" + std::to_string(i + 1) + "]");
+    f.only({"name", "unit", "min", "max", "vmax", "amax", "dmax", "home", "counts_per_unit"});
     ActuatorSpec a;
     a.name = f.string("name");
     a.unit = parse_unit(f);
@@ -307,6 +323,7 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
     top.fail("joints", "1 to " + std::to_string(kMaxAxes) + " [[joints]] tables", std::to_string(joints.size()));
   for (std::size_t i = 0; i < joints.size(); ++i) {
     Fields f(array_table(top, joints, i, "joints"), source, "joints[" + std::to_string(i + 1) + "]");
+    f.only({"name", "unit", "min", "max"});
     JointSpec j;
     j.name = f.string("name");
     j.unit = parse_unit(f);
@@ -318,6 +335,24 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
 
   info.base = parse_transform(top, "base");
   info.tool = parse_transform(top, "tool");
+  auto parse_box = [&](const Fields& f, std::string name) {
+    f.only({"name", "min", "max"});
+    Box b;
+    b.name = std::move(name);
+    b.min = f.vec3("min");
+    b.max = f.vec3("max");
+    for (int i = 0; i < 3; ++i)
+      if (!(b.min[i] < b.max[i])) f.fail("max", "each value above min's", detail::describe(f.raw().get("max")));
+    return b;
+  };
+  if (top.has("workspace")) info.workspace = parse_box(Fields(top.table("workspace"), source, "workspace"), "workspace");
+  if (top.has("obstacles")) {
+    const toml::array& obs = top.array("obstacles");
+    for (std::size_t i = 0; i < obs.size(); ++i) {
+      Fields f(array_table(top, obs, i, "obstacles"), source, "obstacles[" + std::to_string(i + 1) + "]");
+      info.obstacles.push_back(parse_box(f, f.string_or("name", "obstacle " + std::to_string(i + 1))));
+    }
+  }
 
   Fields kin(top.table("kinematics"), source, "kinematics");
   std::string type = kin.string("type");

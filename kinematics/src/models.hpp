@@ -24,6 +24,9 @@ class Fields {
   const toml::table& table(const char* key) const;
   const toml::array& array(const char* key) const;
   bool has(const char* key) const { return t_.contains(key); }
+  /// Every key of the table must be one of `known`: a misspelt key is an error, not a
+  /// silently ignored setting.
+  void only(std::initializer_list<const char*> known) const;
   [[noreturn]] void fail(const std::string& key, const std::string& expected,
                          const std::string& found) const;
   std::string path(const std::string& key) const { return prefix_.empty() ? key : prefix_ + "." + key; }

@@ -204,10 +204,55 @@ Segment Planner::plan_from(const MotionCommand& cmd, const Vec& from) const {
     seg.law = time_law(m, table->max_rate());
     seg.path = std::move(table);
   }
+  check_space(seg);
   return seg;
 }
 
 Segment Planner::plan(const MotionCommand& cmd) const { return plan_from(cmd, end_q_); }
+
+// The TCP at actuator values q against the workspace and the obstacles: empty when allowed,
+// otherwise what is wrong. `phi` carries the previous sample's joints as the direct map's
+// seed (`seeded` once it holds one).
+std::string Planner::space_violation(const Vec& q, Vec& phi, bool& seeded) const {
+  const auto& info = robot_.info();
+  Vec out(robot_.num_joints());
+  kin::KinResult r = robot_.direct(q, out, seeded ? &phi : nullptr);
+  if (!r) return "have no computable position (" + std::string(kin::status_name(r.status)) + ")";
+  phi = out;
+  seeded = true;
+  const Eigen::Vector3d p = robot_.forward(phi).translation();
+  auto where = [&] {
+    std::ostringstream o;
+    o.precision(6);
+    o << '(' << p.x() << ", " << p.y() << ", " << p.z() << ") in";
+    return o.str();
+  };
+  if (info.workspace && !info.workspace->contains(p, 1e-9)) {
+    const kin::Box& w = *info.workspace;
+    return "leave the workspace: " + where() + " is outside x [" + fmt_num(w.min.x()) + ", " + fmt_num(w.max.x()) +
+           "], y [" + fmt_num(w.min.y()) + ", " + fmt_num(w.max.y()) + "], z [" + fmt_num(w.min.z()) + ", " +
+           fmt_num(w.max.z()) + "]";
+  }
+  for (const kin::Box& b : info.obstacles)
+    if (b.contains(p)) return "enter obstacle '" + b.name + "' at " + where();
+  return {};
+}
+
+void Planner::check_space(const Segment& seg) const {
+  const auto& info = robot_.info();
+  if (!info.workspace && info.obstacles.empty()) return;
+  const int n = seg.law.total_ticks();
+  Vec q, qd, qdd, phi(robot_.num_joints());
+  bool seeded = false;
+  for (int k = 0; k <= n; ++k) {   // every set point the trajectory task will send
+    seg.eval(k * tick_, q, qd, qdd);
+    const std::string why = space_violation(q, phi, seeded);
+    if (!why.empty())
+      throw PlanError(seg.loc, std::string(motion_word(seg.kind)) + ": the TCP would " + why + " at " +
+                                   std::to_string(n ? static_cast<int>(std::lround(100.0 * k / n)) : 100) +
+                                   " % of the motion");
+  }
+}
 
 bool Planner::blend_within_limits(const BlendPiece& b) const {
   // The cubic's speed and acceleration are extremal at its ends or where their derivative
@@ -221,6 +266,16 @@ bool Planner::blend_within_limits(const BlendPiece& b) const {
       if (std::abs(qd[i]) > acts[i].vmax * (1 + 1e-9)) return false;
       if (std::abs(qdd[i]) > std::min(acts[i].amax, acts[i].dmax) * (1 + 1e-9)) return false;
       if (q[i] < acts[i].min - 1e-9 || q[i] > acts[i].max + 1e-9) return false;
+    }
+  }
+  // A blend that would take the TCP out of the workspace or into an obstacle is not made.
+  const auto& info = robot_.info();
+  if (info.workspace || !info.obstacles.empty()) {
+    Vec phi(robot_.num_joints());
+    bool seeded = false;
+    for (int k = 0; k <= b.ticks; ++k) {
+      b.eval(k * tick_, q, qd, qdd);
+      if (!space_violation(q, phi, seeded).empty()) return false;
     }
   }
   return true;

@@ -83,6 +83,16 @@ realtime)
   expect_rc 0 "$UPSRUN" --realtime --time-scale 16 --plan-json "$T/plan.json" "$SRC/examples/listing1-continuous.ups"
   grep -q '"total_ticks": 245' "$T/plan.json" || fail "$(cat "$T/plan.json")"
   grep -q '^real time: [0-9]* clock periods' "$T/out" || fail "$(cat "$T/out")" ;;
+workspace)
+  # G lifted to 95 in: above the trailer's ceiling (86 in in the workspace box).
+  printf 'G = trans(rxyz(-10.0, -10.0, 62.6), vect(125, -2, 10.0))\nmove G\nH = trans(rxyz(-10.0, -10.0, 62.6), vect(125, -2, 95.0))\nmoves H\n' >"$T/ws.ups"
+  expect_rc 70 "$UPSRUN" --trace "$T/trace.csv" "$T/ws.ups"
+  grep -qE "^$T/ws.ups:4:1: error: moves: (the TCP would leave the workspace|the end of the path cannot be reached)" "$T/err" || fail "$(cat "$T/err")"
+  [ ! -s "$T/trace.csv" ] || fail "the arm moved before the error was found" ;;
+bad_workspace)
+  sed 's/^max = \[150.0, 51.0, 86.0\]/max = [150.0, -60.0, 86.0]/' "$SRC/examples/robots/upsarm.toml" >"$T/robot.toml"
+  expect_rc 65 "$UPSRUN" --robot "$T/robot.toml" "$SRC/examples/listing1.ups"
+  grep -q "$T/robot.toml: workspace.max: expected each value above min's" "$T/err" || fail "$(cat "$T/err")" ;;
 *) fail "unknown case" ;;
 esac
 echo "ok $CASE"

@@ -209,3 +209,73 @@ TEST(CartesianPath, OrientationFollowsTheTwoRotationMethod) {
   const Eigen::Matrix3d want = kin::rxyz(kin::deg2rad(30), 0, kin::deg2rad(60));
   EXPECT_LT((robot.forward(end.q).linear() - want).norm(), 1e-9);
 }
+
+namespace {
+test::GantryRobot* boxed_gantry() {
+  static test::GantryRobot* r = [] {
+    kin::RobotInfo info = test::gantry_info();
+    info.workspace = kin::Box{"workspace", Eigen::Vector3d(-50, -50, 0), Eigen::Vector3d(50, 50, 60)};
+    info.obstacles.push_back(kin::Box{"pallet", Eigen::Vector3d(20, -10, 0), Eigen::Vector3d(40, 10, 15)});
+    return new test::GantryRobot(std::move(info));
+  }();
+  return r;
+}
+}  // namespace
+
+TEST(Workspace, AMotionLeavingTheWorkspaceIsRefusedWithWhereAndWhen) {
+  auto& robot = *boxed_gantry();
+  plan::Planner p(robot, vec6(0, 0, 30));
+  auto c = cmd(plan::MotionKind::PointToPoint, {act(vec6(0, 0, 70))}, {});
+  c.loc.line = 12;
+  try {
+    p.append(c);
+    FAIL() << "expected a PlanError";
+  } catch (const plan::PlanError& e) {
+    const std::string w = e.what();
+    EXPECT_EQ(e.loc.line, 12);
+    EXPECT_NE(w.find("move: the TCP would leave the workspace: (0, 0, 60"), std::string::npos) << w;
+    EXPECT_NE(w.find("z [0, 60]"), std::string::npos) << w;
+    EXPECT_NE(w.find("% of the motion"), std::string::npos) << w;
+  }
+  EXPECT_TRUE(p.segments().empty());
+  EXPECT_NO_THROW(p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(0, 0, 55))}, {})));
+}
+
+TEST(Workspace, ALineThroughAnObstacleIsRefused) {
+  auto& robot = *boxed_gantry();
+  plan::Planner p(robot, vec6(0, 0, 5));
+  try {
+    p.append(cmd(plan::MotionKind::Line, {pose(45, 0, 5)}, {}));
+    FAIL() << "expected a PlanError";
+  } catch (const plan::PlanError& e) {
+    EXPECT_NE(std::string(e.what()).find("moves: the TCP would enter obstacle 'pallet' at (2"), std::string::npos) << e.what();
+  }
+  // Over it is fine.
+  EXPECT_NO_THROW(p.append(cmd(plan::MotionKind::Line, {pose(0, 0, 20)}, {})));
+  EXPECT_NO_THROW(p.append(cmd(plan::MotionKind::Line, {pose(45, 0, 20)}, {})));
+}
+
+TEST(Workspace, EveryTickOfAnAcceptedMotionIsInside) {
+  auto& robot = *boxed_gantry();
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> X(-50, 50), Z(0, 60);
+  plan::Planner p(robot, vec6(0, 0, 30));
+  int accepted = 0, refused = 0;
+  for (int i = 0; i < 200; ++i) {
+    plan::Modal m;
+    m.continuous = i % 2 == 0;
+    try {
+      p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(X(rng) * 1.2, X(rng) * 1.2, Z(rng) * 1.1))}, m));
+      ++accepted;
+    } catch (const plan::PlanError&) {
+      ++refused;
+    }
+  }
+  EXPECT_GT(accepted, 50);
+  EXPECT_GT(refused, 10);
+  for (long k = 0; k <= p.end_tick(); ++k) {
+    const Eigen::Vector3d x = robot.forward(p.sample(k).q).translation();
+    ASSERT_TRUE(robot.info().workspace->contains(x, 1e-9)) << "tick " << k;
+    ASSERT_FALSE(robot.info().obstacles[0].contains(x)) << "tick " << k;
+  }
+}

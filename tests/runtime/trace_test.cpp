@@ -122,18 +122,24 @@ TEST(Trace, RandomProgramsRespectEveryLimit) {
       m.accel_profile = U(rng) < 0.5 ? plan::Profile::Square : plan::Profile::Sinusoidal;
       m.decel_profile = U(rng) < 0.5 ? plan::Profile::Square : plan::Profile::Sinusoidal;
       m.continuous = U(rng) < 0.6;
-      // A random reachable target: random joints inside the limits, through the indirect map.
+      // A random reachable target: random joints inside the limits, through the indirect map,
+      // whose motion keeps the TCP inside the workspace (the planner refuses the others).
       kin::Vec phi(robot->num_joints()), q(robot->num_actuators());
       bool ok = false;
-      for (int attempt = 0; attempt < 100 && !ok; ++attempt) {
+      for (int attempt = 0; attempt < 200 && !ok; ++attempt) {
         for (int i = 0; i < phi.size(); ++i) phi[i] = joints[i].min + (joints[i].max - joints[i].min) * (0.05 + 0.9 * U(rng));
-        ok = robot->indirect(phi, q) && robot->actuator_out_of_limits(q) < 0;
+        if (!robot->indirect(phi, q) || robot->actuator_out_of_limits(q) >= 0) continue;
+        plan::MotionCommand c;
+        c.points.push_back(kin::Position::actuator(q));
+        c.modal = m;
+        try {
+          r.submit(c);
+          ok = true;
+        } catch (const plan::PlanError& e) {
+          ASSERT_NE(std::string(e.what()).find("workspace"), std::string::npos) << e.what();
+        }
       }
       ASSERT_TRUE(ok);
-      plan::MotionCommand c;
-      c.points.push_back(kin::Position::actuator(q));
-      c.modal = m;
-      r.submit(c);
     }
     r.ctl.sync();
     check_trace(*r.robot, r.ctl, r.rec, r.modal, "trial " + std::to_string(trial));

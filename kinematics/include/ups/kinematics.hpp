@@ -75,6 +75,16 @@ struct Timing {
   int tick_ms = 32;        // T_t: trajectory update, a whole number of clock periods
 };
 
+/// An axis-aligned box in the world frame (inches): the workspace the TCP must stay in, or an
+/// obstacle it must stay out of.
+struct Box {
+  std::string name;
+  Eigen::Vector3d min = Eigen::Vector3d::Zero(), max = Eigen::Vector3d::Zero();
+  bool contains(const Eigen::Vector3d& p, double tol = 0) const {
+    return (p.array() >= min.array() - tol).all() && (p.array() <= max.array() + tol).all();
+  }
+};
+
 /// What every robot description has, whatever its kinematics.
 struct RobotInfo {
   std::string name;
@@ -85,6 +95,10 @@ struct RobotInfo {
   std::vector<JointSpec> joints;
   Pose base = Pose::Identity();    // T_b^w
   Pose tool = Pose::Identity();    // T_t^{last}
+  /// Where the TCP may go ([workspace]: e.g. the trailer's interior) and what it must not
+  /// enter ([[obstacles]]). The planner checks every planned motion against them.
+  std::optional<Box> workspace;
+  std::vector<Box> obstacles;
 };
 
 /// The three spaces a position can be written in.
