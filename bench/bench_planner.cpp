@@ -31,8 +31,30 @@ void BM_PlanPointToPoint10(benchmark::State& st) {
     plan::Segment s = p.plan(cmd);
     benchmark::DoNotOptimize(s);
   }
+  st.counters["ticks"] = p.plan(cmd).law.total_ticks();
 }
 BENCHMARK(BM_PlanPointToPoint10);
+
+// The same robot without its [workspace] box: what the workspace check costs.
+std::unique_ptr<kin::Robot> robot_without_workspace() {
+  std::string text(kin::default_robot_toml());
+  const auto a = text.find("[workspace]");
+  const auto b = text.find("\n[", a + 1);
+  text.erase(a, b + 1 - a);
+  return kin::parse_robot(text, "upsarm without workspace");
+}
+
+void BM_PlanPointToPoint10_NoWorkspace(benchmark::State& st) {
+  auto robot = robot_without_workspace();
+  plan::Planner p(*robot, robot->home());
+  auto cmd = move_all(*robot, 0.7);
+  for (auto _ : st) {
+    plan::Segment s = p.plan(cmd);
+    benchmark::DoNotOptimize(s);
+  }
+  st.counters["ticks"] = p.plan(cmd).law.total_ticks();
+}
+BENCHMARK(BM_PlanPointToPoint10_NoWorkspace);
 
 void BM_PlanBlendedPair(benchmark::State& st) {
   auto robot = kin::default_robot();
