@@ -7,6 +7,7 @@
 
 #include <cmath>
 
+#include "listing1.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/planner.hpp"
 #include "ups/runtime.hpp"
@@ -20,28 +21,10 @@ struct Listing1 {
   rt::IdealDriver driver{robot->num_actuators()};
   rt::Controller ctl{*robot, driver};
 
-  plan::MotionCommand single(kin::Space space, int index, double value, const plan::Modal& m, int line) {
-    plan::MotionCommand c;
-    c.loc = {std::make_shared<const std::string>("listing1.ups"), line, 1};
-    c.single = plan::SingleAxis{space, index, value};
-    c.modal = m;
-    return c;
-  }
   // Runs Listing 1; `second` is either `move #3 90` or `move @3 73.3`.
   void run(bool continuous, bool second_in_actuator_space = false, bool quintic = false) {
-    plan::Modal m = plan::Modal::defaults(robot->info());
-    m.continuous = continuous;
-    m.quintic_blend = quintic;
-    m.acceleration = 0.5;                                                    // acceleration 0.5
-    ctl.submit(single(kin::Space::Actuator, 2, 50.75, m, 2));                // move @3 50.75
-    m.speed = 0.15;                                                          // speed 0.15
-    m.acceleration = 0.2;                                                    // acceleration 0.2
-    m.accel_profile = plan::Profile::Square;                                 // disable sinusoidalaccel
-    m.decel_profile = plan::Profile::Square;                                 // disable sinusoidaldecel
-    if (second_in_actuator_space)
-      ctl.submit(single(kin::Space::Actuator, 2, 73.3, m, 7));               // move @3 73.3
-    else
-      ctl.submit(single(kin::Space::Joint, 2, kin::deg2rad(90), m, 7));      // move #3 90
+    for (const auto& c : test::listing1_commands(robot->info(), {continuous, second_in_actuator_space, quintic}))
+      ctl.submit(c);
     ctl.sync();
   }
 };

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <thread>
 
+#include "listing1.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/planner.hpp"
 #include "ups/runtime.hpp"
@@ -14,13 +15,6 @@
 using namespace ups;
 
 namespace {
-
-plan::MotionCommand single(kin::Space s, int i, double v, const plan::Modal& m) {
-  plan::MotionCommand c;
-  c.single = plan::SingleAxis{s, i, v};
-  c.modal = m;
-  return c;
-}
 
 std::vector<rt::Command> run_listing1(bool realtime, bool continuous, std::vector<rt::SegmentReport>* report,
                                       rt::Controller::TimingStats* stats = nullptr) {
@@ -32,14 +26,7 @@ std::vector<rt::Command> run_listing1(bool realtime, bool continuous, std::vecto
   rt::Controller ctl(*robot, d, opt);
   std::vector<rt::Command> ticks;
   ctl.on_tick([&](const rt::Command& c, const kin::Vec&) { ticks.push_back(c); });
-  plan::Modal m = plan::Modal::defaults(robot->info());
-  m.continuous = continuous;
-  m.acceleration = 0.5;
-  ctl.submit(single(kin::Space::Actuator, 2, 50.75, m));
-  m.speed = 0.15;
-  m.acceleration = 0.2;
-  m.accel_profile = m.decel_profile = plan::Profile::Square;
-  ctl.submit(single(kin::Space::Joint, 2, kin::deg2rad(90), m));
+  for (const auto& c : test::listing1_commands(robot->info(), {continuous})) ctl.submit(c);
   ctl.sync();
   *report = ctl.report();
   if (stats) *stats = ctl.timing();
@@ -76,10 +63,10 @@ TEST(Realtime, LatePlanningDegradesTheContinuousPathToPointToPoint) {
   plan::Modal m = plan::Modal::defaults(robot->info());
   m.continuous = true;
   m.acceleration = 0.5;
-  ctl.submit(single(kin::Space::Actuator, 2, 50.75, m));
+  ctl.submit(test::single(kin::Space::Actuator, 2, 50.75, m));
   // Segment 1's slew ends at tick 112 = 3.58 s, 0.45 s at 8x; the planning task is late.
   std::this_thread::sleep_for(std::chrono::milliseconds(900));
-  ctl.submit(single(kin::Space::Actuator, 2, 60, m));
+  ctl.submit(test::single(kin::Space::Actuator, 2, 60, m));
   ctl.sync();
   const auto& r = ctl.report();
   ASSERT_EQ(r.size(), 2u);

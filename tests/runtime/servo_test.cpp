@@ -3,6 +3,7 @@
 
 #include <cmath>
 
+#include "listing1.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/planner.hpp"
 #include "ups/runtime.hpp"
@@ -10,13 +11,6 @@
 using namespace ups;
 
 namespace {
-
-plan::MotionCommand single(kin::Space s, int i, double v, const plan::Modal& m) {
-  plan::MotionCommand c;
-  c.single = plan::SingleAxis{s, i, v};
-  c.modal = m;
-  return c;
-}
 
 // Listing 1 on the emulator; returns the controller's final state through the callbacks.
 struct EmulatedListing1 {
@@ -32,13 +26,7 @@ struct EmulatedListing1 {
       max_err_q3 = std::max(max_err_q3, std::abs(c.q[2] - m[2]));
       ++ticks;
     });
-    plan::Modal m = plan::Modal::defaults(robot->info());
-    m.acceleration = 0.5;
-    ctl.submit(single(kin::Space::Actuator, 2, 50.75, m));
-    m.speed = 0.15;
-    m.acceleration = 0.2;
-    m.accel_profile = m.decel_profile = plan::Profile::Square;
-    ctl.submit(single(kin::Space::Actuator, 2, 73.3, m));
+    for (const auto& c : test::listing1_commands(robot->info(), {false, true})) ctl.submit(c);
     ctl.sync();
     ctl.dwell(settle_ticks * ctl.tick_seconds());
   }

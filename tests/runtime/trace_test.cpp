@@ -10,6 +10,7 @@
 #include <map>
 #include <random>
 
+#include "listing1.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/planner.hpp"
 #include "ups/runtime.hpp"
@@ -79,26 +80,12 @@ struct TracedRun {
   }
 };
 
-plan::MotionCommand single(kin::Space s, int i, double v, const plan::Modal& m) {
-  plan::MotionCommand c;
-  c.single = plan::SingleAxis{s, i, v};
-  c.modal = m;
-  return c;
-}
-
 }  // namespace
 
 TEST(Trace, Listing1BothWays) {
   for (bool cp : {false, true}) {
     TracedRun r;
-    plan::Modal m = plan::Modal::defaults(r.robot->info());
-    m.continuous = cp;
-    m.acceleration = 0.5;
-    r.submit(single(kin::Space::Actuator, 2, 50.75, m));
-    m.speed = 0.15;
-    m.acceleration = 0.2;
-    m.accel_profile = m.decel_profile = plan::Profile::Square;
-    r.submit(single(kin::Space::Joint, 2, kin::deg2rad(90), m));
+    for (const auto& c : test::listing1_commands(r.robot->info(), {cp})) r.submit(c);
     r.ctl.sync();
     check_trace(*r.robot, r.ctl, r.rec, r.modal, cp ? "listing 1 continuous" : "listing 1");
     EXPECT_EQ(r.rec.ticks.size(), cp ? 246u : 270u);   // ticks 0..total
