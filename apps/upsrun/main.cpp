@@ -121,7 +121,7 @@ class TraceWriter {
     for (const char* p : {"q", "qd", "qdd"})
       for (int i = 1; i <= r.num_actuators(); ++i) out_ << ',' << p << i;
     for (int i = 1; i <= r.num_actuators(); ++i) out_ << ",m" << i;
-    out_ << '\n';
+    out_ << ",x,y,z,rx,ry,rz\n";   // the set point's TCP: vect (in) and rxyz (deg)
     out_ << std::setprecision(10);
   }
   void row(const ups::rt::Command& c, const ups::kin::Vec& measured, double tick_s) {
@@ -129,12 +129,25 @@ class TraceWriter {
     const auto& acts = r_.info().actuators;
     for (const ups::kin::Vec* v : {&c.q, &c.qd, &c.qdd, &measured})
       for (int i = 0; i < r_.num_actuators(); ++i) out_ << ',' << ups::kin::to_external(acts[i].unit, (*v)[i]);
+    ups::kin::Vec phi(r_.num_joints());
+    if (r_.direct(c.q, phi, seeded_ ? &phi_ : nullptr)) {
+      phi_ = phi;
+      seeded_ = true;
+      const ups::kin::Pose T = r_.forward(phi);
+      const Eigen::Vector3d a = ups::kin::to_rxyz(T.linear());
+      out_ << ',' << T.translation().x() << ',' << T.translation().y() << ',' << T.translation().z() << ','
+           << ups::kin::rad2deg(a[0]) << ',' << ups::kin::rad2deg(a[1]) << ',' << ups::kin::rad2deg(a[2]);
+    } else {
+      out_ << ",,,,,,";
+    }
     out_ << '\n';
   }
 
  private:
   std::ostream& out_;
   const Robot& r_;
+  ups::kin::Vec phi_;
+  bool seeded_ = false;
 };
 
 /// An emulated input event: "N=on@T" or "N=off@T" (input N changes at T seconds).
