@@ -129,7 +129,7 @@ struct Model {
     }
   }
 
-  // The kStarts table entries nearest to T in ½(w|Δp|² + |ΔR|²_F/2), best first.
+  // The kStarts table entries nearest to T in w|Δp|² + ½|ΔR|²_F (= 3 − tr(RᵀR_T)), best first.
   void nearest(const Pose& T, int* best) const {
     double score[kTable];
     double t[12];
@@ -509,6 +509,7 @@ NumericIk::~NumericIk() { impl_->stop_worker(); }
 void NumericIk::set_settings(const IkSettings& s) {
   std::lock_guard<std::mutex> lock(impl_->call);
   impl_->stop_worker();
+  if (s.seed != s_.seed) impl_->model.build_table(s.seed);
   s_ = s;
   impl_->s = s;
   impl_->reseed();
