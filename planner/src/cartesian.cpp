@@ -199,20 +199,21 @@ std::shared_ptr<const PathTable> plan_cartesian(
   // target's own value at a taught (actuator or joint) one, interpolated along the path from
   // where the arm stands — so a line may start at a taught position such as Listing 2's E
   // (φ7 = 1.2°). A path cannot carry the arm from one loading mode to the other.
-  const bool has_roll = robot.num_joints() == 10 && robot.info().joints[6].unit == kin::Unit::Degree;
+  const int roll = robot.loading_joint();
+  const bool has_roll = roll >= 0;
   double roll0 = 0, roll1 = 0;
   if (has_roll) {
-    roll0 = phi0[6];
+    roll0 = phi0[roll];
     roll1 = cmd.modal.loading == kin::LoadingMode::Top ? kin::kPi : 0.0;
     const kin::Position& target = cmd.points.back();
     if (target.space != kin::Space::Cartesian) {
       Vec pj(robot.num_joints());
       kin::InverseOptions o;
       o.loading = cmd.modal.loading;
-      if (robot.to_joint(target, from, o, pj)) roll1 = pj[6];
+      if (robot.to_joint(target, from, o, pj)) roll1 = pj[roll];
     }
     if ((std::cos(roll0) < 0) != (std::cos(roll1) < 0) || (std::cos(roll0) < 0) != (cmd.modal.loading == kin::LoadingMode::Top))
-      throw PlanError(loc, word + ": the path would change the loading mode (joint 7 from " + deg(roll0) + " to " + deg(roll1) +
+      throw PlanError(loc, word + ": the path would change the loading mode (joint " + std::to_string(roll + 1) + " from " + deg(roll0) + " to " + deg(roll1) +
                                " deg); a Cartesian path cannot change configuration — move there point-to-point");
     opt.phi7 = roll1;
   }

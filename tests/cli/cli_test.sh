@@ -93,6 +93,12 @@ bad_workspace)
   sed 's/^max = \[150.0, 51.0, 86.0\]/max = [150.0, -60.0, 86.0]/' "$SRC/examples/robots/upsarm.toml" >"$T/robot.toml"
   expect_rc 65 "$UPSRUN" --robot "$T/robot.toml" "$SRC/examples/listing1.ups"
   grep -q "$T/robot.toml: workspace.max: expected each value above min's" "$T/err" || fail "$(cat "$T/err")" ;;
+generic_robot_line)
+  # A generic D-H robot (the UPSarm's chain, numeric inverse) tracks a line; its joint 7 at
+  # 120 deg means nothing special to it (only the UPSarm has a loading mode).
+  printf 'move #7 120\nQ = trans(rxyz(180, -60, -180), vect(74, -3.485343, -2.63195))\nmoves Q\n' >"$T/g.ups"
+  expect_rc 0 "$UPSRUN" --robot "$SRC/examples/robots/upsarm-chain.toml" --driver ideal --plan-json - "$T/g.ups"
+  grep -q '"command": "moves"' "$T/out" || fail "$(cat "$T/out")" ;;
 *) fail "unknown case" ;;
 esac
 echo "ok $CASE"

@@ -190,6 +190,10 @@ class Robot {
   virtual KinResult inverse(const Pose& T, const InverseOptions& opt, Vec& phi) const = 0;
   /// Geometric Jacobian of the TCP w.r.t. the effective joints, in the world frame.
   virtual void jacobian(const Vec& phi, Jacobian& J) const = 0;
+  /// The joint whose value `InverseOptions::phi7` sets and whose sign of cosine is the
+  /// loading mode (UPSarm: joint 7, index 6), or -1 when the model has no such redundancy.
+  /// The planner interpolates it along Cartesian paths.
+  virtual int loading_joint() const { return -1; }
 
   /// Limit checks; return the first offending axis (0-based) or -1.
   int actuator_out_of_limits(const Vec& q, double tol = 1e-9) const;
