@@ -348,13 +348,18 @@ int main(int argc, char** argv) {
       vm.run(*compiled.program);
       ctl->sync();
     } catch (const ups::lang::RuntimeError& e) {
+      // What is already queued was planned and checked: let it finish, so the arm comes to
+      // rest on a planned stop rather than wherever the error found it.
+      ctl->sync();
       std::cout.flush();
       print_diag(e.diag);
       return kRuntime;
     } catch (const ups::plan::PlanError& e) {
+      ctl->sync();
       std::cerr << loc_prefix(e.loc) << e.what() << "\n";
       return kRuntime;
     } catch (const ups::rt::RuntimeFault& e) {
+      ctl->sync();
       std::cerr << loc_prefix(e.loc) << e.what() << "\n";
       return kRuntime;
     }
