@@ -344,7 +344,10 @@ int main(int argc, char** argv) {
     }
     ControllerMachine cm(*ctl);
     try {
-      ups::lang::Vm vm(*robot, cm, std::cout);
+      // With the plan as JSON on standard output, the program's own prints go to standard
+      // error so the JSON stays parseable.
+      std::ostream& prints = plan_json_path == "-" ? std::cerr : std::cout;
+      ups::lang::Vm vm(*robot, cm, prints);
       vm.run(*compiled.program);
       ctl->sync();
     } catch (const ups::lang::RuntimeError& e) {

@@ -21,6 +21,12 @@ listing1_table)
   grep -qE '^ +1 +5 +move +0 +20 +92 +50 +0 +162$' "$T/out" || fail "segment 1 row: $(cat "$T/out")"
   grep -qE '^ +2 +10 +move +162 +24 +59 +24 +0 +269$' "$T/out" || fail "segment 2 row: $(cat "$T/out")"
   grep -q '^total 269 ticks' "$T/out" || fail "total: $(cat "$T/out")" ;;
+plan_json_stdout_with_prints)
+  printf 'print "hello"\nmove @3 20\nprint here[3]\n' >"$T/p.ups"
+  expect_rc 0 "$UPSRUN" --plan-json - "$T/p.ups"
+  head -c 1 "$T/out" | grep -q '{' || fail "stdout is not only JSON: $(cat "$T/out")"
+  if command -v python3 >/dev/null; then python3 -m json.tool "$T/out" >/dev/null || fail "not JSON: $(cat "$T/out")"; fi
+  grep -q '^hello$' "$T/err" || fail "prints: $(cat "$T/err")" ;;
 plan_json_file)
   expect_rc 0 "$UPSRUN" --plan-json "$T/plan.json" "$SRC/examples/listing1.ups"
   grep -q '"total_ticks": 269' "$T/plan.json" || fail "plan file: $(cat "$T/plan.json")"
