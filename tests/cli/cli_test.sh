@@ -79,7 +79,7 @@ inputs)
   expect_rc 70 "$UPSRUN" "$T/io.ups"
   grep -qE "^$T/io.ups:2:1: error: wait input 2 on: nothing will ever change that input" "$T/err" || fail "$(cat "$T/err")"
   expect_rc 0 "$UPSRUN" --input 2=on@3.5 --loopback --plan-json - "$T/io.ups"
-  grep -q '^got it$' "$T/out" || fail "$(cat "$T/out")"
+  grep -q "^got it$" "$T/err" || fail "$(cat "$T/err")"
   # The second move waits for input 2 (3.5 s = tick 109.4): it starts at tick 110 or later.
   start2=$(sed -n 's/.*"index": 2, "line": 6, "command": "move", "start_tick": \([0-9]*\).*/\1/p' "$T/out")
   [ -n "$start2" ] && [ "$start2" -ge 109 ] || fail "second move starts at '$start2': $(cat "$T/out")"
