@@ -356,6 +356,9 @@ class Compiler {
         return;
       }
     }
+    // Included once: a second include of the same file (two libraries that both include a
+    // third) adds nothing; its procedures and top-level statements are already in.
+    if (included_.count(key)) return;
     if (include_stack_.size() > 64) {
       report(name, "includes nested more than 64 deep");
       return;
@@ -371,6 +374,7 @@ class Compiler {
     const int saved_block = block_depth_;
     parse_file(sub);
     block_depth_ = saved_block;
+    included_.insert(key);
   }
 
   // ---- statements -----------------------------------------------------------------------
@@ -1273,6 +1277,7 @@ class Compiler {
   std::vector<GlobalRead> global_reads_;
   std::vector<CallSite> calls_;
   std::vector<std::string> include_stack_;
+  std::unordered_set<std::string> included_;   // canonical paths of files already included
 
   FnState* fs_ = nullptr;
   SourceFile* src_ = nullptr;
