@@ -27,6 +27,7 @@ class NullMachine : public lang::Machine {
   void set_output(int, bool, const lang::SourceLoc&) override {}
   void wait_input(int, bool, const lang::SourceLoc&) override {}
   kin::Vec here(const lang::SourceLoc&) override { return q_; }
+  kin::Vec commanded(const lang::SourceLoc&) override { return q_; }
   long motions = 0;
 
  private:

@@ -38,6 +38,7 @@ class ControllerMachine : public ups::lang::Machine {
   void set_output(int n, bool on, const ups::plan::SourceLoc& loc) override { c_.set_output(n, on, loc); }
   void wait_input(int n, bool on, const ups::plan::SourceLoc& loc) override { c_.wait_input(n, on, loc); }
   ups::kin::Vec here(const ups::plan::SourceLoc&) override { return c_.here(); }
+  ups::kin::Vec commanded(const ups::plan::SourceLoc&) override { return c_.commanded(); }
 
  private:
   ups::rt::Controller& c_;

@@ -275,6 +275,10 @@ void TraceMachine::wait_input(int n, bool on, const SourceLoc& loc) {
   out_ << where(loc) << "wait input " << n << (on ? " on" : " off") << '\n';
 }
 
+kin::Vec TraceMachine::commanded(const SourceLoc& loc) {
+  return inner_ ? inner_->commanded(loc) : planner_->end_q();   // not printed: it changes nothing
+}
+
 kin::Vec TraceMachine::here(const SourceLoc& loc) {
   kin::Vec q = inner_ ? inner_->here(loc) : planner_->end_q();
   out_ << where(loc) << "here " << format_position(robot_, kin::Position::actuator(q)) << '\n';

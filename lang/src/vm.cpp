@@ -69,14 +69,13 @@ std::string what_of(const Value& a, const Value& b) { return describe(a) + " and
 
 struct Vm::Impl {
   Impl(const kin::Robot& r, Machine& m, std::ostream& o)
-      : robot(r), machine(m), out(o), modal(plan::Modal::defaults(r.info())), seed(r.home()),
+      : robot(r), machine(m), out(o), modal(plan::Modal::defaults(r.info())),
         stack(new Value[kStackSlots]) {}
 
   const kin::Robot& robot;
   Machine& machine;
   std::ostream& out;
   plan::Modal modal;
-  kin::Vec seed;   // actuator values that choose the branch of conversions (last `here`, else home)
 
   std::vector<Value> globals;
   std::vector<std::string> global_names;
@@ -168,6 +167,11 @@ struct Vm::Impl {
     if (!r.detail.empty()) msg += " (" + std::string(r.detail) + ")";
     if (r.axis >= 0) msg += ", axis " + std::to_string(r.axis + 1);
     fail(msg);
+  }
+  // Where the queued motion ends: conversions between spaces choose their branch from it.
+  kin::Vec conversion_seed() {
+    const SourceLoc loc = here_loc();
+    return machine_call([&] { return machine.commanded(loc); });
   }
   template <class F>
   auto machine_call(F&& f) -> decltype(f()) {
@@ -638,7 +642,8 @@ L_TO_ACTUATOR : {
   const kin::Position& p = position(sp[-1], "actuator(P)");
   if (p.space != kin::Space::Actuator) {
     kin::Vec q(robot.num_actuators());
-    const kin::KinResult r = robot.to_actuator(p, seed, inverse_options(), q);
+    const kin::Vec from = conversion_seed();
+    const kin::KinResult r = robot.to_actuator(p, from, inverse_options(), q);
     if (!r) conversion_failed(p, "actuator", r);
     sp[-1] = Value::pos(kin::Position::actuator(q));
   }
@@ -649,7 +654,8 @@ L_TO_JOINT : {
   const kin::Position& p = position(sp[-1], "joint(P)");
   if (p.space != kin::Space::Joint) {
     kin::Vec phi(robot.num_joints());
-    const kin::KinResult r = robot.to_joint(p, seed, inverse_options(), phi);
+    const kin::Vec from = conversion_seed();
+    const kin::KinResult r = robot.to_joint(p, from, inverse_options(), phi);
     if (!r) conversion_failed(p, "joint", r);
     sp[-1] = Value::pos(kin::Position::joint(phi));
   }
@@ -737,7 +743,6 @@ L_HERE : {
   SAVE();
   const SourceLoc loc = here_loc();
   kin::Vec q = machine_call([&] { return machine.here(loc); });
-  seed = q;
   *sp++ = Value::pos(kin::Position::actuator(q));
   DISPATCH();
 }

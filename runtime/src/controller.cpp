@@ -218,6 +218,11 @@ void Controller::wait_input(int n, bool on, const plan::SourceLoc& loc) {
   }
 }
 
+Vec Controller::commanded() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return planner_.end_q();
+}
+
 Vec Controller::here() {
   sync();
   std::lock_guard<std::mutex> lock(mu_);

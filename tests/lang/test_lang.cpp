@@ -39,6 +39,7 @@ class RecordingMachine : public lang::Machine {
     calls.push_back("here");
     return q;
   }
+  kin::Vec commanded(const lang::SourceLoc&) override { return q; }
 };
 
 std::shared_ptr<const lang::Program> compile_ok(const std::string& src, const kin::Robot& robot) {

@@ -38,6 +38,10 @@ class Machine {
   /// The commanded position at this point of the program (after everything queued), in
   /// actuator space.
   virtual kin::Vec here(const SourceLoc& loc) = 0;
+  /// The same without waiting for the arm: where the queued motion will end. The VM seeds
+  /// conversions between spaces (`joint(G)`, ...) with it, so they choose the branch the arm
+  /// will be on when the converted position is used.
+  virtual kin::Vec commanded(const SourceLoc& loc) = 0;
 };
 
 
@@ -107,6 +111,7 @@ class TraceMachine : public Machine {
   void set_output(int n, bool on, const SourceLoc& loc) override;
   void wait_input(int n, bool on, const SourceLoc& loc) override;
   kin::Vec here(const SourceLoc& loc) override;
+  kin::Vec commanded(const SourceLoc& loc) override;
  private:
   const kin::Robot& robot_;
   Machine* inner_;

@@ -223,6 +223,8 @@ class Controller {
   void wait_input(int n, bool on, const plan::SourceLoc& loc);
   /// The commanded position after everything submitted (waits for the arm, as `here` does).
   Vec here();
+  /// The same without waiting: where the submitted motion will end.
+  Vec commanded() const;
 
   /// Called with each set point, every trajectory tick, at the end of its cycle (so
   /// `measured` is where the driver got to while that set point was in force).
