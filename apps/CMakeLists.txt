@@ -1,4 +1,4 @@
-foreach(app upsrun upscal)
+foreach(app upsrun upscal upsboard)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${app}/CMakeLists.txt)
     add_subdirectory(${app})
   endif()

@@ -185,7 +185,18 @@ void configure_io(ups::rt::IdealDriver& io, const std::vector<InputEvent>& event
 void print_diag(const ups::lang::Diagnostic& d) { std::cerr << ups::lang::format(d); }
 
 std::string loc_prefix(const ups::plan::SourceLoc& loc) {
+  if (loc.line <= 0) return "upsrun: error: ";   // not from a statement (e.g. the driver)
   return loc.file_name() + ":" + std::to_string(loc.line) + ":" + std::to_string(loc.column) + ": error: ";
+}
+
+/// After an error: let the queued, already checked motion come to its planned stop. If the
+/// driver itself is what failed, there is nothing more to send; say so once.
+void settle(ups::rt::Controller& c) {
+  try {
+    c.sync();
+  } catch (const std::exception& e) {
+    std::cerr << "upsrun: error: while bringing the arm to rest: " << e.what() << "\n";
+  }
 }
 
 /// Runs `prog` once on a fresh controller. Errors are printed; returns the exit code.
@@ -241,8 +252,9 @@ int main(int argc, char** argv) {
   app.add_option("--input", input_specs, "emulated input event N=on@T or N=off@T (seconds from start); repeatable")
       ->allow_extra_args(false);
   app.add_flag("--loopback", loopback, "emulated outputs drive the inputs of the same number");
-  app.add_option("--driver", driver_name, "emulator (PID servo emulation, default) or ideal (follows exactly)")
-      ->check(CLI::IsMember({"emulator", "ideal"}));
+  app.add_option("--driver", driver_name,
+                 "emulator (PID servo emulation, default), ideal (follows exactly) or net:HOST:PORT (a servo "
+                 "board over UDP, docs/driver-protocol.md)");
   app.add_option("SCRIPT", script, "program to run; without it, an interactive session");
   try {
     app.parse(argc, argv);
@@ -280,15 +292,38 @@ int main(int argc, char** argv) {
   ups::rt::Controller::Options ctl_opt;
   ctl_opt.realtime = realtime;
   ctl_opt.time_scale = time_scale;
-  if (driver_name == "ideal") {
+  if (driver_name.rfind("net:", 0) == 0) {
+    const std::string spec = driver_name.substr(4);
+    const auto colon = spec.rfind(':');
+    int port = -1;
+    try {
+      if (colon != std::string::npos) port = std::stoi(spec.substr(colon + 1));
+    } catch (const std::exception&) {
+    }
+    if (colon == std::string::npos || port <= 0) {
+      std::cerr << "upsrun: error: --driver " << driver_name << ": expected net:HOST:PORT\n";
+      return kUsage;
+    }
+    try {
+      ctl_opt.dynamics = ups::rt::default_dynamics(robot->info());
+      driver = std::make_unique<ups::rt::NetDriver>(robot->info(), ctl_opt.dynamics, spec.substr(0, colon), port);
+      driver->start(robot->home());   // is the board there? (an I/O error, before anything runs)
+    } catch (const ups::rt::RuntimeFault& e) {
+      std::cerr << "upsrun: error: " << e.what() << "\n";
+      return kIo;
+    }
+  } else if (driver_name == "ideal") {
     auto ideal = std::make_unique<ups::rt::IdealDriver>(robot->num_actuators());
     configure_io(*ideal, inputs, loopback);
     driver = std::move(ideal);
-  } else {
+  } else if (driver_name == "emulator") {
     auto servo = std::make_unique<ups::rt::ServoEmulator>(robot->info());
     configure_io(servo->io(), inputs, loopback);
     ctl_opt.dynamics = servo->model();
     driver = std::move(servo);
+  } else {
+    std::cerr << "upsrun: error: --driver " << driver_name << ": expected emulator, ideal or net:HOST:PORT\n";
+    return kUsage;
   }
   if (script.empty()) {
     std::unique_ptr<ups::rt::Controller> owner = std::make_unique<ups::rt::Controller>(*robot, *driver, ctl_opt);
@@ -352,19 +387,19 @@ int main(int argc, char** argv) {
       vm.run(*compiled.program);
       ctl->sync();
     } catch (const ups::lang::RuntimeError& e) {
-      // What is already queued was planned and checked: let it finish, so the arm comes to
-      // rest on a planned stop rather than wherever the error found it.
-      ctl->sync();
+      // Report, then let what is already queued (planned and checked) finish, so the arm
+      // comes to rest on a planned stop rather than wherever the error found it.
       std::cout.flush();
       print_diag(e.diag);
+      settle(*ctl);
       return kRuntime;
     } catch (const ups::plan::PlanError& e) {
-      ctl->sync();
       std::cerr << loc_prefix(e.loc) << e.what() << "\n";
+      settle(*ctl);
       return kRuntime;
     } catch (const ups::rt::RuntimeFault& e) {
-      ctl->sync();
       std::cerr << loc_prefix(e.loc) << e.what() << "\n";
+      settle(*ctl);
       return kRuntime;
     }
     if (trace) {

@@ -105,6 +105,21 @@ generic_robot_line)
   printf 'move #7 120\nQ = trans(rxyz(180, -60, -180), vect(74, -3.485343, -2.63195))\nmoves Q\n' >"$T/g.ups"
   expect_rc 0 "$UPSRUN" --robot "$SRC/examples/robots/upsarm-chain.toml" --driver ideal --plan-json - "$T/g.ups"
   grep -q '"command": "moves"' "$T/out" || fail "$(cat "$T/out")" ;;
+net_driver)
+  # An emulated board on loopback; the same plan, and the board saw every cycle.
+  UPSBOARD="$(dirname "$UPSRUN")/upsboard"
+  "$UPSBOARD" --idle 5 >"$T/board.log" 2>&1 &
+  board=$!
+  for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
+  port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
+  [ -n "$port" ] || { kill $board; fail "no board: $(cat "$T/board.log")"; }
+  expect_rc 0 "$UPSRUN" --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
+  grep -q '"total_ticks": 269' "$T/out" || { kill $board; fail "$(cat "$T/out")"; }
+  kill $board; wait $board 2>/dev/null
+  # Nobody listening: an I/O error before anything runs.
+  expect_rc 74 "$UPSRUN" --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  grep -q "no answer from the board at 127.0.0.1:$port" "$T/err" || fail "$(cat "$T/err")"
+  expect_rc 64 "$UPSRUN" --driver "net:nowhere" "$SRC/examples/listing1.ups" ;;
 *) fail "unknown case" ;;
 esac
 echo "ok $CASE"

@@ -20,6 +20,7 @@
 #pragma once
 
 #include <atomic>
+#include <cstdint>
 #include <condition_variable>
 #include <functional>
 #include <map>
@@ -169,6 +170,67 @@ class ServoEmulator : public Driver {
   long samples_ = 0;
   Vec max_err_;
   Vec last_sp_;
+};
+
+/// The set points over UDP to a servo board (docs/driver-protocol.md): one request per
+/// trajectory cycle carrying each axis's target in encoder counts, its feedforward in DAC
+/// counts (±32767 = ± the axis's force limit) and the digital outputs; the board answers with
+/// the encoder counts it measured and its inputs. The driver waits for each answer (up to
+/// `timeout_ms`, three tries), so a board that stops answering is a runtime error, not a
+/// silent loss of control.
+class NetDriver : public Driver {
+ public:
+  NetDriver(const kin::RobotInfo& info, std::vector<AxisDynamics> model, const std::string& host, int port,
+            int timeout_ms = 200);
+  ~NetDriver() override;
+  NetDriver(const NetDriver&) = delete;
+  NetDriver& operator=(const NetDriver&) = delete;
+  std::string name() const override { return "board at " + where_; }
+  void start(const Vec& q) override;
+  void send(const Command& c) override;
+  void clock(double) override {}   // the board keeps its own servo clock
+  Vec measured() const override { return measured_; }
+  void set_output(int n, bool on) override;
+  bool output(int n) const override { return n >= 0 && n < 32 && (outputs_ >> n & 1u); }
+  bool input(int n) const override { return n >= 0 && n < 32 && (inputs_ >> n & 1u); }
+  /// A real board's inputs may change at any time.
+  double next_input_event() const override { return 1e300; }
+
+ private:
+  void exchange(long tick, const Vec& q, const Vec* ff, bool start);
+  const kin::RobotInfo& info_;
+  std::vector<AxisDynamics> model_;
+  std::string where_;
+  int fd_ = -1;
+  int timeout_ms_;
+  std::uint32_t seq_ = 0, outputs_ = 0, inputs_ = 0;
+  Vec measured_;
+};
+
+/// An emulated servo board on the other side of the protocol: a ServoEmulator behind a UDP
+/// socket on the loopback interface. It is cycle-driven: each request's set point runs for
+/// one trajectory cycle of servo samples, then the board answers. For tests and for
+/// `upsboard`.
+class ServoBoard {
+ public:
+  /// Binds 127.0.0.1:port (0: any free port; port() tells which).
+  ServoBoard(const kin::RobotInfo& info, int port = 0);
+  ~ServoBoard();
+  ServoBoard(const ServoBoard&) = delete;
+  ServoBoard& operator=(const ServoBoard&) = delete;
+  int port() const { return port_; }
+  /// Answers requests until stop() or until `idle_seconds` pass without one (≤ 0: never).
+  void serve(double idle_seconds = 0);
+  void stop() { stop_ = true; }
+  long requests() const { return requests_; }
+  ServoEmulator& servo() { return servo_; }
+
+ private:
+  const kin::RobotInfo& info_;
+  ServoEmulator servo_;
+  int fd_ = -1, port_ = 0;
+  std::atomic<bool> stop_{false};
+  std::atomic<long> requests_{0};
 };
 
 /// A summary of one planned segment, as the CLI and the golden tests read it.
