@@ -11,8 +11,9 @@
 // P_z (Eq. 33); a C1 Hermite curve through the nodes (tangents by fourth-order central differences) gives
 // q(s), q'(s), q''(s); the trajectory then has q̇ = q'·ṡ, q̈ = q''·ṡ² + q'·s̈.
 // The time law of the segment treats each actuator as moving max|q_i'| over unit s, so its
-// speed never exceeds the programmed v (the curvature term q''ṡ² is not bounded by the law;
-// the trace tests check absolute limits).
+// speed never exceeds the programmed v; the curvature term q''ṡ² is not bounded by that, so
+// the planner then samples every tick and slows the segment until speed and acceleration are
+// within the programmed limits (Planner::path_overload).
 #pragma once
 
 #include <functional>

@@ -201,8 +201,20 @@ Segment Planner::plan_from(const MotionCommand& cmd, const Vec& from) const {
   } else {
     auto table = plan_cartesian(robot_, cmd, from, [this](const SourceLoc& l, const Vec& q) { check_limits(l, q); });
     seg.q1 = table->end();
-    seg.law = time_law(m, table->max_rate());
+    Vec rate = table->max_rate();
     seg.path = std::move(table);
+    // The law bounds q'·ṡ and q'·s̈; along a curved actuator path q̈ also has q''·ṡ². Check
+    // every tick against the programmed limits and slow the whole segment down until they
+    // hold (speeds scale with 1/T, accelerations with 1/T²).
+    for (int iter = 0;; ++iter) {
+      seg.law = time_law(m, rate);
+      const double over = path_overload(seg, m);
+      if (over <= 1.0 + 1e-9) break;
+      if (iter == 20)
+        throw PlanError(cmd.loc, std::string(motion_word(cmd.kind)) +
+                                     ": cannot time the path within the programmed speed and acceleration");
+      rate *= over * 1.01;
+    }
   }
   check_space(seg);
   return seg;
@@ -279,6 +291,23 @@ bool Planner::blend_within_limits(const BlendPiece& b) const {
     }
   }
   return true;
+}
+
+// How far a path segment's sampled speeds and accelerations exceed the programmed limits:
+// max over ticks and actuators of |q̇|/v and sqrt(|q̈|/a) (1 or less: within them).
+double Planner::path_overload(const Segment& seg, const Modal& m) const {
+  const auto& acts = robot_.info().actuators;
+  double over = 0;
+  Vec q, qd, qdd;
+  for (int k = 0; k <= seg.law.total_ticks(); ++k) {
+    seg.eval(k * tick_, q, qd, qdd);
+    for (int i = 0; i < qd.size(); ++i) {
+      const double v = m.speed * acts[i].vmax;
+      const double a = std::max(m.acceleration * acts[i].amax, m.deceleration * acts[i].dmax);
+      over = std::max({over, std::abs(qd[i]) / v, std::sqrt(std::abs(qdd[i]) / a)});
+    }
+  }
+  return over;
 }
 
 const Segment& Planner::append(const MotionCommand& cmd, long now_tick) { return attach(plan(cmd), now_tick); }

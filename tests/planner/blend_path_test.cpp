@@ -279,3 +279,24 @@ TEST(Workspace, EveryTickOfAnAcceptedMotionIsInside) {
     ASSERT_FALSE(robot.info().obstacles[0].contains(x)) << "tick " << k;
   }
 }
+
+TEST(CartesianPath, CurvedPathsKeepTheProgrammedSpeedAndAcceleration) {
+  // A tight arc: in actuator space (the gantry's slides) the path curves hard, so q''·ṡ²
+  // matters; every tick must still respect the programmed limits.
+  test::GantryRobot robot;
+  for (double r : {2.0, 0.5}) {
+    plan::Planner p(robot, robot.home());
+    plan::Modal m;
+    m.speed = 0.8;
+    m.acceleration = m.deceleration = 0.1;
+    const auto& s = p.append(cmd(plan::MotionKind::Arc, {pose(r, r, 0), pose(2 * r, 0, 0)}, m));
+    const auto& acts = robot.info().actuators;
+    for (long k = 0; k <= s.end_tick(); ++k) {
+      auto sp = p.sample(k);
+      for (int i = 0; i < 6; ++i) {
+        ASSERT_LE(std::abs(sp.qd[i]), m.speed * acts[i].vmax * (1 + 1e-6)) << "r " << r << " tick " << k;
+        ASSERT_LE(std::abs(sp.qdd[i]), m.acceleration * acts[i].amax * (1 + 1e-6)) << "r " << r << " tick " << k;
+      }
+    }
+  }
+}

@@ -214,6 +214,7 @@ class Planner {
   TimeLaw time_law(const Modal& m, const Vec& distance) const;
   void check_limits(const SourceLoc& loc, const Vec& q) const;
   bool blend_within_limits(const BlendPiece& b) const;
+  double path_overload(const Segment& seg, const Modal& m) const;
   std::string space_violation(const Vec& q, Vec& phi, bool& seeded) const;
   void check_space(const Segment& seg) const;
 
