@@ -134,3 +134,41 @@ TEST(Trace, RandomProgramsRespectEveryLimit) {
   }
   EXPECT_EQ(checked, 40);
 }
+
+TEST(Trace, RandomStraightLinesRespectEveryLimit) {
+  // Lines of the TCP around Listing 2's F, random corners, random modal settings; every
+  // accepted one must keep every tick within the limits (the planner may refuse a line that
+  // leaves the reachable space or the workspace: that is an error at its line, not a motion).
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> U(0, 1);
+  TracedRun r;
+  kin::Vec F(10);
+  F << 0.0, 0.0, kin::deg2rad(72.3), 9.5, 7.6, 19.1, 0.0, kin::deg2rad(90.0), kin::deg2rad(90.0), kin::deg2rad(95.3);
+  plan::MotionCommand c;
+  c.modal = plan::Modal::defaults(r.robot->info());
+  c.points = {kin::Position::joint(F)};
+  r.submit(c);
+  kin::Pose T;
+  ASSERT_TRUE(r.robot->to_pose(kin::Position::joint(F), T));
+  int accepted = 0;
+  for (int i = 0; i < 30; ++i) {
+    plan::MotionCommand l;
+    l.kind = plan::MotionKind::Line;
+    l.modal = plan::Modal::defaults(r.robot->info());
+    l.modal.speed = 0.05 + 0.95 * U(rng);
+    l.modal.acceleration = 0.05 + 0.95 * U(rng);
+    l.modal.deceleration = 0.05 + 0.95 * U(rng);
+    l.modal.continuous = U(rng) < 0.5;
+    kin::Pose P = T;
+    P.translation() += Eigen::Vector3d(16 * U(rng) - 8, 16 * U(rng) - 8, 16 * U(rng));
+    l.points = {kin::Position::trans(P)};
+    try {
+      r.submit(l);
+      ++accepted;
+    } catch (const plan::PlanError&) {
+    }
+  }
+  r.ctl.sync();
+  EXPECT_GE(accepted, 10);
+  check_trace(*r.robot, r.ctl, r.rec, r.modal, "random lines");
+}
