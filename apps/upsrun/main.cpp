@@ -199,35 +199,90 @@ void settle(ups::rt::Controller& c) {
   }
 }
 
-/// Runs `prog` once on a fresh controller. Errors are printed; returns the exit code.
-int run_once(const Robot& robot, const ups::lang::Program& prog, ups::rt::Driver& driver, std::ostream& out,
-             bool trace_calls, std::unique_ptr<ups::rt::Controller>& owner) {
-  owner = std::make_unique<ups::rt::Controller>(robot, driver);
-  ControllerMachine cm(*owner);
-  std::unique_ptr<ups::lang::TraceMachine> tm;
-  ups::lang::Machine* m = &cm;
-  if (trace_calls) {
-    tm = std::make_unique<ups::lang::TraceMachine>(robot, &cm, out);
-    m = tm.get();
-  }
+/// Runs `prog` on `ctl` through `machine` (the controller's adapter, traced or not), with
+/// `print` output to `prints`. Errors are printed; returns the exit code. After an error in a
+/// real run (`settle_after_error`), the queued — planned and checked — motion is let finish,
+/// so the arm comes to rest on a planned stop rather than wherever the error found it.
+int run_program(const Robot& robot, const ups::lang::Program& prog, ups::rt::Controller& ctl,
+                ups::lang::Machine& machine, std::ostream& prints, bool settle_after_error) {
+  auto failed = [&](const auto& report) {
+    prints.flush();
+    std::cout.flush();
+    report();
+    if (settle_after_error) settle(ctl);
+    return kRuntime;
+  };
   try {
-    ups::lang::Vm vm(robot, *m, out);
+    ups::lang::Vm vm(robot, machine, prints);
     vm.run(prog);
-    owner->sync();
+    ctl.sync();
   } catch (const ups::lang::RuntimeError& e) {
-    out.flush();
-    print_diag(e.diag);
-    return kRuntime;
+    return failed([&] { print_diag(e.diag); });
   } catch (const ups::plan::PlanError& e) {
-    out.flush();
-    std::cerr << loc_prefix(e.loc) << e.what() << "\n";
-    return kRuntime;
+    return failed([&] { std::cerr << loc_prefix(e.loc) << e.what() << "\n"; });
   } catch (const ups::rt::RuntimeFault& e) {
-    out.flush();
-    std::cerr << loc_prefix(e.loc) << e.what() << "\n";
-    return kRuntime;
+    return failed([&] { std::cerr << loc_prefix(e.loc) << e.what() << "\n"; });
   }
   return kOk;
+}
+
+/// The driver `name` asks for (emulator, ideal, net:HOST:PORT), with the feedforward model
+/// the controller should use. Returns 0 or the exit code of the error it printed.
+int make_driver(const std::string& name, const Robot& robot, const std::vector<InputEvent>& inputs, bool loopback,
+                ups::rt::Controller::Options& opt, std::unique_ptr<ups::rt::Driver>& driver) {
+  if (name.rfind("net:", 0) == 0) {
+    const std::string spec = name.substr(4);
+    const auto colon = spec.rfind(':');
+    int port = -1;
+    try {
+      if (colon != std::string::npos) port = std::stoi(spec.substr(colon + 1));
+    } catch (const std::exception&) {
+    }
+    if (colon == std::string::npos || port <= 0) {
+      std::cerr << "upsrun: error: --driver " << name << ": expected net:HOST:PORT\n";
+      return kUsage;
+    }
+    try {
+      opt.dynamics = ups::rt::default_dynamics(robot.info());
+      driver = std::make_unique<ups::rt::NetDriver>(robot.info(), opt.dynamics, spec.substr(0, colon), port);
+      driver->start(robot.home());   // is the board there? (an I/O error, before anything runs)
+    } catch (const ups::rt::RuntimeFault& e) {
+      std::cerr << "upsrun: error: " << e.what() << "\n";
+      return kIo;
+    }
+    return kOk;
+  }
+  if (name == "ideal") {
+    auto ideal = std::make_unique<ups::rt::IdealDriver>(robot.num_actuators());
+    configure_io(*ideal, inputs, loopback);
+    driver = std::move(ideal);
+    return kOk;
+  }
+  if (name == "emulator") {
+    auto servo = std::make_unique<ups::rt::ServoEmulator>(robot.info());
+    configure_io(servo->io(), inputs, loopback);
+    opt.dynamics = servo->model();
+    driver = std::move(servo);
+    return kOk;
+  }
+  std::cerr << "upsrun: error: --driver " << name << ": expected emulator, ideal or net:HOST:PORT\n";
+  return kUsage;
+}
+
+/// The worst following error of the emulated servos, in the axis's own unit and in counts.
+void servo_summary(const ups::rt::ServoEmulator& servo, const Robot& robot, std::ostream& out) {
+  int worst = 0;
+  double worst_counts = -1;
+  const auto& acts = robot.info().actuators;
+  for (int i = 0; i < robot.num_actuators(); ++i) {
+    const double counts = servo.max_following_error()[i] * acts[i].counts_per_unit *
+                          (acts[i].unit == ups::kin::Unit::Degree ? 180.0 / ups::kin::kPi : 1.0);
+    if (counts > worst_counts) worst_counts = counts, worst = i;
+  }
+  const auto& a = acts[worst];
+  out << servo.name() << ": " << servo.samples() << " servo samples; largest following error "
+      << num(ups::kin::to_external(a.unit, servo.max_following_error()[worst]), 3) << " "
+      << ups::kin::unit_name(a.unit) << " (" << a.name << ", " << num(worst_counts, 3) << " counts)\n";
 }
 
 }  // namespace
@@ -292,39 +347,7 @@ int main(int argc, char** argv) {
   ups::rt::Controller::Options ctl_opt;
   ctl_opt.realtime = realtime;
   ctl_opt.time_scale = time_scale;
-  if (driver_name.rfind("net:", 0) == 0) {
-    const std::string spec = driver_name.substr(4);
-    const auto colon = spec.rfind(':');
-    int port = -1;
-    try {
-      if (colon != std::string::npos) port = std::stoi(spec.substr(colon + 1));
-    } catch (const std::exception&) {
-    }
-    if (colon == std::string::npos || port <= 0) {
-      std::cerr << "upsrun: error: --driver " << driver_name << ": expected net:HOST:PORT\n";
-      return kUsage;
-    }
-    try {
-      ctl_opt.dynamics = ups::rt::default_dynamics(robot->info());
-      driver = std::make_unique<ups::rt::NetDriver>(robot->info(), ctl_opt.dynamics, spec.substr(0, colon), port);
-      driver->start(robot->home());   // is the board there? (an I/O error, before anything runs)
-    } catch (const ups::rt::RuntimeFault& e) {
-      std::cerr << "upsrun: error: " << e.what() << "\n";
-      return kIo;
-    }
-  } else if (driver_name == "ideal") {
-    auto ideal = std::make_unique<ups::rt::IdealDriver>(robot->num_actuators());
-    configure_io(*ideal, inputs, loopback);
-    driver = std::move(ideal);
-  } else if (driver_name == "emulator") {
-    auto servo = std::make_unique<ups::rt::ServoEmulator>(robot->info());
-    configure_io(servo->io(), inputs, loopback);
-    ctl_opt.dynamics = servo->model();
-    driver = std::move(servo);
-  } else {
-    std::cerr << "upsrun: error: --driver " << driver_name << ": expected emulator, ideal or net:HOST:PORT\n";
-    return kUsage;
-  }
+  if (int rc = make_driver(driver_name, *robot, inputs, loopback, ctl_opt, driver); rc != kOk) return rc;
   if (script.empty()) {
     std::unique_ptr<ups::rt::Controller> owner = std::make_unique<ups::rt::Controller>(*robot, *driver, ctl_opt);
     ControllerMachine cm(*owner);
@@ -349,16 +372,19 @@ int main(int argc, char** argv) {
 
   // Planning pass: the whole program runs against the planner in virtual time, so that a
   // target beyond a limit (or any runtime error) is found before the arm moves at all.
-  std::unique_ptr<ups::rt::Controller> owner;
-  ups::rt::Controller* ctl = nullptr;
+  std::unique_ptr<ups::rt::Controller> ctl;
   {
     ups::rt::IdealDriver dry(robot->num_actuators());
     configure_io(dry, inputs, loopback);
-    std::ostringstream sink;
-    std::ostream& out = check ? std::cout : static_cast<std::ostream&>(sink);
-    int rc = run_once(*robot, *compiled.program, dry, out, check, owner);
-    if (rc != kOk) return rc;
-    ctl = owner.get();
+    ctl = std::make_unique<ups::rt::Controller>(*robot, dry);
+    ControllerMachine cm(*ctl);
+    std::ostringstream discard;
+    if (check) {   // --check: show each motion command as it is planned
+      ups::lang::TraceMachine traced(*robot, &cm, std::cout);
+      if (int rc = run_program(*robot, *compiled.program, *ctl, traced, std::cout, false); rc != kOk) return rc;
+    } else {
+      if (int rc = run_program(*robot, *compiled.program, *ctl, cm, discard, false); rc != kOk) return rc;
+    }
   }
   if (!check) {
     // The real run, on the driver.
@@ -372,36 +398,16 @@ int main(int argc, char** argv) {
       }
       trace = std::make_unique<TraceWriter>(trace_file, *robot);
     }
-    owner = std::make_unique<ups::rt::Controller>(*robot, *driver, ctl_opt);
-    ctl = owner.get();
+    ctl = std::make_unique<ups::rt::Controller>(*robot, *driver, ctl_opt);
     if (trace) {
       const double ts = ctl->tick_seconds();
       ctl->on_tick([&](const ups::rt::Command& c, const ups::kin::Vec& m) { trace->row(c, m, ts); });
     }
     ControllerMachine cm(*ctl);
-    try {
-      // With the plan as JSON on standard output, the program's own prints go to standard
-      // error so the JSON stays parseable.
-      std::ostream& prints = plan_json_path == "-" ? std::cerr : std::cout;
-      ups::lang::Vm vm(*robot, cm, prints);
-      vm.run(*compiled.program);
-      ctl->sync();
-    } catch (const ups::lang::RuntimeError& e) {
-      // Report, then let what is already queued (planned and checked) finish, so the arm
-      // comes to rest on a planned stop rather than wherever the error found it.
-      std::cout.flush();
-      print_diag(e.diag);
-      settle(*ctl);
-      return kRuntime;
-    } catch (const ups::plan::PlanError& e) {
-      std::cerr << loc_prefix(e.loc) << e.what() << "\n";
-      settle(*ctl);
-      return kRuntime;
-    } catch (const ups::rt::RuntimeFault& e) {
-      std::cerr << loc_prefix(e.loc) << e.what() << "\n";
-      settle(*ctl);
-      return kRuntime;
-    }
+    // With the plan as JSON on standard output, the program's prints go to standard error
+    // so the JSON stays parseable.
+    std::ostream& prints = plan_json_path == "-" ? std::cerr : std::cout;
+    if (int rc = run_program(*robot, *compiled.program, *ctl, cm, prints, true); rc != kOk) return rc;
     if (trace) {
       trace_file.flush();
       if (!trace_file) {
@@ -431,21 +437,8 @@ int main(int argc, char** argv) {
                 << " ms; largest wake-up lateness " << num(st.max_lateness_us, 3) << " us; " << st.late_periods
                 << " later than a period; " << (st.realtime_priority ? "SCHED_FIFO" : "normal priority") << "\n";
     }
-    if (const auto* servo = dynamic_cast<const ups::rt::ServoEmulator*>(driver.get()); servo && !check) {
-      // The worst following error, in the axis's own unit.
-      int worst = 0;
-      double worst_rel = -1;
-      const auto& acts = robot->info().actuators;
-      for (int i = 0; i < robot->num_actuators(); ++i) {
-        const double rel = servo->max_following_error()[i] * acts[i].counts_per_unit *
-                           (acts[i].unit == ups::kin::Unit::Degree ? 180.0 / ups::kin::kPi : 1.0);
-        if (rel > worst_rel) worst_rel = rel, worst = i;
-      }
-      const auto& a = acts[worst];
-      std::cout << driver->name() << ": " << servo->samples() << " servo samples; largest following error "
-                << num(ups::kin::to_external(a.unit, servo->max_following_error()[worst]), 3) << " "
-                << ups::kin::unit_name(a.unit) << " (" << a.name << ", " << num(worst_rel, 3) << " counts)\n";
-    }
+    if (const auto* servo = dynamic_cast<const ups::rt::ServoEmulator*>(driver.get()); servo && !check)
+      servo_summary(*servo, *robot, std::cout);
   }
   return kOk;
 }
