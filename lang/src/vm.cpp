@@ -168,6 +168,25 @@ struct Vm::Impl {
     if (r.axis >= 0) msg += ", axis " + std::to_string(r.axis + 1);
     fail(msg);
   }
+  // actuator(P), joint(P), trans(P): through the robot's maps, never by hand.
+  kin::Position convert(const Value& v, kin::Space to) {
+    static const char* const kWhat[] = {"actuator(P)", "joint(P)", "trans(P)"};
+    const kin::Position& p = position(v, kWhat[static_cast<int>(to)]);
+    if (p.space == to) return p;
+    kin::KinResult r;
+    kin::Position out;
+    out.space = to;
+    if (to == kin::Space::Cartesian) {
+      r = robot.to_pose(p, out.pose);
+    } else {
+      const kin::Vec from = conversion_seed();
+      out.values.resize(to == kin::Space::Actuator ? robot.num_actuators() : robot.num_joints());
+      r = to == kin::Space::Actuator ? robot.to_actuator(p, from, inverse_options(), out.values)
+                                     : robot.to_joint(p, from, inverse_options(), out.values);
+    }
+    if (!r) conversion_failed(p, std::string(kin::space_name(to)).c_str(), r);
+    return out;
+  }
   // Where the queued motion ends: conversions between spaces choose their branch from it.
   kin::Vec conversion_seed() {
     const SourceLoc loc = here_loc();
@@ -639,37 +658,17 @@ L_TRANS6 : {
 }
 L_TO_ACTUATOR : {
   SAVE();
-  const kin::Position& p = position(sp[-1], "actuator(P)");
-  if (p.space != kin::Space::Actuator) {
-    kin::Vec q(robot.num_actuators());
-    const kin::Vec from = conversion_seed();
-    const kin::KinResult r = robot.to_actuator(p, from, inverse_options(), q);
-    if (!r) conversion_failed(p, "actuator", r);
-    sp[-1] = Value::pos(kin::Position::actuator(q));
-  }
+  sp[-1] = Value::pos(convert(sp[-1], kin::Space::Actuator));
   DISPATCH();
 }
 L_TO_JOINT : {
   SAVE();
-  const kin::Position& p = position(sp[-1], "joint(P)");
-  if (p.space != kin::Space::Joint) {
-    kin::Vec phi(robot.num_joints());
-    const kin::Vec from = conversion_seed();
-    const kin::KinResult r = robot.to_joint(p, from, inverse_options(), phi);
-    if (!r) conversion_failed(p, "joint", r);
-    sp[-1] = Value::pos(kin::Position::joint(phi));
-  }
+  sp[-1] = Value::pos(convert(sp[-1], kin::Space::Joint));
   DISPATCH();
 }
 L_TO_TRANS : {
   SAVE();
-  const kin::Position& p = position(sp[-1], "trans(P)");
-  if (p.space != kin::Space::Cartesian) {
-    kin::Pose T;
-    const kin::KinResult r = robot.to_pose(p, T);
-    if (!r) conversion_failed(p, "trans", r);
-    sp[-1] = Value::pos(kin::Position::trans(T));
-  }
+  sp[-1] = Value::pos(convert(sp[-1], kin::Space::Cartesian));
   DISPATCH();
 }
 L_INDEX : {
