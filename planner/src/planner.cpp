@@ -88,11 +88,6 @@ void Segment::eval(double t, Vec& q, Vec& qd, Vec& qdd) const {
 Planner::Planner(const kin::Robot& robot, const Vec& start_q)
     : robot_(robot), tick_(robot.info().timing.tick_ms / 1000.0), end_q_(start_q) {}
 
-void Planner::reset(const Vec& q) {
-  segments_.clear();
-  end_q_ = q;
-}
-
 long Planner::end_tick() const { return segments_.empty() ? 0 : segments_.back().end_tick(); }
 
 Vec Planner::resolve_target(const MotionCommand& cmd, const Vec& from) const {

@@ -203,8 +203,6 @@ class Planner {
 
   /// Forget segments that end before tick k (they can no longer affect sampling).
   void retire_before(long k);
-  /// Forget everything; the arm is at rest at q from now on.
-  void reset(const Vec& q);
 
   const kin::Robot& robot() const { return robot_; }
   double tick_seconds() const { return tick_; }
