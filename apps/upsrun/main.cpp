@@ -401,7 +401,7 @@ int main(int argc, char** argv) {
     ctl = std::make_unique<ups::rt::Controller>(*robot, *driver, ctl_opt);
     if (trace) {
       const double ts = ctl->tick_seconds();
-      ctl->on_tick([&](const ups::rt::Command& c, const ups::kin::Vec& m) { trace->row(c, m, ts); });
+      ctl->on_tick([&trace, ts](const ups::rt::Command& c, const ups::kin::Vec& m) { trace->row(c, m, ts); });
     }
     ControllerMachine cm(*ctl);
     // With the plan as JSON on standard output, the program's prints go to standard error

@@ -611,34 +611,38 @@ L_HALT:
   return;
 
 L_PRINT : {
-  const int n = READ8();
-  SAVE();
-  std::string line;
-  for (int i = 0; i < n; ++i) {
-    if (i) line += ' ';
-    line += format_value(robot, sp[i - n]);
+  {  // a scope of its own: computed goto runs no destructors
+    const int n = READ8();
+    SAVE();
+    std::string line;
+    for (int i = 0; i < n; ++i) {
+      if (i) line += ' ';
+      line += format_value(robot, sp[i - n]);
+    }
+    line += '\n';
+    out << line;
+    drop_range(sp - n, sp);
+    sp -= n;
   }
-  line += '\n';
-  out << line;
-  drop_range(sp - n, sp);
-  sp -= n;
   DISPATCH();
 }
 L_ACTUATOR:
 L_JOINT : {
-  const bool joint = ip[-1] == static_cast<std::uint8_t>(Op::JOINT);
-  const int n = READ8();
-  SAVE();
-  kin::Vec v(n);
-  const auto& info = robot.info();
-  for (int i = 0; i < n; ++i) {
-    const Value& x = sp[i - n];
-    if (x.tag != Tag::Num)
-      fail(std::string(joint ? "joint " : "actuator ") + std::to_string(i + 1) + " must be a number, found " + describe(x));
-    v[i] = kin::to_internal(joint ? info.joints[i].unit : info.actuators[i].unit, x.n);
+  {  // a scope of its own: computed goto runs no destructors
+    const bool joint = ip[-1] == static_cast<std::uint8_t>(Op::JOINT);
+    const int n = READ8();
+    SAVE();
+    kin::Vec v(n);
+    const auto& info = robot.info();
+    for (int i = 0; i < n; ++i) {
+      const Value& x = sp[i - n];
+      if (x.tag != Tag::Num)
+        fail(std::string(joint ? "joint " : "actuator ") + std::to_string(i + 1) + " must be a number, found " + describe(x));
+      v[i] = kin::to_internal(joint ? info.joints[i].unit : info.actuators[i].unit, x.n);
+    }
+    sp -= n;
+    *sp++ = Value::pos(joint ? kin::Position::joint(v) : kin::Position::actuator(v));
   }
-  sp -= n;
-  *sp++ = Value::pos(joint ? kin::Position::joint(v) : kin::Position::actuator(v));
   DISPATCH();
 }
 L_TRANS6 : {
@@ -672,47 +676,51 @@ L_TO_TRANS : {
   DISPATCH();
 }
 L_INDEX : {
-  SAVE();
-  const kin::Position& p = position(sp[-2], "P[i]");
-  const int n = p.space == kin::Space::Cartesian ? 6 : static_cast<int>(p.values.size());
-  const std::string hint = describe(sp[-2]) + " has components 1 to " + std::to_string(n);
-  const int i = whole(sp[-1], "index", 1, n, hint.c_str()) - 1;
-  double r;
-  if (p.space == kin::Space::Cartesian) {
-    if (i < 3) r = kin::rad2deg(kin::to_rxyz(p.pose.linear())[i]);
-    else r = p.pose.translation()[i - 3];
-  } else {
-    const auto& info = robot.info();
-    const kin::Unit u = p.space == kin::Space::Joint ? info.joints[i].unit : info.actuators[i].unit;
-    r = kin::to_external(u, p.values[i]);
+  {  // a scope of its own: computed goto runs no destructors
+    SAVE();
+    const kin::Position& p = position(sp[-2], "P[i]");
+    const int n = p.space == kin::Space::Cartesian ? 6 : static_cast<int>(p.values.size());
+    const std::string hint = describe(sp[-2]) + " has components 1 to " + std::to_string(n);
+    const int i = whole(sp[-1], "index", 1, n, hint.c_str()) - 1;
+    double r;
+    if (p.space == kin::Space::Cartesian) {
+      if (i < 3) r = kin::rad2deg(kin::to_rxyz(p.pose.linear())[i]);
+      else r = p.pose.translation()[i - 3];
+    } else {
+      const auto& info = robot.info();
+      const kin::Unit u = p.space == kin::Space::Joint ? info.joints[i].unit : info.actuators[i].unit;
+      r = kin::to_external(u, p.values[i]);
+    }
+    sp[-2].set_num(r);
+    --sp;
   }
-  sp[-2].set_num(r);
-  --sp;
   DISPATCH();
 }
 L_MATH1 : {
-  const auto m = static_cast<Math1>(READ8());
-  static const char* const kNames[] = {"sin", "cos", "tan", "asin", "acos", "sqrt", "abs"};
-  Value& a = sp[-1];
-  if (a.tag != Tag::Num) FAIL(std::string(kNames[static_cast<int>(m)]) + "() needs a number, found " + describe(a));
-  const double x = a.n;
-  switch (m) {
-    case Math1::Sin: a.n = std::sin(kin::deg2rad(x)); break;
-    case Math1::Cos: a.n = std::cos(kin::deg2rad(x)); break;
-    case Math1::Tan: a.n = std::tan(kin::deg2rad(x)); break;
-    case Math1::Asin:
-      if (x < -1 || x > 1) FAIL("asin() needs a value in [-1, 1], found " + format_number(x));
-      a.n = kin::rad2deg(std::asin(x));
-      break;
-    case Math1::Acos:
-      if (x < -1 || x > 1) FAIL("acos() needs a value in [-1, 1], found " + format_number(x));
-      a.n = kin::rad2deg(std::acos(x));
-      break;
-    case Math1::Sqrt:
-      if (x < 0) FAIL("sqrt() of a negative number (" + format_number(x) + ")");
-      a.n = std::sqrt(x);
-      break;
-    case Math1::Abs: a.n = std::fabs(x); break;
+  {  // a scope of its own: computed goto runs no destructors
+    const auto m = static_cast<Math1>(READ8());
+    static const char* const kNames[] = {"sin", "cos", "tan", "asin", "acos", "sqrt", "abs"};
+    Value& a = sp[-1];
+    if (a.tag != Tag::Num) FAIL(std::string(kNames[static_cast<int>(m)]) + "() needs a number, found " + describe(a));
+    const double x = a.n;
+    switch (m) {
+      case Math1::Sin: a.n = std::sin(kin::deg2rad(x)); break;
+      case Math1::Cos: a.n = std::cos(kin::deg2rad(x)); break;
+      case Math1::Tan: a.n = std::tan(kin::deg2rad(x)); break;
+      case Math1::Asin:
+        if (x < -1 || x > 1) FAIL("asin() needs a value in [-1, 1], found " + format_number(x));
+        a.n = kin::rad2deg(std::asin(x));
+        break;
+      case Math1::Acos:
+        if (x < -1 || x > 1) FAIL("acos() needs a value in [-1, 1], found " + format_number(x));
+        a.n = kin::rad2deg(std::acos(x));
+        break;
+      case Math1::Sqrt:
+        if (x < 0) FAIL("sqrt() of a negative number (" + format_number(x) + ")");
+        a.n = std::sqrt(x);
+        break;
+      case Math1::Abs: a.n = std::fabs(x); break;
+    }
   }
   DISPATCH();
 }
@@ -726,23 +734,27 @@ L_ATAN2 : {
 }
 L_MIN:
 L_MAX : {
-  const bool is_min = ip[-1] == static_cast<std::uint8_t>(Op::MIN);
-  const int n = READ8();
-  double r = 0;
-  for (int i = 0; i < n; ++i) {
-    const Value& a = sp[i - n];
-    if (a.tag != Tag::Num) FAIL(std::string(is_min ? "min" : "max") + "() needs numbers, found " + describe(a));
-    if (i == 0 || (is_min ? a.n < r : a.n > r)) r = a.n;
+  {  // a scope of its own: computed goto runs no destructors
+    const bool is_min = ip[-1] == static_cast<std::uint8_t>(Op::MIN);
+    const int n = READ8();
+    double r = 0;
+    for (int i = 0; i < n; ++i) {
+      const Value& a = sp[i - n];
+      if (a.tag != Tag::Num) FAIL(std::string(is_min ? "min" : "max") + "() needs numbers, found " + describe(a));
+      if (i == 0 || (is_min ? a.n < r : a.n > r)) r = a.n;
+    }
+    sp -= n;
+    (sp++)->set_num(r);
   }
-  sp -= n;
-  (sp++)->set_num(r);
   DISPATCH();
 }
 L_HERE : {
-  SAVE();
-  const SourceLoc loc = here_loc();
-  kin::Vec q = machine_call([&] { return machine.here(loc); });
-  *sp++ = Value::pos(kin::Position::actuator(q));
+  {  // a scope of its own: computed goto runs no destructors
+    SAVE();
+    const SourceLoc loc = here_loc();
+    kin::Vec q = machine_call([&] { return machine.here(loc); });
+    *sp++ = Value::pos(kin::Position::actuator(q));
+  }
   DISPATCH();
 }
 #define MODAL(label, field, word)                                                                      \
@@ -773,65 +785,75 @@ L_LOADING:
   modal.loading = READ8() ? kin::LoadingMode::Top : kin::LoadingMode::Front;
   DISPATCH();
 L_MOVE : {
-  const auto kind = static_cast<plan::MotionKind>(READ8());
-  const int n = READ8();
-  SAVE();
-  plan::MotionCommand cmd;
-  cmd.loc = here_loc();
-  cmd.kind = kind;
-  cmd.modal = modal;
-  cmd.points.reserve(static_cast<std::size_t>(n));
-  const std::string word = "'" + std::string(plan::motion_word(kind)) + "'";
-  for (int i = 0; i < n; ++i) cmd.points.push_back(position(sp[i - n], word.c_str()));
-  drop_range(sp - n, sp);
-  sp -= n;
-  machine_call([&] { machine.motion(cmd); });
+  {  // a scope of its own: computed goto runs no destructors
+    const auto kind = static_cast<plan::MotionKind>(READ8());
+    const int n = READ8();
+    SAVE();
+    plan::MotionCommand cmd;
+    cmd.loc = here_loc();
+    cmd.kind = kind;
+    cmd.modal = modal;
+    cmd.points.reserve(static_cast<std::size_t>(n));
+    const std::string word = "'" + std::string(plan::motion_word(kind)) + "'";
+    for (int i = 0; i < n; ++i) cmd.points.push_back(position(sp[i - n], word.c_str()));
+    drop_range(sp - n, sp);
+    sp -= n;
+    machine_call([&] { machine.motion(cmd); });
+  }
   DISPATCH();
 }
 L_MOVE_AXIS : {
-  const bool joint = READ8() != 0;
-  SAVE();
-  const int count = joint ? robot.num_joints() : robot.num_actuators();
-  const std::string hint = "the robot has " + std::to_string(count) + (joint ? " joints" : " actuators") + " (1 to " +
-                           std::to_string(count) + ")";
-  const int i = whole(sp[-2], joint ? "joint index" : "actuator index", 1, count, hint.c_str()) - 1;
-  const double v = number(sp[-1], "the axis target");
-  plan::MotionCommand cmd;
-  cmd.loc = here_loc();
-  cmd.kind = plan::MotionKind::PointToPoint;
-  cmd.modal = modal;
-  const auto& info = robot.info();
-  const kin::Unit u = joint ? info.joints[i].unit : info.actuators[i].unit;
-  cmd.single = plan::SingleAxis{joint ? kin::Space::Joint : kin::Space::Actuator, i, kin::to_internal(u, v)};
-  sp -= 2;
-  machine_call([&] { machine.motion(cmd); });
+  {  // a scope of its own: computed goto runs no destructors
+    const bool joint = READ8() != 0;
+    SAVE();
+    const int count = joint ? robot.num_joints() : robot.num_actuators();
+    const std::string hint = "the robot has " + std::to_string(count) + (joint ? " joints" : " actuators") + " (1 to " +
+                             std::to_string(count) + ")";
+    const int i = whole(sp[-2], joint ? "joint index" : "actuator index", 1, count, hint.c_str()) - 1;
+    const double v = number(sp[-1], "the axis target");
+    plan::MotionCommand cmd;
+    cmd.loc = here_loc();
+    cmd.kind = plan::MotionKind::PointToPoint;
+    cmd.modal = modal;
+    const auto& info = robot.info();
+    const kin::Unit u = joint ? info.joints[i].unit : info.actuators[i].unit;
+    cmd.single = plan::SingleAxis{joint ? kin::Space::Joint : kin::Space::Actuator, i, kin::to_internal(u, v)};
+    sp -= 2;
+    machine_call([&] { machine.motion(cmd); });
+  }
   DISPATCH();
 }
 L_WAIT : {
-  SAVE();
-  const double s = number(sp[-1], "the time of 'wait'");
-  if (!(s >= 0)) fail("wait needs a time of 0 seconds or more, found " + format_number(s));
-  --sp;
-  const SourceLoc loc = here_loc();
-  machine_call([&] { machine.dwell(s, loc); });
+  {  // a scope of its own: computed goto runs no destructors
+    SAVE();
+    const double s = number(sp[-1], "the time of 'wait'");
+    if (!(s >= 0)) fail("wait needs a time of 0 seconds or more, found " + format_number(s));
+    --sp;
+    const SourceLoc loc = here_loc();
+    machine_call([&] { machine.dwell(s, loc); });
+  }
   DISPATCH();
 }
 L_SYNC : {
-  SAVE();
-  const SourceLoc loc = here_loc();
-  machine_call([&] { machine.sync(loc); });
+  {  // a scope of its own: computed goto runs no destructors
+    SAVE();
+    const SourceLoc loc = here_loc();
+    machine_call([&] { machine.sync(loc); });
+  }
   DISPATCH();
 }
 L_SET_OUTPUT:
 L_WAIT_INPUT : {
-  const bool set = ip[-1] == static_cast<std::uint8_t>(Op::SET_OUTPUT);
-  const bool on = READ8() != 0;
-  SAVE();
-  const int n = whole(sp[-1], set ? "output number" : "input number", 1, 1 << 30, "I/O numbers are whole numbers from 1");
-  --sp;
-  const SourceLoc loc = here_loc();
-  if (set) machine_call([&] { machine.set_output(n, on, loc); });
-  else machine_call([&] { machine.wait_input(n, on, loc); });
+  {  // a scope of its own: computed goto runs no destructors
+    const bool set = ip[-1] == static_cast<std::uint8_t>(Op::SET_OUTPUT);
+    const bool on = READ8() != 0;
+    SAVE();
+    const int n = whole(sp[-1], set ? "output number" : "input number", 1, 1 << 30, "I/O numbers are whole numbers from 1");
+    --sp;
+    const SourceLoc loc = here_loc();
+    if (set) machine_call([&] { machine.set_output(n, on, loc); });
+    else machine_call([&] { machine.wait_input(n, on, loc); });
+  }
   DISPATCH();
 }
 
