@@ -30,9 +30,13 @@ std::string beyond_limit(const char* what, int index, const Spec& spec, double v
          axis_value(spec.unit, spec.max) + "]";
 }
 
+// Phases are counted in ticks; a phase this long (one hour of 32 ms ticks) is refused
+// before the count could overflow or the arm crawl for days (a `speed 1e-9` is a mistake).
+constexpr double kMaxPhaseSeconds = 3600.0;
+
 int ceil_ticks(double seconds, double tick) {
-  if (seconds <= 0) return 0;
-  return static_cast<int>(std::ceil(seconds / tick - 1e-9));
+  if (!(seconds > 0)) return 0;
+  return static_cast<int>(std::ceil(std::min(seconds, kMaxPhaseSeconds) / tick - 1e-9));
 }
 
 }  // namespace
@@ -147,7 +151,7 @@ void Planner::check_limits(const SourceLoc& loc, const Vec& q) const {
   }
 }
 
-TimeLaw Planner::time_law(const Modal& m, const Vec& distance) const {
+TimeLaw Planner::time_law(const SourceLoc& loc, const Modal& m, const Vec& distance) const {
   const auto& acts = robot_.info().actuators;
   TimeLaw law;
   law.tick = tick_;
@@ -163,6 +167,14 @@ TimeLaw Planner::time_law(const Modal& m, const Vec& distance) const {
     ta = std::max(ta, t.accel);
     ts = std::max(ts, t.slew);
     td = std::max(td, t.decel);
+  }
+  if (!(ta <= kMaxPhaseSeconds && ts <= kMaxPhaseSeconds && td <= kMaxPhaseSeconds)) {
+    std::ostringstream o;
+    o.precision(3);
+    o << "the motion would take " << (ta + ts + td) / 3600.0
+      << " hours (accel " << ta << " s, slew " << ts << " s, decel " << td
+      << " s); a phase may last at most an hour — is the speed, acceleration or deceleration meant to be so small?";
+    throw PlanError(loc, o.str());
   }
   law.accel_ticks = ceil_ticks(ta, tick_);
   law.slew_ticks = ceil_ticks(ts, tick_);
@@ -192,7 +204,7 @@ Segment Planner::plan_from(const MotionCommand& cmd, const Vec& from) const {
       int j = robot_.joint_out_of_limits(phi);
       if (j >= 0) throw PlanError(cmd.loc, beyond_limit("joint", j, robot_.info().joints[j], phi[j]));
     }
-    seg.law = time_law(m, seg.q1 - seg.q0);
+    seg.law = time_law(cmd.loc, m, seg.q1 - seg.q0);
   } else {
     auto table = plan_cartesian(robot_, cmd, from, [this](const SourceLoc& l, const Vec& q) { check_limits(l, q); });
     seg.q1 = table->end();
@@ -202,7 +214,7 @@ Segment Planner::plan_from(const MotionCommand& cmd, const Vec& from) const {
     // every tick against the programmed limits and slow the whole segment down until they
     // hold (speeds scale with 1/T, accelerations with 1/T²).
     for (int iter = 0;; ++iter) {
-      seg.law = time_law(m, rate);
+      seg.law = time_law(cmd.loc, m, rate);
       const double over = path_overload(seg, m);
       if (over <= 1.0 + 1e-9) break;
       if (iter == 20)

@@ -203,3 +203,24 @@ TEST_F(PlannerTiming, TargetBeyondALimitIsAnErrorWithItsLocation) {
   }
   EXPECT_TRUE(p.segments().empty());   // nothing planned, nothing lost
 }
+
+TEST_F(PlannerTiming, AMotionLongerThanAnHourIsRefusedNotWrapped) {
+  // speed 1e-9 once overflowed the tick count and made the set point jump to the target.
+  plan::Planner p(robot, home());
+  plan::Modal m;
+  m.speed = 1e-9;
+  kin::Vec q = home();
+  q[0] = 50;
+  try {
+    p.append(move_to(q, m));
+    FAIL() << "expected a PlanError";
+  } catch (const plan::PlanError& e) {
+    EXPECT_NE(std::string(e.what()).find("would take"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(p.segments().empty());
+  // Just under an hour is still planned, with whole ticks.
+  m.speed = 50.0 / 3500.0 / 20.0;   // 50 in at v = 50/3500 in/s: a 3500 s slew
+  const auto& seg = p.append(move_to(q, m));
+  EXPECT_GT(seg.law.slew_ticks, 100000);
+  EXPECT_DOUBLE_EQ(p.sample(seg.end_tick()).q[0], 50);
+}

@@ -209,7 +209,7 @@ class Planner {
 
  private:
   Segment plan_from(const MotionCommand& cmd, const Vec& from) const;
-  TimeLaw time_law(const Modal& m, const Vec& distance) const;
+  TimeLaw time_law(const SourceLoc& loc, const Modal& m, const Vec& distance) const;
   void check_limits(const SourceLoc& loc, const Vec& q) const;
   bool blend_within_limits(const BlendPiece& b) const;
   double path_overload(const Segment& seg, const Modal& m) const;
