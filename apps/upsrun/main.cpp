@@ -192,6 +192,7 @@ std::string loc_prefix(const ups::plan::SourceLoc& loc) {
 /// After an error: let the queued, already checked motion come to its planned stop. If the
 /// driver itself is what failed, there is nothing more to send; say so once.
 void settle(ups::rt::Controller& c) {
+  if (c.faulted()) return;   // the servos tripped: nothing more can be sent
   try {
     c.sync();
   } catch (const std::exception& e) {

@@ -70,13 +70,16 @@ void Controller::tick_finish() {
   if (on_tick_) on_tick_(pending_, driver_.measured());
   ++now_;
   planner_.retire_before(now_ - 1);
+  if (fault_.empty()) fault_ = driver_.fault();
 }
 
 void Controller::trajectory_tick() {
+  if (!fault_.empty()) throw RuntimeFault({}, fault_);
   tick_send();
   const double dt = tick_ / clocks_per_tick_;
   for (int i = 0; i < clocks_per_tick_; ++i) driver_.clock(dt);
   tick_finish();
+  if (!fault_.empty()) throw RuntimeFault({}, fault_);
 }
 
 Controller::~Controller() {
@@ -120,6 +123,11 @@ void Controller::clock_thread() {
     if (late > std::chrono::duration<double, std::micro>(period).count()) ++stats_.late_periods;
     // The clock interrupt: count; at T_t/T_c counts, the trajectory task (§6). The driver's
     // servo loop steps every period.
+    if (!fault_.empty()) {   // tripped: send nothing more, wake the planning task
+      lock.unlock();
+      cv_.notify_all();
+      continue;
+    }
     if (count == 0) tick_send();
     driver_.clock(dt);
     if (++count == clocks_per_tick_) {
@@ -162,7 +170,8 @@ void Controller::record(const plan::Segment& s) {
 template <class Pred>
 void Controller::wait_for(Pred done) {
   std::unique_lock<std::mutex> lock(mu_);
-  cv_.wait(lock, done);
+  cv_.wait(lock, [&] { return !fault_.empty() || done(); });
+  if (!fault_.empty()) throw RuntimeFault({}, fault_);
 }
 
 void Controller::sync() {

@@ -234,6 +234,7 @@ void ServoBoard::serve(double idle_seconds) {
         for (int s = 0; s < samples; ++s) servo_.clock(dt);   // one trajectory cycle
       }
     }
+    if (!servo_.fault().empty()) status |= 1u;   // the emulated servos have tripped
     ++requests_;
     Writer w;
     w.put(kAnswer);

@@ -2,6 +2,8 @@
 // ups/runtime.hpp, above the declarations.
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <sstream>
 
 #include "ups/runtime.hpp"
 
@@ -121,6 +123,19 @@ void ServoEmulator::clock(double dt) {
     }
   }
   ++samples_;
+  for (std::size_t i = 0; i < axes_.size() && fault_.empty(); ++i) {
+    const Axis& ax = axes_[i];
+    const double err_counts = std::abs(ax.r_from + (ax.r_to - ax.r_from) * std::min(phase_ / cycle_, 1.0) -
+                                       ax.q * ax.counts_per_internal);
+    if (!std::isfinite(ax.q) || !std::isfinite(ax.qd) || !(err_counts <= kFollowingErrorCounts)) {
+      std::ostringstream o;
+      o.precision(4);
+      o << "servo fault: actuator " << i + 1 << " (" << info_.actuators[i].name << ") following error "
+        << (std::isfinite(err_counts) ? err_counts : std::numeric_limits<double>::infinity()) << " counts exceeds "
+        << kFollowingErrorCounts << " after " << samples_ << " servo samples";
+      fault_ = o.str();
+    }
+  }
   // Following error against the set point in force at the end of the cycle.
   if (phase_ >= cycle_ - 1e-12)
     for (std::size_t i = 0; i < axes_.size(); ++i)

@@ -86,3 +86,27 @@ TEST(Feedforward, IsInertiaGravityAndCoulombFriction) {
   EXPECT_DOUBLE_EQ(f[0], 2 * 5 + 3 + 4 * std::atan(1.0) * 2 / kin::kPi);   // = 15
   EXPECT_DOUBLE_EQ(f[0], 15.0);
 }
+
+TEST(ServoEmulator, AFollowingErrorBeyondTheLimitTripsTheServosAndStopsTheProgram) {
+  // Actuator 3 told it may run at 1000 in/s and accelerate at 1e8 in/s²: far beyond what its
+  // motor can do, so it falls behind; the servos must trip, not diverge silently (or go NaN).
+  std::string text(kin::default_robot_toml());
+  const std::string from = "vmax = 57.3\namax = 57.3";
+  const auto at = text.find(from);
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, from.size(), "vmax = 1000.0\namax = 1e8");
+  auto robot = kin::parse_robot(text, "overdriven");
+  // The motors are the real ones (force limits of the shipped description).
+  rt::ServoEmulator servo(robot->info(), rt::default_dynamics(kin::default_robot()->info()));
+  rt::Controller::Options opt;
+  opt.dynamics = servo.model();
+  rt::Controller ctl(*robot, servo, opt);
+  try {
+    for (const auto& c : test::listing1_commands(robot->info())) ctl.submit(c);
+    ctl.sync();
+    FAIL() << "expected a servo fault";
+  } catch (const rt::RuntimeFault& e) {
+    EXPECT_NE(std::string(e.what()).find("servo fault: actuator 3 (q3) following error"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(servo.fault().empty());
+}

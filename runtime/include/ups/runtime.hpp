@@ -63,6 +63,9 @@ class Driver {
   /// Virtual time only: the next time (seconds from start) an input may change by itself;
   /// negative when no input will ever change unless an output is set.
   virtual double next_input_event() const { return -1; }
+  /// Non-empty when the servos have tripped (e.g. following error beyond its limit): the
+  /// controller stops the program with this message.
+  virtual std::string fault() const { return {}; }
 };
 
 /// Follows every set point exactly: measured = commanded. Inputs can be scheduled
@@ -145,6 +148,10 @@ class ServoEmulator : public Driver {
   bool input(int n) const override { return io_.input(n); }
   double next_input_event() const override { return io_.next_input_event(); }
   IdealDriver& io() { return io_; }
+  /// Trips when an axis's following error exceeds `kFollowingErrorCounts` encoder counts or
+  /// its state stops being finite, as a servo board's error limit does.
+  std::string fault() const override { return fault_; }
+  static constexpr double kFollowingErrorCounts = 1000;
 
   const std::vector<AxisDynamics>& model() const { return model_; }
   /// Largest |set point − measured| seen per axis since start (internal units).
@@ -170,6 +177,7 @@ class ServoEmulator : public Driver {
   long samples_ = 0;
   Vec max_err_;
   Vec last_sp_;
+  std::string fault_;
 };
 
 /// The set points over UDP to a servo board (docs/driver-protocol.md): one request per
@@ -294,6 +302,11 @@ class Controller {
 
   long now() const { return now_; }
   TimingStats timing() const;
+  /// The driver has tripped (its fault() stopped the program); nothing more is sent.
+  bool faulted() const {
+    std::lock_guard<std::mutex> lock(mu_);
+    return !fault_.empty();
+  }
   double tick_seconds() const { return tick_; }
   const std::vector<SegmentReport>& report() const { return report_; }
   /// Tick at which the arm stops after everything submitted so far.
@@ -318,6 +331,7 @@ class Controller {
   std::thread clock_;
   std::atomic<bool> stop_{false};
   TimingStats stats_;
+  std::string fault_;   // the driver's fault, once it has tripped
 
   const kin::Robot& robot_;
   Driver& driver_;
