@@ -49,9 +49,11 @@ void check_trace(const kin::Robot& robot, const rt::Controller& ctl, const Recor
       if (k > 0) {
         const rt::Command& p = rec.ticks[k - 1];
         ASSERT_LE(std::abs(c.q[i] - p.q[i]), a.vmax * T * (1 + 1e-9)) << what << " tick " << k;
-        // Trapezoid rule on the analytic velocity reproduces the step in position.
+        // The trapezoid rule on the analytic velocity reproduces the step in position: with
+        // |q̈| ≤ A over the tick, |step − T(q̇₀ + q̇₁)/2| ≤ A·T²/4.
         const double step = c.q[i] - p.q[i], trap = T * (c.qd[i] + p.qd[i]) / 2;
-        ASSERT_NEAR(step, trap, 2e-3 * a.vmax * T + 1e-9) << what << " tick " << k << " actuator " << i + 1;
+        ASSERT_NEAR(step, trap, std::max(a.amax, a.dmax) * T * T / 4 + 1e-9)
+            << what << " tick " << k << " actuator " << i + 1;
       }
     }
   }
