@@ -229,17 +229,43 @@ Segment Planner::plan_from(const MotionCommand& cmd, const Vec& from) const {
 
 Segment Planner::plan(const MotionCommand& cmd) const { return plan_from(cmd, end_q_); }
 
+namespace {
+// Does the segment a–b meet the box? (slab method: clip the segment's parameter range
+// against the three pairs of planes.)
+bool segment_meets_box(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const kin::Box& box) {
+  double t0 = 0, t1 = 1;
+  const Eigen::Vector3d d = b - a;
+  for (int i = 0; i < 3; ++i) {
+    if (std::abs(d[i]) < 1e-15) {
+      if (a[i] < box.min[i] || a[i] > box.max[i]) return false;
+      continue;
+    }
+    double lo = (box.min[i] - a[i]) / d[i], hi = (box.max[i] - a[i]) / d[i];
+    if (lo > hi) std::swap(lo, hi);
+    t0 = std::max(t0, lo);
+    t1 = std::min(t1, hi);
+    if (t0 > t1) return false;
+  }
+  return true;
+}
+}  // namespace
+
 // The TCP at actuator values q against the workspace and the obstacles: empty when allowed,
-// otherwise what is wrong. `phi` carries the previous sample's joints as the direct map's
-// seed (`seeded` once it holds one).
-std::string Planner::space_violation(const Vec& q, Vec& phi, bool& seeded) const {
+// otherwise what is wrong. Between this sample and the probe's previous one the TCP is taken
+// to move along the chord (the servos interpolate each 32 ms cycle linearly in actuator space,
+// so over the ≤ 1 in a tick covers the path is all but straight): a thin obstacle between two
+// ticks is met too. The workspace is a box, convex, so its check at the samples suffices.
+std::string Planner::space_violation(const Vec& q, SpaceProbe& probe) const {
   const auto& info = robot_.info();
   Vec out(robot_.num_joints());
-  kin::KinResult r = robot_.direct(q, out, seeded ? &phi : nullptr);
+  kin::KinResult r = robot_.direct(q, out, probe.seeded ? &probe.phi : nullptr);
   if (!r) return "have no computable position (" + std::string(kin::status_name(r.status)) + ")";
-  phi = out;
-  seeded = true;
-  const Eigen::Vector3d p = robot_.forward(phi).translation();
+  probe.phi = out;
+  probe.seeded = true;
+  const Eigen::Vector3d p = robot_.forward(out).translation();
+  const Eigen::Vector3d from = probe.has_prev ? probe.prev : p;
+  probe.prev = p;
+  probe.has_prev = true;
   auto where = [&] {
     std::ostringstream o;
     o.precision(6);
@@ -253,7 +279,7 @@ std::string Planner::space_violation(const Vec& q, Vec& phi, bool& seeded) const
            fmt_num(w.max.z()) + "]";
   }
   for (const kin::Box& b : info.obstacles)
-    if (b.contains(p)) return "enter obstacle '" + b.name + "' at " + where();
+    if (segment_meets_box(from, p, b)) return "enter obstacle '" + b.name + "' on the way to " + where();
   return {};
 }
 
@@ -261,11 +287,11 @@ void Planner::check_space(const Segment& seg) const {
   const auto& info = robot_.info();
   if (!info.workspace && info.obstacles.empty()) return;
   const int n = seg.law.total_ticks();
-  Vec q, qd, qdd, phi(robot_.num_joints());
-  bool seeded = false;
-  for (int k = 0; k <= n; ++k) {   // every set point the trajectory task will send
+  Vec q, qd, qdd;
+  SpaceProbe probe;
+  for (int k = 0; k <= n; ++k) {   // every set point the trajectory task will send (and the chord between)
     seg.eval(k * tick_, q, qd, qdd);
-    const std::string why = space_violation(q, phi, seeded);
+    const std::string why = space_violation(q, probe);
     if (!why.empty())
       throw PlanError(seg.loc, std::string(motion_word(seg.kind)) + ": the TCP would " + why + " at " +
                                    std::to_string(n ? static_cast<int>(std::lround(100.0 * k / n)) : 100) +
@@ -290,11 +316,10 @@ bool Planner::blend_within_limits(const BlendPiece& b) const {
   // A blend that would take the TCP out of the workspace or into an obstacle is not made.
   const auto& info = robot_.info();
   if (info.workspace || !info.obstacles.empty()) {
-    Vec phi(robot_.num_joints());
-    bool seeded = false;
+    SpaceProbe probe;
     for (int k = 0; k <= b.ticks; ++k) {
       b.eval(k * tick_, q, qd, qdd);
-      if (!space_violation(q, phi, seeded).empty()) return false;
+      if (!space_violation(q, probe).empty()) return false;
     }
   }
   return true;

@@ -248,7 +248,8 @@ TEST(Workspace, ALineThroughAnObstacleIsRefused) {
     p.append(cmd(plan::MotionKind::Line, {pose(45, 0, 5)}, {}));
     FAIL() << "expected a PlanError";
   } catch (const plan::PlanError& e) {
-    EXPECT_NE(std::string(e.what()).find("moves: the TCP would enter obstacle 'pallet' at (2"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("moves: the TCP would enter obstacle 'pallet' on the way to (2"), std::string::npos)
+        << e.what();
   }
   // Over it is fine.
   EXPECT_NO_THROW(p.append(cmd(plan::MotionKind::Line, {pose(0, 0, 20)}, {})));
@@ -299,4 +300,21 @@ TEST(CartesianPath, CurvedPathsKeepTheProgrammedSpeedAndAcceleration) {
       }
     }
   }
+}
+
+TEST(Workspace, AThinWallBetweenTwoTicksIsNotJumpedOver) {
+  // A 0.01 in wall; at full speed the TCP covers 0.64 in a tick, so no sample lands in it.
+  kin::RobotInfo info = test::gantry_info();
+  info.obstacles.push_back(kin::Box{"wall", Eigen::Vector3d(10, -5, -5), Eigen::Vector3d(10.01, 5, 5)});
+  test::GantryRobot robot(std::move(info));
+  plan::Planner p(robot, robot.home());
+  plan::Modal m;
+  m.speed = m.acceleration = m.deceleration = 1.0;
+  try {
+    p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(40, 0, 0))}, m));
+    FAIL() << "expected a PlanError";
+  } catch (const plan::PlanError& e) {
+    EXPECT_NE(std::string(e.what()).find("enter obstacle 'wall'"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW(p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(0, 0, 10))}, m)));   // around it
 }

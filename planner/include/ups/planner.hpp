@@ -213,7 +213,13 @@ class Planner {
   void check_limits(const SourceLoc& loc, const Vec& q) const;
   bool blend_within_limits(const BlendPiece& b) const;
   double path_overload(const Segment& seg, const Modal& m) const;
-  std::string space_violation(const Vec& q, Vec& phi, bool& seeded) const;
+  struct SpaceProbe {   // state of a walk along a motion's TCP: the last sample
+    Vec phi;
+    bool seeded = false;
+    Eigen::Vector3d prev = Eigen::Vector3d::Zero();
+    bool has_prev = false;
+  };
+  std::string space_violation(const Vec& q, SpaceProbe& probe) const;
   void check_space(const Segment& seg) const;
 
   const kin::Robot& robot_;
