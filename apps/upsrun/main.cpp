@@ -10,6 +10,7 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -355,9 +356,12 @@ int main(int argc, char** argv) {
     return ups::lang::run_repl(*robot, cm, std::cin, std::cout, std::cerr, isatty(0) != 0);
   }
   {
-    std::ifstream probe(script);
-    if (!probe) {
-      std::cerr << "upsrun: error: cannot open '" << script << "'\n";
+    std::error_code ec;
+    std::ifstream probe;
+    if (std::filesystem::is_regular_file(script, ec)) probe.open(script);
+    if (!probe.is_open() || !probe) {
+      std::cerr << "upsrun: error: cannot open '" << script << "'"
+                << (std::filesystem::exists(script, ec) ? " (not a program file)" : "") << "\n";
       return kIo;
     }
   }

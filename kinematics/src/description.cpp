@@ -2,6 +2,7 @@
 // joints, base and tool), then the model named by [kinematics].type.
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -364,6 +365,8 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
 }  // namespace detail
 
 std::unique_ptr<Robot> load_robot_file(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw DescriptionError(path + ": cannot open the robot description (not a file)");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw DescriptionError(path + ": cannot open the robot description");
   std::ostringstream s;

@@ -363,6 +363,11 @@ class Compiler {
       report(name, "includes nested more than 64 deep");
       return;
     }
+    std::error_code fec;
+    if (fs::exists(p, fec) && !fs::is_regular_file(p, fec)) {
+      report(name, "cannot include '" + p.string() + "': it is not a program file");
+      return;
+    }
     std::ifstream in(p, std::ios::binary);
     if (!in) {
       report(name, "cannot open included file '" + p.string() + "': " + std::strerror(errno));
@@ -1317,12 +1322,16 @@ CompileResult compile_source(std::string_view text, const std::string& name, con
 }
 
 CompileResult compile_file(const std::string& path, const kin::Robot& robot) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
+  std::error_code fec;
+  const bool regular = fs::is_regular_file(path, fec);
+  std::ifstream in;
+  if (regular) in.open(path, std::ios::binary);
+  if (!regular || !in) {
     CompileResult r;
     Diagnostic d;
     d.file = path;
-    d.message = std::string("cannot open '") + path + "': " + std::strerror(errno);
+    d.message = regular || !fs::exists(path, fec) ? std::string("cannot open '") + path + "': " + std::strerror(errno)
+                                                  : std::string("'") + path + "' is not a program file";
     r.errors.push_back(std::move(d));
     return r;
   }

@@ -120,6 +120,18 @@ net_driver)
   expect_rc 74 "$UPSRUN" --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -q "no answer from the board at 127.0.0.1:$port" "$T/err" || fail "$(cat "$T/err")"
   expect_rc 64 "$UPSRUN" --driver "net:nowhere" "$SRC/examples/listing1.ups" ;;
+not_a_file)
+  # A directory or a device is not a program, an include or a robot: an error, never an
+  # empty program or a read without end.
+  mkdir "$T/dir"
+  expect_rc 74 "$UPSRUN" "$T/dir"
+  expect_rc 74 timeout 10 "$UPSRUN" /dev/zero
+  expect_rc 74 "$UPSRUN" --robot "$T/dir" "$SRC/examples/listing1.ups"
+  printf 'include "dir"\n' >"$T/inc.ups"
+  expect_rc 65 "$UPSRUN" "$T/inc.ups"
+  grep -q "inc.ups:1:9: error: cannot include '.*dir': it is not a program file" "$T/err" || fail "$(cat "$T/err")"
+  printf 'include "/dev/zero"\n' >"$T/incz.ups"
+  expect_rc 65 timeout 10 "$UPSRUN" "$T/incz.ups" ;;
 *) fail "unknown case" ;;
 esac
 echo "ok $CASE"
