@@ -381,7 +381,11 @@ int main(int argc, char** argv) {
   {
     ups::rt::IdealDriver dry(robot->num_actuators());
     configure_io(dry, inputs, loopback);
-    ctl = std::make_unique<ups::rt::Controller>(*robot, dry);
+    // A board's inputs cannot be known in advance: the planning pass assumes each awaited
+    // input comes (the real run waits for it).
+    ups::rt::Controller::Options dry_opt;
+    dry_opt.assume_inputs = driver_name.rfind("net:", 0) == 0;
+    ctl = std::make_unique<ups::rt::Controller>(*robot, dry, dry_opt);
     ControllerMachine cm(*ctl);
     std::ostringstream discard;
     if (check) {   // --check: show each motion command as it is planned

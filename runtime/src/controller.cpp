@@ -208,6 +208,7 @@ void Controller::set_output(int n, bool on, const plan::SourceLoc&) {
 
 void Controller::wait_input(int n, bool on, const plan::SourceLoc& loc) {
   sync();
+  if (opt_.assume_inputs) return;
   auto never = [&] {
     return RuntimeFault(loc, "wait input " + std::to_string(n) + (on ? " on" : " off") +
                                  ": nothing will ever change that input (no emulated input event is scheduled)");

@@ -115,6 +115,16 @@ net_driver)
   [ -n "$port" ] || { kill $board; fail "no board: $(cat "$T/board.log")"; }
   expect_rc 0 "$UPSRUN" --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
   grep -q '"total_ticks": 269' "$T/out" || { kill $board; fail "$(cat "$T/out")"; }
+  # A program that waits for the board's input: the planning pass cannot know the input and
+  # assumes it; the real run gets it from the board (upsboard --loopback: output 1 -> input 1).
+  kill $board; wait $board 2>/dev/null
+  "$UPSBOARD" --idle 5 --loopback >"$T/board.log" 2>&1 &
+  board=$!
+  for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
+  port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
+  printf 'move @3 20\nset output 1 on\nwait input 1 on\nprint "input came"\n' >"$T/io.ups"
+  expect_rc 0 "$UPSRUN" --driver "net:127.0.0.1:$port" "$T/io.ups"
+  grep -q '^input came$' "$T/out" || { kill $board; fail "$(cat "$T/out" "$T/err")"; }
   kill $board; wait $board 2>/dev/null
   # Nobody listening: an I/O error before anything runs.
   expect_rc 74 "$UPSRUN" --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"

@@ -268,6 +268,9 @@ class Controller {
     bool realtime = false;
     /// Real time only: the clock runs this many times faster than the wall clock (tests).
     double time_scale = 1.0;
+    /// `wait input` returns at once, as if the input had come (a planning pass for a real
+    /// board, whose inputs cannot be known in advance).
+    bool assume_inputs = false;
   };
   /// Real time only: how well the clock kept its deadlines.
   struct TimingStats {
