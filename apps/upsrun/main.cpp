@@ -165,7 +165,7 @@ bool parse_input_event(const std::string& spec, InputEvent& ev) {
   try {
     std::size_t used = 0;
     ev.n = std::stoi(spec.substr(0, eq), &used);
-    if (used != eq || ev.n < 0) return false;
+    if (used != eq || ev.n < 1) return false;   // I/O numbers start at 1
     const std::string state = spec.substr(eq + 1, at - eq - 1);
     if (state != "on" && state != "off") return false;
     ev.on = state == "on";
@@ -304,8 +304,10 @@ int main(int argc, char** argv) {
   bool loopback = false, realtime = false;
   double time_scale = 1.0;
   app.add_flag("--realtime", realtime, "run the clock and trajectory task on a thread in real time (default: virtual time)");
+  auto* realtime_flag = app.get_option("--realtime");
   app.add_option("--time-scale", time_scale, "with --realtime: run the clock this many times faster than the wall clock")
-      ->check(CLI::Range(0.01, 1000.0));
+      ->check(CLI::Range(0.01, 1000.0))
+      ->needs(realtime_flag);
   app.add_option("--input", input_specs, "emulated input event N=on@T or N=off@T (seconds from start); repeatable")
       ->allow_extra_args(false);
   app.add_flag("--loopback", loopback, "emulated outputs drive the inputs of the same number");

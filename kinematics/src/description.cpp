@@ -284,6 +284,15 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
     info.timing.tick_ms = static_cast<int>(tick);
     if (!(info.timing.clock_ms > 0)) t.fail("clock_ms", "a positive number", detail::describe(t.raw().get("clock_ms")));
     if (!(info.timing.servo_ms > 0)) t.fail("servo_ms", "a positive number", detail::describe(t.raw().get("servo_ms")));
+    // The trajectory task runs every tick_ms/clock_ms clock periods (§6): a whole number.
+    const double periods = info.timing.tick_ms / info.timing.clock_ms;
+    if (std::abs(periods - std::round(periods)) > 1e-9)
+      t.fail("clock_ms", "a divisor of tick_ms (" + std::to_string(info.timing.tick_ms) + ")",
+             detail::describe(t.raw().get("clock_ms")));
+    const double samples = info.timing.tick_ms / info.timing.servo_ms;
+    if (std::abs(samples - std::round(samples)) > 1e-9)
+      t.fail("servo_ms", "a divisor of tick_ms (" + std::to_string(info.timing.tick_ms) + ")",
+             detail::describe(t.raw().get("servo_ms")));
   }
   if (top.has("defaults")) {
     Fields d(top.table("defaults"), source, "defaults");
@@ -316,6 +325,8 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
       if (!(f.number(k) > 0)) f.fail(k, "a positive number", detail::describe(f.raw().get(k)));
     if (!(a.counts_per_unit > 0)) f.fail("counts_per_unit", "a positive number", detail::describe(f.raw().get("counts_per_unit")));
     if (a.home < a.min || a.home > a.max) f.fail("home", "a value within [min, max]", detail::describe(f.raw().get("home")));
+    for (const auto& other : info.actuators)
+      if (other.name == a.name) f.fail("name", "a name no other actuator has", "\"" + a.name + "\" again");
     info.actuators.push_back(std::move(a));
   }
 
@@ -331,6 +342,8 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
     j.min = to_internal(j.unit, f.number("min"));
     j.max = to_internal(j.unit, f.number("max"));
     if (!(j.min < j.max)) f.fail("max", "a value above min", detail::describe(f.raw().get("max")));
+    for (const auto& other : info.joints)
+      if (other.name == j.name) f.fail("name", "a name no other joint has", "\"" + j.name + "\" again");
     info.joints.push_back(std::move(j));
   }
 

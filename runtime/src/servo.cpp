@@ -43,6 +43,7 @@ ServoEmulator::ServoEmulator(const kin::RobotInfo& info, std::vector<AxisDynamic
     : info_(info), model_(std::move(model)), io_(static_cast<int>(info.actuators.size())) {
   const int n = static_cast<int>(info.actuators.size());
   cycle_ = info.timing.tick_ms / 1000.0;
+  servo_dt_ = info.timing.servo_ms / 1000.0;
   plant_ = model_;
   axes_.resize(n);
   for (int i = 0; i < n; ++i) {
@@ -92,7 +93,16 @@ void ServoEmulator::send(const Command& c) {
 
 void ServoEmulator::clock(double dt) {
   io_.clock(dt);
-  // The sample happens at the start of this clock period; the plant then runs to its end.
+  // The servo boards sample every T_s, whatever the host's clock period T_c is.
+  due_ += dt;
+  while (due_ > servo_dt_ * (1 - 1e-9)) {
+    due_ -= servo_dt_;
+    sample(servo_dt_);
+  }
+}
+
+void ServoEmulator::sample(double dt) {
+  // The sample happens at the start of this servo period; the plant then runs to its end.
   const double f = std::min(phase_ / cycle_, 1.0);
   phase_ += dt;
   constexpr int kSub = 8;

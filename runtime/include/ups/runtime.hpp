@@ -173,7 +173,9 @@ class ServoEmulator : public Driver {
   std::vector<AxisDynamics> model_, plant_;
   std::vector<Axis> axes_;
   IdealDriver io_;
+  void sample(double dt);
   double cycle_ = 0.032, phase_ = 0;
+  double servo_dt_ = 0.001, due_ = 0;   // T_s, and the time since the last sample
   long samples_ = 0;
   Vec max_err_;
   Vec last_sp_;
