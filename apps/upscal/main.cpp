@@ -6,7 +6,8 @@
 // [[facts]] by bounded least squares (NLopt), prints the fitted values and the residual of
 // every fact, and writes the fitted description (the input text with the values replaced)
 // to FITTED.toml, or to stdout with -o -. With --check it fits nothing: it prints the
-// residuals of the description as it is. Exit status: 0 fitted, 1 the fit failed, 2 bad input.
+// residuals of the description as it is. Exit status (as upsrun's): 0 fitted, 64 usage,
+// 65 a bad facts file or description, 70 the fit did not converge, 74 I/O.
 #include <CLI/CLI.hpp>
 
 #include <cmath>
@@ -45,13 +46,20 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", out, "write the fitted description here ('-' for stdout)");
   app.add_option("--algorithm", algorithm, "LD_SLSQP (default) or LN_BOBYQA");
   app.add_flag("--check", check, "only print the residuals of the description as it is");
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return 64;
+  }
   try {
     ups::kin::CalibrationProblem pb = ups::kin::load_calibration_problem(facts);
     if (!algorithm.empty()) {
       if (algorithm != "LD_SLSQP" && algorithm != "LN_BOBYQA") {
         std::fprintf(stderr, "upscal: --algorithm: expected LD_SLSQP or LN_BOBYQA, found %s\n", algorithm.c_str());
-        return 2;
+        return 64;
       }
       pb.algorithm = algorithm;
     }
@@ -75,13 +83,13 @@ int main(int argc, char** argv) {
         o << r.description;
         if (!o) {
           std::fprintf(stderr, "upscal: cannot write %s\n", out.c_str());
-          return 2;
+          return 74;
         }
       }
     }
-    return r.ok ? 0 : 1;
+    return r.ok ? 0 : 70;
   } catch (const ups::kin::DescriptionError& e) {
-    std::fprintf(stderr, "%s\n", e.what());
-    return 2;
+    std::fprintf(stderr, "upscal: error: %s\n", e.what());
+    return std::string(e.what()).find("cannot open") != std::string::npos ? 74 : 65;
   }
 }

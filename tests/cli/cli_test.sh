@@ -142,6 +142,14 @@ not_a_file)
   grep -q "inc.ups:1:9: error: cannot include '.*dir': it is not a program file" "$T/err" || fail "$(cat "$T/err")"
   printf 'include "/dev/zero"\n' >"$T/incz.ups"
   expect_rc 65 timeout 10 "$UPSRUN" "$T/incz.ups" ;;
+upscal)
+  # Calibration reproduces the shipped constants; its exit codes are upsrun's.
+  UPSCAL="$(dirname "$UPSRUN")/upscal"
+  expect_rc 0 "$UPSCAL" "$SRC/examples/robots/upsarm-facts.toml" -o "$T/fitted.toml"
+  cmp -s "$T/fitted.toml" "$SRC/examples/robots/upsarm.toml" || fail "the fit does not reproduce upsarm.toml"
+  expect_rc 74 "$UPSCAL" "$T/none.toml"
+  expect_rc 64 "$UPSCAL"
+  expect_rc 64 "$UPSCAL" --algorithm NOPE "$SRC/examples/robots/upsarm-facts.toml" ;;
 *) fail "unknown case" ;;
 esac
 echo "ok $CASE"
