@@ -82,7 +82,25 @@ void describe_robot(const Robot& r, std::ostream& out) {
     out << (i ? ", " : "") << "{\"name\": " << json_string(j.name) << ", \"unit\": \"" << ups::kin::unit_name(j.unit)
         << "\", \"min\": " << x(j.min) << ", \"max\": " << x(j.max) << "}";
   }
-  out << "]}\n";
+  out << "]";
+  auto box = [&](const ups::kin::Box& b) {
+    out << "{\"name\": " << json_string(b.name) << ", \"min\": [" << num(b.min.x(), 10) << ", " << num(b.min.y(), 10)
+        << ", " << num(b.min.z(), 10) << "], \"max\": [" << num(b.max.x(), 10) << ", " << num(b.max.y(), 10) << ", "
+        << num(b.max.z(), 10) << "]}";
+  };
+  if (info.workspace) {   // beyond the issue's keys: where the TCP may go
+    out << ", \"workspace\": ";
+    box(*info.workspace);
+  }
+  if (!info.obstacles.empty()) {
+    out << ", \"obstacles\": [";
+    for (std::size_t i = 0; i < info.obstacles.size(); ++i) {
+      if (i) out << ", ";
+      box(info.obstacles[i]);
+    }
+    out << "]";
+  }
+  out << "}\n";
 }
 
 long total_ticks(const ups::rt::Controller& c) {

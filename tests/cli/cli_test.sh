@@ -47,6 +47,7 @@ describe)
   grep -q '^{"name": "UPSarm", "tick_ms": 32, "actuators": \[{"name": "q1", "unit": "in", "min": ' "$T/out" || fail "$(cat "$T/out")"
   grep -q '{"name": "q3", "unit": "in", "min": [0-9.]*, "max": [0-9.]*, "vmax": 57.3, "amax": 57.3, "dmax": 57.3, "home": 4.6}' "$T/out" || fail "q3: $(cat "$T/out")"
   grep -q '"joints": \[{"name": "phi1", "unit": "in", "min": ' "$T/out" || fail "joints: $(cat "$T/out")"
+  grep -q '"workspace": {"name": "workspace", "min": \[-20, -51, -24\], "max": \[150, 51, 86\]}' "$T/out" || fail "workspace: $(cat "$T/out")"
   if command -v python3 >/dev/null; then python3 -m json.tool "$T/out" >/dev/null || fail "not JSON"; fi ;;
 check)
   expect_rc 0 "$UPSRUN" --check "$SRC/examples/listing1.ups"
