@@ -7,6 +7,8 @@
 // for --idle seconds (default 10; 0 = forever) or is interrupted.
 #include <CLI/CLI.hpp>
 
+#include "../cli_exit.hpp"
+
 #include <iostream>
 
 #include "ups/kinematics.hpp"
@@ -22,14 +24,7 @@ int main(int argc, char** argv) {
   app.add_option("--port", port, "UDP port on 127.0.0.1 (0: any free one)")->check(CLI::Range(0, 65535));
   app.add_option("--idle", idle, "stop after this many seconds without a request (0: never)")->check(CLI::Range(0.0, 1e6));
   app.add_flag("--loopback", loopback, "each digital output drives the input of the same number");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    app.exit(e);
-    return 64;
-  }
+  if (auto code = ups::apps::parse_or_exit(app, argc, argv)) return *code;
   try {
     auto robot = robot_file.empty() ? ups::kin::default_robot() : ups::kin::load_robot_file(robot_file);
     ups::rt::ServoBoard board(robot->info(), port);

@@ -10,6 +10,8 @@
 // 65 a bad facts file or description, 70 the fit did not converge, 74 I/O.
 #include <CLI/CLI.hpp>
 
+#include "../cli_exit.hpp"
+
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -46,14 +48,7 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", out, "write the fitted description here ('-' for stdout)");
   app.add_option("--algorithm", algorithm, "LD_SLSQP (default) or LN_BOBYQA");
   app.add_flag("--check", check, "only print the residuals of the description as it is");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    app.exit(e);
-    return 64;
-  }
+  if (auto code = ups::apps::parse_or_exit(app, argc, argv)) return *code;
   try {
     ups::kin::CalibrationProblem pb = ups::kin::load_calibration_problem(facts);
     if (!algorithm.empty()) {

@@ -9,6 +9,8 @@
 // 70 runtime error, 74 I/O error.
 #include <CLI/CLI.hpp>
 
+#include "../cli_exit.hpp"
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -333,14 +335,7 @@ int main(int argc, char** argv) {
                  "emulator (PID servo emulation, default), ideal (follows exactly) or net:HOST:PORT (a servo "
                  "board over UDP, docs/driver-protocol.md)");
   app.add_option("SCRIPT", script, "program to run; without it, an interactive session");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    app.exit(e);
-    return kUsage;
-  }
+  if (auto code = ups::apps::parse_or_exit(app, argc, argv)) return *code;
 
   std::vector<InputEvent> inputs;
   for (const auto& spec : input_specs) {
