@@ -7,10 +7,9 @@
 // for --idle seconds (default 10; 0 = forever) or is interrupted.
 #include <CLI/CLI.hpp>
 
-#include "../cli_exit.hpp"
-
 #include <iostream>
 
+#include "../cli_exit.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/runtime.hpp"
 

@@ -10,13 +10,12 @@
 // 65 a bad facts file or description, 70 the fit did not converge, 74 I/O.
 #include <CLI/CLI.hpp>
 
-#include "../cli_exit.hpp"
-
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
 
+#include "../cli_exit.hpp"
 #include "ups/kinematics.hpp"
 
 namespace {

@@ -9,8 +9,6 @@
 // 70 runtime error, 74 I/O error.
 #include <CLI/CLI.hpp>
 
-#include "../cli_exit.hpp"
-
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -20,6 +18,7 @@
 #include <sstream>
 #include <unistd.h>
 
+#include "../cli_exit.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/lang.hpp"
 #include "ups/planner.hpp"
