@@ -268,7 +268,7 @@ toml::table parse_toml(std::string_view text, const std::string& source) {
 
 std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& source) {
   Fields top(root, source, "");
-  top.only({"name", "timing", "defaults", "actuators", "joints", "base", "tool", "workspace", "obstacles", "kinematics"});
+  top.only({"name", "timing", "defaults", "lookahead", "safety", "actuators", "joints", "base", "tool", "workspace", "obstacles", "kinematics"});
   RobotInfo info;
   info.source = source;
   info.name = top.string("name");
@@ -302,13 +302,36 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
     info.defaults.deceleration = fraction(d, "deceleration", 0.2);
   }
 
+  if (top.has("lookahead")) {
+    Fields l(top.table("lookahead"), source, "lookahead");
+    l.only({"segments", "seconds"});
+    const double n = l.number_or("segments", 4);
+    if (!(n >= 1 && n <= 64 && n == std::floor(n)))
+      l.fail("segments", "a whole number from 1 to 64", detail::describe(l.raw().get("segments")));
+    info.lookahead.segments = static_cast<int>(n);
+    info.lookahead.seconds = l.number_or("seconds", 10.0);
+    if (!(info.lookahead.seconds > 0 && info.lookahead.seconds <= 3600))
+      l.fail("seconds", "a number of seconds in (0, 3600]", detail::describe(l.raw().get("seconds")));
+  }
+  if (top.has("safety")) {
+    Fields s(top.table("safety"), source, "safety");
+    s.only({"estop_input", "estop_active"});
+    const double n = s.number_or("estop_input", 0);
+    if (!(n >= 0 && n <= 1024 && n == std::floor(n)))
+      s.fail("estop_input", "an input number from 1 (or 0 for none)", detail::describe(s.raw().get("estop_input")));
+    info.safety.estop_input = static_cast<int>(n);
+    const std::string active = s.string_or("estop_active", "on");
+    if (active != "on" && active != "off") s.fail("estop_active", "\"on\" or \"off\"", "\"" + active + "\"");
+    info.safety.estop_active = active == "on";
+  }
+
   const toml::array& acts = top.array("actuators");
   if (acts.empty() || acts.size() > static_cast<std::size_t>(kMaxAxes))
     top.fail("actuators", "1 to " + std::to_string(kMaxAxes) + " [[actuators]] tables",
              std::to_string(acts.size()));
   for (std::size_t i = 0; i < acts.size(); ++i) {
     Fields f(array_table(top, acts, i, "actuators"), source, "actuators[" + std::to_string(i + 1) + "]");
-    f.only({"name", "unit", "min", "max", "vmax", "amax", "dmax", "home", "counts_per_unit"});
+    f.only({"name", "unit", "min", "max", "vmax", "amax", "dmax", "home", "counts_per_unit", "following_error"});
     ActuatorSpec a;
     a.name = f.string("name");
     a.unit = parse_unit(f);
@@ -324,6 +347,10 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
     for (const char* k : {"vmax", "amax", "dmax"})
       if (!(f.number(k) > 0)) f.fail(k, "a positive number", detail::describe(f.raw().get(k)));
     if (!(a.counts_per_unit > 0)) f.fail("counts_per_unit", "a positive number", detail::describe(f.raw().get("counts_per_unit")));
+    // Default: 1000 encoder counts, the servo boards' own error limit.
+    a.following_error = to_internal(a.unit, f.number_or("following_error", 1000.0 / a.counts_per_unit));
+    if (!(a.following_error > 0))
+      f.fail("following_error", "a positive number", detail::describe(f.raw().get("following_error")));
     if (a.home < a.min || a.home > a.max) f.fail("home", "a value within [min, max]", detail::describe(f.raw().get("home")));
     for (const auto& other : info.actuators)
       if (other.name == a.name) f.fail("name", "a name no other actuator has", "\"" + a.name + "\" again");

@@ -1,6 +1,8 @@
 // The stack VM: one dispatch loop (computed goto), values on a fixed stack, procedures in
 // frames whose locals are stack slots. It talks to the arm only through the Machine.
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <deque>
 #include <sstream>
 #include <unordered_map>
@@ -89,6 +91,23 @@ struct Vm::Impl {
   Frame frames[kMaxFrames];
   int frame_count = 0;
 
+  // Step budget and interrupt (VmLimits): `countdown` falls by one per backward jump or call;
+  // at zero, step_check() accounts the chunk, polls the interrupt and the budget, reloads.
+  VmLimits limits;
+  long countdown = 0, chunk = 0, steps_done = 0;
+  void reset_steps() {
+    steps_done = 0;
+    chunk = 0;
+    reload_steps();
+  }
+  void reload_steps() {
+    constexpr long kPoll = 256;   // interrupt latency: at most this many steps
+    long c = limits.interrupt ? kPoll : std::numeric_limits<long>::max();
+    if (limits.max_steps > 0) c = std::min(c, std::max(1L, limits.max_steps - steps_done));
+    chunk = countdown = c;
+  }
+  void step_check();
+
   const Link& link(const Program& p);
   void run(const Program& p);
   void execute(const Function& main, const Link& link);
@@ -112,7 +131,10 @@ struct Vm::Impl {
         return source_line(*fn.unit->file_texts[i], loc.line, fn.unit->first_lines[i]);
     return {};
   }
-  [[noreturn]] void fail_at(const SourceLoc& loc, const std::string& msg) {
+  [[noreturn]] void fail_at(const SourceLoc& loc, const std::string& msg) { throw RuntimeError(diagnostic(loc, msg)); }
+  /// The diagnostic of an error (or interruption) at `loc`, with the call stack; the frames
+  /// are unwound.
+  Diagnostic diagnostic(const SourceLoc& loc, const std::string& msg) {
     Diagnostic d;
     d.file = loc.file_name();
     d.line = loc.line;
@@ -131,7 +153,7 @@ struct Vm::Impl {
       d.call_stack.push_back("in " + frames[i].fn->name + " called at " + call.file_name() + ":" + std::to_string(call.line));
     }
     frame_count = 0;
-    throw RuntimeError(std::move(d));
+    return d;
   }
   [[noreturn]] void fail(const std::string& msg) {
     const Frame& f = frames[frame_count - 1];
@@ -243,7 +265,20 @@ const Link& Vm::Impl::link(const Program& p) {
   return l;
 }
 
+void Vm::Impl::step_check() {
+  steps_done += chunk;
+  if (limits.interrupt && limits.interrupt->load(std::memory_order_relaxed)) {
+    const Frame& f = frames[frame_count - 1];
+    throw Interrupted(diagnostic(loc_of(f, f.ip), "interrupted"));
+  }
+  if (limits.max_steps > 0 && steps_done >= limits.max_steps)
+    fail("the program ran " + std::to_string(steps_done) +
+         " steps (loop iterations and procedure calls) without ending, the most this run allows: an endless loop?");
+  reload_steps();
+}
+
 void Vm::Impl::run(const Program& p) {
+  reset_steps();
   const Link& l = link(p);
   try {
     execute(*p.main, l);
@@ -286,6 +321,14 @@ void Vm::Impl::execute(const Function& main, const Link& entry) {
 #define READ16() (ip += 2, static_cast<unsigned>(ip[-2] | (ip[-1] << 8)))
 #define DISPATCH() goto* kLabels[*ip++]
 #define SAVE() (frame->ip = ip)
+// A backward jump or a call: the step budget and the interrupt (VmLimits).
+#define STEP()                         \
+  do {                                 \
+    if (--countdown <= 0) [[unlikely]] { \
+      SAVE();                          \
+      step_check();                    \
+    }                                  \
+  } while (0)
 #define FAIL(msg) \
   do {            \
     SAVE();       \
@@ -506,6 +549,7 @@ L_OR : {
 }
 L_LOOP : {
   const unsigned off = READ16();
+  STEP();   // before the jump: an error names the loop's line
   ip -= off;
   DISPATCH();
 }
@@ -536,7 +580,10 @@ L_FOR_NEXT_L : {
   if (v.tag != Tag::Num) [[unlikely]]
     FAIL("the loop variable was given " + describe(v) + " inside the loop");
   v.n += sp[-1].n;
-  if (FOR_IN(v.n)) ip -= off;
+  if (FOR_IN(v.n)) {
+    STEP();
+    ip -= off;
+  }
   DISPATCH();
 }
 L_FOR_NEXT_G : {
@@ -545,11 +592,15 @@ L_FOR_NEXT_G : {
   if (v.tag != Tag::Num) [[unlikely]]
     FAIL("the loop variable was given " + describe(v) + " inside the loop");
   v.n += sp[-1].n;
-  if (FOR_IN(v.n)) ip -= off;
+  if (FOR_IN(v.n)) {
+    STEP();
+    ip -= off;
+  }
   DISPATCH();
 }
 
 L_CALL : {
+  STEP();
   const unsigned p = READ16();
   const int argc = READ8();
   const std::uint32_t slot = frame->link->pmap[p];
@@ -861,6 +912,7 @@ L_WAIT_INPUT : {
 #undef READ16
 #undef DISPATCH
 #undef SAVE
+#undef STEP
 #undef FAIL
 #undef ARITH
 #undef COMPARE
@@ -878,5 +930,6 @@ Vm::Vm(const kin::Robot& robot, Machine& machine, std::ostream& out)
     : impl_(std::make_unique<Impl>(robot, machine, out)) {}
 Vm::~Vm() = default;
 void Vm::run(const Program& p) { impl_->run(p); }
+void Vm::set_limits(const VmLimits& limits) { impl_->limits = limits; }
 
 }  // namespace ups::lang

@@ -359,3 +359,61 @@ TEST(LangProperty, PrintedPositionsParseBackToTheSameValue) {
     EXPECT_EQ(first, again) << buf;
   }
 }
+
+TEST(LangVm, StepBudgetEndsAnEndlessLoopAtItsLine) {
+  TestRobot robot;
+  RecordingMachine m;
+  std::ostringstream out;
+  lang::Vm vm(robot, m, out);
+  vm.set_limits({10000, nullptr});
+  auto p = compile_ok("x = 1\nwhile true do\n  x = x + 1\nend\n", robot);
+  ASSERT_TRUE(p);
+  try {
+    vm.run(*p);
+    FAIL() << "the loop ended";
+  } catch (const lang::RuntimeError& e) {
+    EXPECT_EQ(e.diag.line, 2);
+    EXPECT_NE(e.diag.message.find("ran 10000 steps"), std::string::npos) << e.diag.message;
+  }
+  // Procedure calls count too: unbounded recursion depth is its own error, so a loop of calls.
+  auto q = compile_ok("def f()\n  return 1\nend\nfor i = 1 to 1000000 do\n  y = f()\nend\n", robot);
+  ASSERT_TRUE(q);
+  EXPECT_THROW(vm.run(*q), lang::RuntimeError);
+  // A program inside the budget runs to its end.
+  auto r = compile_ok("s = 0\nfor i = 1 to 100 do\n  s = s + i\nend\nprint s\n", robot);
+  ASSERT_TRUE(r);
+  vm.run(*r);
+  EXPECT_EQ(out.str(), "5050\n");
+}
+
+TEST(LangVm, InterruptStopsTheRunningStatementAndKeepsTheGlobals) {
+  TestRobot robot;
+  std::atomic<bool> stop{false};
+  // The operator's stop arrives while the program waits (here: inside a dwell).
+  class StoppingMachine : public RecordingMachine {
+   public:
+    std::atomic<bool>* flag = nullptr;
+    void dwell(double, const lang::SourceLoc&) override { flag->store(true); }
+  } m;
+  m.flag = &stop;
+  std::ostringstream out;
+  lang::Vm vm(robot, m, out);
+  vm.set_limits({0, &stop});
+  auto p = compile_ok("n = 0\nwhile true do\n  n = n + 1\n  if n == 5000 then\n    wait 0\n  end\nend\n", robot);
+  ASSERT_TRUE(p);
+  try {
+    vm.run(*p);
+    FAIL() << "not interrupted";
+  } catch (const lang::Interrupted& e) {
+    EXPECT_GE(e.diag.line, 2);
+    EXPECT_LE(e.diag.line, 7);
+  }
+  // The Vm goes on with its globals, as the REPL does after Ctrl-C.
+  stop = false;
+  lang::CompileOptions opt;
+  opt.allow_unresolved = true;
+  auto r = lang::compile_source_with("print n >= 5000, n < 5000 + 300\n", "t.ups", robot, opt);
+  ASSERT_TRUE(r.program);
+  vm.run(*r.program);
+  EXPECT_EQ(out.str(), "true true\n");
+}

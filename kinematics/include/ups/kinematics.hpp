@@ -54,6 +54,9 @@ struct ActuatorSpec {
   double vmax = 0, amax = 0, dmax = 0;
   double home = 0;               // calibrated home
   double counts_per_unit = 1;    // encoder counts per inch or per degree (external unit)
+  /// The largest |commanded − measured| the controller accepts at a trajectory tick before
+  /// it stops the arm (internal units; the file's `following_error`, default 1000 counts).
+  double following_error = 0;
 };
 
 /// One effective joint: limits in internal units.
@@ -75,6 +78,23 @@ struct Timing {
   int tick_ms = 32;        // T_t: trajectory update, a whole number of clock periods
 };
 
+/// How far the planning task may run ahead of the arm (forward processing): at most
+/// `segments` planned segments beyond the one moving, and none that would start more than
+/// `seconds` after now. Every segment is checked before it is queued; after an error the arm
+/// still finishes what is queued, so this also bounds how long it moves after one.
+struct Lookahead {
+  int segments = 4;
+  double seconds = 10.0;
+};
+
+/// Safety inputs of the cell. `estop_input`: the digital input (from 1) of the emergency
+/// stop chain, 0 when there is none; when it reads `estop_active`, the controller brings
+/// the arm to a controlled stop and ends the program.
+struct Safety {
+  int estop_input = 0;
+  bool estop_active = true;   // the input's state that means "stop" (on by default)
+};
+
 /// An axis-aligned box in the world frame (inches): the workspace the TCP must stay in, or an
 /// obstacle it must stay out of.
 struct Box {
@@ -91,6 +111,8 @@ struct RobotInfo {
   std::string source;              // file it came from ("<built-in>" for the default)
   Timing timing;
   MotionDefaults defaults;
+  Lookahead lookahead;
+  Safety safety;
   std::vector<ActuatorSpec> actuators;
   std::vector<JointSpec> joints;
   Pose base = Pose::Identity();    // T_b^w

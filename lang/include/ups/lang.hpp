@@ -6,6 +6,7 @@
 // the Machine decides when a statement that needs the arm settled returns.
 #pragma once
 
+#include <atomic>
 #include <iosfwd>
 #include <memory>
 #include <stdexcept>
@@ -82,6 +83,27 @@ class RuntimeError : public std::runtime_error {
   Diagnostic diag;
 };
 
+/// The running statement was interrupted (VmLimits::interrupt became true): the operator
+/// stopped it. Not a RuntimeError: nothing is wrong with the program. `diag` names the
+/// statement the program was at; the Vm keeps its globals and procedures.
+class Interrupted : public std::runtime_error {
+ public:
+  explicit Interrupted(Diagnostic d) : std::runtime_error("interrupted"), diag(std::move(d)) {}
+  Diagnostic diag;
+};
+
+/// Bounds on one run() of a Vm. Both are checked at every backward jump and procedure call
+/// (the only ways a program can run for long), so a straight-line stretch between two checks
+/// is at most a program's length.
+struct VmLimits {
+  /// Steps (backward jumps and calls) a run may take; 0: no bound. When spent, run() throws
+  /// RuntimeError at the line the program was at ("... ran N steps ...": `--check` and the
+  /// fuzzers use it to bound programs that do not end).
+  long max_steps = 0;
+  /// Polled at the same points (every step when set); when true, run() throws Interrupted.
+  const std::atomic<bool>* interrupt = nullptr;
+};
+
 /// Runs programs against a Machine; `print` goes to `out`. Globals persist across run()
 /// calls (the REPL keeps one Vm).
 class Vm {
@@ -90,7 +112,8 @@ class Vm {
   ~Vm();
   Vm(const Vm&) = delete;
   Vm& operator=(const Vm&) = delete;
-  void run(const Program& p);   // throws RuntimeError
+  void set_limits(const VmLimits& limits);
+  void run(const Program& p);   // throws RuntimeError or Interrupted
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
