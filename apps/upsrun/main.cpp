@@ -197,7 +197,7 @@ bool parse_input_event(const std::string& spec, InputEvent& ev) {
 }
 
 /// Emulated I/O as the options ask: scheduled inputs, outputs looped back to inputs.
-void configure_io(ups::rt::IdealDriver& io, const std::vector<InputEvent>& events, bool loopback) {
+void configure_io(ups::rt::EmulatedIo& io, const std::vector<InputEvent>& events, bool loopback) {
   for (const auto& e : events) io.schedule_input(e.n, e.on, e.t);
   io.set_loopback(loopback);
 }
@@ -270,12 +270,15 @@ int make_driver(const std::string& name, const Robot& robot, const std::vector<I
     } catch (const ups::rt::RuntimeFault& e) {
       std::cerr << "upsrun: error: " << e.what() << "\n";
       return kIo;
+    } catch (const ups::rt::DriverFault& e) {
+      std::cerr << "upsrun: error: " << e.what() << "\n";
+      return kIo;
     }
     return kOk;
   }
   if (name == "ideal") {
     auto ideal = std::make_unique<ups::rt::IdealDriver>(robot.num_actuators());
-    configure_io(*ideal, inputs, loopback);
+    configure_io(ideal->io(), inputs, loopback);
     driver = std::move(ideal);
     return kOk;
   }
@@ -394,7 +397,7 @@ int main(int argc, char** argv) {
   std::unique_ptr<ups::rt::Controller> ctl;
   {
     ups::rt::IdealDriver dry(robot->num_actuators());
-    configure_io(dry, inputs, loopback);
+    configure_io(dry.io(), inputs, loopback);
     // A board's inputs cannot be known in advance: the planning pass assumes each awaited
     // input comes (the real run waits for it).
     ups::rt::Controller::Options dry_opt;

@@ -1,90 +1,609 @@
-// The controller in virtual time: see ups/runtime.hpp.
+// The controller: clock, trajectory task, planning queue, stops and faults. The laws are
+// stated in ups/runtime.hpp above the class.
+//
+// Locking: every member below the mutex is guarded by mu_. In virtual time there is one
+// thread and the lock is uncontended; in real time the clock thread runs the trajectory task
+// under the lock and the planning task (the caller's thread) takes it to attach a segment it
+// planned outside it, or to wait on cv_, which every trajectory tick notifies. Functions
+// named *_locked and the private helpers expect the lock held.
 #include <pthread.h>
 #include <sched.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <csignal>
+#include <sstream>
 
 #include "ups/runtime.hpp"
 
 namespace ups::rt {
 
-// ---- IdealDriver ----
-void IdealDriver::clock(double dt) {
+// ---- EmulatedIo ----
+void EmulatedIo::advance(double dt) {
   now_ += dt;
   for (const Event& e : schedule_)
     if (e.t <= now_ + 1e-12) inputs_[e.n] = e.on;
   std::erase_if(schedule_, [&](const Event& e) { return e.t <= now_ + 1e-12; });
 }
-void IdealDriver::set_output(int n, bool on) {
+void EmulatedIo::set_output(int n, bool on) {
   outputs_[n] = on;
   if (loopback_) inputs_[n] = on;
 }
-bool IdealDriver::output(int n) const {
+bool EmulatedIo::output(int n) const {
   auto it = outputs_.find(n);
   return it != outputs_.end() && it->second;
 }
-bool IdealDriver::input(int n) const {
+bool EmulatedIo::input(int n) const {
   auto it = inputs_.find(n);
   return it != inputs_.end() && it->second;
 }
-double IdealDriver::next_input_event() const {
-  double t = -1;
+std::optional<double> EmulatedIo::next_event() const {
+  std::optional<double> t;
   for (const Event& e : schedule_)
-    if (t < 0 || e.t < t) t = e.t;
+    if (!t || e.t < *t) t = e.t;
   return t;
 }
 
+std::string_view stop_reason_name(StopReason r) {
+  switch (r) {
+    case StopReason::Operator: return "stopped by the operator";
+    case StopReason::Terminate: return "stopped by the operator (terminate)";
+    case StopReason::StopAfter: return "stopped at the end of the run's time";
+    case StopReason::EmergencyStop: return "emergency stop";
+    case StopReason::Fault: return "fault";
+  }
+  return "stopped";
+}
+
+// ---- the check of the set points the controller makes up (stop and resume ramps) ----
+struct Controller::Guard {
+  const kin::Robot& robot;
+  double T;
+  // Empty when the set point `c`, following `prev`, is within every actuator limit.
+  std::string check(const Command& c, const Command& prev) const {
+    const auto& acts = robot.info().actuators;
+    constexpr double kRel = 1 + 1e-12;
+    for (int i = 0; i < c.q.size(); ++i) {
+      const auto& a = acts[i];
+      if (c.q[i] < a.min || c.q[i] > a.max) return "position of actuator " + std::to_string(i + 1);
+      if (std::abs(c.qd[i]) > a.vmax * kRel) return "velocity of actuator " + std::to_string(i + 1);
+      const double alim = c.qd[i] * c.qdd[i] >= 0 ? a.amax : a.dmax;
+      if (std::abs(c.qdd[i]) > alim * kRel) return "acceleration of actuator " + std::to_string(i + 1);
+      const double dlim = std::abs(c.qd[i]) >= std::abs(prev.qd[i]) ? a.amax : a.dmax;
+      if (std::abs(c.qd[i] - prev.qd[i]) > dlim * T * kRel) return "change of velocity of actuator " + std::to_string(i + 1);
+    }
+    return {};
+  }
+};
+
 // ---- Controller ----
-Controller::Controller(const kin::Robot& robot, Driver& driver, Options opt)
+Controller::Controller(const kin::Robot& robot, MotionDriver& motion, IoPort& io, Options opt)
     : robot_(robot),
-      driver_(driver),
-      opt_(opt),
-      planner_(robot, robot.home()),
+      motion_(motion),
+      io_(io),
+      opt_(std::move(opt)),
+      lookahead_(opt_.lookahead.value_or(robot.info().lookahead)),
       tick_(robot.info().timing.tick_ms / 1000.0),
-      clocks_per_tick_(static_cast<int>(std::lround(robot.info().timing.tick_ms / robot.info().timing.clock_ms))) {
-  if (clocks_per_tick_ < 1) clocks_per_tick_ = 1;
+      clocks_per_tick_(std::max(1, static_cast<int>(std::lround(robot.info().timing.tick_ms / robot.info().timing.clock_ms)))),
+      guard_(std::make_unique<Guard>(Guard{robot, tick_})),
+      planner_(std::make_shared<plan::Planner>(robot, robot.home())) {
+  const int n = robot.num_actuators();
+  last_ = Command{0, robot.home(), Vec::Zero(n), Vec::Zero(n), Vec::Zero(n)};
+  tau_ = -1;   // the first set point is at timeline time 0
+}
+
+Controller::~Controller() { stop_clock(); }
+
+// The timeline at timeline time tau (ticks, fractional allowed): what plan::Planner::sample
+// gives at whole ticks, evaluated at any time.
+void Controller::sample(double tau, Command& c) const {
+  Vec &q = c.q, &qd = c.qd, &qdd = c.qdd;
+  c.segment = 0;
+  c.blending = false;
+  const auto& segs = planner_->segments();
+  const int n = robot_.num_actuators();
+  auto own_begin = [](const plan::Segment& s) { return s.blended_in ? s.slew_begin_tick() : s.start_tick; };
+  auto it = std::upper_bound(segs.begin(), segs.end(), tau,
+                             [&](double t, const plan::Segment& s) { return t < static_cast<double>(own_begin(s)); });
+  qd = Vec::Zero(n);
+  qdd = Vec::Zero(n);
+  if (it == segs.begin()) {
+    q = segs.empty() ? planner_->end_q() : segs.front().q0;
+    return;
+  }
+  const plan::Segment& s = *std::prev(it);
+  const double own_end = static_cast<double>(s.blend_out.ticks > 0 ? s.slew_end_tick() : s.end_tick());
+  if (tau < own_end) {
+    s.eval((tau - s.start_tick) * tick_, q, qd, qdd);
+    c.segment = s.index + index_offset_;
+    return;
+  }
+  if (s.blend_out.ticks > 0 && tau < s.blend_out.start_tick + s.blend_out.ticks) {
+    s.blend_out.eval((tau - s.blend_out.start_tick) * tick_, q, qd, qdd);
+    c.segment = s.index + index_offset_;
+    c.blending = true;
+    return;
+  }
+  q = s.q1;
 }
 
 int Controller::pending_segments() const {
   int n = 0;
-  for (const auto& s : planner_.segments())
-    if (s.end_tick() > now_) ++n;
+  for (const auto& s : planner_->segments())
+    if (s.end_tick() > tau_) ++n;
   return n;
 }
 
-// The trajectory task, in two halves around the clock periods of one trajectory cycle: at
-// its start, send the set point; at its end, report it (with where the driver got to) and
-// move on to the next tick.
-void Controller::tick_send() {
-  if (!started_) {
-    driver_.start(planner_.sample(now_).q);
-    started_ = true;
+bool Controller::at_rest() const {
+  return mode_ == Mode::Halted || mode_ == Mode::Hold ||
+         (have_last_ && tau_ >= planner_->end_tick() && last_.qd.isZero(0));
+}
+
+plan::SourceLoc Controller::loc_now() const {
+  const double t = std::max(tau_, 0.0);
+  for (const auto& s : planner_->segments()) {
+    const long end = s.blend_out.ticks > 0 ? s.blend_out.start_tick + s.blend_out.ticks : s.end_tick();
+    if (t >= s.start_tick && t < end) return s.loc;
   }
-  const plan::Setpoint sp = planner_.sample(now_);
-  pending_ = Command{now_, sp.q, sp.qd, sp.qdd, feedforward(opt_.dynamics, sp.qd, sp.qdd)};
-  driver_.send(pending_);
+  return program_loc_;
+}
+
+// How far the rate ρ may move in one tick: as far as every actuator's deceleration (down) or
+// acceleration (up) limit allows, less the part the path's own acceleration Q̈·ρ² takes.
+double Controller::ramp_step(double rho, const Vec& qd, const Vec& qdd, bool down) const {
+  const auto& acts = robot_.info().actuators;
+  double step = down ? rho : 1 - rho;
+  for (int i = 0; i < qd.size(); ++i) {
+    const double v = std::abs(qd[i]);
+    if (v < 1e-12) continue;
+    const double lim = 0.98 * (down ? acts[i].dmax : acts[i].amax) - std::abs(qdd[i]) * rho * rho;
+    step = std::min(step, std::max(0.0, lim) * tick_ / v);
+  }
+  return step;
+}
+
+Command Controller::next_setpoint() {
+  const int n = robot_.num_actuators();
+  Command c;
+  c.tick = now_;
+  switch (mode_) {
+    case Mode::Run: {
+      const double tau = tau_ + 1;
+      sample(tau, c);
+      tau_ = tau;
+      break;
+    }
+    case Mode::Ramp:
+    case Mode::Resume: {
+      const bool down = mode_ == Mode::Ramp;
+      Command here;
+      sample(tau_, here);
+      double step = ramp_step(rho_, here.qd, here.qdd, down);
+      double rho = rho_, tau = tau_;
+      for (int attempt = 0;; ++attempt) {
+        rho = down ? std::max(0.0, rho_ - step) : std::min(1.0, rho_ + step);
+        tau = tau_ + (rho_ + rho) / 2;
+        Command at;
+        sample(tau, at);
+        c.q = at.q;
+        c.segment = at.segment;
+        c.blending = at.blending;
+        c.qd = at.qd * rho;
+        c.qdd = at.qdd * (rho * rho) + at.qd * ((rho - rho_) / tick_);
+        if (attempt == 12 || guard_->check(c, last_).empty()) break;
+        step /= 2;
+      }
+      tau_ = tau;
+      rho_ = rho;
+      if (down && rho == 0) {
+        c.qd = Vec::Zero(n);   // exactly at rest on the path
+        if (stop_) halt_due_ = true;   // halt() at the end of this cycle, once the set point is sent
+        else mode_ = Mode::Hold;
+      } else if (!down && rho == 1) {
+        mode_ = Mode::Run;
+      }
+      break;
+    }
+    case Mode::Hold:
+      sample(tau_, c);
+      c.qd = Vec::Zero(n);
+      c.qdd = Vec::Zero(n);
+      break;
+    case Mode::Halted:
+    case Mode::Dead:
+      c.q = last_.q;
+      c.qd = Vec::Zero(n);
+      c.qdd = Vec::Zero(n);
+      break;
+  }
+  // A stop whose ramp just ended (or that began at rest) leaves the arm where it is.
+  c.feedforward = feedforward(opt_.dynamics, c.qd, c.qdd);
+  return c;
+}
+
+void Controller::poll_stop_sources() {
+  if (stop_ || mode_ == Mode::Dead) return;
+  if (stop_asked_) {
+    auto [reason, msg] = *stop_asked_;
+    stop_asked_.reset();
+    begin_stop(reason, msg);
+    return;
+  }
+  if (opt_.operator_stop) {
+    const int sig = opt_.operator_stop->load(std::memory_order_relaxed);
+    if (sig != 0) {
+      begin_stop(sig == SIGTERM ? StopReason::Terminate : StopReason::Operator,
+                 sig == SIGTERM ? "SIGTERM" : sig == SIGINT ? "SIGINT" : "signal " + std::to_string(sig));
+      return;
+    }
+  }
+  if (opt_.stop_after && now_ * tick_ >= *opt_.stop_after - 1e-9) {
+    std::ostringstream o;
+    o << "after " << *opt_.stop_after << " s";
+    begin_stop(StopReason::StopAfter, o.str());
+    return;
+  }
+  const auto& safety = robot_.info().safety;
+  if (safety.estop_input > 0 && io_.input(safety.estop_input) == safety.estop_active) {
+    begin_stop(StopReason::EmergencyStop, "input " + std::to_string(safety.estop_input) + " (emergency stop)");
+  }
+}
+
+void Controller::begin_stop(StopReason reason, std::string message) {
+  if (stop_) return;
+  StopReport r;
+  r.reason = reason;
+  r.message = std::move(message);
+  r.tick = now_;
+  r.loc = loc_now();
+  stop_ = r;
+  stopping_ = true;
+  if (mode_ == Mode::Dead) return;
+  if (!have_last_ || at_rest()) {
+    halt();
+    return;
+  }
+  halt_due_ = false;
+  if (mode_ == Mode::Run) rho_ = 1;
+  mode_ = Mode::Ramp;
+}
+
+// The stop is complete: the arm rests where it is; what was queued is dropped, and a new
+// timeline starts from the rest position (segment numbers go on).
+void Controller::halt() {
+  const int n = robot_.num_actuators();
+  index_offset_ = static_cast<int>(report_.size());
+  planner_ = std::make_shared<plan::Planner>(robot_, last_.q);
+  tau_ = have_last_ ? 0 : -1;
+  pending_tau_ = done_tau_ = tau_;
+  rho_ = 1;
+  last_.qd = Vec::Zero(n);
+  last_.qdd = Vec::Zero(n);
+  halt_due_ = false;
+  halted_ = true;
+  if (mode_ != Mode::Dead) mode_ = Mode::Halted;
+  if (stop_) stop_->rest_tick = have_last_ ? last_.tick : now_;
+  cv_.notify_all();
+}
+
+void Controller::on_fault(const DriverFault& f) {
+  std::ostringstream o;
+  o << f.what() << " (at tick " << now_ << ")";
+  if (f.stoppable() && mode_ != Mode::Dead) {
+    if (!stop_) {
+      begin_stop(StopReason::Fault, o.str());
+    } else if (stop_->reason != StopReason::Fault) {
+      stop_->message += "; then " + o.str();
+    }
+    return;
+  }
+  // Nothing more can be sent: the hardware's own brakes hold the arm.
+  if (!stop_) {
+    StopReport r;
+    r.reason = StopReason::Fault;
+    r.message = o.str();
+    r.tick = now_;
+    r.loc = loc_now();
+    stop_ = r;
+  } else {
+    stop_->message += "; then " + o.str();
+  }
+  stop_->controlled = false;
+  stop_->rest_tick = now_;
+  stopping_ = true;
+  mode_ = Mode::Dead;
+  cv_.notify_all();
+}
+
+// The trajectory task, in two halves around the clock periods of one trajectory cycle: at its
+// start, send the set point; at its end, check and report it with where the driver got to.
+void Controller::tick_send() {
+  if (mode_ == Mode::Dead) return;
+  poll_stop_sources();
+  if (mode_ == Mode::Dead) return;
+  try {
+    if (!started_) {
+      started_ = true;
+      motion_.start(last_.q);
+    }
+    pending_ = next_setpoint();
+    pending_tau_ = tau_;
+    motion_.send(pending_);
+  } catch (const DriverFault& f) {
+    on_fault(f);
+  }
 }
 
 void Controller::tick_finish() {
-  if (on_tick_) on_tick_(pending_, driver_.measured());
+  if (mode_ == Mode::Dead) return;
+  const Vec m = motion_.measured();
+  if (auto f = motion_.fault()) {
+    on_fault(*f);
+  } else {
+    const auto& acts = robot_.info().actuators;
+    for (int i = 0; i < m.size() && mode_ != Mode::Dead; ++i) {
+      const double err = std::abs(pending_.q[i] - m[i]);
+      if (!(err <= acts[i].following_error)) {
+        std::ostringstream o;
+        o.precision(6);
+        o << "following error of actuator " << i + 1 << " (" << acts[i].name << "): measured "
+          << kin::to_external(acts[i].unit, m[i]) << " " << kin::unit_name(acts[i].unit) << " against the set point "
+          << kin::to_external(acts[i].unit, pending_.q[i]) << ", more than the limit of "
+          << kin::to_external(acts[i].unit, acts[i].following_error) << " " << kin::unit_name(acts[i].unit);
+        on_fault(DriverFault(DriverFault::Kind::FollowingError, o.str()));
+      }
+    }
+  }
+  last_ = pending_;
+  have_last_ = true;
+  done_tau_ = pending_tau_;
+  if (on_tick_) on_tick_(pending_, m);
   ++now_;
-  planner_.retire_before(now_ - 1);
-  if (fault_.empty()) fault_ = driver_.fault();
+  if (halt_due_ && mode_ != Mode::Dead) halt();
+  if (mode_ == Mode::Run) planner_->retire_before(static_cast<long>(std::floor(tau_)) - 1);
 }
 
-void Controller::trajectory_tick() {
-  if (!fault_.empty()) throw RuntimeFault({}, fault_);
+void Controller::cycle() {
   tick_send();
   const double dt = tick_ / clocks_per_tick_;
-  for (int i = 0; i < clocks_per_tick_; ++i) driver_.clock(dt);
+  if (mode_ != Mode::Dead)
+    for (int i = 0; i < clocks_per_tick_; ++i) {
+      motion_.clock(dt);
+      io_.advance(dt);
+    }
   tick_finish();
-  if (!fault_.empty()) throw RuntimeFault({}, fault_);
 }
 
-Controller::~Controller() {
-  stop_ = true;
-  if (clock_.joinable()) clock_.join();
+// Virtual time: let idle time pass in one step, up to (not including) `until` (a trajectory
+// tick) or the next tick at which something may change. True when it skipped anything.
+bool Controller::idle_skip(long until) {
+  if (opt_.realtime || !have_last_ || stop_ || stop_asked_ || io_.external()) return false;
+  if (mode_ != Mode::Run && mode_ != Mode::Halted) return false;
+  if (!at_rest() || !motion_.settled()) return false;
+  if (opt_.operator_stop && opt_.operator_stop->load(std::memory_order_relaxed) != 0) return false;
+  long target = until;
+  if (auto t = io_.next_event()) target = std::min(target, static_cast<long>(std::floor(*t / tick_)));
+  if (opt_.stop_after) target = std::min(target, static_cast<long>(std::floor(*opt_.stop_after / tick_)));
+  const long n = target - now_ - 1;   // the last tick before the target runs as usual
+  if (n < 2) return false;
+  motion_.skip(n);
+  io_.advance(n * tick_);
+  now_ += n;
+  if (mode_ == Mode::Run) tau_ = pending_tau_ = done_tau_ = tau_ + n;
+  last_.tick = now_ - 1;
+  return true;
+}
+
+void Controller::throw_stopped() const { throw Stopped(*stop_); }
+
+// Let time pass until done() (evaluated under the lock). Virtual time runs the cycles here,
+// letting idle time pass in one step up to idle_until() when nothing can change.
+template <class Pred, class Until>
+void Controller::wait_until(Pred done, const plan::SourceLoc& loc, Until idle_until) {
+  std::unique_lock<std::mutex> lock(mu_);
+  if (loc.line > 0) program_loc_ = loc;
+  if (stop_) throw_stopped();
+  if (opt_.realtime) {
+    if (done()) return;   // no time needs to pass: the clock starts with the first segment
+    lock.unlock();
+    start_clock();
+    lock.lock();
+    cv_.wait(lock, [&] { return stop_.has_value() || done(); });
+    if (stop_) throw_stopped();
+    return;
+  }
+  while (!done()) {
+    if (!idle_skip(idle_until())) cycle();
+    if (stop_) throw_stopped();
+  }
+}
+
+template <class Pred>
+void Controller::wait_until(Pred done, const plan::SourceLoc& loc) {
+  wait_until(done, loc, [] { return -1L; });
+}
+
+void Controller::submit(const plan::MotionCommand& cmd) {
+  auto room = [&] {
+    return pending_segments() < lookahead_.segments &&
+           (planner_->end_tick() - std::max(tau_, 0.0)) * tick_ <= lookahead_.seconds;
+  };
+  wait_until(room, cmd.loc);
+  std::shared_ptr<plan::Planner> planner;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    planner = planner_;
+  }
+  // Plan outside the lock: only this thread changes the planner's end position; a stop in
+  // the meantime replaces the planner, and the segment is dropped.
+  plan::Segment seg = planner->plan(cmd);
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (stop_) throw_stopped();
+    if (planner_ != planner) throw RuntimeFault(cmd.loc, "internal: the timeline changed while planning");
+    const long now_tick = have_last_ ? static_cast<long>(std::ceil(tau_ - 1e-9)) : 0;
+    const plan::Segment& s = planner_->attach(std::move(seg), std::max(now_tick, 0L));
+    record(s);
+  }
+  if (opt_.realtime) start_clock();
+}
+
+void Controller::record(const plan::Segment& s) {
+  // The previous segment's blend is only known now.
+  const auto& segs = planner_->segments();
+  if (!report_.empty() && segs.size() >= 2) {
+    const plan::Segment& prev = segs[segs.size() - 2];
+    if (prev.index + index_offset_ == report_.back().index) report_.back().blend_ticks = prev.blend_ticks();
+  }
+  report_.push_back({s.index + index_offset_, s.loc.line, std::string(plan::motion_word(s.kind)), s.start_tick,
+                     s.law.accel_ticks, s.law.slew_ticks, s.law.decel_ticks, 0, s.end_tick()});
+}
+
+void Controller::sync(const plan::SourceLoc& loc) {
+  // The tick at which the arm stops is itself a set point: send it, so the driver holds the
+  // final target.
+  wait_until([&] { return mode_ != Mode::Hold && mode_ != Mode::Resume && done_tau_ >= planner_->end_tick(); }, loc);
+}
+
+void Controller::dwell(double seconds, const plan::SourceLoc& loc) {
+  if (!(seconds >= 0 && seconds <= 1e9))
+    throw RuntimeFault(loc, "wait needs a time from 0 to 1e9 seconds, found " + std::to_string(seconds));
+  sync(loc);
+  long until;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    until = now_ + static_cast<long>(std::ceil(seconds / tick_ - 1e-9));
+  }
+  wait_until([&] { return now_ >= until; }, loc, [&] { return until; });
+}
+
+void Controller::set_output(int n, bool on, const plan::SourceLoc& loc) {
+  if (io_.count() > 0 && (n < 1 || n > io_.count()))
+    throw RuntimeFault(loc, "output " + std::to_string(n) + " is beyond the driver's outputs 1 to " + std::to_string(io_.count()));
+  sync(loc);
+  std::lock_guard<std::mutex> lock(mu_);
+  io_.set_output(n, on);
+}
+
+void Controller::wait_input(int n, bool on, const plan::SourceLoc& loc) {
+  if (io_.count() > 0 && (n < 1 || n > io_.count()))
+    throw RuntimeFault(loc, "input " + std::to_string(n) + " is beyond the driver's inputs 1 to " + std::to_string(io_.count()));
+  sync(loc);
+  if (opt_.assume_inputs) return;
+  bool never = false;
+  auto done = [&] {
+    if (io_.input(n) == on) return true;
+    if (!io_.external() && !io_.next_event()) return never = true;
+    return false;
+  };
+  // Idle time passes up to the tick after the next scheduled input change.
+  auto until = [&] {
+    const auto t = io_.next_event();
+    return t ? static_cast<long>(std::floor(*t / tick_)) + 2 : -1L;
+  };
+  wait_until(done, loc, until);
+  if (never)
+    throw RuntimeFault(loc, "wait input " + std::to_string(n) + (on ? " on" : " off") +
+                                ": nothing will ever change that input (no emulated input event is scheduled)");
+}
+
+Vec Controller::commanded() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return planner_->end_q();
+}
+
+Vec Controller::here(const plan::SourceLoc& loc) {
+  sync(loc);
+  std::lock_guard<std::mutex> lock(mu_);
+  return planner_->end_q();
+}
+
+// ---- the operator ----
+void Controller::request_stop(StopReason reason, std::string message) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!stop_ && !stop_asked_) stop_asked_ = {reason, std::move(message)};
+  stopping_ = true;
+}
+
+void Controller::pause() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (mode_ == Mode::Run || mode_ == Mode::Resume) {
+    if (mode_ == Mode::Run) rho_ = 1;
+    mode_ = at_rest() ? Mode::Hold : Mode::Ramp;
+  }
+}
+
+void Controller::resume() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (stop_) return;
+  if (mode_ == Mode::Hold || mode_ == Mode::Ramp) mode_ = rho_ >= 1 ? Mode::Run : Mode::Resume;
+}
+
+bool Controller::paused() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return (mode_ == Mode::Hold || mode_ == Mode::Ramp) && !stop_;
+}
+
+std::optional<StopReport> Controller::finish() {
+  {
+    std::unique_lock<std::mutex> lock(mu_);
+    poll_stop_sources();
+    if (mode_ == Mode::Hold && !stop_) mode_ = Mode::Resume;   // a paused run ends as planned
+    auto done = [&] {
+      if (mode_ == Mode::Dead) return true;
+      if (stop_) return halted_;
+      return mode_ == Mode::Run && done_tau_ >= planner_->end_tick();
+    };
+    if (started_ || planner_->end_tick() > 0) {
+      if (opt_.realtime) {
+        lock.unlock();
+        start_clock();
+        lock.lock();
+        cv_.wait(lock, done);
+      } else {
+        while (!done()) cycle();
+      }
+    }
+  }
+  stop_clock();
+  std::lock_guard<std::mutex> lock(mu_);
+  return stop_;
+}
+
+void Controller::clear_stop() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (mode_ == Mode::Dead) return;
+  stop_.reset();
+  stop_asked_.reset();
+  stopping_ = false;
+  halted_ = false;
+  if (mode_ == Mode::Halted) mode_ = Mode::Run;
+}
+
+std::optional<StopReport> Controller::stop_report() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return stop_;
+}
+
+long Controller::now() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return now_;
+}
+
+bool Controller::faulted() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return mode_ == Mode::Dead;
+}
+
+std::vector<SegmentReport> Controller::report() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return report_;
+}
+
+long Controller::end_tick() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return report_.empty() ? 0 : report_.back().end_tick;
 }
 
 Controller::TimingStats Controller::timing() const {
@@ -93,10 +612,14 @@ Controller::TimingStats Controller::timing() const {
 }
 
 // ---- real time ----
-
 void Controller::start_clock() {
-  if (clock_.joinable()) return;
+  if (!opt_.realtime || clock_.joinable() || stop_clock_) return;
   clock_ = std::thread([this] { clock_thread(); });
+}
+
+void Controller::stop_clock() {
+  stop_clock_ = true;
+  if (clock_.joinable()) clock_.join();
 }
 
 void Controller::clock_thread() {
@@ -113,7 +636,7 @@ void Controller::clock_thread() {
     std::lock_guard<std::mutex> lock(mu_);
     stats_.realtime_priority = fifo;
   }
-  while (!stop_) {
+  while (!stop_clock_) {
     deadline += period;
     std::this_thread::sleep_until(deadline);
     const double late = std::chrono::duration<double, std::micro>(clk::now() - deadline).count();
@@ -123,120 +646,26 @@ void Controller::clock_thread() {
     if (late > std::chrono::duration<double, std::micro>(period).count()) ++stats_.late_periods;
     // The clock interrupt: count; at T_t/T_c counts, the trajectory task (§6). The driver's
     // servo loop steps every period.
-    if (!fault_.empty()) {   // tripped: send nothing more, wake the planning task
-      lock.unlock();
-      cv_.notify_all();
-      continue;
-    }
-    if (count == 0) tick_send();
-    driver_.clock(dt);
-    if (++count == clocks_per_tick_) {
+    try {
+      if (count == 0) tick_send();
+      if (mode_ != Mode::Dead) {
+        motion_.clock(dt);
+        io_.advance(dt);
+      }
+      if (++count == clocks_per_tick_) {
+        count = 0;
+        tick_finish();
+        lock.unlock();
+        cv_.notify_all();
+      }
+    } catch (const std::exception& e) {
+      // Nothing may leave this thread: whatever went wrong ends the run without a set point more.
+      on_fault(DriverFault(DriverFault::Kind::Lost, std::string("controller: ") + e.what()));
       count = 0;
-      tick_finish();
-      lock.unlock();
+      if (lock.owns_lock()) lock.unlock();
       cv_.notify_all();
     }
   }
-}
-
-void Controller::submit(const plan::MotionCommand& cmd) {
-  if (opt_.realtime) {
-    start_clock();
-    wait_for([&] { return pending_segments() < opt_.lookahead; });
-    // Plan outside the lock: only this thread changes the planner's end position.
-    plan::Segment seg = planner_.plan(cmd);
-    std::lock_guard<std::mutex> lock(mu_);
-    const plan::Segment& s = planner_.attach(std::move(seg), now_ > 0 ? now_ - 1 : 0);
-    record(s);
-    return;
-  }
-  while (pending_segments() >= opt_.lookahead) trajectory_tick();
-  // A new segment may start at the last tick already sent: its first set point is the rest
-  // position that tick held.
-  const plan::Segment& s = planner_.append(cmd, now_ > 0 ? now_ - 1 : 0);
-  record(s);
-}
-
-void Controller::record(const plan::Segment& s) {
-  // The previous segment's blend is only known now.
-  if (!report_.empty() && planner_.segments().size() >= 2) {
-    const plan::Segment& prev = planner_.segments()[planner_.segments().size() - 2];
-    if (prev.index == report_.back().index) report_.back().blend_ticks = prev.blend_ticks();
-  }
-  report_.push_back({s.index, s.loc.line, std::string(plan::motion_word(s.kind)), s.start_tick, s.law.accel_ticks,
-                     s.law.slew_ticks, s.law.decel_ticks, 0, s.end_tick()});
-}
-
-template <class Pred>
-void Controller::wait_for(Pred done) {
-  std::unique_lock<std::mutex> lock(mu_);
-  cv_.wait(lock, [&] { return !fault_.empty() || done(); });
-  if (!fault_.empty()) throw RuntimeFault({}, fault_);
-}
-
-void Controller::sync() {
-  // The tick at which the arm stops is itself a set point: send it, so the driver holds the
-  // final target.
-  if (opt_.realtime) {
-    start_clock();
-    wait_for([&] { return now_ > planner_.end_tick(); });
-    return;
-  }
-  while (now_ <= planner_.end_tick()) trajectory_tick();
-}
-
-void Controller::dwell(double seconds) {
-  sync();
-  const long ticks = static_cast<long>(std::ceil(seconds / tick_ - 1e-9));
-  if (opt_.realtime) {
-    long until;
-    {
-      std::lock_guard<std::mutex> lock(mu_);
-      until = now_ + ticks;
-    }
-    wait_for([&] { return now_ >= until; });
-    return;
-  }
-  for (long i = 0; i < ticks; ++i) trajectory_tick();
-}
-
-void Controller::set_output(int n, bool on, const plan::SourceLoc&) {
-  sync();
-  std::lock_guard<std::mutex> lock(mu_);
-  driver_.set_output(n, on);
-}
-
-void Controller::wait_input(int n, bool on, const plan::SourceLoc& loc) {
-  sync();
-  if (opt_.assume_inputs) return;
-  auto never = [&] {
-    return RuntimeFault(loc, "wait input " + std::to_string(n) + (on ? " on" : " off") +
-                                 ": nothing will ever change that input (no emulated input event is scheduled)");
-  };
-  if (opt_.realtime) {
-    bool ok = false;
-    wait_for([&] {
-      ok = driver_.input(n) == on;
-      return ok || driver_.next_input_event() < 0;
-    });
-    if (!ok) throw never();
-    return;
-  }
-  while (driver_.input(n) != on) {
-    if (driver_.next_input_event() < 0) throw never();
-    trajectory_tick();
-  }
-}
-
-Vec Controller::commanded() const {
-  std::lock_guard<std::mutex> lock(mu_);
-  return planner_.end_q();
-}
-
-Vec Controller::here() {
-  sync();
-  std::lock_guard<std::mutex> lock(mu_);
-  return planner_.end_q();
 }
 
 }  // namespace ups::rt

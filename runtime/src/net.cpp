@@ -101,9 +101,9 @@ NetDriver::~NetDriver() {
 }
 
 void NetDriver::set_output(int n, bool on) {
-  if (n < 0 || n >= 32) return;
-  if (on) outputs_ |= 1u << n;
-  else outputs_ &= ~(1u << n);
+  if (n < 1 || n > 32) throw RuntimeFault({}, "output " + std::to_string(n) + " is beyond the board's outputs 1 to 32");
+  if (on) outputs_ |= 1u << (n - 1);
+  else outputs_ &= ~(1u << (n - 1));
 }
 
 void NetDriver::start(const Vec& q) { exchange(0, q, nullptr, true); }
@@ -152,13 +152,13 @@ void NetDriver::exchange(long tick, const Vec& q, const Vec* ff, bool start) {
         if (!r.get(c)) throw RuntimeFault({}, "driver: a short answer from " + where_);
         m[i] = c / counts_per_internal(acts[i]);
       }
-      if (status & 1u) throw RuntimeFault({}, "driver: the board at " + where_ + " reports a fault");
+      if (status & 1u) throw DriverFault(DriverFault::Kind::Tripped, "driver: the board at " + where_ + " reports a fault");
       measured_ = m;
       inputs_ = inputs;
       return;
     }
   }
-  throw RuntimeFault({}, "driver: no answer from the board at " + where_ + " to 3 requests (" +
+  throw DriverFault(DriverFault::Kind::Lost, "driver: no answer from the board at " + where_ + " to 3 requests (" +
                              std::to_string(timeout_ms_) + " ms each)");
 }
 
@@ -226,7 +226,7 @@ void ServoBoard::serve(double idle_seconds) {
     if (!ok) {
       status |= 1u;   // a request it cannot follow: report a fault
     } else {
-      for (int k = 0; k < 32; ++k) servo_.set_output(k, outputs >> k & 1u);
+      for (int k = 0; k < 32; ++k) servo_.set_output(k + 1, outputs >> k & 1u);   // I/O n is bit n − 1
       if (flags & kStart) {
         servo_.start(c.q);
       } else {
@@ -234,7 +234,7 @@ void ServoBoard::serve(double idle_seconds) {
         for (int s = 0; s < samples; ++s) servo_.clock(dt);   // one trajectory cycle
       }
     }
-    if (!servo_.fault().empty()) status |= 1u;   // the emulated servos have tripped
+    if (servo_.fault()) status |= 1u;   // the emulated servos have tripped
     ++requests_;
     Writer w;
     w.put(kAnswer);
@@ -243,7 +243,7 @@ void ServoBoard::serve(double idle_seconds) {
     w.put(status);
     std::uint32_t inputs = 0;
     for (int k = 0; k < 32; ++k)
-      if (servo_.input(k)) inputs |= 1u << k;
+      if (servo_.input(k + 1)) inputs |= 1u << k;
     w.put(inputs);
     const Vec m = servo_.measured();
     for (int i = 0; i < n; ++i) w.put(to_counts(acts[i], m[i]));

@@ -40,7 +40,7 @@ std::vector<AxisDynamics> default_dynamics(const kin::RobotInfo& info) {
 ServoEmulator::ServoEmulator(const kin::RobotInfo& info) : ServoEmulator(info, default_dynamics(info)) {}
 
 ServoEmulator::ServoEmulator(const kin::RobotInfo& info, std::vector<AxisDynamics> model)
-    : info_(info), model_(std::move(model)), io_(static_cast<int>(info.actuators.size())) {
+    : info_(info), model_(std::move(model)) {
   const int n = static_cast<int>(info.actuators.size());
   cycle_ = info.timing.tick_ms / 1000.0;
   servo_dt_ = info.timing.servo_ms / 1000.0;
@@ -89,10 +89,27 @@ void ServoEmulator::send(const Command& c) {
   }
   last_sp_ = c.q;
   phase_ = 0;
+  cycle_start_ = axes_;
+}
+
+// Settled: the cycle that just ran had the same set point (and feedforward) at both ends and
+// brought every axis back to the state it started from, bit for bit: the next cycle on the
+// same set point is the same computation on the same numbers, so it changes nothing either.
+bool ServoEmulator::settled() const {
+  if (!fault_.empty() || cycle_start_.size() != axes_.size()) return false;
+  for (std::size_t i = 0; i < axes_.size(); ++i) {
+    const Axis &a = axes_[i], &b = cycle_start_[i];
+    if (a.r_from != a.r_to || a.ff_from != a.ff_to) return false;
+    if (a.q != b.q || a.qd != b.qd || a.integral != b.integral || a.prev_err != b.prev_err || a.u != b.u) return false;
+  }
+  return true;
+}
+
+void ServoEmulator::skip(long cycles) {
+  samples_ += cycles * std::max(1L, std::lround(cycle_ / servo_dt_));
 }
 
 void ServoEmulator::clock(double dt) {
-  io_.clock(dt);
   // The servo boards sample every T_s, whatever the host's clock period T_c is.
   due_ += dt;
   while (due_ > servo_dt_ * (1 - 1e-9)) {

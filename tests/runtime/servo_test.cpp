@@ -105,8 +105,10 @@ TEST(ServoEmulator, AFollowingErrorBeyondTheLimitTripsTheServosAndStopsTheProgra
     for (const auto& c : test::listing1_commands(robot->info())) ctl.submit(c);
     ctl.sync();
     FAIL() << "expected a servo fault";
-  } catch (const rt::RuntimeFault& e) {
+  } catch (const rt::Stopped& e) {
+    EXPECT_EQ(e.report.reason, rt::StopReason::Fault);
+    EXPECT_FALSE(e.report.controlled);   // a tripped servo takes no set point more
     EXPECT_NE(std::string(e.what()).find("servo fault: actuator 3 (q3) following error"), std::string::npos) << e.what();
   }
-  EXPECT_FALSE(servo.fault().empty());
+  EXPECT_TRUE(servo.fault());
 }

@@ -71,9 +71,8 @@ struct TracedRun {
   TracedRun() {
     ctl.on_tick([this](const rt::Command& c, const kin::Vec&) {
       rec.ticks.push_back(c);
-      auto sp = ctl.planner().sample(c.tick);
-      rec.segment.push_back(sp.segment);
-      rec.blending.push_back(sp.blending);
+      rec.segment.push_back(c.segment);
+      rec.blending.push_back(c.blending);
     });
   }
   void submit(const plan::MotionCommand& c) {

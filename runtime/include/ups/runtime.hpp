@@ -24,7 +24,9 @@
 #include <condition_variable>
 #include <functional>
 #include <map>
+#include <memory>
 #include <mutex>
+#include <optional>
 #include <thread>
 #include <string>
 #include <vector>
@@ -41,12 +43,35 @@ struct Command {
   long tick = 0;
   Vec q, qd, qdd;     // actuator set point (internal units)
   Vec feedforward;    // feedforward force/torque per actuator (zero where none is modelled)
+  int segment = 0;    // the segment it belongs to (1-based, in program order; 0: at rest)
+  bool blending = false;   // in the transition out of that segment
 };
 
-/// The boundary to the hardware: the servo boards (or their emulation).
-class Driver {
+/// Why a driver cannot go on as commanded. `stoppable`: the link and the servos still follow
+/// set points, so the controller can still bring the arm to a controlled stop (a following
+/// error, an implausible answer); not after a trip or a lost link, where the hardware's own
+/// brakes are all that is left.
+/// A runtime error the program cannot go past (e.g. waiting for an input that never comes).
+class RuntimeFault : public std::runtime_error {
  public:
-  virtual ~Driver() = default;
+  RuntimeFault(plan::SourceLoc loc, const std::string& msg) : std::runtime_error(msg), loc(std::move(loc)) {}
+  plan::SourceLoc loc;
+};
+
+class DriverFault : public RuntimeFault {
+ public:
+  enum class Kind { Lost, Tripped, Implausible, FollowingError };
+  DriverFault(Kind k, const std::string& msg) : RuntimeFault({}, msg), kind(k) {}
+  Kind kind;
+  bool stoppable() const { return kind == Kind::Implausible || kind == Kind::FollowingError; }
+};
+
+/// The motion half of the boundary to the hardware: set points out, encoder positions back
+/// (the servo boards, or their emulation). Faults are thrown as DriverFault by start/send or
+/// reported by fault().
+class MotionDriver {
+ public:
+  virtual ~MotionDriver() = default;
   virtual std::string name() const = 0;
   /// The arm stands at q; nothing has been commanded yet.
   virtual void start(const Vec& q) = 0;
@@ -56,44 +81,91 @@ class Driver {
   virtual void clock(double dt_seconds) = 0;
   /// Actuator positions as the encoders read them now.
   virtual Vec measured() const = 0;
-  /// Digital I/O.
+  /// The driver's own fault (the servos tripped), once it has one.
+  virtual std::optional<DriverFault> fault() const { return std::nullopt; }
+  /// Virtual time: true when the last trajectory cycle ran on the same set point as the one
+  /// before and left the driver's whole state exactly as it found it, so further cycles on
+  /// that set point change nothing and the controller may let idle time pass in one step.
+  virtual bool settled() const { return false; }
+  /// Virtual time: `cycles` trajectory cycles pass on the current set point of a settled
+  /// driver (counters only; the state does not change).
+  virtual void skip(long cycles) { (void)cycles; }
+};
+
+/// The digital-I/O half. Inputs and outputs are numbered from 1, as in the language.
+class IoPort {
+ public:
+  virtual ~IoPort() = default;
+  /// The highest input/output number the port carries (the board protocol: 32); 0: no bound.
+  virtual int count() const = 0;
   virtual void set_output(int n, bool on) = 0;
   virtual bool output(int n) const = 0;
   virtual bool input(int n) const = 0;
-  /// Virtual time only: the next time (seconds from start) an input may change by itself;
-  /// negative when no input will ever change unless an output is set.
-  virtual double next_input_event() const { return -1; }
-  /// Non-empty when the servos have tripped (e.g. following error beyond its limit): the
-  /// controller stops the program with this message.
-  virtual std::string fault() const { return {}; }
+  /// Time passes (every clock period; in virtual time also idle time in one step): emulated
+  /// inputs follow their schedule.
+  virtual void advance(double seconds) { (void)seconds; }
+  /// When the next scheduled input change is due (seconds from the start); nullopt: none is.
+  virtual std::optional<double> next_event() const { return std::nullopt; }
+  /// The inputs come from the outside world (a board): any may change at any time.
+  virtual bool external() const { return false; }
 };
 
-/// Follows every set point exactly: measured = commanded. Inputs can be scheduled
-/// (input n becomes `on` at time t) and outputs can loop back to inputs.
+/// Emulated digital I/O: inputs follow a schedule (input n becomes `on` at time t) and, with
+/// a loopback plug, the outputs of the same number.
+class EmulatedIo : public IoPort {
+ public:
+  int count() const override { return count_; }
+  void set_output(int n, bool on) override;
+  bool output(int n) const override;
+  bool input(int n) const override;
+  void advance(double seconds) override;
+  std::optional<double> next_event() const override;
+  /// Input n changes to `on` at time t (seconds from start).
+  void schedule_input(int n, bool on, double t) { schedule_.push_back({t, n, on}); }
+  /// Output n drives input n (a loopback plug).
+  void set_loopback(bool on) { loopback_ = on; }
+  /// The highest I/O number (default 32, as the board protocol carries).
+  void set_count(int n) { count_ = n; }
+
+ private:
+  struct Event { double t; int n; bool on; };
+  double now_ = 0;
+  bool loopback_ = false;
+  int count_ = 32;
+  std::map<int, bool> outputs_, inputs_;
+  std::vector<Event> schedule_;
+};
+
+/// A driver with both halves: what a servo board (or its emulation) is.
+class Driver : public MotionDriver, public IoPort {};
+
+/// Follows every set point exactly: measured = commanded; emulated I/O.
 class IdealDriver : public Driver {
  public:
   explicit IdealDriver(int num_actuators) : q_(Vec::Zero(num_actuators)) {}
   std::string name() const override { return "ideal"; }
   void start(const Vec& q) override { q_ = q; }
-  void send(const Command& c) override { q_ = c.q; }
-  void clock(double dt) override;
+  void send(const Command& c) override {
+    same_ = c.q == q_;
+    q_ = c.q;
+  }
+  void clock(double) override {}
   Vec measured() const override { return q_; }
-  void set_output(int n, bool on) override;
-  bool output(int n) const override;
-  bool input(int n) const override;
-  double next_input_event() const override;
-  /// Input n changes to `on` at time t (seconds from start).
-  void schedule_input(int n, bool on, double t) { schedule_.push_back({t, n, on}); }
-  /// Output n drives input n (a loopback plug).
-  void set_loopback(bool on) { loopback_ = on; }
+  bool settled() const override { return same_; }
+  int count() const override { return io_.count(); }
+  void set_output(int n, bool on) override { io_.set_output(n, on); }
+  bool output(int n) const override { return io_.output(n); }
+  bool input(int n) const override { return io_.input(n); }
+  void advance(double seconds) override { io_.advance(seconds); }
+  std::optional<double> next_event() const override { return io_.next_event(); }
+  void schedule_input(int n, bool on, double t) { io_.schedule_input(n, on, t); }
+  void set_loopback(bool on) { io_.set_loopback(on); }
+  EmulatedIo& io() { return io_; }
 
  private:
-  struct Event { double t; int n; bool on; };
   Vec q_;
-  double now_ = 0;
-  bool loopback_ = false;
-  std::map<int, bool> outputs_, inputs_;
-  std::vector<Event> schedule_;
+  bool same_ = false;
+  EmulatedIo io_;
 };
 
 /// The simplified dynamics of one actuator (Cheng §5, Eq. 47 reduced as the paper does):
@@ -143,14 +215,21 @@ class ServoEmulator : public Driver {
   void send(const Command& c) override;
   void clock(double dt_seconds) override;
   Vec measured() const override;
+  int count() const override { return io_.count(); }
   void set_output(int n, bool on) override { io_.set_output(n, on); }
   bool output(int n) const override { return io_.output(n); }
   bool input(int n) const override { return io_.input(n); }
-  double next_input_event() const override { return io_.next_input_event(); }
-  IdealDriver& io() { return io_; }
+  void advance(double seconds) override { io_.advance(seconds); }
+  std::optional<double> next_event() const override { return io_.next_event(); }
+  bool settled() const override;
+  void skip(long cycles) override;
+  EmulatedIo& io() { return io_; }
   /// Trips when an axis's following error exceeds `kFollowingErrorCounts` encoder counts or
   /// its state stops being finite, as a servo board's error limit does.
-  std::string fault() const override { return fault_; }
+  std::optional<DriverFault> fault() const override {
+    if (fault_.empty()) return std::nullopt;
+    return DriverFault(DriverFault::Kind::Tripped, fault_);
+  }
   static constexpr double kFollowingErrorCounts = 1000;
 
   const std::vector<AxisDynamics>& model() const { return model_; }
@@ -172,8 +251,9 @@ class ServoEmulator : public Driver {
   const kin::RobotInfo& info_;
   std::vector<AxisDynamics> model_, plant_;
   std::vector<Axis> axes_;
-  IdealDriver io_;
+  EmulatedIo io_;
   void sample(double dt);
+  std::vector<Axis> cycle_start_;   // the axes as the current trajectory cycle began
   double cycle_ = 0.032, phase_ = 0;
   double servo_dt_ = 0.001, due_ = 0;   // T_s, and the time since the last sample
   long samples_ = 0;
@@ -200,11 +280,13 @@ class NetDriver : public Driver {
   void send(const Command& c) override;
   void clock(double) override {}   // the board keeps its own servo clock
   Vec measured() const override { return measured_; }
+  /// I/O n (from 1) is bit n − 1 of the protocol's 32-bit words.
+  int count() const override { return 32; }
   void set_output(int n, bool on) override;
-  bool output(int n) const override { return n >= 0 && n < 32 && (outputs_ >> n & 1u); }
-  bool input(int n) const override { return n >= 0 && n < 32 && (inputs_ >> n & 1u); }
+  bool output(int n) const override { return n >= 1 && n <= 32 && (outputs_ >> (n - 1) & 1u); }
+  bool input(int n) const override { return n >= 1 && n <= 32 && (inputs_ >> (n - 1) & 1u); }
   /// A real board's inputs may change at any time.
-  double next_input_event() const override { return 1e300; }
+  bool external() const override { return true; }
 
  private:
   void exchange(long tick, const Vec& q, const Vec* ff, bool start);
@@ -253,26 +335,87 @@ struct SegmentReport {
   long end_tick = 0;
 };
 
-/// A runtime error the program cannot go past (e.g. waiting for an input that never comes).
-class RuntimeFault : public std::runtime_error {
- public:
-  RuntimeFault(plan::SourceLoc loc, const std::string& msg) : std::runtime_error(msg), loc(std::move(loc)) {}
-  plan::SourceLoc loc;
+/// Why the arm was stopped before the program asked it to.
+enum class StopReason {
+  Operator,        // SIGINT (Ctrl-C), or request_stop from an interface
+  Terminate,       // SIGTERM
+  StopAfter,       // Options::stop_after: the run's time is up
+  EmergencyStop,   // the robot description's emergency-stop input
+  Fault,           // the driver or the controller's own checks
+};
+std::string_view stop_reason_name(StopReason r);
+
+/// How a stop went.
+struct StopReport {
+  StopReason reason = StopReason::Operator;
+  std::string message;           // the fault's text, or what asked for the stop
+  long tick = 0;                 // trajectory tick at which the stop began
+  long rest_tick = 0;            // tick of the first set point at rest (== tick when at rest already)
+  plan::SourceLoc loc;           // the motion in progress at the stop, or where the program was waiting
+  bool controlled = true;        // a ramp within the deceleration limits brought the arm to rest
+                                 // (false: the hardware allowed none; its brakes hold the arm)
 };
 
+/// Thrown into the planning task (the program) once the arm has been stopped: the program
+/// cannot go on. The session asks the controller for the report and ends the run.
+class Stopped : public std::runtime_error {
+ public:
+  explicit Stopped(StopReport r) : std::runtime_error(r.message), report(std::move(r)) {}
+  StopReport report;
+};
+
+/// The controller: the paper's clock, trajectory task and planning queue (§6) over a
+/// MotionDriver and an IoPort, owning the timeline of planned segments.
+///
+/// Forward processing and its bound. `submit` plans a command (plan::Planner: every set point
+/// checked against every limit before it is queued) and queues it; it waits first while the
+/// queue holds `lookahead.segments` segments beyond the one moving or its end lies more than
+/// `lookahead.seconds` ahead. Nothing moves that has not been checked; a command that fails its
+/// checks throws PlanError and nothing of it is queued, so the arm comes to rest at the end of
+/// the last checked motion when the program ends there (`finish`).
+///
+/// Stops. Every way a motion can end early — the operator (request_stop, or the signal flag of
+/// Options::operator_stop, polled every tick), the run's time (stop_after), the emergency-stop
+/// input, a driver fault that still allows one — runs a controlled stop along the current path:
+/// the timeline is time-scaled, the set point at tick k+1 taken at timeline time
+/// τ_{k+1} = τ_k + (ρ_k + ρ_{k+1})/2 with rate ρ (1 as planned, 0 at rest), so the set point is
+/// q = Q(τ), q̇ = Q̇(τ)·ρ, q̈ = Q̈(τ)·ρ² + Q̇(τ)·(ρ_{k+1} − ρ_k)/T_t, where Q is the planned
+/// timeline. Each tick lowers ρ by as much as every actuator's deceleration limit allows:
+///     ρ_{k+1} = max(0, ρ_k − min_i (0.98·d_i − |Q̈_i|·ρ_k²)·T_t / |Q̇_i|),
+/// then checks the set point with plan::Limits (position, velocity, acceleration, the change
+/// of velocity since the last tick, effective joints, workspace) and halves the step until it
+/// passes. The arm thus comes to rest on the path it was following (Cartesian motion stays on
+/// its line), within d_i = dmax of each actuator, the absolute limits. What was queued after the
+/// stop point is dropped; the program gets Stopped at its next call. `pause`/`resume` (feed
+/// hold) use the same ramp down, hold, and the mirror ramp up with amax.
+///
+/// Faults. A DriverFault (thrown by the driver, reported by its fault(), or found by the
+/// controller: a measured position farther from its set point than the actuator's
+/// following_error) ends the run: with a controlled stop when the fault is stoppable, with no
+/// further set point otherwise. Exceptions never leave the clock thread.
+///
+/// Idle time in virtual time passes in one step when nothing can change (the arm at rest, the
+/// driver settled, only a dwell, a scheduled input or stop_after to wait for): the skipped
+/// ticks call no on_tick, so a trace shows the gap in its tick column.
 class Controller {
  public:
   struct Options {
-    int lookahead = 4;   // segments planned ahead of the one moving (enough to blend)
+    /// Bounds of forward processing; by default the robot description's [lookahead].
+    std::optional<kin::Lookahead> lookahead;
     /// The model the trajectory task computes feedforward from (empty: none is sent).
     std::vector<AxisDynamics> dynamics;
     /// Run the clock and trajectory task on a thread, in real time.
     bool realtime = false;
     /// Real time only: the clock runs this many times faster than the wall clock (tests).
     double time_scale = 1.0;
-    /// `wait input` returns at once, as if the input had come (a planning pass for a real
+    /// `wait input` returns at once, as if the input had come (checking a program for a real
     /// board, whose inputs cannot be known in advance).
     bool assume_inputs = false;
+    /// Stop the arm, as an operator would, this many seconds after the start.
+    std::optional<double> stop_after;
+    /// Polled every trajectory tick: a signal number (SIGINT, SIGTERM) set by a signal
+    /// handler asks for an operator stop. Null: none.
+    const std::atomic<int>* operator_stop = nullptr;
   };
   /// Real time only: how well the clock kept its deadlines.
   struct TimingStats {
@@ -281,71 +424,123 @@ class Controller {
     long late_periods = 0;        // wake-ups later than one whole clock period
     bool realtime_priority = false;   // SCHED_FIFO was granted
   };
-  Controller(const kin::Robot& robot, Driver& driver, Options opt);
-  Controller(const kin::Robot& robot, Driver& driver) : Controller(robot, driver, Options{}) {}
+  Controller(const kin::Robot& robot, MotionDriver& motion, IoPort& io, Options opt);
+  Controller(const kin::Robot& robot, Driver& driver, Options opt) : Controller(robot, driver, driver, std::move(opt)) {}
+  Controller(const kin::Robot& robot, Driver& driver) : Controller(robot, driver, driver, Options{}) {}
   ~Controller();
   Controller(const Controller&) = delete;
   Controller& operator=(const Controller&) = delete;
 
-  /// Forward processing: plan the command now (PlanError propagates, nothing moves for it);
-  /// if the lookahead is full, let time pass until a segment finishes first.
+  // ---- the planning task (the program) ----------------------------------------------
+  /// Plan and queue a motion (PlanError: nothing of it is queued). Throws Stopped after a stop.
   void submit(const plan::MotionCommand& cmd);
   /// Let time pass until the arm has stopped.
-  void sync();
+  void sync(const plan::SourceLoc& loc = {});
   /// Stop, then let `seconds` pass.
-  void dwell(double seconds);
+  void dwell(double seconds, const plan::SourceLoc& loc = {});
   void set_output(int n, bool on, const plan::SourceLoc& loc);
   void wait_input(int n, bool on, const plan::SourceLoc& loc);
   /// The commanded position after everything submitted (waits for the arm, as `here` does).
-  Vec here();
+  Vec here(const plan::SourceLoc& loc = {});
   /// The same without waiting: where the submitted motion will end.
   Vec commanded() const;
 
-  /// Called with each set point, every trajectory tick, at the end of its cycle (so
-  /// `measured` is where the driver got to while that set point was in force).
+  // ---- the operator (any thread) --------------------------------------------------------
+  /// Ask for a controlled stop (it begins at the next trajectory tick).
+  void request_stop(StopReason reason, std::string message = {});
+  /// Feed hold: ramp the motion down to rest on its path and hold there; resume ramps it up
+  /// again and goes on as planned.
+  void pause();
+  void resume();
+  bool paused() const;
+
+  /// End of the program (or of its run after an error or a stop): bring the arm to rest —
+  /// let the queued motion finish, or finish the stop in progress (begun now if a stop was
+  /// asked for and not yet begun) — then stop the clock thread. Returns how the arm was
+  /// stopped, if it was. No on_tick call follows its return.
+  std::optional<StopReport> finish();
+  /// After a stop (REPL): forget it; the arm stands where it stopped and takes new motions
+  /// from there. Not after a fault that allowed no controlled stop.
+  void clear_stop();
+  /// Set once a stop has begun (the program's VM polls it through VmLimits::interrupt).
+  const std::atomic<bool>& stopping_flag() const { return stopping_; }
+  std::optional<StopReport> stop_report() const;
+
+  /// Called with each set point at the end of its cycle (so `measured` is where the driver
+  /// got to while that set point was in force). In real time it runs on the clock thread:
+  /// keep it short and non-blocking.
   void on_tick(std::function<void(const Command&, const Vec& measured)> f) { on_tick_ = std::move(f); }
 
-  long now() const { return now_; }
+  /// Trajectory ticks sent so far.
+  long now() const;
   TimingStats timing() const;
-  /// The driver has tripped (its fault() stopped the program); nothing more is sent.
-  bool faulted() const {
-    std::lock_guard<std::mutex> lock(mu_);
-    return !fault_.empty();
-  }
+  /// The driver has faulted and allows no further set point.
+  bool faulted() const;
   double tick_seconds() const { return tick_; }
-  const std::vector<SegmentReport>& report() const { return report_; }
-  /// Tick at which the arm stops after everything submitted so far.
-  long end_tick() const { return planner_.end_tick(); }
-  const plan::Planner& planner() const { return planner_; }
+  std::vector<SegmentReport> report() const;
+  /// Tick at which the arm stops after everything submitted so far (ticks of the timeline:
+  /// equal to trajectory ticks until a pause or a stop scales time).
+  long end_tick() const;
 
  private:
-  void trajectory_tick();
+  enum class Mode { Run, Ramp, Hold, Resume, Halted, Dead };
+  void cycle();            // one trajectory cycle (virtual time)
   void tick_send();
   void tick_finish();
-  void record(const plan::Segment& s);
+  Command next_setpoint();
+  void poll_stop_sources();
+  void begin_stop(StopReason reason, std::string message);
+  void on_fault(const DriverFault& f);
+  void halt();
+  bool at_rest() const;
   int pending_segments() const;
-  // Real time.
-  void start_clock();
-  void clock_thread();
+  void record(const plan::Segment& s);
+  plan::SourceLoc loc_now() const;
+  void sample(double tau, Command& c) const;
+  double ramp_step(double rho, const Vec& qd, const Vec& qdd, bool down) const;
+  template <class Pred, class Until>
+  void wait_until(Pred done, const plan::SourceLoc& loc, Until idle_until);
   template <class Pred>
-  void wait_for(Pred done);
-  Command pending_;   // the set point of the cycle in progress
+  void wait_until(Pred done, const plan::SourceLoc& loc);
+  bool idle_skip(long until_tick);
+  void start_clock();
+  void stop_clock();
+  void clock_thread();
+  [[noreturn]] void throw_stopped() const;
+
+  const kin::Robot& robot_;
+  MotionDriver& motion_;
+  IoPort& io_;
+  Options opt_;
+  kin::Lookahead lookahead_;
+  double tick_;
+  int clocks_per_tick_;
+  struct Guard;                  // the limit check of every set point the controller makes up
+  std::unique_ptr<Guard> guard_;
 
   mutable std::mutex mu_;
   std::condition_variable cv_;
   std::thread clock_;
-  std::atomic<bool> stop_{false};
+  std::atomic<bool> stop_clock_{false};
+  std::atomic<bool> stopping_{false};
   TimingStats stats_;
-  std::string fault_;   // the driver's fault, once it has tripped
 
-  const kin::Robot& robot_;
-  Driver& driver_;
-  Options opt_;
-  plan::Planner planner_;
-  double tick_;
-  int clocks_per_tick_;
-  long now_ = 0;
+  std::shared_ptr<plan::Planner> planner_;   // the timeline, from where the arm stands
+  int index_offset_ = 0;                     // segments of earlier timelines (after stops)
+  long now_ = 0;                             // trajectory ticks sent
+  double tau_ = -1;                          // timeline time (ticks) of the last set point made
+  double pending_tau_ = -1, done_tau_ = -1;  // ... of the one being sent, of the last one finished
+  double rho_ = 1;                           // rate of timeline time per tick
+  Mode mode_ = Mode::Run;
   bool started_ = false;
+  bool have_last_ = false;
+  bool halt_due_ = false;                    // the stop ramp reached rest: halt after this cycle
+  bool halted_ = false;                      // the stop is complete
+  plan::SourceLoc program_loc_;              // where the program last called
+  Command last_;                             // the last set point sent
+  Command pending_;                          // the set point of the cycle in progress
+  std::optional<StopReport> stop_;
+  std::optional<std::pair<StopReason, std::string>> stop_asked_;
   std::vector<SegmentReport> report_;
   std::function<void(const Command&, const Vec&)> on_tick_;
 };
