@@ -223,11 +223,27 @@ Command Controller::next_setpoint() {
 }
 
 void Controller::poll_stop_sources() {
+  // Feed hold first: a pause asked in the same tick as a stop is overtaken by the stop.
+  switch (hold_asked_.exchange(0)) {
+    case 1:
+      if (!stop_ && (mode_ == Mode::Run || mode_ == Mode::Resume)) {
+        if (mode_ == Mode::Run) rho_ = 1;
+        mode_ = at_rest() ? Mode::Hold : Mode::Ramp;
+      }
+      break;
+    case 2:
+      if (!stop_ && (mode_ == Mode::Hold || mode_ == Mode::Ramp)) mode_ = rho_ >= 1 ? Mode::Run : Mode::Resume;
+      break;
+    default: break;
+  }
   if (stop_ || mode_ == Mode::Dead) return;
-  if (stop_asked_) {
-    auto [reason, msg] = *stop_asked_;
-    stop_asked_.reset();
-    begin_stop(reason, msg);
+  if (const int r = stop_asked_.load(); r != 0) {
+    std::string msg;
+    {
+      std::lock_guard<std::mutex> lock(ask_mu_);
+      msg = ask_message_;
+    }
+    begin_stop(static_cast<StopReason>(r - 1), msg);
     return;
   }
   if (opt_.operator_stop) {
@@ -378,7 +394,7 @@ void Controller::cycle() {
 // Virtual time: let idle time pass in one step, up to (not including) `until` (a trajectory
 // tick) or the next tick at which something may change. True when it skipped anything.
 bool Controller::idle_skip(long until) {
-  if (opt_.realtime || !have_last_ || stop_ || stop_asked_ || io_.external()) return false;
+  if (opt_.realtime || !have_last_ || stop_ || stop_asked_ || hold_asked_ || io_.external()) return false;
   if (mode_ != Mode::Run && mode_ != Mode::Halted) return false;
   if (!at_rest() || !motion_.settled()) return false;
   if (opt_.operator_stop && opt_.operator_stop->load(std::memory_order_relaxed) != 0) return false;
@@ -520,25 +536,20 @@ Vec Controller::here(const plan::SourceLoc& loc) {
 }
 
 // ---- the operator ----
+// The operator's requests take no lock of the controller's (an interface may call them from
+// any thread, an on_tick callback included): they are polled at the next trajectory tick.
 void Controller::request_stop(StopReason reason, std::string message) {
-  std::lock_guard<std::mutex> lock(mu_);
-  if (!stop_ && !stop_asked_) stop_asked_ = {reason, std::move(message)};
+  {
+    std::lock_guard<std::mutex> lock(ask_mu_);
+    if (stop_asked_.load() == 0) ask_message_ = std::move(message);
+  }
+  int none = 0;
+  stop_asked_.compare_exchange_strong(none, static_cast<int>(reason) + 1);
   stopping_ = true;
 }
 
-void Controller::pause() {
-  std::lock_guard<std::mutex> lock(mu_);
-  if (mode_ == Mode::Run || mode_ == Mode::Resume) {
-    if (mode_ == Mode::Run) rho_ = 1;
-    mode_ = at_rest() ? Mode::Hold : Mode::Ramp;
-  }
-}
-
-void Controller::resume() {
-  std::lock_guard<std::mutex> lock(mu_);
-  if (stop_) return;
-  if (mode_ == Mode::Hold || mode_ == Mode::Ramp) mode_ = rho_ >= 1 ? Mode::Run : Mode::Resume;
-}
+void Controller::pause() { hold_asked_ = 1; }
+void Controller::resume() { hold_asked_ = 2; }
 
 bool Controller::paused() const {
   std::lock_guard<std::mutex> lock(mu_);
@@ -575,7 +586,7 @@ void Controller::clear_stop() {
   std::lock_guard<std::mutex> lock(mu_);
   if (mode_ == Mode::Dead) return;
   stop_.reset();
-  stop_asked_.reset();
+  stop_asked_ = 0;
   stopping_ = false;
   halted_ = false;
   if (mode_ == Mode::Halted) mode_ = Mode::Run;

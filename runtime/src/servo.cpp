@@ -12,6 +12,8 @@ namespace ups::rt {
 namespace {
 constexpr double kPi = kin::kPi;
 double coulomb_term(double C, double qd) { return C * std::atan(qd) * 2 / kPi; }
+// Static friction of the emulated plant, as a fraction of its Coulomb level C.
+constexpr double kStiction = 0.1;
 }  // namespace
 
 Vec feedforward(const std::vector<AxisDynamics>& model, const Vec& qd, const Vec& qdd) {
@@ -144,8 +146,11 @@ void ServoEmulator::sample(double dt) {
     ax.u = u;
     // The plant over the sample.
     for (int s = 0; s < kSub; ++s) {
-      const double acc = (u - p.gravity - coulomb_term(p.coulomb, ax.qd) - p.viscous * ax.qd) / p.inertia;
-      ax.qd += acc * h;
+      const double drive = u - p.gravity;
+      if (ax.qd == 0 && std::abs(drive) <= kStiction * p.coulomb) continue;   // stuck: static friction holds it
+      const double acc = (drive - coulomb_term(p.coulomb, ax.qd) - p.viscous * ax.qd) / p.inertia;
+      const double qd = ax.qd + acc * h;
+      ax.qd = ax.qd != 0 && (qd > 0) != (ax.qd > 0) ? 0.0 : qd;   // it comes to rest rather than reverse in a sub-step
       ax.q += ax.qd * h;
     }
   }

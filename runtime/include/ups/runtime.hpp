@@ -201,6 +201,10 @@ std::vector<AxisDynamics> default_dynamics(const kin::RobotInfo& info);
 ///
 /// u is held for the sample (zero-order hold) and drives the plant
 ///     m·q̈ = u − g − C·atan(q̇)·2/π − V·q̇
+/// which also sticks, as real slides and gears do: at rest (q̇ = 0) it stays at rest while
+/// |u − g| ≤ 0.1·C (static friction; less than one encoder count of the proportional term),
+/// and a velocity that would change sign within a sub-step ends at zero.
+/// So an axis holding still holds exactly still, and its state stops changing.
 /// integrated with 8 semi-implicit Euler sub-steps per sample. The integrator is clamped
 /// while the output saturates (anti-windup). Gains are set by pole placement for the model
 /// inertia: a critically damped pair at ωn = 2π·8 Hz and an integral pole at ωn/4.
@@ -446,10 +450,11 @@ class Controller {
   Vec commanded() const;
 
   // ---- the operator (any thread) --------------------------------------------------------
-  /// Ask for a controlled stop (it begins at the next trajectory tick).
+  /// Ask for a controlled stop (it begins at the next trajectory tick). Takes no lock of the
+  /// controller: callable from any thread, on_tick included.
   void request_stop(StopReason reason, std::string message = {});
   /// Feed hold: ramp the motion down to rest on its path and hold there; resume ramps it up
-  /// again and goes on as planned.
+  /// again and goes on as planned. Polled at the next tick, like request_stop.
   void pause();
   void resume();
   bool paused() const;
@@ -540,7 +545,10 @@ class Controller {
   Command last_;                             // the last set point sent
   Command pending_;                          // the set point of the cycle in progress
   std::optional<StopReport> stop_;
-  std::optional<std::pair<StopReason, std::string>> stop_asked_;
+  std::atomic<int> stop_asked_{0};           // request_stop: its reason + 1, polled every tick
+  std::atomic<int> hold_asked_{0};           // 1 pause, 2 resume, polled every tick
+  std::mutex ask_mu_;                        // guards ask_message_ only
+  std::string ask_message_;
   std::vector<SegmentReport> report_;
   std::function<void(const Command&, const Vec&)> on_tick_;
 };
