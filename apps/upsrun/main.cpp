@@ -270,7 +270,7 @@ int make_driver(const std::string& name, const Robot& robot, const std::vector<I
     } catch (const ups::rt::RuntimeFault& e) {
       std::cerr << "upsrun: error: " << e.what() << "\n";
       return kIo;
-
+    }
     return kOk;
   }
   if (name == "ideal") {
