@@ -220,6 +220,9 @@ struct Vm::Impl {
       return f();
     } catch (const RuntimeError&) {
       throw;
+    } catch (const Interrupted&) {   // the arm was stopped: the program ends, not in error
+      frame_count = 0;
+      throw;
     } catch (const plan::PlanError& e) {
       SourceLoc loc = e.loc.line > 0 ? e.loc : here_loc();
       fail_at(loc, e.what());

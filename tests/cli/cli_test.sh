@@ -10,11 +10,11 @@ expect_rc() { local want=$1; shift; "$@" >"$T/out" 2>"$T/err"; local rc=$?; [ $r
 case "$CASE" in
 listing1_json)
   expect_rc 0 "$UPSRUN" --plan-json - "$SRC/examples/listing1.ups"
-  want='{"tick_ms": 32, "total_ticks": 269, "segments": [{"index": 1, "line": 5, "command": "move", "start_tick": 0, "accel_ticks": 20, "slew_ticks": 92, "decel_ticks": 50, "blend_ticks": 0}, {"index": 2, "line": 10, "command": "move", "start_tick": 162, "accel_ticks": 24, "slew_ticks": 59, "decel_ticks": 24, "blend_ticks": 0}]}'
+  want='{"tick_ms":32,"total_ticks":269,"segments":[{"index":1,"line":5,"command":"move","start_tick":0,"accel_ticks":20,"slew_ticks":92,"decel_ticks":50,"blend_ticks":0},{"index":2,"line":10,"command":"move","start_tick":162,"accel_ticks":24,"slew_ticks":59,"decel_ticks":24,"blend_ticks":0}]}'
   [ "$(cat "$T/out")" = "$want" ] || fail "got $(cat "$T/out")" ;;
 listing1_continuous_json)
   expect_rc 0 "$UPSRUN" --plan-json - "$SRC/examples/listing1-continuous.ups"
-  want='{"tick_ms": 32, "total_ticks": 245, "segments": [{"index": 1, "line": 5, "command": "move", "start_tick": 0, "accel_ticks": 20, "slew_ticks": 92, "decel_ticks": 50, "blend_ticks": 50}, {"index": 2, "line": 10, "command": "move", "start_tick": 138, "accel_ticks": 24, "slew_ticks": 59, "decel_ticks": 24, "blend_ticks": 0}]}'
+  want='{"tick_ms":32,"total_ticks":245,"segments":[{"index":1,"line":5,"command":"move","start_tick":0,"accel_ticks":20,"slew_ticks":92,"decel_ticks":50,"blend_ticks":50},{"index":2,"line":10,"command":"move","start_tick":138,"accel_ticks":24,"slew_ticks":59,"decel_ticks":24,"blend_ticks":0}]}'
   [ "$(cat "$T/out")" = "$want" ] || fail "got $(cat "$T/out")" ;;
 listing1_table)
   expect_rc 0 "$UPSRUN" "$SRC/examples/listing1.ups"
@@ -29,7 +29,7 @@ plan_json_stdout_with_prints)
   grep -q '^hello$' "$T/err" || fail "prints: $(cat "$T/err")" ;;
 plan_json_file)
   expect_rc 0 "$UPSRUN" --plan-json "$T/plan.json" "$SRC/examples/listing1.ups"
-  grep -q '"total_ticks": 269' "$T/plan.json" || fail "plan file: $(cat "$T/plan.json")"
+  grep -q '"total_ticks":269' "$T/plan.json" || fail "plan file: $(cat "$T/plan.json")"
   grep -q '^total 269 ticks' "$T/out" || fail "table still printed" ;;
 trace)
   expect_rc 0 "$UPSRUN" --trace "$T/trace.csv" "$SRC/examples/listing1.ups"
@@ -44,10 +44,11 @@ trace)
   [ "$(echo "$first" | cut -d, -f5)" = 4.6 ] || fail "starts at home q3 = 4.6: $first" ;;
 describe)
   expect_rc 0 "$UPSRUN" --describe-robot
-  grep -q '^{"name": "UPSarm", "tick_ms": 32, "actuators": \[{"name": "q1", "unit": "in", "min": ' "$T/out" || fail "$(cat "$T/out")"
-  grep -q '{"name": "q3", "unit": "in", "min": [0-9.]*, "max": [0-9.]*, "vmax": 57.3, "amax": 57.3, "dmax": 57.3, "home": 4.6}' "$T/out" || fail "q3: $(cat "$T/out")"
-  grep -q '"joints": \[{"name": "phi1", "unit": "in", "min": ' "$T/out" || fail "joints: $(cat "$T/out")"
-  grep -q '"workspace": {"name": "workspace", "min": \[-20, -51, -24\], "max": \[150, 51, 86\]}' "$T/out" || fail "workspace: $(cat "$T/out")"
+  grep -q '^{"name":"UPSarm","tick_ms":32,"actuators":\[{"name":"q1","unit":"in","min":' "$T/out" || fail "$(cat "$T/out")"
+  grep -q '{"name":"q3","unit":"in","min":[0-9.]*,"max":[0-9.]*,"vmax":57.3,"amax":57.3,"dmax":57.3,"home":4.6,"following_error":0.5}' "$T/out" || fail "q3: $(cat "$T/out")"
+  grep -q '"joints":\[{"name":"phi1","unit":"in","min":' "$T/out" || fail "joints: $(cat "$T/out")"
+  grep -q '"lookahead":{"segments":4,"seconds":10.0}' "$T/out" || fail "lookahead: $(cat "$T/out")"
+  grep -q '"workspace":{"name":"workspace","min":\[-20.0,-51.0,-24.0\],"max":\[150.0,51.0,86.0\]}' "$T/out" || fail "workspace: $(cat "$T/out")"
   if command -v python3 >/dev/null; then python3 -m json.tool "$T/out" >/dev/null || fail "not JSON"; fi ;;
 check)
   expect_rc 0 "$UPSRUN" --check "$SRC/examples/listing1.ups"
@@ -62,10 +63,17 @@ compile_error)
   expect_rc 65 "$UPSRUN" "$T/bad.ups"
   grep -qE "^$T/bad.ups:2:[0-9]+: error: " "$T/err" || fail "$(cat "$T/err")" ;;
 limit_before_motion)
-  printf 'move @3 50\nmove @3 500\n' >"$T/limit.ups"
+  # The second target is checked ahead, before its motion could start, while the first runs:
+  # the error names its line, the checked first motion finishes and the arm rests at its end.
+  printf 'print "before"\nmove @3 50\nmove @3 500\nprint "never"\n' >"$T/limit.ups"
   expect_rc 70 "$UPSRUN" --trace "$T/trace.csv" "$T/limit.ups"
-  grep -qE "^$T/limit.ups:2:[0-9]+: error: .*actuator 3" "$T/err" || fail "$(cat "$T/err")"
-  [ ! -s "$T/trace.csv" ] || fail "the arm moved before the error was found" ;;
+  grep -qE "^$T/limit.ups:3:[0-9]+: error: .*actuator 3" "$T/err" || fail "$(cat "$T/err")"
+  [ "$(cat "$T/out")" = before ] || fail "prints: $(cat "$T/out")"
+  last=$(tail -1 "$T/trace.csv")
+  [ "$(echo "$last" | cut -d, -f5)" = 50 ] || fail "not at rest at the end of the checked motion: $last"
+  [ "$(echo "$last" | cut -d, -f15)" = 0 ] || fail "still moving: $last"
+  # Nothing beyond a limit was ever sent.
+  awk -F, 'NR > 1 && ($5 > 73.6 || $5 < 4.0) { exit 1 }' "$T/trace.csv" || fail "a set point beyond the limit" ;;
 bad_robot)
   sed 's/^vmax = 57.3/vmax = "fast"/' "$SRC/examples/robots/upsarm.toml" >"$T/robot.toml"
   expect_rc 65 "$UPSRUN" --robot "$T/robot.toml" "$SRC/examples/listing1.ups"
@@ -74,7 +82,7 @@ missing_robot)
   expect_rc 74 "$UPSRUN" --robot "$T/none.toml" "$SRC/examples/listing1.ups" ;;
 robot_file_same_as_builtin)
   expect_rc 0 "$UPSRUN" --robot "$SRC/examples/robots/upsarm.toml" --plan-json - "$SRC/examples/listing1.ups"
-  grep -q '"total_ticks": 269' "$T/out" || fail "$(cat "$T/out")" ;;
+  grep -q '"total_ticks":269' "$T/out" || fail "$(cat "$T/out")" ;;
 inputs)
   printf 'move @3 20\nwait input 2 on\nprint "got it"\nset output 5 on\nwait input 5 on\nmove @3 30\n' >"$T/io.ups"
   expect_rc 70 "$UPSRUN" "$T/io.ups"
@@ -82,20 +90,26 @@ inputs)
   expect_rc 0 "$UPSRUN" --input 2=on@3.5 --loopback --plan-json - "$T/io.ups"
   grep -q "^got it$" "$T/err" || fail "$(cat "$T/err")"
   # The second move waits for input 2 (3.5 s = tick 109.4): it starts at tick 110 or later.
-  start2=$(sed -n 's/.*"index": 2, "line": 6, "command": "move", "start_tick": \([0-9]*\).*/\1/p' "$T/out")
+  start2=$(sed -n 's/.*"index":2,"line":6,"command":"move","start_tick":\([0-9]*\).*/\1/p' "$T/out")
   [ -n "$start2" ] && [ "$start2" -ge 109 ] || fail "second move starts at '$start2': $(cat "$T/out")"
-  expect_rc 64 "$UPSRUN" --input 2=maybe "$T/io.ups" ;;
+  expect_rc 64 "$UPSRUN" --input 2=maybe "$T/io.ups"
+  expect_rc 64 "$UPSRUN" --input 2=on@inf "$T/io.ups"
+  expect_rc 64 "$UPSRUN" --input 2=on@nan "$T/io.ups"
+  expect_rc 64 "$UPSRUN" --input 33=on@1 "$T/io.ups"
+  grep -q "the driver's inputs are 1 to 32" "$T/err" || fail "$(cat "$T/err")" ;;
 realtime)
   # The same plan in real time (the clock 16x faster than the wall clock, so 0.5 s).
   expect_rc 0 "$UPSRUN" --realtime --time-scale 16 --plan-json "$T/plan.json" "$SRC/examples/listing1-continuous.ups"
-  grep -q '"total_ticks": 245' "$T/plan.json" || fail "$(cat "$T/plan.json")"
+  grep -q '"total_ticks":245' "$T/plan.json" || fail "$(cat "$T/plan.json")"
   grep -q '^real time: [0-9]* clock periods' "$T/out" || fail "$(cat "$T/out")" ;;
 workspace)
   # G lifted to 95 in: above the trailer's ceiling (86 in in the workspace box).
   printf 'G = trans(rxyz(-10.0, -10.0, 62.6), vect(125, -2, 10.0))\nmove G\nH = trans(rxyz(-10.0, -10.0, 62.6), vect(125, -2, 95.0))\nmoves H\n' >"$T/ws.ups"
   expect_rc 70 "$UPSRUN" --trace "$T/trace.csv" "$T/ws.ups"
-  grep -qE "^$T/ws.ups:4:1: error: moves: (the TCP would leave the workspace|the end of the path cannot be reached)" "$T/err" || fail "$(cat "$T/err")"
-  [ ! -s "$T/trace.csv" ] || fail "the arm moved before the error was found" ;;
+  grep -qE "^$T/ws.ups:4:1: error: moves: the TCP would leave the workspace: \(125, -2, 86.00[0-9]*\) in is outside x \[-20, 150\], y \[-51, 51\], z \[-24, 86\]" "$T/err" || fail "$(cat "$T/err")"
+  # The TCP never left the box: the z column stays under the ceiling.
+  zcol=$(head -1 "$T/trace.csv" | tr ',' '\n' | grep -nx z | cut -d: -f1)
+  awk -F, -v c="$zcol" 'NR > 1 && $c > 86 { exit 1 }' "$T/trace.csv" || fail "the TCP left the workspace" ;;
 bad_workspace)
   sed 's/^max = \[150.0, 51.0, 86.0\]/max = [150.0, -60.0, 86.0]/' "$SRC/examples/robots/upsarm.toml" >"$T/robot.toml"
   expect_rc 65 "$UPSRUN" --robot "$T/robot.toml" "$SRC/examples/listing1.ups"
@@ -105,7 +119,7 @@ generic_robot_line)
   # 120 deg means nothing special to it (only the UPSarm has a loading mode).
   printf 'move #7 120\nQ = trans(rxyz(180, -60, -180), vect(74, -3.485343, -2.63195))\nmoves Q\n' >"$T/g.ups"
   expect_rc 0 "$UPSRUN" --robot "$SRC/examples/robots/upsarm-chain.toml" --driver ideal --plan-json - "$T/g.ups"
-  grep -q '"command": "moves"' "$T/out" || fail "$(cat "$T/out")" ;;
+  grep -q '"command":"moves"' "$T/out" || fail "$(cat "$T/out")" ;;
 net_driver)
   # An emulated board on loopback; the same plan, and the board saw every cycle.
   UPSBOARD="$(dirname "$UPSRUN")/upsboard"
@@ -115,7 +129,7 @@ net_driver)
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
   [ -n "$port" ] || { kill $board; fail "no board: $(cat "$T/board.log")"; }
   expect_rc 0 "$UPSRUN" --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
-  grep -q '"total_ticks": 269' "$T/out" || { kill $board; fail "$(cat "$T/out")"; }
+  grep -q '"total_ticks":269' "$T/out" || { kill $board; fail "$(cat "$T/out")"; }
   # A program that waits for the board's input: the planning pass cannot know the input and
   # assumes it; the real run gets it from the board (upsboard --loopback: output 1 -> input 1).
   kill $board; wait $board 2>/dev/null

@@ -74,13 +74,6 @@ void expect_within_limits(const kin::Robot& robot, const std::vector<rt::Command
   ASSERT_EQ(ticks.back().qd.norm(), 0.0) << what << ": not at rest at the end";
 }
 
-plan::Modal fast(const kin::RobotInfo& info) {
-  plan::Modal m = plan::Modal::defaults(info);
-  m.speed = 1.0;
-  m.acceleration = m.deceleration = 1.0;
-  return m;
-}
-
 }  // namespace
 
 TEST(Stop, OperatorStopMidMotionRampsDownOnThePathWithinTheDecelerationLimits) {
@@ -113,8 +106,9 @@ TEST(Stop, OperatorStopMidMotionRampsDownOnThePathWithinTheDecelerationLimits) {
     EXPECT_LE(rep->rest_tick - rep->tick, 9);
     for (const auto& c : r.ticks) {
       EXPECT_LE(c.q[2], 50.75);
-      for (int i = 0; i < r.robot->num_actuators(); ++i)
+      for (int i = 0; i < r.robot->num_actuators(); ++i) {
         if (i != 2) EXPECT_EQ(c.q[i], r.robot->home()[i]);
+      }
     }
     // Nothing more can be queued after a stop, and the arm stands where it stopped.
     EXPECT_THROW(ctl.submit(cmds[1]), rt::Stopped);

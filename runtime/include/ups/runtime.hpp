@@ -467,8 +467,10 @@ class Controller {
   /// After a stop (REPL): forget it; the arm stands where it stopped and takes new motions
   /// from there. Not after a fault that allowed no controlled stop.
   void clear_stop();
-  /// Set once a stop has begun (the program's VM polls it through VmLimits::interrupt).
-  const std::atomic<bool>& stopping_flag() const { return stopping_; }
+  /// Set once a stop has been asked for or has begun; the program's VM polls it
+  /// (VmLimits::interrupt), and a signal handler may set it too (lock-free), so that a
+  /// program busy without calling the machine still stops.
+  std::atomic<bool>& interrupt_flag() { return stopping_; }
   std::optional<StopReport> stop_report() const;
 
   /// Called with each set point at the end of its cycle (so `measured` is where the driver

@@ -1,0 +1,217 @@
+// ups/session.hpp — running a program against a robot and a driver, as upsrun, the REPL and
+// the cell view do: the one place that owns the policy of a run.
+//
+//   - One pass, checked ahead of motion: the program (the VM) is the planning task; it runs
+//     ahead of the arm by the robot's bounded lookahead, and every segment is checked
+//     (rt::Controller::submit, plan::Planner) before it is queued. After a program error the
+//     queued, checked motion finishes and the arm rests at its end.
+//   - Every interruption is a controlled stop (rt::Controller): SIGINT and SIGTERM, the run's
+//     time (--stop-after), the emergency-stop input, driver faults.
+//   - Outputs are opened before anything moves and every write is checked.
+//   - Typed errors map to exit codes here and nowhere else (Exit).
+// apps/ only parse options and call upsrun() (or the REPL).
+#pragma once
+
+#include <atomic>
+#include <functional>
+#include <iosfwd>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "ups/kinematics.hpp"
+#include "ups/lang.hpp"
+#include "ups/runtime.hpp"
+
+namespace ups::session {
+
+/// Exit codes of every ups program (sysexits; 128 + the signal for an operator's stop).
+enum class Exit : int { Ok = 0, Usage = 64, Data = 65, Software = 70, Io = 74, Interrupt = 130, Terminate = 143 };
+inline int code(Exit e) { return static_cast<int>(e); }
+
+/// An error and the exit code it means: a usage error (64), a bad program or robot
+/// description (65), a runtime error (70), an I/O error (74). what() is the whole message.
+class Failure : public std::runtime_error {
+ public:
+  Failure(Exit c, const std::string& msg) : std::runtime_error(msg), exit(c) {}
+  Exit exit;
+};
+
+// ---- robots, drivers and inputs -----------------------------------------------------------
+
+/// The robot description at `path` (empty: the built-in UPSarm). A file that cannot be read
+/// is Failure(Io), a bad description Failure(Data).
+std::unique_ptr<kin::Robot> load_robot(const std::string& path);
+
+/// An emulated input event, "N=on@T" or "N=off@T": input N changes at T seconds.
+struct InputEvent {
+  int n = 0;
+  bool on = true;
+  double t = 0;
+};
+/// Failure(Usage) when `spec` is not one.
+InputEvent parse_input_event(const std::string& spec);
+
+/// The driver a run goes to, with the model its feedforward comes from.
+struct Drivers {
+  std::unique_ptr<rt::Driver> driver;
+  std::vector<rt::AxisDynamics> dynamics;       // empty: no feedforward
+  const rt::ServoEmulator* emulator = nullptr;  // the emulator, when it is one (its report)
+  bool external_inputs = false;                 // a real board: inputs cannot be known ahead
+};
+/// "emulator" (the cycle-accurate servo emulator, default), "ideal" (follows every set point
+/// exactly) or "net:HOST:PORT" (a servo board over UDP; an absent board is Failure(Io)).
+/// Emulated inputs follow `inputs`; with `loopback` each output drives the input of its number.
+Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std::vector<InputEvent>& inputs,
+                     bool loopback);
+
+// ---- writers --------------------------------------------------------------------------------
+
+/// The robot as JSON (actuators and joints with their limits in external units, workspace
+/// and obstacles).
+void describe_robot(const kin::Robot& robot, std::ostream& out);
+/// The planned segments as JSON: {"tick_ms", "total_ticks", "segments": [...]}.
+void plan_json(const kin::Robot& robot, const std::vector<rt::SegmentReport>& segments, std::ostream& out);
+/// The planned segments as a table, one line per segment and the total.
+void segment_table(const kin::Robot& robot, const std::vector<rt::SegmentReport>& segments, std::ostream& out);
+/// The emulated servos' largest following error.
+void servo_summary(const rt::ServoEmulator& servo, const kin::Robot& robot, std::ostream& out);
+
+/// The trace: a CSV row per trajectory tick (set point, velocity, acceleration, measured
+/// position, the set point's TCP), in external units; the file is created by the constructor
+/// (Failure(Io) when it cannot be). Rows come from the controller's on_tick, on the clock
+/// thread in real time: they are queued there and written by a thread of the writer's own,
+/// so the trajectory task never waits for the disk. A failed write is remembered (failed())
+/// and every later row dropped.
+class TraceWriter {
+ public:
+  TraceWriter(const kin::Robot& robot, const std::string& path, bool threaded);
+  ~TraceWriter();
+  TraceWriter(const TraceWriter&) = delete;
+  TraceWriter& operator=(const TraceWriter&) = delete;
+  void row(const rt::Command& c, const kin::Vec& measured);
+  /// Write what is queued and close the file; false when anything failed.
+  bool close();
+  bool failed() const { return failed_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::string path_;
+  std::atomic<bool> failed_{false};
+};
+
+// ---- signals --------------------------------------------------------------------------------
+
+/// SIGINT and SIGTERM while the guard lives: the handler records the signal and sets the
+/// interrupt flag of the run in progress (VmLimits::interrupt, polled by the VM) — nothing
+/// else, as a handler must. SIGPIPE is ignored, so a closed pipe is a failed write (74),
+/// not a kill in the middle of a motion.
+class SignalGuard {
+ public:
+  SignalGuard();
+  ~SignalGuard();
+  SignalGuard(const SignalGuard&) = delete;
+  SignalGuard& operator=(const SignalGuard&) = delete;
+  /// The signal number that arrived (0: none), as rt::Controller::Options::operator_stop reads it.
+  static const std::atomic<int>& signal();
+  static void clear();
+  /// The flag a signal also sets (the VM's interrupt); null: none.
+  static void set_interrupt(std::atomic<bool>* flag);
+};
+
+// ---- running a program ----------------------------------------------------------------------
+
+/// How a run ended: the exit code, what to say on standard error, the stop if there was one.
+struct Outcome {
+  Exit exit = Exit::Ok;
+  std::string message;               // empty when there is nothing to say
+  std::optional<rt::StopReport> stop;
+  bool horizon_reached = false;      // check: the program went on beyond the check's horizon
+};
+
+/// One program run on a robot and its driver, in one pass: the VM is the planning task,
+/// rt::Controller owns time and the stops. The session is the Machine the VM talks to.
+class Session {
+ public:
+  struct Config {
+    bool realtime = false;
+    double time_scale = 1.0;
+    std::optional<double> stop_after;       // seconds: a controlled stop then, exit 0
+    /// Check mode: `wait input` returns at once (a board's inputs cannot be known), the VM
+    /// has a step budget, and the run ends once the planned motion reaches `horizon`
+    /// seconds.
+    bool check = false;
+    long max_steps = 0;                     // VM steps (0: unbounded)
+    std::optional<double> horizon;          // seconds of planned motion
+    const std::atomic<int>* signal = nullptr;   // SignalGuard::signal(), or a test's own
+    /// Print each motion command as the VM gives it (TraceMachine lines), for --check.
+    std::ostream* trace_commands = nullptr;
+  };
+  Session(const kin::Robot& robot, Drivers& drivers, Config cfg, std::ostream& prints);
+  ~Session();
+  Session(const Session&) = delete;
+  Session& operator=(const Session&) = delete;
+
+  /// Called with every set point (rt::Controller::on_tick).
+  void on_tick(std::function<void(const rt::Command&, const kin::Vec&)> f);
+  /// Asked before every call of the program's into the machine: a non-empty answer stops
+  /// the arm (a controlled stop) and ends the run with exit 74 and that message (an output
+  /// that can no longer be written).
+  void check_outputs(std::function<std::string()> f);
+
+  /// Runs the whole program, and brings the arm to rest however it ends.
+  Outcome run(const lang::Program& program);
+  /// The interactive session on this robot and driver: statements run as they are complete;
+  /// returns the exit code (0, or 65/70 when a statement failed and the input is not a terminal).
+  int repl(std::istream& in, std::ostream& out, std::ostream& err, bool interactive);
+
+  rt::Controller& controller();
+  const kin::Robot& robot() const { return robot_; }
+
+ private:
+  class Machine;
+  const kin::Robot& robot_;
+  Drivers& drivers_;
+  Config cfg_;
+  std::ostream& prints_;
+  std::unique_ptr<rt::Controller> ctl_;
+  std::unique_ptr<Machine> machine_;
+  std::function<std::string()> check_outputs_;
+};
+
+/// The text of `loc` for messages: "FILE:LINE" ("" when unknown).
+std::string where(const plan::SourceLoc& loc);
+
+// ---- upsrun -------------------------------------------------------------------------------
+
+/// upsrun's options, as the command line gives them.
+struct Options {
+  std::string robot_file;                 // empty: the built-in UPSarm
+  std::string driver = "emulator";
+  std::vector<std::string> inputs;        // "N=on@T"
+  bool loopback = false;
+  bool realtime = false;
+  double time_scale = 1.0;
+  std::optional<double> stop_after;
+  std::string trace_path, plan_json_path;
+  bool check = false;
+  std::optional<double> check_horizon;
+  bool disasm = false, describe = false;
+  std::string script;                     // "-": standard input; empty: the interactive session
+};
+
+struct Streams {
+  std::istream& in;
+  std::ostream& out;
+  std::ostream& err;
+  bool interactive = false;   // standard input is a terminal (the REPL uses libedit)
+};
+
+/// Everything upsrun does; returns the exit code. Never throws.
+int upsrun(const Options& options, Streams io);
+
+}  // namespace ups::session

@@ -1,0 +1,190 @@
+// Session: one program on a robot and its driver, in one pass. See ups/session.hpp.
+#include <sstream>
+
+#include "ups/session.hpp"
+
+namespace ups::session {
+
+std::string where(const plan::SourceLoc& loc) {
+  if (loc.line <= 0) return {};
+  return loc.file_name() + ":" + std::to_string(loc.line);
+}
+
+namespace {
+
+lang::Diagnostic diagnostic(const plan::SourceLoc& loc, const std::string& msg) {
+  lang::Diagnostic d;
+  d.file = loc.file_name();
+  d.line = loc.line;
+  d.column = loc.column;
+  d.message = msg;
+  return d;
+}
+
+std::string seconds(double s) {
+  std::ostringstream o;
+  o.precision(6);
+  o << s << " s";
+  return o.str();
+}
+
+}  // namespace
+
+/// The VM's view of the arm: the controller, with the run's checks around every call.
+class Session::Machine : public lang::Machine {
+ public:
+  Machine(Session& s, rt::Controller& c) : s_(s), c_(c) {}
+  bool horizon_reached = false;
+  std::string output_failure;
+
+  void motion(const plan::MotionCommand& cmd) override {
+    call(cmd.loc, [&] { c_.submit(cmd); });
+    if (s_.cfg_.horizon && c_.end_tick() * c_.tick_seconds() >= *s_.cfg_.horizon) {
+      horizon_reached = true;
+      throw lang::Interrupted(diagnostic(cmd.loc, "the check's horizon"));
+    }
+  }
+  void sync(const plan::SourceLoc& loc) override {
+    call(loc, [&] { c_.sync(loc); });
+  }
+  void dwell(double seconds, const plan::SourceLoc& loc) override {
+    call(loc, [&] { c_.dwell(seconds, loc); });
+  }
+  void set_output(int n, bool on, const plan::SourceLoc& loc) override {
+    call(loc, [&] { c_.set_output(n, on, loc); });
+  }
+  void wait_input(int n, bool on, const plan::SourceLoc& loc) override {
+    call(loc, [&] { c_.wait_input(n, on, loc); });
+  }
+  kin::Vec here(const plan::SourceLoc& loc) override {
+    return call(loc, [&] { return c_.here(loc); });
+  }
+  kin::Vec commanded(const plan::SourceLoc& loc) override {
+    return call(loc, [&] { return c_.commanded(); });
+  }
+
+ private:
+  // Every call: the outputs still work; a stop of the arm ends the program (Interrupted, which
+  // the VM passes through); a runtime fault is an error at the statement's line.
+  template <class F>
+  auto call(const plan::SourceLoc& loc, F&& f) -> decltype(f()) {
+    if (s_.check_outputs_ && output_failure.empty()) {
+      output_failure = s_.check_outputs_();
+      if (!output_failure.empty()) c_.request_stop(rt::StopReason::Fault, output_failure);
+    }
+    if (!output_failure.empty()) throw lang::Interrupted(diagnostic(loc, output_failure));
+    try {
+      return f();
+    } catch (const rt::Stopped& e) {
+      throw lang::Interrupted(diagnostic(loc, e.what()));
+    } catch (const plan::PlanError&) {
+      throw;
+    } catch (const rt::RuntimeFault& e) {
+      throw plan::PlanError(e.loc.line > 0 ? e.loc : loc, e.what());
+    }
+  }
+  Session& s_;
+  rt::Controller& c_;
+};
+
+Session::Session(const kin::Robot& robot, Drivers& drivers, Config cfg, std::ostream& prints)
+    : robot_(robot), drivers_(drivers), cfg_(std::move(cfg)), prints_(prints) {
+  rt::Controller::Options opt;
+  opt.dynamics = drivers_.dynamics;
+  opt.realtime = cfg_.realtime;
+  opt.time_scale = cfg_.time_scale;
+  opt.stop_after = cfg_.stop_after;
+  opt.assume_inputs = cfg_.check && drivers_.external_inputs;
+  opt.operator_stop = cfg_.signal;
+  ctl_ = std::make_unique<rt::Controller>(robot_, *drivers_.driver, opt);
+  machine_ = std::make_unique<Machine>(*this, *ctl_);
+}
+
+Session::~Session() = default;
+
+rt::Controller& Session::controller() { return *ctl_; }
+
+void Session::on_tick(std::function<void(const rt::Command&, const kin::Vec&)> f) { ctl_->on_tick(std::move(f)); }
+
+void Session::check_outputs(std::function<std::string()> f) { check_outputs_ = std::move(f); }
+
+Outcome Session::run(const lang::Program& program) {
+  std::unique_ptr<lang::TraceMachine> traced;
+  lang::Machine* m = machine_.get();
+  if (cfg_.trace_commands) {
+    traced = std::make_unique<lang::TraceMachine>(robot_, machine_.get(), *cfg_.trace_commands);
+    m = traced.get();
+  }
+  lang::Vm vm(robot_, *m, prints_);
+  vm.set_limits({cfg_.max_steps, &ctl_->interrupt_flag()});
+  if (cfg_.signal == &SignalGuard::signal()) SignalGuard::set_interrupt(&ctl_->interrupt_flag());
+  std::optional<lang::Diagnostic> error;
+  try {
+    vm.run(program);
+  } catch (const lang::Interrupted&) {
+    // A stop (the controller has its report), the check's horizon, or a failed output.
+  } catch (const lang::RuntimeError& e) {
+    error = e.diag;
+  }
+  prints_.flush();
+  Outcome out;
+  out.stop = ctl_->finish();   // the arm comes to rest, however the program ended
+  if (cfg_.signal == &SignalGuard::signal()) SignalGuard::set_interrupt(nullptr);
+
+  const double T = ctl_->tick_seconds();
+  if (!machine_->output_failure.empty()) {
+    out.exit = Exit::Io;
+    out.message = "upsrun: error: " + machine_->output_failure + "; the arm was stopped";
+    return out;
+  }
+  if (error) {
+    out.exit = Exit::Software;
+    out.message = lang::format(*error);
+    if (out.stop) out.message += "upsrun: then " + std::string(rt::stop_reason_name(out.stop->reason)) + " (" + out.stop->message + ")\n";
+    return out;
+  }
+  if (machine_->horizon_reached && !out.stop) {
+    out.horizon_reached = true;
+    out.message = "check: stopped at the horizon, " + seconds(*cfg_.horizon) +
+                  " of planned motion; the program goes on beyond it, unchecked\n";
+    return out;
+  }
+  if (!out.stop) return out;
+  const rt::StopReport& s = *out.stop;
+  const std::string at = where(s.loc).empty() ? "" : " at " + where(s.loc);
+  const std::string when = " (tick " + std::to_string(s.tick) + ", " + seconds(s.tick * T) + ")";
+  const std::string rest = s.controlled ? "; the arm came to rest at tick " + std::to_string(s.rest_tick) +
+                                              " within its deceleration limits"
+                                        : "; no controlled stop was possible: the driver takes no set point more";
+  switch (s.reason) {
+    case rt::StopReason::Operator:
+      out.exit = Exit::Interrupt;
+      out.message = "upsrun: stopped by the operator" + at + when + rest + "\n";
+      break;
+    case rt::StopReason::Terminate:
+      out.exit = Exit::Terminate;
+      out.message = "upsrun: stopped by the operator (SIGTERM)" + at + when + rest + "\n";
+      break;
+    case rt::StopReason::StopAfter:
+      out.exit = Exit::Ok;
+      out.message = "upsrun: stopped " + s.message + ", as --stop-after asked," + at + when + rest + "\n";
+      break;
+    case rt::StopReason::EmergencyStop:
+      out.exit = Exit::Software;
+      out.message = (at.empty() ? "upsrun" : where(s.loc)) + ": error: emergency stop: " + s.message + when + rest + "\n";
+      break;
+    case rt::StopReason::Fault:
+      out.exit = Exit::Software;
+      out.message = (at.empty() ? "upsrun" : where(s.loc)) + ": error: " + s.message + when + rest + "\n";
+      break;
+  }
+  return out;
+}
+
+}  // namespace ups::session
+
+namespace ups::session {
+int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, bool interactive) {
+  return lang::run_repl(robot_, *machine_, in, out, err, interactive);
+}
+}  // namespace ups::session

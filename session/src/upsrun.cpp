@@ -1,0 +1,176 @@
+// upsrun as a whole: options → robot, program, driver, outputs → one Session → exit code.
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "ups/session.hpp"
+
+namespace ups::session {
+
+namespace {
+
+// The program's text: a file, or standard input for "-".
+lang::CompileResult compile(const std::string& script, std::istream& in, const kin::Robot& robot) {
+  if (script == "-") {
+    std::ostringstream text;
+    text << in.rdbuf();
+    return lang::compile_source(text.str(), "<stdin>", robot);
+  }
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(script, ec)) {
+    throw Failure(Exit::Io, "cannot open '" + script + "'" +
+                                (std::filesystem::exists(script, ec) ? " (not a program file)" : " (no such file)"));
+  }
+  {
+    std::ifstream probe(script);
+    if (!probe) throw Failure(Exit::Io, "cannot open '" + script + "'");
+  }
+  return lang::compile_file(script, robot);
+}
+
+// Options that only mean something with a program.
+void needs_script(const Options& o) {
+  const char* which = o.check ? "--check" : !o.trace_path.empty() ? "--trace" : !o.plan_json_path.empty() ? "--plan-json"
+                    : o.disasm ? "--disasm" : o.stop_after ? "--stop-after" : o.check_horizon ? "--check-horizon" : nullptr;
+  if (which) throw Failure(Exit::Usage, std::string(which) + " needs a program (SCRIPT, or - for standard input)");
+}
+
+struct Out {
+  std::ostream& s;
+  const char* what;
+  void check() const {
+    s.flush();
+    if (!s) throw Failure(Exit::Io, std::string("writing ") + what + " failed");
+  }
+};
+
+}  // namespace
+
+int upsrun(const Options& o, Streams io) {
+  try {
+    if (o.script.empty()) needs_script(o);
+    if (o.check_horizon && !o.check) throw Failure(Exit::Usage, "--check-horizon needs --check");
+    if (o.check_horizon && !(*o.check_horizon > 0 && *o.check_horizon <= 1e7))
+      throw Failure(Exit::Usage, "--check-horizon: expected a number of seconds in (0, 1e7]");
+    if (o.stop_after && !(*o.stop_after >= 0 && *o.stop_after <= 1e9))
+      throw Failure(Exit::Usage, "--stop-after: expected a number of seconds in [0, 1e9]");
+    if (!(o.time_scale > 0 && o.time_scale <= 1000)) throw Failure(Exit::Usage, "--time-scale: expected a number in (0, 1000]");
+    if (o.realtime && o.check) throw Failure(Exit::Usage, "--check moves nothing: it cannot run in --realtime");
+
+    std::unique_ptr<kin::Robot> robot = load_robot(o.robot_file);
+    if (o.describe) {
+      describe_robot(*robot, io.out);
+      Out{io.out, "standard output"}.check();
+      if (o.script.empty()) return code(Exit::Ok);
+    }
+    std::vector<InputEvent> inputs;
+    for (const auto& spec : o.inputs) inputs.push_back(parse_input_event(spec));
+
+    if (o.script.empty()) {   // the interactive session
+      Drivers drivers = make_drivers(o.driver, *robot, inputs, o.loopback);
+      SignalGuard guard;
+      Session::Config cfg;
+      cfg.realtime = o.realtime;
+      cfg.time_scale = o.time_scale;
+      cfg.signal = &SignalGuard::signal();
+      Session s(*robot, drivers, cfg, io.out);
+      return s.repl(io.in, io.out, io.err, io.interactive);
+    }
+
+    lang::CompileResult compiled = compile(o.script, io.in, *robot);
+    if (!compiled.program) {
+      for (const auto& d : compiled.errors) io.err << lang::format(d);
+      return code(Exit::Data);
+    }
+    if (o.disasm) {
+      lang::disassemble(*compiled.program, io.out);
+      Out{io.out, "standard output"}.check();
+      return code(Exit::Ok);
+    }
+
+    // Check mode moves nothing: an ideal driver with the same emulated inputs stands in for
+    // the real one; a board's inputs cannot be known, so each awaited one is assumed to come.
+    const bool board = o.driver.rfind("net:", 0) == 0;
+    Drivers real = make_drivers(o.check ? "ideal" : o.driver, *robot, inputs, o.loopback);
+    if (o.check && board) real.external_inputs = true;
+
+    // Outputs are opened before anything moves.
+    const bool json_stdout = o.plan_json_path == "-";
+    std::ofstream json_file;
+    if (!o.plan_json_path.empty() && !json_stdout) {
+      json_file.open(o.plan_json_path, std::ios::binary | std::ios::trunc);
+      if (!json_file) throw Failure(Exit::Io, "cannot write the plan '" + o.plan_json_path + "'");
+    }
+    std::unique_ptr<TraceWriter> trace;
+    if (!o.trace_path.empty() && !o.check) trace = std::make_unique<TraceWriter>(*robot, o.trace_path, o.realtime);
+
+    // With the plan as JSON on standard output, the program's prints go to standard error.
+    std::ostream& prints = json_stdout ? io.err : io.out;
+    prints.setf(std::ios::unitbuf);   // prints appear as they happen, in order with the motion
+    SignalGuard guard;
+    Session::Config cfg;
+    cfg.realtime = o.realtime;
+    cfg.time_scale = o.time_scale;
+    cfg.stop_after = o.stop_after;
+    cfg.check = o.check;
+    cfg.signal = &SignalGuard::signal();
+    if (o.check) {
+      cfg.max_steps = 100'000'000;
+      cfg.horizon = o.check_horizon.value_or(3600.0);
+      cfg.trace_commands = &io.out;
+    }
+    Session session(*robot, real, cfg, prints);
+    if (trace) session.on_tick([&trace](const rt::Command& c, const kin::Vec& m) { trace->row(c, m); });
+    session.check_outputs([&]() -> std::string {
+      if (trace && trace->failed()) return "writing the trace '" + trace->path() + "' failed";
+      if (!prints) return "writing the program's output failed";
+      return {};
+    });
+    Outcome out = session.run(*compiled.program);
+    if (trace && !trace->close() && out.exit == Exit::Ok) {
+      out.exit = Exit::Io;
+      out.message += "upsrun: error: writing the trace '" + o.trace_path + "' failed\n";
+    }
+    if (!prints && out.exit == Exit::Ok) {
+      out.exit = Exit::Io;
+      out.message += "upsrun: error: writing the program's output failed\n";
+    }
+    io.err << out.message;
+    io.err.flush();
+    if (out.exit != Exit::Ok) return code(out.exit);
+
+    const auto segments = session.controller().report();
+    if (!o.plan_json_path.empty()) {
+      std::ostream& js = json_stdout ? io.out : json_file;
+      plan_json(*robot, segments, js);
+      Out{js, json_stdout ? "standard output" : "the plan"}.check();
+      if (!json_stdout) {
+        json_file.close();
+        if (!json_file) throw Failure(Exit::Io, "writing the plan '" + o.plan_json_path + "' failed");
+      }
+    }
+    if (!json_stdout) {
+      segment_table(*robot, segments, io.out);
+      if (o.realtime) {
+        const auto st = session.controller().timing();
+        std::ostringstream line;
+        line << "real time: " << st.clock_periods << " clock periods of " << 1.0 / o.time_scale
+             << " ms; largest wake-up lateness " << st.max_lateness_us << " us; " << st.late_periods
+             << " later than a period; " << (st.realtime_priority ? "SCHED_FIFO" : "normal priority") << "\n";
+        io.out << line.str();
+      }
+      if (real.emulator) servo_summary(*real.emulator, *robot, io.out);
+      Out{io.out, "standard output"}.check();
+    }
+    return code(Exit::Ok);
+  } catch (const Failure& f) {
+    io.err << "upsrun: error: " << f.what() << "\n";
+    return code(f.exit);
+  } catch (const std::exception& e) {
+    io.err << "upsrun: internal error: " << e.what() << "\n";
+    return code(Exit::Software);
+  }
+}
+
+}  // namespace ups::session
