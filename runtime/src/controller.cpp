@@ -39,6 +39,7 @@ double IdealDriver::next_input_event() const {
 Controller::Controller(const kin::Robot& robot, Driver& driver, Options opt)
     : robot_(robot),
       driver_(driver),
+      monitor_(robot.info()),
       opt_(opt),
       planner_(robot, robot.home()),
       tick_(robot.info().timing.tick_ms / 1000.0),
@@ -67,19 +68,27 @@ void Controller::tick_send() {
 }
 
 void Controller::tick_finish() {
-  if (on_tick_) on_tick_(pending_, driver_.measured());
+  const Vec measured = driver_.measured();
+  if (on_tick_) on_tick_(pending_, measured);
   ++now_;
   planner_.retire_before(now_ - 1);
-  if (fault_.empty()) fault_ = driver_.fault();
+  // What came back: the driver's own trip first, then the following error of every axis.
+  if (const std::string f = driver_.fault(); !f.empty())
+    throw DriverFault(DriverFault::Kind::BoardTripped, pending_.tick, -1, f);
+  if (auto f = monitor_.check(pending_, measured)) throw *f;
 }
 
 void Controller::trajectory_tick() {
-  if (!fault_.empty()) throw RuntimeFault({}, fault_);
-  tick_send();
-  const double dt = tick_ / clocks_per_tick_;
-  for (int i = 0; i < clocks_per_tick_; ++i) driver_.clock(dt);
-  tick_finish();
-  if (!fault_.empty()) throw RuntimeFault({}, fault_);
+  if (fault_) std::rethrow_exception(fault_);
+  try {
+    tick_send();
+    const double dt = tick_ / clocks_per_tick_;
+    for (int i = 0; i < clocks_per_tick_; ++i) driver_.clock(dt);
+    tick_finish();
+  } catch (const RuntimeFault&) {   // the driver failed, or what it measured did
+    fault_ = std::current_exception();   // nothing more is sent
+    throw;
+  }
 }
 
 Controller::~Controller() {
@@ -123,17 +132,23 @@ void Controller::clock_thread() {
     if (late > std::chrono::duration<double, std::micro>(period).count()) ++stats_.late_periods;
     // The clock interrupt: count; at T_t/T_c counts, the trajectory task (§6). The driver's
     // servo loop steps every period.
-    if (!fault_.empty()) {   // tripped: send nothing more, wake the planning task
+    if (fault_) {   // tripped: send nothing more, wake the planning task
       lock.unlock();
       cv_.notify_all();
       continue;
     }
-    if (count == 0) tick_send();
-    driver_.clock(dt);
-    if (++count == clocks_per_tick_) {
-      count = 0;
-      tick_finish();
-      lock.unlock();
+    try {
+      if (count == 0) tick_send();
+      driver_.clock(dt);
+      if (++count == clocks_per_tick_) {
+        count = 0;
+        tick_finish();
+        lock.unlock();
+        cv_.notify_all();
+      }
+    } catch (const RuntimeFault&) {
+      fault_ = std::current_exception();   // the planning task rethrows it
+      if (lock.owns_lock()) lock.unlock();
       cv_.notify_all();
     }
   }
@@ -170,8 +185,8 @@ void Controller::record(const plan::Segment& s) {
 template <class Pred>
 void Controller::wait_for(Pred done) {
   std::unique_lock<std::mutex> lock(mu_);
-  cv_.wait(lock, [&] { return !fault_.empty() || done(); });
-  if (!fault_.empty()) throw RuntimeFault({}, fault_);
+  cv_.wait(lock, [&] { return fault_ != nullptr || done(); });
+  if (fault_) std::rethrow_exception(fault_);
 }
 
 void Controller::sync() {

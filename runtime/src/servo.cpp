@@ -72,14 +72,18 @@ void ServoEmulator::start(const Vec& q) {
     ax.integral = 0;
     ax.prev_err = 0;
     ax.r_from = ax.r_to = q[i] * ax.counts_per_internal;
+    ax.y = std::round(ax.r_to);
     // Hold the arm against gravity from the first sample.
     ax.ff_from = ax.ff_to = model_[i].gravity;
   }
   last_sp_ = q;
   phase_ = 0;
+  fault_.clear();   // a new session
+  fault_axis_ = -1;
 }
 
 void ServoEmulator::send(const Command& c) {
+  if (!fault_.empty()) return;   // tripped: set points are not followed
   for (std::size_t i = 0; i < axes_.size(); ++i) {
     Axis& ax = axes_[i];
     ax.r_from = ax.r_to;
@@ -102,6 +106,10 @@ void ServoEmulator::clock(double dt) {
 }
 
 void ServoEmulator::sample(double dt) {
+  if (!fault_.empty()) {   // tripped: amplifiers off, the brakes hold every axis
+    ++samples_;
+    return;
+  }
   // The sample happens at the start of this servo period; the plant then runs to its end.
   const double f = std::min(phase_ / cycle_, 1.0);
   phase_ += dt;
@@ -114,6 +122,7 @@ void ServoEmulator::sample(double dt) {
     const double r = ax.r_from + (ax.r_to - ax.r_from) * f;
     const double ff = ax.ff_from + (ax.ff_to - ax.ff_from) * f;
     const double y = std::round(ax.q * ax.counts_per_internal);
+    ax.y = y;
     const double e = r - y;
     const double deriv = (e - ax.prev_err) / dt;
     double u = ax.kp * e + ax.ki * (ax.integral + e * dt) + ax.kd * deriv + ff;
@@ -137,19 +146,30 @@ void ServoEmulator::sample(double dt) {
     const Axis& ax = axes_[i];
     const double err_counts = std::abs(ax.r_from + (ax.r_to - ax.r_from) * std::min(phase_ / cycle_, 1.0) -
                                        ax.q * ax.counts_per_internal);
-    if (!std::isfinite(ax.q) || !std::isfinite(ax.qd) || !(err_counts <= kFollowingErrorCounts)) {
-      std::ostringstream o;
-      o.precision(4);
-      o << "servo fault: actuator " << i + 1 << " (" << info_.actuators[i].name << ") following error "
-        << (std::isfinite(err_counts) ? err_counts : std::numeric_limits<double>::infinity()) << " counts exceeds "
-        << kFollowingErrorCounts << " after " << samples_ << " servo samples";
-      fault_ = o.str();
-    }
+    if (!std::isfinite(ax.q) || !std::isfinite(ax.qd) || !(err_counts <= kFollowingErrorCounts)) trip(i, err_counts);
   }
   // Following error against the set point in force at the end of the cycle.
   if (phase_ >= cycle_ - 1e-12)
     for (std::size_t i = 0; i < axes_.size(); ++i)
       max_err_[i] = std::max(max_err_[i], std::abs(last_sp_[i] - axes_[i].q));
+}
+
+void ServoEmulator::trip(std::size_t axis, double err_counts) {
+  std::ostringstream o;
+  o.precision(4);
+  o << "servo fault: actuator " << axis + 1 << " (" << info_.actuators[axis].name << ") following error "
+    << (std::isfinite(err_counts) ? err_counts : std::numeric_limits<double>::infinity()) << " counts exceeds "
+    << kFollowingErrorCounts << " after " << samples_ << " servo samples; amplifiers off, brakes on";
+  fault_ = o.str();
+  fault_axis_ = static_cast<int>(axis);
+  // The amplifiers are off and the brakes hold each axis where it stopped (a state that is
+  // no longer finite is held at the last finite position the encoder read).
+  for (Axis& ax : axes_) {
+    if (!std::isfinite(ax.q)) ax.q = ax.y / ax.counts_per_internal;
+    ax.qd = 0;
+    ax.u = 0;
+  }
+  io_.outputs_off();
 }
 
 Vec ServoEmulator::measured() const {

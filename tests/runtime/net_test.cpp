@@ -1,7 +1,27 @@
 // The servo-board protocol over loopback UDP: the same run through NetDriver and an emulated
 // ServoBoard as through the ServoEmulator directly; a board that does not answer is an error.
+// Sessions and sequence numbers: datagrams injected from another socket, retransmissions,
+// a tripped board. A scripted fake board: frozen, offset and overflowing encoders stop the run
+// with the right typed fault. The wire format's round trip and its refusal of what is not
+// a whole datagram of this version.
+//
+// No assertion here is about time: loopback timeouts are generous, and a test that needs time
+// to pass (a takeover) waits several times longer than the board's threshold.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <chrono>
+#include <cstring>
+#include <functional>
+#include <limits>
+#include <optional>
+#include <random>
 #include <thread>
 
 #include "listing1.hpp"
@@ -18,18 +38,123 @@ struct Outcome {
   std::vector<kin::Vec> measured;
 };
 
-Outcome run(const kin::Robot& robot, rt::Driver& d, const std::vector<rt::AxisDynamics>& model) {
+Outcome run(const kin::Robot& robot, rt::Driver& d, const std::vector<rt::AxisDynamics>& model,
+            std::function<void(long tick)> each_tick = {}) {
   rt::Controller::Options opt;
   opt.dynamics = model;
   rt::Controller ctl(robot, d, opt);
   Outcome o;
-  ctl.on_tick([&](const rt::Command&, const kin::Vec& m) { o.measured.push_back(m); });
+  ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) {
+    o.measured.push_back(m);
+    if (each_tick) each_tick(c.tick);
+  });
   for (const auto& c : test::listing1_commands(robot.info(), {true})) ctl.submit(c);
   ctl.set_output(3, true, {});
   ctl.dwell(0.1);
   ctl.sync();
   o.report = ctl.report();
   return o;
+}
+
+/// A UDP socket on 127.0.0.1 for the tests: a second controller, an intruder, a fake board.
+class Udp {
+ public:
+  Udp() {
+    fd_ = socket(AF_INET, SOCK_DGRAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    bind(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a);
+    socklen_t len = sizeof a;
+    getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len);
+    port_ = ntohs(a.sin_port);
+  }
+  ~Udp() { close(fd_); }
+  Udp(const Udp&) = delete;
+  Udp& operator=(const Udp&) = delete;
+  int port() const { return port_; }
+  void send_to(int port, const std::vector<unsigned char>& bytes) const {
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    a.sin_port = htons(static_cast<std::uint16_t>(port));
+    sendto(fd_, bytes.data(), bytes.size(), 0, reinterpret_cast<const sockaddr*>(&a), sizeof a);
+  }
+  /// The next datagram and the port it came from, or nothing within `ms`.
+  std::optional<std::vector<unsigned char>> receive(int ms = 10000, int* from_port = nullptr) const {
+    pollfd p{fd_, POLLIN, 0};
+    if (poll(&p, 1, ms) <= 0) return std::nullopt;
+    std::vector<unsigned char> buf(2048);
+    sockaddr_in from{};
+    socklen_t len = sizeof from;
+    const ssize_t got = recvfrom(fd_, buf.data(), buf.size(), 0, reinterpret_cast<sockaddr*>(&from), &len);
+    if (got < 0) return std::nullopt;
+    buf.resize(static_cast<std::size_t>(got));
+    if (from_port) *from_port = ntohs(from.sin_port);
+    return buf;
+  }
+
+ private:
+  int fd_ = -1, port_ = 0;
+};
+
+/// A board served on a thread for the length of a test.
+struct Served {
+  explicit Served(const kin::RobotInfo& info, double takeover = rt::ServoBoard::kTakeoverSeconds)
+      : board(info, 0, takeover), thread([this] { board.serve(); }) {}
+  ~Served() { join(); }
+  void join() {
+    board.stop();
+    if (thread.joinable()) thread.join();
+  }
+  rt::ServoBoard board;
+  std::thread thread;
+};
+
+/// A request as a controller would send it.
+rt::wire::Request request(std::uint64_t nonce, std::uint32_t seq, const std::vector<std::int32_t>& counts,
+                          bool start = false, std::uint32_t outputs = 0) {
+  rt::wire::Request r;
+  r.nonce = nonce;
+  r.seq = seq;
+  r.flags = start ? rt::wire::kStart : 0;
+  r.outputs = outputs;
+  r.tick = seq;
+  r.target = counts;
+  r.feedforward.assign(counts.size(), 0);
+  return r;
+}
+
+std::vector<std::int32_t> counts_of(const kin::RobotInfo& info, const kin::Vec& q) {
+  std::vector<std::int32_t> c;
+  for (std::size_t i = 0; i < info.actuators.size(); ++i)
+    c.push_back(static_cast<std::int32_t>(std::lround(q[static_cast<int>(i)] * rt::counts_per_internal(info.actuators[i]))));
+  return c;
+}
+
+rt::wire::Answer answer_of(const std::vector<unsigned char>& bytes) {
+  rt::wire::Answer a;
+  EXPECT_EQ(rt::wire::decode(bytes.data(), bytes.size(), a), rt::wire::Decoded::Ok);
+  return a;
+}
+
+/// The first protocol's start request ("UPSq", no nonce), as an old controller sends it.
+std::vector<unsigned char> version1_start(int axes) {
+  std::vector<unsigned char> b;
+  auto put = [&](auto v) {
+    for (std::size_t k = 0; k < sizeof v; ++k) b.push_back(static_cast<unsigned char>(static_cast<std::uint64_t>(v) >> (8 * k)));
+  };
+  put(std::uint32_t{0x71535055});
+  put(std::uint32_t{1});
+  put(std::int64_t{0});
+  put(static_cast<std::uint16_t>(axes));
+  put(std::uint16_t{1});
+  put(std::uint32_t{0});
+  for (int i = 0; i < axes; ++i) {
+    put(std::int32_t{0});
+    put(std::int16_t{0});
+  }
+  return b;
 }
 
 }  // namespace
@@ -82,4 +207,641 @@ TEST(NetDriver, ABadAddressIsAnError) {
   auto robot = kin::default_robot();
   EXPECT_THROW(rt::NetDriver(robot->info(), {}, "not-an-address", 5000), rt::RuntimeFault);
   EXPECT_THROW(rt::NetDriver(robot->info(), {}, "127.0.0.1", 70000), rt::RuntimeFault);
+}
+
+// ---- sessions and sequence numbers ----
+
+TEST(ServoBoard, DatagramsInjectedIntoARunningSessionChangeNothing) {
+  auto robot = kin::default_robot();
+  const auto& info = robot->info();
+  const auto model = rt::default_dynamics(info);
+  // The run undisturbed.
+  Outcome clean;
+  long clean_samples = 0, clean_executed = 0;
+  {
+    Served s(info);
+    s.board.servo().io().set_loopback(true);
+    rt::NetDriver net(info, model, "127.0.0.1", s.board.port());
+    clean = run(*robot, net, model);
+    s.join();
+    clean_samples = s.board.servo().samples();
+    clean_executed = s.board.requests();
+  }
+  // The same run while an intruder on another port sends, every 25 ticks, a start of its
+  // own, a start and a set point with the session's nonce and the next seq, a replay of the
+  // last request, a request with a random nonce, garbage and a version-1 start.
+  Served s(info);
+  s.board.servo().io().set_loopback(true);
+  rt::NetDriver net(info, model, "127.0.0.1", s.board.port());
+  Udp intruder;
+  std::mt19937_64 rng(7);
+  int rounds = 0, refused_answers = 0;
+  const auto home = counts_of(info, robot->home());
+  Outcome attacked = run(*robot, net, model, [&](long tick) {
+    if (tick % 25 != 12) return;
+    ++rounds;
+    const std::uint64_t nonce = net.session_nonce();
+    const std::uint32_t seq = net.last_seq();
+    auto far = home;
+    far[2] += 20000;   // q3 10 in away: obeyed, it would move the arm or trip the servos
+    intruder.send_to(s.board.port(), rt::wire::encode(request(rng() | 1, 1, far, true)));
+    intruder.send_to(s.board.port(), rt::wire::encode(request(nonce, seq + 1, far, true)));
+    intruder.send_to(s.board.port(), rt::wire::encode(request(nonce, seq + 1, far)));
+    intruder.send_to(s.board.port(), rt::wire::encode(request(nonce, seq, far)));
+    intruder.send_to(s.board.port(), rt::wire::encode(request(rng() | 1, seq + 1, far)));
+    intruder.send_to(s.board.port(), {1, 2, 3, 4, 5});
+    intruder.send_to(s.board.port(), version1_start(static_cast<int>(info.actuators.size())));
+    // The two starts are refused, and told so (with their own nonce and seq).
+    for (int k = 0; k < 2; ++k)
+      if (auto a = intruder.receive()) {
+        const auto ans = answer_of(*a);
+        if (ans.status & rt::wire::kRefused) ++refused_answers;
+      }
+  });
+  EXPECT_TRUE(net.input(3));
+  s.join();
+  ASSERT_GT(rounds, 5);
+  EXPECT_EQ(refused_answers, 2 * rounds);
+  // The run's set points and what the board did are those of the undisturbed run, exactly.
+  ASSERT_EQ(attacked.measured.size(), clean.measured.size());
+  for (std::size_t k = 0; k < clean.measured.size(); ++k) ASSERT_EQ(attacked.measured[k], clean.measured[k]) << "tick " << k;
+  EXPECT_EQ(s.board.servo().samples(), clean_samples);
+  const auto st = s.board.stats();
+  EXPECT_EQ(st.executed, clean_executed);
+  EXPECT_EQ(st.sessions, 1);
+  EXPECT_EQ(st.refused, 2 * rounds);
+  EXPECT_EQ(st.out_of_session, 3 * rounds);
+  EXPECT_EQ(st.malformed, rounds);
+  EXPECT_EQ(st.other_version, rounds);
+  EXPECT_EQ(st.retransmitted, 0);
+  EXPECT_EQ(st.out_of_order, 0);
+  EXPECT_EQ(net.dropped_answers(), 0);
+}
+
+TEST(ServoBoard, ASecondControllerIsRefusedWhileTheSessionIsLive) {
+  auto robot = kin::default_robot();
+  const auto& info = robot->info();
+  Served s(info);
+  rt::NetDriver first(info, rt::default_dynamics(info), "127.0.0.1", s.board.port());
+  first.start(robot->home());
+  rt::NetDriver second(info, rt::default_dynamics(info), "127.0.0.1", s.board.port());
+  try {
+    second.start(robot->home());
+    FAIL() << "expected a refusal";
+  } catch (const rt::DriverFault& e) {
+    EXPECT_EQ(e.kind, rt::DriverFault::Kind::Refused) << e.what();
+    EXPECT_FALSE(e.controlled_stop_possible());
+    EXPECT_NE(std::string(e.what()).find("another controller's session"), std::string::npos) << e.what();
+  }
+  // The first one's session goes on.
+  rt::Command c{0, robot->home(), kin::Vec::Zero(10), kin::Vec::Zero(10), kin::Vec::Zero(10)};
+  first.send(c);
+  s.join();
+  EXPECT_EQ(s.board.stats().refused, 1);
+  EXPECT_EQ(s.board.requests(), 2);
+}
+
+TEST(ServoBoard, ASessionIdleBeyondTheTakeoverTimeCanBeTakenOver) {
+  auto robot = kin::default_robot();
+  const auto& info = robot->info();
+  Served s(info, 0.2);
+  rt::NetDriver first(info, rt::default_dynamics(info), "127.0.0.1", s.board.port());
+  first.start(robot->home());
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));   // 5 × the takeover time
+  rt::NetDriver second(info, rt::default_dynamics(info), "127.0.0.1", s.board.port());
+  second.start(robot->home());
+  rt::Command c{0, robot->home(), kin::Vec::Zero(10), kin::Vec::Zero(10), kin::Vec::Zero(10)};
+  second.send(c);
+  // The old controller is out of the session now: its requests are dropped, so it loses
+  // the link rather than moving the arm.
+  rt::NetDriver* old = &first;
+  try {
+    old->send(c);
+    FAIL() << "expected a lost link";
+  } catch (const rt::DriverFault& e) {
+    EXPECT_EQ(e.kind, rt::DriverFault::Kind::LinkLost) << e.what();
+  }
+  s.join();
+  const auto st = s.board.stats();
+  EXPECT_EQ(st.sessions, 2);
+  EXPECT_EQ(st.out_of_session, 3);   // the old controller's three tries
+}
+
+TEST(ServoBoard, ARetransmissionGetsTheCachedAnswerWithoutAnotherCycle) {
+  auto robot = kin::default_robot();
+  const auto& info = robot->info();
+  Served s(info);
+  Udp ctl;
+  const std::uint64_t nonce = 0x1234567890abcdefULL;
+  auto q = counts_of(info, robot->home());
+  ctl.send_to(s.board.port(), rt::wire::encode(request(nonce, 1, q, true)));
+  ASSERT_TRUE(ctl.receive());
+  q[2] += 200;   // q3 0.1 in: one cycle's worth of motion
+  const auto set_point = rt::wire::encode(request(nonce, 2, q));
+  ctl.send_to(s.board.port(), set_point);
+  const auto first = ctl.receive();
+  ASSERT_TRUE(first);
+  ctl.send_to(s.board.port(), set_point);   // the answer was "lost": the same request again
+  const auto again = ctl.receive();
+  ASSERT_TRUE(again);
+  EXPECT_EQ(*again, *first);   // byte for byte
+  // Not the next, not the last: a future seq and a replay of the start are dropped.
+  ctl.send_to(s.board.port(), rt::wire::encode(request(nonce, 4, q)));
+  ctl.send_to(s.board.port(), rt::wire::encode(request(nonce, 1, q, true)));
+  ctl.send_to(s.board.port(), rt::wire::encode(request(nonce, 3, q)));
+  const auto third = ctl.receive();
+  ASSERT_TRUE(third);
+  EXPECT_EQ(answer_of(*third).seq, 3u);
+  s.join();
+  const int per_cycle = info.timing.tick_ms / static_cast<int>(info.timing.servo_ms);
+  EXPECT_EQ(s.board.servo().samples(), 2 * per_cycle);   // seq 2 and seq 3, each once
+  const auto st = s.board.stats();
+  EXPECT_EQ(st.executed, 3);
+  EXPECT_EQ(st.retransmitted, 1);
+  EXPECT_EQ(st.out_of_order, 2);
+}
+
+TEST(NetDriver, ALostAnswerIsRetriedAndTheBoardRunsTheCycleOnce) {
+  auto robot = kin::default_robot();
+  const auto& info = robot->info();
+  const auto model = rt::default_dynamics(info);
+  Outcome clean;
+  long clean_samples = 0;
+  {
+    Served s(info);
+    s.board.servo().io().set_loopback(true);
+    rt::NetDriver net(info, model, "127.0.0.1", s.board.port());
+    clean = run(*robot, net, model);
+    s.join();
+    clean_samples = s.board.servo().samples();
+  }
+  // A proxy between the driver and the board that loses the board's answer to the 40th
+  // request once.
+  Served s(info);
+  s.board.servo().io().set_loopback(true);
+  Udp front, back;
+  std::atomic<bool> done{false};
+  int answers = 0;
+  std::thread proxy([&] {
+    int driver_port = 0;
+    while (!done) {
+      if (auto req = front.receive(20, &driver_port)) back.send_to(s.board.port(), *req);
+      if (auto ans = back.receive(20))
+        if (++answers != 40) front.send_to(driver_port, *ans);
+    }
+  });
+  Outcome retried;
+  long retransmissions = 0;
+  {
+    rt::NetDriver net(info, model, "127.0.0.1", front.port(), 1000);
+    retried = run(*robot, net, model);
+    retransmissions = net.retransmissions();
+  }
+  done = true;
+  proxy.join();
+  s.join();
+  EXPECT_EQ(retransmissions, 1);
+  EXPECT_EQ(s.board.stats().retransmitted, 1);
+  EXPECT_EQ(s.board.servo().samples(), clean_samples);
+  ASSERT_EQ(retried.measured.size(), clean.measured.size());
+  for (std::size_t k = 0; k < clean.measured.size(); ++k) ASSERT_EQ(retried.measured[k], clean.measured[k]) << "tick " << k;
+}
+
+TEST(ServoBoard, ATripHoldsTheOutputsOffAndIgnoresSetPointsUntilANewSession) {
+  auto robot = kin::default_robot();
+  const auto& info = robot->info();
+  Served s(info, 0.2);
+  s.board.servo().io().set_loopback(true);
+  Udp ctl;
+  const std::uint64_t nonce = 42;
+  const auto home = counts_of(info, robot->home());
+  constexpr std::uint32_t out3 = 1u << 3;
+  ctl.send_to(s.board.port(), rt::wire::encode(request(nonce, 1, home, true, out3)));
+  auto a = answer_of(*ctl.receive());
+  EXPECT_EQ(a.status, 0);
+  EXPECT_EQ(a.outputs, out3);
+  EXPECT_EQ(a.inputs, out3);   // the loopback plug
+  // q3 asked to jump 2.5 in within one cycle: beyond its following-error limit, it trips.
+  auto far = home;
+  far[2] += 5000;
+  ctl.send_to(s.board.port(), rt::wire::encode(request(nonce, 2, far, false, out3)));
+  const auto tripped = answer_of(*ctl.receive());
+  EXPECT_TRUE(tripped.status & rt::wire::kTripped);
+  EXPECT_EQ(tripped.tripped_axis, 3);
+  EXPECT_EQ(tripped.outputs, 0u);   // every output off
+  EXPECT_EQ(tripped.inputs, 0u);
+  // Set points, outputs and even a start of the same session are ignored now.
+  std::uint32_t seq = 2;
+  for (const auto& target : {home, far, home}) {
+    ++seq;
+    ctl.send_to(s.board.port(), rt::wire::encode(request(nonce, seq, target, seq == 4, out3)));
+    const auto held = answer_of(*ctl.receive());
+    EXPECT_TRUE(held.status & rt::wire::kTripped) << "seq " << seq;
+    EXPECT_EQ(held.measured, tripped.measured) << "seq " << seq;   // the brakes hold the arm
+    EXPECT_EQ(held.outputs, 0u);
+  }
+  // A new session (after the takeover time) re-seats the servos and clears the trip.
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  ctl.send_to(s.board.port(), rt::wire::encode(request(43, 1, home, true, out3)));
+  a = answer_of(*ctl.receive());
+  EXPECT_EQ(a.status, 0);
+  EXPECT_EQ(a.measured, home);
+  EXPECT_EQ(a.outputs, out3);
+  auto near = home;
+  near[2] += 100;
+  ctl.send_to(s.board.port(), rt::wire::encode(request(43, 2, near, false, out3)));
+  a = answer_of(*ctl.receive());
+  EXPECT_EQ(a.status, 0);
+  EXPECT_GT(a.measured[2], home[2]);   // following again
+  s.join();
+  const int per_cycle = info.timing.tick_ms / static_cast<int>(info.timing.servo_ms);
+  // The cycle that tripped and the one after the new start: none for the ignored requests.
+  EXPECT_EQ(s.board.servo().samples(), 2 * per_cycle);
+}
+
+// ---- a fake board: the controller checks what comes back ----
+
+namespace {
+
+/// A board the test scripts: it answers each request of the session with what `script`
+/// makes of it (by default: measured = target, a perfect board).
+class FakeBoard {
+ public:
+  using Script = std::function<void(const rt::wire::Request&, rt::wire::Answer&, long index)>;
+  explicit FakeBoard(Script script) : script_(std::move(script)), thread_([this] { loop(); }) {}
+  ~FakeBoard() {
+    done_ = true;
+    thread_.join();
+  }
+  int port() const { return udp_.port(); }
+
+ private:
+  void loop() {
+    long index = 0;
+    while (!done_) {
+      int from = 0;
+      auto got = udp_.receive(20, &from);
+      if (!got) continue;
+      rt::wire::Request r;
+      if (rt::wire::decode(got->data(), got->size(), r) != rt::wire::Decoded::Ok) continue;
+      rt::wire::Answer a;
+      a.nonce = r.nonce;
+      a.seq = r.seq;
+      a.outputs = r.outputs;
+      a.measured = r.target;
+      bool send = true;
+      script_(r, a, index++);
+      if (a.seq == 0) send = false;   // the script's way to stay silent
+      if (send) udp_.send_to(from, rt::wire::encode(a));
+    }
+  }
+  Udp udp_;
+  Script script_;
+  std::atomic<bool> done_{false};
+  std::thread thread_;
+};
+
+/// Listing 1 through a fake board; the fault it stops with (none: nullopt).
+std::optional<rt::DriverFault> run_against(FakeBoard::Script script, long* ticks = nullptr, bool* faulted = nullptr,
+                                           int timeout_ms = 2000) {
+  auto robot = kin::default_robot();
+  FakeBoard fake(std::move(script));
+  rt::NetDriver net(robot->info(), rt::default_dynamics(robot->info()), "127.0.0.1", fake.port(), timeout_ms);
+  rt::Controller ctl(*robot, net);
+  long n = 0;
+  ctl.on_tick([&](const rt::Command&, const kin::Vec&) { ++n; });
+  std::optional<rt::DriverFault> fault;
+  try {
+    for (const auto& c : test::listing1_commands(robot->info(), {true})) ctl.submit(c);
+    ctl.sync();
+  } catch (const rt::DriverFault& e) {
+    fault = e;
+  }
+  if (ticks) *ticks = n;
+  if (faulted) *faulted = ctl.faulted();
+  return fault;
+}
+
+bool has(const rt::DriverFault& f, const std::string& text) { return std::string(f.what()).find(text) != std::string::npos; }
+
+}  // namespace
+
+TEST(NetDriver, APerfectFakeBoardRunsTheListingToTheEnd) {
+  long ticks = 0;
+  EXPECT_FALSE(run_against([](const rt::wire::Request&, rt::wire::Answer&, long) {}, &ticks));
+  EXPECT_EQ(ticks, 246);   // ticks 0..245
+}
+
+TEST(NetDriver, AFrozenEncoderStopsTheRunWithAFollowingError) {
+  // From the 20th answer on, every axis reads what it read then.
+  std::vector<std::int32_t> frozen;
+  bool faulted = false;
+  long ticks = 0;
+  auto f = run_against(
+      [&](const rt::wire::Request&, rt::wire::Answer& a, long i) {
+        if (i == 20) frozen = a.measured;
+        if (i >= 20) a.measured = frozen;
+      },
+      &ticks, &faulted);
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->kind, rt::DriverFault::Kind::FollowingError) << f->what();
+  EXPECT_EQ(f->axis, 2) << f->what();
+  EXPECT_TRUE(f->controlled_stop_possible());
+  EXPECT_TRUE(faulted);
+  EXPECT_LT(ticks, 200);
+  EXPECT_TRUE(has(*f, "actuator 3 (q3)") && has(*f, "at tick " + std::to_string(f->tick)) && has(*f, " counts (") &&
+              has(*f, " in)") && has(*f, "the limit is 1000 counts (0.5000 in)"))
+      << f->what();
+}
+
+TEST(NetDriver, AnOffsetOf5000CountsIsAnImplausibleJump) {
+  auto f = run_against([&](const rt::wire::Request&, rt::wire::Answer& a, long i) {
+    if (i >= 10) a.measured[2] += 5000;
+  });
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->kind, rt::DriverFault::Kind::Implausible) << f->what();
+  EXPECT_EQ(f->axis, 2);
+  EXPECT_EQ(f->tick, 9);   // answer 10 counting from 0: after the start's and those of ticks 0..8
+  EXPECT_TRUE(f->controlled_stop_possible());
+  EXPECT_TRUE(has(*f, "actuator 3 (q3)") && has(*f, "a move of ") && has(*f, " in)") && has(*f, "at tick 9")) << f->what();
+}
+
+TEST(NetDriver, AnOffsetOf5000CountsFromTheStartIsAFollowingError) {
+  auto f = run_against([&](const rt::wire::Request&, rt::wire::Answer& a, long) { a.measured[2] += 5000; });
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->kind, rt::DriverFault::Kind::FollowingError) << f->what();
+  EXPECT_EQ(f->axis, 2);
+  EXPECT_EQ(f->tick, 0);
+  EXPECT_TRUE(has(*f, "off by 5000 counts (2.5000 in)")) << f->what();
+}
+
+TEST(NetDriver, AnOverflowedEncoderIsImplausible) {
+  for (std::int32_t bad : {std::numeric_limits<std::int32_t>::max(), std::numeric_limits<std::int32_t>::min()}) {
+    auto f = run_against([&](const rt::wire::Request&, rt::wire::Answer& a, long i) {
+      if (i == 5) a.measured[0] = bad;
+    });
+    ASSERT_TRUE(f);
+    EXPECT_EQ(f->kind, rt::DriverFault::Kind::Implausible) << f->what();
+    EXPECT_EQ(f->axis, 0);
+    EXPECT_TRUE(has(*f, "actuator 1 (q1) measured " + std::to_string(bad) + " counts (") &&
+                has(*f, "overflow or sentinel") && has(*f, "at tick 4"))
+        << f->what();
+  }
+}
+
+TEST(NetDriver, ABoardThatReportsATripStopsTheRunWithNoControlledStop) {
+  auto f = run_against([&](const rt::wire::Request&, rt::wire::Answer& a, long i) {
+    if (i >= 30) {
+      a.status = rt::wire::kTripped;
+      a.tripped_axis = 3;
+      a.outputs = 0;
+    }
+  });
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->kind, rt::DriverFault::Kind::BoardTripped) << f->what();
+  EXPECT_EQ(f->axis, 2);
+  EXPECT_FALSE(f->controlled_stop_possible());
+  EXPECT_TRUE(has(*f, "reports a servo trip at tick 29: actuator 3 (q3) measured")) << f->what();
+}
+
+TEST(NetDriver, AnswersOutsideTheSessionOrLateAreDroppedNotBelieved) {
+  // Before each true answer the fake board sends one with another nonce and one with an
+  // older seq, both with a position far off: the driver must take neither.
+  auto robot = kin::default_robot();
+  Udp udp;
+  std::atomic<bool> done{false};
+  std::thread board([&] {
+    while (!done) {
+      int from = 0;
+      auto got = udp.receive(20, &from);
+      if (!got) continue;
+      rt::wire::Request r;
+      if (rt::wire::decode(got->data(), got->size(), r) != rt::wire::Decoded::Ok) continue;
+      rt::wire::Answer a;
+      a.nonce = r.nonce;
+      a.seq = r.seq;
+      a.measured = r.target;
+      rt::wire::Answer wrong = a;
+      for (auto& m : wrong.measured) m += 3000;
+      wrong.nonce = r.nonce ^ 1;
+      udp.send_to(from, rt::wire::encode(wrong));
+      wrong.nonce = r.nonce;
+      wrong.seq = r.seq - 1;
+      udp.send_to(from, rt::wire::encode(wrong));
+      udp.send_to(from, rt::wire::encode(a));
+    }
+  });
+  long dropped = 0;
+  {
+    rt::NetDriver net(robot->info(), {}, "127.0.0.1", udp.port(), 2000);
+    rt::Controller ctl(*robot, net);
+    double worst = 0;
+    ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) { worst = std::max(worst, (c.q - m).cwiseAbs().maxCoeff()); });
+    for (const auto& c : test::listing1_commands(robot->info(), {true})) ctl.submit(c);
+    ctl.sync();
+    EXPECT_LE(worst, 0.5 / 2000 + 1e-12);   // what was taken is the true answer, to the count
+    dropped = net.dropped_answers();
+  }
+  done = true;
+  board.join();
+  EXPECT_EQ(dropped, 2 * (246 + 1));   // two per request: the start and ticks 0..245
+}
+
+TEST(NetDriver, ABoardThatFallsSilentIsALostLink) {
+  long ticks = 0;
+  auto f = run_against(
+      [&](const rt::wire::Request&, rt::wire::Answer& a, long i) {
+        if (i >= 7) a.seq = 0;   // silent
+      },
+      &ticks, nullptr, 300);
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->kind, rt::DriverFault::Kind::LinkLost) << f->what();
+  EXPECT_FALSE(f->controlled_stop_possible());
+  EXPECT_TRUE(has(*f, "no answer from the board at 127.0.0.1:") && has(*f, "at tick 6")) << f->what();
+}
+
+TEST(NetDriver, AVersionOneBoardIsAClearProtocolError) {
+  auto robot = kin::default_robot();
+  Udp udp;
+  std::thread board([&] {
+    int from = 0;
+    if (!udp.receive(10000, &from)) return;
+    std::vector<unsigned char> v1 = {0x55, 0x50, 0x53, 0x61};   // "UPSa", then a version-1 answer
+    v1.resize(16 + 4 * robot->info().actuators.size(), 0);
+    udp.send_to(from, v1);
+  });
+  rt::NetDriver net(robot->info(), {}, "127.0.0.1", udp.port(), 2000);
+  try {
+    net.start(robot->home());
+    FAIL() << "expected a protocol error";
+  } catch (const rt::DriverFault& e) {
+    EXPECT_EQ(e.kind, rt::DriverFault::Kind::Protocol) << e.what();
+    EXPECT_NE(std::string(e.what()).find("speaks protocol version 1"), std::string::npos) << e.what();
+  }
+  board.join();
+}
+
+TEST(ServoBoard, AVersionOneControllerIsIgnoredAndCounted) {
+  auto robot = kin::default_robot();
+  Served s(robot->info());
+  std::vector<std::string> events;
+  Udp old;
+  old.send_to(s.board.port(), version1_start(10));
+  // Any version but 2 in the new header: refused with the bad-version bit.
+  rt::wire::Request r = request(9, 1, counts_of(robot->info(), robot->home()), true);
+  r.version = 3;
+  old.send_to(s.board.port(), rt::wire::encode(r));
+  const auto a = old.receive();
+  ASSERT_TRUE(a);
+  rt::wire::Answer ans;
+  ASSERT_EQ(rt::wire::decode(a->data(), a->size(), ans), rt::wire::Decoded::Ok);
+  EXPECT_TRUE(ans.status & rt::wire::kBadVersion);
+  s.join();
+  EXPECT_EQ(s.board.stats().other_version, 2);
+  EXPECT_EQ(s.board.stats().sessions, 0);
+  EXPECT_EQ(s.board.requests(), 0);
+}
+
+// ---- the wire format ----
+
+TEST(Wire, RequestsAndAnswersRoundTrip) {
+  std::mt19937_64 rng(1);
+  for (int trial = 0; trial < 500; ++trial) {
+    rt::wire::Request r;
+    r.flags = static_cast<std::uint16_t>(rng());
+    r.nonce = rng();
+    r.seq = static_cast<std::uint32_t>(rng());
+    r.outputs = static_cast<std::uint32_t>(rng());
+    r.tick = static_cast<std::int64_t>(rng());
+    const std::size_t n = rng() % 17;
+    for (std::size_t i = 0; i < n; ++i) {
+      r.target.push_back(static_cast<std::int32_t>(rng()));
+      r.feedforward.push_back(static_cast<std::int16_t>(rng()));
+    }
+    const auto bytes = rt::wire::encode(r);
+    ASSERT_EQ(bytes.size(), rt::wire::kRequestHeader + 6 * n);
+    rt::wire::Request back;
+    ASSERT_EQ(rt::wire::decode(bytes.data(), bytes.size(), back), rt::wire::Decoded::Ok);
+    EXPECT_EQ(back.flags, r.flags);
+    EXPECT_EQ(back.nonce, r.nonce);
+    EXPECT_EQ(back.seq, r.seq);
+    EXPECT_EQ(back.outputs, r.outputs);
+    EXPECT_EQ(back.tick, r.tick);
+    EXPECT_EQ(back.target, r.target);
+    EXPECT_EQ(back.feedforward, r.feedforward);
+
+    rt::wire::Answer a;
+    a.status = static_cast<std::uint16_t>(rng());
+    a.nonce = rng();
+    a.seq = static_cast<std::uint32_t>(rng());
+    a.inputs = static_cast<std::uint32_t>(rng());
+    a.outputs = static_cast<std::uint32_t>(rng());
+    a.tripped_axis = static_cast<std::uint16_t>(rng());
+    for (std::size_t i = 0; i < n; ++i) a.measured.push_back(static_cast<std::int32_t>(rng()));
+    const auto abytes = rt::wire::encode(a);
+    ASSERT_EQ(abytes.size(), rt::wire::kAnswerHeader + 4 * n);
+    rt::wire::Answer aback;
+    ASSERT_EQ(rt::wire::decode(abytes.data(), abytes.size(), aback), rt::wire::Decoded::Ok);
+    EXPECT_EQ(aback.status, a.status);
+    EXPECT_EQ(aback.nonce, a.nonce);
+    EXPECT_EQ(aback.seq, a.seq);
+    EXPECT_EQ(aback.inputs, a.inputs);
+    EXPECT_EQ(aback.outputs, a.outputs);
+    EXPECT_EQ(aback.tripped_axis, a.tripped_axis);
+    EXPECT_EQ(aback.measured, a.measured);
+  }
+}
+
+TEST(Wire, IsLittleEndianWithTheMagicAndVersionFirst) {
+  rt::wire::Request r;
+  r.nonce = 0x0102030405060708ULL;
+  const auto b = rt::wire::encode(r);
+  const std::vector<unsigned char> head(b.begin(), b.begin() + 16);
+  EXPECT_EQ(head, (std::vector<unsigned char>{'U', 'P', 'S', 'R', 2, 0, 0, 0, 8, 7, 6, 5, 4, 3, 2, 1}));
+  rt::wire::Answer a;
+  const auto ab = rt::wire::encode(a);
+  EXPECT_EQ(std::vector<unsigned char>(ab.begin(), ab.begin() + 6), (std::vector<unsigned char>{'U', 'P', 'S', 'A', 2, 0}));
+}
+
+TEST(Wire, AnythingButAWholeDatagramOfThisVersionIsRefused) {
+  rt::wire::Request r = request(5, 6, {1, 2, 3}, true);
+  const auto b = rt::wire::encode(r);
+  // Every truncation and every extension by a byte.
+  for (std::size_t len = 0; len < b.size(); ++len) {
+    rt::wire::Request out;
+    const auto d = rt::wire::decode(b.data(), len, out);
+    EXPECT_TRUE(d == rt::wire::Decoded::NotOurs || d == rt::wire::Decoded::Malformed) << len;
+  }
+  auto longer = b;
+  longer.push_back(0);
+  rt::wire::Request out;
+  EXPECT_EQ(rt::wire::decode(longer.data(), longer.size(), out), rt::wire::Decoded::Malformed);
+  // An answer is not a request, nor the reverse.
+  rt::wire::Answer a;
+  EXPECT_EQ(rt::wire::decode(b.data(), b.size(), a), rt::wire::Decoded::NotOurs);
+  // Version 1 and other versions are told apart, never parsed as this one.
+  const auto v1 = version1_start(3);
+  EXPECT_EQ(rt::wire::decode(v1.data(), v1.size(), out), rt::wire::Decoded::Version1);
+  r.version = 7;
+  const auto v7 = rt::wire::encode(r);
+  EXPECT_EQ(rt::wire::decode(v7.data(), v7.size(), out), rt::wire::Decoded::OtherVersion);
+  EXPECT_EQ(out.version, 7);
+  // Random bytes never crash the decoder, and are almost never a request.
+  std::mt19937 rng(3);
+  for (int trial = 0; trial < 2000; ++trial) {
+    std::vector<unsigned char> junk(rng() % 80);
+    for (auto& c : junk) c = static_cast<unsigned char>(rng());
+    rt::wire::Request j;
+    EXPECT_NE(rt::wire::decode(junk.data(), junk.size(), j), rt::wire::Decoded::Ok);
+  }
+}
+
+// ---- plausibility ----
+
+TEST(PlausibilityCheck, OverflowTravelAndJumpLimits) {
+  auto robot = kin::default_robot();
+  const auto& info = robot->info();
+  rt::PlausibilityCheck check(info);
+  const auto home = counts_of(info, robot->home());
+  EXPECT_FALSE(check.check(0, home));
+  // q3: 2000 counts/in, vmax 57.3 in/s, T_t 32 ms: at most 1.25 × 57.3 × 0.032 × 2000 + 2
+  // = 4586 counts in one cycle.
+  auto next = home;
+  next[2] += 4585;
+  EXPECT_FALSE(check.check(1, next)) << "a move the axis can make";
+  next[2] += 4587;
+  auto f = check.check(2, next);
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->kind, rt::DriverFault::Kind::Implausible);
+  EXPECT_EQ(f->axis, 2);
+  EXPECT_EQ(f->tick, 2);
+  // After a reset (a start), no previous reading to jump from.
+  check.reset();
+  EXPECT_FALSE(check.check(3, next));
+  // Travel: q1 from -5 to 90 in, following error 0.5 in: 181000 counts is the edge.
+  auto edge = next;
+  check.reset();
+  edge[0] = 181000;
+  EXPECT_FALSE(check.check(4, edge));
+  check.reset();
+  edge[0] = 181001;
+  f = check.check(5, edge);
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->axis, 0);
+  EXPECT_NE(std::string(f->what()).find("beyond its travel -10000 counts (-5.0000 in) to 180000 counts (90.0000 in)"),
+            std::string::npos)
+      << f->what();
+  // A rotary axis in degrees: q7 has 100 counts/deg, vmax 45 deg/s: 182 counts a cycle.
+  check.reset();
+  auto r = home;
+  EXPECT_FALSE(check.check(6, r));
+  r[6] += 181;
+  EXPECT_FALSE(check.check(7, r));
+  r[6] += 183;
+  f = check.check(7, r);
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->axis, 6);
+  EXPECT_NE(std::string(f->what()).find(" deg)"), std::string::npos) << f->what();
+  // The wrong number of axes.
+  EXPECT_TRUE(check.check(8, {1, 2, 3}));
 }

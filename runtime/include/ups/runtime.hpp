@@ -20,13 +20,16 @@
 #pragma once
 
 #include <atomic>
-#include <cstdint>
 #include <condition_variable>
+#include <cstdint>
+#include <exception>
 #include <functional>
 #include <map>
 #include <mutex>
-#include <thread>
+#include <optional>
 #include <string>
+#include <string_view>
+#include <thread>
 #include <vector>
 
 #include "ups/kinematics.hpp"
@@ -42,6 +45,98 @@ struct Command {
   Vec q, qd, qdd;     // actuator set point (internal units)
   Vec feedforward;    // feedforward force/torque per actuator (zero where none is modelled)
 };
+
+/// A runtime error the program cannot go past (e.g. waiting for an input that never comes).
+class RuntimeFault : public std::runtime_error {
+ public:
+  RuntimeFault(plan::SourceLoc loc, const std::string& msg) : std::runtime_error(msg), loc(std::move(loc)) {}
+  plan::SourceLoc loc;
+};
+
+/// A fault of a driver or of what it reported, typed so that the controller can tell what it
+/// may still do. A following error or an implausible reading leaves the link and the servos
+/// working, so a controlled stop is still possible; after a lost link, a tripped board, a
+/// refused session or a protocol mismatch nothing more can be commanded. Every message names
+/// the axis (where there is one), its values in encoder counts and in the axis's unit, and the
+/// trajectory tick.
+class DriverFault : public RuntimeFault {
+ public:
+  enum class Kind {
+    LinkLost,         // no answer to a request, after the retries
+    BoardTripped,     // the board (or the in-process servo emulator) reports a trip
+    Implausible,      // an answer no axis can produce: an overflow value, beyond travel, a jump
+    FollowingError,   // the measured position too far from the commanded one
+    Refused,          // the board is in another controller's session
+    Protocol,         // another protocol version or axis count, a request the board cannot follow
+  };
+  DriverFault(Kind kind, long tick, int axis, const std::string& msg)
+      : RuntimeFault({}, msg), kind(kind), tick(tick), axis(axis) {}
+  Kind kind;
+  long tick;   // trajectory tick (−1: at the start, before the first)
+  int axis;    // actuator index from 0; −1 when the fault is not one axis's
+  /// The link and the servos still work: the controller may still command a stop.
+  bool controlled_stop_possible() const { return kind == Kind::FollowingError || kind == Kind::Implausible; }
+};
+/// "link lost", "board tripped", "implausible answer", "following error", "refused", "protocol".
+std::string_view fault_kind_name(DriverFault::Kind k);
+
+/// The following-error check the controller makes at every trajectory tick, whatever the
+/// driver. Law: for each actuator i, with q_i(k) the set point of tick k and m_i(k) the
+/// position the driver measured at the end of that tick's cycle,
+///
+///     e_i(k) = |q_i(k) − m_i(k)|         fault when e_i(k) > E_i, or m_i(k) is not finite,
+///
+/// where E_i is the actuator's `following_error` (robot description, internal units; default
+/// 1000 encoder counts). The first axis beyond its limit is reported, as a
+/// DriverFault::Kind::FollowingError.
+class FollowingErrorMonitor {
+ public:
+  explicit FollowingErrorMonitor(const kin::RobotInfo& info) : axes_(info.actuators) {}
+  /// The fault of the first axis beyond its limit, or nothing.
+  std::optional<DriverFault> check(const Command& c, const Vec& measured) const;
+
+ private:
+  std::vector<kin::ActuatorSpec> axes_;
+};
+
+/// The plausibility of the encoder counts a board answers; NetDriver checks every answer
+/// before it believes it. Law, for each axis i with c_i encoder counts per internal unit,
+/// travel [min_i, max_i], following-error limit E_i, speed limit vmax_i and trajectory
+/// cycle T_t:
+///
+///     |m_i| < 2^31 − 2^16                              not an overflow or sentinel value
+///     (min_i − E_i)·c_i ≤ m_i ≤ (max_i + E_i)·c_i      within the travel (the set points are,
+///                                                      and the arm lags them by E_i at most)
+///     |m_i(k) − m_i(k−1)| ≤ 1.25·vmax_i·T_t·c_i + 2    a move the axis can make in one cycle
+///                                                      (25 % over vmax; 2 counts of encoder
+///                                                      quantisation)
+///
+/// The last compares consecutive answers, one trajectory cycle apart; reset() forgets the
+/// previous one (a start re-seats the servos). A frozen encoder passes these checks and is
+/// caught by the FollowingErrorMonitor as soon as the command has moved away by E_i.
+class PlausibilityCheck {
+ public:
+  explicit PlausibilityCheck(const kin::RobotInfo& info);
+  void reset() { have_previous_ = false; }
+  /// `counts`: one reading per axis. On success it becomes the previous reading.
+  std::optional<DriverFault> check(long tick, const std::vector<std::int32_t>& counts);
+  static constexpr std::int32_t kSentinel = 2147483647 - 65535;   // |m| at or beyond: overflow
+  static constexpr double kSpeedMargin = 1.25;
+  static constexpr double kQuantisationCounts = 2;
+
+ private:
+  std::vector<kin::ActuatorSpec> axes_;
+  double cycle_;
+  std::vector<std::int32_t> previous_;
+  bool have_previous_ = false;
+};
+
+/// Encoder counts per internal unit of an actuator (the file gives counts per inch or per
+/// degree; inside, rotary axes are in radians).
+double counts_per_internal(const kin::ActuatorSpec& a);
+/// "12345 counts (6.1725 in)": a value of the axis (internal units) as counts and in its unit.
+std::string describe_counts(const kin::ActuatorSpec& a, double internal);
+
 
 /// The boundary to the hardware: the servo boards (or their emulation).
 class Driver {
@@ -86,6 +181,13 @@ class IdealDriver : public Driver {
   void schedule_input(int n, bool on, double t) { schedule_.push_back({t, n, on}); }
   /// Output n drives input n (a loopback plug).
   void set_loopback(bool on) { loopback_ = on; }
+  /// Every output off (with the loopback plug, their inputs too).
+  void outputs_off() {
+    for (auto& [n, on] : outputs_) {
+      on = false;
+      if (loopback_) inputs_[n] = false;
+    }
+  }
 
  private:
   struct Event { double t; int n; bool on; };
@@ -134,23 +236,36 @@ std::vector<AxisDynamics> default_dynamics(const kin::RobotInfo& info);
 /// inertia: a critically damped pair at ωn = 2π·8 Hz and an integral pole at ωn/4.
 /// The plant's inertia is 10 % above the model's, and it has viscous friction the
 /// feedforward does not know: tracking is good, not perfect, as on a real arm.
+///
+/// A trip (an axis's error beyond `kFollowingErrorCounts`, or a state that is not finite)
+/// is what a servo board does on its error limit: from that sample on the amplifiers are off
+/// (u = 0) and the brakes hold every axis where it stopped (q̇ = 0, q held), new set points
+/// are ignored, and every digital output is switched off and stays off. Only start() — a new
+/// session — clears it.
 class ServoEmulator : public Driver {
  public:
   explicit ServoEmulator(const kin::RobotInfo& info);
   ServoEmulator(const kin::RobotInfo& info, std::vector<AxisDynamics> model);
   std::string name() const override { return "servo emulator"; }
+  /// The arm stands at q: re-seat the servos there, and clear a trip.
   void start(const Vec& q) override;
+  /// Ignored once tripped.
   void send(const Command& c) override;
   void clock(double dt_seconds) override;
   Vec measured() const override;
-  void set_output(int n, bool on) override { io_.set_output(n, on); }
-  bool output(int n) const override { return io_.output(n); }
+  /// Ignored once tripped (the outputs are held off).
+  void set_output(int n, bool on) override {
+    if (fault_.empty()) io_.set_output(n, on);
+  }
+  bool output(int n) const override { return fault_.empty() && io_.output(n); }
   bool input(int n) const override { return io_.input(n); }
   double next_input_event() const override { return io_.next_input_event(); }
   IdealDriver& io() { return io_; }
   /// Trips when an axis's following error exceeds `kFollowingErrorCounts` encoder counts or
   /// its state stops being finite, as a servo board's error limit does.
   std::string fault() const override { return fault_; }
+  /// The axis that tripped (from 0), −1 when none has.
+  int fault_axis() const { return fault_axis_; }
   static constexpr double kFollowingErrorCounts = 1000;
 
   const std::vector<AxisDynamics>& model() const { return model_; }
@@ -168,26 +283,96 @@ class ServoEmulator : public Driver {
     double r_from = 0, r_to = 0;      // set point interpolation over the cycle
     double ff_from = 0, ff_to = 0;   // feedforward, interpolated like the set point
     double u = 0;
+    double y = 0;                     // the last encoder reading (counts)
   };
   const kin::RobotInfo& info_;
   std::vector<AxisDynamics> model_, plant_;
   std::vector<Axis> axes_;
   IdealDriver io_;
   void sample(double dt);
+  void trip(std::size_t axis, double err_counts);
   double cycle_ = 0.032, phase_ = 0;
   double servo_dt_ = 0.001, due_ = 0;   // T_s, and the time since the last sample
   long samples_ = 0;
   Vec max_err_;
   Vec last_sp_;
   std::string fault_;
+  int fault_axis_ = -1;
 };
+
+/// The servo-board protocol on the wire (docs/driver-protocol.md), version 2. Little-endian.
+/// Every datagram starts with a magic and a version at the same offsets, so a peer of
+/// another version is recognised rather than misparsed.
+///
+///   request (controller → board), 36 + 6n bytes:
+///     u32 magic "UPSR", u16 version, u16 flags (bit 0: start), u64 nonce, u32 seq,
+///     u32 outputs, i64 tick, u16 n, u16 reserved (0), n × { i32 target, i16 feedforward }
+///   answer (board → controller), 32 + 4n bytes:
+///     u32 magic "UPSA", u16 version, u16 status, u64 nonce, u32 seq (both echoed),
+///     u32 inputs, u32 outputs (as the board drives them), u16 n, u16 tripped axis (from 1;
+///     0: none), n × i32 measured
+///
+/// Version 1 (magic "UPSq" / "UPSa", no nonce) is recognised only to be refused.
+namespace wire {
+inline constexpr std::uint32_t kRequestMagic = 0x52535055;     // "UPSR"
+inline constexpr std::uint32_t kAnswerMagic = 0x41535055;      // "UPSA"
+inline constexpr std::uint32_t kV1RequestMagic = 0x71535055;   // "UPSq"
+inline constexpr std::uint32_t kV1AnswerMagic = 0x61535055;    // "UPSa"
+inline constexpr std::uint16_t kVersion = 2;
+inline constexpr std::size_t kRequestHeader = 36, kAnswerHeader = 32;
+// Request flags.
+inline constexpr std::uint16_t kStart = 1;   // the arm stands at these counts: re-seat the servos
+// Answer status bits.
+inline constexpr std::uint16_t kTripped = 1;      // the servos have tripped: amplifiers off, brakes on
+inline constexpr std::uint16_t kRefused = 2;      // a start refused: the board is in another session
+inline constexpr std::uint16_t kBadRequest = 4;   // a request it cannot follow (axis count)
+inline constexpr std::uint16_t kBadVersion = 8;   // a request of another protocol version
+
+struct Request {
+  std::uint16_t version = kVersion;
+  std::uint16_t flags = 0;
+  std::uint64_t nonce = 0;
+  std::uint32_t seq = 0;
+  std::uint32_t outputs = 0;
+  std::int64_t tick = 0;
+  std::vector<std::int32_t> target;
+  std::vector<std::int16_t> feedforward;   // as many as targets
+};
+struct Answer {
+  std::uint16_t version = kVersion;
+  std::uint16_t status = 0;
+  std::uint64_t nonce = 0;
+  std::uint32_t seq = 0;
+  std::uint32_t inputs = 0, outputs = 0;
+  std::uint16_t tripped_axis = 0;
+  std::vector<std::int32_t> measured;
+};
+enum class Decoded {
+  Ok,
+  NotOurs,        // too short for a header, or another magic: not the protocol at all
+  Version1,       // the first protocol version (no session): refused
+  OtherVersion,   // the magic, but another version (the field is filled in)
+  Malformed,      // the header, but a length that does not match its axis count
+};
+std::vector<unsigned char> encode(const Request& r);
+std::vector<unsigned char> encode(const Answer& a);
+Decoded decode(const unsigned char* p, std::size_t n, Request& r);
+Decoded decode(const unsigned char* p, std::size_t n, Answer& a);
+}  // namespace wire
 
 /// The set points over UDP to a servo board (docs/driver-protocol.md): one request per
 /// trajectory cycle carrying each axis's target in encoder counts, its feedforward in DAC
 /// counts (±32767 = ± the axis's force limit) and the digital outputs; the board answers with
-/// the encoder counts it measured and its inputs. The driver waits for each answer (up to
-/// `timeout_ms`, three tries), so a board that stops answering is a runtime error, not a
-/// silent loss of control.
+/// the encoder counts it measured and its inputs.
+///
+/// A session: the first start() picks a random 64-bit nonce (std::random_device) that every
+/// request carries; later starts re-seat the servos within the same session. Each request
+/// has the next sequence number. The driver accepts only the answer to its current request
+/// (nonce and seq); it waits for it up to `timeout_ms` and sends the same request at most
+/// three times (the board answers a retransmission from its cache without running another
+/// cycle). Every answer is checked before it is believed (PlausibilityCheck). Failures are
+/// DriverFaults: no answer (LinkLost), the board's trip (BoardTripped), an implausible
+/// reading, a refused session, a protocol mismatch.
 class NetDriver : public Driver {
  public:
   NetDriver(const kin::RobotInfo& info, std::vector<AxisDynamics> model, const std::string& host, int port,
@@ -206,6 +391,17 @@ class NetDriver : public Driver {
   /// A real board's inputs may change at any time.
   double next_input_event() const override { return 1e300; }
 
+  /// The session's nonce (0 before the first start).
+  std::uint64_t session_nonce() const { return nonce_; }
+  /// The sequence number of the last request sent.
+  std::uint32_t last_seq() const { return seq_; }
+  /// Datagrams received and not taken as the answer: out of the session, late, malformed.
+  long dropped_answers() const { return dropped_; }
+  /// Requests sent again after a timeout.
+  long retransmissions() const { return retransmissions_; }
+  /// The digital outputs as the board last reported driving them.
+  std::uint32_t board_outputs() const { return board_outputs_; }
+
  private:
   void exchange(long tick, const Vec& q, const Vec* ff, bool start);
   const kin::RobotInfo& info_;
@@ -213,7 +409,10 @@ class NetDriver : public Driver {
   std::string where_;
   int fd_ = -1;
   int timeout_ms_;
-  std::uint32_t seq_ = 0, outputs_ = 0, inputs_ = 0;
+  std::uint64_t nonce_ = 0;
+  std::uint32_t seq_ = 0, outputs_ = 0, inputs_ = 0, board_outputs_ = 0;
+  long dropped_ = 0, retransmissions_ = 0;
+  PlausibilityCheck plausible_;
   Vec measured_;
 };
 
@@ -221,26 +420,64 @@ class NetDriver : public Driver {
 /// socket on the loopback interface. It is cycle-driven: each request's set point runs for
 /// one trajectory cycle of servo samples, then the board answers. For tests and for
 /// `upsboard`.
+///
+/// Sessions. A start request opens a session when there is none, or when the live one has
+/// had no request for `takeover_seconds`; the session is bound to the start's nonce and to
+/// the sender's address and port. In a session the board executes a request only when it
+/// comes from that address and port, with that nonce and the next sequence number; a
+/// request with the last sequence number (a retransmission) gets the cached answer again,
+/// without another servo cycle; everything else is dropped and counted. A start from anyone
+/// else while the session is live is refused (answered with the refused bit, and counted).
+/// Once the servos trip, the board answers every request of the session with the trip bit
+/// and the held position, runs no more servo cycles, follows no set point and drives no
+/// output, until a new session's start re-seats it.
 class ServoBoard {
  public:
+  /// Long enough that a live controller still retrying (3 × 200 ms) is never displaced;
+  /// short enough that a restarted controller takes the board over at once.
+  static constexpr double kTakeoverSeconds = 2.0;
   /// Binds 127.0.0.1:port (0: any free port; port() tells which).
-  ServoBoard(const kin::RobotInfo& info, int port = 0);
+  ServoBoard(const kin::RobotInfo& info, int port = 0, double takeover_seconds = kTakeoverSeconds);
   ~ServoBoard();
   ServoBoard(const ServoBoard&) = delete;
   ServoBoard& operator=(const ServoBoard&) = delete;
   int port() const { return port_; }
-  /// Answers requests until stop() or until `idle_seconds` pass without one (≤ 0: never).
+  /// Answers requests until stop() or until `idle_seconds` pass without a session's request
+  /// (≤ 0: never).
   void serve(double idle_seconds = 0);
   void stop() { stop_ = true; }
-  long requests() const { return requests_; }
+  /// Requests executed: starts and set points of a session, each once.
+  long requests() const { return stats_.executed; }
+  /// What the board did with the datagrams it received.
+  struct Stats {
+    long executed = 0;         // requests of a session, executed once each
+    long retransmitted = 0;    // the last request again: answered from the cache
+    long out_of_session = 0;   // another nonce or sender, not a start: dropped
+    long out_of_order = 0;     // the session's, but not the next or the last seq: dropped
+    long refused = 0;          // starts refused while another session was live
+    long sessions = 0;         // sessions opened (a takeover included)
+    long malformed = 0;        // not a whole request (or not the protocol): dropped
+    long other_version = 0;    // a request of another protocol version (1 included): refused
+  };
+  /// Safe to call while serve() runs on another thread.
+  Stats stats() const;
+  /// Called (on serve()'s thread) with a line for the operator: a session opened or taken
+  /// over, a start refused, a peer of another version, a trip. Set before serve().
+  void on_event(std::function<void(const std::string&)> f) { log_ = std::move(f); }
   ServoEmulator& servo() { return servo_; }
 
  private:
+  struct Counters {
+    std::atomic<long> executed{0}, retransmitted{0}, out_of_session{0}, out_of_order{0}, refused{0}, sessions{0},
+        malformed{0}, other_version{0};
+  };
   const kin::RobotInfo& info_;
   ServoEmulator servo_;
   int fd_ = -1, port_ = 0;
+  double takeover_;
   std::atomic<bool> stop_{false};
-  std::atomic<long> requests_{0};
+  Counters stats_;
+  std::function<void(const std::string&)> log_;
 };
 
 /// A summary of one planned segment, as the CLI and the golden tests read it.
@@ -251,13 +488,6 @@ struct SegmentReport {
   long start_tick = 0;
   int accel_ticks = 0, slew_ticks = 0, decel_ticks = 0, blend_ticks = 0;
   long end_tick = 0;
-};
-
-/// A runtime error the program cannot go past (e.g. waiting for an input that never comes).
-class RuntimeFault : public std::runtime_error {
- public:
-  RuntimeFault(plan::SourceLoc loc, const std::string& msg) : std::runtime_error(msg), loc(std::move(loc)) {}
-  plan::SourceLoc loc;
 };
 
 class Controller {
@@ -307,10 +537,11 @@ class Controller {
 
   long now() const { return now_; }
   TimingStats timing() const;
-  /// The driver has tripped (its fault() stopped the program); nothing more is sent.
+  /// A DriverFault stopped the program (the driver tripped or failed, or a following error);
+  /// nothing more is sent.
   bool faulted() const {
     std::lock_guard<std::mutex> lock(mu_);
-    return !fault_.empty();
+    return fault_ != nullptr;
   }
   double tick_seconds() const { return tick_; }
   const std::vector<SegmentReport>& report() const { return report_; }
@@ -336,10 +567,11 @@ class Controller {
   std::thread clock_;
   std::atomic<bool> stop_{false};
   TimingStats stats_;
-  std::string fault_;   // the driver's fault, once it has tripped
+  std::exception_ptr fault_;   // the DriverFault that stopped the program
 
   const kin::Robot& robot_;
   Driver& driver_;
+  FollowingErrorMonitor monitor_;
   Options opt_;
   plan::Planner planner_;
   double tick_;
