@@ -1,36 +1,62 @@
 // upsboard — an emulated servo board on loopback UDP, for `upsrun --driver net:127.0.0.1:PORT`.
 //
-//   upsboard [--robot FILE] [--port N] [--idle SECONDS] [--loopback]
+//   upsboard [--robot FILE] [--port N] [--idle SECONDS] [--takeover SECONDS] [--loopback]
 //
-// Serves the servo-board protocol (docs/driver-protocol.md) with the cycle-accurate servo
-// emulator behind it. It prints the port it listens on, then answers until it has been idle
-// for --idle seconds (default 10; 0 = forever) or is interrupted.
+// Serves the servo-board protocol (docs/driver-protocol.md, version 2) with the cycle-accurate
+// servo emulator behind it. It prints the port it listens on, then answers until it has been
+// idle for --idle seconds (default 10; 0 = forever) or is interrupted. Sessions opened or
+// taken over, refused starts, peers of another protocol version and servo trips are told on
+// standard error as they happen; at the end (also when interrupted), what it did with every
+// datagram.
 #include <CLI/CLI.hpp>
 
+#include <csignal>
 #include <iostream>
 
 #include "../cli_exit.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/runtime.hpp"
 
+namespace {
+ups::rt::ServoBoard* g_board = nullptr;   // for the signal handler: stop() stores an atomic flag
+extern "C" void on_signal(int) {
+  if (g_board) g_board->stop();
+}
+}  // namespace
+
 int main(int argc, char** argv) {
   CLI::App app{"upsboard: an emulated servo board (PID with feedforward at 1 kHz) on 127.0.0.1"};
   std::string robot_file;
   int port = 0;
   double idle = 10;
+  double takeover = ups::rt::ServoBoard::kTakeoverSeconds;
   bool loopback = false;
   app.add_option("--robot", robot_file, "robot description (TOML); default: the built-in UPSarm");
   app.add_option("--port", port, "UDP port on 127.0.0.1 (0: any free one)")->check(CLI::Range(0, 65535));
   app.add_option("--idle", idle, "stop after this many seconds without a request (0: never)")->check(CLI::Range(0.0, 1e6));
+  app.add_option("--takeover", takeover,
+                 "a new controller may take the board over after the session has had no request for this long")
+      ->check(CLI::Range(0.0, 1e6));
   app.add_flag("--loopback", loopback, "each digital output drives the input of the same number");
   if (auto code = ups::apps::parse_or_exit(app, argc, argv)) return *code;
   try {
     auto robot = robot_file.empty() ? ups::kin::default_robot() : ups::kin::load_robot_file(robot_file);
-    ups::rt::ServoBoard board(robot->info(), port);
+    ups::rt::ServoBoard board(robot->info(), port, takeover);
     board.servo().io().set_loopback(loopback);
+    board.on_event([](const std::string& line) { std::cerr << "upsboard: " << line << std::endl; });
     std::cout << "upsboard: " << robot->info().name << " on 127.0.0.1:" << board.port() << std::endl;
+    // Interrupted or terminated: stop serving, and still give the report.
+    g_board = &board;
+    std::signal(SIGINT, on_signal);
+    std::signal(SIGTERM, on_signal);
     board.serve(idle);
+    g_board = nullptr;
+    const auto st = board.stats();
     std::cout << "upsboard: " << board.requests() << " requests answered" << std::endl;
+    std::cout << "upsboard: " << st.sessions << " sessions (" << st.ended << " ended by their controller); " << st.retransmitted << " retransmissions answered again; "
+              << st.refused << " starts refused; dropped: " << st.out_of_session << " out of session, "
+              << st.out_of_order << " out of sequence, " << st.malformed << " malformed, " << st.other_version
+              << " of another protocol version" << std::endl;
   } catch (const ups::kin::DescriptionError& e) {
     std::cerr << "upsboard: error: " << e.what() << "\n";
     return 65;

@@ -191,7 +191,17 @@ NetDriver::NetDriver(const kin::RobotInfo& info, std::vector<AxisDynamics> model
 }
 
 NetDriver::~NetDriver() {
-  if (fd_ >= 0) close(fd_);
+  if (fd_ < 0) return;
+  if (nonce_ != 0) {   // end the session, so that the next controller need not wait for the takeover
+    wire::Request bye;
+    bye.flags = wire::kEnd;
+    bye.nonce = nonce_;
+    bye.seq = ++seq_;
+    bye.outputs = outputs_;
+    const auto bytes = wire::encode(bye);
+    (void)::send(fd_, bytes.data(), bytes.size(), 0);
+  }
+  close(fd_);
 }
 
 void NetDriver::set_output(int n, bool on) {
@@ -269,7 +279,8 @@ void NetDriver::exchange(long tick, const Vec& q, const Vec* ff, bool start) {
       if (ans.status & wire::kRefused)
         throw DriverFault(Kind::Refused, tick, -1,
                           board + " refused the session: it is in another controller's session (a new one may "
-                                  "start once that has had no request for the board's takeover time)");
+                                  "start once that one ends, or has had no request for the board's takeover time: "
+                                  "upsboard --takeover, 2 s by default)");
       if ((ans.status & wire::kBadRequest) || static_cast<int>(ans.measured.size()) != n)
         throw DriverFault(Kind::Protocol, tick, -1,
                           board + " cannot follow the request: it has " + std::to_string(ans.measured.size()) +
@@ -331,6 +342,7 @@ ServoBoard::Stats ServoBoard::stats() const {
   s.out_of_order = stats_.out_of_order;
   s.refused = stats_.refused;
   s.sessions = stats_.sessions;
+  s.ended = stats_.ended;
   s.malformed = stats_.malformed;
   s.other_version = stats_.other_version;
   return s;
@@ -364,7 +376,9 @@ void ServoBoard::serve(double idle_seconds) {
     ans.nonce = r.nonce;
     ans.seq = r.seq;
     const bool was_tripped = !servo_.fault().empty();
-    if (static_cast<int>(r.target.size()) != n) {
+    if (r.flags & wire::kEnd) {
+      // The end of the session: nothing to follow, no cycle.
+    } else if (static_cast<int>(r.target.size()) != n) {
       ans.status |= wire::kBadRequest;   // a request it cannot follow
     } else if ((r.flags & wire::kStart) && (fresh || !was_tripped)) {
       Vec q(n);
@@ -397,7 +411,7 @@ void ServoBoard::serve(double idle_seconds) {
     const Vec m = servo_.measured();
     ans.measured.resize(n);
     for (int i = 0; i < n; ++i) ans.measured[i] = to_counts(acts[i], m[i]);
-    ++stats_.executed;
+    if (!(r.flags & wire::kEnd)) ++stats_.executed;
     return wire::encode(ans);
   };
 
@@ -443,6 +457,11 @@ void ServoBoard::serve(double idle_seconds) {
         session.answer = execute(r, false);
         session.last_seq = r.seq;
         reply(session.answer, from);
+        if (r.flags & wire::kEnd) {
+          session.live = false;
+          ++stats_.ended;
+          log("session of " + address(from) + " ended");
+        }
       } else {
         ++stats_.out_of_order;   // a replay, a duplicate of an older one, or from the future
         continue;
@@ -450,7 +469,7 @@ void ServoBoard::serve(double idle_seconds) {
       session.last = last = now;
       continue;
     }
-    if (!(r.flags & wire::kStart)) {
+    if (!(r.flags & wire::kStart) || (r.flags & wire::kEnd)) {
       ++stats_.out_of_session;
       continue;
     }

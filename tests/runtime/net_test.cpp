@@ -484,6 +484,7 @@ class FakeBoard {
       if (!got) continue;
       rt::wire::Request r;
       if (rt::wire::decode(got->data(), got->size(), r) != rt::wire::Decoded::Ok) continue;
+      if (r.flags & rt::wire::kEnd) continue;   // the controller is done
       rt::wire::Answer a;
       a.nonce = r.nonce;
       a.seq = r.seq;
@@ -616,7 +617,7 @@ TEST(NetDriver, AnswersOutsideTheSessionOrLateAreDroppedNotBelieved) {
       auto got = udp.receive(20, &from);
       if (!got) continue;
       rt::wire::Request r;
-      if (rt::wire::decode(got->data(), got->size(), r) != rt::wire::Decoded::Ok) continue;
+      if (rt::wire::decode(got->data(), got->size(), r) != rt::wire::Decoded::Ok || (r.flags & rt::wire::kEnd)) continue;
       rt::wire::Answer a;
       a.nonce = r.nonce;
       a.seq = r.seq;
@@ -844,4 +845,22 @@ TEST(PlausibilityCheck, OverflowTravelAndJumpLimits) {
   EXPECT_NE(std::string(f->what()).find(" deg)"), std::string::npos) << f->what();
   // The wrong number of axes.
   EXPECT_TRUE(check.check(8, {1, 2, 3}));
+}
+
+TEST(ServoBoard, AControllerThatEndsItsSessionLetsTheNextOneStartAtOnce) {
+  auto robot = kin::default_robot();
+  const auto& info = robot->info();
+  Served s(info);   // the takeover time is 2 s: far longer than this test waits
+  {
+    rt::NetDriver first(info, rt::default_dynamics(info), "127.0.0.1", s.board.port());
+    first.start(robot->home());
+  }   // its destructor ends the session
+  rt::NetDriver second(info, rt::default_dynamics(info), "127.0.0.1", s.board.port());
+  EXPECT_NO_THROW(second.start(robot->home()));
+  s.join();
+  const auto st = s.board.stats();
+  EXPECT_EQ(st.sessions, 2);
+  EXPECT_EQ(st.ended, 1);
+  EXPECT_EQ(st.refused, 0);
+  EXPECT_EQ(st.executed, 2);
 }

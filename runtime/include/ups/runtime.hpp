@@ -305,7 +305,7 @@ class ServoEmulator : public Driver {
 /// another version is recognised rather than misparsed.
 ///
 ///   request (controller → board), 36 + 6n bytes:
-///     u32 magic "UPSR", u16 version, u16 flags (bit 0: start), u64 nonce, u32 seq,
+///     u32 magic "UPSR", u16 version, u16 flags (bit 0: start, bit 1: end), u64 nonce, u32 seq,
 ///     u32 outputs, i64 tick, u16 n, u16 reserved (0), n × { i32 target, i16 feedforward }
 ///   answer (board → controller), 32 + 4n bytes:
 ///     u32 magic "UPSA", u16 version, u16 status, u64 nonce, u32 seq (both echoed),
@@ -322,6 +322,7 @@ inline constexpr std::uint16_t kVersion = 2;
 inline constexpr std::size_t kRequestHeader = 36, kAnswerHeader = 32;
 // Request flags.
 inline constexpr std::uint16_t kStart = 1;   // the arm stands at these counts: re-seat the servos
+inline constexpr std::uint16_t kEnd = 2;     // the controller is done: end the session (no cycle)
 // Answer status bits.
 inline constexpr std::uint16_t kTripped = 1;      // the servos have tripped: amplifiers off, brakes on
 inline constexpr std::uint16_t kRefused = 2;      // a start refused: the board is in another session
@@ -366,7 +367,9 @@ Decoded decode(const unsigned char* p, std::size_t n, Answer& a);
 /// the encoder counts it measured and its inputs.
 ///
 /// A session: the first start() picks a random 64-bit nonce (std::random_device) that every
-/// request carries; later starts re-seat the servos within the same session. Each request
+/// request carries; later starts re-seat the servos within the same session; the destructor
+/// ends the session (one datagram, not awaited), so the next controller may start at once.
+/// Each request
 /// has the next sequence number. The driver accepts only the answer to its current request
 /// (nonce and seq); it waits for it up to `timeout_ms` and sends the same request at most
 /// three times (the board answers a retransmission from its cache without running another
@@ -430,7 +433,8 @@ class NetDriver : public Driver {
 /// else while the session is live is refused (answered with the refused bit, and counted).
 /// Once the servos trip, the board answers every request of the session with the trip bit
 /// and the held position, runs no more servo cycles, follows no set point and drives no
-/// output, until a new session's start re-seats it.
+/// output, until a new session's start re-seats it. A request of the session with the end
+/// flag ends it: the board answers it (without a cycle) and is free for the next start.
 class ServoBoard {
  public:
   /// Long enough that a live controller still retrying (3 × 200 ms) is never displaced;
@@ -450,12 +454,13 @@ class ServoBoard {
   long requests() const { return stats_.executed; }
   /// What the board did with the datagrams it received.
   struct Stats {
-    long executed = 0;         // requests of a session, executed once each
+    long executed = 0;         // starts and set points of a session, executed once each
     long retransmitted = 0;    // the last request again: answered from the cache
     long out_of_session = 0;   // another nonce or sender, not a start: dropped
     long out_of_order = 0;     // the session's, but not the next or the last seq: dropped
     long refused = 0;          // starts refused while another session was live
     long sessions = 0;         // sessions opened (a takeover included)
+    long ended = 0;            // sessions the controller ended
     long malformed = 0;        // not a whole request (or not the protocol): dropped
     long other_version = 0;    // a request of another protocol version (1 included): refused
   };
@@ -469,7 +474,7 @@ class ServoBoard {
  private:
   struct Counters {
     std::atomic<long> executed{0}, retransmitted{0}, out_of_session{0}, out_of_order{0}, refused{0}, sessions{0},
-        malformed{0}, other_version{0};
+        ended{0}, malformed{0}, other_version{0};
   };
   const kin::RobotInfo& info_;
   ServoEmulator servo_;
