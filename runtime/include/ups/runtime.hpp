@@ -159,7 +159,7 @@ class Driver {
   /// negative when no input will ever change unless an output is set.
   virtual double next_input_event() const { return -1; }
   /// Non-empty when the servos have tripped (e.g. following error beyond its limit): the
-  /// controller stops the program with this message.
+  /// controller stops the program with a DriverFault (board tripped) of this message.
   virtual std::string fault() const { return {}; }
 };
 
@@ -537,7 +537,10 @@ class Controller {
   Vec commanded() const;
 
   /// Called with each set point, every trajectory tick, at the end of its cycle (so
-  /// `measured` is where the driver got to while that set point was in force).
+  /// `measured` is where the driver got to while that set point was in force). Then the
+  /// controller checks what came back: the driver's fault(), and every axis's following
+  /// error (FollowingErrorMonitor); either stops the program with a DriverFault, as does a
+  /// DriverFault the driver throws, and nothing more is sent after it.
   void on_tick(std::function<void(const Command&, const Vec& measured)> f) { on_tick_ = std::move(f); }
 
   long now() const { return now_; }
