@@ -92,6 +92,7 @@ void ServoEmulator::send(const Command& c) {
     ax.ff_to = c.feedforward.size() == static_cast<int>(axes_.size()) ? c.feedforward[i] : 0.0;
   }
   last_sp_ = c.q;
+  tick_ = c.tick;
   phase_ = 0;
 }
 
@@ -155,11 +156,16 @@ void ServoEmulator::sample(double dt) {
 }
 
 void ServoEmulator::trip(std::size_t axis, double err_counts) {
+  const auto& a = info_.actuators[axis];
+  const double per_internal = axes_[axis].counts_per_internal;
+  const double err = std::isfinite(err_counts) ? err_counts : std::numeric_limits<double>::infinity();
   std::ostringstream o;
   o.precision(4);
-  o << "servo fault: actuator " << axis + 1 << " (" << info_.actuators[axis].name << ") following error "
-    << (std::isfinite(err_counts) ? err_counts : std::numeric_limits<double>::infinity()) << " counts exceeds "
-    << kFollowingErrorCounts << " after " << samples_ << " servo samples; amplifiers off, brakes on";
+  o << "servo fault: actuator " << axis + 1 << " (" << a.name << ") following error " << err << " counts ("
+    << kin::to_external(a.unit, err / per_internal) << (a.unit == kin::Unit::Degree ? " deg" : " in") << ") exceeds "
+    << kFollowingErrorCounts << " counts (" << kin::to_external(a.unit, kFollowingErrorCounts / per_internal)
+    << (a.unit == kin::Unit::Degree ? " deg" : " in") << ") at tick " << tick_ << ", after " << samples_
+    << " servo samples; amplifiers off, brakes on";
   fault_ = o.str();
   fault_axis_ = static_cast<int>(axis);
   // The amplifiers are off and the brakes hold each axis where it stopped (a state that is

@@ -141,6 +141,12 @@ TEST(ServoEmulator, ATripIsTypedAndHoldsTheArmAndTheOutputsOffUntilAStart) {
     EXPECT_EQ(e.kind, rt::DriverFault::Kind::BoardTripped) << e.what();
     EXPECT_FALSE(e.controlled_stop_possible());
     EXPECT_GE(e.tick, 0);
+    // Which axis, its error in counts and inches, the limit, the tick.
+    const std::string what = e.what();
+    EXPECT_NE(what.find("servo fault: actuator 3 (q3) following error "), std::string::npos) << what;
+    EXPECT_NE(what.find(" in) exceeds 1000 counts (0.5 in) at tick " + std::to_string(e.tick) + ","),
+              std::string::npos)
+        << what;
   }
   EXPECT_TRUE(ctl.faulted());
   EXPECT_EQ(servo.fault_axis(), 2);

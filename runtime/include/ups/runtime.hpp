@@ -298,6 +298,7 @@ class ServoEmulator : public Driver {
   Vec last_sp_;
   std::string fault_;
   int fault_axis_ = -1;
+  long tick_ = 0;   // of the set point in force
 };
 
 /// The servo-board protocol on the wire (docs/driver-protocol.md), version 2. Little-endian.
