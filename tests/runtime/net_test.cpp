@@ -100,8 +100,12 @@ class Udp {
 
 /// A board served on a thread for the length of a test.
 struct Served {
-  explicit Served(const kin::RobotInfo& info, double takeover = rt::ServoBoard::kTakeoverSeconds)
-      : board(info, 0, takeover), thread([this] { board.serve(); }) {}
+  explicit Served(const kin::RobotInfo& info, double takeover = rt::ServoBoard::kTakeoverSeconds,
+                  bool loopback = false)
+      : board(info, 0, takeover), thread([this, loopback] {
+          board.servo().io().set_loopback(loopback);   // on the board's thread, before it serves
+          board.serve();
+        }) {}
   ~Served() { join(); }
   void join() {
     board.stop();
@@ -219,8 +223,7 @@ TEST(ServoBoard, DatagramsInjectedIntoARunningSessionChangeNothing) {
   Outcome clean;
   long clean_samples = 0, clean_executed = 0;
   {
-    Served s(info);
-    s.board.servo().io().set_loopback(true);
+    Served s(info, rt::ServoBoard::kTakeoverSeconds, true);
     rt::NetDriver net(info, model, "127.0.0.1", s.board.port());
     clean = run(*robot, net, model);
     s.join();
@@ -230,8 +233,7 @@ TEST(ServoBoard, DatagramsInjectedIntoARunningSessionChangeNothing) {
   // The same run while an intruder on another port sends, every 25 ticks, a start of its
   // own, a start and a set point with the session's nonce and the next seq, a replay of the
   // last request, a request with a random nonce, garbage and a version-1 start.
-  Served s(info);
-  s.board.servo().io().set_loopback(true);
+  Served s(info, rt::ServoBoard::kTakeoverSeconds, true);
   rt::NetDriver net(info, model, "127.0.0.1", s.board.port());
   Udp intruder;
   std::mt19937_64 rng(7);
@@ -368,8 +370,7 @@ TEST(NetDriver, ALostAnswerIsRetriedAndTheBoardRunsTheCycleOnce) {
   Outcome clean;
   long clean_samples = 0;
   {
-    Served s(info);
-    s.board.servo().io().set_loopback(true);
+    Served s(info, rt::ServoBoard::kTakeoverSeconds, true);
     rt::NetDriver net(info, model, "127.0.0.1", s.board.port());
     clean = run(*robot, net, model);
     s.join();
@@ -377,8 +378,7 @@ TEST(NetDriver, ALostAnswerIsRetriedAndTheBoardRunsTheCycleOnce) {
   }
   // A proxy between the driver and the board that loses the board's answer to the 40th
   // request once.
-  Served s(info);
-  s.board.servo().io().set_loopback(true);
+  Served s(info, rt::ServoBoard::kTakeoverSeconds, true);
   Udp front, back;
   std::atomic<bool> done{false};
   int answers = 0;
@@ -410,8 +410,7 @@ TEST(NetDriver, ALostAnswerIsRetriedAndTheBoardRunsTheCycleOnce) {
 TEST(ServoBoard, ATripHoldsTheOutputsOffAndIgnoresSetPointsUntilANewSession) {
   auto robot = kin::default_robot();
   const auto& info = robot->info();
-  Served s(info, 0.2);
-  s.board.servo().io().set_loopback(true);
+  Served s(info, 0.2, true);
   Udp ctl;
   const std::uint64_t nonce = 42;
   const auto home = counts_of(info, robot->home());
@@ -684,23 +683,32 @@ TEST(NetDriver, AVersionOneBoardIsAClearProtocolError) {
 
 TEST(ServoBoard, AVersionOneControllerIsIgnoredAndCounted) {
   auto robot = kin::default_robot();
-  Served s(robot->info());
-  std::vector<std::string> events;
+  rt::ServoBoard board(robot->info());
+  std::vector<std::string> events;   // what upsboard prints on standard error
+  board.on_event([&](const std::string& line) { events.push_back(line); });
+  std::thread server([&] { board.serve(); });
   Udp old;
-  old.send_to(s.board.port(), version1_start(10));
+  old.send_to(board.port(), version1_start(10));
   // Any version but 2 in the new header: refused with the bad-version bit.
   rt::wire::Request r = request(9, 1, counts_of(robot->info(), robot->home()), true);
   r.version = 3;
-  old.send_to(s.board.port(), rt::wire::encode(r));
+  old.send_to(board.port(), rt::wire::encode(r));
   const auto a = old.receive();
   ASSERT_TRUE(a);
   rt::wire::Answer ans;
   ASSERT_EQ(rt::wire::decode(a->data(), a->size(), ans), rt::wire::Decoded::Ok);
   EXPECT_TRUE(ans.status & rt::wire::kBadVersion);
-  s.join();
-  EXPECT_EQ(s.board.stats().other_version, 2);
-  EXPECT_EQ(s.board.stats().sessions, 0);
-  EXPECT_EQ(s.board.requests(), 0);
+  board.stop();
+  server.join();
+  EXPECT_EQ(board.stats().other_version, 2);
+  EXPECT_EQ(board.stats().sessions, 0);
+  EXPECT_EQ(board.requests(), 0);
+  ASSERT_EQ(events.size(), 2u);
+  EXPECT_NE(events[0].find("a protocol version 1 request from 127.0.0.1:" + std::to_string(old.port())),
+            std::string::npos)
+      << events[0];
+  EXPECT_NE(events[0].find("update the controller"), std::string::npos) << events[0];
+  EXPECT_NE(events[1].find("a protocol version 3 request"), std::string::npos) << events[1];
 }
 
 // ---- the wire format ----
