@@ -95,7 +95,7 @@ std::optional<DriverFault> PlausibilityCheck::check(long tick, const std::vector
       if (step > most)
         return fault(i, "measured " + describe_counts(a, m_internal) + " after " +
                             describe_counts(a, previous_[i] / c) + " one cycle before: a move of " +
-                            describe_counts(a, step / c) + " where its vmax allows " +
+                            describe_counts(a, step / c) + " in one cycle, where its vmax allows at most " +
                             describe_counts(a, most / c));
     }
   }
