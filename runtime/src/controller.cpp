@@ -87,6 +87,7 @@ Controller::Controller(const kin::Robot& robot, MotionDriver& motion, IoPort& io
       tick_(robot.info().timing.tick_ms / 1000.0),
       clocks_per_tick_(std::max(1, static_cast<int>(std::lround(robot.info().timing.tick_ms / robot.info().timing.clock_ms)))),
       guard_(std::make_unique<Guard>(Guard{robot, tick_})),
+      monitor_(robot.info()),
       planner_(std::make_shared<plan::Planner>(robot, robot.home())) {
   const int n = robot.num_actuators();
   last_ = Command{0, robot.home(), Vec::Zero(n), Vec::Zero(n), Vec::Zero(n)};
@@ -305,10 +306,12 @@ void Controller::halt() {
 
 void Controller::on_fault(const DriverFault& f) {
   std::ostringstream o;
-  o << f.what() << " (at tick " << now_ << ")";
-  if (f.stoppable() && mode_ != Mode::Dead) {
+  o << f.what();
+  if (std::string(f.what()).find("tick") == std::string::npos) o << " (at tick " << (f.tick >= 0 ? f.tick : now_) << ")";
+  if (f.controlled_stop_possible() && mode_ != Mode::Dead) {
     if (!stop_) {
       begin_stop(StopReason::Fault, o.str());
+      stop_->fault = f;
     } else if (stop_->reason != StopReason::Fault) {
       stop_->message += "; then " + o.str();
     }
@@ -321,6 +324,7 @@ void Controller::on_fault(const DriverFault& f) {
     r.message = o.str();
     r.tick = now_;
     r.loc = loc_now();
+    r.fault = f;
     stop_ = r;
   } else {
     stop_->message += "; then " + o.str();
@@ -356,20 +360,8 @@ void Controller::tick_finish() {
   const Vec m = motion_.measured();
   if (auto f = motion_.fault()) {
     on_fault(*f);
-  } else {
-    const auto& acts = robot_.info().actuators;
-    for (int i = 0; i < m.size() && mode_ != Mode::Dead; ++i) {
-      const double err = std::abs(pending_.q[i] - m[i]);
-      if (!(err <= acts[i].following_error)) {
-        std::ostringstream o;
-        o.precision(6);
-        o << "following error of actuator " << i + 1 << " (" << acts[i].name << "): measured "
-          << kin::to_external(acts[i].unit, m[i]) << " " << kin::unit_name(acts[i].unit) << " against the set point "
-          << kin::to_external(acts[i].unit, pending_.q[i]) << ", more than the limit of "
-          << kin::to_external(acts[i].unit, acts[i].following_error) << " " << kin::unit_name(acts[i].unit);
-        on_fault(DriverFault(DriverFault::Kind::FollowingError, o.str()));
-      }
-    }
+  } else if (auto e = monitor_.check(pending_, m)) {
+    on_fault(*e);
   }
   last_ = pending_;
   have_last_ = true;
@@ -671,7 +663,7 @@ void Controller::clock_thread() {
       }
     } catch (const std::exception& e) {
       // Nothing may leave this thread: whatever went wrong ends the run without a set point more.
-      on_fault(DriverFault(DriverFault::Kind::Lost, std::string("controller: ") + e.what()));
+      on_fault(DriverFault(DriverFault::Kind::LinkLost, now_, -1, std::string("controller: ") + e.what()));
       count = 0;
       if (lock.owns_lock()) lock.unlock();
       cv_.notify_all();

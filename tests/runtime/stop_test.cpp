@@ -21,12 +21,12 @@ class FaultyDriver : public rt::IdealDriver {
  public:
   using rt::IdealDriver::IdealDriver;
   long throw_at = -1;
-  rt::DriverFault::Kind kind = rt::DriverFault::Kind::Lost;
+  rt::DriverFault::Kind kind = rt::DriverFault::Kind::LinkLost;
   long offset_from = -1;
   double offset = 0;
   long sent = 0;
   void send(const rt::Command& c) override {
-    if (c.tick == throw_at) throw rt::DriverFault(kind, "driver: injected fault");
+    if (c.tick == throw_at) throw rt::DriverFault(kind, c.tick, -1, "driver: injected fault");
     last_tick_ = c.tick;
     ++sent;
     rt::IdealDriver::send(c);
@@ -107,7 +107,9 @@ TEST(Stop, OperatorStopMidMotionRampsDownOnThePathWithinTheDecelerationLimits) {
     for (const auto& c : r.ticks) {
       EXPECT_LE(c.q[2], 50.75);
       for (int i = 0; i < r.robot->num_actuators(); ++i) {
-        if (i != 2) EXPECT_EQ(c.q[i], r.robot->home()[i]);
+        if (i != 2) {
+          EXPECT_EQ(c.q[i], r.robot->home()[i]);
+        }
       }
     }
     // Nothing more can be queued after a stop, and the arm stands where it stopped.
@@ -239,8 +241,9 @@ TEST(Stop, AFollowingErrorStopsTheArmUnderControl) {
     FAIL() << "no fault";
   } catch (const rt::Stopped& s) {
     EXPECT_EQ(s.report.reason, rt::StopReason::Fault);
-    EXPECT_NE(s.report.message.find("following error of actuator 3 (q3)"), std::string::npos) << s.report.message;
-    EXPECT_NE(s.report.message.find("at tick 50"), std::string::npos) << s.report.message;
+    EXPECT_NE(s.report.message.find("following error at tick 50: actuator 3 (q3)"), std::string::npos) << s.report.message;
+    ASSERT_TRUE(s.report.fault);
+    EXPECT_EQ(s.report.fault->axis, 2);
   }
   const auto rep = ctl.finish();
   ASSERT_TRUE(rep);
