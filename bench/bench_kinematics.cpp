@@ -142,7 +142,6 @@ void BM_UpsDirectCold(benchmark::State& st) {
     arm().indirect(p, q);
     qs.push_back(q);
   }
-  arm().build_lut();
   Vec out(10);
   std::size_t i = 0;
   long iters = 0, calls = 0, maxit = 0;
@@ -158,13 +157,24 @@ void BM_UpsDirectCold(benchmark::State& st) {
 }
 BENCHMARK(BM_UpsDirectCold);
 
-void BM_UpsLutBuild(benchmark::State& st) {
+// Loading the default robot: parse the description, build the model and its wrist look-up
+// table (the constructor builds it, so no call ever does).
+void BM_UpsLoad(benchmark::State& st) {
   for (auto _ : st) {
     auto r = default_robot();
-    dynamic_cast<const detail::UpsArm&>(*r).build_lut();
+    benchmark::DoNotOptimize(r);
   }
 }
-BENCHMARK(BM_UpsLutBuild)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_UpsLoad)->Unit(benchmark::kMillisecond);
+
+// The model's constructor alone (Table 1, the slider-crank constants, the look-up table).
+void BM_UpsConstruct(benchmark::State& st) {
+  for (auto _ : st) {
+    detail::UpsArm r(arm().info(), arm().geometry());
+    benchmark::DoNotOptimize(r.lut().data());
+  }
+}
+BENCHMARK(BM_UpsConstruct)->Unit(benchmark::kMillisecond);
 
 void BM_UpsJacobian(benchmark::State& st) {
   auto phis = sample(1024, 6, false);

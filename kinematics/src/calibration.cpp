@@ -15,8 +15,9 @@
 // by central differences, h = 1e-7·max(1, |x_i|), clipped to the bounds; or LN_BOBYQA
 // (Powell's derivative-free trust region). Each evaluation rebuilds the robot from the
 // modified TOML table (the model is immutable) and maps every fact; the wrist's direct
-// kinematics is seeded with that fact's previous solution so the look-up table is built
-// only once. A fact whose map fails costs 1e6, which steers the fit back into the region
+// kinematics is seeded with that fact's previous solution, and each robot shares the
+// wrist's look-up table of the previous one when the wrist is unchanged, so the table is
+// built only once. A fact whose map fails costs 1e6, which steers the fit back into the region
 // where the mechanism closes.
 //
 // OUTPUT. The fitted values are written back into the description's text at the source
@@ -92,6 +93,7 @@ struct Evaluator {
   toml::table base;
   std::vector<ParamRef> refs;
   std::vector<Vec> seeds;  // last joint solution per fact (wrist warm start)
+  std::unique_ptr<Robot> last;  // the previous evaluation's robot (its tables are shared)
   int evaluations = 0;
 
   explicit Evaluator(const CalibrationProblem& p) : pb(p) {
@@ -109,7 +111,7 @@ struct Evaluator {
   std::unique_ptr<Robot> robot(const std::vector<double>& x) const {
     toml::table t = base;
     for (std::size_t i = 0; i < x.size(); ++i) set_value(t, refs[i], pb.parameters[i].key, x[i]);
-    return detail::build_robot(t, pb.description_source);
+    return detail::build_robot(t, pb.description_source, last.get());
   }
 
   double cost(const std::vector<double>& x) {
@@ -129,6 +131,7 @@ struct Evaluator {
       }
       c += fr.weighted_norm * fr.weighted_norm;
     }
+    last = std::move(r);
     return c;
   }
 

@@ -266,7 +266,7 @@ toml::table parse_toml(std::string_view text, const std::string& source) {
   }
 }
 
-std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& source) {
+std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& source, const Robot* like) {
   Fields top(root, source, "");
   top.only({"name", "timing", "defaults", "lookahead", "safety", "actuators", "joints", "base", "tool", "workspace", "obstacles", "kinematics"});
   RobotInfo info;
@@ -397,7 +397,7 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
 
   Fields kin(top.table("kinematics"), source, "kinematics");
   std::string type = kin.string("type");
-  if (type == "upsarm") return detail::make_upsarm(std::move(info), kin);
+  if (type == "upsarm") return detail::make_upsarm(std::move(info), kin, like);
   if (type == "dh") return detail::make_dh_robot(std::move(info), kin);
   kin.fail("type", "\"upsarm\" or \"dh\"", "\"" + type + "\"");
 }

@@ -42,11 +42,13 @@ std::string describe(const toml::node* n);   // "a string", "nothing", ...
 
 /// Parses TOML text, throwing DescriptionError "FILE:LINE:COL: message".
 toml::table parse_toml(std::string_view text, const std::string& source);
-/// Builds a robot from a parsed description (what parse_robot does after parsing).
-std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& source);
+/// Builds a robot from a parsed description (what parse_robot does after parsing). `like`:
+/// a robot built before from a similar description, whose immutable tables the new one may
+/// share where they would come out the same (calibration rebuilds the robot per evaluation).
+std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& source, const Robot* like = nullptr);
 
 /// The UPSarm of the paper ([kinematics] type = "upsarm").
-std::unique_ptr<Robot> make_upsarm(RobotInfo info, const Fields& kin);
+std::unique_ptr<Robot> make_upsarm(RobotInfo info, const Fields& kin, const Robot* like = nullptr);
 /// A generic serial robot in modified D-H ([kinematics] type = "dh").
 std::unique_ptr<Robot> make_dh_robot(RobotInfo info, const Fields& kin);
 

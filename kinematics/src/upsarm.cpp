@@ -28,7 +28,8 @@
 //     2A3+2A6, A2+A4+A5−A9.
 //   They are solved by Newton-Raphson (damped by halving when the residual grows), seeded
 //   from the previous set point's φ9, φ10 when the caller has them, else from a 3-D look-up
-//   table over (q8, q9, q10) (§3.1). The table is built once, on first use, by continuation:
+//   table over (q8, q9, q10) (§3.1). The table is built when the robot is loaded (by the
+//   constructor, so no call ever pays for it and the model stays immutable) by continuation:
 //   for every q8 node, a breadth-first walk over the (q9, q10) grid solves each node from
 //   its already-solved neighbour, so every entry is on the branch that contains the
 //   joint-limit box; entries whose solution leaves the box by more than 10° stay empty.
@@ -115,7 +116,7 @@ inline void poly_eval(const double* p, double x, double y, double& f, double& fx
 
 }  // namespace
 
-UpsArm::UpsArm(RobotInfo info, const UpsArmGeometry& g) : Robot(std::move(info)), g_(g) {
+UpsArm::UpsArm(RobotInfo info, const UpsArmGeometry& g, const UpsArm* like) : Robot(std::move(info)), g_(g) {
   const double D90 = kHalfPi;
   // Table 1: (α_{i-1}, a_{i-1}, d_i, θ_i), prismatic joints 1, 4, 5, 6.
   links_[0] = {0, 0, 0, 0, true};
@@ -145,6 +146,15 @@ UpsArm::UpsArm(RobotInfo info, const UpsArmGeometry& g) : Robot(std::move(info))
     lut_lo_[k] = a[k]->min;
     lut_step_[k] = (a[k]->max - a[k]->min) / (lut_n_[k] - 1);
   }
+  lut_ = like && same_wrist(*like) ? like->lut_ : build_lut();
+}
+
+bool UpsArm::same_wrist(const UpsArm& o) const {
+  bool same = g_.r1 == o.g_.r1 && g_.l1w == o.g_.l1w && g_.r6 == o.g_.r6 && g_.l6 == o.g_.l6;
+  for (int k = 0; k < 3; ++k) same = same && lut_n_[k] == o.lut_n_[k] && lut_lo_[k] == o.lut_lo_[k] && lut_step_[k] == o.lut_step_[k];
+  for (int j : {8, 9})
+    same = same && info_.joints[j].min == o.info_.joints[j].min && info_.joints[j].max == o.info_.joints[j].max;
+  return same;
 }
 
 // ---- shoulder and slider-crank -----------------------------------------------------------
@@ -236,64 +246,64 @@ KinResult UpsArm::wrist_newton(const WristPolys& P, double& phi9, double& phi10,
   return {KinStatus::NoConvergence, max_iter, 8, "wrist direct kinematics did not converge"};
 }
 
-void UpsArm::build_lut() const {
-  std::call_once(lut_once_, [this] {
-    const int n8 = lut_n_[0], n9 = lut_n_[1], n10 = lut_n_[2];
-    lut_.assign(static_cast<std::size_t>(n8) * n9 * n10 * 2, std::numeric_limits<float>::quiet_NaN());
-    const double margin = deg2rad(10);
-    const JointSpec &j9 = info_.joints[8], &j10 = info_.joints[9];
-    auto inside = [&](double p9, double p10) {
-      return p9 > j9.min - margin && p9 < j9.max + margin && p10 > j10.min - margin && p10 < j10.max + margin;
-    };
-    std::vector<int> queue;
-    std::vector<double> sol(static_cast<std::size_t>(n9) * n10 * 2);
-    std::vector<char> seen(static_cast<std::size_t>(n9) * n10);
-    for (int i8 = 0; i8 < n8; ++i8) {
-      double q8 = lut_lo_[0] + i8 * lut_step_[0];
-      std::fill(seen.begin(), seen.end(), 0);
-      queue.clear();
-      // Start at the node nearest the centre of the joint box, solved from the centre.
-      double c9 = 0.5 * (j9.min + j9.max), c10 = 0.5 * (j10.min + j10.max), q9c, q10c;
-      wrist_indirect(q8, c9, c10, q9c, q10c);
-      int s9 = std::clamp(static_cast<int>(std::lround((q9c - lut_lo_[1]) / lut_step_[1])), 0, n9 - 1);
-      int s10 = std::clamp(static_cast<int>(std::lround((q10c - lut_lo_[2]) / lut_step_[2])), 0, n10 - 1);
-      double p9 = c9, p10 = c10;
-      WristPolys P = wrist_polys(q8, lut_lo_[1] + s9 * lut_step_[1], lut_lo_[2] + s10 * lut_step_[2]);
-      if (!wrist_newton(P, p9, p10, 60) || !inside(p9, p10)) continue;
-      int start = s9 * n10 + s10;
-      seen[start] = 1;
-      sol[2 * start] = p9;
-      sol[2 * start + 1] = p10;
-      queue.push_back(start);
-      for (std::size_t head = 0; head < queue.size(); ++head) {
-        int node = queue[head];
-        int i9 = node / n10, i10 = node % n10;
-        float* cell = &lut_[((static_cast<std::size_t>(i8) * n9 + i9) * n10 + i10) * 2];
-        cell[0] = static_cast<float>(sol[2 * node]);
-        cell[1] = static_cast<float>(sol[2 * node + 1]);
-        const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
-        for (int k = 0; k < 4; ++k) {
-          int a = i9 + di[k], b = i10 + dj[k];
-          if (a < 0 || a >= n9 || b < 0 || b >= n10) continue;
-          int nb = a * n10 + b;
-          if (seen[nb]) continue;
-          double x9 = sol[2 * node], x10 = sol[2 * node + 1];
-          WristPolys Pn = wrist_polys(q8, lut_lo_[1] + a * lut_step_[1], lut_lo_[2] + b * lut_step_[2]);
-          if (!wrist_newton(Pn, x9, x10, 40) || !inside(x9, x10)) continue;
-          // Continuation: a small step of q must give a small step of φ (same branch).
-          if (std::abs(x9 - sol[2 * node]) > 0.5 || std::abs(x10 - sol[2 * node + 1]) > 0.5) continue;
-          seen[nb] = 1;
-          sol[2 * nb] = x9;
-          sol[2 * nb + 1] = x10;
-          queue.push_back(nb);
-        }
+std::shared_ptr<const std::vector<float>> UpsArm::build_lut() const {
+  const int n8 = lut_n_[0], n9 = lut_n_[1], n10 = lut_n_[2];
+  auto table = std::make_shared<std::vector<float>>(static_cast<std::size_t>(n8) * n9 * n10 * 2,
+                                                    std::numeric_limits<float>::quiet_NaN());
+  std::vector<float>& lut = *table;
+  const double margin = deg2rad(10);
+  const JointSpec &j9 = info_.joints[8], &j10 = info_.joints[9];
+  auto inside = [&](double p9, double p10) {
+    return p9 > j9.min - margin && p9 < j9.max + margin && p10 > j10.min - margin && p10 < j10.max + margin;
+  };
+  std::vector<int> queue;
+  std::vector<double> sol(static_cast<std::size_t>(n9) * n10 * 2);
+  std::vector<char> seen(static_cast<std::size_t>(n9) * n10);
+  for (int i8 = 0; i8 < n8; ++i8) {
+    double q8 = lut_lo_[0] + i8 * lut_step_[0];
+    std::fill(seen.begin(), seen.end(), 0);
+    queue.clear();
+    // Start at the node nearest the centre of the joint box, solved from the centre.
+    double c9 = 0.5 * (j9.min + j9.max), c10 = 0.5 * (j10.min + j10.max), q9c, q10c;
+    wrist_indirect(q8, c9, c10, q9c, q10c);
+    int s9 = std::clamp(static_cast<int>(std::lround((q9c - lut_lo_[1]) / lut_step_[1])), 0, n9 - 1);
+    int s10 = std::clamp(static_cast<int>(std::lround((q10c - lut_lo_[2]) / lut_step_[2])), 0, n10 - 1);
+    double p9 = c9, p10 = c10;
+    WristPolys P = wrist_polys(q8, lut_lo_[1] + s9 * lut_step_[1], lut_lo_[2] + s10 * lut_step_[2]);
+    if (!wrist_newton(P, p9, p10, 60) || !inside(p9, p10)) continue;
+    int start = s9 * n10 + s10;
+    seen[start] = 1;
+    sol[2 * start] = p9;
+    sol[2 * start + 1] = p10;
+    queue.push_back(start);
+    for (std::size_t head = 0; head < queue.size(); ++head) {
+      int node = queue[head];
+      int i9 = node / n10, i10 = node % n10;
+      float* cell = &lut[((static_cast<std::size_t>(i8) * n9 + i9) * n10 + i10) * 2];
+      cell[0] = static_cast<float>(sol[2 * node]);
+      cell[1] = static_cast<float>(sol[2 * node + 1]);
+      const int di[4] = {1, -1, 0, 0}, dj[4] = {0, 0, 1, -1};
+      for (int k = 0; k < 4; ++k) {
+        int a = i9 + di[k], b = i10 + dj[k];
+        if (a < 0 || a >= n9 || b < 0 || b >= n10) continue;
+        int nb = a * n10 + b;
+        if (seen[nb]) continue;
+        double x9 = sol[2 * node], x10 = sol[2 * node + 1];
+        WristPolys Pn = wrist_polys(q8, lut_lo_[1] + a * lut_step_[1], lut_lo_[2] + b * lut_step_[2]);
+        if (!wrist_newton(Pn, x9, x10, 40) || !inside(x9, x10)) continue;
+        // Continuation: a small step of q must give a small step of φ (same branch).
+        if (std::abs(x9 - sol[2 * node]) > 0.5 || std::abs(x10 - sol[2 * node + 1]) > 0.5) continue;
+        seen[nb] = 1;
+        sol[2 * nb] = x9;
+        sol[2 * nb + 1] = x10;
+        queue.push_back(nb);
       }
     }
-  });
+  }
+  return table;
 }
 
 void UpsArm::wrist_seed(double q8, double q9, double q10, double& phi9, double& phi10) const {
-  build_lut();
   const double q[3] = {q8, q9, q10};
   int i0[3];
   double t[3];
@@ -305,7 +315,7 @@ void UpsArm::wrist_seed(double q8, double q9, double q10, double& phi9, double& 
     t[k] = u - i;
   }
   auto at = [&](int a, int b, int c) -> const float* {
-    return &lut_[((static_cast<std::size_t>(a) * lut_n_[1] + b) * lut_n_[2] + c) * 2];
+    return &(*lut_)[((static_cast<std::size_t>(a) * lut_n_[1] + b) * lut_n_[2] + c) * 2];
   };
   double s9 = 0, s10 = 0, wsum = 0, best = 1e9;
   const float* nearest = nullptr;
@@ -521,7 +531,7 @@ Eigen::Vector2d vec2(const Fields& f, const char* key) {
 
 }  // namespace
 
-std::unique_ptr<Robot> make_upsarm(RobotInfo info, const Fields& kin) {
+std::unique_ptr<Robot> make_upsarm(RobotInfo info, const Fields& kin, const Robot* like) {
   if (info.actuators.size() != 10) kin.fail("type", "10 [[actuators]] for an upsarm", std::to_string(info.actuators.size()));
   if (info.joints.size() != 10) kin.fail("type", "10 [[joints]] for an upsarm", std::to_string(info.joints.size()));
   static constexpr int kAngles[] = {1, 2, 6, 7, 8, 9};
@@ -562,7 +572,7 @@ std::unique_ptr<Robot> make_upsarm(RobotInfo info, const Fields& kin) {
       g.lut[i] = static_cast<int>(e.as_integer()->get());
     }
   }
-  return std::make_unique<UpsArm>(std::move(info), g);
+  return std::make_unique<UpsArm>(std::move(info), g, dynamic_cast<const UpsArm*>(like));
 }
 
 }  // namespace ups::kin::detail

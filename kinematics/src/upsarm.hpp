@@ -3,7 +3,6 @@
 
 #include <array>
 #include <memory>
-#include <mutex>
 #include <vector>
 
 #include "chain.hpp"
@@ -32,7 +31,10 @@ struct WristPolys {
 
 class UpsArm final : public Robot {
  public:
-  UpsArm(RobotInfo info, const UpsArmGeometry& g);
+  /// Builds the model and its wrist look-up table. `like`: a robot whose table may be shared
+  /// when its wrist (hinges, node counts, wrist actuator and joint limits) is the same —
+  /// calibration rebuilds the robot at every evaluation with other shoulder constants.
+  UpsArm(RobotInfo info, const UpsArmGeometry& g, const UpsArm* like = nullptr);
 
   KinResult direct(const Vec& q, Vec& phi, const Vec* seed = nullptr) const override;
   KinResult indirect(const Vec& phi, Vec& q) const override;
@@ -54,13 +56,15 @@ class UpsArm final : public Robot {
   WristPolys wrist_polys(double q8, double q9, double q10) const;
   /// Newton-Raphson on Eqs. 20–21 from (φ9, φ10); on success overwrites them.
   KinResult wrist_newton(const WristPolys& P, double& phi9, double& phi10, int max_iter = 30) const;
-  /// The cold-start seed from the 3-D look-up table (built on first use).
+  /// The cold-start seed from the 3-D look-up table (built by the constructor).
   void wrist_seed(double q8, double q9, double q10, double& phi9, double& phi10) const;
   /// Wrist direct kinematics: (φ9, φ10) from (q8, q9, q10); seeded or cold.
   KinResult wrist_direct(double q8, double q9, double q10, const double* seed9, const double* seed10,
                          double& phi9, double& phi10) const;
-  /// Builds the look-up table now (otherwise on the first cold start).
-  void build_lut() const;
+  /// Entries of the look-up table (pairs (φ9, φ10), NaN where the node is unreachable).
+  const std::vector<float>& lut() const { return *lut_; }
+  /// Whether this robot and `other` share one look-up table object.
+  bool shares_lut_with(const UpsArm& other) const { return lut_ == other.lut_; }
 
  private:
   UpsArmGeometry g_;
@@ -69,9 +73,12 @@ class UpsArm final : public Robot {
   double r1sq_, l1sq_, r6sq_, l6sq_;  // squared norms of the hinge vectors
   double sum_tele_max_;               // Σ φ_{i,max}, i = 4..6 (Eq. 37)
 
-  // Look-up table over (q8, q9, q10): (φ9, φ10) as floats, NaN where unreachable.
-  mutable std::once_flag lut_once_;
-  mutable std::vector<float> lut_;
+  // Look-up table over (q8, q9, q10): (φ9, φ10) as floats, NaN where unreachable. Built
+  // once, by the constructor (build_lut), and never changed: the model is immutable, and
+  // robots with the same wrist may share one table.
+  std::shared_ptr<const std::vector<float>> build_lut() const;
+  bool same_wrist(const UpsArm& other) const;
+  std::shared_ptr<const std::vector<float>> lut_;
   double lut_lo_[3], lut_step_[3];
   int lut_n_[3];
 };

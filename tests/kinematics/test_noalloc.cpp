@@ -34,6 +34,18 @@ TEST(NoAllocation, UpsArmMaps) {
   EXPECT_EQ(alloc_count() - before, 0);
 }
 
+// The wrist's look-up table is built when the robot is loaded, not by the first cold start
+// (which would allocate it, and take milliseconds inside a trajectory tick).
+TEST(NoAllocation, LookUpTableIsBuiltWhenTheRobotIsLoaded) {
+  auto r = default_robot();
+  Vec phi = joints_ext(*r, {10, 0, 60, 8, 6.4, 16.1, 0, 95, 80, 100}), q(10), out(10);
+  ASSERT_TRUE(r->indirect(phi, q));
+  long before = alloc_count();
+  ASSERT_TRUE(r->direct(q, out));  // the first cold start of this robot
+  EXPECT_EQ(alloc_count() - before, 0);
+  EXPECT_LT((out - phi).cwiseAbs().maxCoeff(), 1e-9);
+}
+
 TEST(NoAllocation, GenericForwardAndNewtonInverse) {
   std::string text;
   {

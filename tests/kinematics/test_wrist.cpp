@@ -2,7 +2,11 @@
 // seeded from the look-up table (cold) or the previous set point (warm).
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstring>
+
 #include "common.hpp"
+#include "models.hpp"
 
 using namespace kt;
 
@@ -108,4 +112,37 @@ TEST(UpsArmWrist, PolynomialsVanishAtTheSolution) {
   };
   EXPECT_NEAR(ev(P.a), 0, 1e-10);
   EXPECT_NEAR(ev(P.b), 0, 1e-10);
+}
+
+// The look-up table is built with the robot; a robot rebuilt from a description with the
+// same wrist (calibration's per-evaluation robots) shares it, one with another wrist builds
+// its own, and sharing changes no result.
+TEST(UpsArmWrist, TableIsBuiltAtLoadAndSharedOnlyByTheSameWrist) {
+  const toml::table root = detail::parse_toml(default_robot_toml(), "upsarm");
+  auto first = detail::build_robot(root, "upsarm");
+  const auto& a = dynamic_cast<const detail::UpsArm&>(*first);
+  ASSERT_EQ(a.lut().size(), 10u * 25 * 25 * 2);
+  int filled = 0;
+  for (std::size_t k = 0; k < a.lut().size(); k += 2) filled += !std::isnan(a.lut()[k]);
+  EXPECT_GT(filled, 10 * 25 * 25 / 2);
+
+  toml::table shoulder = root;
+  shoulder["kinematics"].as_table()->insert_or_assign("a2", 71.0);
+  auto second = detail::build_robot(shoulder, "upsarm", first.get());
+  const auto& b = dynamic_cast<const detail::UpsArm&>(*second);
+  EXPECT_TRUE(b.shares_lut_with(a));
+  auto alone = detail::build_robot(shoulder, "upsarm");
+  const auto& c = dynamic_cast<const detail::UpsArm&>(*alone);
+  EXPECT_FALSE(c.shares_lut_with(a));
+  EXPECT_EQ(c.lut().size(), b.lut().size());
+  EXPECT_EQ(std::memcmp(c.lut().data(), b.lut().data(), c.lut().size() * sizeof(float)), 0);
+
+  toml::table wrist = root;
+  (*wrist["kinematics"]["wrist"].as_table())["r6"].as_array()->get(0)->as_floating_point()->get() = 5.6;
+  auto third = detail::build_robot(wrist, "upsarm", first.get());
+  EXPECT_FALSE(dynamic_cast<const detail::UpsArm&>(*third).shares_lut_with(a));
+  toml::table limits = root;
+  (*limits["joints"].as_array()->get(9)->as_table()).insert_or_assign("max", 139.0);
+  auto fourth = detail::build_robot(limits, "upsarm", first.get());
+  EXPECT_FALSE(dynamic_cast<const detail::UpsArm&>(*fourth).shares_lut_with(a));
 }
