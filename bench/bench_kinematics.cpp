@@ -3,9 +3,10 @@
 // Figures and the machine they were measured on: docs/performance.md, "Kinematics".
 //
 // UPSarm: forward, inverse, indirect, direct (warm: seeded by the previous set point; cold:
-// the look-up table), Jacobian. Generic robot: numeric inverse over 10,000 random reachable
-// poses with a 1 ms deadline, cold (no seed) and warm (a seed 0.02 rad/in away), success
-// rate and time. KDL (when found): ChainFkSolverPos_recursive and ChainIkSolverPos_NR_JL on
+// the look-up table), Jacobian, loading (the look-up table is built then). Generic robot:
+// numeric inverse over 10,000 random reachable poses with the descriptions' iteration
+// budgets, cold (no seed) and warm (a seed 0.02 rad/in away): success rate, time, work per
+// call; and the cost of an unreachable pose (the whole budget). KDL (when found): ChainFkSolverPos_recursive and ChainIkSolverPos_NR_JL on
 // the same effective chain (the UPSarm's Table 1 as loaded from upsarm-chain.toml).
 #include <benchmark/benchmark.h>
 
@@ -188,16 +189,16 @@ void BM_UpsJacobian(benchmark::State& st) {
 BENCHMARK(BM_UpsJacobian);
 
 // Generic numeric inverse: 10,000 random reachable poses (forward of random joints within
-// the limits), 1 ms deadline per call.
-// head_start_us < 0: the description's default.
-void generic_ik(benchmark::State& st, const char* file, bool warm, detail::IkMode mode, double head_start_us = -1) {
-  auto robot = load_robot_file(robot_path(file));
-  auto& dh = dynamic_cast<detail::DhRobot&>(*robot);
-  detail::IkSettings s = dh.ik().settings();
-  s.timeout_ms = 1.0;
+// the limits), cold (no seed) or warm (a seed 0.02 rad/in away), with the description's
+// iteration budgets and one kin::Data. Success = Ok and forward(φ) = T to 1e-9; also
+// reported: the share solved within 1 ms (timed around the call, so it depends on the
+// machine's load, unlike the result), time percentiles, and the machine-independent work
+// per call from the Data's counters (Newton iterations, SLSQP fallbacks).
+void generic_ik(benchmark::State& st, const char* file, bool warm, detail::IkMode mode) {
+  auto loaded = load_robot_file(robot_path(file));
+  detail::IkSettings s = dynamic_cast<const detail::DhRobot&>(*loaded).ik().settings();
   s.mode = mode;
-  if (head_start_us >= 0) s.race_head_start_us = head_start_us;
-  dh.ik().set_settings(s);
+  std::unique_ptr<Robot> robot = dynamic_cast<const detail::DhRobot&>(*loaded).with_settings(s);
   const int n = 10000;
   std::mt19937_64 rng(77);
   std::vector<Vec> phis;
@@ -206,48 +207,79 @@ void generic_ik(benchmark::State& st, const char* file, bool warm, detail::IkMod
     phis.push_back(random_joints(*robot, rng));
     Ts.push_back(robot->forward(phis.back()));
   }
+  Data data(*robot);
   for (auto _ : st) {
-    dh.ik().reset_stats();
-    int ok = 0;
+    data.counters = {};
+    int ok = 0, fast = 0;
     std::vector<double> us;
+    std::vector<int> its;
     us.reserve(n);
+    its.reserve(n);
     for (int k = 0; k < n; ++k) {
       Vec seed = phis[k], out;
       for (int i = 0; i < seed.size(); ++i) seed[i] += 0.02;
       InverseOptions o;
+      o.data = &data;
       if (warm) o.seed = &seed;
       auto t0 = std::chrono::steady_clock::now();
       KinResult r = robot->inverse(Ts[k], o, out);
       auto t1 = std::chrono::steady_clock::now();
       double dt = std::chrono::duration<double, std::micro>(t1 - t0).count();
       us.push_back(dt);
-      if (r && dt <= 1000.0 && (robot->forward(out).matrix() - Ts[k].matrix()).cwiseAbs().maxCoeff() < 1e-9) ++ok;
+      its.push_back(r.iterations);
+      if (r && (robot->forward(out).matrix() - Ts[k].matrix()).cwiseAbs().maxCoeff() < 1e-9) {
+        ++ok;
+        fast += dt <= 1000.0;
+      }
     }
     std::sort(us.begin(), us.end());
+    std::sort(its.begin(), its.end());
     double sum = 0;
     for (double u : us) sum += u;
     st.counters["solved_pct"] = 100.0 * ok / n;
+    st.counters["solved_in_1ms_pct"] = 100.0 * fast / n;
     st.counters["mean_us"] = sum / n;
     st.counters["median_us"] = us[n / 2];
     st.counters["p99_us"] = us[n * 99 / 100];
     st.counters["p999_us"] = us[n * 999 / 1000];
     st.counters["max_us"] = us.back();
-    detail::IkStats k = dh.ik().stats();
-    st.counters["handed_over_pct"] = 100.0 * k.handed_over / n;
-    st.counters["slsqp_won_pct"] = 100.0 * k.slsqp_won / n;
+    st.counters["iterations_median"] = its[n / 2];
+    st.counters["iterations_p99"] = its[n * 99 / 100];
+    st.counters["iterations_max"] = its.back();
+    st.counters["slsqp_fallback_pct"] = 100.0 * data.counters.slsqp_fallbacks / n;
   }
 }
-BENCHMARK_CAPTURE(generic_ik, puma_cold_race, "puma560.toml", false, detail::IkMode::Race)->Iterations(1)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(generic_ik, puma_warm_race, "puma560.toml", true, detail::IkMode::Race)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(generic_ik, puma_cold, "puma560.toml", false, detail::IkMode::NewtonSlsqp)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(generic_ik, puma_warm, "puma560.toml", true, detail::IkMode::NewtonSlsqp)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(generic_ik, puma_cold_newton, "puma560.toml", false, detail::IkMode::Newton)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(generic_ik, puma_cold_slsqp, "puma560.toml", false, detail::IkMode::Slsqp)->Iterations(1)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(generic_ik, upsarm_chain_cold_race, "upsarm-chain.toml", false, detail::IkMode::Race)->Iterations(1)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(generic_ik, upsarm_chain_warm_race, "upsarm-chain.toml", true, detail::IkMode::Race)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(generic_ik, upsarm_chain_cold, "upsarm-chain.toml", false, detail::IkMode::NewtonSlsqp)->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(generic_ik, upsarm_chain_warm, "upsarm-chain.toml", true, detail::IkMode::NewtonSlsqp)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(generic_ik, upsarm_chain_cold_newton, "upsarm-chain.toml", false, detail::IkMode::Newton)->Iterations(1)->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(generic_ik, upsarm_chain_cold_slsqp, "upsarm-chain.toml", false, detail::IkMode::Slsqp)->Iterations(1)->Unit(benchmark::kMillisecond);
-// The race with no head start: SLSQP is woken at every call (the hand-off's cost).
-BENCHMARK_CAPTURE(generic_ik, puma_cold_race_no_head_start, "puma560.toml", false, detail::IkMode::Race, 0.0)->Iterations(1)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(generic_ik, upsarm_chain_cold_race_no_head_start, "upsarm-chain.toml", false, detail::IkMode::Race, 0.0)->Iterations(1)->Unit(benchmark::kMillisecond);
+
+// The most a call can cost: an unreachable pose spends the whole budget (Newton's
+// max_iterations, then SLSQP's max_evaluations), with the Data's NLopt object or, without a
+// Data, a temporary one per call.
+void generic_ik_unreachable(benchmark::State& st, const char* file, bool with_data) {
+  auto robot = load_robot_file(robot_path(file));
+  Data data(*robot);
+  InverseOptions o;
+  if (with_data) o.data = &data;
+  Pose far = Pose::Identity();
+  far.translation() << 500, 0, 0;
+  Vec out;
+  int iterations = 0;
+  for (auto _ : st) {
+    KinResult r = robot->inverse(far, o, out);
+    iterations = r.iterations;
+    benchmark::DoNotOptimize(r);
+  }
+  st.counters["iterations"] = iterations;
+}
+BENCHMARK_CAPTURE(generic_ik_unreachable, puma_data, "puma560.toml", true)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(generic_ik_unreachable, puma_no_data, "puma560.toml", false)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(generic_ik_unreachable, upsarm_chain_data, "upsarm-chain.toml", true)->Unit(benchmark::kMillisecond);
 
 #ifdef UPS_HAVE_KDL
 // The same effective chain in KDL: a fixed first segment with Rx(α0)Tx(a0), then per joint

@@ -4,8 +4,10 @@
 // DIRECT / INDIRECT: actuator = joint, optionally through a per-axis linear map
 //   q_i = scale_i · φ_i + offset_i  (both from the link's table; identity by default).
 // FORWARD: T = T_b^w · Π T_{i-1}^i(φ_i) · T_t^n (chain.hpp, Eq. 1).
-// INVERSE: numeric, see numeric_ik.cpp (Levenberg-Marquardt Newton with joint limits raced
-//   against NLopt SLSQP, TRAC-IK style); the solver walks this robot's links directly.
+// INVERSE: numeric, see numeric_ik.cpp (Levenberg-Marquardt Newton with joint limits and
+//   restarts, then NLopt SLSQP from the same starts, TRAC-IK's solvers one after the other,
+//   bounded by iteration counts); the solver walks this robot's links directly. The
+//   caller's kin::Data holds the SLSQP object and the counters.
 #include <cmath>
 
 #include "chain.hpp"
@@ -21,6 +23,10 @@ DhRobot::DhRobot(RobotInfo info, std::vector<DhLink> links, std::vector<double> 
 }
 
 DhRobot::~DhRobot() = default;
+
+std::unique_ptr<DhRobot> DhRobot::with_settings(const IkSettings& ik) const {
+  return std::make_unique<DhRobot>(info_, links_, scale_, offset_, ik);
+}
 
 KinResult DhRobot::direct(const Vec& q, Vec& phi, const Vec*) const {
   const int n = num_joints();
@@ -50,10 +56,13 @@ void DhRobot::jacobian(const Vec& phi, Jacobian& J) const {
 
 KinResult DhRobot::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) const {
   if (!T.matrix().allFinite()) return {KinStatus::InvalidInput, 0, -1, "pose is not finite"};
-  return ik_->solve(T, opt.seed, phi);
+  if (opt.data && &opt.data->robot() != this)
+    return {KinStatus::InvalidInput, 0, -1, "the Data was made for another robot"};
+  return ik_->solve(T, opt.seed, opt.data, phi);
 }
 
 std::unique_ptr<Robot> make_dh_robot(RobotInfo info, const Fields& kin) {
+  kin.only({"type", "ik", "links"});
   const toml::array& arr = kin.array("links");
   if (arr.size() != info.joints.size())
     kin.fail("links", std::to_string(info.joints.size()) + " [[kinematics.links]] (one per joint)",
@@ -67,6 +76,7 @@ std::unique_ptr<Robot> make_dh_robot(RobotInfo info, const Fields& kin) {
     std::string key = "links[" + std::to_string(i + 1) + "]";
     if (!n->is_table()) kin.fail(key, "a table", describe(n));
     Fields f(*n->as_table(), kin.file(), kin.path(key));
+    f.only({"type", "alpha", "a", "d", "theta", "actuator_scale", "actuator_offset"});
     DhLink L;
     std::string type = f.string("type");
     if (type == "revolute") L.prismatic = false;
@@ -93,16 +103,38 @@ std::unique_ptr<Robot> make_dh_robot(RobotInfo info, const Fields& kin) {
   IkSettings ik;
   if (kin.has("ik")) {
     Fields f(kin.table("ik"), kin.file(), kin.path("ik"));
-    ik.timeout_ms = f.number_or("timeout_ms", ik.timeout_ms);
+    // Obsolete keys are errors that say what replaced them, never silently ignored.
+    if (f.has("timeout_ms"))
+      throw DescriptionError(kin.file() + ": " + f.path("timeout_ms") +
+                             ": no longer exists: the numeric inverse is bounded by max_iterations (damped-Newton "
+                             "steps) and max_evaluations (SLSQP evaluations), not by the clock");
+    if (f.has("solver") && f.raw().get("solver")->is_string() && f.string("solver") == "race")
+      throw DescriptionError(kin.file() + ": " + f.path("solver") +
+                             ": \"race\" no longer exists: the solvers no longer race on a thread; use "
+                             "\"newton-slsqp\" (damped Newton, then SLSQP if it fails, both on the caller's thread)");
+    f.only({"solver", "max_iterations", "max_evaluations", "random_seed", "position_tolerance",
+            "orientation_tolerance_deg"});
+    auto count = [&](const char* key, int fallback) {
+      double v = f.number_or(key, fallback);
+      if (!(v >= 1 && v <= 1e7 && v == std::floor(v))) f.fail(key, "a whole number from 1 to 10000000", describe(f.raw().get(key)));
+      return static_cast<int>(v);
+    };
+    ik.max_iterations = count("max_iterations", ik.max_iterations);
+    ik.max_evaluations = count("max_evaluations", ik.max_evaluations);
     ik.position_tolerance = f.number_or("position_tolerance", ik.position_tolerance);
     ik.orientation_tolerance = deg2rad(f.number_or("orientation_tolerance_deg", rad2deg(ik.orientation_tolerance)));
-    ik.seed = static_cast<unsigned>(f.number_or("random_seed", ik.seed));
-    std::string mode = f.string_or("solver", "race");
-    if (mode == "race") ik.mode = IkMode::Race;
+    if (!(ik.position_tolerance > 0)) f.fail("position_tolerance", "a positive number", describe(f.raw().get("position_tolerance")));
+    if (!(ik.orientation_tolerance > 0))
+      f.fail("orientation_tolerance_deg", "a positive number", describe(f.raw().get("orientation_tolerance_deg")));
+    double rs = f.number_or("random_seed", ik.seed);
+    if (!(rs >= 0 && rs <= 4294967295.0 && rs == std::floor(rs)))
+      f.fail("random_seed", "a whole number from 0 to 4294967295", describe(f.raw().get("random_seed")));
+    ik.seed = static_cast<unsigned>(rs);
+    std::string mode = f.string_or("solver", "newton-slsqp");
+    if (mode == "newton-slsqp") ik.mode = IkMode::NewtonSlsqp;
     else if (mode == "newton") ik.mode = IkMode::Newton;
     else if (mode == "slsqp") ik.mode = IkMode::Slsqp;
-    else f.fail("solver", "\"race\", \"newton\" or \"slsqp\"", "\"" + mode + "\"");
-    if (!(ik.timeout_ms > 0)) f.fail("timeout_ms", "a positive number", describe(f.raw().get("timeout_ms")));
+    else f.fail("solver", "\"newton-slsqp\", \"newton\" or \"slsqp\"", "\"" + mode + "\"");
   }
   return std::make_unique<DhRobot>(std::move(info), std::move(links), std::move(scale), std::move(offset), ik);
 }

@@ -23,7 +23,12 @@ class DhRobot final : public Robot {
   void jacobian(const Vec& phi, Jacobian& J) const override;
 
   const std::vector<DhLink>& links() const { return links_; }
-  NumericIk& ik() const { return *ik_; }
+  const NumericIk& ik() const { return *ik_; }
+  /// The same robot with other [kinematics.ik] settings (a new, independent model).
+  std::unique_ptr<DhRobot> with_settings(const IkSettings& ik) const;
+
+ protected:
+  std::unique_ptr<Workspace> make_workspace() const override { return ik_->make_workspace(); }
 
  private:
   std::vector<DhLink> links_;

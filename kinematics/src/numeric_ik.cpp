@@ -1,5 +1,9 @@
-// Numeric inverse kinematics for a serial chain: a Levenberg-Marquardt Newton with joint
-// limits raced against NLopt SLSQP, the approach of TRAC-IK (Beeson & Ames, 2015).
+// Numeric inverse kinematics for a serial chain: damped Newton (Levenberg-Marquardt) with
+// joint limits and restarts, then — only if it found nothing — NLopt SLSQP from the same
+// starts. These are TRAC-IK's two solvers (Beeson & Ames, 2015), run one after the other on
+// the caller's thread and bounded by iteration counts instead of a clock, so every call is a
+// pure function of (pose, seed, settings): the same on a loaded machine as on an idle one,
+// and whatever was called before.
 //
 // PROBLEM. Find φ within [φmin, φmax] with forward(φ) = T: the 6-vector error
 // e(φ) = (p_T − p(φ), rotvec(R_T R(φ)ᵀ)) (world frame) must fall below the position and
@@ -14,13 +18,20 @@
 // EVALUATION. One walk of the chain gives both the pose and the geometric Jacobian J
 // (chain.hpp, chain_jacobian); nothing is allocated (fixed-capacity Eigen types).
 //
-// STARTS. At construction 256 configurations are drawn uniformly within the limits (seeded)
-// and their poses stored. A call without a seed starts from the table entry nearest to T in
-// w|Δp|² + (3 − tr(R_Tᵀ R)); the next 15 nearest are the first restarts, then uniform random
-// configurations. A seeded call starts from the seed (clamped), then the same sequence.
+// RANDOM NUMBERS. SplitMix64 (Steele, Lea & Flood, 2014): x ← x + 0x9e3779b97f4a7c15, output
+// mix(x); a uniform value in [lo, hi] is lo + (hi − lo)·(out >> 11)·2⁻⁵³. Written out here
+// (rather than std::uniform_real_distribution, whose algorithm the standard leaves to the
+// library) so the sequence is fixed by this file alone.
 //
-// NEWTON (caller's thread; Levenberg-Marquardt with Sugihara's damping, 2011). With
-// B = W^½ J D and ε = W^½ e:
+// STARTS. When the robot is built, 256 configurations are drawn uniformly within the limits
+// (stream seeded by [kinematics.ik] random_seed) and their poses stored: the start table,
+// immutable afterwards. A call's starts, in order: its seed (clamped into the limits) when it
+// has one; the 16 table entries nearest to T in w|Δp|² + (3 − tr(R_Tᵀ R)), best first; then
+// uniform random configurations from a generator seeded afresh by every call from
+// random_seed — never from state an earlier call left — so both solvers see the same starts
+// and a call's result depends on nothing but its arguments.
+//
+// NEWTON (Levenberg-Marquardt with Sugihara's damping, 2011). With B = W^½ J D, ε = W^½ e:
 //     Δφ = D Bᵀ (B Bᵀ + λ I₆)⁻¹ ε,   λ = E(φ) + λ̄,  λ̄ = 1e-12
 // (the push-through form of D (BᵀB + λI)⁻¹ Bᵀ ε: a 6×6 Cholesky for any number of joints).
 // λ is large far from the target (a short, gradient-like step) and vanishes near it
@@ -29,42 +40,41 @@
 // column of B zeroed, the step recomputed, at most twice); after the step a revolute joint
 // outside its range is wrapped by ±2π when that lands inside, otherwise every joint is
 // clamped. Restart (KDL-RR's remedy for local minima, rather than iterating at one): when E
-// has not fallen below 90 % of its best for 4 steps, or after 60 steps from one start.
+// has not fallen below 90 % of its best for 4 steps, or after 60 steps from one start, or
+// when E is not finite. Budget: at most max_iterations steps per call, all starts together
+// (default 2000), and as many starts.
 //
-// SLSQP (persistent worker; NLopt LD_SLSQP): minimise E(φ) within the bounds, gradient
-// −Jᵀ W e (exact in position, first order in orientation, as in TRAC-IK), from the same
-// starts, at most 200 evaluations each. A candidate with |ε| < 1e-5 is polished by at most 6
-// Newton steps (λ = λ̄) to the full tolerance.
+// SLSQP (NLopt LD_SLSQP; solver "newton-slsqp" runs it only when Newton's budget is spent
+// without a solution): minimise E(φ) within the bounds, gradient −Jᵀ W e (exact in position,
+// first order in orientation, as in TRAC-IK), from the same starts as Newton, at most 200
+// evaluations from each and max_evaluations for the call (default 4000). A candidate with
+// |ε| < 1e-5 is polished by at most 6 Newton steps (λ = λ̄) to the full tolerance. Termination
+// is by stopval (E < 5e-15), ftol_abs 1e-24, xtol_abs 1e-14 or the evaluation count: never
+// by time.
 //
-// RACE. Newton runs on the caller's thread. The SLSQP worker (created with the robot) is
-// handed the call's target, seed and steady_clock deadline only if Newton has not succeeded
-// within a head start (race_head_start_us, 100 µs): nearly every call ends before that and
-// costs no thread hand-off (waking a worker costs tens of µs on a 2-core machine, and a
-// running worker takes CPU from the caller on a loaded one), while hard calls get both
-// solvers. Whoever succeeds first wins: the worker publishes its result tagged with the
-// call's number, which Newton checks every iteration; when the call returns it withdraws its
-// number, which stops SLSQP within one evaluation (nlopt force_stop), without waiting for
-// it. A late result for an old call is ignored. Each solver draws its restarts from its own
-// std::mt19937_64 seeded from [kinematics.ik] random_seed, so a single-solver run is
-// reproducible. Calls are serialized by a mutex. Newton alone (solver "newton") and the
-// caller's side of the race allocate nothing; SLSQP allocates inside NLopt. The deadline is
-// checked every iteration / evaluation.
+// RESULT. The first configuration within the tolerances, else NoConvergence with nothing
+// written. KinResult::iterations = Newton steps + SLSQP evaluations + polishing steps.
+//
+// STATE. The model (limits, weights, scales, start table) is immutable. What a call changes
+// is on its stack, or in the caller's kin::Data: the IkWorkspace below (an NLopt object with
+// its bounds, and the objective's context) and the counters. Without a Data, a call that
+// needs SLSQP creates a temporary workspace. No thread, no lock, no clock. Newton allocates
+// nothing; SLSQP reuses the Data's NLopt object, but NLopt itself mallocs its work arrays
+// inside every nlopt_optimize.
 #include "numeric_ik.hpp"
 
-#include <nlopt.hpp>
+#include <nlopt.h>
 
-#include <atomic>
-#include <chrono>
-#include <condition_variable>
-#include <mutex>
-#include <random>
-#include <thread>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <optional>
+#include <vector>
 
 #include "chain.hpp"
 
 namespace ups::kin::detail {
 
-using Clock = std::chrono::steady_clock;
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
 
@@ -77,11 +87,37 @@ constexpr int kCap = 60;              // or after this many steps from one start
 constexpr double kLscale = 0.2;       // L = kLscale · (Σ|a| + Σ|d| + prismatic ranges + |tool|)
 constexpr int kTable = 256;
 constexpr int kStarts = 16;
+constexpr int kSlsqpPerStart = 200;   // SLSQP evaluations from one start
+constexpr double kLoose = 1e-5;       // |ε| below which an SLSQP candidate is polished
+constexpr int kPolish = 6;            // polishing Newton steps
 
 constexpr double kTwoPi = 2 * kPi;
 
-// The chain and what the solvers precompute about it.
-struct Model {
+// SplitMix64 (header comment).
+struct SplitMix64 {
+  std::uint64_t x;
+  explicit SplitMix64(std::uint64_t seed) : x(seed) {}
+  std::uint64_t next() {
+    std::uint64_t z = (x += 0x9e3779b97f4a7c15ull);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return z ^ (z >> 31);
+  }
+  double uniform(double lo, double hi) { return lo + (hi - lo) * (static_cast<double>(next() >> 11) * 0x1.0p-53); }
+};
+
+// The two streams drawn from random_seed: the start table's, and every call's restarts'.
+std::uint64_t table_stream(unsigned seed) { return 0x5deece66dull * seed + 0x0123456789abcdefull; }
+std::uint64_t call_stream(unsigned seed) { return 0x2545f4914f6cdd1dull * seed + 0x0fedcba987654321ull; }
+
+bool converged(const Vec6& e, const IkSettings& s) {
+  return e.head<3>().norm() <= s.position_tolerance && e.tail<3>().norm() <= s.orientation_tolerance;
+}
+
+}  // namespace
+
+// The chain and what the solvers precompute about it. Immutable once built.
+struct NumericIk::Model {
   const Robot* robot = nullptr;
   const DhLink* links = nullptr;
   int n = 0;
@@ -90,8 +126,12 @@ struct Model {
   bool revolute[kMaxAxes] = {};
   double sw = 1;  // √w, the position weight's square root
   Vec scale;      // joint-space scaling of the step: each joint's range (revolute: ≤ 2π)
+  // The start table: kTable configurations drawn uniformly within the limits, with their
+  // poses stored column-wise (p, then R row-major) for a vectorizable nearest search.
+  std::vector<Vec> table_q;
+  std::vector<double> table_pose;  // 12 × kTable
 
-  Model(const Robot& r, const DhLink* chain) : robot(&r), links(chain), n(r.num_joints()) {
+  Model(const Robot& r, const DhLink* chain, unsigned seed) : robot(&r), links(chain), n(r.num_joints()) {
     const auto& J = r.info().joints;
     base = r.info().base;
     tool = r.info().tool;
@@ -109,27 +149,20 @@ struct Model {
       if (revolute[i]) range = std::min(range, kTwoPi);
       scale[i] = std::max(range, 1e-6);
     }
-  }
-
-  // The start table: kTable configurations drawn uniformly within the limits, with their
-  // poses stored column-wise (p, then R row-major) for a vectorizable nearest search.
-  std::vector<Vec> table_q;
-  std::vector<double> table_pose;  // 12 × kTable
-
-  void build_table(unsigned seed) {
-    std::mt19937_64 rng(seed * 2654435761u + 3);
+    SplitMix64 rng(table_stream(seed));
     table_q.resize(kTable);
     table_pose.assign(12 * kTable, 0.0);
     for (int k = 0; k < kTable; ++k) {
       random(rng, table_q[k]);
       Pose F = forward(table_q[k]);
-      for (int r = 0; r < 3; ++r) table_pose[r * kTable + k] = sw * F.translation()[r];
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) table_pose[(3 + 3 * r + c) * kTable + k] = F.linear()(r, c);
+      for (int row = 0; row < 3; ++row) table_pose[row * kTable + k] = sw * F.translation()[row];
+      for (int row = 0; row < 3; ++row)
+        for (int c = 0; c < 3; ++c) table_pose[(3 + 3 * row + c) * kTable + k] = F.linear()(row, c);
     }
   }
 
-  // The kStarts table entries nearest to T in w|Δp|² + ½|ΔR|²_F (= 3 − tr(RᵀR_T)), best first.
+  // The kStarts table entries nearest to T in w|Δp|² + ½|ΔR|²_F (= 3 − tr(RᵀR_T)), best first
+  // (ties: the lower index first).
   void nearest(const Pose& T, int* best) const {
     double score[kTable];
     double t[12];
@@ -162,9 +195,9 @@ struct Model {
   }
   Pose forward(const Vec& q) const { return links ? chain_forward(links, n, q, base, tool) : robot->forward(q); }
 
-  void random(std::mt19937_64& rng, Vec& q) const {
+  void random(SplitMix64& rng, Vec& q) const {
     q.resize(n);
-    for (int i = 0; i < n; ++i) q[i] = std::uniform_real_distribution<double>(lo[i], hi[i])(rng);
+    for (int i = 0; i < n; ++i) q[i] = rng.uniform(lo[i], hi[i]);
   }
   void clamp(Vec& q) const {
     for (int i = 0; i < n; ++i) q[i] = std::clamp(q[i], lo[i], hi[i]);
@@ -190,9 +223,52 @@ struct Model {
   }
 };
 
-bool converged(const Vec6& e, const IkSettings& s) {
-  return e.head<3>().norm() <= s.position_tolerance && e.tail<3>().norm() <= s.orientation_tolerance;
-}
+// The SLSQP objective's context: set once per workspace (NLopt keeps the pointer), filled
+// per call.
+struct SlsqpContext {
+  const NumericIk::Model* M = nullptr;
+  const Pose* T = nullptr;
+  int evals = 0;
+};
+
+namespace {
+
+using Model = NumericIk::Model;
+
+// A call's sequence of starts (header comment): the seed, the nearest table entries, then
+// random configurations from a generator seeded by the call. Each solver walks its own
+// Starts, so both see the same sequence.
+class Starts {
+ public:
+  Starts(const Model& M, const IkSettings& s, const Pose& T, const Vec* seed) : M_(M), s_(s), seed_(seed) {
+    M.nearest(T, near_);
+  }
+  // The next start; false when none is left (the random ones never run out).
+  void next(Vec& q) {
+    if (seed_ && !seed_used_) {
+      seed_used_ = true;
+      q = *seed_;
+      M_.clamp(q);
+    } else if (next_near_ < kStarts) {
+      q = M_.table_q[near_[next_near_++]];
+    } else {
+      if (!rng_) rng_.emplace(call_stream(s_.seed));
+      M_.random(*rng_, q);
+    }
+    ++count_;
+  }
+  int count() const { return count_; }
+
+ private:
+  const Model& M_;
+  const IkSettings& s_;
+  const Vec* seed_;
+  bool seed_used_ = false;
+  int near_[kStarts];
+  int next_near_ = 0;
+  int count_ = 0;
+  std::optional<SplitMix64> rng_;
+};
 
 // Weighted error ε = W^½ e and E = ½|ε|².
 inline double weigh(const Model& M, const Vec6& e, Vec6& ew) {
@@ -260,26 +336,23 @@ void lm_step(const Model& M, Jacobian& J, const Vec6& ew, double lambda, Vec& q)
   M.limit(q);
 }
 
+// What one solver did in one call.
 struct Outcome {
   bool ok = false;
   Vec phi;
-  int iterations = 0;
+  int steps = 0;        // Newton steps (for SLSQP: the polishing steps)
+  int evaluations = 0;  // SLSQP evaluations
+  int starts = 0;
 };
 
-// Newton (LM) with joint limits and random restarts until success, the deadline or
-// hook(now) returns true (the race: the other solver won). hook may also have side effects
-// (waking the worker).
-template <class Hook>
-Outcome run_newton(const Model& M, const IkSettings& s, const Pose& T, const Vec* seed, Clock::time_point deadline,
-                   std::mt19937_64& rng, Hook&& hook) {
+// Newton (LM) with joint limits and restarts, at most s.max_iterations steps (and starts).
+Outcome run_newton(const Model& M, const IkSettings& s, const Pose& T, const Vec* seed) {
   Outcome out;
-  int near[kStarts];
-  M.nearest(T, near);
-  int next_start = 0;
-  Vec q = seed ? *seed : M.table_q[near[next_start++]];
-  M.clamp(q);
+  Starts starts(M, s, T, seed);
+  Vec q;
+  starts.next(q);
   double best = 1e300;
-  int since_best = 0, in_start = 0, steps = 0;
+  int since_best = 0, in_start = 0;
   Jacobian J;
   for (;;) {
     Pose F = M.eval(q, J);
@@ -287,53 +360,32 @@ Outcome run_newton(const Model& M, const IkSettings& s, const Pose& T, const Vec
     if (converged(e, s)) {
       out.ok = true;
       out.phi = q;
-      out.iterations = steps;
-      return out;
+      break;
     }
-    Clock::time_point now = Clock::now();
-    if (now > deadline || hook(now)) break;
+    if (out.steps >= s.max_iterations) break;
     Vec6 ew;
     double E = weigh(M, e, ew);
     if (!(E < kImprove * best)) ++since_best;
     else since_best = 0;
     best = std::min(best, E);
     if (since_best > kWindow || in_start >= kCap || !std::isfinite(E)) {
-      if (next_start < kStarts) q = M.table_q[near[next_start++]];
-      else M.random(rng, q);
+      if (starts.count() > s.max_iterations) break;
+      starts.next(q);
       best = 1e300;
       since_best = in_start = 0;
       continue;
     }
     lm_step(M, J, ew, E + kLambdaBar, q);
-    ++steps;
+    ++out.steps;
     ++in_start;
   }
-  out.iterations = steps;
+  out.starts = starts.count();
   return out;
 }
 
-struct NoHook {
-  bool operator()(Clock::time_point) const { return false; }
-};
-
-struct SlsqpData {
-  const Model* M;
-  const Pose* T;
-  const std::atomic<std::uint64_t>* active;  // stop when != id (null: never)
-  std::uint64_t id;
-  Clock::time_point deadline;
-  nlopt::opt* opt;
-  int evals = 0;
-  bool stopped = false;
-};
-
 double slsqp_objective(unsigned n, const double* x, double* grad, void* data) {
-  auto* d = static_cast<SlsqpData*>(data);
+  auto* d = static_cast<SlsqpContext*>(data);
   ++d->evals;
-  if ((d->active && d->active->load(std::memory_order_relaxed) != d->id) || Clock::now() > d->deadline) {
-    d->stopped = true;
-    d->opt->force_stop();
-  }
   Vec q = Eigen::Map<const Eigen::VectorXd>(x, n);
   Jacobian J;
   Vec6 e = pose_error(*d->T, d->M->eval(q, J)), ew;
@@ -346,211 +398,105 @@ double slsqp_objective(unsigned n, const double* x, double* grad, void* data) {
   return E;
 }
 
-Outcome run_slsqp(const Model& M, const IkSettings& s, const Pose& T, const Vec* seed, Clock::time_point deadline,
-                  std::mt19937_64& rng, const std::atomic<std::uint64_t>* active, std::uint64_t id,
-                  nlopt::opt& opt) {
+}  // namespace
+
+// The SLSQP solver with its bounds and objective, created once per Data.
+struct IkWorkspace final : Workspace {
+  nlopt_opt opt = nullptr;
+  SlsqpContext ctx;
+
+  explicit IkWorkspace(const Model& M) {
+    opt = nlopt_create(NLOPT_LD_SLSQP, static_cast<unsigned>(M.n));
+    nlopt_set_lower_bounds(opt, M.lo.data());
+    nlopt_set_upper_bounds(opt, M.hi.data());
+    nlopt_set_min_objective(opt, slsqp_objective, &ctx);
+    nlopt_set_stopval(opt, 0.5 * kLoose * kLoose * 1e-4);
+    nlopt_set_ftol_abs(opt, 1e-24);
+    nlopt_set_xtol_abs1(opt, 1e-14);
+  }
+  ~IkWorkspace() override { nlopt_destroy(opt); }
+  IkWorkspace(const IkWorkspace&) = delete;
+  IkWorkspace& operator=(const IkWorkspace&) = delete;
+};
+
+namespace {
+
+// SLSQP from the call's starts, at most kSlsqpPerStart evaluations from each and
+// s.max_evaluations in all; a near candidate is polished by Newton.
+Outcome run_slsqp(const Model& M, const IkSettings& s, const Pose& T, const Vec* seed, IkWorkspace& ws) {
   Outcome out;
   const int n = M.n;
-  std::vector<double> x(n);
-  int near[kStarts];
-  M.nearest(T, near);
-  int next_start = 0;
-  Vec q = seed ? *seed : M.table_q[near[next_start++]];
-  M.clamp(q);
-  SlsqpData data{&M, &T, active, id, deadline, &opt};
-  opt.set_min_objective(slsqp_objective, &data);
-  const double loose = 1e-5;
-  opt.set_stopval(0.5 * loose * loose * 1e-4);
-  opt.set_ftol_abs(1e-24);
-  opt.set_xtol_abs(1e-14);
-  opt.set_maxeval(200);
+  double x[kMaxAxes];
+  Starts starts(M, s, T, seed);
+  ws.ctx = SlsqpContext{&M, &T, 0};
   Jacobian J;
-  while (!data.stopped) {
-    if (Clock::now() > deadline || (active && active->load(std::memory_order_relaxed) != id)) break;
+  Vec q;
+  while (ws.ctx.evals < s.max_evaluations && starts.count() <= s.max_evaluations) {
+    starts.next(q);
     for (int i = 0; i < n; ++i) x[i] = q[i];
+    nlopt_set_maxeval(ws.opt, std::min(kSlsqpPerStart, s.max_evaluations - ws.ctx.evals));
     double f = 0;
-    try {
-      opt.optimize(x, f);
-    } catch (const std::exception&) {
-      // roundoff-limited or forced stop: look at where it got to
-    }
+    nlopt_optimize(ws.opt, x, &f);  // any outcome: look at where it got to
     for (int i = 0; i < n; ++i) q[i] = x[i];
+    if (!q.allFinite()) continue;
     Vec6 e = pose_error(T, M.eval(q, J)), ew;
     weigh(M, e, ew);
-    if (ew.norm() < loose) {
-      for (int k = 0; k < 6 && !converged(e, s); ++k) {
+    if (ew.norm() < kLoose) {
+      for (int k = 0; k < kPolish && !converged(e, s); ++k) {
         lm_step(M, J, ew, kLambdaBar, q);
+        ++out.steps;
         e = pose_error(T, M.eval(q, J));
         weigh(M, e, ew);
       }
       if (converged(e, s)) {
         out.ok = true;
         out.phi = q;
-        out.iterations = data.evals;
-        return out;
+        break;
       }
     }
-    if (next_start < kStarts) q = M.table_q[near[next_start++]];
-    else M.random(rng, q);
   }
-  out.iterations = data.evals;
+  out.evaluations = ws.ctx.evals;
+  out.starts = starts.count();
   return out;
-}
-
-std::unique_ptr<nlopt::opt> make_slsqp(const Model& M) {
-  auto opt = std::make_unique<nlopt::opt>(nlopt::LD_SLSQP, static_cast<unsigned>(M.n));
-  std::vector<double> lo(M.lo.data(), M.lo.data() + M.n), hi(M.hi.data(), M.hi.data() + M.n);
-  opt->set_lower_bounds(lo);
-  opt->set_upper_bounds(hi);
-  return opt;
 }
 
 }  // namespace
 
-struct NumericIk::Impl {
-  Model model;
-  IkSettings s;
-  std::mutex call;  // serializes solve()
-  std::mt19937_64 rng_newton, rng_slsqp;
-  std::unique_ptr<nlopt::opt> caller_slsqp;  // solver "slsqp" alone
-
-  // The race's worker. `m` guards the job, the result and quit.
-  std::mutex m;
-  std::condition_variable cv;
-  bool quit = false;
-  std::uint64_t next_id = 0;
-  std::uint64_t job_id = 0;  // last job handed over
-  Pose job_target = Pose::Identity();
-  Vec job_seed;
-  bool job_has_seed = false;
-  Clock::time_point job_deadline;
-  std::atomic<std::uint64_t> active{0};     // the call still wanting an answer
-  std::atomic<std::uint64_t> result_id{0};  // the call the worker's result belongs to
-  Outcome result;
-  std::thread worker;
-
-  Impl(const Robot& r, IkSettings st, const DhLink* links) : model(r, links), s(st) {
-    model.build_table(st.seed);
-    reseed();
-  }
-
-  void reseed() {
-    rng_newton.seed(s.seed * 2654435761u + 1);
-    rng_slsqp.seed(s.seed * 2654435761u + 2);
-  }
-
-  void start_worker() {
-    quit = false;
-    worker = std::thread([this] { run_worker(); });
-  }
-
-  void stop_worker() {
-    {
-      std::lock_guard<std::mutex> lk(m);
-      quit = true;
-      active.store(0);
-    }
-    cv.notify_all();
-    if (worker.joinable()) worker.join();
-  }
-
-  void run_worker() {
-    std::unique_ptr<nlopt::opt> opt = make_slsqp(model);
-    std::uint64_t seen = 0;
-    for (;;) {
-      Pose target;
-      Vec seed;
-      bool has_seed;
-      Clock::time_point deadline;
-      {
-        std::unique_lock<std::mutex> lk(m);
-        cv.wait(lk, [&] { return quit || job_id != seen; });
-        if (quit) return;
-        seen = job_id;
-        target = job_target;
-        seed = job_seed;
-        has_seed = job_has_seed;
-        deadline = job_deadline;
-      }
-      if (active.load() != seen) continue;  // withdrawn before we woke
-      Outcome o = run_slsqp(model, s, target, has_seed ? &seed : nullptr, deadline, rng_slsqp, &active, seen, *opt);
-      if (o.ok) {
-        std::lock_guard<std::mutex> lk(m);
-        if (active.load() == seen) {
-          result = o;
-          result_id.store(seen, std::memory_order_release);
-        }
-      }
-    }
-  }
-
-  // Hands the call to the worker.
-  void post(std::uint64_t id, const Pose& T, const Vec* seed, Clock::time_point deadline) {
-    {
-      std::lock_guard<std::mutex> lk(m);
-      job_id = id;
-      job_target = T;
-      job_has_seed = seed != nullptr;
-      if (seed) job_seed = *seed;
-      job_deadline = deadline;
-      active.store(id);
-    }
-    cv.notify_one();
-  }
-};
-
 NumericIk::NumericIk(const Robot& robot, IkSettings s, const DhLink* links)
-    : robot_(robot), s_(s), impl_(std::make_unique<Impl>(robot, s, links)) {
-  if (s_.mode == IkMode::Race) impl_->start_worker();
-}
+    : s_(s), model_(std::make_unique<const Model>(robot, links, s.seed)) {}
 
-NumericIk::~NumericIk() { impl_->stop_worker(); }
+NumericIk::~NumericIk() = default;
 
-void NumericIk::set_settings(const IkSettings& s) {
-  std::lock_guard<std::mutex> lock(impl_->call);
-  impl_->stop_worker();
-  if (s.seed != s_.seed) impl_->model.build_table(s.seed);
-  s_ = s;
-  impl_->s = s;
-  impl_->reseed();
-  if (s_.mode == IkMode::Race) impl_->start_worker();
-}
+std::unique_ptr<Workspace> NumericIk::make_workspace() const { return std::make_unique<IkWorkspace>(*model_); }
 
-KinResult NumericIk::solve(const Pose& T, const Vec* seed, Vec& phi) {
-  std::lock_guard<std::mutex> lock(impl_->call);
-  Impl& im = *impl_;
-  const Vec* sd = seed && seed->size() == robot_.num_joints() && seed->allFinite() ? seed : nullptr;
-  const Clock::time_point start = Clock::now();
-  const Clock::time_point deadline = start + std::chrono::nanoseconds(static_cast<long long>(s_.timeout_ms * 1e6));
-  Outcome o;
-  ++stats_.calls;
-  if (s_.mode == IkMode::Newton) {
-    o = run_newton(im.model, s_, T, sd, deadline, im.rng_newton, NoHook{});
-  } else if (s_.mode == IkMode::Slsqp) {
-    if (!im.caller_slsqp) im.caller_slsqp = make_slsqp(im.model);
-    o = run_slsqp(im.model, s_, T, sd, deadline, im.rng_slsqp, nullptr, 0, *im.caller_slsqp);
-  } else {
-    const std::uint64_t id = ++im.next_id;
-    const Clock::time_point wake = start + std::chrono::nanoseconds(static_cast<long long>(s_.race_head_start_us * 1e3));
-    bool posted = false;
-    auto hook = [&](Clock::time_point now) {
-      if (!posted) {
-        if (now >= wake) im.post(id, T, sd, deadline), posted = true;
-        return false;
-      }
-      return im.result_id.load(std::memory_order_acquire) == id;  // SLSQP won
-    };
-    o = run_newton(im.model, s_, T, sd, deadline, im.rng_newton, hook);
-    if (posted) {
-      ++stats_.handed_over;
-      std::lock_guard<std::mutex> lk(im.m);
-      im.active.store(0);  // withdraw: SLSQP stops within one evaluation
-      if (!o.ok && im.result_id.load(std::memory_order_acquire) == id) o = im.result, ++stats_.slsqp_won;
-    }
+KinResult NumericIk::solve(const Pose& T, const Vec* seed, Data* data, Vec& phi) const {
+  const Model& M = *model_;
+  const Vec* sd = seed && seed->size() == M.n && seed->allFinite() ? seed : nullptr;
+  Outcome o, newton;
+  bool slsqp_ran = false;
+  if (s_.mode != IkMode::Slsqp) o = newton = run_newton(M, s_, T, sd);
+  if (!o.ok && s_.mode != IkMode::Newton) {
+    IkWorkspace* ws = data ? dynamic_cast<IkWorkspace*>(data->workspace()) : nullptr;
+    std::optional<IkWorkspace> temporary;
+    if (!ws) ws = &temporary.emplace(M);
+    o = run_slsqp(M, s_, T, sd, *ws);
+    o.steps += newton.steps;
+    o.starts += newton.starts;
+    slsqp_ran = true;
   }
-  if (!o.ok) return {KinStatus::NoConvergence, o.iterations, -1, "numeric inverse found no solution before the deadline"};
+  const int iterations = o.steps + o.evaluations;
+  if (data) {
+    IkCounters& c = data->counters;
+    ++c.calls;
+    c.solved += o.ok;
+    c.iterations += o.steps;
+    c.evaluations += o.evaluations;
+    c.restarts += o.starts - (slsqp_ran && s_.mode == IkMode::NewtonSlsqp ? 2 : 1);
+    c.slsqp_fallbacks += slsqp_ran;
+  }
+  if (!o.ok) return {KinStatus::NoConvergence, iterations, -1, "numeric inverse found no solution within its iteration budget"};
   phi = o.phi;
-  return {KinStatus::Ok, o.iterations, -1, {}};
+  return {KinStatus::Ok, iterations, -1, {}};
 }
 
 }  // namespace ups::kin::detail

@@ -10,49 +10,49 @@ namespace ups::kin::detail {
 
 struct DhLink;
 
-enum class IkMode { Race, Newton, Slsqp };
+/// [kinematics.ik] solver: "newton-slsqp" (the default: damped Newton, then SLSQP if Newton
+/// found nothing), "newton" or "slsqp" alone.
+enum class IkMode { NewtonSlsqp, Newton, Slsqp };
 
+/// [kinematics.ik]: what bounds and decides a call. No wall clock: each call is a pure
+/// function of (pose, seed, settings).
 struct IkSettings {
-  double timeout_ms = 5.0;                 // steady_clock deadline per call
-  double position_tolerance = 1e-10;       // in
-  double orientation_tolerance = 1e-10;    // rad
-  unsigned seed = 42;                      // random restarts are seeded (reproducible per solver)
-  IkMode mode = IkMode::Race;
-  // Race: the SLSQP worker is woken only when the caller's Newton has not succeeded within
-  // this head start (µs). Most calls end before it, so they cost no thread hand-off.
-  double race_head_start_us = 100.0;
+  double position_tolerance = 1e-10;     // in
+  double orientation_tolerance = 1e-10;  // rad
+  unsigned seed = 42;                    // random_seed: the start table and every call's restarts
+  IkMode mode = IkMode::NewtonSlsqp;
+  int max_iterations = 2000;             // damped-Newton steps per call, all starts together
+  int max_evaluations = 4000;            // SLSQP objective evaluations per call, all starts together
 };
 
-/// Counters of the race since construction or the last reset (for tests and benchmarks).
-struct IkStats {
-  long calls = 0;        // solve() calls
-  long handed_over = 0;  // race calls that woke the SLSQP worker (Newton not done in the head start)
-  long slsqp_won = 0;    // race calls answered by SLSQP
-};
+/// The scratch a call needs that is worth keeping between calls: the NLopt SLSQP object
+/// (created with its bounds and objective once, so a call does not build one). Held by a
+/// kin::Data; defined in numeric_ik.cpp.
+struct IkWorkspace;
 
 class NumericIk {
  public:
   /// `links` (optional): the robot's modified-D-H chain, walked directly for pose and
   /// Jacobian in one pass; without it the solver calls robot.forward and robot.jacobian.
+  /// Builds the start table. Immutable afterwards.
   NumericIk(const Robot& robot, IkSettings s, const DhLink* links = nullptr);
   ~NumericIk();
   NumericIk(const NumericIk&) = delete;
   NumericIk& operator=(const NumericIk&) = delete;
 
-  /// Solves forward(φ) = T within the joint limits. Thread-safe (calls are serialized).
-  KinResult solve(const Pose& T, const Vec* seed, Vec& phi);
+  /// Solves forward(φ) = T within the joint limits; writes φ only on success. `data`: the
+  /// caller's workspace (its IkWorkspace and counters), or null for temporaries. Safe to call
+  /// from several threads at once, each with its own Data (or none).
+  KinResult solve(const Pose& T, const Vec* seed, Data* data, Vec& phi) const;
   const IkSettings& settings() const { return s_; }
-  void set_settings(const IkSettings& s);
-  IkStats stats() const { return stats_; }
-  void reset_stats() { stats_ = {}; }
+  /// A new workspace for this solver (what kin::Data holds for a generic robot).
+  std::unique_ptr<Workspace> make_workspace() const;
 
-  struct Impl;
+  struct Model;
 
  private:
-  const Robot& robot_;
   IkSettings s_;
-  IkStats stats_;
-  std::unique_ptr<Impl> impl_;
+  std::unique_ptr<const Model> model_;
 };
 
 }  // namespace ups::kin::detail

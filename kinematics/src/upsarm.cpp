@@ -433,6 +433,8 @@ void UpsArm::jacobian(const Vec& phi, Jacobian& J) const {
 
 KinResult UpsArm::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) const {
   if (!T.matrix().allFinite()) return {KinStatus::InvalidInput, 0, -1, "pose is not finite"};
+  if (opt.data && &opt.data->robot() != this)
+    return {KinStatus::InvalidInput, 0, -1, "the Data was made for another robot"};
   const JointSpec* J = info_.joints.data();
   Pose Tb = info_.base.inverse(Eigen::Isometry) * T * info_.tool.inverse(Eigen::Isometry);  // Eq. 25
   const Eigen::Vector3d P = Tb.translation();
@@ -546,6 +548,7 @@ std::unique_ptr<Robot> make_upsarm(RobotInfo info, const Fields& kin, const Robo
     if (!(info.joints[i].min >= 0 && info.joints[i].max > 0))
       throw DescriptionError(kin.file() + ": joints[" + std::to_string(i + 1) +
                              "].min: expected a telescope stage from 0 (Eq. 37), found " + std::to_string(info.joints[i].min));
+  kin.only({"type", "l1", "a2", "a7", "d8", "slider_crank", "wrist"});
   UpsArmGeometry g;
   g.l1 = kin.number("l1");
   if (!(g.l1 > 0)) kin.fail("l1", "a positive distance", describe(kin.raw().get("l1")));
@@ -553,11 +556,13 @@ std::unique_ptr<Robot> make_upsarm(RobotInfo info, const Fields& kin, const Robo
   g.a7 = kin.number("a7");
   g.d8 = kin.number("d8");
   Fields sc(kin.table("slider_crank"), kin.file(), kin.path("slider_crank"));
+  sc.only({"f", "p0"});
   g.f = vec2(sc, "f");
   g.p0 = vec2(sc, "p0");
   if (!(g.f.norm() > 0)) sc.fail("f", "a point away from O3", "the origin");
   if (!(g.p0.norm() > 0)) sc.fail("p0", "a point away from O3", "the origin");
   Fields w(kin.table("wrist"), kin.file(), kin.path("wrist"));
+  w.only({"r1", "l1", "r6", "l6", "lut"});
   g.r1 = w.vec3("r1");
   g.l1w = w.vec3("l1");
   g.r6 = w.vec3("r6");

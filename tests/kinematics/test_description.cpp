@@ -1,8 +1,13 @@
 // Robot description: the run-time settings every robot has (lookahead, safety inputs, the
-// following-error limit per actuator), their defaults and their errors.
+// following-error limit per actuator), the numeric inverse's settings, their defaults and
+// their errors.
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <sstream>
+
 #include "common.hpp"
+#include "dh_robot.hpp"
 
 using namespace ups::kin;
 
@@ -60,4 +65,92 @@ TEST(Description, RunTimeSettingsAreChecked) {
             std::string::npos);
   EXPECT_NE(error_of("", "following_error = 0").find("actuators[1].following_error: expected a positive number"),
             std::string::npos);
+}
+
+namespace {
+// The PUMA's description with its [kinematics.ik] table's body replaced.
+std::string puma_with_ik(const std::string& body) {
+  std::ifstream f(kt::robot_path("puma560.toml"));
+  std::stringstream s;
+  s << f.rdbuf();
+  std::string t = s.str();
+  const auto a = t.find("[kinematics.ik]\n");
+  const auto b = t.find("[[kinematics.links]]", a);
+  EXPECT_NE(a, std::string::npos);
+  EXPECT_NE(b, std::string::npos);
+  return t.replace(a, b - a, "[kinematics.ik]\n" + body + "\n");
+}
+std::string ik_error(const std::string& body) {
+  try {
+    parse_robot(puma_with_ik(body), "p.toml");
+  } catch (const DescriptionError& e) {
+    return e.what();
+  }
+  return "no error";
+}
+}  // namespace
+
+TEST(Description, InverseSettingsAreRead) {
+  auto r = parse_robot(puma_with_ik("solver = \"newton\"\nmax_iterations = 300\nmax_evaluations = 50\nrandom_seed = 3\n"
+                                    "position_tolerance = 1e-9\norientation_tolerance_deg = 1e-7"),
+                       "p.toml");
+  const auto& s = dynamic_cast<const detail::DhRobot&>(*r).ik().settings();
+  EXPECT_EQ(s.mode, detail::IkMode::Newton);
+  EXPECT_EQ(s.max_iterations, 300);
+  EXPECT_EQ(s.max_evaluations, 50);
+  EXPECT_EQ(s.seed, 3u);
+  EXPECT_EQ(s.position_tolerance, 1e-9);
+  EXPECT_NEAR(s.orientation_tolerance, deg2rad(1e-7), 1e-22);
+  auto d = parse_robot(puma_with_ik(""), "p.toml");
+  const auto& ds = dynamic_cast<const detail::DhRobot&>(*d).ik().settings();
+  EXPECT_EQ(ds.mode, detail::IkMode::NewtonSlsqp);
+  EXPECT_EQ(ds.max_iterations, 2000);
+  EXPECT_EQ(ds.max_evaluations, 4000);
+}
+
+// A misspelt or obsolete setting of the inverse is an error that names it, never ignored:
+// the wall-clock deadline and the race are gone, and the error says what replaced them.
+TEST(Description, InverseSettingsAreChecked) {
+  EXPECT_NE(ik_error("timeout_ms = 5.0").find("p.toml: kinematics.ik.timeout_ms: no longer exists: the numeric inverse "
+                                              "is bounded by max_iterations"),
+            std::string::npos)
+      << ik_error("timeout_ms = 5.0");
+  EXPECT_NE(ik_error("solver = \"race\"").find("p.toml: kinematics.ik.solver: \"race\" no longer exists"),
+            std::string::npos);
+  EXPECT_NE(ik_error("solver = \"race\"").find("use \"newton-slsqp\""), std::string::npos);
+  EXPECT_NE(ik_error("solver = \"fast\"").find("kinematics.ik.solver: expected \"newton-slsqp\", \"newton\" or \"slsqp\""),
+            std::string::npos);
+  EXPECT_NE(ik_error("max_iteration = 100").find("kinematics.ik.max_iteration: unknown key (expected one of solver, "
+                                                 "max_iterations, max_evaluations"),
+            std::string::npos);
+  EXPECT_NE(ik_error("max_iterations = 0").find("kinematics.ik.max_iterations: expected a whole number from 1"),
+            std::string::npos);
+  EXPECT_NE(ik_error("max_evaluations = 2.5").find("kinematics.ik.max_evaluations: expected a whole number from 1"),
+            std::string::npos);
+  EXPECT_NE(ik_error("random_seed = -1").find("kinematics.ik.random_seed: expected a whole number from 0"),
+            std::string::npos);
+  EXPECT_NE(ik_error("position_tolerance = 0").find("kinematics.ik.position_tolerance: expected a positive number"),
+            std::string::npos);
+  EXPECT_NE(ik_error("solver = 3").find("kinematics.ik.solver: expected a string"), std::string::npos);
+}
+
+// The other kinematics tables refuse unknown keys too.
+TEST(Description, KinematicsTablesRefuseUnknownKeys) {
+  std::string t = puma_with_ik("");
+  std::string link = t;
+  link.insert(link.find("alpha = 0.0"), "alfa = 90.0\n");
+  try {
+    parse_robot(link, "p.toml");
+    ADD_FAILURE() << "no error";
+  } catch (const DescriptionError& e) {
+    EXPECT_NE(std::string(e.what()).find("p.toml: kinematics.links[1].alfa: unknown key"), std::string::npos) << e.what();
+  }
+  std::string ups(default_robot_toml());
+  ups.insert(ups.find("r1 = ["), "lut_nodes = 3\n");
+  try {
+    parse_robot(ups, "u.toml");
+    ADD_FAILURE() << "no error";
+  } catch (const DescriptionError& e) {
+    EXPECT_NE(std::string(e.what()).find("u.toml: kinematics.wrist.lut_nodes: unknown key"), std::string::npos) << e.what();
+  }
 }

@@ -66,60 +66,37 @@ TEST(GenericRobot, PumaForwardOfInverseFromColdAndWarmSeeds) {
       EXPECT_LT(pose_distance(puma->forward(out), T), 1e-9);
     }
   }
-  // The deadline is 5 ms; success is counted, speed is measured in the benchmark.
+  // Success is counted against the descriptions' iteration budgets; speed is measured in the
+  // benchmark.
   EXPECT_GE(cold, n - 3);
   EXPECT_EQ(warm, n);
 }
 
-TEST(GenericRobot, EachSolverAloneAlsoSolves) {
-  auto puma = load_robot_file(robot_path("puma560.toml"));
-  auto& dh = dynamic_cast<detail::DhRobot&>(*puma);
-  for (detail::IkMode m : {detail::IkMode::Newton, detail::IkMode::Slsqp}) {
-    detail::IkSettings s = dh.ik().settings();
-    s.mode = m;
-    s.timeout_ms = 20;
-    dh.ik().set_settings(s);
-    std::mt19937_64 rng(24);
-    int ok = 0;
-    for (int t = 0; t < 60; ++t) {
-      Vec phi = random_joints(*puma, rng, 0.01), out;
-      Pose T = puma->forward(phi);
-      if (puma->inverse(T, InverseOptions{}, out)) {
-        ++ok;
-        EXPECT_LT(pose_distance(puma->forward(out), T), 1e-9);
-      }
-    }
-    EXPECT_GE(ok, 57) << (m == detail::IkMode::Newton ? "newton" : "slsqp");
-  }
-}
-
 namespace {
 
-// Loads a generic robot with the given solver and a generous deadline (success is asserted,
-// speed is the benchmark's business).
-std::unique_ptr<Robot> generic(const char* file, detail::IkMode mode, double timeout_ms = 50,
-                               double head_start_us = -1) {
+// A generic robot with the given solver (and, when given, budgets); success is asserted,
+// speed is the benchmark's business.
+std::unique_ptr<Robot> generic(const char* file, detail::IkMode mode, int max_iterations = -1, int max_evaluations = -1) {
   auto r = load_robot_file(robot_path(file));
   auto& dh = dynamic_cast<detail::DhRobot&>(*r);
   detail::IkSettings s = dh.ik().settings();
   s.mode = mode;
-  s.timeout_ms = timeout_ms;
-  if (head_start_us >= 0) s.race_head_start_us = head_start_us;
-  dh.ik().set_settings(s);
-  return r;
+  if (max_iterations > 0) s.max_iterations = max_iterations;
+  if (max_evaluations > 0) s.max_evaluations = max_evaluations;
+  return dh.with_settings(s);
 }
-
-detail::NumericIk& ik_of(Robot& r) { return dynamic_cast<detail::DhRobot&>(r).ik(); }
 
 // Cold inverses of random reachable poses (forward of random joints within the limits);
 // returns how many were solved, each checked to 1e-9 and within the limits.
-int solve_cold(Robot& r, int n, unsigned seed) {
+int solve_cold(const Robot& r, int n, unsigned seed, Data* data = nullptr) {
   std::mt19937_64 rng(seed);
   int ok = 0;
+  InverseOptions o;
+  o.data = data;
   for (int t = 0; t < n; ++t) {
     Vec phi = random_joints(r, rng, 0.01), out;
     Pose T = r.forward(phi);
-    if (!r.inverse(T, InverseOptions{}, out)) continue;
+    if (!r.inverse(T, o, out)) continue;
     EXPECT_LT(pose_distance(r.forward(out), T), 1e-9);
     EXPECT_EQ(r.joint_out_of_limits(out), -1);
     ++ok;
@@ -129,12 +106,32 @@ int solve_cold(Robot& r, int n, unsigned seed) {
 
 }  // namespace
 
+TEST(GenericRobot, EachSolverAloneAlsoSolves) {
+  for (detail::IkMode m : {detail::IkMode::Newton, detail::IkMode::Slsqp}) {
+    auto r = generic("puma560.toml", m);
+    std::mt19937_64 rng(24);
+    int ok = 0;
+    for (int t = 0; t < 60; ++t) {
+      Vec phi = random_joints(*r, rng, 0.01), out;
+      Pose T = r->forward(phi);
+      if (r->inverse(T, InverseOptions{}, out)) {
+        ++ok;
+        EXPECT_LT(pose_distance(r->forward(out), T), 1e-9);
+      }
+    }
+    EXPECT_GE(ok, 57) << (m == detail::IkMode::Newton ? "newton" : "slsqp");
+  }
+}
+
 TEST(GenericRobot, ColdInverseSolvesEveryRandomReachablePose) {
-  // Both benchmark robots, every solver configuration the race can use: with a 50 ms
-  // deadline each pose is solved (the benchmark asks for 1 ms and reports the rate).
+  // Both benchmark robots, the default sequence and Newton alone, with the descriptions'
+  // budgets: each pose is solved (the benchmark reports rates over 10,000).
   for (const char* file : {"puma560.toml", "upsarm-chain.toml"}) {
-    auto race = generic(file, detail::IkMode::Race);
-    EXPECT_EQ(solve_cold(*race, 400, 31), 400) << file << " race";
+    auto seq = load_robot_file(robot_path(file));
+    Data data(*seq);
+    EXPECT_EQ(solve_cold(*seq, 400, 31, &data), 400) << file << " newton-slsqp";
+    EXPECT_EQ(data.counters.calls, 400) << file;
+    EXPECT_EQ(data.counters.solved, 400) << file;
     auto newton = generic(file, detail::IkMode::Newton);
     EXPECT_EQ(solve_cold(*newton, 400, 32), 400) << file << " newton";
   }
@@ -159,16 +156,6 @@ TEST(GenericRobot, NewtonNeedsFewIterationsFromAColdStart) {
   }
 }
 
-TEST(GenericRobot, RaceWithoutHeadStartHandsEveryCallToTheWorker) {
-  // Head start 0: SLSQP is woken at Newton's first iteration; whoever wins, the answer is
-  // exact and within the limits, and a withdrawn worker never leaks into the next call.
-  auto r = generic("puma560.toml", detail::IkMode::Race, 50, 0);
-  ik_of(*r).reset_stats();
-  EXPECT_EQ(solve_cold(*r, 300, 34), 300);
-  EXPECT_EQ(ik_of(*r).stats().calls, 300);
-  EXPECT_GE(ik_of(*r).stats().handed_over, 290);
-}
-
 TEST(GenericRobot, SlsqpAloneSolvesTheUpsArmChain) {
   auto r = generic("upsarm-chain.toml", detail::IkMode::Slsqp);
   EXPECT_GE(solve_cold(*r, 60, 35), 57);
@@ -188,12 +175,24 @@ TEST(GenericRobot, RestartsAreSeeded) {
   }
 }
 
-TEST(GenericRobot, UnreachablePoseFailsAtTheDeadline) {
+TEST(GenericRobot, UnreachablePoseFailsWhenTheBudgetIsSpent) {
+  // Newton spends its steps, SLSQP its evaluations, exactly the budgets; nothing is written.
   auto puma = load_robot_file(robot_path("puma560.toml"));
+  const auto& s = dynamic_cast<const detail::DhRobot&>(*puma).ik().settings();
+  Data data(*puma);
+  InverseOptions o;
+  o.data = &data;
   Vec out = Vec::Constant(6, 42.0);
-  KinResult r = puma->inverse(trans(0, 0, 0, 500, 0, 0), InverseOptions{}, out);
+  KinResult r = puma->inverse(trans(0, 0, 0, 500, 0, 0), o, out);
   EXPECT_EQ(r.status, KinStatus::NoConvergence);
   EXPECT_EQ(out[0], 42.0);  // nothing written on failure
+  EXPECT_EQ(data.counters.calls, 1);
+  EXPECT_EQ(data.counters.solved, 0);
+  EXPECT_EQ(data.counters.slsqp_fallbacks, 1);
+  EXPECT_EQ(data.counters.iterations, s.max_iterations);
+  EXPECT_EQ(data.counters.evaluations, s.max_evaluations);
+  EXPECT_EQ(r.iterations, s.max_iterations + s.max_evaluations);
+  EXPECT_GT(data.counters.restarts, 16);
 }
 
 TEST(GenericRobot, ActuatorIsJointByDefaultOrLinear) {

@@ -8,9 +8,20 @@
 // Units inside the code: inches and radians. The robot file and the language speak inches
 // and degrees; `Unit` records which an axis uses so the edges can convert.
 //
-// A `Robot` is an immutable model (Pinocchio's Model); everything that varies per call is
-// passed in (seeds, options) or returned, so one Robot may serve several threads and the hot
-// path allocates nothing: vectors are `Vec`, Eigen vectors with inline storage for up to
+// MODEL AND DATA (Pinocchio's split). A `Robot` is the model: built when the description is
+// loaded — its tables too (the UPSarm's wrist look-up table, a generic robot's start table) —
+// and never changed afterwards: no mutable member, no lazy initialisation, no lock, no
+// thread. One Robot may therefore be shared by any number of threads, and a call's result
+// depends only on its arguments. What a call may need to change lives in a `Data`, the
+// caller's workspace: the numeric inverse's solver scratch (NLopt's SLSQP object, created
+// with the Data so the hot path does not build one) and counters of what the calls did
+// (calls, Newton iterations, restarts, fallbacks to SLSQP). A Data is made from its robot
+// (`robot.make_data()` or `Data(robot)`), belongs to one thread at a time and is passed
+// through `InverseOptions::data`; without one a call uses temporaries of its own and gives
+// the same result. direct, indirect, forward and the Jacobian need no Data.
+//
+// Everything else that varies per call is passed in (seeds, options) or returned, and the
+// hot path allocates nothing: vectors are `Vec`, Eigen vectors with inline storage for up to
 // kMaxAxes values.
 #pragma once
 
@@ -151,7 +162,7 @@ enum class KinStatus {
   Ok,
   Unreachable,          // no configuration reaches the pose
   Singular,             // at or too near a singularity (UPSarm wrist: φ9 = 0)
-  NoConvergence,        // an iterative solver ran out of iterations or time
+  NoConvergence,        // an iterative solver spent its iteration budget without a solution
   OutOfLimits,          // a solution exists but violates a joint or actuator limit
   ConfigurationChange,  // the solution is on another branch than the seed / start
   InvalidInput,         // wrong size, NaN, ...
@@ -166,6 +177,9 @@ struct KinResult {
   std::string_view detail;
   explicit operator bool() const { return status == KinStatus::Ok; }
 };
+
+class Data;
+class Robot;
 
 /// Options of the inverse map.
 struct InverseOptions {
@@ -185,9 +199,30 @@ struct InverseOptions {
   /// straight line that starts at a taught position such as Listing 2's E (φ7 = 1.2°). Its
   /// cosine's sign must agree with `loading`. Eq. 31 then reads φ1 = P_z − a7·sin φ7.
   std::optional<double> phi7;
+  /// The caller's workspace for this robot (solver scratch, counters), or null: the call then
+  /// uses temporaries of its own. Either way the result is the same.
+  Data* data = nullptr;
 };
 
-/// The kinematic model of one robot. Immutable after construction.
+/// What the numeric inverse did in the calls made with one Data (for tests and benchmarks).
+struct IkCounters {
+  long calls = 0;            // inverse calls that ran the numeric solver
+  long solved = 0;           // of which found a solution
+  long iterations = 0;       // damped-Newton steps (SLSQP's polishing steps included)
+  long evaluations = 0;      // SLSQP objective evaluations
+  long restarts = 0;         // starts after a solver's first start in a call
+  long slsqp_fallbacks = 0;  // calls in which SLSQP ran (Newton's budget spent, or SLSQP alone)
+};
+
+namespace detail {
+/// Model-specific scratch kept in a Data (defined by the models in kinematics/src).
+struct Workspace {
+  virtual ~Workspace() = default;
+};
+}  // namespace detail
+
+/// The kinematic model of one robot. Immutable after construction (tables included), so it
+/// may be shared by threads; a call's mutable state is the caller's `Data`.
 class Robot {
  public:
   explicit Robot(RobotInfo info) : info_(std::move(info)) {}
@@ -230,9 +265,42 @@ class Robot {
   /// Any position → pose.
   KinResult to_pose(const Position& p, Pose& T) const;
 
+  /// A workspace for calls on this robot (same as `Data(*this)`).
+  Data make_data() const;
+
  protected:
+  /// The scratch a call of this model keeps in a Data; none by default.
+  virtual std::unique_ptr<detail::Workspace> make_workspace() const { return nullptr; }
+
   RobotInfo info_;
+  friend class Data;
 };
+
+/// The caller's workspace for calls on one robot (Pinocchio's Data): solver scratch and
+/// counters. Made from the robot it serves (which must outlive it), used by one thread at a
+/// time, movable, not copyable. Passed through `InverseOptions::data`; a Data made for
+/// another robot is refused (InvalidInput).
+class Data {
+ public:
+  explicit Data(const Robot& robot) : robot_(&robot), workspace_(robot.make_workspace()) {}
+  Data(Data&&) noexcept = default;
+  Data& operator=(Data&&) noexcept = default;
+  Data(const Data&) = delete;
+  Data& operator=(const Data&) = delete;
+  ~Data() = default;
+
+  const Robot& robot() const { return *robot_; }
+  /// What the calls made with this Data did; reset by assigning `{}`.
+  IkCounters counters;
+  /// The model's scratch (internal to kinematics/src); null for models that need none.
+  detail::Workspace* workspace() const { return workspace_.get(); }
+
+ private:
+  const Robot* robot_;
+  std::unique_ptr<detail::Workspace> workspace_;
+};
+
+inline Data Robot::make_data() const { return Data(*this); }
 
 /// A bad or missing field in a robot description: what() reads
 /// "FILE: KEY: expected ..., found ...".
