@@ -47,7 +47,7 @@
 // SLSQP (NLopt LD_SLSQP; solver "newton-slsqp" runs it only when Newton's budget is spent
 // without a solution): minimise E(φ) within the bounds, gradient −Jᵀ W e (exact in position,
 // first order in orientation, as in TRAC-IK), from the same starts as Newton, at most 200
-// evaluations from each and max_evaluations for the call (default 4000). A candidate with
+// evaluations from each and max_evaluations for the call (default 1000). A candidate with
 // |ε| < 1e-5 is polished by at most 6 Newton steps (λ = λ̄) to the full tolerance. Termination
 // is by stopval (E < 5e-15), ftol_abs 1e-24, xtol_abs 1e-14 or the evaluation count: never
 // by time.

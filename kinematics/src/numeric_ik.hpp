@@ -22,7 +22,7 @@ struct IkSettings {
   unsigned seed = 42;                    // random_seed: the start table and every call's restarts
   IkMode mode = IkMode::NewtonSlsqp;
   int max_iterations = 2000;             // damped-Newton steps per call, all starts together
-  int max_evaluations = 4000;            // SLSQP objective evaluations per call, all starts together
+  int max_evaluations = 1000;            // SLSQP objective evaluations per call, all starts together
 };
 
 /// The scratch a call needs that is worth keeping between calls: the NLopt SLSQP object

@@ -105,7 +105,7 @@ TEST(Description, InverseSettingsAreRead) {
   const auto& ds = dynamic_cast<const detail::DhRobot&>(*d).ik().settings();
   EXPECT_EQ(ds.mode, detail::IkMode::NewtonSlsqp);
   EXPECT_EQ(ds.max_iterations, 2000);
-  EXPECT_EQ(ds.max_evaluations, 4000);
+  EXPECT_EQ(ds.max_evaluations, 1000);
 }
 
 // A misspelt or obsolete setting of the inverse is an error that names it, never ignored:
