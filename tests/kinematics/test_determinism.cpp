@@ -7,6 +7,7 @@
 
 #include "busy.hpp"
 #include "common.hpp"
+#include "dh_robot.hpp"
 
 using namespace kt;
 
@@ -110,35 +111,46 @@ std::vector<Vec> hard_joints(const char* file) {
 
 // (a) Two threads sharing one Robot, each with its own Data (and a third with none), get
 // results bit-identical to a single-threaded run; their counters agree with it too.
+namespace {
+void expect_threads_agree(const Robot& robot, const std::vector<Call>& calls, const char* what) {
+  Data alone(robot);
+  const std::vector<Outcome> ref = run_all(robot, calls, &alone);
+  EXPECT_GT(alone.counters.slsqp_fallbacks, 0) << what << ": the sequence should reach SLSQP";
+  std::vector<Outcome> got[3];
+  Data d0 = robot.make_data(), d1 = robot.make_data();
+  Data* datas[3] = {&d0, &d1, nullptr};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 3; ++t)
+    threads.emplace_back([&, t] {
+      // Each thread walks the calls from another place, so the threads overlap in
+      // different calls at every moment.
+      const std::size_t n = calls.size(), from = t * n / 3;
+      std::vector<Outcome> v(n);
+      for (std::size_t k = 0; k < n; ++k) v[(from + k) % n] = run_one(robot, calls[(from + k) % n], datas[t]);
+      got[t] = std::move(v);
+    });
+  for (auto& th : threads) th.join();
+  for (int t = 0; t < 3; ++t) expect_same(ref, got[t], what);
+  for (const Data* d : {&d0, &d1}) {
+    EXPECT_EQ(d->counters.calls, alone.counters.calls) << what;
+    EXPECT_EQ(d->counters.iterations, alone.counters.iterations) << what;
+    EXPECT_EQ(d->counters.evaluations, alone.counters.evaluations) << what;
+    EXPECT_EQ(d->counters.restarts, alone.counters.restarts) << what;
+    EXPECT_EQ(d->counters.slsqp_fallbacks, alone.counters.slsqp_fallbacks) << what;
+  }
+}
+}  // namespace
+
 TEST(Determinism, ThreadsSharingARobotGetTheSingleThreadedResults) {
   for (const char* file : kGeneric) {
     auto robot = load_robot_file(robot_path(file));
-    const std::vector<Call> calls = calls_for(*robot, 200, 41);
-    Data alone(*robot);
-    const std::vector<Outcome> ref = run_all(*robot, calls, &alone);
-    EXPECT_GT(alone.counters.slsqp_fallbacks, 0) << file << ": the sequence should reach SLSQP";
-    std::vector<Outcome> got[3];
-    Data d0 = robot->make_data(), d1 = robot->make_data();
-    Data* datas[3] = {&d0, &d1, nullptr};
-    std::vector<std::thread> threads;
-    for (int t = 0; t < 3; ++t)
-      threads.emplace_back([&, t] {
-        // Each thread walks the calls from another place, so the threads overlap in
-        // different calls at every moment.
-        const std::size_t n = calls.size(), from = t * n / 3;
-        std::vector<Outcome> v(n);
-        for (std::size_t k = 0; k < n; ++k) v[(from + k) % n] = run_one(*robot, calls[(from + k) % n], datas[t]);
-        got[t] = std::move(v);
-      });
-    for (auto& th : threads) th.join();
-    for (int t = 0; t < 3; ++t) expect_same(ref, got[t], file);
-    for (const Data* d : {&d0, &d1}) {
-      EXPECT_EQ(d->counters.calls, alone.counters.calls) << file;
-      EXPECT_EQ(d->counters.iterations, alone.counters.iterations) << file;
-      EXPECT_EQ(d->counters.evaluations, alone.counters.evaluations) << file;
-      EXPECT_EQ(d->counters.restarts, alone.counters.restarts) << file;
-      EXPECT_EQ(d->counters.slsqp_fallbacks, alone.counters.slsqp_fallbacks) << file;
-    }
+    expect_threads_agree(*robot, calls_for(*robot, 200, 41), file);
+    // SLSQP alone: NLopt in every call, on every thread at once.
+    const auto& dh = dynamic_cast<const detail::DhRobot&>(*robot);
+    detail::IkSettings s = dh.ik().settings();
+    s.mode = detail::IkMode::Slsqp;
+    auto slsqp = dh.with_settings(s);
+    expect_threads_agree(*slsqp, calls_for(*slsqp, 60, 42), file);
   }
 }
 
