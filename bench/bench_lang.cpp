@@ -1,5 +1,5 @@
-// Benchmarks of the robot language: compiling a 100,000-line program, running a recursive
-// fib(30) and a 10^7-step arithmetic loop, and Lua 5.4 (/usr/bin/lua5.4) on the same two
+// Benchmarks of the robot language: compiling a 100,000-line program, the fixed cost of a
+// run (a Vm, an empty program), running a recursive fib(30) and a 10^7-step arithmetic loop, and Lua 5.4 (/usr/bin/lua5.4) on the same two
 // programs (bench/lua/*.lua) for comparison. Figures: docs/performance.md, "Language".
 //
 //   build-*/bench/bench_lang --benchmark_min_time=1
@@ -123,6 +123,22 @@ void run_program(benchmark::State& state, const char* src) {
     vm.run(*r.program);
   }
 }
+
+/// The fixed cost of running a program: construct a Vm, compile an empty program, run it.
+void BM_EmptyProgram(benchmark::State& state) {
+  NullMachine m(robot().home());
+  std::ostringstream out;
+  for (auto _ : state) {
+    lang::Vm vm(robot(), m, out);
+    auto r = lang::compile_source("", "empty.ups", robot());
+    if (!r.program) {
+      state.SkipWithError("the empty program does not compile");
+      break;
+    }
+    vm.run(*r.program);
+  }
+}
+BENCHMARK(BM_EmptyProgram)->Unit(benchmark::kMicrosecond);
 
 void BM_Fib30(benchmark::State& state) { run_program(state, kFib); }
 BENCHMARK(BM_Fib30)->Unit(benchmark::kMillisecond);
