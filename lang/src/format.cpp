@@ -8,24 +8,65 @@
 
 namespace ups::lang {
 
-const char* op_name(Op op) {
-  static const char* const kNames[] = {
-#define OP(name, operands, doc) #name,
+namespace {
+struct OpInfo {
+  const char* name;
+  const char* operands;
+  int pops, pushes;
+};
+constexpr OpInfo kOps[] = {
+#define OP(name, operands, pops, pushes, doc) {#name, operands, pops, pushes},
 #include "opcodes.def"
 #undef OP
-  };
-  const int i = static_cast<int>(op);
-  return i < kNumOps ? kNames[i] : "?";
-}
+};
+static_assert(sizeof kOps / sizeof kOps[0] == kNumOps);
 
-const char* op_operands(Op op) {
-  static const char* const kOperands[] = {
-#define OP(name, operands, doc) operands,
-#include "opcodes.def"
-#undef OP
-  };
+const char* const kMath1Names[] = {
+#define MATH1(id, name, domain, value, error) name,
+#include "builtins.def"
+};
+const char* const kModeNames[] = {
+#define MODE(id, name, apply) name,
+#include "builtins.def"
+};
+const char* const kLoadingNames[] = {
+#define LOADING(id, name, value) name,
+#include "builtins.def"
+};
+}  // namespace
+
+const char* op_name(Op op) {
   const int i = static_cast<int>(op);
-  return i < kNumOps ? kOperands[i] : "";
+  return i < kNumOps ? kOps[i].name : "?";
+}
+const char* op_operands(Op op) {
+  const int i = static_cast<int>(op);
+  return i < kNumOps ? kOps[i].operands : "";
+}
+int op_pops(Op op) {
+  const int i = static_cast<int>(op);
+  return i < kNumOps ? kOps[i].pops : 0;
+}
+int op_pushes(Op op) {
+  const int i = static_cast<int>(op);
+  return i < kNumOps ? kOps[i].pushes : 0;
+}
+int op_size(Op op) {
+  int size = 1;
+  for (const char* c = op_operands(op); *c; ++c) size += (*c == 'n' || *c == 'm') ? 1 : 2;
+  return size;
+}
+const char* math1_name(Math1 m) {
+  const auto i = static_cast<std::size_t>(m);
+  return i < sizeof kMath1Names / sizeof kMath1Names[0] ? kMath1Names[i] : "?";
+}
+const char* mode_name(Mode m) {
+  const auto i = static_cast<std::size_t>(m);
+  return i < sizeof kModeNames / sizeof kModeNames[0] ? kModeNames[i] : "?";
+}
+const char* loading_name(Loading l) {
+  const auto i = static_cast<std::size_t>(l);
+  return i < sizeof kLoadingNames / sizeof kLoadingNames[0] ? kLoadingNames[i] : "?";
 }
 
 std::string format_number(double x) {
@@ -126,9 +167,6 @@ std::string format(const Diagnostic& d) {
 
 namespace {
 
-const char* const kMath1Names[] = {"sin", "cos", "tan", "asin", "acos", "sqrt", "abs"};
-const char* const kModeNames[] = {"sinusoidalaccel", "sinusoidaldecel", "continuouspath", "quinticblend"};
-
 void disassemble_function(const kin::Robot* robot, const Function& f, std::ostream& out) {
   const Unit& u = *f.unit;
   out << "== " << f.name;
@@ -160,6 +198,7 @@ void disassemble_function(const kin::Robot* robot, const Function& f, std::ostre
     }
     std::size_t at = pc + 1;
     std::string comment;
+    auto note = [&](const std::string& c) { comment += (comment.empty() ? "" : ", ") + c; };
     for (const char* c = op_operands(op); *c; ++c) {
       unsigned v;
       if (*c == 'n' || *c == 'm') {
@@ -175,20 +214,22 @@ void disassemble_function(const kin::Robot* robot, const Function& f, std::ostre
           out << v;
           if (v < f.constants.size()) {
             const Value& k = f.constants[v];
-            comment = k.tag == Tag::Str ? "\"" + k.as_str() + "\"" : robot ? format_value(*robot, k) : format_number(k.n);
+            note(k.tag == Tag::Str ? "\"" + k.as_str() + "\"" : robot ? format_value(*robot, k) : format_number(k.n));
           }
           break;
-        case 'g': out << v; if (v < u.globals.size()) comment = u.globals[v]; break;
-        case 'l': out << v; if (v < f.local_names.size()) comment = f.local_names[v]; break;
-        case 'p': out << v; if (v < u.procs.size()) comment = u.procs[v]; break;
+        case 'g': out << v; if (v < u.globals.size()) note(u.globals[v]); break;
+        case 'l': out << v; if (v < f.local_names.size()) note(f.local_names[v]); break;
+        case 'p': out << v; if (v < u.procs.size()) note(u.procs[v]); break;
         case 'j': std::snprintf(buf, sizeof buf, "-> %04zu", at + v); out << buf; break;
         case 'b': std::snprintf(buf, sizeof buf, "-> %04zu", at - v); out << buf; break;
         case 'n': out << v; break;
+        case 'd': out << v; break;
         case 'm':
           out << v;
-          if (op == Op::MATH1 && v < 7) comment = kMath1Names[v];
-          else if (op == Op::MODE && (v >> 1) < 3) comment = std::string((v & 1) ? "enable " : "disable ") + kModeNames[v >> 1];
-          else if (op == Op::LOADING) comment = v ? "top" : "front";
+          if (op == Op::MATH1 && v < static_cast<unsigned>(Math1::COUNT_)) comment = math1_name(static_cast<Math1>(v));
+          else if (op == Op::MODE && (v >> 1) < static_cast<unsigned>(Mode::COUNT_))
+            comment = std::string((v & 1) ? "enable " : "disable ") + mode_name(static_cast<Mode>(v >> 1));
+          else if (op == Op::LOADING && v < static_cast<unsigned>(Loading::COUNT_)) comment = loading_name(static_cast<Loading>(v));
           else if (op == Op::MOVE) comment = std::string(plan::motion_word(static_cast<plan::MotionKind>(v)));
           else if (op == Op::MOVE_AXIS) comment = v ? "#" : "@";
           else if (op == Op::SET_OUTPUT || op == Op::WAIT_INPUT) comment = v ? "on" : "off";

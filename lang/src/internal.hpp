@@ -12,19 +12,43 @@
 namespace ups::lang {
 
 enum class Op : std::uint8_t {
-#define OP(name, operands, doc) name,
+#define OP(name, operands, pops, pushes, doc) name,
 #include "opcodes.def"
 #undef OP
   COUNT_
 };
 inline constexpr int kNumOps = static_cast<int>(Op::COUNT_);
 const char* op_name(Op op);
+/// The operand letters of opcodes.def ("" for none).
 const char* op_operands(Op op);
+/// The stack effect on the fall-through path: values popped (-1: the `n` operand) and pushed.
+int op_pops(Op op);
+int op_pushes(Op op);
+/// Bytes of one instruction: the opcode and its operands.
+int op_size(Op op);
 
+// The built-ins of builtins.def, as the enums their operands use.
 /// One-argument math built-ins (operand of MATH1).
-enum class Math1 : std::uint8_t { Sin, Cos, Tan, Asin, Acos, Sqrt, Abs };
+enum class Math1 : std::uint8_t {
+#define MATH1(id, name, domain, value, error) id,
+#include "builtins.def"
+  COUNT_
+};
 /// enable/disable modes (operand of MODE is mode*2 + on).
-enum class Mode : std::uint8_t { SinusoidalAccel, SinusoidalDecel, ContinuousPath, QuinticBlend };
+enum class Mode : std::uint8_t {
+#define MODE(id, name, apply) id,
+#include "builtins.def"
+  COUNT_
+};
+/// loading modes (operand of LOADING).
+enum class Loading : std::uint8_t {
+#define LOADING(id, name, value) id,
+#include "builtins.def"
+  COUNT_
+};
+const char* math1_name(Math1 m);
+const char* mode_name(Mode m);
+const char* loading_name(Loading l);
 
 // ---- values ---------------------------------------------------------------------------
 
@@ -136,14 +160,23 @@ struct Function {
   std::string name;                 // "<main>" for the top level
   int arity = 0;
   int num_locals = 0;               // parameters included
-  int max_stack = 0;                // temporaries above the locals, at most
+  int max_stack = 0;                // temporaries above the locals, at most (from the verifier)
   std::vector<std::uint8_t> code;
   std::vector<Value> constants;
   std::vector<LineEntry> lines;
+  /// For an instruction that fuses a variable read into its operator (ADD_LK, ...): where
+  /// that read is, so an error about the variable names it rather than the operator. Sorted
+  /// by pc (the instruction's offset).
+  std::vector<LineEntry> operand_lines;
   std::vector<std::string> local_names;
+  /// With UPS_LANG_CHECK_STACK (debug builds): the verified stack depth above the locals at
+  /// each code offset where an instruction starts (-1 elsewhere and in unreachable code); the
+  /// VM checks its own depth against it before every instruction. Empty otherwise.
+  std::vector<std::int16_t> depth_at;
   int def_file = 0, def_line = 0;
   std::shared_ptr<const Unit> unit;
   const LineEntry* find_line(std::size_t pc) const;
+  const LineEntry* find_operand_line(std::size_t pc) const;
 };
 
 }  // namespace ups::lang
@@ -158,15 +191,11 @@ class Program {
   std::vector<std::shared_ptr<const Function>> procs;
 };
 
-struct CompileOptions {
-  /// Allow calls to procedures and reads of globals this program does not define (the
-  /// REPL: an earlier input defined them); checked at run time instead.
-  bool allow_unresolved = false;
-  /// Line number of the first line of the text (the REPL numbers lines across inputs).
-  int first_line = 1;
-};
-CompileResult compile_source_with(std::string_view text, const std::string& name,
-                                  const kin::Robot& robot, const CompileOptions& opt);
+/// The REPL's and the tests' name for compile_source with options (lang.hpp).
+inline CompileResult compile_source_with(std::string_view text, const std::string& name, const kin::Robot& robot,
+                                         const CompileOptions& opt) {
+  return compile_source(text, name, robot, opt);
+}
 
 /// The text of line `line` of `text` (whose first line is numbered `first`), no newline.
 std::string source_line(std::string_view text, int line, int first = 1);

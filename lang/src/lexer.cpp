@@ -1,5 +1,11 @@
+// The lexer: characters -> tokens. Hand-written; each token carries its line, column and
+// length for diagnostics. A malformed token is an Error token whose text is the message, so
+// the parser reports it where it stands. A number literal too large for a double is a Number
+// token marked too_large (value 0, message in `str`): the parser reports it at the literal
+// and goes on, so no value in a program is ever infinite and the error does not cascade.
 #include "lexer.hpp"
 
+#include <cmath>
 #include <cstdlib>
 #include <utility>
 
@@ -151,6 +157,11 @@ Token Lexer::next() {
       Token e = make(Tok::Error, start, line, col);
       e.str = "malformed number '" + std::string(e.text) + "'";
       return e;
+    }
+    if (!std::isfinite(t.number)) {   // the parser reports it: no value in a program is ever infinite
+      t.too_large = true;
+      t.number = 0;
+      t.str = "number " + std::string(t.text) + " is too large: numbers are at most about 1.8e308";
     }
     return t;
   }

@@ -21,7 +21,8 @@ struct Token {
   std::string_view text;   // the token's characters in the source
   int line = 1, col = 1;
   double number = 0;       // Number
-  std::string str;         // String (escapes resolved); Error: the message
+  bool too_large = false;  // Number: beyond the largest double (number is 0, str the message)
+  std::string str;         // String (escapes resolved); Error, too_large Number: the message
   int length() const { return text.empty() ? 1 : static_cast<int>(text.size()); }
 };
 

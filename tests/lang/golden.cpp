@@ -18,7 +18,8 @@
 //   # expect stack: in F called at FILE:LINE   the runtime error's call stack, innermost first
 //   # expect stderr: TEXT              (REPL files) a diagnostic's first line, verbatim
 // Directives: `# robot: upsarm` runs FILE against kin::default_robot() instead of the test
-// robot (tests/lang/test_robot.hpp).
+// robot (tests/lang/test_robot.hpp); `# io: N` compiles and runs FILE for a driver that
+// carries N inputs and N outputs (CompileOptions::io_count, Vm::set_io_count).
 // Every output line must be expected and every expectation met; exit code must match.
 #include <sys/wait.h>
 
@@ -55,16 +56,26 @@ std::unique_ptr<kin::Robot> make_robot(const std::string& text) {
   return std::make_unique<lang::test::TestRobot>();
 }
 
-Outcome run_file(const std::string& path, const kin::Robot& robot) {
+/// The `# io: N` directive's N, or 0.
+int io_count_of(const std::string& text) {
+  static const std::regex kIo(R"((^|\n)# io: (\d+))");
+  std::smatch m;
+  return std::regex_search(text, m, kIo) ? std::stoi(m[2].str()) : 0;
+}
+
+Outcome run_file(const std::string& path, const kin::Robot& robot, int io_count) {
   Outcome o;
   std::ostringstream out, err;
-  lang::CompileResult r = lang::compile_file(path, robot);
+  lang::CompileOptions opt;
+  opt.io_count = io_count;
+  lang::CompileResult r = lang::compile_file(path, robot, opt);
   if (!r.program) {
     for (const auto& d : r.errors) err << lang::format(d);
     o.code = 65;
   } else {
     lang::TraceMachine trace(robot, nullptr, out);
     lang::Vm vm(robot, trace, out);
+    vm.set_io_count(io_count);
     try {
       vm.run(*r.program);
     } catch (const lang::RuntimeError& e) {
@@ -125,7 +136,9 @@ int check(const std::string& path, bool repl, const std::string& cli = "") {
   ss << f.rdbuf();
   const std::string text = ss.str();
   auto robot = make_robot(text);
-  const Outcome o = !cli.empty() ? run_cli(cli, path) : repl ? run_repl_file(path, *robot) : run_file(path, *robot);
+  const Outcome o = !cli.empty() ? run_cli(cli, path)
+                    : repl         ? run_repl_file(path, *robot)
+                                   : run_file(path, *robot, io_count_of(text));
 
   static const std::regex kPrint(R"(# expect: ?(.*)$)");
   static const std::regex kMotion(R"(# expect motion: (.*)$)");
@@ -219,7 +232,7 @@ int main(int argc, char** argv) {
     std::stringstream ss;
     ss << f.rdbuf();
     auto robot = make_robot(ss.str());
-    const Outcome o = run_file(argv[2], *robot);
+    const Outcome o = run_file(argv[2], *robot, io_count_of(ss.str()));
     std::cout << o.out;
     std::cerr << o.err;
     return o.code;
@@ -229,7 +242,9 @@ int main(int argc, char** argv) {
     std::stringstream ss;
     ss << f.rdbuf();
     auto robot = make_robot(ss.str());
-    lang::CompileResult r = lang::compile_file(argv[2], *robot);
+    lang::CompileOptions opt;
+    opt.io_count = io_count_of(ss.str());
+    lang::CompileResult r = lang::compile_file(argv[2], *robot, opt);
     if (!r.program) {
       for (const auto& d : r.errors) std::cerr << lang::format(d);
       return 65;

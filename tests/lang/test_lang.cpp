@@ -48,13 +48,15 @@ std::shared_ptr<const lang::Program> compile_ok(const std::string& src, const ki
   return r.program;
 }
 
+/// The output of `src`; a program that does not compile is a test failure (and "<no program>").
 std::string run(const std::string& src) {
   TestRobot robot;
   RecordingMachine m;
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   auto p = compile_ok(src, robot);
-  if (p) vm.run(*p);
+  if (!p) return "<no program>";
+  vm.run(*p);
   return out.str();
 }
 
@@ -181,6 +183,7 @@ TEST(LangVm, PlanErrorBecomesRuntimeErrorWithCallStack) {
   EXPECT_EQ(out.str(), "");
   // The Vm survives the error: the next run works.
   auto q = compile_ok("print 7\n", robot);
+  ASSERT_TRUE(q);
   vm.run(*q);
   EXPECT_EQ(out.str(), "7\n");
 }
@@ -191,6 +194,7 @@ TEST(LangVm, IoAndWaitReachTheMachine) {
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   auto p = compile_ok("set output 2 on\nwait input 3 off\nwait 0.5\nsync\n", robot);
+  ASSERT_TRUE(p);
   vm.run(*p);
   EXPECT_EQ(m.calls, (std::vector<std::string>{"out 2 on", "in 3 off", "dwell 0.5", "sync"}));
 }
@@ -203,6 +207,7 @@ TEST(LangTrace, ForwardsToInnerAndPrintsOneLinePerCall) {
   lang::TraceMachine trace(robot, &inner, out);
   lang::Vm vm(robot, trace, out);
   auto p = compile_ok("move @3 20\nsync\nprint here[3]\n", robot);
+  ASSERT_TRUE(p);
   vm.run(*p);
   EXPECT_EQ(inner.calls, (std::vector<std::string>{"motion", "sync", "here"}));
   EXPECT_EQ(out.str(),
@@ -221,16 +226,12 @@ TEST(LangDisasm, ListsEveryFunctionWithLinesAndNames) {
   EXPECT_NE(s.find("== f(1 params, 1 locals)"), std::string::npos);
   EXPECT_NE(s.find("CONST          0    ; 1.5"), std::string::npos) << s;
   EXPECT_NE(s.find("SET_GLOBAL     0    ; x"), std::string::npos) << s;
-  EXPECT_NE(s.find("GET_LOCAL      0    ; a"), std::string::npos) << s;
+  // `a * 2` is one instruction that reads local a (MUL_LK): its listing names the local and
+  // the constant.
+  EXPECT_NE(s.find("MUL_LK         0 0    ; a, 2"), std::string::npos) << s;
   EXPECT_NE(s.find("CALL           0 1    ; f"), std::string::npos) << s;
   EXPECT_NE(s.find("MOVE_AXIS      0    ; @"), std::string::npos) << s;
   EXPECT_NE(s.find("    6:1 "), std::string::npos) << s;
-}
-
-TEST(LangCompile, EveryOpcodeNamedOnce) {
-  std::set<std::string> names;
-  for (int i = 0; i < lang::kNumOps; ++i) names.insert(lang::op_name(static_cast<lang::Op>(i)));
-  EXPECT_EQ(static_cast<int>(names.size()), lang::kNumOps);
 }
 
 TEST(LangCompile, MissingFileIsAnError) {

@@ -67,10 +67,30 @@ struct CompileResult {
   std::vector<Diagnostic> errors;           // every error of every file, in one run
 };
 
+/// What a compilation may know beyond the program's text.
+struct CompileOptions {
+  /// Digital inputs and outputs the driver carries, each numbered 1 to io_count (the
+  /// servo-board protocol carries 32 of each, docs/driver-protocol.md); a literal I/O number
+  /// beyond it is a compile error. 0: unknown, any whole number from 1 is accepted (give the
+  /// Vm the same count, Vm::set_io_count, so computed numbers are checked too).
+  int io_count = 0;
+  /// Allow calls to procedures and reads of globals this program does not define (the
+  /// REPL: an earlier input defined them); checked at run time instead.
+  bool allow_unresolved = false;
+  /// Line number of the first line of the text (the REPL numbers lines across inputs).
+  int first_line = 1;
+};
+
 /// Compile a file (and what it includes, relative to the including file). The robot checks
 /// what can be known at compile time (value counts of actuator()/joint(), axis indices).
+/// The program is produced only when there is no error; an inconsistency of the compiler
+/// itself (its stack bookkeeping, the verifier of the bytecode) is reported as an error
+/// "internal compiler error: ..." and produces no program either.
 CompileResult compile_file(const std::string& path, const kin::Robot& robot);
+CompileResult compile_file(const std::string& path, const kin::Robot& robot, const CompileOptions& opt);
 CompileResult compile_source(std::string_view text, const std::string& name, const kin::Robot& robot);
+CompileResult compile_source(std::string_view text, const std::string& name, const kin::Robot& robot,
+                             const CompileOptions& opt);
 
 /// The bytecode listing (`upsrun --disasm`).
 void disassemble(const Program& p, std::ostream& out);
@@ -113,6 +133,9 @@ class Vm {
   Vm(const Vm&) = delete;
   Vm& operator=(const Vm&) = delete;
   void set_limits(const VmLimits& limits);
+  /// Digital I/O numbers the driver carries (CompileOptions::io_count): a computed I/O number
+  /// beyond it is a runtime error at its line. 0 (the default): any whole number from 1.
+  void set_io_count(int count);
   void run(const Program& p);   // throws RuntimeError or Interrupted
  private:
   struct Impl;
