@@ -225,7 +225,7 @@ void settle(ups::rt::Controller& c) {
 /// real run (`settle_after_error`), the queued — planned and checked — motion is let finish,
 /// so the arm comes to rest on a planned stop rather than wherever the error found it.
 int run_program(const Robot& robot, const ups::lang::Program& prog, ups::rt::Controller& ctl,
-                ups::lang::Machine& machine, std::ostream& prints, bool settle_after_error) {
+                ups::lang::Machine& machine, std::ostream& prints, bool settle_after_error, int io_count) {
   auto failed = [&](const auto& report) {
     prints.flush();
     std::cout.flush();
@@ -235,6 +235,7 @@ int run_program(const Robot& robot, const ups::lang::Program& prog, ups::rt::Con
   };
   try {
     ups::lang::Vm vm(robot, machine, prints);
+    vm.set_io_count(io_count);
     vm.run(prog);
     ctl.sync();
   } catch (const ups::lang::RuntimeError& e) {
@@ -379,7 +380,11 @@ int main(int argc, char** argv) {
       return kIo;
     }
   }
-  ups::lang::CompileResult compiled = ups::lang::compile_file(script, *robot);
+  // The servo-board protocol carries 32 inputs and 32 outputs (docs/driver-protocol.md): the
+  // language refuses I/O numbers beyond them (compile time for literals, run time otherwise).
+  ups::lang::CompileOptions compile_opt;
+  compile_opt.io_count = driver_name.rfind("net:", 0) == 0 ? 32 : 0;
+  ups::lang::CompileResult compiled = ups::lang::compile_file(script, *robot, compile_opt);
   if (!compiled.program) {
     for (const auto& d : compiled.errors) print_diag(d);
     return kCompile;
@@ -404,9 +409,9 @@ int main(int argc, char** argv) {
     std::ostringstream discard;
     if (check) {   // --check: show each motion command as it is planned
       ups::lang::TraceMachine traced(*robot, &cm, std::cout);
-      if (int rc = run_program(*robot, *compiled.program, *ctl, traced, std::cout, false); rc != kOk) return rc;
+      if (int rc = run_program(*robot, *compiled.program, *ctl, traced, std::cout, false, compile_opt.io_count); rc != kOk) return rc;
     } else {
-      if (int rc = run_program(*robot, *compiled.program, *ctl, cm, discard, false); rc != kOk) return rc;
+      if (int rc = run_program(*robot, *compiled.program, *ctl, cm, discard, false, compile_opt.io_count); rc != kOk) return rc;
     }
   }
   if (!check) {
@@ -430,7 +435,7 @@ int main(int argc, char** argv) {
     // With the plan as JSON on standard output, the program's prints go to standard error
     // so the JSON stays parseable.
     std::ostream& prints = plan_json_path == "-" ? std::cerr : std::cout;
-    if (int rc = run_program(*robot, *compiled.program, *ctl, cm, prints, true); rc != kOk) return rc;
+    if (int rc = run_program(*robot, *compiled.program, *ctl, cm, prints, true, compile_opt.io_count); rc != kOk) return rc;
     if (trace) {
       trace_file.flush();
       if (!trace_file) {

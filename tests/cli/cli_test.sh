@@ -126,6 +126,11 @@ net_driver)
   printf 'move @3 20\nset output 1 on\nwait input 1 on\nprint "input came"\n' >"$T/io.ups"
   expect_rc 0 "$UPSRUN" --driver "net:127.0.0.1:$port" "$T/io.ups"
   grep -q '^input came$' "$T/out" || { kill $board; fail "$(cat "$T/out" "$T/err")"; }
+  # Beyond the 32 inputs the protocol carries: a compile error, before anything moves.
+  printf 'move @3 20\nwait input 33 on\n' >"$T/io33.ups"
+  expect_rc 65 "$UPSRUN" --driver "net:127.0.0.1:$port" "$T/io33.ups"
+  grep -q "io33.ups:2:12: error: input number 33 is out of range: the driver has 32 inputs (1 to 32)" "$T/err" ||
+    { kill $board; fail "$(cat "$T/err")"; }
   kill $board; wait $board 2>/dev/null
   # Nobody listening: an I/O error before anything runs.
   expect_rc 74 "$UPSRUN" --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
