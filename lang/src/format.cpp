@@ -9,18 +9,6 @@
 namespace ups::lang {
 
 namespace {
-struct OpInfo {
-  const char* name;
-  const char* operands;
-  int pops, pushes;
-};
-constexpr OpInfo kOps[] = {
-#define OP(name, operands, pops, pushes, doc) {#name, operands, pops, pushes},
-#include "opcodes.def"
-#undef OP
-};
-static_assert(sizeof kOps / sizeof kOps[0] == kNumOps);
-
 const char* const kMath1Names[] = {
 #define MATH1(id, name, domain, value, error) name,
 #include "builtins.def"
@@ -35,27 +23,6 @@ const char* const kLoadingNames[] = {
 };
 }  // namespace
 
-const char* op_name(Op op) {
-  const int i = static_cast<int>(op);
-  return i < kNumOps ? kOps[i].name : "?";
-}
-const char* op_operands(Op op) {
-  const int i = static_cast<int>(op);
-  return i < kNumOps ? kOps[i].operands : "";
-}
-int op_pops(Op op) {
-  const int i = static_cast<int>(op);
-  return i < kNumOps ? kOps[i].pops : 0;
-}
-int op_pushes(Op op) {
-  const int i = static_cast<int>(op);
-  return i < kNumOps ? kOps[i].pushes : 0;
-}
-int op_size(Op op) {
-  int size = 1;
-  for (const char* c = op_operands(op); *c; ++c) size += (*c == 'n' || *c == 'm') ? 1 : 2;
-  return size;
-}
 const char* math1_name(Math1 m) {
   const auto i = static_cast<std::size_t>(m);
   return i < sizeof kMath1Names / sizeof kMath1Names[0] ? kMath1Names[i] : "?";

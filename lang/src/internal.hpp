@@ -18,14 +18,36 @@ enum class Op : std::uint8_t {
   COUNT_
 };
 inline constexpr int kNumOps = static_cast<int>(Op::COUNT_);
-const char* op_name(Op op);
-/// The operand letters of opcodes.def ("" for none).
-const char* op_operands(Op op);
-/// The stack effect on the fall-through path: values popped (-1: the `n` operand) and pushed.
-int op_pops(Op op);
-int op_pushes(Op op);
-/// Bytes of one instruction: the opcode and its operands.
-int op_size(Op op);
+
+/// One row of opcodes.def.
+struct OpInfo {
+  const char* name;
+  const char* operands;   // the operand letters ("" for none)
+  int pops, pushes;       // stack effect on the fall-through path (pops -1: the `n` operand)
+  int size;               // bytes of the instruction: the opcode and its operands
+};
+constexpr int operand_bytes(const char* letters) {
+  int n = 0;
+  for (const char* c = letters; *c; ++c) n += (*c == 'n' || *c == 'm') ? 1 : 2;
+  return n;
+}
+inline constexpr OpInfo kOpInfo[] = {
+#define OP(name, operands, pops, pushes, doc) {#name, operands, pops, pushes, 1 + operand_bytes(operands)},
+#include "opcodes.def"
+#undef OP
+};
+static_assert(sizeof kOpInfo / sizeof kOpInfo[0] == kNumOps);
+
+inline const OpInfo& op_info(Op op) {
+  static constexpr OpInfo kUnknown{"?", "", 0, 0, 1};
+  const int i = static_cast<int>(op);
+  return i < kNumOps ? kOpInfo[i] : kUnknown;
+}
+inline const char* op_name(Op op) { return op_info(op).name; }
+inline const char* op_operands(Op op) { return op_info(op).operands; }
+inline int op_pops(Op op) { return op_info(op).pops; }
+inline int op_pushes(Op op) { return op_info(op).pushes; }
+inline int op_size(Op op) { return op_info(op).size; }
 
 // The built-ins of builtins.def, as the enums their operands use.
 /// One-argument math built-ins (operand of MATH1).

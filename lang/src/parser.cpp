@@ -6,7 +6,9 @@
 // Besides the syntax, the parser does what Lua's parser does beside it: it resolves each name
 // as it is read (a local slot or a global index, in source order: a procedure's name is local
 // from its first assignment on), and it checks what the text settles (value counts, literal
-// values, the kinds of operands whose kind is known). It emits no code.
+// values, the kinds of operands whose kind is known). It emits no code: each top-level
+// statement, and each `def`, goes to the TreeSink (the code generator) as soon as it is
+// complete, and the tree's storage is then reused.
 //
 // Errors are collected, never thrown to the caller: a statement that fails to parse is
 // skipped up to its newline and parsing goes on, so every error of every file is reported in
@@ -797,6 +799,7 @@ class Parser {
     end_compound();
   }
 
+  // condition = expr                     (a value the text shows is not true/false is an error)
   Id condition(const char* word) {
     const Token at = cur_;
     if (check(Tok::Then) || check(Tok::Do) || at_statement_end())
@@ -959,6 +962,8 @@ class Parser {
     }
   }
 
+  // The operator part of the rules above: postfix's '[' expr ']', or OP and the right
+  // operand, parsed one precedence level up (so binary operators are left-associative).
   Ex infix(Ex left, int prec) {
     const Token op = cur_;
     advance();

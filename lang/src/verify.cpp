@@ -69,78 +69,88 @@ std::string verify(Function& f, const Unit& unit, const std::vector<Boundary>& b
   depth[0] = 0;
   work.push_back(0);
   while (!work.empty() && error.empty()) {
-    const std::size_t pc = work.back();
+    std::size_t pc = work.back();
     work.pop_back();
-    const Op op = static_cast<Op>(code[pc]);
-    const int d = depth[pc];
-    // Operands, by the letters of opcodes.def.
-    std::size_t p = pc + 1;
-    int count = 0;
-    long jump = -1;
-    int depth_operand = -1;
-    for (const char* c = op_operands(op); *c; ++c) {
-      unsigned v;
-      if (*c == 'n' || *c == 'm') {
-        v = code[p];
-        p += 1;
-      } else {
-        v = static_cast<unsigned>(code[p] | (code[p + 1] << 8));
-        p += 2;
+    for (;;) {   // along the fall-through path; other successors go on the work list
+      const Op op = static_cast<Op>(code[pc]);
+      const OpInfo& info = kOpInfo[code[pc]];
+      const int d = depth[pc];
+      // Operands, by the letters of opcodes.def.
+      std::size_t p = pc + 1;
+      int count = 0;
+      long jump = -1;
+      int depth_operand = -1;
+      for (const char* c = info.operands; *c; ++c) {
+        unsigned v;
+        if (*c == 'n' || *c == 'm') {
+          v = code[p];
+          p += 1;
+        } else {
+          v = static_cast<unsigned>(code[p] | (code[p + 1] << 8));
+          p += 2;
+        }
+        switch (*c) {
+          case 'k':
+            if (v >= f.constants.size()) return std::string(info.name) + " " + at(pc) + ": no constant " + std::to_string(v);
+            break;
+          case 'l':
+            if (static_cast<int>(v) >= f.num_locals) return std::string(info.name) + " " + at(pc) + ": no local " + std::to_string(v);
+            break;
+          case 'g':
+            if (v >= unit.globals.size()) return std::string(info.name) + " " + at(pc) + ": no global " + std::to_string(v);
+            break;
+          case 'p':
+            if (v >= unit.procs.size()) return std::string(info.name) + " " + at(pc) + ": no procedure " + std::to_string(v);
+            break;
+          case 'j': jump = static_cast<long>(p) + static_cast<long>(v); break;
+          case 'b': jump = static_cast<long>(p) - static_cast<long>(v); break;
+          case 'd': depth_operand = static_cast<int>(v); break;
+          case 'n': count = static_cast<int>(v); break;
+          default: break;
+        }
       }
-      switch (*c) {
-        case 'k':
-          if (v >= f.constants.size()) return std::string(op_name(op)) + " " + at(pc) + ": no constant " + std::to_string(v);
+      const int pops = info.pops < 0 ? count : info.pops;
+      if (d < pops)
+        return std::string(info.name) + " " + at(pc) + " pops " + std::to_string(pops) + " values from a stack of " +
+               std::to_string(d);
+      const int nd = d - pops + info.pushes;
+      if (nd > max_depth) max_depth = nd;
+      if (d > max_depth) max_depth = d;
+      bool falls = true;   // into the next instruction, at depth nd
+      switch (op) {
+        case Op::JUMP:
+        case Op::LOOP:
+          reach(jump, d, pc);
+          falls = false;
           break;
-        case 'l':
-          if (static_cast<int>(v) >= f.num_locals) return std::string(op_name(op)) + " " + at(pc) + ": no local " + std::to_string(v);
+        case Op::JUMP_IF_FALSE: reach(jump, nd, pc); break;
+        case Op::AND:
+        case Op::OR:
+        case Op::FOR_TEST_L:
+        case Op::FOR_TEST_G:
+        case Op::FOR_NEXT_L:
+        case Op::FOR_NEXT_G: reach(jump, d, pc); break;
+        case Op::RETURN:
+        case Op::RETURN_NIL:
+          if (depth_operand != d)
+            return std::string(info.name) + " " + at(pc) + " records stack depth " + std::to_string(depth_operand) +
+                   " but runs at " + std::to_string(d);
+          falls = false;
           break;
-        case 'g':
-          if (v >= unit.globals.size()) return std::string(op_name(op)) + " " + at(pc) + ": no global " + std::to_string(v);
+        case Op::HALT:
+          if (d != 0) return "HALT " + at(pc) + " runs at stack depth " + std::to_string(d) + ", not 0";
+          falls = false;
           break;
-        case 'p':
-          if (v >= unit.procs.size()) return std::string(op_name(op)) + " " + at(pc) + ": no procedure " + std::to_string(v);
-          break;
-        case 'j': jump = static_cast<long>(p) + static_cast<long>(v); break;
-        case 'b': jump = static_cast<long>(p) - static_cast<long>(v); break;
-        case 'd': depth_operand = static_cast<int>(v); break;
-        case 'n': count = static_cast<int>(v); break;
         default: break;
       }
-    }
-    const int pops = op_pops(op) < 0 ? count : op_pops(op);
-    if (d < pops)
-      return std::string(op_name(op)) + " " + at(pc) + " pops " + std::to_string(pops) + " values from a stack of " +
-             std::to_string(d);
-    const int nd = d - pops + op_pushes(op);
-    if (nd > max_depth) max_depth = nd;
-    if (d > max_depth) max_depth = d;
-    const auto next = static_cast<long>(p);
-    switch (op) {
-      case Op::JUMP:
-      case Op::LOOP: reach(jump, d, pc); break;
-      case Op::JUMP_IF_FALSE:
-        reach(next, nd, pc);
-        reach(jump, nd, pc);
-        break;
-      case Op::AND:
-      case Op::OR:
-      case Op::FOR_TEST_L:
-      case Op::FOR_TEST_G:
-      case Op::FOR_NEXT_L:
-      case Op::FOR_NEXT_G:
-        reach(next, nd, pc);
-        reach(jump, d, pc);
-        break;
-      case Op::RETURN:
-      case Op::RETURN_NIL:
-        if (depth_operand != d)
-          return std::string(op_name(op)) + " " + at(pc) + " records stack depth " + std::to_string(depth_operand) +
-                 " but runs at " + std::to_string(d);
-        break;
-      case Op::HALT:
-        if (d != 0) return "HALT " + at(pc) + " runs at stack depth " + std::to_string(d) + ", not 0";
-        break;
-      default: reach(next, nd, pc); break;
+      if (!falls || !error.empty()) break;
+      if (p < n && depth[p] == kUnreached) {   // the common case: straight on
+        depth[p] = nd;
+        pc = p;
+        continue;
+      }
+      reach(static_cast<long>(p), nd, pc);   // the end of the code, a join, or an error
+      break;
     }
   }
   if (!error.empty()) return error;

@@ -621,7 +621,6 @@ void Vm::Impl::execute(const Function& main, const Link& entry) {
   if (static_cast<std::size_t>(main.num_locals + main.max_stack + 1) > capacity)
     grow_stack(static_cast<std::size_t>(main.num_locals + main.max_stack + 1), 0);
   frame->base = stack.get();
-  Value* stack_end = stack.get() + capacity;
   Value* sp = stack.get() + main.num_locals;
 
   const std::uint8_t* ip = frame->ip;
@@ -999,11 +998,10 @@ L_CALL : {
   if (frame_count == kMaxFrames) [[unlikely]]
     FAIL(fail_frames());
   Value* nb = sp - argc;
-  if (nb + f->num_locals + f->max_stack + 1 > stack_end) [[unlikely]] {
+  if (static_cast<std::size_t>(nb - stack.get() + f->num_locals + f->max_stack + 1) > capacity) [[unlikely]] {
     SAVE();
     const auto live = static_cast<std::size_t>(sp - stack.get());
     grow_stack(live - static_cast<std::size_t>(argc) + static_cast<std::size_t>(f->num_locals + f->max_stack + 1), live);
-    stack_end = stack.get() + capacity;
     sp = stack.get() + live;
     base = frame->base;
     nb = sp - argc;
