@@ -712,3 +712,61 @@ TEST(LangStack, BeyondItsMaximumTheStackIsOutOfSpace) {
   vm.run(*ok.program);
   EXPECT_EQ(out.str(), "1\n");
 }
+
+// ---- property: deep nesting mixed with definitions and blocks --------------------------
+
+TEST(LangProperty, DeepNestingMixedWithDefinitionsNeverCrashesAndLocatesEveryError) {
+  // The shapes that once left the compiler pointing at a dead procedure state: expressions
+  // nested past the limit inside and around `def`, blocks and calls, in random order. Every
+  // compile must end, the same way twice, with every error inside the file; what compiles
+  // runs (under a step budget) or fails with a located error.
+  TestRobot robot;
+  std::mt19937 rng(31337);
+  auto parens = [&](int n) { return std::string(static_cast<std::size_t>(n), '('); };
+  int with_errors = 0, compiled = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    std::string src;
+    int lines = 0;
+    const int n = 2 + static_cast<int>(rng() % 14);
+    for (int i = 0; i < n; ++i) {
+      switch (rng() % 10) {
+        case 0: src += "print " + parens(150 + static_cast<int>(rng() % 150)) + "1\n"; break;
+        case 1: src += "def f" + std::to_string(rng() % 4) + "(a)\n"; break;
+        case 2: src += "end\n"; break;
+        case 3: src += "if x > " + parens(static_cast<int>(rng() % 250)) + "1 then\n"; break;
+        case 4: src += "x = (1 + (2 * (3)))\n"; break;
+        case 5: src += "while false do\n"; break;
+        case 6: src += "return " + parens(static_cast<int>(rng() % 300)) + "a\n"; break;
+        case 7: src += "f" + std::to_string(rng() % 4) + "(" + parens(static_cast<int>(rng() % 220)) + "x\n"; break;
+        case 8: src += "for i = 1 to " + parens(static_cast<int>(rng() % 230)) + "2 do\n"; break;
+        default: src += "x = 1\n"; break;
+      }
+      ++lines;
+    }
+    const auto r = lang::compile_source(src, "mix.ups", robot);
+    const auto again = lang::compile_source(src, "mix.ups", robot);
+    ASSERT_EQ(r.errors.size(), again.errors.size()) << src;
+    for (std::size_t i = 0; i < r.errors.size(); ++i) {
+      EXPECT_EQ(lang::format(r.errors[i]), lang::format(again.errors[i]));
+      EXPECT_GE(r.errors[i].line, 1) << src;
+      EXPECT_LE(r.errors[i].line, lines + 1) << src << lang::format(r.errors[i]);
+      EXPECT_EQ(r.errors[i].message.find("internal compiler error"), std::string::npos) << src << lang::format(r.errors[i]);
+    }
+    if (!r.program) {
+      ++with_errors;
+      continue;
+    }
+    ++compiled;
+    Recorder m;
+    std::ostringstream out;
+    lang::Vm vm(robot, m, out);
+    vm.set_limits({100000, nullptr});
+    try {
+      vm.run(*r.program);
+    } catch (const lang::RuntimeError& e) {
+      EXPECT_GE(e.diag.line, 1);
+    }
+  }
+  EXPECT_GT(with_errors, 300);   // the generator is mostly wrong: the error paths are exercised
+  EXPECT_GE(compiled, 1);
+}
