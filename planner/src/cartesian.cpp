@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "path.hpp"
+#include "text.hpp"
 
 namespace ups::plan {
 
@@ -46,6 +47,7 @@ void PathTable::eval(double s, double sd, double sdd, Vec& qq, Vec& qd, Vec& qdd
   const double d00 = 6 * u2 - 6 * u, d10 = 3 * u2 - 4 * u + 1, d01 = -6 * u2 + 6 * u, d11 = 3 * u2 - 2 * u;
   const double e00 = 12 * u - 6, e10 = 6 * u - 4, e01 = -12 * u + 6, e11 = 6 * u - 2;
   qq = h00 * p0 + (h10 * h) * m0 + h01 * p1 + (h11 * h) * m1;
+  qq = qq.cwiseMax(p0.cwiseMin(p1)).cwiseMin(p0.cwiseMax(p1));   // round-off stays in the hull too
   const Vec d1 = (d00 * p0 + (d10 * h) * m0 + d01 * p1 + (d11 * h) * m1) / h;          // dq/ds
   const Vec d2 = (e00 * p0 + (e10 * h) * m0 + e01 * p1 + (e11 * h) * m1) / (h * h);    // d²q/ds²
   qd = d1 * sd;
@@ -155,9 +157,46 @@ std::string deg(double rad) {
 
 }  // namespace
 
-std::shared_ptr<const PathTable> plan_cartesian(
-    const kin::Robot& robot, const MotionCommand& cmd, const Vec& from,
-    const std::function<void(const SourceLoc&, const Vec&)>& check) {
+std::vector<Vec> hull_tangents(const std::vector<Vec>& Q) {
+  const int n = static_cast<int>(Q.size()) - 1;
+  const double h = 1.0 / n;
+  std::vector<Vec> m(n + 1);
+  for (int k = 0; k <= n; ++k) {
+    if (k >= 2 && k <= n - 2) {   // fourth-order central difference: Hermite error O(h⁴)
+      m[k] = (-Q[k + 2] + 8 * Q[k + 1] - 8 * Q[k - 1] + Q[k - 2]) / (12 * h);
+    } else if (k == 0) {          // second-order one-sided at the ends
+      m[k] = (-3 * Q[0] + 4 * Q[1] - Q[2]) / (2 * h);
+    } else if (k == n) {
+      m[k] = (3 * Q[n] - 4 * Q[n - 1] + Q[n - 2]) / (2 * h);
+    } else {
+      m[k] = (Q[k + 1] - Q[k - 1]) / (2 * h);
+    }
+  }
+  // Fritsch–Carlson, per actuator.
+  const int dims = static_cast<int>(Q.front().size());
+  for (int i = 0; i < dims; ++i) {
+    auto delta = [&](int k) { return (Q[k + 1][i] - Q[k][i]) / h; };
+    for (int k = 0; k <= n; ++k) {
+      const double left = k > 0 ? delta(k - 1) : delta(0);
+      const double right = k < n ? delta(k) : delta(n - 1);
+      if (left * right <= 0 || m[k][i] * right <= 0 || m[k][i] * left <= 0) m[k][i] = 0;
+    }
+    for (int k = 0; k < n; ++k) {
+      const double d = delta(k);
+      if (d == 0) continue;   // both tangents are already 0: the interval is constant
+      const double a = m[k][i] / d, b = m[k + 1][i] / d, r2 = a * a + b * b;
+      if (r2 > 9) {
+        const double t = 3 / std::sqrt(r2);
+        m[k][i] = t * a * d;
+        m[k + 1][i] = t * b * d;
+      }
+    }
+  }
+  return m;
+}
+
+std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from,
+                                                const Limits& limits) {
   const SourceLoc& loc = cmd.loc;
   const std::string word(motion_word(cmd.kind));
   auto pose_of = [&](const kin::Position& p, const char* what) {
@@ -276,33 +315,27 @@ std::shared_ptr<const PathTable> plan_cartesian(
     }
     phi = sol;
     Vec faded = sol + (1.0 - s) * offset;
-    kin::KinResult ri = robot.indirect(faded, q);
-    if (!ri) throw PlanError(loc, word + ": no actuator values for the path at " + std::to_string(static_cast<int>(std::round(100 * s))) + " % (" + std::string(kin::status_name(ri.status)) + ")");
-    int j = robot.joint_out_of_limits(faded);
+    const int pct = static_cast<int>(std::round(100 * s));
+    const int j = limits.snap_joints(faded);
     if (j >= 0)
       throw PlanError(loc, word + ": the path leaves the limits of joint " + std::to_string(j + 1) + " (" + robot.info().joints[j].name +
-                               ") at " + std::to_string(static_cast<int>(std::round(100 * s))) + " % of its length");
-    check(loc, q);
+                               ") at " + std::to_string(pct) + " % of its length");
+    kin::KinResult ri = robot.indirect(faded, q);
+    if (!ri) throw PlanError(loc, word + ": no actuator values for the path at " + std::to_string(pct) + " % (" + std::string(kin::status_name(ri.status)) + ")");
+    if (k == 0) q = from;   // exactly where the arm is (not snapped: plan() checks it as tick 0)
+    const int a = k == 0 ? -1 : limits.snap_actuators(q);
+    if (a >= 0) {
+      const auto& spec = robot.info().actuators[a];
+      if (k == nodes - 1) throw PlanError(loc, text::beyond_limit("actuator", a, spec, q[a]));
+      throw PlanError(loc, word + ": the path leaves the limits of actuator " + std::to_string(a + 1) + " (" + spec.name + ") at " +
+                               std::to_string(pct) + " % of its length: " + text::value(spec.unit, q[a]) + " is outside [" +
+                               text::value(spec.unit, spec.min) + ", " + text::value(spec.unit, spec.max) + "]");
+    }
     table->q.push_back(q);
   }
-  table->q.front() = from;   // exactly where the arm is
-  const int n = nodes - 1;
-  const double h = 1.0 / n;
-  table->dq.resize(nodes);
+  table->dq = hull_tangents(table->q);
   table->rate = Vec::Zero(robot.num_actuators());
-  const auto& Q = table->q;
-  for (int k = 0; k <= n; ++k) {
-    if (k >= 2 && k <= n - 2) {   // fourth-order central difference: Hermite error O(h⁴)
-      table->dq[k] = (-Q[k + 2] + 8 * Q[k + 1] - 8 * Q[k - 1] + Q[k - 2]) / (12 * h);
-    } else if (k == 0) {          // second-order one-sided at the ends
-      table->dq[k] = (-3 * Q[0] + 4 * Q[1] - Q[2]) / (2 * h);
-    } else if (k == n) {
-      table->dq[k] = (3 * Q[n] - 4 * Q[n - 1] + Q[n - 2]) / (2 * h);
-    } else {
-      table->dq[k] = (Q[k + 1] - Q[k - 1]) / (2 * h);
-    }
-    table->rate = table->rate.cwiseMax(table->dq[k].cwiseAbs());
-  }
+  for (const Vec& m : table->dq) table->rate = table->rate.cwiseMax(m.cwiseAbs());
   return table;
 }
 

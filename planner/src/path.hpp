@@ -6,17 +6,41 @@
 // n = z0 × z1 / |z0 × z1|, θ1 = ∠(z0, z1), Rz(θ2) = (Rot(n, θ1)·R0)ᵀ·R1.
 //
 // The planner turns the path into actuator space once, at plan time (the paper puts every
-// computation it can in the planning task): inverse and indirect kinematics at N nodes of the
-// path parameter s ∈ [0, 1], each seeded from the previous node and with φ1 interpolated in
-// P_z (Eq. 33); a C1 Hermite curve through the nodes (tangents by fourth-order central differences) gives
-// q(s), q'(s), q''(s); the trajectory then has q̇ = q'·ṡ, q̈ = q''·ṡ² + q'·s̈.
-// The time law of the segment treats each actuator as moving max|q_i'| over unit s, so its
-// speed never exceeds the programmed v; the curvature term q''ṡ² is not bounded by that, so
-// the planner then samples every tick and slows the segment until speed and acceleration are
-// within the programmed limits (Planner::path_overload).
+// computation it can in the planning task): inverse and indirect kinematics at N + 1 nodes
+// s_k = k/N of the path parameter s ∈ [0, 1], each seeded from the previous node and with φ1
+// interpolated in P_z (Eq. 33). Node values within Limits::kSnap of a joint or actuator limit
+// are snapped onto it; every node is then exactly inside.
+//
+// The actuator curve q(s) is a C1 cubic Hermite per actuator through the nodes Q_k, with
+// h = 1/N, secants δ_k = (Q_{k+1} − Q_k)/h and tangents m_k:
+//
+//   1. m_k by fourth-order central differences (−Q_{k+2} + 8Q_{k+1} − 8Q_{k−1} + Q_{k−2})/(12h),
+//      second-order one-sided ones at the ends (Hermite error O(h⁴) where q is smooth);
+//   2. the Fritsch–Carlson limiter (Fritsch & Carlson 1980, "Monotone piecewise cubic
+//      interpolation"), per actuator:
+//        m_k = 0 where the nodes have an extremum or a flat (δ_{k−1}·δ_k ≤ 0), or where m_k's
+//        sign disagrees with the secants' (at the ends: with δ_0, δ_{N−1});
+//        on each interval with δ_k ≠ 0, α = m_k/δ_k, β = m_{k+1}/δ_k ≥ 0; if α² + β² > 9,
+//        both are scaled by 3/√(α² + β²);
+//   3. on [s_k, s_{k+1}], with u = (s − s_k)/h,
+//        q(s) = h00(u)·Q_k + h10(u)·h·m_k + h01(u)·Q_{k+1} + h11(u)·h·m_{k+1}
+//      (h00 = 2u³ − 3u² + 1, h10 = u³ − 2u² + u, h01 = −2u³ + 3u², h11 = u³ − u²).
+//
+// With α, β ≥ 0 and α² + β² ≤ 9 the cubic is monotone on its interval, so every actuator
+// stays between its two node values there, by construction: a curve whose nodes keep a limit
+// keeps it everywhere (the last ulp of round-off is clamped into the same hull). The limiter
+// changes tangents only next to an extremum of an actuator's node sequence (where the hull
+// property itself forces a zero tangent) or where a tangent is more than 3 times the secant;
+// elsewhere the curve is the fourth-order one. Near an actuator's extremum the curve departs
+// from the exact inverse kinematics by O(h²·q'') instead of O(h⁴).
+//
+// The trajectory has q̇ = q'·ṡ, q̈ = q''·ṡ² + q'·s̈. The time law treats each actuator as
+// moving max_k |m_k| over unit s; between the nodes, and through the curvature term q''·ṡ²,
+// a curved path can ask for more, so plan() measures every tick with Limits::usage (speed,
+// speeding up and slowing down, the velocity step between ticks) and slows the segment down
+// until it is within the programmed limits.
 #pragma once
 
-#include <functional>
 #include <memory>
 #include <vector>
 
@@ -25,9 +49,9 @@
 namespace ups::plan {
 
 struct PathTable {
-  std::vector<Vec> q;    // nodes at s = k/(N-1)
-  std::vector<Vec> dq;   // dq/ds at the nodes
-  Vec rate;              // max |dq_i/ds| over the nodes
+  std::vector<Vec> q;    // nodes Q_k at s = k/N
+  std::vector<Vec> dq;   // tangents m_k = dq/ds at the nodes (after the limiter)
+  Vec rate;              // max |m_k| over the nodes, per actuator
   const Vec& end() const { return q.back(); }
   const Vec& max_rate() const { return rate; }
   void eval(double s, double sd, double sdd, Vec& qq, Vec& qd, Vec& qdd) const;
@@ -36,10 +60,14 @@ struct PathTable {
 /// Orientation by the two-rotation method between R0 and R1, at s ∈ [0, 1].
 Eigen::Matrix3d two_rotation(const Eigen::Matrix3d& R0, const Eigen::Matrix3d& R1, double s);
 
+/// Tangents of the curve through `q` (N + 1 nodes, N ≥ 2): fourth-order differences, then
+/// the Fritsch–Carlson limiter (steps 1 and 2 above).
+std::vector<Vec> hull_tangents(const std::vector<Vec>& q);
+
 /// Plans the path of a Line, Arc or Spline command from actuator position `from`. Throws
-/// PlanError (unreachable, singular, configuration change, limits via `check`).
-std::shared_ptr<const PathTable> plan_cartesian(
-    const kin::Robot& robot, const MotionCommand& cmd, const Vec& from,
-    const std::function<void(const SourceLoc&, const Vec&)>& check);
+/// PlanError (unreachable, singular, configuration change, a node beyond `limits`' travel or
+/// joint limits).
+std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from,
+                                                const Limits& limits);
 
 }  // namespace ups::plan

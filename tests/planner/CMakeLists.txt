@@ -1,3 +1,3 @@
-add_executable(planner_tests timing_law_test.cpp blend_path_test.cpp noalloc_test.cpp)
+add_executable(planner_tests timing_law_test.cpp blend_path_test.cpp noalloc_test.cpp findings_test.cpp)
 target_link_libraries(planner_tests PRIVATE ups_planner GTest::gtest_main ups_warnings)
 gtest_discover_tests(planner_tests DISCOVERY_TIMEOUT 30)

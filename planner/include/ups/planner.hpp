@@ -1,7 +1,14 @@
 // ups/planner.hpp — from what the program asked (MotionCommand) to timed curves in actuator
-// space (Segment), checked against the robot's limits before anything moves.
+// space (Segment), checked against the robot's limits at every set point before anything
+// moves. Three pieces, Ruckig-style:
 //
-// The timing law (Cheng §4.1; PAPER-NOTES "The timing law"), for each actuator i that moves
+//   plan(robot, command, from) → Segment   pure: resolve the target, time it, check every tick
+//   Limits                                  the one place that decides "within limits"
+//   Timeline                                attach (blend and check the blend), sample, retire
+//
+// and `Planner`, a thin facade (plan + a Timeline) for callers that want both in one.
+//
+// The timing law (Cheng §4.1), for each actuator i that moves
 // a distance D_i with v = speed·vmax_i, a = acceleration·amax_i, d = deceleration·dmax_i:
 //
 //     Ta_i = ka·v/a        Td_i = kd·v/d        ka, kd = π/2 (half-sine) or 1 (square wave)
@@ -18,6 +25,8 @@
 //
 // so the peak speed of each actuator is lowered just enough that it ends exactly on its
 // target on the last tick, and no velocity or acceleration exceeds its programmed limit.
+// (Round-off is kept inside the hull: q_i(t) is clamped to [min(q0_i, q1_i), max(q0_i, q1_i)],
+// and equals q1_i exactly once s = 1.)
 // Square wave: s̈ = ±ṡ_peak/T_a during a phase. Half-sine: s̈ = (π/2)(ṡ_peak/T_a)·sin(π·τ/T_a).
 //
 // Blending (§4.2, `enable continuouspath`): the transition starts at the end of the first
@@ -25,10 +34,13 @@
 // and is a cubic per actuator matching position and velocity at both ends (C1); with
 // `enable quinticblend`, a quintic that matches acceleration too (C2, the paper's upgrade). The second
 // segment is shifted so its slew begins where the transition ends, which shortens the total
-// by min(Nd₁, Na₂) per blend (Listing 1: 269 → 245 ticks).
+// by min(Nd₁, Na₂) per blend (Listing 1: 269 → 245 ticks). A transition is made only if every
+// tick it covers, and the change of velocity across both of its joins, is within the
+// absolute limits (Limits, unscaled); otherwise the segments stop and go.
 #pragma once
 
 #include <deque>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -138,12 +150,12 @@ struct PathTable;
 
 /// A planned segment: a curve in actuator space with its phase ticks in the open.
 struct Segment {
-  int index = 0;             // 1-based, in program order
+  int index = 0;             // 1-based, in program order (0 until a Timeline attaches it)
   SourceLoc loc;
   MotionKind kind = MotionKind::PointToPoint;
   Vec q0, q1;                // start and end, actuator space
   TimeLaw law;
-  long start_tick = 0;       // global tick at which its acceleration starts
+  long start_tick = 0;       // global tick at which its acceleration starts (0 from plan())
   bool continuous = false;   // asked to blend into the next segment (modal continuouspath)
   bool quintic_blend = false;   // ... with a quintic (C2) rather than a cubic
   bool blended_in = false;   // the previous segment blends into this one
@@ -161,72 +173,226 @@ struct Segment {
 
 /// A sampled set point in actuator space.
 struct Setpoint {
-  long tick = 0;
+  long tick = 0;        // the tick sampled (⌊t⌋ when sampled at a fractional time)
   Vec q, qd, qdd;
   int segment = 0;      // index of the segment it belongs to (0: at rest)
   bool blending = false;
 };
 
-/// Plans segments one after another from the end of the previous one, keeps the timeline
-/// (start ticks, blends) and samples it. Planning is pure: the same commands and robot give
-/// the same segments.
-class Planner {
+// ---- Limits ----------------------------------------------------------------------------
+//
+// The one place that decides whether a set point may be sent. Set points come tick by tick,
+// T_t apart; for each, with V_i, A_i, D_i the actuator's vmax, amax, dmax (times the
+// programmed speed, acceleration and deceleration fractions for a `scaled` Limits):
+//
+//   position      min_i ≤ q_i ≤ max_i                                  exactly (no tolerance)
+//   velocity      |q̇_i| ≤ V_i
+//   acceleration  |q̈_i| ≤ A_i when speeding up (q̇_i·q̈_i ≥ 0), ≤ D_i when slowing down
+//   velocity step between the previous set point's v0 = q̇_i and this one's v1 (what the
+//                 servo sees; each is implied by the acceleration bound at every instant):
+//                   same sign, |v1| ≥ |v0|:  (|v1| − |v0|)/T_t ≤ A_i
+//                   same sign, |v1| < |v0|:  (|v0| − |v1|)/T_t ≤ D_i
+//                   opposite signs:          |v0|/D_i + |v1|/A_i ≤ T_t  (slow to zero, then speed up),
+//                   reported as (|v0| + |v1|)/T_t against (|v0| + |v1|)/(|v0|/D_i + |v1|/A_i)
+//   joints        φ = direct(q), seeded by the previous set point's φ, within the joint
+//                 limits to kJointTolerance
+//   workspace     the TCP (forward(φ)) inside the [workspace] box to kSpaceTolerance
+//   obstacles     the chord from the previous set point's TCP to this one meets no obstacle
+//
+// Velocities and accelerations pass up to a relative tolerance of kRelativeTolerance (1e-12):
+// the round-off of the time law's rescaling, nothing more. Positions are exact; the planner
+// snaps kinematics results that land within kSnap (1e-9) of a limit onto it when it plans
+// targets and path nodes, so the exact check never rejects round-off. Joint values and the
+// TCP are not commanded: they come from the direct map (the UPSarm wrist's Newton iteration
+// agrees with the indirect map to 2.5e-11 rad in the worst of 200,000 random configurations),
+// so they are compared with tolerances of that order.
+
+/// A set point outside a limit: which limit, which axis, the value and the limit, where.
+struct Violation {
+  enum class Kind {
+    Position,       // actuator travel
+    Velocity,       // |q̇| beyond V
+    Acceleration,   // |q̈| beyond A while speeding up
+    Deceleration,   // |q̈| beyond D while slowing down
+    VelocityStep,   // change of q̇ since the previous set point beyond what A, D allow in T_t
+    Joint,          // effective joint outside its limits
+    Kinematics,     // the direct map found no configuration for these actuator values
+    Workspace,      // the TCP outside the workspace box
+    Obstacle,       // the TCP's chord since the previous set point meets an obstacle
+  };
+  Kind kind = Kind::Position;
+  int axis = -1;             // 0-based actuator (joint for Joint, obstacle for Obstacle)
+  double value = 0;          // internal units (in, rad; per s, per s²)
+  double limit = 0;          // the bound it broke (for Position and Joint: the nearer end)
+  long index = 0;            // which set point of the probe's walk (0: the first checked)
+  Eigen::Vector3d tcp = Eigen::Vector3d::Zero();   // Workspace, Obstacle
+  kin::KinStatus status = kin::KinStatus::Ok;      // Kinematics
+};
+
+class Limits {
  public:
-  Planner(const kin::Robot& robot, const Vec& start_q);
+  static constexpr double kRelativeTolerance = 1e-12;
+  static constexpr double kJointTolerance = 1e-10;   // in or rad
+  static constexpr double kSpaceTolerance = 1e-9;    // in
+  static constexpr double kSnap = 1e-9;              // in or rad
 
-  /// Plan `cmd` from the current end of the timeline and append it. `now_tick` is the
-  /// earliest tick the new segment may start at (the runtime passes the last tick whose set
-  /// point it has sent). When the previous segment asked for a continuous path and its slew
-  /// has not ended before `now_tick`, the two are blended; otherwise the new one starts when
-  /// the previous one stops (or at now_tick, whichever is later): a continuous path degrades
-  /// to point-to-point when planning is late. Throws PlanError, leaving the timeline unchanged.
-  const Segment& append(const MotionCommand& cmd, long now_tick = 0);
+  /// The robot's absolute limits. The robot must outlive the Limits.
+  explicit Limits(const kin::Robot& robot);
+  /// The same limits with V, A, D scaled by the programmed fractions (positions, joints and
+  /// the workspace unchanged). Throws std::invalid_argument unless each is in (0, 1].
+  Limits scaled(double speed, double acceleration, double deceleration) const;
+  Limits scaled(const Modal& m) const { return scaled(m.speed, m.acceleration, m.deceleration); }
 
-  /// Plan without appending (what `append` would make, start_tick relative to 0).
-  Segment plan(const MotionCommand& cmd) const;
-  /// The second half of `append`: put a segment made by `plan` (from the current end) on
-  /// the timeline, blending it in when allowed. Cheap: a real-time runtime plans outside its
-  /// lock and attaches inside it.
+  /// The state of one walk along consecutive set points: the previous set point's velocity
+  /// (for the velocity step), joints (to seed the direct map) and TCP (for the chord).
+  /// Inline storage: checking allocates nothing.
+  struct Probe {
+    long count = 0;          // set points checked so far
+    bool has_prev = false;
+    Vec qd_prev;
+    bool seeded = false;
+    Vec phi;
+    bool has_tcp = false;
+    Eigen::Vector3d tcp = Eigen::Vector3d::Zero();
+    /// A walk that continues from a set point with velocity qd that was already checked.
+    static Probe after(const Vec& qd) {
+      Probe p;
+      p.has_prev = true;
+      p.qd_prev = qd;
+      return p;
+    }
+  };
+
+  /// Check one set point, the next of the probe's walk (and advance the probe, whatever
+  /// the outcome). Empty when every limit holds.
+  std::optional<Violation> check(const Vec& q, const Vec& qd, const Vec& qdd, Probe& probe) const;
+  /// Only the actuator travel, exactly (a target, a rest position).
+  std::optional<Violation> check_position(const Vec& q) const;
+
+  /// How much of the velocity and acceleration limits the set point uses: the largest of
+  /// |q̇_i|/V_i and the square roots of the acceleration and velocity-step ratios above (a
+  /// motion stretched f times in time has speeds 1/f and accelerations 1/f² times as large,
+  /// so this is the stretch that would bring it within them). Advances the probe's velocity
+  /// only; the timing of Cartesian paths uses it, so the planner times with the measures it
+  /// checks with. `within` is set to false if some ratio exceeds 1 + kRelativeTolerance.
+  double usage(const Vec& qd, const Vec& qdd, Probe& probe, bool& within) const;
+
+  /// Snap values within kSnap of an actuator (joint) limit onto it; return the first axis
+  /// still outside (-1 if none).
+  int snap_actuators(Vec& q) const;
+  int snap_joints(Vec& phi) const;
+
+  /// "actuator 6 (q6) would move at 16.3 in/s, beyond its speed limit of 16 in/s", "the TCP
+  /// would leave the workspace: (…) in is outside x [...]...", in the language's units.
+  std::string describe(const Violation& v) const;
+
+  const kin::Robot& robot() const { return *robot_; }
+  double tick_seconds() const { return tick_; }
+  bool is_scaled() const { return scaled_; }
+  double speed_fraction() const { return fv_; }
+  double acceleration_fraction() const { return fa_; }
+  double deceleration_fraction() const { return fd_; }
+  const Vec& vmax() const { return v_; }
+  const Vec& amax() const { return a_; }
+  const Vec& dmax() const { return d_; }
+
+ private:
+  const kin::Robot* robot_;
+  double tick_;
+  bool scaled_ = false;
+  double fv_ = 1, fa_ = 1, fd_ = 1;
+  Vec v_, a_, d_;
+};
+
+// ---- Planning --------------------------------------------------------------------------
+
+/// Resolve a command's target into actuator values from `from` (snapped onto a limit it
+/// lands within Limits::kSnap of; beyond that a PlanError naming the axis and its limits).
+Vec resolve_target(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from);
+
+/// Plan one segment from actuator position `from`: resolve the target, time it (§4.1), and
+/// check every set point it would send, ticks 0 to N, against the programmed limits
+/// (Limits::scaled by the command's modal fractions; the arm is at rest before tick 0 and
+/// after tick N). Pure: the same robot, command and `from` give the same segment, with
+/// index 0 and start_tick 0. Throws PlanError at the command's location, with the axis, the
+/// value, the limit and how far into the motion.
+Segment plan(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from);
+
+/// The segments attached so far, with their blends: what the trajectory task samples.
+class Timeline {
+ public:
+  Timeline(const kin::Robot& robot, const Vec& start_q);
+
+  /// Put a segment made by `plan` from end_q() on the timeline (cheap: a real-time runtime
+  /// plans outside its lock and attaches inside it). `now_tick` is the earliest tick it may
+  /// start at (the last tick whose set point was sent). When the previous segment asked for a
+  /// continuous path and its slew has not ended before `now_tick`, the two are blended if
+  /// every tick of the transition and both joins are within the absolute Limits; otherwise
+  /// the new one starts when the previous one stops (or at now_tick, whichever is later).
+  /// Throws PlanError (timeline unchanged) if the segment was not planned from end_q().
   const Segment& attach(Segment seg, long now_tick);
-
-  /// Resolve a command's target into actuator values from the current end `from`.
-  Vec resolve_target(const MotionCommand& cmd, const Vec& from) const;
-
-  /// The commanded position at the end of the timeline (where `here` is).
-  const Vec& end_q() const { return end_q_; }
-  /// Tick at which the arm stops after everything appended so far.
-  long end_tick() const;
-  const std::deque<Segment>& segments() const { return segments_; }
 
   /// Set point at global tick k (any order; fastest when k increases).
   Setpoint sample(long k) const;
+  Setpoint sample(int k) const { return sample(static_cast<long>(k)); }
+  /// q, q̇, q̈ of the timeline at a fractional tick t (seconds / T_t): a runtime that slows
+  /// the current motion down along its path samples it at times between ticks.
+  Setpoint sample(double t) const;
 
   /// Forget segments that end before tick k (they can no longer affect sampling).
   void retire_before(long k);
+  /// End the timeline at rest at q from tick `tick` on: every segment is dropped (after a
+  /// stop, what was queued is not run) and the next attached segment starts from q.
+  void rest_at(const Vec& q, long tick);
 
-  const kin::Robot& robot() const { return robot_; }
+  /// Where the timeline ends (where `here` is) and the tick at which it is at rest there.
+  const Vec& end_q() const { return end_q_; }
+  long end_tick() const;
+  const std::deque<Segment>& segments() const { return segments_; }
+  const Limits& limits() const { return limits_; }
+  const kin::Robot& robot() const { return limits_.robot(); }
   double tick_seconds() const { return tick_; }
 
  private:
-  Segment plan_from(const MotionCommand& cmd, const Vec& from) const;
-  TimeLaw time_law(const SourceLoc& loc, const Modal& m, const Vec& distance) const;
-  void check_limits(const SourceLoc& loc, const Vec& q) const;
-  bool blend_within_limits(const BlendPiece& b) const;
-  double path_overload(const Segment& seg, const Modal& m) const;
-  struct SpaceProbe {   // state of a walk along a motion's TCP: the last sample
-    Vec phi;
-    bool seeded = false;
-    Eigen::Vector3d prev = Eigen::Vector3d::Zero();
-    bool has_prev = false;
-  };
-  std::string space_violation(const Vec& q, SpaceProbe& probe) const;
-  void check_space(const Segment& seg) const;
+  bool blend_within_limits(const BlendPiece& b, const Segment& next) const;
 
-  const kin::Robot& robot_;
+  Limits limits_;
   double tick_;
   Vec end_q_;
+  long rest_tick_ = 0;
   std::deque<Segment> segments_;
   int next_index_ = 1;
+};
+
+/// plan + a Timeline in one object, for callers that plan and attach on one thread.
+class Planner {
+ public:
+  Planner(const kin::Robot& robot, const Vec& start_q) : robot_(robot), timeline_(robot, start_q) {}
+
+  /// Plan `cmd` from the end of the timeline and attach it (see Timeline::attach). Throws
+  /// PlanError, leaving the timeline unchanged.
+  const Segment& append(const MotionCommand& cmd, long now_tick = 0) { return timeline_.attach(plan(cmd), now_tick); }
+  /// Plan without attaching: plan(robot, cmd, end_q()).
+  Segment plan(const MotionCommand& cmd) const { return ups::plan::plan(robot_, cmd, timeline_.end_q()); }
+  const Segment& attach(Segment seg, long now_tick) { return timeline_.attach(std::move(seg), now_tick); }
+  Vec resolve_target(const MotionCommand& cmd, const Vec& from) const { return ups::plan::resolve_target(robot_, cmd, from); }
+
+  const Vec& end_q() const { return timeline_.end_q(); }
+  long end_tick() const { return timeline_.end_tick(); }
+  const std::deque<Segment>& segments() const { return timeline_.segments(); }
+  Setpoint sample(long k) const { return timeline_.sample(k); }
+  Setpoint sample(int k) const { return timeline_.sample(k); }
+  Setpoint sample(double t) const { return timeline_.sample(t); }
+  void retire_before(long k) { timeline_.retire_before(k); }
+
+  Timeline& timeline() { return timeline_; }
+  const Timeline& timeline() const { return timeline_; }
+  const kin::Robot& robot() const { return robot_; }
+  double tick_seconds() const { return timeline_.tick_seconds(); }
+
+ private:
+  const kin::Robot& robot_;
+  Timeline timeline_;
 };
 
 }  // namespace ups::plan
