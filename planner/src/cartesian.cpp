@@ -38,9 +38,10 @@ Matrix3d two_rotation(const Matrix3d& R0, const Matrix3d& R1, double s) {
 void PathTable::eval(double s, double sd, double sdd, Vec& qq, Vec& qd, Vec& qdd) const {
   const int n = static_cast<int>(q.size()) - 1;
   s = std::clamp(s, 0.0, 1.0);
-  int k = std::min(static_cast<int>(s * n), n - 1);
+  const double x = s * n;   // exact at s = 0 and s = 1: the curve starts and ends on its nodes exactly
+  const int k = std::min(static_cast<int>(x), n - 1);
   const double h = 1.0 / n;
-  const double u = (s - k * h) / h;
+  const double u = x - k;
   const double u2 = u * u, u3 = u2 * u;
   const Vec &p0 = q[k], &p1 = q[k + 1], &m0 = dq[k], &m1 = dq[k + 1];
   const double h00 = 2 * u3 - 3 * u2 + 1, h10 = u3 - 2 * u2 + u, h01 = -2 * u3 + 3 * u2, h11 = u3 - u2;

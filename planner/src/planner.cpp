@@ -61,9 +61,9 @@ void BlendPiece::eval(double tau, Vec& q, Vec& qd, Vec& qdd) const {
 }
 
 // ---- Segment ----
-void Segment::eval(double t, Vec& q, Vec& qd, Vec& qdd) const {
+void Segment::eval(double t, Vec& q, Vec& qd, Vec& qdd, bool left) const {
   double s, sd, sdd;
-  law.eval(t, s, sd, sdd);
+  law.eval(t, s, sd, sdd, left);
   s = std::clamp(s, 0.0, 1.0);
   if (path) {
     path->eval(s, sd, sdd, q, qd, qdd);

@@ -53,7 +53,7 @@ const Segment& Timeline::attach(Segment seg, long now_tick) {
       b.start_tick = prev.slew_end_tick();
       b.ticks = std::max(prev.law.decel_ticks, seg.law.accel_ticks);
       Vec p0, v0, a0, p1, v1, a1;
-      prev.eval((prev.law.accel_ticks + prev.law.slew_ticks) * tick_, p0, v0, a0);
+      prev.eval((prev.law.accel_ticks + prev.law.slew_ticks) * tick_, p0, v0, a0, true);   // the slew's side
       seg.eval(seg.law.accel_ticks * tick_, p1, v1, a1);
       if (b.ticks > 0) {
         b.fit(b.ticks * tick_, p0, v0, a0, p1, v1, a1, prev.quintic_blend);

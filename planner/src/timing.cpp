@@ -44,11 +44,14 @@ double TimeLaw::peak_rate() const {
 //   half-sine accel: s̈ = (π/2)(V/Ta)·sin(πτ/Ta),  ṡ = V(1 − cos(πτ/Ta))/2, s = V(τ − (Ta/π)sin(πτ/Ta))/2
 //   slew:           ṡ = V
 //   decel mirrors accel in time: s(T − τ) = 1 − s_accel-shape(τ) with Td.
-void TimeLaw::eval(double t, double& s, double& sd, double& sdd) const {
+void TimeLaw::eval(double t, double& s, double& sd, double& sdd, bool left) const {
   const double V = peak_rate();
-  const double Ta = accel_ticks * tick, Ts = slew_ticks * tick, Td = decel_ticks * tick;
-  const double T = Ta + Ts + Td;
-  if (T <= 0 || t >= T) {
+  const int n = total_ticks();
+  // Phase boundaries at whole ticks, each computed from its tick count (not by adding
+  // phase lengths: the sum may miss N·T_t by an ulp, and s must be 1 exactly at the end).
+  const double Ta = accel_ticks * tick, Te = (accel_ticks + slew_ticks) * tick, T = n * tick;
+  const double Td = decel_ticks * tick;
+  if (n <= 0 || t > T || (t == T && !left)) {
     s = 1.0;
     sd = sdd = 0;
     return;
@@ -70,9 +73,9 @@ void TimeLaw::eval(double t, double& s, double& sd, double& sdd) const {
       x = V * (tau - std::sin(w * tau) / w) / 2;
     }
   };
-  if (t < Ta) {
+  if (left ? t <= Ta : t < Ta) {
     ramp(accel_profile, Ta, t, s, sd, sdd);
-  } else if (t < Ta + Ts) {
+  } else if (left ? t <= Te : t < Te) {
     s = V * Ta / 2 + V * (t - Ta);
     sd = V;
     sdd = 0;

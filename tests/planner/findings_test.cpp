@@ -1,9 +1,11 @@
-// Reproducers of a review's findings: set points outside a limit that the planner sent.
+// Reproducers of a review's findings: set points outside a limit that the planner sent. Each
+// failed on the planner before plan::Limits (the first literally as the review wrote it, the
+// others by the randomized searches kept here with their seeds); the oracle is oracle.hpp's.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
-#include <algorithm>
 #include <random>
 
 #include "oracle.hpp"

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cstdlib>
 #include <new>
+#include <vector>
 
 #include "gantry_robot.hpp"
 #include "ups/planner.hpp"
@@ -55,4 +56,35 @@ TEST(NoAllocation, SamplingTheTimelineAllocatesNothing) {
   const long after = g_allocations.load();
   EXPECT_EQ(after - before, 0) << "allocations while sampling " << n + 1 << " ticks";
   EXPECT_TRUE(std::isfinite(sum));
+}
+
+TEST(NoAllocation, CheckingSetPointsAllocatesNothing) {
+  // What the runtime will do for every set point it may send (its own stop ramps too): the
+  // UPSarm with its workspace, direct and forward kinematics at each check.
+  auto robot = kin::default_robot();
+  plan::Planner p(*robot, robot->home());
+  plan::MotionCommand c;
+  c.modal = plan::Modal::defaults(robot->info());
+  kin::Vec E(10);
+  E << 5.0, 5.0, 64.5, 0.0, 0.0, 0.0, kin::deg2rad(1.2), kin::deg2rad(90.0), 9.8, 9.8;
+  c.points = {kin::Position::actuator(E)};
+  p.append(c);
+  const plan::Limits limits(*robot);
+  plan::Limits::Probe warm;
+  ASSERT_FALSE(limits.check(robot->home(), kin::Vec::Zero(10), kin::Vec::Zero(10), warm));   // builds the wrist's table once
+  const long n = p.end_tick();
+  std::vector<plan::Setpoint> sps;
+  for (long k = 0; k <= n; ++k) sps.push_back(p.sample(k));
+  plan::Limits::Probe probe;
+  int bad = 0;
+  bool within = true;
+  const long before = g_allocations.load();
+  for (const auto& sp : sps) {
+    if (limits.check(sp.q, sp.qd, sp.qdd, probe)) ++bad;
+    limits.usage(sp.qd, sp.qdd, warm, within);
+  }
+  const long after = g_allocations.load();
+  EXPECT_EQ(after - before, 0) << "allocations while checking " << sps.size() << " set points";
+  EXPECT_EQ(bad, 0);
+  EXPECT_EQ(probe.count, n + 1);
 }

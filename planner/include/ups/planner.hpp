@@ -118,8 +118,10 @@ struct TimeLaw {
   double peak_rate() const;   // ṡ during the slew, 1/s
   int total_ticks() const { return accel_ticks + slew_ticks + decel_ticks; }
   double duration() const { return total_ticks() * tick; }
-  /// s, ṡ, s̈ at time t seconds from the start (clamped to [0, duration]).
-  void eval(double t, double& s, double& sd, double& sdd) const;
+  /// s, ṡ, s̈ at time t seconds from the start (clamped to [0, duration]). Phase k covers
+  /// [start_k, end_k) with the boundaries at whole ticks (N·T_t); at a boundary, `left` takes
+  /// the phase that ends there instead (the limit from the left: s̈ of a square ramp).
+  void eval(double t, double& s, double& sd, double& sdd, bool left = false) const;
 };
 
 /// The per-actuator phase times of §4.1 before rounding (what the law gives one actuator).
@@ -167,8 +169,9 @@ struct Segment {
   long end_tick() const { return start_tick + law.total_ticks(); }
   long slew_begin_tick() const { return start_tick + law.accel_ticks; }
   long slew_end_tick() const { return start_tick + law.accel_ticks + law.slew_ticks; }
-  /// Position, velocity and acceleration at time t seconds after start_tick (unblended).
-  void eval(double t, Vec& q, Vec& qd, Vec& qdd) const;
+  /// Position, velocity and acceleration at time t seconds after start_tick (unblended);
+  /// `left` as in TimeLaw::eval.
+  void eval(double t, Vec& q, Vec& qd, Vec& qdd, bool left = false) const;
 };
 
 /// A sampled set point in actuator space.
