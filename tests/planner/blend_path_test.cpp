@@ -318,3 +318,28 @@ TEST(Workspace, AThinWallBetweenTwoTicksIsNotJumpedOver) {
   }
   EXPECT_NO_THROW(p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(0, 0, 10))}, m)));   // around it
 }
+
+TEST(Blend, QuinticTransitionStartsWithTheAccelerationOfTheSlewItLeaves) {
+  // A square-wave deceleration jumps from 0 to −V/Td where the slew ends; the transition
+  // replaces the deceleration, so it must start with the slew's acceleration (0), not the
+  // deceleration's: C2 at both ends.
+  test::GantryRobot robot;
+  int checked = 0;
+  for (double x : {40.0, 55.5, 61.25, 77.0}) {
+    plan::Planner p(robot, robot.home());
+    plan::Modal m;
+    m.continuous = true;
+    m.quintic_blend = true;
+    m.accel_profile = m.decel_profile = Profile::Square;
+    p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(x, 10, 0, 20))}, m));
+    p.append(cmd(plan::MotionKind::PointToPoint, {act(vec6(10, 50, 20, -10))}, m));
+    const auto& a = p.segments()[0];
+    ASSERT_GT(a.blend_ticks(), 0);
+    ASSERT_GT(a.law.slew_ticks, 0);
+    kin::Vec q, qd, qdd;
+    a.blend_out.eval(0, q, qd, qdd);
+    EXPECT_LT(qdd.norm(), 1e-9) << x;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 4);
+}
