@@ -1,7 +1,11 @@
 // Planner and trajectory benchmarks: planning one 10-actuator point-to-point segment (the
-// planning task's work for a `move`), and one trajectory tick (the trajectory task's work
-// every 32 ms: sample the plan, hand the set point to the driver).
+// planning task's work for a `move`: since plan::Limits, every one of its set points is
+// checked, with the direct kinematics for the joint limits), a straight line of the TCP, one
+// set point through plan::Limits, and one trajectory tick (the trajectory task's work every
+// 32 ms: sample the plan, hand the set point to the driver).
 #include <benchmark/benchmark.h>
+
+#include <vector>
 
 #include "ups/kinematics.hpp"
 #include "ups/planner.hpp"
@@ -55,6 +59,50 @@ void BM_PlanPointToPoint10_NoWorkspace(benchmark::State& st) {
   st.counters["ticks"] = p.plan(cmd).law.total_ticks();
 }
 BENCHMARK(BM_PlanPointToPoint10_NoWorkspace);
+
+// A straight line of the TCP on the UPSarm: Listing 2's E → F (IK at the nodes, the hull
+// tangents, the timing loop over every tick, then every set point through Limits).
+void BM_PlanLineEtoF(benchmark::State& st) {
+  auto robot = kin::default_robot();
+  kin::Vec E(10), F(10);
+  E << 5.0, 5.0, 64.5, 0.0, 0.0, 0.0, kin::deg2rad(1.2), kin::deg2rad(90.0), 9.8, 9.8;
+  F << 0.0, 0.0, kin::deg2rad(72.3), 9.5, 7.6, 19.1, 0.0, kin::deg2rad(90.0), kin::deg2rad(90.0), kin::deg2rad(95.3);
+  plan::MotionCommand c;
+  c.kind = plan::MotionKind::Line;
+  c.points.push_back(kin::Position::joint(F));
+  c.modal = plan::Modal::defaults(robot->info());
+  plan::Planner p(*robot, E);
+  for (auto _ : st) {
+    plan::Segment s = p.plan(c);
+    benchmark::DoNotOptimize(s);
+  }
+  st.counters["ticks"] = p.plan(c).law.total_ticks();
+}
+BENCHMARK(BM_PlanLineEtoF);
+
+// One set point through plan::Limits::check (what the runtime will do for every set point
+// it may send): travel, speed, acceleration, velocity step, the direct map (warm) and the
+// joint limits, the TCP against the workspace. Arg 1: the robot without its workspace.
+void BM_LimitsCheck(benchmark::State& st) {
+  auto robot = st.range(0) ? robot_without_workspace() : kin::default_robot();
+  plan::Planner p(*robot, robot->home());
+  p.append(move_all(*robot, 0.7));
+  std::vector<plan::Setpoint> sps;
+  for (long k = 0; k <= p.end_tick(); ++k) sps.push_back(p.sample(k));
+  const plan::Limits limits(*robot);
+  plan::Limits::Probe probe;
+  std::size_t i = 0;
+  for (auto _ : st) {
+    const plan::Setpoint& sp = sps[i];
+    auto v = limits.check(sp.q, sp.qd, sp.qdd, probe);
+    benchmark::DoNotOptimize(v);
+    if (++i == sps.size()) {
+      i = 0;
+      probe = {};
+    }
+  }
+}
+BENCHMARK(BM_LimitsCheck)->Arg(0)->Arg(1);
 
 void BM_PlanBlendedPair(benchmark::State& st) {
   auto robot = kin::default_robot();

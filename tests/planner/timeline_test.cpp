@@ -242,3 +242,23 @@ TEST(Plan, ASetPointBeyondAJointLimitInTheMiddleOfAMoveIsAnErrorWithWhereAndWhen
   EXPECT_GE(found, 1);
   EXPECT_GT(accepted, 10);
 }
+
+TEST(Plan, ATargetWithinANanoinchOfALimitIsPlannedOntoItBeyondThatRefused) {
+  const kin::Robot& robot = upsarm();
+  const double max4 = robot.info().actuators[3].max;   // the first telescope stage: 19 in
+  const plan::Modal m = plan::Modal::defaults(robot.info());
+  const plan::Segment s = plan::plan(robot, single(3, max4 + 0.5e-9, m), robot.home());
+  EXPECT_EQ(s.q1[3], max4);
+  plan::Timeline tl(robot, robot.home());
+  tl.attach(s, 0);
+  double highest = 0;
+  for (long k = 0; k <= tl.end_tick(); ++k) highest = std::max(highest, tl.sample(k).q[3]);
+  EXPECT_EQ(highest, max4);   // reached exactly, never passed
+  try {
+    plan::plan(robot, single(3, max4 + 2e-9, m, 9), robot.home());
+    FAIL() << "expected a PlanError";
+  } catch (const plan::PlanError& e) {
+    EXPECT_EQ(e.loc.line, 9);
+    EXPECT_NE(std::string(e.what()).find("target beyond the limit of actuator 4 (q4)"), std::string::npos) << e.what();
+  }
+}
