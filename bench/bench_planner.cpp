@@ -117,6 +117,28 @@ void BM_PlanBlendedPair(benchmark::State& st) {
 }
 BENCHMARK(BM_PlanBlendedPair);
 
+// Timeline::attach alone (what a real-time runtime does inside its lock): two planned
+// segments, the second blended into the first, the transition checked at each of its ticks
+// and across both joins. Arg: the first segment's deceleration in percent (a longer
+// transition has more ticks to check).
+void BM_AttachBlended(benchmark::State& st) {
+  auto robot = kin::default_robot();
+  auto a = move_all(*robot, 0.7), b = move_all(*robot, 0.2);
+  a.modal.continuous = b.modal.continuous = true;
+  a.modal.deceleration = st.range(0) / 100.0;
+  const plan::Segment sa = plan::plan(*robot, a, robot->home());
+  const plan::Segment sb = plan::plan(*robot, b, sa.q1);
+  int blend = 0;
+  for (auto _ : st) {
+    plan::Timeline tl(*robot, robot->home());
+    tl.attach(sa, 0);
+    blend = tl.attach(sb, 0).blended_in ? tl.segments()[0].blend_ticks() : -1;
+    benchmark::DoNotOptimize(blend);
+  }
+  st.counters["blend_ticks"] = blend;
+}
+BENCHMARK(BM_AttachBlended)->Arg(20)->Arg(5);
+
 void BM_TrajectoryTick(benchmark::State& st) {
   auto robot = kin::default_robot();
   plan::Planner p(*robot, robot->home());
