@@ -1,6 +1,7 @@
 // Limits: the one check of every set point. The law is stated in ups/planner.hpp.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -109,8 +110,17 @@ std::optional<Violation> Limits::check_position(const Vec& q) const {
 
 std::optional<Violation> Limits::check(const Vec& q, const Vec& qd, const Vec& qdd, Probe& probe) const {
   const long index = probe.count++;
-  const bool has_prev = probe.has_prev;
+  const int n = robot_->num_actuators();
   std::optional<Violation> out;
+  if (q.size() != n || qd.size() != n || qdd.size() != n) {   // malformed: never passes
+    Violation v;
+    v.kind = Violation::Kind::Kinematics;
+    v.status = kin::KinStatus::InvalidInput;
+    v.index = index;
+    probe.has_prev = probe.seeded = probe.has_tcp = false;
+    return v;
+  }
+  const bool has_prev = probe.has_prev && probe.qd_prev.size() == n;
   auto fail = [&](Violation::Kind k, int axis, double value, double limit) {
     Violation v;
     v.kind = k;
@@ -187,8 +197,14 @@ std::optional<Violation> Limits::check(const Vec& q, const Vec& qd, const Vec& q
 double Limits::usage(const Vec& qd, const Vec& qdd, Probe& probe, bool& within) const {
   double worst = 0;
   const double lim = 1 + kRelativeTolerance;
-  for (int i = 0; i < qd.size(); ++i) {
-    const AxisUse u = axis_use(v_[i], a_[i], d_[i], tick_, qd[i], qdd[i], probe.has_prev, probe.has_prev ? probe.qd_prev[i] : 0.0);
+  const int n = robot_->num_actuators();
+  if (qd.size() != n || qdd.size() != n) {
+    within = false;
+    return std::numeric_limits<double>::infinity();
+  }
+  const bool has_prev = probe.has_prev && probe.qd_prev.size() == n;
+  for (int i = 0; i < n; ++i) {
+    const AxisUse u = axis_use(v_[i], a_[i], d_[i], tick_, qd[i], qdd[i], has_prev, has_prev ? probe.qd_prev[i] : 0.0);
     if (!(u.rv <= lim && u.ra <= lim && u.rs <= lim)) within = false;
     worst = std::max({worst, u.rv, std::sqrt(u.ra), std::sqrt(u.rs)});
   }
@@ -264,6 +280,9 @@ std::string Limits::describe(const Violation& v) const {
              ", outside [" + in_units(j.unit, j.min, "") + ", " + in_units(j.unit, j.max, "") + "]";
     }
     case K::Kinematics:
+      if (v.status == kin::KinStatus::InvalidInput && v.axis < 0)
+        return "the set point is malformed (it must have one position, velocity and acceleration per actuator, " +
+               std::to_string(robot_->num_actuators()) + ")";
       return "the actuator values would correspond to no configuration of the arm (" + std::string(kin::status_name(v.status)) +
              (v.axis >= 0 ? ", axis " + std::to_string(v.axis + 1) : std::string()) + ")";
     case K::Workspace: {

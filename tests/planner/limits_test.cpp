@@ -230,3 +230,20 @@ TEST(Limits, EveryKindReadsInTheLanguagesUnits) {
   v.axis = 2;
   EXPECT_EQ(l.describe(v), "the actuator values would correspond to no configuration of the arm (unreachable, axis 3)");
 }
+
+TEST(Limits, AMalformedSetPointNeverPasses) {
+  const plan::Limits l(gantry());
+  plan::Limits::Probe p;
+  auto v = l.check(kin::Vec::Zero(3), kin::Vec::Zero(3), kin::Vec::Zero(3), p);
+  ASSERT_TRUE(v);
+  EXPECT_EQ(v->kind, K::Kinematics);
+  EXPECT_NE(l.describe(*v).find("malformed"), std::string::npos) << l.describe(*v);
+  kin::Vec q = zero();
+  q[4] = std::nan("");
+  EXPECT_EQ(one(l, q, zero(), zero())->kind, K::Position);
+  EXPECT_EQ(one(l, zero(), x_only(std::nan("")), zero())->kind, K::Velocity);
+  EXPECT_EQ(one(l, zero(), zero(), x_only(std::nan("")))->kind, K::Acceleration);
+  bool within = true;
+  EXPECT_FALSE(std::isfinite(l.usage(kin::Vec::Zero(2), kin::Vec::Zero(2), p, within)));
+  EXPECT_FALSE(within);
+}

@@ -18,7 +18,8 @@
 //
 // The segment takes, phase by phase, the longest time of any actuator that moves ("very
 // conservative ... ensures that all constraints ... will not be violated"), each phase
-// rounded up to whole trajectory ticks: Na = ⌈max Ta_i / T_t − 1e-9⌉, likewise Ns, Nd. Every
+// rounded up to whole trajectory ticks: Na = ⌈(max Ta_i / T_t)·(1 − 1e-12)⌉, likewise Ns, Nd (a
+// phase within a relative 1e-12 of whole ticks is not lengthened by rounding noise). Every
 // actuator then follows one normalised law s(t) from 0 to 1,
 //
 //     q_i(t) = q0_i + (q1_i − q0_i)·s(t),     ṡ_peak = 1 / (T_t·(Na/2 + Ns + Nd/2)),
