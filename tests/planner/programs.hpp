@@ -5,6 +5,7 @@
 // off, cubic or quintic blends).
 #pragma once
 
+#include <algorithm>
 #include <random>
 #include <vector>
 

@@ -24,8 +24,7 @@ namespace {
 double tick_of(const kin::Robot& r) { return r.info().timing.tick_ms / 1000.0; }
 
 // Where the target of a command says the arm must be, compared in the target's own space.
-double distance_to_target(const kin::Robot& robot, const plan::MotionCommand& c, const kin::Vec& from,
-                          const kin::Vec& q) {
+double distance_to_target(const kin::Robot& robot, const plan::MotionCommand& c, const kin::Vec& q) {
   kin::Vec phi(robot.num_joints());
   if (!robot.direct(q, phi)) return 1e9;
   if (c.single) {
@@ -48,7 +47,6 @@ double distance_to_target(const kin::Robot& robot, const plan::MotionCommand& c,
       return std::max((T.translation() - p.pose.translation()).norm(), (T.linear() - p.pose.linear()).norm());
     }
   }
-  (void)from;
   return 1e9;
 }
 
@@ -120,7 +118,6 @@ void run_program(const kin::Robot& robot, unsigned seed, int length, const test:
   test::Oracle oracle(robot, tick_of(robot));
   struct Done {
     plan::MotionCommand cmd;
-    kin::Vec from;
     int index;
   };
   std::vector<Done> done;
@@ -140,10 +137,9 @@ void run_program(const kin::Robot& robot, unsigned seed, int length, const test:
       if (std::string(e.what()).empty()) t.fail("error without a message", "");
       continue;
     }
-    const kin::Vec from = tl.end_q();
     const plan::Segment& s = tl.attach(std::move(seg), 0);
     oracle.modal[s.index] = c.modal;
-    done.push_back({c, from, s.index});
+    done.push_back({c, s.index});
     ++t.segments;
     if (s.blended_in) {
       ++t.blends;
@@ -170,7 +166,7 @@ void run_program(const kin::Robot& robot, unsigned seed, int length, const test:
     ++t.rests;
     const plan::Setpoint sp = tl.sample(s->end_tick());
     if (sp.qd.norm() != 0) t.fail("not at rest at the end", where);
-    const double miss = distance_to_target(robot, d.cmd, d.from, sp.q);
+    const double miss = distance_to_target(robot, d.cmd, sp.q);
     if (!(miss <= 1e-9)) t.fail("end off the target", where + " segment " + std::to_string(d.index) + ": " + std::to_string(miss));
   }
   if (!done.empty() && tl.segments().back().blend_out.ticks != 0) t.fail("last segment blends out", where);
