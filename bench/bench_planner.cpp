@@ -1,7 +1,11 @@
 // Planner and trajectory benchmarks: planning one 10-actuator point-to-point segment (the
-// planning task's work for a `move`), and one trajectory tick (the trajectory task's work
-// every 32 ms: sample the plan, hand the set point to the driver).
+// planning task's work for a `move`: since plan::Limits, every one of its set points is
+// checked, with the direct kinematics for the joint limits), a straight line of the TCP, one
+// set point through plan::Limits, and one trajectory tick (the trajectory task's work every
+// 32 ms: sample the plan, hand the set point to the driver).
 #include <benchmark/benchmark.h>
+
+#include <vector>
 
 #include "ups/kinematics.hpp"
 #include "ups/planner.hpp"
@@ -56,6 +60,50 @@ void BM_PlanPointToPoint10_NoWorkspace(benchmark::State& st) {
 }
 BENCHMARK(BM_PlanPointToPoint10_NoWorkspace);
 
+// A straight line of the TCP on the UPSarm: Listing 2's E → F (IK at the nodes, the hull
+// tangents, the timing loop over every tick, then every set point through Limits).
+void BM_PlanLineEtoF(benchmark::State& st) {
+  auto robot = kin::default_robot();
+  kin::Vec E(10), F(10);
+  E << 5.0, 5.0, 64.5, 0.0, 0.0, 0.0, kin::deg2rad(1.2), kin::deg2rad(90.0), 9.8, 9.8;
+  F << 0.0, 0.0, kin::deg2rad(72.3), 9.5, 7.6, 19.1, 0.0, kin::deg2rad(90.0), kin::deg2rad(90.0), kin::deg2rad(95.3);
+  plan::MotionCommand c;
+  c.kind = plan::MotionKind::Line;
+  c.points.push_back(kin::Position::joint(F));
+  c.modal = plan::Modal::defaults(robot->info());
+  plan::Planner p(*robot, E);
+  for (auto _ : st) {
+    plan::Segment s = p.plan(c);
+    benchmark::DoNotOptimize(s);
+  }
+  st.counters["ticks"] = p.plan(c).law.total_ticks();
+}
+BENCHMARK(BM_PlanLineEtoF);
+
+// One set point through plan::Limits::check (what the runtime will do for every set point
+// it may send): travel, speed, acceleration, velocity step, the direct map (warm) and the
+// joint limits, the TCP against the workspace. Arg 1: the robot without its workspace.
+void BM_LimitsCheck(benchmark::State& st) {
+  auto robot = st.range(0) ? robot_without_workspace() : kin::default_robot();
+  plan::Planner p(*robot, robot->home());
+  p.append(move_all(*robot, 0.7));
+  std::vector<plan::Setpoint> sps;
+  for (long k = 0; k <= p.end_tick(); ++k) sps.push_back(p.sample(k));
+  const plan::Limits limits(*robot);
+  plan::Limits::Probe probe;
+  std::size_t i = 0;
+  for (auto _ : st) {
+    const plan::Setpoint& sp = sps[i];
+    auto v = limits.check(sp.q, sp.qd, sp.qdd, probe);
+    benchmark::DoNotOptimize(v);
+    if (++i == sps.size()) {
+      i = 0;
+      probe = {};
+    }
+  }
+}
+BENCHMARK(BM_LimitsCheck)->Arg(0)->Arg(1);
+
 void BM_PlanBlendedPair(benchmark::State& st) {
   auto robot = kin::default_robot();
   auto a = move_all(*robot, 0.7), b = move_all(*robot, 0.2);
@@ -68,6 +116,28 @@ void BM_PlanBlendedPair(benchmark::State& st) {
   }
 }
 BENCHMARK(BM_PlanBlendedPair);
+
+// Timeline::attach alone (what a real-time runtime does inside its lock): two planned
+// segments, the second blended into the first, the transition checked at each of its ticks
+// and across both joins. Arg: the first segment's deceleration in percent (a longer
+// transition has more ticks to check).
+void BM_AttachBlended(benchmark::State& st) {
+  auto robot = kin::default_robot();
+  auto a = move_all(*robot, 0.7), b = move_all(*robot, 0.2);
+  a.modal.continuous = b.modal.continuous = true;
+  a.modal.deceleration = st.range(0) / 100.0;
+  const plan::Segment sa = plan::plan(*robot, a, robot->home());
+  const plan::Segment sb = plan::plan(*robot, b, sa.q1);
+  int blend = 0;
+  for (auto _ : st) {
+    plan::Timeline tl(*robot, robot->home());
+    tl.attach(sa, 0);
+    blend = tl.attach(sb, 0).blended_in ? tl.segments()[0].blend_ticks() : -1;
+    benchmark::DoNotOptimize(blend);
+  }
+  st.counters["blend_ticks"] = blend;
+}
+BENCHMARK(BM_AttachBlended)->Arg(20)->Arg(5);
 
 void BM_TrajectoryTick(benchmark::State& st) {
   auto robot = kin::default_robot();

@@ -12,19 +12,65 @@
 namespace ups::lang {
 
 enum class Op : std::uint8_t {
-#define OP(name, operands, doc) name,
+#define OP(name, operands, pops, pushes, doc) name,
 #include "opcodes.def"
 #undef OP
   COUNT_
 };
 inline constexpr int kNumOps = static_cast<int>(Op::COUNT_);
-const char* op_name(Op op);
-const char* op_operands(Op op);
 
+/// One row of opcodes.def.
+struct OpInfo {
+  const char* name;
+  const char* operands;   // the operand letters ("" for none)
+  int pops, pushes;       // stack effect on the fall-through path (pops -1: the `n` operand)
+  int size;               // bytes of the instruction: the opcode and its operands
+};
+constexpr int operand_bytes(const char* letters) {
+  int n = 0;
+  for (const char* c = letters; *c; ++c) n += (*c == 'n' || *c == 'm') ? 1 : 2;
+  return n;
+}
+inline constexpr OpInfo kOpInfo[] = {
+#define OP(name, operands, pops, pushes, doc) {#name, operands, pops, pushes, 1 + operand_bytes(operands)},
+#include "opcodes.def"
+#undef OP
+};
+static_assert(sizeof kOpInfo / sizeof kOpInfo[0] == kNumOps);
+
+inline const OpInfo& op_info(Op op) {
+  static constexpr OpInfo kUnknown{"?", "", 0, 0, 1};
+  const int i = static_cast<int>(op);
+  return i < kNumOps ? kOpInfo[i] : kUnknown;
+}
+inline const char* op_name(Op op) { return op_info(op).name; }
+inline const char* op_operands(Op op) { return op_info(op).operands; }
+inline int op_pops(Op op) { return op_info(op).pops; }
+inline int op_pushes(Op op) { return op_info(op).pushes; }
+inline int op_size(Op op) { return op_info(op).size; }
+
+// The built-ins of builtins.def, as the enums their operands use.
 /// One-argument math built-ins (operand of MATH1).
-enum class Math1 : std::uint8_t { Sin, Cos, Tan, Asin, Acos, Sqrt, Abs };
+enum class Math1 : std::uint8_t {
+#define MATH1(id, name, domain, value, error) id,
+#include "builtins.def"
+  COUNT_
+};
 /// enable/disable modes (operand of MODE is mode*2 + on).
-enum class Mode : std::uint8_t { SinusoidalAccel, SinusoidalDecel, ContinuousPath, QuinticBlend };
+enum class Mode : std::uint8_t {
+#define MODE(id, name, apply) id,
+#include "builtins.def"
+  COUNT_
+};
+/// loading modes (operand of LOADING).
+enum class Loading : std::uint8_t {
+#define LOADING(id, name, value) id,
+#include "builtins.def"
+  COUNT_
+};
+const char* math1_name(Math1 m);
+const char* mode_name(Mode m);
+const char* loading_name(Loading l);
 
 // ---- values ---------------------------------------------------------------------------
 
@@ -136,14 +182,23 @@ struct Function {
   std::string name;                 // "<main>" for the top level
   int arity = 0;
   int num_locals = 0;               // parameters included
-  int max_stack = 0;                // temporaries above the locals, at most
+  int max_stack = 0;                // temporaries above the locals, at most (from the verifier)
   std::vector<std::uint8_t> code;
   std::vector<Value> constants;
   std::vector<LineEntry> lines;
+  /// For an instruction that fuses a variable read into its operator (ADD_LK, ...): where
+  /// that read is, so an error about the variable names it rather than the operator. Sorted
+  /// by pc (the instruction's offset).
+  std::vector<LineEntry> operand_lines;
   std::vector<std::string> local_names;
+  /// With UPS_LANG_CHECK_STACK (debug builds): the verified stack depth above the locals at
+  /// each code offset where an instruction starts (-1 elsewhere and in unreachable code); the
+  /// VM checks its own depth against it before every instruction. Empty otherwise.
+  std::vector<std::int16_t> depth_at;
   int def_file = 0, def_line = 0;
   std::shared_ptr<const Unit> unit;
   const LineEntry* find_line(std::size_t pc) const;
+  const LineEntry* find_operand_line(std::size_t pc) const;
 };
 
 }  // namespace ups::lang
@@ -158,15 +213,11 @@ class Program {
   std::vector<std::shared_ptr<const Function>> procs;
 };
 
-struct CompileOptions {
-  /// Allow calls to procedures and reads of globals this program does not define (the
-  /// REPL: an earlier input defined them); checked at run time instead.
-  bool allow_unresolved = false;
-  /// Line number of the first line of the text (the REPL numbers lines across inputs).
-  int first_line = 1;
-};
-CompileResult compile_source_with(std::string_view text, const std::string& name,
-                                  const kin::Robot& robot, const CompileOptions& opt);
+/// The REPL's and the tests' name for compile_source with options (lang.hpp).
+inline CompileResult compile_source_with(std::string_view text, const std::string& name, const kin::Robot& robot,
+                                         const CompileOptions& opt) {
+  return compile_source(text, name, robot, opt);
+}
 
 /// The text of line `line` of `text` (whose first line is numbered `first`), no newline.
 std::string source_line(std::string_view text, int line, int first = 1);

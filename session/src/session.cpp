@@ -1,4 +1,5 @@
 // Session: one program on a robot and its driver, in one pass. See ups/session.hpp.
+#include <mutex>
 #include <sstream>
 
 #include "ups/session.hpp"
@@ -35,7 +36,6 @@ class Session::Machine : public lang::Machine {
  public:
   Machine(Session& s, rt::Controller& c) : s_(s), c_(c) {}
   bool horizon_reached = false;
-  std::string output_failure;
 
   void motion(const plan::MotionCommand& cmd) override {
     call(cmd.loc, [&] { c_.submit(cmd); });
@@ -68,11 +68,16 @@ class Session::Machine : public lang::Machine {
   // the VM passes through); a runtime fault is an error at the statement's line.
   template <class F>
   auto call(const plan::SourceLoc& loc, F&& f) -> decltype(f()) {
-    if (s_.check_outputs_ && output_failure.empty()) {
-      output_failure = s_.check_outputs_();
-      if (!output_failure.empty()) c_.request_stop(rt::StopReason::Fault, output_failure);
+    if (s_.check_outputs_ && !s_.output_failed_) {
+      std::string why = s_.check_outputs_();
+      if (!why.empty()) {
+        s_.output_failed_ = true;
+        std::lock_guard<std::mutex> lock(s_.failure_mu_);
+        s_.output_failure_ = why;
+        c_.request_stop(rt::StopReason::Fault, why);
+      }
     }
-    if (!output_failure.empty()) throw lang::Interrupted(diagnostic(loc, output_failure));
+    if (s_.output_failed_) throw lang::Interrupted(diagnostic(loc, s_.output_failure()));
     try {
       return f();
     } catch (const rt::Stopped& e) {
@@ -104,9 +109,39 @@ Session::~Session() = default;
 
 rt::Controller& Session::controller() { return *ctl_; }
 
-void Session::on_tick(std::function<void(const rt::Command&, const kin::Vec&)> f) { ctl_->on_tick(std::move(f)); }
+void Session::on_tick(std::function<void(const rt::Command&, const kin::Vec&)> f) {
+  tick_ = std::move(f);
+  install_tick();
+}
 
-void Session::check_outputs(std::function<std::string()> f) { check_outputs_ = std::move(f); }
+void Session::check_outputs(std::function<std::string()> f) {
+  check_outputs_ = std::move(f);
+  install_tick();
+}
+
+// The controller's on_tick: the caller's, then the check of the outputs, so a failure is
+// seen within a tick even while the program waits (a stop request takes no lock).
+void Session::install_tick() {
+  ctl_->on_tick([this](const rt::Command& c, const kin::Vec& m) {
+    if (tick_) tick_(c, m);
+    if (check_outputs_ && !output_failed_.load(std::memory_order_relaxed)) {
+      std::string why = check_outputs_();
+      if (!why.empty()) {
+        output_failed_ = true;
+        {
+          std::lock_guard<std::mutex> lock(failure_mu_);
+          output_failure_ = why;
+        }
+        ctl_->request_stop(rt::StopReason::Fault, why);
+      }
+    }
+  });
+}
+
+std::string Session::output_failure() const {
+  std::lock_guard<std::mutex> lock(failure_mu_);
+  return output_failure_;
+}
 
 Outcome Session::run(const lang::Program& program) {
   std::unique_ptr<lang::TraceMachine> traced;
@@ -132,9 +167,9 @@ Outcome Session::run(const lang::Program& program) {
   if (cfg_.signal == &SignalGuard::signal()) SignalGuard::set_interrupt(nullptr);
 
   const double T = ctl_->tick_seconds();
-  if (!machine_->output_failure.empty()) {
+  if (output_failed_) {
     out.exit = Exit::Io;
-    out.message = "upsrun: error: " + machine_->output_failure + "; the arm was stopped";
+    out.message = "upsrun: error: " + output_failure() + "; the arm was stopped\n";
     return out;
   }
   if (error) {

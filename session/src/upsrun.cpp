@@ -1,4 +1,5 @@
 // upsrun as a whole: options → robot, program, driver, outputs → one Session → exit code.
+#include <atomic>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -35,6 +36,34 @@ void needs_script(const Options& o) {
                     : o.disasm ? "--disasm" : o.stop_after ? "--stop-after" : o.check_horizon ? "--check-horizon" : nullptr;
   if (which) throw Failure(Exit::Usage, std::string(which) + " needs a program (SCRIPT, or - for standard input)");
 }
+
+// The program's prints go through this: every write reaches the real stream at once, and
+// a failed one is remembered (lock-free, so the trajectory task may ask).
+class CheckedBuf : public std::streambuf {
+ public:
+  explicit CheckedBuf(std::streambuf* to) : to_(to) {}
+  bool failed() const { return failed_.load(std::memory_order_relaxed); }
+
+ protected:
+  int overflow(int c) override {
+    if (c == traits_type::eof()) return 0;
+    if (to_->sputc(static_cast<char>(c)) == traits_type::eof()) failed_ = true;
+    return failed() ? traits_type::eof() : c;
+  }
+  std::streamsize xsputn(const char* p, std::streamsize n) override {
+    const std::streamsize k = to_->sputn(p, n);
+    if (k != n) failed_ = true;
+    return k;
+  }
+  int sync() override {
+    if (to_->pubsync() != 0) failed_ = true;
+    return failed() ? -1 : 0;
+  }
+
+ private:
+  std::streambuf* to_;
+  std::atomic<bool> failed_{false};
+};
 
 struct Out {
   std::ostream& s;
@@ -106,7 +135,8 @@ int upsrun(const Options& o, Streams io) {
     if (!o.trace_path.empty() && !o.check) trace = std::make_unique<TraceWriter>(*robot, o.trace_path, o.realtime);
 
     // With the plan as JSON on standard output, the program's prints go to standard error.
-    std::ostream& prints = json_stdout ? io.err : io.out;
+    CheckedBuf checked((json_stdout ? io.err : io.out).rdbuf());
+    std::ostream prints(&checked);
     prints.setf(std::ios::unitbuf);   // prints appear as they happen, in order with the motion
     SignalGuard guard;
     Session::Config cfg;
@@ -124,7 +154,7 @@ int upsrun(const Options& o, Streams io) {
     if (trace) session.on_tick([&trace](const rt::Command& c, const kin::Vec& m) { trace->row(c, m); });
     session.check_outputs([&]() -> std::string {
       if (trace && trace->failed()) return "writing the trace '" + trace->path() + "' failed";
-      if (!prints) return "writing the program's output failed";
+      if (checked.failed()) return "writing the program's output failed";
       return {};
     });
     Outcome out = session.run(*compiled.program);
@@ -132,7 +162,8 @@ int upsrun(const Options& o, Streams io) {
       out.exit = Exit::Io;
       out.message += "upsrun: error: writing the trace '" + o.trace_path + "' failed\n";
     }
-    if (!prints && out.exit == Exit::Ok) {
+    prints.flush();
+    if (checked.failed() && out.exit == Exit::Ok) {
       out.exit = Exit::Io;
       out.message += "upsrun: error: writing the program's output failed\n";
     }

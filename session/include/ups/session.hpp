@@ -16,6 +16,7 @@
 #include <functional>
 #include <iosfwd>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -158,9 +159,10 @@ class Session {
 
   /// Called with every set point (rt::Controller::on_tick).
   void on_tick(std::function<void(const rt::Command&, const kin::Vec&)> f);
-  /// Asked before every call of the program's into the machine: a non-empty answer stops
-  /// the arm (a controlled stop) and ends the run with exit 74 and that message (an output
-  /// that can no longer be written).
+  /// Asked at every call of the program's into the machine and after every trajectory tick
+  /// (on the clock thread in real time: keep it cheap and thread-safe): a non-empty answer
+  /// stops the arm (a controlled stop) and ends the run with exit 74 and that message (an
+  /// output that can no longer be written).
   void check_outputs(std::function<std::string()> f);
 
   /// Runs the whole program, and brings the arm to rest however it ends.
@@ -180,7 +182,13 @@ class Session {
   std::ostream& prints_;
   std::unique_ptr<rt::Controller> ctl_;
   std::unique_ptr<Machine> machine_;
+  std::function<void(const rt::Command&, const kin::Vec&)> tick_;
   std::function<std::string()> check_outputs_;
+  void install_tick();
+  std::atomic<bool> output_failed_{false};
+  mutable std::mutex failure_mu_;
+  std::string output_failure_;
+  std::string output_failure() const;
 };
 
 /// The text of `loc` for messages: "FILE:LINE" ("" when unknown).
