@@ -56,27 +56,6 @@ std::string_view stop_reason_name(StopReason r) {
   return "stopped";
 }
 
-// ---- the check of the set points the controller makes up (stop and resume ramps) ----
-struct Controller::Guard {
-  const kin::Robot& robot;
-  double T;
-  // Empty when the set point `c`, following `prev`, is within every actuator limit.
-  std::string check(const Command& c, const Command& prev) const {
-    const auto& acts = robot.info().actuators;
-    constexpr double kRel = 1 + 1e-12;
-    for (int i = 0; i < c.q.size(); ++i) {
-      const auto& a = acts[i];
-      if (c.q[i] < a.min || c.q[i] > a.max) return "position of actuator " + std::to_string(i + 1);
-      if (std::abs(c.qd[i]) > a.vmax * kRel) return "velocity of actuator " + std::to_string(i + 1);
-      const double alim = c.qd[i] * c.qdd[i] >= 0 ? a.amax : a.dmax;
-      if (std::abs(c.qdd[i]) > alim * kRel) return "acceleration of actuator " + std::to_string(i + 1);
-      const double dlim = std::abs(c.qd[i]) >= std::abs(prev.qd[i]) ? a.amax : a.dmax;
-      if (std::abs(c.qd[i] - prev.qd[i]) > dlim * T * kRel) return "change of velocity of actuator " + std::to_string(i + 1);
-    }
-    return {};
-  }
-};
-
 // ---- Controller ----
 Controller::Controller(const kin::Robot& robot, MotionDriver& motion, IoPort& io, Options opt)
     : robot_(robot),
@@ -86,64 +65,42 @@ Controller::Controller(const kin::Robot& robot, MotionDriver& motion, IoPort& io
       lookahead_(opt_.lookahead.value_or(robot.info().lookahead)),
       tick_(robot.info().timing.tick_ms / 1000.0),
       clocks_per_tick_(std::max(1, static_cast<int>(std::lround(robot.info().timing.tick_ms / robot.info().timing.clock_ms)))),
-      guard_(std::make_unique<Guard>(Guard{robot, tick_})),
+      limits_(robot),
       monitor_(robot.info()),
-      planner_(std::make_shared<plan::Planner>(robot, robot.home())) {
+      timeline_(robot, robot.home()) {
   const int n = robot.num_actuators();
   last_ = Command{0, robot.home(), Vec::Zero(n), Vec::Zero(n), Vec::Zero(n)};
+  probe_ = plan::Limits::Probe::after(Vec::Zero(n));   // at rest before the first set point
   tau_ = -1;   // the first set point is at timeline time 0
 }
 
 Controller::~Controller() { stop_clock(); }
 
-// The timeline at timeline time tau (ticks, fractional allowed): what plan::Planner::sample
-// gives at whole ticks, evaluated at any time.
+// The timeline at timeline time tau (ticks, fractional allowed).
 void Controller::sample(double tau, Command& c) const {
-  Vec &q = c.q, &qd = c.qd, &qdd = c.qdd;
-  c.segment = 0;
-  c.blending = false;
-  const auto& segs = planner_->segments();
-  const int n = robot_.num_actuators();
-  auto own_begin = [](const plan::Segment& s) { return s.blended_in ? s.slew_begin_tick() : s.start_tick; };
-  auto it = std::upper_bound(segs.begin(), segs.end(), tau,
-                             [&](double t, const plan::Segment& s) { return t < static_cast<double>(own_begin(s)); });
-  qd = Vec::Zero(n);
-  qdd = Vec::Zero(n);
-  if (it == segs.begin()) {
-    q = segs.empty() ? planner_->end_q() : segs.front().q0;
-    return;
-  }
-  const plan::Segment& s = *std::prev(it);
-  const double own_end = static_cast<double>(s.blend_out.ticks > 0 ? s.slew_end_tick() : s.end_tick());
-  if (tau < own_end) {
-    s.eval((tau - s.start_tick) * tick_, q, qd, qdd);
-    c.segment = s.index + index_offset_;
-    return;
-  }
-  if (s.blend_out.ticks > 0 && tau < s.blend_out.start_tick + s.blend_out.ticks) {
-    s.blend_out.eval((tau - s.blend_out.start_tick) * tick_, q, qd, qdd);
-    c.segment = s.index + index_offset_;
-    c.blending = true;
-    return;
-  }
-  q = s.q1;
+  plan::Setpoint sp = timeline_.sample(tau);
+  c.q = sp.q;
+  c.qd = sp.qd;
+  c.qdd = sp.qdd;
+  c.segment = sp.segment;
+  c.blending = sp.blending;
 }
 
 int Controller::pending_segments() const {
   int n = 0;
-  for (const auto& s : planner_->segments())
+  for (const auto& s : timeline_.segments())
     if (s.end_tick() > tau_) ++n;
   return n;
 }
 
 bool Controller::at_rest() const {
   return mode_ == Mode::Halted || mode_ == Mode::Hold ||
-         (have_last_ && tau_ >= planner_->end_tick() && last_.qd.isZero(0));
+         (have_last_ && tau_ >= timeline_.end_tick() && last_.qd.isZero(0));
 }
 
 plan::SourceLoc Controller::loc_now() const {
   const double t = std::max(tau_, 0.0);
-  for (const auto& s : planner_->segments()) {
+  for (const auto& s : timeline_.segments()) {
     const long end = s.blend_out.ticks > 0 ? s.blend_out.start_tick + s.blend_out.ticks : s.end_tick();
     if (t >= s.start_tick && t < end) return s.loc;
   }
@@ -164,17 +121,30 @@ double Controller::ramp_step(double rho, const Vec& qd, const Vec& qdd, bool dow
   return step;
 }
 
+// The set point of the next tick, by mode. Every one is checked with plan::Limits (the
+// absolute limits) against the set points sent before it, so nothing outside a limit is
+// ever sent: the planned ones were checked when planned, and pass again; one that does not
+// (it would take a sample of the timeline between ticks, after a feed hold, beyond what
+// the ticks showed) turns the motion into a controlled stop from the last good set point.
 Command Controller::next_setpoint() {
   const int n = robot_.num_actuators();
   Command c;
   c.tick = now_;
-  switch (mode_) {
-    case Mode::Run: {
-      const double tau = tau_ + 1;
-      sample(tau, c);
-      tau_ = tau;
-      break;
+  if (mode_ == Mode::Run) {
+    sample(tau_ + 1, c);
+    plan::Limits::Probe p = probe_;
+    if (const auto v = limits_.check(c.q, c.qd, c.qdd, p)) {
+      begin_stop(StopReason::Fault, "the set point of tick " + std::to_string(now_) + " would break a limit: " +
+                                        limits_.describe(*v) + "; the arm was stopped instead");
+    } else {
+      tau_ += 1;
+      probe_ = p;
+      c.feedforward = feedforward(opt_.dynamics, c.qd, c.qdd);
+      return c;
     }
+  }
+  switch (mode_) {
+    case Mode::Run: break;   // not reached: a Run tick returned above or became a Ramp
     case Mode::Ramp:
     case Mode::Resume: {
       const bool down = mode_ == Mode::Ramp;
@@ -182,6 +152,7 @@ Command Controller::next_setpoint() {
       sample(tau_, here);
       double step = ramp_step(rho_, here.qd, here.qdd, down);
       double rho = rho_, tau = tau_;
+      plan::Limits::Probe chosen;
       for (int attempt = 0;; ++attempt) {
         rho = down ? std::max(0.0, rho_ - step) : std::min(1.0, rho_ + step);
         tau = tau_ + (rho_ + rho) / 2;
@@ -192,13 +163,15 @@ Command Controller::next_setpoint() {
         c.blending = at.blending;
         c.qd = at.qd * rho;
         c.qdd = at.qdd * (rho * rho) + at.qd * ((rho - rho_) / tick_);
-        if (attempt == 12 || guard_->check(c, last_).empty()) break;
-        step /= 2;
+        if (down && rho == 0) c.qd = Vec::Zero(n);   // exactly at rest on the path
+        chosen = probe_;
+        if (!limits_.check(c.q, c.qd, c.qdd, chosen) || attempt == 12) break;
+        step /= 2;   // a gentler step: the rate changes less, so does the velocity
       }
       tau_ = tau;
       rho_ = rho;
+      probe_ = chosen;
       if (down && rho == 0) {
-        c.qd = Vec::Zero(n);   // exactly at rest on the path
         if (stop_) halt_due_ = true;   // halt() at the end of this cycle, once the set point is sent
         else mode_ = Mode::Hold;
       } else if (!down && rho == 1) {
@@ -210,15 +183,16 @@ Command Controller::next_setpoint() {
       sample(tau_, c);
       c.qd = Vec::Zero(n);
       c.qdd = Vec::Zero(n);
+      limits_.check(c.q, c.qd, c.qdd, probe_);
       break;
     case Mode::Halted:
     case Mode::Dead:
       c.q = last_.q;
       c.qd = Vec::Zero(n);
       c.qdd = Vec::Zero(n);
+      limits_.check(c.q, c.qd, c.qdd, probe_);
       break;
   }
-  // A stop whose ramp just ended (or that began at rest) leaves the arm where it is.
   c.feedforward = feedforward(opt_.dynamics, c.qd, c.qdd);
   return c;
 }
@@ -286,14 +260,11 @@ void Controller::begin_stop(StopReason reason, std::string message) {
   mode_ = Mode::Ramp;
 }
 
-// The stop is complete: the arm rests where it is; what was queued is dropped, and a new
-// timeline starts from the rest position (segment numbers go on).
+// The stop is complete: the arm rests where it is; what was queued is dropped, and the
+// timeline goes on from the rest position (its time and its segment numbers go on).
 void Controller::halt() {
   const int n = robot_.num_actuators();
-  index_offset_ = static_cast<int>(report_.size());
-  planner_ = std::make_shared<plan::Planner>(robot_, last_.q);
-  tau_ = have_last_ ? 0 : -1;
-  pending_tau_ = done_tau_ = tau_;
+  timeline_.rest_at(last_.q, static_cast<long>(std::ceil(tau_ - 1e-9)));
   rho_ = 1;
   last_.qd = Vec::Zero(n);
   last_.qdd = Vec::Zero(n);
@@ -369,7 +340,7 @@ void Controller::tick_finish() {
   if (on_tick_) on_tick_(pending_, m);
   ++now_;
   if (halt_due_ && mode_ != Mode::Dead) halt();
-  if (mode_ == Mode::Run) planner_->retire_before(static_cast<long>(std::floor(tau_)) - 1);
+  if (mode_ == Mode::Run) timeline_.retire_before(static_cast<long>(std::floor(tau_)) - 1);
 }
 
 void Controller::cycle() {
@@ -435,23 +406,22 @@ void Controller::wait_until(Pred done, const plan::SourceLoc& loc) {
 void Controller::submit(const plan::MotionCommand& cmd) {
   auto room = [&] {
     return pending_segments() < lookahead_.segments &&
-           (planner_->end_tick() - std::max(tau_, 0.0)) * tick_ <= lookahead_.seconds;
+           (timeline_.end_tick() - std::max(tau_, 0.0)) * tick_ <= lookahead_.seconds;
   };
   wait_until(room, cmd.loc);
-  std::shared_ptr<plan::Planner> planner;
+  Vec from;
   {
     std::lock_guard<std::mutex> lock(mu_);
-    planner = planner_;
+    from = timeline_.end_q();
   }
-  // Plan outside the lock: only this thread changes the planner's end position; a stop in
-  // the meantime replaces the planner, and the segment is dropped.
-  plan::Segment seg = planner->plan(cmd);
+  // Plan outside the lock: only this thread attaches, so the timeline still ends at `from`
+  // when the segment is attached, unless a stop ended it at rest meanwhile (then it is dropped).
+  plan::Segment seg = plan::plan(robot_, cmd, from);
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (stop_) throw_stopped();
-    if (planner_ != planner) throw RuntimeFault(cmd.loc, "internal: the timeline changed while planning");
     const long now_tick = have_last_ ? static_cast<long>(std::ceil(tau_ - 1e-9)) : 0;
-    const plan::Segment& s = planner_->attach(std::move(seg), std::max(now_tick, 0L));
+    const plan::Segment& s = timeline_.attach(std::move(seg), std::max(now_tick, 0L));
     record(s);
   }
   if (opt_.realtime) start_clock();
@@ -459,19 +429,19 @@ void Controller::submit(const plan::MotionCommand& cmd) {
 
 void Controller::record(const plan::Segment& s) {
   // The previous segment's blend is only known now.
-  const auto& segs = planner_->segments();
+  const auto& segs = timeline_.segments();
   if (!report_.empty() && segs.size() >= 2) {
     const plan::Segment& prev = segs[segs.size() - 2];
-    if (prev.index + index_offset_ == report_.back().index) report_.back().blend_ticks = prev.blend_ticks();
+    if (prev.index == report_.back().index) report_.back().blend_ticks = prev.blend_ticks();
   }
-  report_.push_back({s.index + index_offset_, s.loc.line, std::string(plan::motion_word(s.kind)), s.start_tick,
+  report_.push_back({s.index, s.loc.line, std::string(plan::motion_word(s.kind)), s.start_tick,
                      s.law.accel_ticks, s.law.slew_ticks, s.law.decel_ticks, 0, s.end_tick()});
 }
 
 void Controller::sync(const plan::SourceLoc& loc) {
   // The tick at which the arm stops is itself a set point: send it, so the driver holds the
   // final target.
-  wait_until([&] { return mode_ != Mode::Hold && mode_ != Mode::Resume && done_tau_ >= planner_->end_tick(); }, loc);
+  wait_until([&] { return mode_ != Mode::Hold && mode_ != Mode::Resume && done_tau_ >= timeline_.end_tick(); }, loc);
 }
 
 void Controller::dwell(double seconds, const plan::SourceLoc& loc) {
@@ -518,13 +488,13 @@ void Controller::wait_input(int n, bool on, const plan::SourceLoc& loc) {
 
 Vec Controller::commanded() const {
   std::lock_guard<std::mutex> lock(mu_);
-  return planner_->end_q();
+  return timeline_.end_q();
 }
 
 Vec Controller::here(const plan::SourceLoc& loc) {
   sync(loc);
   std::lock_guard<std::mutex> lock(mu_);
-  return planner_->end_q();
+  return timeline_.end_q();
 }
 
 // ---- the operator ----
@@ -556,9 +526,9 @@ std::optional<StopReport> Controller::finish() {
     auto done = [&] {
       if (mode_ == Mode::Dead) return true;
       if (stop_) return halted_;
-      return mode_ == Mode::Run && done_tau_ >= planner_->end_tick();
+      return mode_ == Mode::Run && done_tau_ >= timeline_.end_tick();
     };
-    if (started_ || planner_->end_tick() > 0) {
+    if (started_ || timeline_.end_tick() > 0) {
       if (opt_.realtime) {
         lock.unlock();
         start_clock();

@@ -152,6 +152,7 @@ Outcome Session::run(const lang::Program& program) {
   }
   lang::Vm vm(robot_, *m, prints_);
   vm.set_limits({cfg_.max_steps, &ctl_->interrupt_flag()});
+  vm.set_io_count(drivers_.driver->count());
   if (cfg_.signal == &SignalGuard::signal()) SignalGuard::set_interrupt(&ctl_->interrupt_flag());
   std::optional<lang::Diagnostic> error;
   try {

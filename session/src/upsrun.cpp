@@ -12,11 +12,12 @@ namespace ups::session {
 namespace {
 
 // The program's text: a file, or standard input for "-".
-lang::CompileResult compile(const std::string& script, std::istream& in, const kin::Robot& robot) {
+lang::CompileResult compile(const std::string& script, std::istream& in, const kin::Robot& robot,
+                            const lang::CompileOptions& opt) {
   if (script == "-") {
     std::ostringstream text;
     text << in.rdbuf();
-    return lang::compile_source(text.str(), "<stdin>", robot);
+    return lang::compile_source(text.str(), "<stdin>", robot, opt);
   }
   std::error_code ec;
   if (!std::filesystem::is_regular_file(script, ec)) {
@@ -27,7 +28,7 @@ lang::CompileResult compile(const std::string& script, std::istream& in, const k
     std::ifstream probe(script);
     if (!probe) throw Failure(Exit::Io, "cannot open '" + script + "'");
   }
-  return lang::compile_file(script, robot);
+  return lang::compile_file(script, robot, opt);
 }
 
 // Options that only mean something with a program.
@@ -107,7 +108,11 @@ int upsrun(const Options& o, Streams io) {
       return s.repl(io.in, io.out, io.err, io.interactive);
     }
 
-    lang::CompileResult compiled = compile(o.script, io.in, *robot);
+    // Every driver carries 32 inputs and 32 outputs (the servo-board protocol's; the emulated
+    // I/O is the same): a literal I/O number beyond them is a compile error.
+    lang::CompileOptions copt;
+    copt.io_count = 32;
+    lang::CompileResult compiled = compile(o.script, io.in, *robot, copt);
     if (!compiled.program) {
       for (const auto& d : compiled.errors) io.err << lang::format(d);
       return code(Exit::Data);

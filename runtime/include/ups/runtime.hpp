@@ -741,8 +741,7 @@ class Controller {
   kin::Lookahead lookahead_;
   double tick_;
   int clocks_per_tick_;
-  struct Guard;                  // the limit check of every set point the controller makes up
-  std::unique_ptr<Guard> guard_;
+  plan::Limits limits_;          // the absolute limits, for every set point before it is sent
   FollowingErrorMonitor monitor_;   // every measured position against its set point
 
   mutable std::mutex mu_;
@@ -752,8 +751,7 @@ class Controller {
   std::atomic<bool> stopping_{false};
   TimingStats stats_;
 
-  std::shared_ptr<plan::Planner> planner_;   // the timeline, from where the arm stands
-  int index_offset_ = 0;                     // segments of earlier timelines (after stops)
+  plan::Timeline timeline_;                  // the planned segments, from where the arm stands
   long now_ = 0;                             // trajectory ticks sent
   double tau_ = -1;                          // timeline time (ticks) of the last set point made
   double pending_tau_ = -1, done_tau_ = -1;  // ... of the one being sent, of the last one finished
@@ -765,6 +763,7 @@ class Controller {
   bool halted_ = false;                      // the stop is complete
   plan::SourceLoc program_loc_;              // where the program last called
   Command last_;                             // the last set point sent
+  plan::Limits::Probe probe_;                // the walk of the checks along the set points sent
   Command pending_;                          // the set point of the cycle in progress
   std::optional<StopReport> stop_;
   std::atomic<int> stop_asked_{0};           // request_stop: its reason + 1, polled every tick
