@@ -3,7 +3,7 @@
 file(GLOB UPS_LANG_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(ups_lang ${UPS_LANG_SOURCES})
 target_include_directories(ups_lang PUBLIC include PRIVATE src)
-target_link_libraries(ups_lang PUBLIC ups_planner ups_kinematics PRIVATE ups_warnings edit)
+target_link_libraries(ups_lang PUBLIC ups_planner ups_kinematics PRIVATE ups_warnings)
 # Debug builds check the VM's stack depth before every instruction against the verifier's
 # (vm.cpp); release builds check it at every return and at the end of the program.
 option(UPS_LANG_CHECK_STACK "Check the VM stack depth at every instruction" OFF)

@@ -5,4 +5,4 @@ file(GLOB UPS_SESSION_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/
 add_library(ups_session ${UPS_SESSION_SOURCES})
 target_include_directories(ups_session PUBLIC include PRIVATE src)
 target_link_libraries(ups_session PUBLIC ups_lang ups_runtime ups_planner ups_kinematics
-                      PRIVATE nlohmann_json::nlohmann_json ups_warnings Threads::Threads)
+                      PRIVATE nlohmann_json::nlohmann_json ups_warnings Threads::Threads edit)

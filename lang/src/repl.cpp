@@ -1,19 +1,12 @@
-// The interactive loop: one Vm for the whole session, statements run as soon as they are
-// complete (a block runs when its `end` arrives), errors reported and the session goes on.
-#include <cstdio>
-#include <cstdlib>
-#include <istream>
-#include <ostream>
-
-#include <editline/readline.h>
-
+// The language side of an interactive session: lines in, each statement compiled and run in
+// one Vm as soon as it is complete (a block when its `end` arrives), line numbers counted
+// across the inputs. Reading the terminal, signals and the arm's policy are the session's.
 #include "internal.hpp"
 #include "lexer.hpp"
 
 namespace ups::lang {
 
 namespace {
-
 /// Open blocks in `text`: def/if/while/for open one, `end` closes one.
 int open_blocks(const std::string& text) {
   Lexer lex(text);
@@ -27,57 +20,47 @@ int open_blocks(const std::string& text) {
   }
   return depth;
 }
-
-bool read_line(bool interactive, bool continuing, std::istream& in, std::string& line) {
-  if (interactive) {
-    char* s = readline(continuing ? "...  " : "ups> ");
-    if (!s) return false;
-    line = s;
-    if (!line.empty()) add_history(s);
-    std::free(s);
-    return true;
-  }
-  return static_cast<bool>(std::getline(in, line));
-}
-
 }  // namespace
 
-int run_repl(const kin::Robot& robot, Machine& machine, std::istream& in, std::ostream& out, std::ostream& err,
-             bool interactive) {
-  Vm vm(robot, machine, out);
-  CompileOptions opt;
-  opt.allow_unresolved = true;
-  std::string chunk, line;
-  int next_line = 1, chunk_line = 1;
-  auto run_chunk = [&] {
-    opt.first_line = chunk_line;
-    chunk_line = next_line;
-    CompileResult r = compile_source_with(chunk, "<repl>", robot, opt);
-    chunk.clear();
-    if (!r.program) {
-      for (const auto& d : r.errors) err << format(d);
-      err.flush();
-      return;
-    }
-    try {
-      vm.run(*r.program);
-    } catch (const RuntimeError& e) {
-      out.flush();
-      err << format(e.diag);
-      err.flush();
-    }
-    out.flush();
-  };
-  while (read_line(interactive, !chunk.empty(), in, line)) {
-    chunk += line;
-    chunk += '\n';
-    ++next_line;
-    if (open_blocks(chunk) > 0) continue;
-    run_chunk();
+Repl::Repl(const kin::Robot& robot, Machine& machine, std::ostream& out, CompileOptions opt)
+    : robot_(robot), vm_(robot, machine, out), opt_(opt) {
+  opt_.allow_unresolved = true;
+  if (opt_.io_count > 0) vm_.set_io_count(opt_.io_count);
+}
+
+Repl::Result Repl::feed(const std::string& line) {
+  chunk_ += line;
+  chunk_ += '\n';
+  ++next_line_;
+  if (open_blocks(chunk_) > 0) return {Result::More, {}};
+  return run_chunk();
+}
+
+Repl::Result Repl::finish() {
+  if (chunk_.empty()) return {Result::Ran, {}};
+  return run_chunk();   // an unfinished block: its compile error says so
+}
+
+void Repl::clear() {
+  chunk_.clear();
+  chunk_line_ = next_line_;
+}
+
+Repl::Result Repl::run_chunk() {
+  CompileOptions o = opt_;
+  o.first_line = chunk_line_;
+  chunk_line_ = next_line_;
+  CompileResult r = compile_source(chunk_, "<repl>", robot_, o);
+  chunk_.clear();
+  if (!r.program) return {Result::CompileError, std::move(r.errors)};
+  try {
+    vm_.run(*r.program);
+  } catch (const RuntimeError& e) {
+    return {Result::RuntimeError, {e.diag}};
+  } catch (const Interrupted& e) {
+    return {Result::Interrupted, {e.diag}};
   }
-  if (!chunk.empty()) run_chunk();   // an unfinished block: its compile error says so
-  if (interactive) out << '\n';
-  return 0;
+  return {Result::Ran, {}};
 }
 
 }  // namespace ups::lang

@@ -519,15 +519,19 @@ bool Controller::paused() const {
 }
 
 std::optional<StopReport> Controller::finish() {
+  finishing_ = true;   // real time: the clock thread ends on the tick that settles the arm
+  settle();
+  stop_clock();
+  std::lock_guard<std::mutex> lock(mu_);
+  return stop_;
+}
+
+std::optional<StopReport> Controller::settle() {
   {
     std::unique_lock<std::mutex> lock(mu_);
     poll_stop_sources();
-    if (mode_ == Mode::Hold && !stop_) mode_ = Mode::Resume;   // a paused run ends as planned
-    auto done = [&] {
-      if (mode_ == Mode::Dead) return true;
-      if (stop_) return halted_;
-      return mode_ == Mode::Run && done_tau_ >= timeline_.end_tick();
-    };
+    // A paused run stays paused until the operator resumes it, even at the program's end.
+    auto done = [&] { return settled_locked(); };
     if (started_ || timeline_.end_tick() > 0) {
       if (opt_.realtime) {
         lock.unlock();
@@ -539,9 +543,16 @@ std::optional<StopReport> Controller::finish() {
       }
     }
   }
-  stop_clock();
   std::lock_guard<std::mutex> lock(mu_);
   return stop_;
+}
+
+// The arm is at rest for good: the queued motion done, or the stop complete, or nothing
+// more can be sent.
+bool Controller::settled_locked() const {
+  if (mode_ == Mode::Dead) return true;
+  if (stop_) return halted_;
+  return mode_ == Mode::Run && done_tau_ >= timeline_.end_tick();
 }
 
 void Controller::clear_stop() {
@@ -628,6 +639,7 @@ void Controller::clock_thread() {
       if (++count == clocks_per_tick_) {
         count = 0;
         tick_finish();
+        if (finishing_ && settled_locked()) stop_clock_ = true;   // no set point after the last
         lock.unlock();
         cv_.notify_all();
       }

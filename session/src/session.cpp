@@ -31,6 +31,40 @@ std::string seconds(double s) {
 
 }  // namespace
 
+// What a stop means for the run: its exit code and its message.
+Outcome stopped(const rt::StopReport& s, double T) {
+  Outcome out;
+  out.stop = s;
+  const std::string at = where(s.loc).empty() ? "" : " at " + where(s.loc);
+  const std::string when = " (tick " + std::to_string(s.tick) + ", " + seconds(s.tick * T) + ")";
+  const std::string rest = s.controlled ? "; the arm came to rest at tick " + std::to_string(s.rest_tick) +
+                                              " within its deceleration limits"
+                                        : "; no controlled stop was possible: the driver takes no set point more";
+  switch (s.reason) {
+    case rt::StopReason::Operator:
+      out.exit = Exit::Interrupt;
+      out.message = "upsrun: stopped by the operator" + at + when + rest + "\n";
+      break;
+    case rt::StopReason::Terminate:
+      out.exit = Exit::Terminate;
+      out.message = "upsrun: stopped by the operator (SIGTERM)" + at + when + rest + "\n";
+      break;
+    case rt::StopReason::StopAfter:
+      out.exit = Exit::Ok;
+      out.message = "upsrun: stopped " + s.message + ", as --stop-after asked," + at + when + rest + "\n";
+      break;
+    case rt::StopReason::EmergencyStop:
+      out.exit = Exit::Software;
+      out.message = (at.empty() ? "upsrun" : where(s.loc)) + ": error: emergency stop: " + s.message + when + rest + "\n";
+      break;
+    case rt::StopReason::Fault:
+      out.exit = Exit::Software;
+      out.message = (at.empty() ? "upsrun" : where(s.loc)) + ": error: " + s.message + when + rest + "\n";
+      break;
+  }
+  return out;
+}
+
 /// The VM's view of the arm: the controller, with the run's checks around every call.
 class Session::Machine : public lang::Machine {
  public:
@@ -186,41 +220,114 @@ Outcome Session::run(const lang::Program& program) {
     return out;
   }
   if (!out.stop) return out;
-  const rt::StopReport& s = *out.stop;
-  const std::string at = where(s.loc).empty() ? "" : " at " + where(s.loc);
-  const std::string when = " (tick " + std::to_string(s.tick) + ", " + seconds(s.tick * T) + ")";
-  const std::string rest = s.controlled ? "; the arm came to rest at tick " + std::to_string(s.rest_tick) +
-                                              " within its deceleration limits"
-                                        : "; no controlled stop was possible: the driver takes no set point more";
-  switch (s.reason) {
-    case rt::StopReason::Operator:
-      out.exit = Exit::Interrupt;
-      out.message = "upsrun: stopped by the operator" + at + when + rest + "\n";
-      break;
-    case rt::StopReason::Terminate:
-      out.exit = Exit::Terminate;
-      out.message = "upsrun: stopped by the operator (SIGTERM)" + at + when + rest + "\n";
-      break;
-    case rt::StopReason::StopAfter:
-      out.exit = Exit::Ok;
-      out.message = "upsrun: stopped " + s.message + ", as --stop-after asked," + at + when + rest + "\n";
-      break;
-    case rt::StopReason::EmergencyStop:
-      out.exit = Exit::Software;
-      out.message = (at.empty() ? "upsrun" : where(s.loc)) + ": error: emergency stop: " + s.message + when + rest + "\n";
-      break;
-    case rt::StopReason::Fault:
-      out.exit = Exit::Software;
-      out.message = (at.empty() ? "upsrun" : where(s.loc)) + ": error: " + s.message + when + rest + "\n";
-      break;
-  }
+  const Outcome o = stopped(*out.stop, T);
+  out.exit = o.exit;
+  out.message = o.message;
   return out;
 }
 
 }  // namespace ups::session
 
+
+// ---- the interactive session ----
+#include <editline/readline.h>
+
+#include <csignal>
+#include <cstdlib>
+
 namespace ups::session {
-int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, bool interactive) {
-  return lang::run_repl(robot_, *machine_, in, out, err, interactive);
+
+namespace {
+// One line from the terminal (libedit: editing, history) or a pipe. Empty optional at the
+// end of the input; `interrupted` when Ctrl-C cleared the line at the prompt.
+std::optional<std::string> read_line(bool interactive, bool continuing, std::istream& in, bool& interrupted) {
+  interrupted = false;
+  if (!interactive) {
+    std::string line;
+    if (!std::getline(in, line)) return std::nullopt;
+    return line;
+  }
+  char* s = readline(continuing ? "...  " : "ups> ");
+  if (!s) {
+    if (SignalGuard::signal() == SIGINT) interrupted = true;   // EINTR: the line is dropped
+    return interrupted ? std::optional<std::string>("") : std::nullopt;
+  }
+  std::string line = s;
+  if (!line.empty()) add_history(s);
+  std::free(s);
+  return line;
 }
+}  // namespace
+
+int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, bool interactive) {
+  lang::CompileOptions copt;
+  copt.io_count = drivers_.driver->count();
+  out.setf(std::ios::unitbuf);
+  lang::Repl repl(robot_, *machine_, out, copt);
+  repl.vm().set_limits({0, &ctl_->interrupt_flag()});
+  const bool own_signals = cfg_.signal == &SignalGuard::signal();
+  if (own_signals) SignalGuard::set_interrupt(&ctl_->interrupt_flag());
+  bool compile_errors = false, runtime_errors = false, terminated = false;
+  const double T = ctl_->tick_seconds();
+
+  // After every statement the arm settles before the next prompt: the statement's motion
+  // finishes, or a stop in progress does. A stop ends the statement, not the session: the
+  // variables stay, and the arm takes new motions from where it stopped.
+  auto settle = [&] {
+    std::optional<rt::StopReport> stop;
+    try {
+      stop = ctl_->settle();
+    } catch (const std::exception& e) {
+      err << "upsrun: error: " << e.what() << "\n";
+    }
+    if (!stop) return;
+    const Outcome o = stopped(*stop, T);
+    err << o.message;
+    if (stop->reason == rt::StopReason::Terminate) terminated = true;
+    if (stop->reason != rt::StopReason::Operator && stop->reason != rt::StopReason::Terminate) runtime_errors = true;
+    if (own_signals) SignalGuard::clear();
+    ctl_->clear_stop();   // after a fault that allowed no stop, the stop stays: no motion more
+  };
+  auto report = [&](const lang::Repl::Result& r) {
+    switch (r.kind) {
+      case lang::Repl::Result::More: return;
+      case lang::Repl::Result::CompileError:
+        compile_errors = true;
+        for (const auto& d : r.diagnostics) err << lang::format(d);
+        break;
+      case lang::Repl::Result::RuntimeError:
+        runtime_errors = true;
+        for (const auto& d : r.diagnostics) err << lang::format(d);
+        break;
+      case lang::Repl::Result::Interrupted:
+      case lang::Repl::Result::Ran: break;
+    }
+    settle();
+  };
+  while (!terminated) {
+    bool cleared = false;
+    auto line = read_line(interactive, repl.continuing(), in, cleared);
+    if (!line) break;
+    if (cleared) {   // Ctrl-C at the prompt: the line goes, the session stays
+      repl.clear();
+      SignalGuard::clear();
+      ctl_->interrupt_flag() = false;
+      out << "\n";
+      continue;
+    }
+    if (SignalGuard::signal() == SIGTERM) break;
+    report(repl.feed(*line));
+  }
+  if (!terminated) report(repl.finish());
+  if (interactive) out << '\n';
+  const auto last = ctl_->finish();
+  if (own_signals) SignalGuard::set_interrupt(nullptr);
+  if (terminated || SignalGuard::signal() == SIGTERM) return code(Exit::Terminate);
+  if (interactive) return code(Exit::Ok);
+  if (runtime_errors) return code(Exit::Software);
+  if (compile_errors) return code(Exit::Data);
+  (void)last;
+  return code(Exit::Ok);
+}
+
 }  // namespace ups::session

@@ -6,6 +6,15 @@ UPSRUN=$1; SRC=$2; CASE=$3
 T=$(mktemp -d); trap 'rm -rf "$T"' EXIT
 fail() { echo "FAIL ($CASE): $*"; exit 1; }
 expect_rc() { local want=$1; shift; "$@" >"$T/out" 2>"$T/err"; local rc=$?; [ $rc -eq "$want" ] || { cat "$T/out" "$T/err"; fail "exit $rc, expected $want: $*"; }; }
+# A trace ends at rest and every change of velocity of actuator 3 (column 15) between two
+# ticks is within its 57.3 in/s² (the UPSarm's amax = dmax of q3); the ticks are consecutive.
+trace_ok() {
+  awk -F, 'NR == 1 { next }
+           NR > 2 { d = $15 - v; if (d < 0) d = -d; if (d / 0.032 > 57.3 * (1 + 1e-9)) { print "tick " $1 ": dv " d; exit 1 }
+                    if ($1 != t + 1) { print "tick " $1 " after " t; exit 1 } }
+           { v = $15; t = $1; last = $15 }
+           END { if (last != 0) { print "not at rest: qd3 = " last; exit 1 } }' "$1"
+}
 
 case "$CASE" in
 listing1_json)
@@ -170,6 +179,103 @@ upscal)
   expect_rc 74 "$UPSCAL" "$T/none.toml"
   expect_rc 64 "$UPSCAL"
   expect_rc 64 "$UPSCAL" --algorithm NOPE "$SRC/examples/robots/upsarm-facts.toml" ;;
+endless_stop_after)
+  # A cell program that never ends runs until its time is up, then stops under control.
+  printf 'while true do\n  move @3 30\n  move @3 60\nend\n' >"$T/cell.ups"
+  expect_rc 0 "$UPSRUN" --stop-after 60 --trace "$T/trace.csv" "$T/cell.ups"
+  grep -qE "^upsrun: stopped after 60 s, as --stop-after asked, at $T/cell.ups:[23] \(tick 1875, 60 s\); the arm came to rest at tick 18[0-9][0-9] within its deceleration limits" "$T/err" || fail "$(cat "$T/err")"
+  trace_ok "$T/trace.csv" || fail "trace" ;;
+sigint_realtime)
+  # Ctrl-C in the middle of a real-time run: a controlled stop, the whole trace, exit 130.
+  "$UPSRUN" --realtime --time-scale 4 --trace "$T/trace.csv" "$SRC/examples/listing1.ups" >"$T/out" 2>"$T/err" &
+  pid=$!
+  sleep 1
+  kill -INT $pid
+  wait $pid; rc=$?
+  [ $rc -eq 130 ] || fail "exit $rc: $(cat "$T/err")"
+  grep -qE "^upsrun: stopped by the operator at .*listing1.ups:(5|10) \(tick [0-9]+, " "$T/err" || fail "$(cat "$T/err")"
+  trace_ok "$T/trace.csv" || fail "trace"
+  [ "$(($(wc -l <"$T/trace.csv") - 1))" -lt 269 ] || fail "the run was not stopped" ;;
+sigterm)
+  printf 'while true do\n  move @3 30\n  move @3 60\nend\n' >"$T/cell.ups"
+  "$UPSRUN" --realtime --time-scale 4 --trace "$T/trace.csv" "$T/cell.ups" >"$T/out" 2>"$T/err" &
+  pid=$!
+  sleep 1
+  kill -TERM $pid
+  wait $pid; rc=$?
+  [ $rc -eq 143 ] || fail "exit $rc: $(cat "$T/err")"
+  grep -q "^upsrun: stopped by the operator (SIGTERM) at $T/cell.ups:" "$T/err" || fail "$(cat "$T/err")"
+  trace_ok "$T/trace.csv" || fail "trace" ;;
+killed_board)
+  # The board dies in the middle of a real-time run: no crash, the trace up to the last
+  # answer, exit 70 with the tick and the line.
+  UPSBOARD="$(dirname "$UPSRUN")/upsboard"
+  "$UPSBOARD" --idle 10 >"$T/board.log" 2>&1 &
+  board=$!
+  for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
+  port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
+  "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" --trace "$T/trace.csv" "$SRC/examples/listing1.ups" >"$T/out" 2>"$T/err" &
+  pid=$!
+  sleep 1
+  kill -KILL $board
+  wait $pid; rc=$?
+  [ $rc -eq 70 ] || fail "exit $rc: $(cat "$T/err")"
+  grep -qE "listing1.ups:(5|10): error: .*no answer from the board at 127.0.0.1:$port.* \(tick [0-9]+, " "$T/err" || fail "$(cat "$T/err")"
+  grep -q "no controlled stop was possible" "$T/err" || fail "$(cat "$T/err")"
+  rows=$(($(wc -l <"$T/trace.csv") - 1))
+  [ "$rows" -gt 5 ] && [ "$rows" -lt 269 ] || fail "$rows rows" ;;
+timescale_trace)
+  # The clock thread writes the trace while the run ends: never a crash, always whole.
+  for i in $(seq 10); do
+    expect_rc 0 "$UPSRUN" --realtime --time-scale 100 --trace "$T/trace.csv" "$SRC/examples/listing1.ups"
+    [ "$(($(wc -l <"$T/trace.csv") - 1))" -eq 270 ] || fail "run $i: $(($(wc -l <"$T/trace.csv") - 1)) rows"
+  done ;;
+unwritable)
+  # An output that cannot be written is an I/O error before anything moves ...
+  expect_rc 74 "$UPSRUN" --plan-json /nonexistent/p.json --trace "$T/t1.csv" "$SRC/examples/listing1.ups"
+  grep -q "cannot write the plan '/nonexistent/p.json'" "$T/err" || fail "$(cat "$T/err")"
+  [ ! -s "$T/t1.csv" ] || fail "the arm moved"
+  expect_rc 74 "$UPSRUN" --trace /nonexistent/t.csv "$SRC/examples/listing1.ups"
+  grep -q "cannot write the trace '/nonexistent/t.csv'" "$T/err" || fail "$(cat "$T/err")"
+  # ... and every write is checked, standard output included.
+  expect_rc 74 "$UPSRUN" --plan-json /dev/full "$SRC/examples/listing1.ups"
+  "$UPSRUN" --describe-robot >/dev/full 2>"$T/err"; [ $? -eq 74 ] || fail "describe to /dev/full"
+  printf 'print "x"\nmove @3 30\n' >"$T/p.ups"
+  "$UPSRUN" "$T/p.ups" >/dev/full 2>"$T/err"; [ $? -eq 74 ] || fail "prints to /dev/full: $(cat "$T/err")"
+  grep -q "writing the program's output failed" "$T/err" || fail "$(cat "$T/err")" ;;
+piped_repl)
+  printf 'x = 1\nprint x +\n' | "$UPSRUN" >"$T/out" 2>"$T/err"; [ $? -eq 65 ] || fail "compile error: $?"
+  printf 'x = 1\nprint y\nprint x\n' | "$UPSRUN" >"$T/out" 2>"$T/err"; [ $? -eq 70 ] || fail "runtime error: $?"
+  [ "$(cat "$T/out")" = 1 ] || fail "goes on after an error: $(cat "$T/out")"
+  printf 'move @3 30\nprint here[3]\n' | "$UPSRUN" --driver ideal >"$T/out" 2>"$T/err"; [ $? -eq 0 ] || fail "$(cat "$T/err")"
+  [ "$(cat "$T/out")" = 30 ] || fail "$(cat "$T/out")" ;;
+needs_script)
+  for opt in --check --disasm "--trace $T/t.csv" "--plan-json -" "--stop-after 5"; do
+    expect_rc 64 "$UPSRUN" $opt
+    grep -q "needs a program" "$T/err" || fail "$opt: $(cat "$T/err")"
+  done
+  expect_rc 64 "$UPSRUN" --check-horizon 10 "$SRC/examples/listing1.ups" ;;
+stdin_program)
+  printf 'move @3 50\nprint "done"\n' >"$T/p.ups"
+  "$UPSRUN" --plan-json - - <"$T/p.ups" >"$T/out" 2>"$T/err"; [ $? -eq 0 ] || fail "$(cat "$T/err")"
+  grep -q '"line":1,"command":"move"' "$T/out" || fail "$(cat "$T/out")"
+  grep -q '^done$' "$T/err" || fail "$(cat "$T/err")"
+  printf 'move @3 500\n' | "$UPSRUN" - >"$T/out" 2>"$T/err"; [ $? -eq 70 ] || fail "exit"
+  grep -q "^<stdin>:1:1: error: target beyond the limit of actuator 3" "$T/err" || fail "$(cat "$T/err")" ;;
+check_bounds)
+  # --check proves a program that ends, bounds one that does not, and names an endless loop.
+  printf 'while true do\n  move @3 30\n  move @3 60\nend\n' >"$T/cell.ups"
+  expect_rc 0 "$UPSRUN" --check --check-horizon 120 "$T/cell.ups"
+  grep -q "^check: stopped at the horizon, 120 s of planned motion; the program goes on beyond it, unchecked" "$T/err" || fail "$(cat "$T/err")"
+  printf 'x = 0\nwhile true do\n  x = x + 1\nend\n' >"$T/spin.ups"
+  expect_rc 70 "$UPSRUN" --check "$T/spin.ups"
+  grep -qE "^$T/spin.ups:2:[0-9]+: error: the program ran [0-9]+ steps" "$T/err" || fail "$(cat "$T/err")" ;;
+idle_wait)
+  # A long idle wait is one step of virtual time: the run is quick and its clock right.
+  printf 'move @3 30\nwait 100000\nmove @3 40\n' >"$T/w.ups"
+  expect_rc 0 timeout 20 "$UPSRUN" --plan-json - "$T/w.ups"
+  start2=$(sed -n 's/.*"index":2,"line":3,"command":"move","start_tick":\([0-9]*\).*/\1/p' "$T/out")
+  [ -n "$start2" ] && [ "$start2" -ge 3125000 ] || fail "second move at '$start2': $(cat "$T/out")" ;;
 *) fail "unknown case" ;;
 esac
 echo "ok $CASE"

@@ -2,7 +2,7 @@
 //
 //   lang_golden FILE.ups      compile and run FILE against TraceMachine (null inner) and
 //                             compare with the `# expect ...` comments of FILE; exit 0 = pass
-//   lang_golden FILE.repl     feed FILE to run_repl (non-interactive) and compare the same way
+//   lang_golden FILE.repl     feed FILE line by line to lang::Repl and compare the same way
 //   lang_golden --run FILE    just run it: stdout, stderr and exit code as upsrun --check would
 //   lang_golden --disasm FILE print the bytecode listing
 //   lang_golden --cli UPSRUN FILE   run `UPSRUN --check FILE` as a process and compare: the
@@ -113,7 +113,13 @@ Outcome run_repl_file(const std::string& path, const kin::Robot& robot) {
   std::ifstream in(path);
   std::ostringstream out, err;
   lang::TraceMachine trace(robot, nullptr, out);
-  o.code = lang::run_repl(robot, trace, in, out, err, false);
+  lang::Repl repl(robot, trace, out);
+  auto report = [&](const lang::Repl::Result& r) {
+    for (const auto& d : r.diagnostics) err << lang::format(d);
+  };
+  for (std::string line; std::getline(in, line);) report(repl.feed(line));
+  report(repl.finish());
+  o.code = 0;
   o.out = out.str();
   o.err = err.str();
   return o;

@@ -247,8 +247,16 @@ TEST(LangRepl, PipedSessionKeepsGoingAfterErrors) {
   RecordingMachine m;
   std::istringstream in("x = 1\nprint x +\nprint x + 1\nwhile x < 3 do\n  x = x + 1\nend\nprint x\n");
   std::ostringstream out, err;
-  EXPECT_EQ(lang::run_repl(robot, m, in, out, err, false), 0);
+  lang::Repl repl(robot, m, out);
+  std::vector<lang::Repl::Result::Kind> kinds;
+  for (std::string line; std::getline(in, line);) {
+    auto r = repl.feed(line);
+    kinds.push_back(r.kind);
+    for (const auto& d : r.diagnostics) err << lang::format(d);
+  }
   EXPECT_EQ(out.str(), "2\n3\n");
+  using K = lang::Repl::Result::Kind;
+  EXPECT_EQ(kinds, (std::vector<K>{K::Ran, K::CompileError, K::Ran, K::More, K::More, K::Ran, K::Ran}));
   EXPECT_NE(err.str().find("<repl>:2:10: error: expected a value after '+'"), std::string::npos) << err.str();
 }
 

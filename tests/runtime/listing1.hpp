@@ -31,7 +31,9 @@ inline std::vector<plan::MotionCommand> listing1_commands(const kin::RobotInfo& 
   m.continuous = o.continuous;
   m.quintic_blend = o.quintic;
   m.acceleration = 0.5;                                                      // acceleration 0.5
-  std::vector<plan::MotionCommand> cmds{single(kin::Space::Actuator, 2, 50.75, m, 2)};   // move @3 50.75
+  std::vector<plan::MotionCommand> cmds;
+  cmds.reserve(2);   // (not an initializer list: g++ 12 -O3 reports a false -Warray-bounds on one)
+  cmds.push_back(single(kin::Space::Actuator, 2, 50.75, m, 2));   // move @3 50.75
   m.speed = 0.15;                                                            // speed 0.15
   m.acceleration = 0.2;                                                      // acceleration 0.2
   m.accel_profile = plan::Profile::Square;                                   // disable sinusoidalaccel

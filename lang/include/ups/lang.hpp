@@ -165,9 +165,35 @@ class TraceMachine : public Machine {
   std::unique_ptr<plan::Planner> planner_;   // only when there is no inner machine
 };
 
-/// The interactive loop: reads statements (libedit when `interactive`), runs each as it is
-/// complete, reports errors without leaving. Returns the exit code (0 at end of input).
-int run_repl(const kin::Robot& robot, Machine& machine, std::istream& in, std::ostream& out,
-             std::ostream& err, bool interactive);
+/// The language side of an interactive session: lines in, each statement compiled and run
+/// in one Vm as soon as it is complete (a block when its `end` arrives), with line numbers
+/// counted across the inputs ("<repl>:LINE"). Globals and procedures persist; an input may
+/// use what an earlier one defined. Reading a terminal, signals and what the arm does between
+/// statements belong to the caller (ups::session's REPL).
+class Repl {
+ public:
+  Repl(const kin::Robot& robot, Machine& machine, std::ostream& out, CompileOptions opt = {});
+  struct Result {
+    enum Kind { More, Ran, CompileError, RuntimeError, Interrupted } kind = Ran;
+    std::vector<Diagnostic> diagnostics;   // the errors, or where an interruption found the program
+  };
+  /// One line of input (without its newline): More while a block is open.
+  Result feed(const std::string& line);
+  /// The end of the input: run what is pending (an unfinished block is a compile error).
+  Result finish();
+  /// Drop the pending lines (the operator cleared them).
+  void clear();
+  /// A block is open: the next line continues it.
+  bool continuing() const { return !chunk_.empty(); }
+  Vm& vm() { return vm_; }
+
+ private:
+  Result run_chunk();
+  const kin::Robot& robot_;
+  Vm vm_;
+  CompileOptions opt_;
+  std::string chunk_;
+  int next_line_ = 1, chunk_line_ = 1;
+};
 
 }  // namespace ups::lang

@@ -683,6 +683,9 @@ class Controller {
   /// asked for and not yet begun) — then stop the clock thread. Returns how the arm was
   /// stopped, if it was. No on_tick call follows its return.
   std::optional<StopReport> finish();
+  /// The same without stopping the clock (the REPL, between statements): the arm at rest,
+  /// and how it was stopped, if it was.
+  std::optional<StopReport> settle();
   /// After a stop (REPL): forget it; the arm stands where it stopped and takes new motions
   /// from there. Not after a fault that allowed no controlled stop.
   void clear_stop();
@@ -748,6 +751,8 @@ class Controller {
   std::condition_variable cv_;
   std::thread clock_;
   std::atomic<bool> stop_clock_{false};
+  std::atomic<bool> finishing_{false};   // finish(): the clock ends once the arm has settled
+  bool settled_locked() const;
   std::atomic<bool> stopping_{false};
   TimingStats stats_;
 
