@@ -228,7 +228,11 @@ timescale_trace)
   # The clock thread writes the trace while the run ends: never a crash, always whole.
   for i in $(seq 10); do
     expect_rc 0 "$UPSRUN" --realtime --time-scale 100 --trace "$T/trace.csv" "$SRC/examples/listing1.ups"
-    [ "$(($(wc -l <"$T/trace.csv") - 1))" -eq 270 ] || fail "run $i: $(($(wc -l <"$T/trace.csv") - 1)) rows"
+    # 270 rows when the planning task keeps up; more when a busy machine made it late (the arm
+    # then waits at rest for the next segment): every tick there, and at rest on 73.3 at the end.
+    [ "$(($(wc -l <"$T/trace.csv") - 1))" -ge 270 ] || fail "run $i: $(($(wc -l <"$T/trace.csv") - 1)) rows"
+    trace_ok "$T/trace.csv" || fail "run $i: trace"
+    awk -F, 'END { d = $5 - 73.3; if (d < 0) d = -d; exit !(d < 5e-4) }' "$T/trace.csv" || fail "run $i: not on target"
   done ;;
 unwritable)
   # An output that cannot be written is an I/O error before anything moves ...

@@ -361,7 +361,12 @@ TEST(StopRealtime, OperatorStopOnTheClockThreadEndsAtRestWithACompleteTrace) {
   EXPECT_EQ(rep->reason, rt::StopReason::Operator);
   ASSERT_FALSE(r.ticks.empty());
   for (std::size_t k = 0; k < r.ticks.size(); ++k) ASSERT_EQ(r.ticks[k].tick, static_cast<long>(k));
-  EXPECT_EQ(r.ticks.back().tick, rep->rest_tick);
+  // At rest from the rest tick on: the clock holds the arm there until finish() ends it
+  // (a busy machine may let a few more ticks of holding pass first).
+  ASSERT_GE(r.ticks.back().tick, rep->rest_tick);
+  for (const auto& c : r.ticks) {
+    if (c.tick >= rep->rest_tick) ASSERT_EQ(c.q, r.ticks[rep->rest_tick].q);
+  }
   expect_within_limits(*r.robot, r.ticks, 0, "real-time stop");
 }
 
