@@ -365,7 +365,9 @@ TEST(StopRealtime, OperatorStopOnTheClockThreadEndsAtRestWithACompleteTrace) {
   // (a busy machine may let a few more ticks of holding pass first).
   ASSERT_GE(r.ticks.back().tick, rep->rest_tick);
   for (const auto& c : r.ticks) {
-    if (c.tick >= rep->rest_tick) ASSERT_EQ(c.q, r.ticks[rep->rest_tick].q);
+    if (c.tick >= rep->rest_tick) {
+      ASSERT_EQ(c.q, r.ticks[rep->rest_tick].q);
+    }
   }
   expect_within_limits(*r.robot, r.ticks, 0, "real-time stop");
 }
