@@ -205,9 +205,9 @@ NetDriver::~NetDriver() {
 }
 
 void NetDriver::set_output(int n, bool on) {
-  if (n < 0 || n >= 32) return;
-  if (on) outputs_ |= 1u << n;
-  else outputs_ &= ~(1u << n);
+  if (n < 1 || n > 32) throw RuntimeFault({}, "output " + std::to_string(n) + " is beyond the board's outputs 1 to 32");
+  if (on) outputs_ |= 1u << (n - 1);   // I/O n is bit n − 1
+  else outputs_ &= ~(1u << (n - 1));
 }
 
 void NetDriver::start(const Vec& q) {
@@ -375,7 +375,7 @@ void ServoBoard::serve(double idle_seconds) {
     wire::Answer ans;
     ans.nonce = r.nonce;
     ans.seq = r.seq;
-    const bool was_tripped = !servo_.fault().empty();
+    const bool was_tripped = servo_.fault().has_value();
     if (r.flags & wire::kEnd) {
       // The end of the session: nothing to follow, no cycle.
     } else if (static_cast<int>(r.target.size()) != n) {
@@ -384,7 +384,7 @@ void ServoBoard::serve(double idle_seconds) {
       Vec q(n);
       for (int i = 0; i < n; ++i) q[i] = r.target[i] / counts_per_internal(acts[i]);
       servo_.start(q);   // re-seat the servos there (a new session clears a trip)
-      for (int k = 0; k < 32; ++k) servo_.set_output(k, r.outputs >> k & 1u);
+      for (int k = 0; k < 32; ++k) servo_.set_output(k + 1, r.outputs >> k & 1u);   // I/O n is bit n − 1
     } else if (!was_tripped && !(r.flags & wire::kStart)) {
       Command c;
       c.tick = r.tick;
@@ -394,19 +394,19 @@ void ServoBoard::serve(double idle_seconds) {
         c.q[i] = r.target[i] / counts_per_internal(acts[i]);
         c.feedforward[i] = r.feedforward[i] / 32767.0 * servo_.model()[i].force_limit;
       }
-      for (int k = 0; k < 32; ++k) servo_.set_output(k, r.outputs >> k & 1u);
+      for (int k = 0; k < 32; ++k) servo_.set_output(k + 1, r.outputs >> k & 1u);   // I/O n is bit n − 1
       servo_.send(c);
       for (int s = 0; s < samples; ++s) servo_.clock(dt);   // one trajectory cycle
     }
     // (Tripped: no set point is followed, no output driven, no cycle run.)
-    if (!servo_.fault().empty()) {
+    if (servo_.fault()) {
       ans.status |= wire::kTripped;
       ans.tripped_axis = static_cast<std::uint16_t>(servo_.fault_axis() + 1);
-      if (!was_tripped) log("servos tripped at tick " + std::to_string(r.tick) + ": " + servo_.fault());
+      if (!was_tripped) log("servos tripped at tick " + std::to_string(r.tick) + ": " + servo_.fault()->what());
     }
     for (int k = 0; k < 32; ++k) {
-      if (servo_.input(k)) ans.inputs |= 1u << k;
-      if (servo_.output(k)) ans.outputs |= 1u << k;
+      if (servo_.input(k + 1)) ans.inputs |= 1u << k;
+      if (servo_.output(k + 1)) ans.outputs |= 1u << k;
     }
     const Vec m = servo_.measured();
     ans.measured.resize(n);

@@ -6,15 +6,24 @@ UPSRUN=$1; SRC=$2; CASE=$3
 T=$(mktemp -d); trap 'rm -rf "$T"' EXIT
 fail() { echo "FAIL ($CASE): $*"; exit 1; }
 expect_rc() { local want=$1; shift; "$@" >"$T/out" 2>"$T/err"; local rc=$?; [ $rc -eq "$want" ] || { cat "$T/out" "$T/err"; fail "exit $rc, expected $want: $*"; }; }
+# A trace ends at rest and every change of velocity of actuator 3 (column 15) between two
+# ticks is within its 57.3 in/s² (the UPSarm's amax = dmax of q3); the ticks are consecutive.
+trace_ok() {
+  awk -F, 'NR == 1 { next }
+           NR > 2 { d = $15 - v; if (d < 0) d = -d; if (d / 0.032 > 57.3 * (1 + 1e-9)) { print "tick " $1 ": dv " d; exit 1 }
+                    if ($1 != t + 1) { print "tick " $1 " after " t; exit 1 } }
+           { v = $15; t = $1; last = $15 }
+           END { if (last != 0) { print "not at rest: qd3 = " last; exit 1 } }' "$1"
+}
 
 case "$CASE" in
 listing1_json)
   expect_rc 0 "$UPSRUN" --plan-json - "$SRC/examples/listing1.ups"
-  want='{"tick_ms": 32, "total_ticks": 269, "segments": [{"index": 1, "line": 5, "command": "move", "start_tick": 0, "accel_ticks": 20, "slew_ticks": 92, "decel_ticks": 50, "blend_ticks": 0}, {"index": 2, "line": 10, "command": "move", "start_tick": 162, "accel_ticks": 24, "slew_ticks": 59, "decel_ticks": 24, "blend_ticks": 0}]}'
+  want='{"tick_ms":32,"total_ticks":269,"segments":[{"index":1,"line":5,"command":"move","start_tick":0,"accel_ticks":20,"slew_ticks":92,"decel_ticks":50,"blend_ticks":0},{"index":2,"line":10,"command":"move","start_tick":162,"accel_ticks":24,"slew_ticks":59,"decel_ticks":24,"blend_ticks":0}]}'
   [ "$(cat "$T/out")" = "$want" ] || fail "got $(cat "$T/out")" ;;
 listing1_continuous_json)
   expect_rc 0 "$UPSRUN" --plan-json - "$SRC/examples/listing1-continuous.ups"
-  want='{"tick_ms": 32, "total_ticks": 245, "segments": [{"index": 1, "line": 5, "command": "move", "start_tick": 0, "accel_ticks": 20, "slew_ticks": 92, "decel_ticks": 50, "blend_ticks": 50}, {"index": 2, "line": 10, "command": "move", "start_tick": 138, "accel_ticks": 24, "slew_ticks": 59, "decel_ticks": 24, "blend_ticks": 0}]}'
+  want='{"tick_ms":32,"total_ticks":245,"segments":[{"index":1,"line":5,"command":"move","start_tick":0,"accel_ticks":20,"slew_ticks":92,"decel_ticks":50,"blend_ticks":50},{"index":2,"line":10,"command":"move","start_tick":138,"accel_ticks":24,"slew_ticks":59,"decel_ticks":24,"blend_ticks":0}]}'
   [ "$(cat "$T/out")" = "$want" ] || fail "got $(cat "$T/out")" ;;
 listing1_table)
   expect_rc 0 "$UPSRUN" "$SRC/examples/listing1.ups"
@@ -29,7 +38,7 @@ plan_json_stdout_with_prints)
   grep -q '^hello$' "$T/err" || fail "prints: $(cat "$T/err")" ;;
 plan_json_file)
   expect_rc 0 "$UPSRUN" --plan-json "$T/plan.json" "$SRC/examples/listing1.ups"
-  grep -q '"total_ticks": 269' "$T/plan.json" || fail "plan file: $(cat "$T/plan.json")"
+  grep -q '"total_ticks":269' "$T/plan.json" || fail "plan file: $(cat "$T/plan.json")"
   grep -q '^total 269 ticks' "$T/out" || fail "table still printed" ;;
 trace)
   expect_rc 0 "$UPSRUN" --trace "$T/trace.csv" "$SRC/examples/listing1.ups"
@@ -44,10 +53,11 @@ trace)
   [ "$(echo "$first" | cut -d, -f5)" = 4.6 ] || fail "starts at home q3 = 4.6: $first" ;;
 describe)
   expect_rc 0 "$UPSRUN" --describe-robot
-  grep -q '^{"name": "UPSarm", "tick_ms": 32, "actuators": \[{"name": "q1", "unit": "in", "min": ' "$T/out" || fail "$(cat "$T/out")"
-  grep -q '{"name": "q3", "unit": "in", "min": [0-9.]*, "max": [0-9.]*, "vmax": 57.3, "amax": 57.3, "dmax": 57.3, "home": 4.6}' "$T/out" || fail "q3: $(cat "$T/out")"
-  grep -q '"joints": \[{"name": "phi1", "unit": "in", "min": ' "$T/out" || fail "joints: $(cat "$T/out")"
-  grep -q '"workspace": {"name": "workspace", "min": \[-20, -51, -24\], "max": \[150, 51, 86\]}' "$T/out" || fail "workspace: $(cat "$T/out")"
+  grep -q '^{"name":"UPSarm","tick_ms":32,"actuators":\[{"name":"q1","unit":"in","min":' "$T/out" || fail "$(cat "$T/out")"
+  grep -q '{"name":"q3","unit":"in","min":[0-9.]*,"max":[0-9.]*,"vmax":57.3,"amax":57.3,"dmax":57.3,"home":4.6,"following_error":0.5}' "$T/out" || fail "q3: $(cat "$T/out")"
+  grep -q '"joints":\[{"name":"phi1","unit":"in","min":' "$T/out" || fail "joints: $(cat "$T/out")"
+  grep -q '"lookahead":{"segments":4,"seconds":10.0}' "$T/out" || fail "lookahead: $(cat "$T/out")"
+  grep -q '"workspace":{"name":"workspace","min":\[-20.0,-51.0,-24.0\],"max":\[150.0,51.0,86.0\]}' "$T/out" || fail "workspace: $(cat "$T/out")"
   if command -v python3 >/dev/null; then python3 -m json.tool "$T/out" >/dev/null || fail "not JSON"; fi ;;
 check)
   expect_rc 0 "$UPSRUN" --check "$SRC/examples/listing1.ups"
@@ -62,10 +72,17 @@ compile_error)
   expect_rc 65 "$UPSRUN" "$T/bad.ups"
   grep -qE "^$T/bad.ups:2:[0-9]+: error: " "$T/err" || fail "$(cat "$T/err")" ;;
 limit_before_motion)
-  printf 'move @3 50\nmove @3 500\n' >"$T/limit.ups"
+  # The second target is checked ahead, before its motion could start, while the first runs:
+  # the error names its line, the checked first motion finishes and the arm rests at its end.
+  printf 'print "before"\nmove @3 50\nmove @3 500\nprint "never"\n' >"$T/limit.ups"
   expect_rc 70 "$UPSRUN" --trace "$T/trace.csv" "$T/limit.ups"
-  grep -qE "^$T/limit.ups:2:[0-9]+: error: .*actuator 3" "$T/err" || fail "$(cat "$T/err")"
-  [ ! -s "$T/trace.csv" ] || fail "the arm moved before the error was found" ;;
+  grep -qE "^$T/limit.ups:3:[0-9]+: error: .*actuator 3" "$T/err" || fail "$(cat "$T/err")"
+  [ "$(cat "$T/out")" = before ] || fail "prints: $(cat "$T/out")"
+  last=$(tail -1 "$T/trace.csv")
+  [ "$(echo "$last" | cut -d, -f5)" = 50 ] || fail "not at rest at the end of the checked motion: $last"
+  [ "$(echo "$last" | cut -d, -f15)" = 0 ] || fail "still moving: $last"
+  # Nothing beyond a limit was ever sent.
+  awk -F, 'NR > 1 && ($5 > 73.6 || $5 < 4.0) { exit 1 }' "$T/trace.csv" || fail "a set point beyond the limit" ;;
 bad_robot)
   sed 's/^vmax = 57.3/vmax = "fast"/' "$SRC/examples/robots/upsarm.toml" >"$T/robot.toml"
   expect_rc 65 "$UPSRUN" --robot "$T/robot.toml" "$SRC/examples/listing1.ups"
@@ -74,7 +91,7 @@ missing_robot)
   expect_rc 74 "$UPSRUN" --robot "$T/none.toml" "$SRC/examples/listing1.ups" ;;
 robot_file_same_as_builtin)
   expect_rc 0 "$UPSRUN" --robot "$SRC/examples/robots/upsarm.toml" --plan-json - "$SRC/examples/listing1.ups"
-  grep -q '"total_ticks": 269' "$T/out" || fail "$(cat "$T/out")" ;;
+  grep -q '"total_ticks":269' "$T/out" || fail "$(cat "$T/out")" ;;
 inputs)
   printf 'move @3 20\nwait input 2 on\nprint "got it"\nset output 5 on\nwait input 5 on\nmove @3 30\n' >"$T/io.ups"
   expect_rc 70 "$UPSRUN" "$T/io.ups"
@@ -82,20 +99,26 @@ inputs)
   expect_rc 0 "$UPSRUN" --input 2=on@3.5 --loopback --plan-json - "$T/io.ups"
   grep -q "^got it$" "$T/err" || fail "$(cat "$T/err")"
   # The second move waits for input 2 (3.5 s = tick 109.4): it starts at tick 110 or later.
-  start2=$(sed -n 's/.*"index": 2, "line": 6, "command": "move", "start_tick": \([0-9]*\).*/\1/p' "$T/out")
+  start2=$(sed -n 's/.*"index":2,"line":6,"command":"move","start_tick":\([0-9]*\).*/\1/p' "$T/out")
   [ -n "$start2" ] && [ "$start2" -ge 109 ] || fail "second move starts at '$start2': $(cat "$T/out")"
-  expect_rc 64 "$UPSRUN" --input 2=maybe "$T/io.ups" ;;
+  expect_rc 64 "$UPSRUN" --input 2=maybe "$T/io.ups"
+  expect_rc 64 "$UPSRUN" --input 2=on@inf "$T/io.ups"
+  expect_rc 64 "$UPSRUN" --input 2=on@nan "$T/io.ups"
+  expect_rc 64 "$UPSRUN" --input 33=on@1 "$T/io.ups"
+  grep -q "the driver's inputs are 1 to 32" "$T/err" || fail "$(cat "$T/err")" ;;
 realtime)
   # The same plan in real time (the clock 16x faster than the wall clock, so 0.5 s).
   expect_rc 0 "$UPSRUN" --realtime --time-scale 16 --plan-json "$T/plan.json" "$SRC/examples/listing1-continuous.ups"
-  grep -q '"total_ticks": 245' "$T/plan.json" || fail "$(cat "$T/plan.json")"
+  grep -q '"total_ticks":245' "$T/plan.json" || fail "$(cat "$T/plan.json")"
   grep -q '^real time: [0-9]* clock periods' "$T/out" || fail "$(cat "$T/out")" ;;
 workspace)
   # G lifted to 95 in: above the trailer's ceiling (86 in in the workspace box).
   printf 'G = trans(rxyz(-10.0, -10.0, 62.6), vect(125, -2, 10.0))\nmove G\nH = trans(rxyz(-10.0, -10.0, 62.6), vect(125, -2, 95.0))\nmoves H\n' >"$T/ws.ups"
   expect_rc 70 "$UPSRUN" --trace "$T/trace.csv" "$T/ws.ups"
-  grep -qE "^$T/ws.ups:4:1: error: moves: (the TCP would leave the workspace|the end of the path cannot be reached)" "$T/err" || fail "$(cat "$T/err")"
-  [ ! -s "$T/trace.csv" ] || fail "the arm moved before the error was found" ;;
+  grep -qE "^$T/ws.ups:4:1: error: moves: the TCP would leave the workspace: \(125, -2, 86.00[0-9]*\) in is outside x \[-20, 150\], y \[-51, 51\], z \[-24, 86\]" "$T/err" || fail "$(cat "$T/err")"
+  # The TCP never left the box: the z column stays under the ceiling.
+  zcol=$(head -1 "$T/trace.csv" | tr ',' '\n' | grep -nx z | cut -d: -f1)
+  awk -F, -v c="$zcol" 'NR > 1 && $c > 86 { exit 1 }' "$T/trace.csv" || fail "the TCP left the workspace" ;;
 bad_workspace)
   sed 's/^max = \[150.0, 51.0, 86.0\]/max = [150.0, -60.0, 86.0]/' "$SRC/examples/robots/upsarm.toml" >"$T/robot.toml"
   expect_rc 65 "$UPSRUN" --robot "$T/robot.toml" "$SRC/examples/listing1.ups"
@@ -105,7 +128,7 @@ generic_robot_line)
   # 120 deg means nothing special to it (only the UPSarm has a loading mode).
   printf 'move #7 120\nQ = trans(rxyz(180, -60, -180), vect(74, -3.485343, -2.63195))\nmoves Q\n' >"$T/g.ups"
   expect_rc 0 "$UPSRUN" --robot "$SRC/examples/robots/upsarm-chain.toml" --driver ideal --plan-json - "$T/g.ups"
-  grep -q '"command": "moves"' "$T/out" || fail "$(cat "$T/out")" ;;
+  grep -q '"command":"moves"' "$T/out" || fail "$(cat "$T/out")" ;;
 net_driver)
   # An emulated board on loopback; the same plan, and the board saw every cycle.
   UPSBOARD="$(dirname "$UPSRUN")/upsboard"
@@ -115,7 +138,7 @@ net_driver)
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
   [ -n "$port" ] || { kill $board; fail "no board: $(cat "$T/board.log")"; }
   expect_rc 0 "$UPSRUN" --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
-  grep -q '"total_ticks": 269' "$T/out" || { kill $board; fail "$(cat "$T/out")"; }
+  grep -q '"total_ticks":269' "$T/out" || { kill $board; fail "$(cat "$T/out")"; }
   # A program that waits for the board's input: the planning pass cannot know the input and
   # assumes it; the real run gets it from the board (upsboard --loopback: output 1 -> input 1).
   kill $board; wait $board 2>/dev/null
@@ -156,6 +179,107 @@ upscal)
   expect_rc 74 "$UPSCAL" "$T/none.toml"
   expect_rc 64 "$UPSCAL"
   expect_rc 64 "$UPSCAL" --algorithm NOPE "$SRC/examples/robots/upsarm-facts.toml" ;;
+endless_stop_after)
+  # A cell program that never ends runs until its time is up, then stops under control.
+  printf 'while true do\n  move @3 30\n  move @3 60\nend\n' >"$T/cell.ups"
+  expect_rc 0 "$UPSRUN" --stop-after 60 --trace "$T/trace.csv" "$T/cell.ups"
+  grep -qE "^upsrun: stopped after 60 s, as --stop-after asked, at $T/cell.ups:[23] \(tick 1875, 60 s\); the arm came to rest at tick 18[0-9][0-9] within its deceleration limits" "$T/err" || fail "$(cat "$T/err")"
+  trace_ok "$T/trace.csv" || fail "trace" ;;
+sigint_realtime)
+  # Ctrl-C in the middle of a real-time run: a controlled stop, the whole trace, exit 130.
+  "$UPSRUN" --realtime --time-scale 4 --trace "$T/trace.csv" "$SRC/examples/listing1.ups" >"$T/out" 2>"$T/err" &
+  pid=$!
+  sleep 1
+  kill -INT $pid
+  wait $pid; rc=$?
+  [ $rc -eq 130 ] || fail "exit $rc: $(cat "$T/err")"
+  grep -qE "^upsrun: stopped by the operator at .*listing1.ups:(5|10) \(tick [0-9]+, " "$T/err" || fail "$(cat "$T/err")"
+  trace_ok "$T/trace.csv" || fail "trace"
+  [ "$(($(wc -l <"$T/trace.csv") - 1))" -lt 269 ] || fail "the run was not stopped" ;;
+sigterm)
+  printf 'while true do\n  move @3 30\n  move @3 60\nend\n' >"$T/cell.ups"
+  "$UPSRUN" --realtime --time-scale 4 --trace "$T/trace.csv" "$T/cell.ups" >"$T/out" 2>"$T/err" &
+  pid=$!
+  sleep 1
+  kill -TERM $pid
+  wait $pid; rc=$?
+  [ $rc -eq 143 ] || fail "exit $rc: $(cat "$T/err")"
+  grep -q "^upsrun: stopped by the operator (SIGTERM) at $T/cell.ups:" "$T/err" || fail "$(cat "$T/err")"
+  trace_ok "$T/trace.csv" || fail "trace" ;;
+killed_board)
+  # The board dies in the middle of a real-time run: no crash, the trace up to the last
+  # answer, exit 70 with the tick and the line.
+  UPSBOARD="$(dirname "$UPSRUN")/upsboard"
+  "$UPSBOARD" --idle 10 >"$T/board.log" 2>&1 &
+  board=$!
+  for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
+  port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
+  "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" --trace "$T/trace.csv" "$SRC/examples/listing1.ups" >"$T/out" 2>"$T/err" &
+  pid=$!
+  sleep 1
+  kill -KILL $board
+  wait $pid; rc=$?
+  [ $rc -eq 70 ] || fail "exit $rc: $(cat "$T/err")"
+  grep -qE "listing1.ups:(5|10): error: .*no answer from the board at 127.0.0.1:$port.* \(tick [0-9]+, " "$T/err" || fail "$(cat "$T/err")"
+  grep -q "no controlled stop was possible" "$T/err" || fail "$(cat "$T/err")"
+  rows=$(($(wc -l <"$T/trace.csv") - 1))
+  [ "$rows" -gt 5 ] && [ "$rows" -lt 269 ] || fail "$rows rows" ;;
+timescale_trace)
+  # The clock thread writes the trace while the run ends: never a crash, always whole.
+  for i in $(seq 10); do
+    expect_rc 0 "$UPSRUN" --realtime --time-scale 100 --trace "$T/trace.csv" "$SRC/examples/listing1.ups"
+    # 270 rows when the planning task keeps up; more when a busy machine made it late (the arm
+    # then waits at rest for the next segment): every tick there, and at rest on 73.3 at the end.
+    [ "$(($(wc -l <"$T/trace.csv") - 1))" -ge 270 ] || fail "run $i: $(($(wc -l <"$T/trace.csv") - 1)) rows"
+    trace_ok "$T/trace.csv" || fail "run $i: trace"
+    awk -F, 'END { d = $5 - 73.3; if (d < 0) d = -d; exit !(d < 5e-4) }' "$T/trace.csv" || fail "run $i: not on target"
+  done ;;
+unwritable)
+  # An output that cannot be written is an I/O error before anything moves ...
+  expect_rc 74 "$UPSRUN" --plan-json /nonexistent/p.json --trace "$T/t1.csv" "$SRC/examples/listing1.ups"
+  grep -q "cannot write the plan '/nonexistent/p.json'" "$T/err" || fail "$(cat "$T/err")"
+  [ ! -s "$T/t1.csv" ] || fail "the arm moved"
+  expect_rc 74 "$UPSRUN" --trace /nonexistent/t.csv "$SRC/examples/listing1.ups"
+  grep -q "cannot write the trace '/nonexistent/t.csv'" "$T/err" || fail "$(cat "$T/err")"
+  # ... and every write is checked, standard output included.
+  expect_rc 74 "$UPSRUN" --plan-json /dev/full "$SRC/examples/listing1.ups"
+  "$UPSRUN" --describe-robot >/dev/full 2>"$T/err"; [ $? -eq 74 ] || fail "describe to /dev/full"
+  printf 'print "x"\nmove @3 30\n' >"$T/p.ups"
+  "$UPSRUN" "$T/p.ups" >/dev/full 2>"$T/err"; [ $? -eq 74 ] || fail "prints to /dev/full: $(cat "$T/err")"
+  grep -q "writing the program's output failed" "$T/err" || fail "$(cat "$T/err")" ;;
+piped_repl)
+  printf 'x = 1\nprint x +\n' | "$UPSRUN" >"$T/out" 2>"$T/err"; [ $? -eq 65 ] || fail "compile error: $?"
+  printf 'x = 1\nprint y\nprint x\n' | "$UPSRUN" >"$T/out" 2>"$T/err"; [ $? -eq 70 ] || fail "runtime error: $?"
+  [ "$(cat "$T/out")" = 1 ] || fail "goes on after an error: $(cat "$T/out")"
+  printf 'move @3 30\nprint here[3]\n' | "$UPSRUN" --driver ideal >"$T/out" 2>"$T/err"; [ $? -eq 0 ] || fail "$(cat "$T/err")"
+  [ "$(cat "$T/out")" = 30 ] || fail "$(cat "$T/out")" ;;
+needs_script)
+  for opt in --check --disasm "--trace $T/t.csv" "--plan-json -" "--stop-after 5"; do
+    expect_rc 64 "$UPSRUN" $opt
+    grep -q "needs a program" "$T/err" || fail "$opt: $(cat "$T/err")"
+  done
+  expect_rc 64 "$UPSRUN" --check-horizon 10 "$SRC/examples/listing1.ups" ;;
+stdin_program)
+  printf 'move @3 50\nprint "done"\n' >"$T/p.ups"
+  "$UPSRUN" --plan-json - - <"$T/p.ups" >"$T/out" 2>"$T/err"; [ $? -eq 0 ] || fail "$(cat "$T/err")"
+  grep -q '"line":1,"command":"move"' "$T/out" || fail "$(cat "$T/out")"
+  grep -q '^done$' "$T/err" || fail "$(cat "$T/err")"
+  printf 'move @3 500\n' | "$UPSRUN" - >"$T/out" 2>"$T/err"; [ $? -eq 70 ] || fail "exit"
+  grep -q "^<stdin>:1:1: error: target beyond the limit of actuator 3" "$T/err" || fail "$(cat "$T/err")" ;;
+check_bounds)
+  # --check proves a program that ends, bounds one that does not, and names an endless loop.
+  printf 'while true do\n  move @3 30\n  move @3 60\nend\n' >"$T/cell.ups"
+  expect_rc 0 "$UPSRUN" --check --check-horizon 120 "$T/cell.ups"
+  grep -q "^check: stopped at the horizon, 120 s of planned motion; the program goes on beyond it, unchecked" "$T/err" || fail "$(cat "$T/err")"
+  printf 'x = 0\nwhile true do\n  x = x + 1\nend\n' >"$T/spin.ups"
+  expect_rc 70 "$UPSRUN" --check "$T/spin.ups"
+  grep -qE "^$T/spin.ups:2:[0-9]+: error: the program ran [0-9]+ steps" "$T/err" || fail "$(cat "$T/err")" ;;
+idle_wait)
+  # A long idle wait is one step of virtual time: the run is quick and its clock right.
+  printf 'move @3 30\nwait 100000\nmove @3 40\n' >"$T/w.ups"
+  expect_rc 0 timeout 20 "$UPSRUN" --plan-json - "$T/w.ups"
+  start2=$(sed -n 's/.*"index":2,"line":3,"command":"move","start_tick":\([0-9]*\).*/\1/p' "$T/out")
+  [ -n "$start2" ] && [ "$start2" -ge 3125000 ] || fail "second move at '$start2': $(cat "$T/out")" ;;
 *) fail "unknown case" ;;
 esac
 echo "ok $CASE"

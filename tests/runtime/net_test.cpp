@@ -514,11 +514,12 @@ std::optional<rt::DriverFault> run_against(FakeBoard::Script script, long* ticks
   try {
     for (const auto& c : test::listing1_commands(robot->info(), {true})) ctl.submit(c);
     ctl.sync();
-  } catch (const rt::DriverFault& e) {
-    fault = e;
+  } catch (const rt::Stopped& e) {   // a fault stops the arm; the report carries it, typed
+    fault = e.report.fault;
+    EXPECT_TRUE(fault) << e.what();
   }
   if (ticks) *ticks = n;
-  if (faulted) *faulted = ctl.faulted();
+  if (faulted) *faulted = fault.has_value();
   return fault;
 }
 

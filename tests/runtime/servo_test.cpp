@@ -108,10 +108,12 @@ TEST(ServoEmulator, AFollowingErrorBeyondTheLimitTripsTheServosAndStopsTheProgra
     for (const auto& c : test::listing1_commands(robot->info())) ctl.submit(c);
     ctl.sync();
     FAIL() << "expected a servo fault";
-  } catch (const rt::RuntimeFault& e) {
+  } catch (const rt::Stopped& e) {
+    EXPECT_EQ(e.report.reason, rt::StopReason::Fault);
+    EXPECT_FALSE(e.report.controlled);   // a tripped servo takes no set point more
     EXPECT_NE(std::string(e.what()).find("servo fault: actuator 3 (q3) following error"), std::string::npos) << e.what();
   }
-  EXPECT_FALSE(servo.fault().empty());
+  EXPECT_TRUE(servo.fault());
 }
 
 namespace {
@@ -137,9 +139,12 @@ TEST(ServoEmulator, ATripIsTypedAndHoldsTheArmAndTheOutputsOffUntilAStart) {
     for (const auto& c : test::listing1_commands(robot->info())) ctl.submit(c);
     ctl.sync();
     FAIL() << "expected a servo fault";
-  } catch (const rt::DriverFault& e) {
+  } catch (const rt::Stopped& s) {
+    ASSERT_TRUE(s.report.fault) << s.what();
+    const rt::DriverFault& e = *s.report.fault;
     EXPECT_EQ(e.kind, rt::DriverFault::Kind::BoardTripped) << e.what();
     EXPECT_FALSE(e.controlled_stop_possible());
+    EXPECT_FALSE(s.report.controlled);
     EXPECT_GE(e.tick, 0);
     // Which axis, its error in counts and inches, the limit, the tick.
     const std::string what = e.what();
@@ -165,11 +170,11 @@ TEST(ServoEmulator, ATripIsTypedAndHoldsTheArmAndTheOutputsOffUntilAStart) {
     for (int s = 0; s < 32; ++s) servo.clock(0.001);
     ASSERT_EQ(servo.measured(), held) << "cycle " << k;
   }
-  // The controller sends nothing more: a further wait rethrows the same fault.
-  EXPECT_THROW(ctl.sync(), rt::DriverFault);
+  // The controller sends nothing more: a further wait rethrows the same stop.
+  EXPECT_THROW(ctl.sync(), rt::Stopped);
   // A start (a new session) re-seats the servos and clears the trip.
   servo.start(robot->home());
-  EXPECT_TRUE(servo.fault().empty());
+  EXPECT_FALSE(servo.fault());
   EXPECT_EQ(servo.fault_axis(), -1);
   servo.set_output(3, true);
   EXPECT_TRUE(servo.output(3));
@@ -277,9 +282,10 @@ std::optional<rt::DriverFault> run_listing1_on(rt::Driver& d, bool realtime, lon
   try {
     for (const auto& c : test::listing1_commands(robot->info(), {true})) ctl.submit(c);
     ctl.sync();
-  } catch (const rt::DriverFault& e) {
-    EXPECT_TRUE(ctl.faulted());
-    return e;
+  } catch (const rt::Stopped& e) {   // a fault stops the arm; the report carries it, typed
+    EXPECT_EQ(e.report.reason, rt::StopReason::Fault);
+    EXPECT_TRUE(ctl.stop_report());
+    return e.report.fault;
   }
   return std::nullopt;
 }

@@ -1,0 +1,213 @@
+// The session's guarantees, tested without the command line: endless programs under a run
+// time, prints in order with the motion, errors found ahead of the arm, every interruption a
+// controlled stop with its line, check mode's bounds, outputs that fail, idle time.
+#include <gtest/gtest.h>
+
+#include <csignal>
+#include <cmath>
+#include <sstream>
+
+#include "ups/session.hpp"
+
+using namespace ups;
+
+namespace {
+
+struct Ran {
+  session::Outcome outcome;
+  std::vector<rt::Command> ticks;
+  std::vector<std::size_t> printed_at;   // length of the prints at each tick
+  std::string prints;
+};
+
+std::shared_ptr<const lang::Program> compile(const std::string& text, const kin::Robot& robot) {
+  auto r = lang::compile_source(text, "p.ups", robot);
+  for (const auto& d : r.errors) ADD_FAILURE() << lang::format(d);
+  return r.program;
+}
+
+Ran run(const std::string& text, session::Session::Config cfg = {}, const std::string& driver = "ideal",
+        std::function<void(const rt::Command&, rt::Controller&)> each = {}, const kin::Robot* robot_in = nullptr,
+        std::vector<session::InputEvent> inputs = {}) {
+  static auto default_robot = kin::default_robot();
+  const kin::Robot& robot = robot_in ? *robot_in : *default_robot;
+  Ran r;
+  auto prog = compile(text, robot);
+  if (!prog) return r;
+  session::Drivers d = session::make_drivers(driver, robot, inputs, false);
+  std::ostringstream prints;
+  session::Session s(robot, d, cfg, prints);
+  s.on_tick([&](const rt::Command& c, const kin::Vec&) {
+    r.ticks.push_back(c);
+    r.printed_at.push_back(prints.str().size());
+    if (each) each(c, s.controller());
+  });
+  r.outcome = s.run(*prog);
+  r.prints = prints.str();
+  return r;
+}
+
+// Every set point within every absolute limit, the change of velocity included; at rest at the end.
+void expect_within_limits(const kin::Robot& robot, const std::vector<rt::Command>& ticks) {
+  const auto& acts = robot.info().actuators;
+  const double T = robot.info().timing.tick_ms / 1000.0;
+  ASSERT_FALSE(ticks.empty());
+  for (std::size_t k = 1; k < ticks.size(); ++k)
+    for (int i = 0; i < robot.num_actuators(); ++i) {
+      const auto &c = ticks[k], &p = ticks[k - 1];
+      ASSERT_GE(c.q[i], acts[i].min);
+      ASSERT_LE(c.q[i], acts[i].max);
+      ASSERT_LE(std::abs(c.qd[i]), acts[i].vmax * (1 + 1e-12)) << "tick " << c.tick;
+      const double lim = std::abs(c.qd[i]) >= std::abs(p.qd[i]) ? acts[i].amax : acts[i].dmax;
+      ASSERT_LE(std::abs(c.qd[i] - p.qd[i]) / T, lim * (1 + 1e-9)) << "tick " << c.tick << " axis " << i + 1;
+    }
+  ASSERT_EQ(ticks.back().qd.norm(), 0.0);
+}
+
+}  // namespace
+
+TEST(Session, AnEndlessProgramRunsUntilItsTimeIsUpAndStopsWithinTheLimits) {
+  session::Session::Config cfg;
+  cfg.stop_after = 60;
+  auto r = run("while true do\n  move @3 30\n  move @3 60\nend\n", cfg);
+  EXPECT_EQ(r.outcome.exit, session::Exit::Ok) << r.outcome.message;
+  ASSERT_TRUE(r.outcome.stop);
+  EXPECT_EQ(r.outcome.stop->reason, rt::StopReason::StopAfter);
+  EXPECT_NE(r.outcome.message.find("stopped after 60 s, as --stop-after asked, at p.ups:"), std::string::npos)
+      << r.outcome.message;
+  EXPECT_EQ(r.outcome.stop->tick, 1875);
+  expect_within_limits(*kin::default_robot(), r.ticks);
+}
+
+TEST(Session, PrintsComeAsTheProgramRunsInOrderWithTheMotion) {
+  auto r = run("print \"start\"\nmove @3 50\nsync\nprint \"arrived\"\nmove @3 20\nprint \"queued\"\n");
+  EXPECT_EQ(r.outcome.exit, session::Exit::Ok) << r.outcome.message;
+  EXPECT_EQ(r.prints, "start\narrived\nqueued\n");
+  ASSERT_FALSE(r.ticks.empty());
+  // "start" before the first set point; "arrived" only once the arm stood at 50.
+  EXPECT_EQ(r.printed_at.front(), std::string("start\n").size());
+  for (std::size_t k = 0; k < r.ticks.size(); ++k)
+    if (r.printed_at[k] > std::string("start\n").size()) {
+      EXPECT_NEAR(r.ticks[k - 1].q[2], 50, 1e-12);
+      EXPECT_EQ(r.ticks[k - 1].qd[2], 0);
+      break;
+    }
+}
+
+TEST(Session, AnErrorFoundAheadLetsTheCheckedMotionFinishAndNamesItsLine) {
+  auto r = run("print \"a\"\nmove @3 50\nmove @3 500\nprint \"b\"\n");
+  EXPECT_EQ(r.outcome.exit, session::Exit::Software);
+  EXPECT_NE(r.outcome.message.find("p.ups:3:1: error: target beyond the limit of actuator 3"), std::string::npos)
+      << r.outcome.message;
+  EXPECT_EQ(r.prints, "a\n");
+  ASSERT_FALSE(r.ticks.empty());
+  EXPECT_EQ(r.ticks.back().q[2], 50);
+  expect_within_limits(*kin::default_robot(), r.ticks);
+  for (const auto& c : r.ticks) ASSERT_LE(c.q[2], 50.0);
+}
+
+TEST(Session, TheOperatorsSignalsStopTheArmWithTheLineAndTheirExitCodes) {
+  for (int sig : {SIGINT, SIGTERM}) {
+    std::atomic<int> signal{0};
+    session::Session::Config cfg;
+    cfg.signal = &signal;
+    auto r = run("move @3 50\nmove @3 20\n", cfg, "emulator", [&](const rt::Command& c, rt::Controller&) {
+      if (c.tick == 60) signal = sig;
+    });
+    EXPECT_EQ(r.outcome.exit, sig == SIGINT ? session::Exit::Interrupt : session::Exit::Terminate);
+    EXPECT_NE(r.outcome.message.find("stopped by the operator"), std::string::npos) << r.outcome.message;
+    EXPECT_NE(r.outcome.message.find(" at p.ups:1 (tick 61"), std::string::npos) << r.outcome.message;
+    EXPECT_NE(r.outcome.message.find("within its deceleration limits"), std::string::npos) << r.outcome.message;
+    expect_within_limits(*kin::default_robot(), r.ticks);
+  }
+}
+
+TEST(Session, ASignalReachesAProgramBusyWithoutMotion) {
+  std::atomic<int> signal{0};
+  session::Session::Config cfg;
+  cfg.signal = &signal;
+  // The program never calls the machine in its loop: the VM's interrupt is what stops it.
+  // The signal handler sets it; here the test plays the handler from the first tick.
+  auto robot = kin::default_robot();
+  auto prog = compile("move @3 20\nsync\nx = 0\nwhile true do\n  x = x + 1\nend\n", *robot);
+  ASSERT_TRUE(prog);
+  session::Drivers d = session::make_drivers("ideal", *robot, {}, false);
+  std::ostringstream prints;
+  session::Session s(*robot, d, cfg, prints);
+  s.on_tick([&](const rt::Command& c, const kin::Vec&) {
+    if (c.tick == 5) {
+      signal = SIGINT;
+      s.controller().interrupt_flag() = true;
+    }
+  });
+  const auto out = s.run(*prog);
+  EXPECT_EQ(out.exit, session::Exit::Interrupt) << out.message;
+}
+
+TEST(Session, TheEmergencyStopInputStopsTheArmAndIsAnError) {
+  std::string text(kin::default_robot_toml());
+  text += "\n[safety]\nestop_input = 12\n";
+  auto robot = kin::parse_robot(text, "estop.toml");
+  auto r = run("move @3 50\n", {}, "emulator", {}, robot.get(), {{12, true, 1.0}});
+  EXPECT_EQ(r.outcome.exit, session::Exit::Software);
+  EXPECT_NE(r.outcome.message.find("p.ups:1: error: emergency stop: input 12"), std::string::npos) << r.outcome.message;
+  expect_within_limits(*robot, r.ticks);
+}
+
+TEST(Session, CheckStopsAtItsHorizonAndBoundsAProgramThatNeverWaits) {
+  session::Session::Config cfg;
+  cfg.check = true;
+  cfg.horizon = 600;
+  cfg.max_steps = 1'000'000;
+  auto endless = run("while true do\n  move @3 30\n  move @3 60\nend\n", cfg);
+  EXPECT_EQ(endless.outcome.exit, session::Exit::Ok) << endless.outcome.message;
+  EXPECT_TRUE(endless.outcome.horizon_reached);
+  EXPECT_NE(endless.outcome.message.find("check: stopped at the horizon, 600 s of planned motion"), std::string::npos);
+  auto spin = run("x = 1\nwhile true do\nend\n", cfg);
+  EXPECT_EQ(spin.outcome.exit, session::Exit::Software);
+  EXPECT_NE(spin.outcome.message.find("p.ups:2:"), std::string::npos) << spin.outcome.message;
+  EXPECT_NE(spin.outcome.message.find("ran 1000000 steps"), std::string::npos) << spin.outcome.message;
+}
+
+TEST(Session, AnOutputThatFailsStopsTheArmAndIsAnIoError) {
+  auto robot = kin::default_robot();
+  auto prog = compile("move @3 50\nmove @3 20\nmove @3 60\nsync\n", *robot);
+  ASSERT_TRUE(prog);
+  session::Drivers d = session::make_drivers("ideal", *robot, {}, false);
+  std::ostringstream prints;
+  session::Session s(*robot, d, {}, prints);
+  std::vector<rt::Command> ticks;
+  s.on_tick([&](const rt::Command& c, const kin::Vec&) { ticks.push_back(c); });
+  s.check_outputs([&]() -> std::string { return ticks.size() > 40 ? "writing the trace 't.csv' failed" : ""; });
+  const auto out = s.run(*prog);
+  EXPECT_EQ(out.exit, session::Exit::Io);
+  EXPECT_NE(out.message.find("writing the trace 't.csv' failed; the arm was stopped"), std::string::npos) << out.message;
+  expect_within_limits(*robot, ticks);
+  EXPECT_LT(ticks.back().q[2], 50);   // stopped on the way, not after the queued motions
+}
+
+TEST(Session, AnIdleWaitPassesInAFewTicks) {
+  auto r = run("move @3 30\nwait 100000\nprint \"done\"\n", {}, "emulator");
+  EXPECT_EQ(r.outcome.exit, session::Exit::Ok) << r.outcome.message;
+  EXPECT_EQ(r.prints, "done\n");
+  EXPECT_LT(r.ticks.size(), 1000u);
+  EXPECT_GT(r.ticks.back().tick, static_cast<long>(100000 / 0.032));
+}
+
+TEST(Session, RobotsAndOptionsFailWithTheirExitCodes) {
+  auto code_of = [](auto f) {
+    try {
+      f();
+    } catch (const session::Failure& e) {
+      return e.exit;
+    }
+    return session::Exit::Ok;
+  };
+  EXPECT_EQ(code_of([] { session::load_robot("/nonexistent/robot.toml"); }), session::Exit::Io);
+  EXPECT_EQ(code_of([] { session::parse_input_event("2=on@inf"); }), session::Exit::Usage);
+  EXPECT_EQ(code_of([] { session::parse_input_event("0=on@1"); }), session::Exit::Usage);
+  EXPECT_EQ(session::parse_input_event("3=off@2.5").t, 2.5);
+  auto robot = kin::default_robot();
+  EXPECT_EQ(code_of([&] { session::make_drivers("warp", *robot, {}, false); }), session::Exit::Usage);
+  EXPECT_EQ(code_of([&] { session::make_drivers("ideal", *robot, {{33, true, 1}}, false); }), session::Exit::Usage);
+}
