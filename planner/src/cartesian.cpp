@@ -196,8 +196,8 @@ std::vector<Vec> hull_tangents(const std::vector<Vec>& Q) {
   return m;
 }
 
-std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from,
-                                                const Limits& limits) {
+std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
+                                                const Vec& from, const Limits& limits) {
   const SourceLoc& loc = cmd.loc;
   const std::string word(motion_word(cmd.kind));
   auto pose_of = [&](const kin::Position& p, const char* what) {
@@ -235,6 +235,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, const M
 
   kin::InverseOptions opt;
   opt.loading = cmd.modal.loading;
+  opt.data = &data;
   // The redundant roll φ7 (UPSarm, §3.3): the loading mode's 0 or π at a Cartesian target, the
   // target's own value at a taught (actuator or joint) one, interpolated along the path from
   // where the arm stands — so a line may start at a taught position such as Listing 2's E
@@ -250,6 +251,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, const M
       Vec pj(robot.num_joints());
       kin::InverseOptions o;
       o.loading = cmd.modal.loading;
+      o.data = &data;
       if (robot.to_joint(target, from, o, pj)) roll1 = pj[roll];
     }
     if ((std::cos(roll0) < 0) != (std::cos(roll1) < 0) || (std::cos(roll0) < 0) != (cmd.modal.loading == kin::LoadingMode::Top))

@@ -67,7 +67,7 @@ std::vector<Vec> hull_tangents(const std::vector<Vec>& q);
 /// Plans the path of a Line, Arc or Spline command from actuator position `from`. Throws
 /// PlanError (unreachable, singular, configuration change, a node beyond `limits`' travel or
 /// joint limits).
-std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from,
-                                                const Limits& limits);
+std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
+                                                const Vec& from, const Limits& limits);
 
 }  // namespace ups::plan

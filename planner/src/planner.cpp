@@ -86,10 +86,16 @@ void Segment::eval(double t, Vec& q, Vec& qd, Vec& qdd, bool left) const {
 // ---- Targets ----
 
 Vec resolve_target(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from) {
+  kin::Data data(robot);
+  return resolve_target(robot, data, cmd, from);
+}
+
+Vec resolve_target(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd, const Vec& from) {
   const auto& info = robot.info();
   const Limits limits(robot);
   kin::InverseOptions opt;
   opt.loading = cmd.modal.loading;
+  opt.data = &data;
   Vec q(robot.num_actuators());
   auto checked = [&](Vec v) {   // snapped onto a limit within kSnap of it, exactly inside
     const int i = limits.snap_actuators(v);
@@ -208,6 +214,11 @@ void check_ticks(const Segment& seg, const Limits& limits) {
 }  // namespace
 
 Segment plan(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from) {
+  kin::Data data(robot);
+  return plan(robot, data, cmd, from);
+}
+
+Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd, const Vec& from) {
   const Modal& m = cmd.modal;
   for (double f : {m.speed, m.acceleration, m.deceleration})
     if (!(f > 0 && f <= 1)) throw PlanError(cmd.loc, "speed, acceleration and deceleration must be in (0, 1]");
@@ -223,7 +234,7 @@ Segment plan(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from)
   seg.continuous = m.continuous;
   seg.quintic_blend = m.quintic_blend;
   if (cmd.kind == MotionKind::PointToPoint) {
-    seg.q1 = resolve_target(robot, cmd, from);
+    seg.q1 = resolve_target(robot, data, cmd, from);
     Vec phi(robot.num_joints());
     kin::KinResult r = robot.direct(seg.q1, phi);
     if (!r)
@@ -233,7 +244,7 @@ Segment plan(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from)
     if (j >= 0) throw PlanError(cmd.loc, text::beyond_limit("joint", j, robot.info().joints[j], phi[j]));
     seg.law = time_law(robot, cmd.loc, m, seg.q1 - seg.q0);
   } else {
-    auto table = plan_cartesian(robot, cmd, from, absolute);
+    auto table = plan_cartesian(robot, data, cmd, from, absolute);
     seg.q1 = table->end();
     Vec rate = table->max_rate();
     seg.path = std::move(table);

@@ -67,7 +67,8 @@ Controller::Controller(const kin::Robot& robot, MotionDriver& motion, IoPort& io
       clocks_per_tick_(std::max(1, static_cast<int>(std::lround(robot.info().timing.tick_ms / robot.info().timing.clock_ms)))),
       limits_(robot),
       monitor_(robot.info()),
-      timeline_(robot, robot.home()) {
+      timeline_(robot, robot.home()),
+      kin_data_(robot) {
   const int n = robot.num_actuators();
   last_ = Command{0, robot.home(), Vec::Zero(n), Vec::Zero(n), Vec::Zero(n)};
   probe_ = plan::Limits::Probe::after(Vec::Zero(n));   // at rest before the first set point
@@ -416,7 +417,7 @@ void Controller::submit(const plan::MotionCommand& cmd) {
   }
   // Plan outside the lock: only this thread attaches, so the timeline still ends at `from`
   // when the segment is attached, unless a stop ended it at rest meanwhile (then it is dropped).
-  plan::Segment seg = plan::plan(robot_, cmd, from);
+  plan::Segment seg = plan::plan(robot_, kin_data_, cmd, from);
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (stop_) throw_stopped();

@@ -311,6 +311,7 @@ class Limits {
 
 /// Resolve a command's target into actuator values from `from` (snapped onto a limit it
 /// lands within Limits::kSnap of; beyond that a PlanError naming the axis and its limits).
+Vec resolve_target(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd, const Vec& from);
 Vec resolve_target(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from);
 
 /// Plan one segment from actuator position `from`: resolve the target, time it (§4.1), and
@@ -318,7 +319,10 @@ Vec resolve_target(const kin::Robot& robot, const MotionCommand& cmd, const Vec&
 /// (Limits::scaled by the command's modal fractions; the arm is at rest before tick 0 and
 /// after tick N). Pure: the same robot, command and `from` give the same segment, with
 /// index 0 and start_tick 0. Throws PlanError at the command's location, with the axis, the
-/// value, the limit and how far into the motion.
+/// value, the limit and how far into the motion. `data` is the caller's kinematics workspace
+/// (solver scratch and counters; kin::Data): it changes no result, so one Robot may serve
+/// several planning threads, each with its own. The overload without one makes a temporary.
+Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd, const Vec& from);
 Segment plan(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from);
 
 /// The segments attached so far, with their blends: what the trajectory task samples.
@@ -370,15 +374,17 @@ class Timeline {
 /// plan + a Timeline in one object, for callers that plan and attach on one thread.
 class Planner {
  public:
-  Planner(const kin::Robot& robot, const Vec& start_q) : robot_(robot), timeline_(robot, start_q) {}
+  Planner(const kin::Robot& robot, const Vec& start_q) : robot_(robot), timeline_(robot, start_q), data_(robot) {}
 
   /// Plan `cmd` from the end of the timeline and attach it (see Timeline::attach). Throws
   /// PlanError, leaving the timeline unchanged.
   const Segment& append(const MotionCommand& cmd, long now_tick = 0) { return timeline_.attach(plan(cmd), now_tick); }
   /// Plan without attaching: plan(robot, cmd, end_q()).
-  Segment plan(const MotionCommand& cmd) const { return ups::plan::plan(robot_, cmd, timeline_.end_q()); }
+  Segment plan(const MotionCommand& cmd) const { return ups::plan::plan(robot_, data_, cmd, timeline_.end_q()); }
   const Segment& attach(Segment seg, long now_tick) { return timeline_.attach(std::move(seg), now_tick); }
-  Vec resolve_target(const MotionCommand& cmd, const Vec& from) const { return ups::plan::resolve_target(robot_, cmd, from); }
+  Vec resolve_target(const MotionCommand& cmd, const Vec& from) const {
+    return ups::plan::resolve_target(robot_, data_, cmd, from);
+  }
 
   const Vec& end_q() const { return timeline_.end_q(); }
   long end_tick() const { return timeline_.end_tick(); }
@@ -396,6 +402,7 @@ class Planner {
  private:
   const kin::Robot& robot_;
   Timeline timeline_;
+  mutable kin::Data data_;   // the kinematics workspace: scratch that changes no result
 };
 
 }  // namespace ups::plan

@@ -757,6 +757,7 @@ class Controller {
   TimingStats stats_;
 
   plan::Timeline timeline_;                  // the planned segments, from where the arm stands
+  kin::Data kin_data_;                       // the planning task's kinematics workspace (its thread only)
   long now_ = 0;                             // trajectory ticks sent
   double tau_ = -1;                          // timeline time (ticks) of the last set point made
   double pending_tau_ = -1, done_tau_ = -1;  // ... of the one being sent, of the last one finished
