@@ -204,20 +204,23 @@ WristPolys UpsArm::wrist_polys(double q8, double q9, double q10) const {
   return P;
 }
 
-KinResult UpsArm::wrist_newton(const WristPolys& P, double& phi9, double& phi10, int max_iter) const {
+KinResult UpsArm::wrist_newton(const WristPolys& P, double& phi9, double& phi10, int max_iter, double rel_tol,
+                                bool give_up_on_stall) const {
   // Newton in x = tan(φ9/2), y = tan(φ10/2) (Eqs. 19–21).
   if (!(std::abs(phi9) < kPi * 0.999 && std::abs(phi10) < kPi * 0.999))
     return {KinStatus::InvalidInput, 0, -1, "wrist seed at +-180 degrees"};
   double x = std::tan(phi9 / 2), y = std::tan(phi10 / 2);
   double scale = 0;
   for (int k = 0; k < 9; ++k) scale = std::max({scale, std::abs(P.a[k]), std::abs(P.b[k])});
-  const double tol = 1e-11 * scale;
+  const double tol = rel_tol * scale;
   double f, fx, fy, g, gx, gy;
   poly_eval(P.a, x, y, f, fx, fy);
   poly_eval(P.b, x, y, g, gx, gy);
-  double norm = std::hypot(f, g);
+  // Residuals compared squared: the same decisions as |(f, g)| without a hypot per step.
+  const double tol2 = tol * tol;
+  double norm = f * f + g * g;
   for (int it = 0; it <= max_iter; ++it) {
-    if (norm <= tol) {
+    if (norm <= tol2) {
       phi9 = 2 * std::atan(x);
       phi10 = 2 * std::atan(y);
       return {KinStatus::Ok, it, -1, {}};
@@ -235,7 +238,9 @@ KinResult UpsArm::wrist_newton(const WristPolys& P, double& phi9, double& phi10,
       double fn, fxn, fyn, gn, gxn, gyn;
       poly_eval(P.a, xn, yn, fn, fxn, fyn);
       poly_eval(P.b, xn, yn, gn, gxn, gyn);
-      double nn = std::hypot(fn, gn);
+      double nn = fn * fn + gn * gn;
+      if (h == 19 && !(nn < norm) && give_up_on_stall)
+        return {KinStatus::NoConvergence, it, 8, "wrist direct kinematics made no progress"};
       if (nn < norm || h == 19) {
         x = xn, y = yn, f = fn, fx = fxn, fy = fyn, g = gn, gx = gxn, gy = gyn, norm = nn;
         break;
@@ -245,6 +250,10 @@ KinResult UpsArm::wrist_newton(const WristPolys& P, double& phi9, double& phi10,
   }
   return {KinStatus::NoConvergence, max_iter, 8, "wrist direct kinematics did not converge"};
 }
+
+// The table holds seeds, stored as floats (7 digits): solving its nodes further than that
+// buys nothing, and the table is built whenever a robot is loaded.
+constexpr double kLutTolerance = 1e-8;
 
 std::shared_ptr<const std::vector<float>> UpsArm::build_lut() const {
   const int n8 = lut_n_[0], n9 = lut_n_[1], n10 = lut_n_[2];
@@ -270,7 +279,7 @@ std::shared_ptr<const std::vector<float>> UpsArm::build_lut() const {
     int s10 = std::clamp(static_cast<int>(std::lround((q10c - lut_lo_[2]) / lut_step_[2])), 0, n10 - 1);
     double p9 = c9, p10 = c10;
     WristPolys P = wrist_polys(q8, lut_lo_[1] + s9 * lut_step_[1], lut_lo_[2] + s10 * lut_step_[2]);
-    if (!wrist_newton(P, p9, p10, 60) || !inside(p9, p10)) continue;
+    if (!wrist_newton(P, p9, p10, 60, kLutTolerance, true) || !inside(p9, p10)) continue;
     int start = s9 * n10 + s10;
     seen[start] = 1;
     sol[2 * start] = p9;
@@ -290,7 +299,7 @@ std::shared_ptr<const std::vector<float>> UpsArm::build_lut() const {
         if (seen[nb]) continue;
         double x9 = sol[2 * node], x10 = sol[2 * node + 1];
         WristPolys Pn = wrist_polys(q8, lut_lo_[1] + a * lut_step_[1], lut_lo_[2] + b * lut_step_[2]);
-        if (!wrist_newton(Pn, x9, x10, 40) || !inside(x9, x10)) continue;
+        if (!wrist_newton(Pn, x9, x10, 12, kLutTolerance, true) || !inside(x9, x10)) continue;
         // Continuation: a small step of q must give a small step of φ (same branch).
         if (std::abs(x9 - sol[2 * node]) > 0.5 || std::abs(x10 - sol[2 * node + 1]) > 0.5) continue;
         seen[nb] = 1;

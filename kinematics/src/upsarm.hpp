@@ -55,7 +55,12 @@ class UpsArm final : public Robot {
   /// Eqs. 17–21: the two polynomials for known actuator values.
   WristPolys wrist_polys(double q8, double q9, double q10) const;
   /// Newton-Raphson on Eqs. 20–21 from (φ9, φ10); on success overwrites them.
-  KinResult wrist_newton(const WristPolys& P, double& phi9, double& phi10, int max_iter = 30) const;
+  /// `rel_tol`: the residual, relative to the polynomials' largest coefficient, at which it
+  /// stops (the look-up table, stored in floats, needs no more than 1e-8). `give_up_on_stall`:
+  /// fail as soon as no damped step lowers the residual (the table's nodes with no solution:
+  /// most of the box of link lengths is not reachable), instead of taking the step anyway.
+  KinResult wrist_newton(const WristPolys& P, double& phi9, double& phi10, int max_iter = 30, double rel_tol = 1e-11,
+                         bool give_up_on_stall = false) const;
   /// The cold-start seed from the 3-D look-up table (built by the constructor).
   void wrist_seed(double q8, double q9, double q10, double& phi9, double& phi10) const;
   /// Wrist direct kinematics: (φ9, φ10) from (q8, q9, q10); seeded or cold.
