@@ -158,6 +158,49 @@ void BM_TrajectoryTick(benchmark::State& st) {
 }
 BENCHMARK(BM_TrajectoryTick);
 
+void BM_TrajectoryTickChecked(benchmark::State& st) {
+  // What the controller's trajectory task does per tick: sample the timeline, check the set
+  // point against every absolute limit (plan::Limits, effective joints through the direct
+  // map and the workspace included), compute the feedforward, hand it to the driver.
+  auto robot = kin::default_robot();
+  plan::Planner p(*robot, robot->home());
+  auto a = move_all(*robot, 0.7), b = move_all(*robot, 0.2);
+  a.modal.continuous = true;
+  p.append(a);
+  p.append(b);
+  const long n = p.end_tick();
+  const plan::Limits limits(*robot);
+  plan::Limits::Probe probe = plan::Limits::Probe::after(kin::Vec::Zero(robot->num_actuators()));
+  const auto dyn = rt::default_dynamics(robot->info());
+  rt::IdealDriver d(robot->num_actuators());
+  long k = 0;
+  for (auto _ : st) {
+    plan::Setpoint sp = p.sample(k);
+    benchmark::DoNotOptimize(limits.check(sp.q, sp.qd, sp.qdd, probe));
+    d.send({k, sp.q, sp.qd, sp.qdd, rt::feedforward(dyn, sp.qd, sp.qdd)});
+    benchmark::DoNotOptimize(d);
+    if (++k > n) {
+      k = 0;
+      probe = plan::Limits::Probe::after(kin::Vec::Zero(robot->num_actuators()));
+    }
+  }
+}
+BENCHMARK(BM_TrajectoryTickChecked);
+
+void BM_IdleWait(benchmark::State& st) {
+  // `wait 100000` on the servo emulator in virtual time: idle time passes in one step.
+  auto robot = kin::default_robot();
+  for (auto _ : st) {
+    rt::ServoEmulator servo(robot->info());
+    rt::Controller::Options opt;
+    opt.dynamics = servo.model();
+    rt::Controller c(*robot, servo, opt);
+    c.dwell(100000);
+    benchmark::DoNotOptimize(c.now());
+  }
+}
+BENCHMARK(BM_IdleWait)->Unit(benchmark::kMillisecond);
+
 void BM_ControllerListing1(benchmark::State& st) {
   // The whole of Listing 1 in virtual time: plan both segments, run 270 trajectory ticks.
   auto robot = kin::default_robot();
