@@ -211,3 +211,41 @@ TEST(Session, RobotsAndOptionsFailWithTheirExitCodes) {
   EXPECT_EQ(code_of([&] { session::make_drivers("warp", *robot, {}, false); }), session::Exit::Usage);
   EXPECT_EQ(code_of([&] { session::make_drivers("ideal", *robot, {{33, true, 1}}, false); }), session::Exit::Usage);
 }
+
+TEST(SessionRepl, AStopEndsTheStatementNotTheSessionAndKeepsTheVariables) {
+  auto robot = kin::default_robot();
+  session::Drivers d = session::make_drivers("ideal", *robot, {}, false);
+  std::ostringstream prints, err;
+  session::Session s(*robot, d, {}, prints);
+  bool stopped_once = false;
+  std::vector<rt::Command> ticks;
+  s.on_tick([&](const rt::Command& c, const kin::Vec&) {
+    ticks.push_back(c);
+    if (c.tick == 40 && !stopped_once) {   // the operator stops the first motion
+      stopped_once = true;
+      s.controller().request_stop(rt::StopReason::Operator, "pendant");
+    }
+  });
+  std::istringstream in("x = 42\nmove @3 70\nprint \"next\"\nprint x, here[3] < 70\nmove @3 10\nprint here[3]\n");
+  const int rc = s.repl(in, prints, err, false);
+  EXPECT_EQ(rc, 0) << err.str();   // an operator's stop is not an error
+  EXPECT_EQ(prints.str(), "next\n42 true\n10\n");
+  EXPECT_NE(err.str().find("stopped by the operator at <repl>:2"), std::string::npos) << err.str();
+  expect_within_limits(*robot, ticks);
+}
+
+TEST(SessionRepl, APipedSessionExitsWithItsWorstError) {
+  auto robot = kin::default_robot();
+  auto code_for = [&](const std::string& text) {
+    session::Drivers d = session::make_drivers("ideal", *robot, {}, false);
+    std::ostringstream prints, err;
+    session::Session s(*robot, d, {}, prints);
+    std::istringstream in(text);
+    return s.repl(in, prints, err, false);
+  };
+  EXPECT_EQ(code_for("x = 1\nprint x\n"), 0);
+  EXPECT_EQ(code_for("x = 1\nprint x +\nprint x\n"), 65);
+  EXPECT_EQ(code_for("print y\nprint 1 +\n"), 70);
+  EXPECT_EQ(code_for("move @3 500\nprint 1\n"), 70);
+  EXPECT_EQ(code_for("wait input 33 on\n"), 65);   // beyond the driver's 32 inputs
+}
