@@ -7,6 +7,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "../kinematics/busy.hpp"
 #include "ups/session.hpp"
 
 using namespace ups;
@@ -248,4 +249,40 @@ TEST(SessionRepl, APipedSessionExitsWithItsWorstError) {
   EXPECT_EQ(code_for("print y\nprint 1 +\n"), 70);
   EXPECT_EQ(code_for("move @3 500\nprint 1\n"), 70);
   EXPECT_EQ(code_for("wait input 33 on\n"), 65);   // beyond the driver's 32 inputs
+}
+
+TEST(SessionDeterminism, TheSameProgramGivesTheSameTraceBitForBitOnALoadedMachine) {
+  // A generic D-H robot (numeric inverse kinematics at every node of its lines) and the
+  // UPSarm, each program run alone and then next to four busy processes: every set point of
+  // every tick is the same, bit for bit.
+  const std::string puma = std::string(UPS_SOURCE_DIR) + "/examples/robots/puma560.toml";
+  struct Case {
+    std::string robot, program;
+  } cases[] = {
+      {puma,
+       "move joint(10, -80, 80, 10, 20, 30)\nP = trans(here)\nmoves trans(rxyz(P[1], P[2], P[3]), vect(P[4] + 3, P[5] - 2, P[6] + 1))\n"
+       "enable continuouspath\nmoves trans(rxyz(P[1], P[2], P[3]), vect(P[4] - 2, P[5] + 2, P[6]))\nmove joint(0, -90, 90, 0, 0, 0)\n"},
+      {"",   // Listing 2, blended
+       "enable continuouspath\nmove actuator(5.0, 5.0, 64.5, 0.0, 0.0, 0.0, 1.2, 90.0, 9.8, 9.8)\n"
+       "moves joint(0.0, 0.0, 72.3, 9.5, 7.6, 19.1, 0.0, 90.0, 90.0, 95.3)\n"
+       "moves trans(rxyz(-10.0, -10.0, 62.6), vect(125, -2, 10.0))\n"},
+  };
+  for (const auto& c : cases) {
+    auto robot = session::load_robot(c.robot);
+    auto quiet = run(c.program, {}, "emulator", {}, robot.get());
+    ASSERT_EQ(quiet.outcome.exit, session::Exit::Ok) << quiet.outcome.message;
+    ASSERT_GT(quiet.ticks.size(), 50u);
+    Ran loaded;
+    {
+      kt::BusyProcesses busy(4);
+      ASSERT_EQ(busy.started(), 4);
+      loaded = run(c.program, {}, "emulator", {}, robot.get());
+    }
+    ASSERT_EQ(loaded.ticks.size(), quiet.ticks.size()) << c.robot;
+    for (std::size_t k = 0; k < quiet.ticks.size(); ++k) {
+      ASSERT_EQ(loaded.ticks[k].q, quiet.ticks[k].q) << "tick " << k;
+      ASSERT_EQ(loaded.ticks[k].qd, quiet.ticks[k].qd) << "tick " << k;
+      ASSERT_EQ(loaded.ticks[k].qdd, quiet.ticks[k].qdd) << "tick " << k;
+    }
+  }
 }
