@@ -7,6 +7,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "../kinematics/busy.hpp"
 #include "ups/session.hpp"
 
 using namespace ups;
@@ -210,4 +211,78 @@ TEST(Session, RobotsAndOptionsFailWithTheirExitCodes) {
   auto robot = kin::default_robot();
   EXPECT_EQ(code_of([&] { session::make_drivers("warp", *robot, {}, false); }), session::Exit::Usage);
   EXPECT_EQ(code_of([&] { session::make_drivers("ideal", *robot, {{33, true, 1}}, false); }), session::Exit::Usage);
+}
+
+TEST(SessionRepl, AStopEndsTheStatementNotTheSessionAndKeepsTheVariables) {
+  auto robot = kin::default_robot();
+  session::Drivers d = session::make_drivers("ideal", *robot, {}, false);
+  std::ostringstream prints, err;
+  session::Session s(*robot, d, {}, prints);
+  bool stopped_once = false;
+  std::vector<rt::Command> ticks;
+  s.on_tick([&](const rt::Command& c, const kin::Vec&) {
+    ticks.push_back(c);
+    if (c.tick == 40 && !stopped_once) {   // the operator stops the first motion
+      stopped_once = true;
+      s.controller().request_stop(rt::StopReason::Operator, "pendant");
+    }
+  });
+  std::istringstream in("x = 42\nmove @3 70\nprint \"next\"\nprint x, here[3] < 70\nmove @3 10\nprint here[3]\n");
+  const int rc = s.repl(in, prints, err, false);
+  EXPECT_EQ(rc, 0) << err.str();   // an operator's stop is not an error
+  EXPECT_EQ(prints.str(), "next\n42 true\n10\n");
+  EXPECT_NE(err.str().find("stopped by the operator at <repl>:2"), std::string::npos) << err.str();
+  expect_within_limits(*robot, ticks);
+}
+
+TEST(SessionRepl, APipedSessionExitsWithItsWorstError) {
+  auto robot = kin::default_robot();
+  auto code_for = [&](const std::string& text) {
+    session::Drivers d = session::make_drivers("ideal", *robot, {}, false);
+    std::ostringstream prints, err;
+    session::Session s(*robot, d, {}, prints);
+    std::istringstream in(text);
+    return s.repl(in, prints, err, false);
+  };
+  EXPECT_EQ(code_for("x = 1\nprint x\n"), 0);
+  EXPECT_EQ(code_for("x = 1\nprint x +\nprint x\n"), 65);
+  EXPECT_EQ(code_for("print y\nprint 1 +\n"), 70);
+  EXPECT_EQ(code_for("move @3 500\nprint 1\n"), 70);
+  EXPECT_EQ(code_for("wait input 33 on\n"), 65);   // beyond the driver's 32 inputs
+}
+
+TEST(SessionDeterminism, TheSameProgramGivesTheSameTraceBitForBitOnALoadedMachine) {
+  // A generic D-H robot (numeric inverse kinematics at every node of its lines) and the
+  // UPSarm, each program run alone and then next to four busy processes: every set point of
+  // every tick is the same, bit for bit.
+  const std::string puma = std::string(UPS_SOURCE_DIR) + "/examples/robots/puma560.toml";
+  struct Case {
+    std::string robot, program;
+  } cases[] = {
+      {puma,
+       "move joint(10, -80, 80, 10, 20, 30)\nP = trans(here)\nmoves trans(rxyz(P[1], P[2], P[3]), vect(P[4] + 3, P[5] - 2, P[6] + 1))\n"
+       "enable continuouspath\nmoves trans(rxyz(P[1], P[2], P[3]), vect(P[4] - 2, P[5] + 2, P[6]))\nmove joint(0, -90, 90, 0, 0, 0)\n"},
+      {"",   // Listing 2, blended
+       "enable continuouspath\nmove actuator(5.0, 5.0, 64.5, 0.0, 0.0, 0.0, 1.2, 90.0, 9.8, 9.8)\n"
+       "moves joint(0.0, 0.0, 72.3, 9.5, 7.6, 19.1, 0.0, 90.0, 90.0, 95.3)\n"
+       "moves trans(rxyz(-10.0, -10.0, 62.6), vect(125, -2, 10.0))\n"},
+  };
+  for (const auto& c : cases) {
+    auto robot = session::load_robot(c.robot);
+    auto quiet = run(c.program, {}, "emulator", {}, robot.get());
+    ASSERT_EQ(quiet.outcome.exit, session::Exit::Ok) << quiet.outcome.message;
+    ASSERT_GT(quiet.ticks.size(), 50u);
+    Ran loaded;
+    {
+      kt::BusyProcesses busy(4);
+      ASSERT_EQ(busy.started(), 4);
+      loaded = run(c.program, {}, "emulator", {}, robot.get());
+    }
+    ASSERT_EQ(loaded.ticks.size(), quiet.ticks.size()) << c.robot;
+    for (std::size_t k = 0; k < quiet.ticks.size(); ++k) {
+      ASSERT_EQ(loaded.ticks[k].q, quiet.ticks[k].q) << "tick " << k;
+      ASSERT_EQ(loaded.ticks[k].qd, quiet.ticks[k].qd) << "tick " << k;
+      ASSERT_EQ(loaded.ticks[k].qdd, quiet.ticks[k].qdd) << "tick " << k;
+    }
+  }
 }
