@@ -13,38 +13,16 @@
 
 #include "compiler.hpp"
 #include "internal.hpp"
+#include "recording_machine.hpp"
 #include "test_robot.hpp"
 #include "ups/lang.hpp"
 
 using namespace ups;
+using lang::test::RecordingMachine;
 using lang::test::TestRobot;
 
 namespace {
 
-/// Records every Machine call and the modal snapshot of every motion.
-class Recorder : public lang::Machine {
- public:
-  std::vector<plan::MotionCommand> motions;
-  std::vector<std::string> calls;
-  kin::Vec q = TestRobot().home();
-  void motion(const plan::MotionCommand& c) override {
-    motions.push_back(c);
-    calls.push_back("motion");
-  }
-  void sync(const lang::SourceLoc&) override { calls.push_back("sync"); }
-  void dwell(double s, const lang::SourceLoc&) override { calls.push_back("dwell " + lang::format_number(s)); }
-  void set_output(int n, bool on, const lang::SourceLoc&) override {
-    calls.push_back("out " + std::to_string(n) + (on ? " on" : " off"));
-  }
-  void wait_input(int n, bool on, const lang::SourceLoc&) override {
-    calls.push_back("in " + std::to_string(n) + (on ? " on" : " off"));
-  }
-  kin::Vec here(const lang::SourceLoc&) override {
-    calls.push_back("here");
-    return q;
-  }
-  kin::Vec commanded(const lang::SourceLoc&) override { return q; }
-};
 
 std::string errors_of(const lang::CompileResult& r) {
   std::string s;
@@ -192,7 +170,7 @@ TEST(LangBytecode, EveryOpcodeIsEmittedDecodedByItsOperandsAndListedByName) {
   for (const auto& m : mnemonics(listing(*r.program))) ++listed[m];
   EXPECT_EQ(listed, walked);
   // And the program runs.
-  Recorder m;
+  RecordingMachine m;
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   vm.run(*r.program);
@@ -219,7 +197,7 @@ TEST(LangBuiltins, EveryMathFunctionIsAcceptedComputedAndListedByName) {
     auto r = lang::compile_source(src, "m.ups", robot);
     ASSERT_TRUE(r.program) << name << "\n" << errors_of(r);
     EXPECT_NE(listing(*r.program).find("; " + name + "\n"), std::string::npos) << listing(*r.program);
-    Recorder m;
+    RecordingMachine m;
     std::ostringstream out;
     lang::Vm vm(robot, m, out);
     vm.run(*r.program);
@@ -250,7 +228,7 @@ TEST(LangBuiltins, EveryModeIsAcceptedAppliedAndListedByName) {
   for (const auto& [name, e] : expect) {
     auto r = lang::compile_source("disable " + name + "\nmove @1 1\nenable " + name + "\nmove @1 2\n", "m.ups", robot);
     ASSERT_TRUE(r.program) << name << "\n" << errors_of(r);
-    Recorder m;
+    RecordingMachine m;
     std::ostringstream out;
     lang::Vm vm(robot, m, out);
     vm.run(*r.program);
@@ -292,7 +270,7 @@ TEST(LangBuiltins, EveryLoadingModeIsAcceptedAndApplied) {
   for (const auto& [name, mode] : expect) {
     auto r = lang::compile_source("loading top\nloading " + name + "\nmove @1 1\n", "l.ups", robot);
     ASSERT_TRUE(r.program) << errors_of(r);
-    Recorder m;
+    RecordingMachine m;
     std::ostringstream out;
     lang::Vm vm(robot, m, out);
     vm.run(*r.program);
@@ -321,7 +299,7 @@ TEST(LangStack, StatementCallsDropTheirValue) {
   // moved, and the loop stopped after one iteration.
   auto r = lang::compile_source("def g()\n  move @3 50\nend\nfor i = 1 to 3 do\n  print i\n  g()\nend\n", "t.ups", robot);
   ASSERT_TRUE(r.program) << errors_of(r);
-  Recorder m;
+  RecordingMachine m;
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   vm.run(*r.program);
@@ -394,7 +372,7 @@ TEST(LangVm, AStackHeightThatDisagreesWithTheCompilerStopsTheProgram) {
   // Bytecode no compiler produced (the verifier would refuse it): the VM's own check at
   // HALT and RETURN stops it with an error instead of running on a corrupted stack.
   TestRobot robot;
-  Recorder m;
+  RecordingMachine m;
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   auto unit = std::make_shared<lang::Unit>();
@@ -492,7 +470,7 @@ TEST(LangCompile, LongLeftChainsCompileWithoutDeepRecursion) {
   src += "\nprint x\n";
   auto r = lang::compile_source(src, "chain.ups", robot);
   ASSERT_TRUE(r.program) << errors_of(r);
-  Recorder m;
+  RecordingMachine m;
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   vm.run(*r.program);
@@ -504,7 +482,7 @@ TEST(LangCompile, AnErrorAboutAFusedVariableNamesTheVariable) {
   TestRobot robot;
   auto r = lang::compile_source("def f(c)\n  if c then\n    y = 1\n  end\n  return y * 2\nend\nprint f(false)\n", "u.ups", robot);
   ASSERT_TRUE(r.program) << errors_of(r);
-  Recorder m;
+  RecordingMachine m;
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   try {
@@ -537,7 +515,7 @@ TEST(LangNumbers, NoValueIsEverInfiniteOrNaN) {
     }
     auto r = lang::compile_source(src, "n.ups", robot);
     ASSERT_TRUE(r.program) << src << errors_of(r);
-    Recorder m;
+    RecordingMachine m;
     std::ostringstream out;
     lang::Vm vm(robot, m, out);
     try {
@@ -597,7 +575,7 @@ TEST(LangNumbers, AConversionThatGivesNaNIsAnErrorNotAPosition) {
   NanRobot robot;
   auto r = lang::compile_source("P = actuator(0, 0, 30, 0, 0, 0, 0, 90, 9.8, 9.8)\nJ = joint(P)\nmove J\n", "nan.ups", robot);
   ASSERT_TRUE(r.program) << errors_of(r);
-  Recorder m;
+  RecordingMachine m;
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   try {
@@ -612,7 +590,7 @@ TEST(LangNumbers, AConversionThatGivesNaNIsAnErrorNotAPosition) {
 
 TEST(LangNumbers, AMachineThatReportsNaNIsAnErrorAtHere) {
   TestRobot robot;
-  Recorder m;
+  RecordingMachine m;
   m.q[3] = std::nan("");
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
@@ -645,7 +623,7 @@ TEST(LangIo, TheIoCountBoundsLiteralAndComputedNumbers) {
   // A computed number beyond it: a runtime error at its line, nothing sent.
   auto comp = lang::compile_source("n = 40\nset output 32 on\nset output n off\n", "io.ups", robot, opt);
   ASSERT_TRUE(comp.program) << errors_of(comp);
-  Recorder m;
+  RecordingMachine m;
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   vm.set_io_count(32);
@@ -658,7 +636,7 @@ TEST(LangIo, TheIoCountBoundsLiteralAndComputedNumbers) {
   }
   EXPECT_EQ(m.calls, (std::vector<std::string>{"out 32 on"}));
   // A Vm without the count accepts it.
-  Recorder m2;
+  RecordingMachine m2;
   lang::Vm free_vm(robot, m2, out);
   free_vm.run(*comp.program);
   EXPECT_EQ(m2.calls, (std::vector<std::string>{"out 32 on", "out 40 off"}));
@@ -680,7 +658,7 @@ TEST(LangStack, DeepRecursionGrowsTheStackAndKeepsEveryValue) {
   body += "  if v57 != n + 57 or P[3] != 30 then\n    return \"corrupted\"\n  end\n  return r\nend\n";
   auto r = lang::compile_source(body + "t = deep(1900, \"\")\nprint t == \"" + std::string(1900, 'x') + "\"\n", "deep.ups", robot);
   ASSERT_TRUE(r.program) << errors_of(r);
-  Recorder m;
+  RecordingMachine m;
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   vm.run(*r.program);
@@ -696,7 +674,7 @@ TEST(LangStack, BeyondItsMaximumTheStackIsOutOfSpace) {
   body += "  if n == 0 then\n    return 0\n  end\n  return big(n - 1)\nend\nprint big(1500)\n";
   auto r = lang::compile_source(body, "big.ups", robot);
   ASSERT_TRUE(r.program) << errors_of(r);
-  Recorder m;
+  RecordingMachine m;
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   try {
@@ -757,7 +735,7 @@ TEST(LangProperty, DeepNestingMixedWithDefinitionsNeverCrashesAndLocatesEveryErr
       continue;
     }
     ++compiled;
-    Recorder m;
+    RecordingMachine m;
     std::ostringstream out;
     lang::Vm vm(robot, m, out);
     vm.set_limits({100000, nullptr});

@@ -7,40 +7,16 @@
 #include <sstream>
 
 #include "internal.hpp"
+#include "recording_machine.hpp"
 #include "test_robot.hpp"
 #include "ups/lang.hpp"
 
 using namespace ups;
+using lang::test::RecordingMachine;
 using lang::test::TestRobot;
 
 namespace {
 
-/// Records every Machine call; can be told to throw PlanError on the n-th motion.
-class RecordingMachine : public lang::Machine {
- public:
-  std::vector<plan::MotionCommand> motions;
-  std::vector<std::string> calls;
-  int fail_motion = -1;
-  kin::Vec q = TestRobot().home();
-  void motion(const plan::MotionCommand& c) override {
-    if (static_cast<int>(motions.size()) == fail_motion) throw plan::PlanError(c.loc, "beyond a limit (planner)");
-    motions.push_back(c);
-    calls.push_back("motion");
-  }
-  void sync(const lang::SourceLoc&) override { calls.push_back("sync"); }
-  void dwell(double s, const lang::SourceLoc&) override { calls.push_back("dwell " + lang::format_number(s)); }
-  void set_output(int n, bool on, const lang::SourceLoc&) override {
-    calls.push_back("out " + std::to_string(n) + (on ? " on" : " off"));
-  }
-  void wait_input(int n, bool on, const lang::SourceLoc&) override {
-    calls.push_back("in " + std::to_string(n) + (on ? " on" : " off"));
-  }
-  kin::Vec here(const lang::SourceLoc&) override {
-    calls.push_back("here");
-    return q;
-  }
-  kin::Vec commanded(const lang::SourceLoc&) override { return q; }
-};
 
 std::shared_ptr<const lang::Program> compile_ok(const std::string& src, const kin::Robot& robot) {
   auto r = lang::compile_source(src, "t.ups", robot);
