@@ -309,7 +309,7 @@ TEST(Controller, ChecksTheFollowingErrorOfEveryDriverAtEveryTick) {
   EXPECT_EQ(ticks, 246);
 }
 
-TEST(Controller, InRealTimeTheFaultComesBackTypedToThePlanningTask) {
+TEST(RealtimeController, TheFaultComesBackTypedToThePlanningTask) {
   OffsetDriver d(10, 4, 0.6, 100);
   long ticks = 0;
   auto f = run_listing1_on(d, true, &ticks);

@@ -341,7 +341,7 @@ TEST(IdleTime, AScheduledInputStillComesOnTime) {
   EXPECT_LT(calls, 10);
 }
 
-TEST(StopRealtime, OperatorStopOnTheClockThreadEndsAtRestWithACompleteTrace) {
+TEST(RealtimeStop, OperatorStopOnTheClockThreadEndsAtRestWithACompleteTrace) {
   Recording r;
   rt::IdealDriver d(r.robot->num_actuators());
   std::atomic<int> sig{0};
@@ -372,7 +372,7 @@ TEST(StopRealtime, OperatorStopOnTheClockThreadEndsAtRestWithACompleteTrace) {
   expect_within_limits(*r.robot, r.ticks, 0, "real-time stop");
 }
 
-TEST(StopRealtime, ADriverFaultOnTheClockThreadNeverAborts) {
+TEST(RealtimeStop, ADriverFaultOnTheClockThreadNeverAborts) {
   Recording r;
   FaultyDriver d(r.robot->num_actuators());
   d.throw_at = 30;
