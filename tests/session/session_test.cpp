@@ -286,3 +286,18 @@ TEST(SessionDeterminism, TheSameProgramGivesTheSameTraceBitForBitOnALoadedMachin
     }
   }
 }
+
+TEST(RealtimeSession, ASignalInARealTimeRunIsAControlledStopWithAWholeTrace) {
+  std::atomic<int> signal{0};
+  session::Session::Config cfg;
+  cfg.realtime = true;
+  cfg.time_scale = 8;
+  cfg.signal = &signal;
+  auto r = run("move @3 50\nmove @3 20\n", cfg, "emulator", [&](const rt::Command& c, rt::Controller&) {
+    if (c.tick == 30) signal = SIGINT;
+  });
+  EXPECT_EQ(r.outcome.exit, session::Exit::Interrupt) << r.outcome.message;
+  ASSERT_TRUE(r.outcome.stop);
+  for (std::size_t k = 0; k < r.ticks.size(); ++k) ASSERT_EQ(r.ticks[k].tick, static_cast<long>(k));
+  expect_within_limits(*kin::default_robot(), r.ticks);
+}
