@@ -122,6 +122,144 @@ double Controller::ramp_step(double rho, const Vec& qd, const Vec& qdd, bool dow
   return step;
 }
 
+// The set point at timeline time τ' = τ + (ρ + ρ')/2 with rate ρ' (see ups/runtime.hpp).
+void Controller::scaled_at(double rho, double tau, Command& c) const {
+  Command at;
+  sample(tau, at);
+  c.q = at.q;
+  c.segment = at.segment;
+  c.blending = at.blending;
+  c.qd = at.qd * rho;
+  c.qdd = at.qdd * (rho * rho) + at.qd * ((rho - rho_) / tick_);
+}
+
+// The trim's plan from (τ, ρ): one tick to ρ_a, then kTrimTicks ticks of a linear ramp to 1,
+// landing on the whole tick N: (ρ + ρ_a)/2 + K·(ρ_a + 1)/2 = N − τ. N is the whole tick that
+// makes ρ_a nearest ρ; the plan is taken only when |ρ_a − ρ| ≤ (1 − ρ)/(K + 1), which some tick
+// within 1/(1 − ρ) of holding the rate always gives (each tick at ρ moves the offset by
+// 2(1 − ρ)/(K + 1), modulo the spacing 2/(K + 1) of the N).
+bool Controller::trim_plan(double& rho_a, long& target) const {
+  constexpr int K = kTrimTicks;
+  const double r = rho_;
+  const double n_real = tau_ + (r * (K + 2) + K) / 2;
+  const double n = std::round(n_real);
+  rho_a = (2 * (n - tau_) - r - K) / (K + 1);
+  target = static_cast<long>(n);
+  return rho_a > 0 && rho_a < 1 && std::abs(rho_a - r) <= (1 - r) / (K + 1);
+}
+
+// Ramp (stop, feed hold), Resume (up to kTrimRate) and Trim (back onto the planned ticks):
+// the rate ρ' this tick, the preferred one first, then gentler ones, then the rate held; the
+// first whose set point passes every limit is taken. False: none does.
+bool Controller::scaled_setpoint(Command& c) {
+  const int n = robot_.num_actuators();
+  // At rest beyond the timeline's end nothing moves: the run goes on from the next whole tick.
+  if (mode_ != Mode::Ramp && tau_ >= static_cast<double>(timeline_.end_tick()) && last_.qd.isZero(0)) {
+    tau_ = std::ceil(tau_ - 1e-9);
+    rho_ = 1;
+    trim_left_ = 0;
+    mode_ = Mode::Run;
+    sample(tau_ + 1, c);
+    plan::Limits::Probe p = probe_;
+    if (limits_.check(c.q, c.qd, c.qdd, p)) return false;
+    tau_ += 1;
+    probe_ = p;
+    return true;
+  }
+  if (mode_ == Mode::Resume && rho_ >= kTrimRate) mode_ = Mode::Trim;
+  Command here;
+  sample(tau_, here);
+  double candidates[16];
+  int count = 0;
+  long target = -1;
+  double trim_first = 0;
+  if (mode_ == Mode::Ramp || mode_ == Mode::Resume || (mode_ == Mode::Trim && trim_left_ == 0 && rho_ > kTrimRate)) {
+    const bool down = mode_ != Mode::Resume;
+    double step = ramp_step(rho_, here.qd, here.qdd, down);
+    const double floor_rate = mode_ == Mode::Trim ? kTrimRate : 0.0;
+    for (int k = 0; k <= 12; ++k, step /= 2)
+      candidates[count++] = down ? std::max(floor_rate, rho_ - step) : std::min(kTrimRate, rho_ + step);
+  } else if (mode_ == Mode::Trim) {
+    if (trim_left_ == 0 && trim_plan(trim_first, target)) {
+      trim_left_ = kTrimTicks + 1;
+      trim_target_ = target;
+      trim_first_ = trim_first;
+    }
+    if (trim_left_ > 0) candidates[count++] = trim_left_ == kTrimTicks + 1 ? trim_first_ : rho_ + (1 - rho_) / trim_left_;
+  }
+  candidates[count++] = rho_;   // hold the rate: the path's own acceleration, scaled by ρ²
+  for (int k = 0; k < count; ++k) {
+    const double rho = candidates[k];
+    double tau = tau_ + (rho_ + rho) / 2;
+    const bool planned = mode_ == Mode::Trim && trim_left_ > 0 && k == 0;
+    const bool lands = planned && trim_left_ == 1;
+    if (lands && std::abs(tau - static_cast<double>(trim_target_)) <= 1e-7) tau = static_cast<double>(trim_target_);
+    scaled_at(rho, tau, c);
+    if (mode_ == Mode::Ramp && rho == 0) c.qd = Vec::Zero(n);   // exactly at rest on the path
+    plan::Limits::Probe p = probe_;
+    if (limits_.check(c.q, c.qd, c.qdd, p)) continue;
+    probe_ = p;
+    tau_ = tau;
+    rho_ = rho;
+    if (mode_ == Mode::Trim) {
+      if (planned) --trim_left_;
+      else trim_left_ = 0;   // the plan did not hold (or none yet): plan again from here
+      if (lands) mode_ = Mode::Run;   // on the planned ticks again (or, off by round-off beyond 1e-7, checked as before)
+    }
+    if (mode_ == Mode::Ramp && rho == 0) {
+      if (stop_) halt_due_ = true;   // halt() at the end of this cycle, once the set point is sent
+      else mode_ = Mode::Hold;
+    }
+    return true;
+  }
+  return false;
+}
+
+// No rate along the path keeps the limits: leave the path along its tangent, every actuator
+// slowing down in proportion so that all reach rest together within dmax (the velocity
+// q̇' = q̇·(1 − T_t/t_s), t_s = max_i |q̇_i|/dmax_i; at rest in one tick once t_s ≤ T_t), and
+// make it a stop: the path cannot be resumed once the arm has left it. A coasting set point
+// that still breaks a limit (the travel, a joint, the workspace) is not sent: the run ends
+// uncontrolled, the driver holding the last set point.
+void Controller::coast(Command& c, bool begin) {
+  const int n = robot_.num_actuators();
+  const auto& acts = robot_.info().actuators;
+  if (begin) {
+    std::ostringstream o;
+    o << "no set point along the path keeps the limits at tick " << now_ << "; the arm left the path along its tangent to stop";
+    if (!stop_) begin_stop(StopReason::Fault, o.str());
+    else stop_->message += "; then " + o.str();
+    trim_left_ = 0;
+    if (halted_) {   // already at rest: nothing to leave
+      c.q = last_.q;
+      c.qd = Vec::Zero(n);
+      c.qdd = Vec::Zero(n);
+      return;
+    }
+    mode_ = Mode::Coast;
+  }
+  const Vec& v0 = last_.qd;
+  double ts = 0;
+  for (int i = 0; i < n; ++i) ts = std::max(ts, std::abs(v0[i]) / acts[i].dmax);
+  c.qdd = ts <= tick_ ? Vec(-v0 / tick_) : Vec(-v0 / ts);
+  c.qd = ts <= tick_ ? Vec(Vec::Zero(n)) : Vec(v0 + c.qdd * tick_);
+  c.q = last_.q + (v0 + c.qd) * (tick_ / 2);
+  c.segment = last_.segment;
+  c.blending = false;
+  plan::Limits::Probe p = probe_;
+  if (const auto v = limits_.check(c.q, c.qd, c.qdd, p)) {
+    stop_->message += "; the set point of tick " + std::to_string(now_) + " would break a limit: " + limits_.describe(*v) +
+                      "; no further set point was sent";
+    stop_->controlled = false;
+    stop_->rest_tick = now_;
+    mode_ = Mode::Dead;
+    cv_.notify_all();
+    return;
+  }
+  probe_ = p;
+  if (c.qd.isZero(0)) halt_due_ = true;
+}
+
 // The set point of the next tick, by mode. Every one is checked with plan::Limits (the
 // absolute limits) against the set points sent before it, so nothing outside a limit is
 // ever sent: the planned ones were checked when planned, and pass again; one that does not
@@ -147,39 +285,13 @@ Command Controller::next_setpoint() {
   switch (mode_) {
     case Mode::Run: break;   // not reached: a Run tick returned above or became a Ramp
     case Mode::Ramp:
-    case Mode::Resume: {
-      const bool down = mode_ == Mode::Ramp;
-      Command here;
-      sample(tau_, here);
-      double step = ramp_step(rho_, here.qd, here.qdd, down);
-      double rho = rho_, tau = tau_;
-      plan::Limits::Probe chosen;
-      for (int attempt = 0;; ++attempt) {
-        rho = down ? std::max(0.0, rho_ - step) : std::min(1.0, rho_ + step);
-        tau = tau_ + (rho_ + rho) / 2;
-        Command at;
-        sample(tau, at);
-        c.q = at.q;
-        c.segment = at.segment;
-        c.blending = at.blending;
-        c.qd = at.qd * rho;
-        c.qdd = at.qdd * (rho * rho) + at.qd * ((rho - rho_) / tick_);
-        if (down && rho == 0) c.qd = Vec::Zero(n);   // exactly at rest on the path
-        chosen = probe_;
-        if (!limits_.check(c.q, c.qd, c.qdd, chosen) || attempt == 12) break;
-        step /= 2;   // a gentler step: the rate changes less, so does the velocity
-      }
-      tau_ = tau;
-      rho_ = rho;
-      probe_ = chosen;
-      if (down && rho == 0) {
-        if (stop_) halt_due_ = true;   // halt() at the end of this cycle, once the set point is sent
-        else mode_ = Mode::Hold;
-      } else if (!down && rho == 1) {
-        mode_ = Mode::Run;
-      }
+    case Mode::Resume:
+    case Mode::Trim:
+      if (!scaled_setpoint(c)) coast(c, true);
       break;
-    }
+    case Mode::Coast:
+      coast(c, false);
+      break;
     case Mode::Hold:
       sample(tau_, c);
       c.qd = Vec::Zero(n);
@@ -202,8 +314,9 @@ void Controller::poll_stop_sources() {
   // Feed hold first: a pause asked in the same tick as a stop is overtaken by the stop.
   switch (hold_asked_.exchange(0)) {
     case 1:
-      if (!stop_ && (mode_ == Mode::Run || mode_ == Mode::Resume)) {
+      if (!stop_ && (mode_ == Mode::Run || mode_ == Mode::Resume || mode_ == Mode::Trim)) {
         if (mode_ == Mode::Run) rho_ = 1;
+        trim_left_ = 0;
         mode_ = at_rest() ? Mode::Hold : Mode::Ramp;
       }
       break;
@@ -258,7 +371,8 @@ void Controller::begin_stop(StopReason reason, std::string message) {
   }
   halt_due_ = false;
   if (mode_ == Mode::Run) rho_ = 1;
-  mode_ = Mode::Ramp;
+  trim_left_ = 0;
+  if (mode_ != Mode::Coast) mode_ = Mode::Ramp;
 }
 
 // The stop is complete: the arm rests where it is; what was queued is dropped, and the
@@ -320,6 +434,7 @@ void Controller::tick_send() {
       motion_.start(last_.q);
     }
     pending_ = next_setpoint();
+    if (mode_ == Mode::Dead) return;   // nothing within the limits could be sent
     pending_tau_ = tau_;
     motion_.send(pending_);
   } catch (const DriverFault& f) {
@@ -442,7 +557,7 @@ void Controller::record(const plan::Segment& s) {
 void Controller::sync(const plan::SourceLoc& loc) {
   // The tick at which the arm stops is itself a set point: send it, so the driver holds the
   // final target.
-  wait_until([&] { return mode_ != Mode::Hold && mode_ != Mode::Resume && done_tau_ >= timeline_.end_tick(); }, loc);
+  wait_until([&] { return mode_ != Mode::Hold && mode_ != Mode::Resume && mode_ != Mode::Trim && done_tau_ >= timeline_.end_tick(); }, loc);
 }
 
 void Controller::dwell(double seconds, const plan::SourceLoc& loc) {

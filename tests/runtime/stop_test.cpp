@@ -288,6 +288,54 @@ TEST(Stop, FeedHoldRampsDownHoldsAndResumesToTheSameEnd) {
   EXPECT_GT(r.ticks.size(), 270u + 100u);
 }
 
+// After a feed hold the run trims itself back onto the planned ticks (ups/runtime.hpp): for
+// pauses at many ticks of Listing 1, blended and not, held for no tick to 50 ticks (a resume
+// during the ramp down included), every set point keeps the limits, the arm ends on the
+// target, and the last set points are the planned ones, bit for bit, a whole number of
+// ticks late.
+TEST(Stop, AfterAFeedHoldTheRunIsBackOnThePlannedSetPoints) {
+  for (bool blended : {false, true}) {
+    auto robot = kin::default_robot();
+    auto commands = test::listing1_commands(robot->info());
+    for (auto& c : commands) c.modal.continuous = blended;
+    std::vector<rt::Command> plain;
+    {
+      rt::IdealDriver d(robot->num_actuators());
+      rt::Controller ctl(*robot, d);
+      ctl.on_tick([&](const rt::Command& c, const kin::Vec&) { plain.push_back(c); });
+      for (const auto& c : commands) ctl.submit(c);
+      ASSERT_FALSE(ctl.finish());
+    }
+    for (long pause_at = 3; pause_at < static_cast<long>(plain.size()) - 90; pause_at += 7)
+      for (long hold : {0L, 1L, 2L, 5L, 50L}) {
+        const std::string what = std::string(blended ? "blended" : "stopping") + ", pause at tick " +
+                                 std::to_string(pause_at) + ", resume " + std::to_string(hold) + " ticks later";
+        std::vector<rt::Command> ticks;
+        rt::IdealDriver d(robot->num_actuators());
+        rt::Controller ctl(*robot, d);
+        ctl.on_tick([&](const rt::Command& c, const kin::Vec&) {
+          ticks.push_back(c);
+          if (c.tick == pause_at) ctl.pause();
+          if (c.tick == pause_at + hold) ctl.resume();
+        });
+        for (const auto& c : commands) ctl.submit(c);
+        ASSERT_FALSE(ctl.finish()) << what;
+        expect_within_limits(*robot, ticks, 0, what);
+        ASSERT_EQ(ticks.back().q, plain.back().q) << what;
+        ASSERT_GE(ticks.size(), plain.size()) << what;
+        const std::size_t lag = ticks.size() - plain.size();
+        std::size_t same = 0;
+        for (std::size_t k = plain.size(); k-- > 0 && ticks[k + lag].q == plain[k].q && ticks[k + lag].qd == plain[k].qd &&
+                                           ticks[k + lag].qdd == plain[k].qdd;)
+          ++same;
+        // The ramps, at most ~34 ticks of holding the rate and the trim's 65 ticks: the plan is
+        // back within 130 ticks of the resume (98 at most in these runs).
+        EXPECT_GE(same + static_cast<std::size_t>(pause_at) + hold + 130, plain.size()) << what << ": " << same << " planned";
+        EXPECT_GE(same, 1u) << what;
+      }
+  }
+}
+
 TEST(Lookahead, PlanningRunsAtMostTheGivenSecondsAhead) {
   auto robot = kin::default_robot();
   rt::IdealDriver d(robot->num_actuators());

@@ -301,3 +301,62 @@ TEST(RealtimeSession, ASignalInARealTimeRunIsAControlledStopWithAWholeTrace) {
   for (std::size_t k = 0; k < r.ticks.size(); ++k) ASSERT_EQ(r.ticks[k].tick, static_cast<long>(k));
   expect_within_limits(*kin::default_robot(), r.ticks);
 }
+
+// Found by the motion-invariants long run (UPSarm, seed 2002036, minimized): a feed hold in
+// segment 6 and a resume 39 ticks later. The controller went on sampling the timeline between
+// its ticks for the rest of the program; there the spline of segment 8 slows down at
+// 20.18 in/s² against dmax 20 (the planner checks its own ticks only), the controller's check
+// saw it and began a stop — and the stop's ramp, finding no gentler step, sent that very set
+// point. A resume must bring the run back onto the planned set points, and no set point of a
+// ramp may break a limit.
+TEST(Session, AFeedHoldAndResumeGoOnAsPlannedAndNoRampBreaksALimit) {
+  const std::string program =
+      "disable sinusoidaldecel\n"
+      "moves trans(rxyz(0.061374, -1.132732, -34.476346), vect(51.405335, -7.907514, 14.018241))\n"
+      "speed 0.865\n"
+      "moves trans(rxyz(-5.886112, 2.155243, -26.873527), vect(51.596105, -11.705385, 25.53017))\n"
+      "P1 = actuator(49.395202, 49.395202, 67.781393, 9.421597, 7.537278, 18.942369, 0, 83.01689, 10.720876, 14.566486)\n"
+      "move P1\n"
+      "acceleration 0.857\n"
+      "move joint(39.566523, 0, 15.695625, 15.741552, 12.593242, 31.648805, 0, 102.311686, 108.921946, 59.519753)\n"
+      "move @7 -0.070317\n"
+      "move actuator(10.428764, 10.428764, 67.491788, 8.445185, 6.756148, 16.979266, 0, 83.631748, 9.263353, 15.028035)\n"
+      "move actuator(64.816635, 64.816635, 10.227971, 13.360403, 10.688323, 26.861443, 0, 85.141372, 13.780036, 7.834512)\n"
+      "deceleration 1\n"
+      "P4 = trans(rxyz(21.97622, 20.990211, -27.617747), vect(78.176079, -12.083989, 81.387566))\n"
+      "P5 = trans(rxyz(24.519672, 19.832552, -25.466009), vect(77.303699, -13.558485, 83.721817))\n"
+      "movesp trans(rxyz(20.568564, 19.296093, -28.041656), vect(76.831041, -12.089227, 75.617205)), P4, P5, "
+      "trans(rxyz(24.89507, 18.868266, -25.976408), vect(76.858859, -13.021942, 83.667967))\n";
+  // The same program without an interruption: the set points as planned.
+  const Ran plain = run(program);
+  ASSERT_EQ(plain.outcome.exit, session::Exit::Ok) << plain.outcome.message;
+  long paused_at = -1, resumed_at = -1;
+  const Ran held = run(program, {}, "ideal", [&](const rt::Command& c, rt::Controller& ctl) {
+    if (paused_at < 0 && c.segment == 6) {
+      paused_at = c.tick + 12;
+    } else if (paused_at >= 0 && c.tick == paused_at) {
+      ctl.pause();
+      resumed_at = c.tick + 39;
+    } else if (c.tick == resumed_at) {
+      ctl.resume();
+    }
+  });
+  EXPECT_EQ(held.outcome.exit, session::Exit::Ok) << held.outcome.message;
+  EXPECT_FALSE(held.outcome.stop) << held.outcome.message;
+  ASSERT_GT(resumed_at, 0);
+  expect_within_limits(*kin::default_robot(), held.ticks);
+  // Back on the plan: the last set points are the planned ones, bit for bit, a whole number
+  // of ticks later.
+  ASSERT_GT(held.ticks.size(), plain.ticks.size());
+  const std::size_t lag = held.ticks.size() - plain.ticks.size();
+  std::size_t same = 0;
+  for (std::size_t k = plain.ticks.size(); k-- > 0;) {
+    const rt::Command &a = plain.ticks[k], &b = held.ticks[k + lag];
+    if (a.q != b.q || a.qd != b.qd || a.qdd != b.qdd) break;
+    ++same;
+  }
+  std::size_t spline = 0;   // the set points of segment 8, the spline, and after it
+  for (const auto& c : plain.ticks) spline += c.segment >= 8 || (spline > 0 && c.segment == 0);
+  ASSERT_GT(spline, 0u);
+  EXPECT_GE(same, spline) << "only the last " << same << " set points are the planned ones";
+}

@@ -607,10 +607,26 @@ class Stopped : public std::runtime_error {
 ///     ρ_{k+1} = max(0, ρ_k − min_i (0.98·d_i − |Q̈_i|·ρ_k²)·T_t / |Q̇_i|),
 /// then checks the set point with plan::Limits (position, velocity, acceleration, the change
 /// of velocity since the last tick, effective joints, workspace) and halves the step until it
-/// passes. The arm thus comes to rest on the path it was following (Cartesian motion stays on
-/// its line), within d_i = dmax of each actuator, the absolute limits. What was queued after the
-/// stop point is dropped; the program gets Stopped at its next call. `pause`/`resume` (feed
-/// hold) use the same ramp down, hold, and the mirror ramp up with amax.
+/// passes, holding the rate (ρ_{k+1} = ρ_k: the path's own acceleration, scaled by ρ²) when no
+/// step does. The arm thus comes to rest on the path it was following (Cartesian motion stays
+/// on its line), within d_i = dmax of each actuator, the absolute limits. What was queued after
+/// the stop point is dropped; the program gets Stopped at its next call.
+///
+/// Feed hold. `pause` runs the same ramp down and holds; `resume` runs the mirror ramp up with
+/// a_i = amax to the rate kTrimRate (0.97), then trims back onto the planned ticks: the timeline
+/// time is fractional after a ramp, and set points sampled between the planned ticks were never
+/// checked by the planner (a spline may slow down harder between its ticks than at them). The
+/// trim holds the rate until one tick to ρ_a and a linear ramp of kTrimTicks (K = 64) ticks to
+/// ρ = 1 land exactly on a whole tick N:  (ρ + ρ_a)/2 + K·(ρ_a + 1)/2 = N − τ, taken when
+/// |ρ_a − ρ| ≤ (1 − ρ)/(K + 1) (within 1/(1 − ρ) ≈ 34 ticks of holding). From N on the set points
+/// are the planned ones, bit for bit, a whole number of ticks late. Every scaled set point is
+/// checked like any other.
+///
+/// When no rate along the path gives a set point within the limits, the arm leaves the path
+/// along its tangent, every actuator slowing down in proportion to stop together within dmax
+/// (q̇' = q̇·(1 − T_t/t_s), t_s = max_i |q̇_i|/d_i), and the run ends with a stop (reason Fault)
+/// whose message says so; a tangent set point that would still break a limit is not sent (the
+/// stop is then uncontrolled). Neither case has been seen in the randomized runs.
 ///
 /// Faults. A DriverFault (thrown by the driver, reported by its fault(), or found by the
 /// controller: a measured position farther from its set point than the actuator's
@@ -712,7 +728,9 @@ class Controller {
   long end_tick() const;
 
  private:
-  enum class Mode { Run, Ramp, Hold, Resume, Halted, Dead };
+  enum class Mode { Run, Ramp, Hold, Resume, Trim, Coast, Halted, Dead };
+  static constexpr double kTrimRate = 0.97;   // Resume ramps up to this rate, then Trim
+  static constexpr int kTrimTicks = 64;       // the trim's final ramp to the rate 1, in ticks
   void cycle();            // one trajectory cycle (virtual time)
   void tick_send();
   void tick_finish();
@@ -727,6 +745,10 @@ class Controller {
   plan::SourceLoc loc_now() const;
   void sample(double tau, Command& c) const;
   double ramp_step(double rho, const Vec& qd, const Vec& qdd, bool down) const;
+  void scaled_at(double rho, double tau, Command& c) const;
+  bool trim_plan(double& rho_a, long& target) const;
+  bool scaled_setpoint(Command& c);
+  void coast(Command& c, bool begin);
   template <class Pred, class Until>
   void wait_until(Pred done, const plan::SourceLoc& loc, Until idle_until);
   template <class Pred>
@@ -762,6 +784,9 @@ class Controller {
   double tau_ = -1;                          // timeline time (ticks) of the last set point made
   double pending_tau_ = -1, done_tau_ = -1;  // ... of the one being sent, of the last one finished
   double rho_ = 1;                           // rate of timeline time per tick
+  int trim_left_ = 0;                        // ticks left of the trim's plan (0: none)
+  long trim_target_ = 0;                     // the whole tick the trim lands on
+  double trim_first_ = 0;                    // the trim's first rate
   Mode mode_ = Mode::Run;
   bool started_ = false;
   bool have_last_ = false;
