@@ -188,6 +188,14 @@ bool Controller::scaled_setpoint(Command& c) {
     if (trim_left_ > 0) candidates[count++] = trim_left_ == kTrimTicks + 1 ? trim_first_ : rho_ + (1 - rho_) / trim_left_;
   }
   candidates[count++] = rho_;   // hold the rate: the path's own acceleration, scaled by ρ²
+  // Then the other way, gently: a change of rate adds Q̇·Δρ/T_t, which can offset the path's
+  // own acceleration where it is too much (between the planned ticks).
+  {
+    const bool down = mode_ == Mode::Resume;
+    double step = ramp_step(rho_, here.qd, here.qdd, down) / 4;
+    for (int k = 0; k < 3 && count < 16; ++k, step /= 4)
+      candidates[count++] = down ? std::max(0.0, rho_ - step) : std::min(1.0, rho_ + step);
+  }
   for (int k = 0; k < count; ++k) {
     const double rho = candidates[k];
     double tau = tau_ + (rho_ + rho) / 2;

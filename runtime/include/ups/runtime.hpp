@@ -608,17 +608,19 @@ class Stopped : public std::runtime_error {
 /// then checks the set point with plan::Limits (position, velocity, acceleration, the change
 /// of velocity since the last tick, effective joints, workspace) and halves the step until it
 /// passes, holding the rate (ρ_{k+1} = ρ_k: the path's own acceleration, scaled by ρ²) when no
-/// step does. The arm thus comes to rest on the path it was following (Cartesian motion stays
-/// on its line), within d_i = dmax of each actuator, the absolute limits. What was queued after
+/// step does, then a gentle change the other way (Q̇·Δρ/T_t offsets too much of the path's
+/// own). The arm thus comes to rest on the path it was following (Cartesian motion stays on
+/// its line), within d_i = dmax of each actuator, the absolute limits. What was queued after
 /// the stop point is dropped; the program gets Stopped at its next call.
 ///
 /// Feed hold. `pause` runs the same ramp down and holds; `resume` runs the mirror ramp up with
-/// a_i = amax to the rate kTrimRate (0.97), then trims back onto the planned ticks: the timeline
+/// a_i = amax to the rate kTrimRate (0.9), then trims back onto the planned ticks: the timeline
 /// time is fractional after a ramp, and set points sampled between the planned ticks were never
 /// checked by the planner (a spline may slow down harder between its ticks than at them). The
 /// trim holds the rate until one tick to ρ_a and a linear ramp of kTrimTicks (K = 64) ticks to
 /// ρ = 1 land exactly on a whole tick N:  (ρ + ρ_a)/2 + K·(ρ_a + 1)/2 = N − τ, taken when
-/// |ρ_a − ρ| ≤ (1 − ρ)/(K + 1) (within 1/(1 − ρ) ≈ 34 ticks of holding). From N on the set points
+/// |ρ_a − ρ| ≤ (1 − ρ)/(K + 1) (within 1/(1 − ρ) = 10 ticks of holding; the rate 0.9 leaves
+/// the path's accelerations 19 % of margin between its ticks). From N on the set points
 /// are the planned ones, bit for bit, a whole number of ticks late. Every scaled set point is
 /// checked like any other.
 ///
@@ -626,7 +628,8 @@ class Stopped : public std::runtime_error {
 /// along its tangent, every actuator slowing down in proportion to stop together within dmax
 /// (q̇' = q̇·(1 − T_t/t_s), t_s = max_i |q̇_i|/d_i), and the run ends with a stop (reason Fault)
 /// whose message says so; a tangent set point that would still break a limit is not sent (the
-/// stop is then uncontrolled). Neither case has been seen in the randomized runs.
+/// stop is then uncontrolled). docs/motion-invariants.md gives how often the randomized runs
+/// needed the tangent stop.
 ///
 /// Faults. A DriverFault (thrown by the driver, reported by its fault(), or found by the
 /// controller: a measured position farther from its set point than the actuator's
@@ -729,7 +732,7 @@ class Controller {
 
  private:
   enum class Mode { Run, Ramp, Hold, Resume, Trim, Coast, Halted, Dead };
-  static constexpr double kTrimRate = 0.97;   // Resume ramps up to this rate, then Trim
+  static constexpr double kTrimRate = 0.9;    // Resume ramps up to this rate, then Trim
   static constexpr int kTrimTicks = 64;       // the trim's final ramp to the rate 1, in ticks
   void cycle();            // one trajectory cycle (virtual time)
   void tick_send();
