@@ -169,7 +169,7 @@ bool Controller::scaled_setpoint(Command& c) {
   if (mode_ == Mode::Resume && rho_ >= kTrimRate) mode_ = Mode::Trim;
   Command here;
   sample(tau_, here);
-  double candidates[16];
+  double candidates[24];
   int count = 0;
   long target = -1;
   double trim_first = 0;
@@ -188,13 +188,12 @@ bool Controller::scaled_setpoint(Command& c) {
     if (trim_left_ > 0) candidates[count++] = trim_left_ == kTrimTicks + 1 ? trim_first_ : rho_ + (1 - rho_) / trim_left_;
   }
   candidates[count++] = rho_;   // hold the rate: the path's own acceleration, scaled by ρ²
-  // Then the other way, gently: a change of rate adds Q̇·Δρ/T_t, which can offset the path's
-  // own acceleration where it is too much (between the planned ticks).
-  {
-    const bool down = mode_ == Mode::Resume;
-    double step = ramp_step(rho_, here.qd, here.qdd, down) / 4;
-    for (int k = 0; k < 3 && count < 16; ++k, step /= 4)
-      candidates[count++] = down ? std::max(0.0, rho_ - step) : std::min(1.0, rho_ + step);
+  // Then small changes of the rate either way: a lower rate scales the path's own acceleration
+  // down by ρ², a change adds Q̇·Δρ/T_t; where the path asks too much between its planned ticks
+  // one of them may do.
+  for (double f : {0.01, 0.03, 0.1}) {
+    candidates[count++] = rho_ * (1 - f);
+    candidates[count++] = std::min(1.0, rho_ * (1 + f));
   }
   for (int k = 0; k < count; ++k) {
     const double rho = candidates[k];

@@ -608,8 +608,8 @@ class Stopped : public std::runtime_error {
 /// then checks the set point with plan::Limits (position, velocity, acceleration, the change
 /// of velocity since the last tick, effective joints, workspace) and halves the step until it
 /// passes, holding the rate (ρ_{k+1} = ρ_k: the path's own acceleration, scaled by ρ²) when no
-/// step does, then a gentle change the other way (Q̇·Δρ/T_t offsets too much of the path's
-/// own). The arm thus comes to rest on the path it was following (Cartesian motion stays on
+/// step does, then ρ·(1 ∓ f) for f = 0.01, 0.03, 0.1 (a lower rate scales the path's own
+/// acceleration by ρ², a change adds Q̇·Δρ/T_t). The arm thus comes to rest on the path it was following (Cartesian motion stays on
 /// its line), within d_i = dmax of each actuator, the absolute limits. What was queued after
 /// the stop point is dropped; the program gets Stopped at its next call.
 ///
