@@ -342,10 +342,14 @@ RunResult run_program(const kin::Robot& robot, const Program& program, const Sch
       break;
     }
 
-  // At rest, and (unless stopped) on the last target reached.
-  if (!last) {
-    if (res.run > 0) fail("end", -1, "no set point was sent");
-  } else {
+  // At rest, and (unless stopped) on the last target reached. A run that sent no set point
+  // (the motions before a refusal moved nothing: `move @4 0` at home) left the arm at home.
+  rt::Command home;
+  home.tick = -1;
+  home.q = robot.home();
+  home.qd = home.qdd = kin::Vec::Zero(robot.num_actuators());
+  if (!last) last = &home;
+  {
     if (!last->qd.isZero(0)) fail("end", last->tick, "the last set point is not at rest");
     if (!stopped) {
       const double tol = 1e-9;
@@ -452,10 +456,11 @@ Program keep_lines(const Program& p, const std::vector<int>& lines) {
   return q;
 }
 
-std::string signature(const RunResult& r) {
+std::string signature(const RunResult& r, bool refusals) {
   std::string s;
   for (const auto& [k, n] : r.violation_kinds) s += (s.empty() ? "" : ", ") + k;
   if (r.fault_stops > 0) s += (s.empty() ? "" : ", ") + std::string("fault stop");
+  if (refusals && r.end == RunResult::End::Refused) s += (s.empty() ? "" : ", ") + ("refused: " + refusal_kind(r.refusal));
   return s;
 }
 
@@ -463,11 +468,12 @@ Program minimize(const kin::Robot& robot, const Program& program, const Schedule
                  const std::string& sig, std::vector<int>* kept) {
   RunOptions opt = options;
   opt.determinism = sig.find("determinism") != std::string::npos;
+  const bool with_refusals = sig.find("refused: ") != std::string::npos;
   std::vector<int> lines;
   for (int n = 1, count = static_cast<int>(std::count(program.text.begin(), program.text.end(), '\n')); n <= count; ++n)
     lines.push_back(n);
   auto still = [&](const std::vector<int>& keep) {
-    return signature(run_program(robot, keep_lines(program, keep), schedule, opt)) == sig;
+    return signature(run_program(robot, keep_lines(program, keep), schedule, opt), with_refusals) == sig;
   };
   for (std::size_t chunk = std::max<std::size_t>(1, lines.size() / 2);; chunk = std::max<std::size_t>(1, chunk / 2)) {
     bool removed = false;

@@ -98,12 +98,14 @@ Program without_line(const Program& p, int line);
 Program keep_lines(const Program& p, const std::vector<int>& lines);
 
 /// What a run found, as one word list: its violations' kinds, sorted, and "fault stop" when
-/// the controller's own checks stopped the arm. Empty: nothing.
-std::string signature(const RunResult& r);
+/// the controller's own checks stopped the arm; with `refusals`, also "refused: KIND" when the
+/// planner refused a statement. Empty: nothing.
+std::string signature(const RunResult& r, bool refusals = false);
 
 /// A smaller program whose run with the same schedule still finds `sig` (greedy removal of
 /// chunks of lines, then of single lines, until no line can go): a reproducer to read.
-/// `kept` (if not null) gets the line numbers of `program` that were kept.
+/// `kept` (if not null) gets the line numbers of `program` that were kept. A signature with
+/// "refused: " is matched with refusals counted.
 Program minimize(const kin::Robot& robot, const Program& program, const Schedule& schedule, const RunOptions& options,
                  const std::string& sig, std::vector<int>* kept = nullptr);
 

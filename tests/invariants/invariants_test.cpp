@@ -329,6 +329,17 @@ TEST(Harness, ARefusalIsCountedAndTheRunEndsOnTheLastAcceptedTarget) {
   EXPECT_EQ(again.violations, 0);
 }
 
+TEST(Harness, ARunThatMovesNothingBeforeARefusalLeavesTheArmAtHome) {
+  // `move @4 0` at home is a motion of no ticks; the refusal ends the program before any set
+  // point is sent (found by the long run, seed 1003213: once flagged as a run that sent nothing).
+  const auto p = handmade("move @4 0\nmove @3 500\nsync\nprint here\n", {single(1, 3, 0), single(2, 2, 500)});
+  const inv::RunResult r = inv::run_program(upsarm(), p, {});
+  EXPECT_EQ(r.violations, 0) << (r.kept.empty() ? "" : r.kept[0].text());
+  EXPECT_EQ(r.end, inv::RunResult::End::Refused);
+  EXPECT_EQ(r.set_points, 0);
+  EXPECT_EQ(r.run, 1);
+}
+
 TEST(Harness, StopsAndFeedHoldsOfTheScheduleHappenAndPass) {
   const auto p = handmade("move @3 70\nmove @3 10\nsync\nprint here\n", {single(1, 2, 70), single(2, 2, 10)});
   for (auto a : {inv::Event::Action::Stop, inv::Event::Action::SigInt, inv::Event::Action::SigTerm}) {

@@ -45,7 +45,7 @@ int main(int argc, char** argv) {
   long segments = 0, seed = -1;
   int motions = 20, max_reports = 20, retries = 3;
   double holds = 0.25, stops = 0.25;
-  bool quick = false, print = false, verbose = false, minimize_it = false, no_determinism = false, progress = false;
+  bool quick = false, print = false, verbose = false, minimize_it = false, minimize_refusal = false, no_determinism = false, progress = false;
   auto* robot_opt = app.add_option("--robot", robot_name, "upsarm, upsarm-stack (the UPSarm with a stack of packages as an obstacle), puma, or a robot description file")->capture_default_str();
   app.add_option("--seeds", seeds, "seed range A:B (inclusive)")->capture_default_str();
   app.add_option("--seed", seed, "one seed");
@@ -63,6 +63,7 @@ int main(int argc, char** argv) {
   app.add_flag("--minimize", minimize_it,
                "for --seed: the first run that found something (a violation, a stop by the controller's own checks), "
                "with as few lines as still find it, and what it found");
+  app.add_flag("--minimize-refusal", minimize_refusal, "for --seed: the same, a refusal by the planner counting as a finding");
   app.add_flag("--no-determinism", no_determinism, "run each program once (no bit-for-bit comparison)");
   app.add_flag("--verbose", verbose, "a line per run: how it ended, the planner's message when it refused");
   app.add_flag("--progress", progress, "a line on standard error every 100 programs");
@@ -121,11 +122,11 @@ int main(int argc, char** argv) {
       std::cerr << "motion_invariants: " << e.what() << "\n";
       return 64;
     }
-    if (minimize_it) {
+    if (minimize_it || minimize_refusal) {
       // The seed's first run that found something, made as small as it goes.
       const inv::ProgramResult pr = inv::check_program(*robot, job.first, mix, holds, stops, opt, retries);
       for (std::size_t k = 0; k < pr.runs.size(); ++k) {
-        const std::string sig = inv::signature(pr.runs[k]);
+        const std::string sig = inv::signature(pr.runs[k], minimize_refusal);
         if (sig.empty()) continue;
         std::vector<int> kept;
         const inv::Program small = inv::minimize(*robot, pr.programs[k], pr.schedule, opt, sig, &kept);
