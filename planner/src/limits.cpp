@@ -45,6 +45,27 @@ inline AxisUse axis_use(double V, double A, double D, double T, double v, double
   return u;
 }
 
+// One axis's position step from (p0, v0) to (p1, v1) over T, against M = max(A, D): the
+// ratio |p1 − p0 − T(v0 + v1)/2| / (M·T²/4), and whether it passes with the tolerance of
+// ups/planner.hpp (relative to the bound, plus the round-off of the difference).
+struct StepUse {
+  double ratio = 0;
+  bool within = true;
+  double implied = 0;   // 4·|p1 − p0 − T(v0 + v1)/2| / T², the acceleration it implies
+};
+
+inline StepUse position_step(double M, double T, double p0, double p1, double v0, double v1) {
+  StepUse u;
+  const double err = std::abs(p1 - p0 - T * (v0 + v1) / 2);
+  const double bound = M * T * T / 4;
+  const double roundoff = 4 * std::numeric_limits<double>::epsilon() *
+                          (std::abs(p0) + std::abs(p1) + T * (std::abs(v0) + std::abs(v1)));
+  u.ratio = err / bound;
+  u.within = err <= bound * (1 + Limits::kRelativeTolerance) + roundoff;
+  u.implied = 4 * err / (T * T);
+  return u;
+}
+
 // Does the segment a–b meet the box? (slab method: clip the segment's parameter range
 // against the three pairs of planes.)
 bool segment_meets_box(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const kin::Box& box) {
@@ -117,10 +138,11 @@ std::optional<Violation> Limits::check(const Vec& q, const Vec& qd, const Vec& q
     v.kind = Violation::Kind::Kinematics;
     v.status = kin::KinStatus::InvalidInput;
     v.index = index;
-    probe.has_prev = probe.seeded = probe.has_tcp = false;
+    probe.has_prev = probe.has_q = probe.seeded = probe.has_tcp = false;
     return v;
   }
   const bool has_prev = probe.has_prev && probe.qd_prev.size() == n;
+  const bool has_q = has_prev && probe.has_q && probe.q_prev.size() == n;
   auto fail = [&](Violation::Kind k, int axis, double value, double limit) {
     Violation v;
     v.kind = k;
@@ -146,9 +168,16 @@ std::optional<Violation> Limits::check(const Vec& q, const Vec& qd, const Vec& q
            u.slowing ? d_[i] : a_[i]);
     else if (!(u.rs <= lim))
       fail(Violation::Kind::VelocityStep, i, u.step_value, u.step_limit);
+    else if (has_q) {
+      const double M = std::max(a_[i], d_[i]);
+      const StepUse p = position_step(M, tick_, probe.q_prev[i], q[i], probe.qd_prev[i], qd[i]);
+      if (!p.within) fail(Violation::Kind::PositionStep, i, p.implied, M);
+    }
   }
   probe.has_prev = true;
   probe.qd_prev = qd;
+  probe.has_q = true;
+  probe.q_prev = q;
   if (out) return out;
 
   // Effective joints: the direct map, warm-started from the previous set point.
@@ -194,22 +223,30 @@ std::optional<Violation> Limits::check(const Vec& q, const Vec& qd, const Vec& q
   return std::nullopt;
 }
 
-double Limits::usage(const Vec& qd, const Vec& qdd, Probe& probe, bool& within) const {
+double Limits::usage(const Vec& q, const Vec& qd, const Vec& qdd, Probe& probe, bool& within) const {
   double worst = 0;
   const double lim = 1 + kRelativeTolerance;
   const int n = robot_->num_actuators();
-  if (qd.size() != n || qdd.size() != n) {
+  if (q.size() != n || qd.size() != n || qdd.size() != n) {
     within = false;
     return std::numeric_limits<double>::infinity();
   }
   const bool has_prev = probe.has_prev && probe.qd_prev.size() == n;
+  const bool has_q = has_prev && probe.has_q && probe.q_prev.size() == n;
   for (int i = 0; i < n; ++i) {
     const AxisUse u = axis_use(v_[i], a_[i], d_[i], tick_, qd[i], qdd[i], has_prev, has_prev ? probe.qd_prev[i] : 0.0);
     if (!(u.rv <= lim && u.ra <= lim && u.rs <= lim)) within = false;
     worst = std::max({worst, u.rv, std::sqrt(u.ra), std::sqrt(u.rs)});
+    if (has_q) {
+      const StepUse p = position_step(std::max(a_[i], d_[i]), tick_, probe.q_prev[i], q[i], probe.qd_prev[i], qd[i]);
+      if (!p.within) within = false;
+      worst = std::max(worst, std::sqrt(p.ratio));
+    }
   }
   probe.has_prev = true;
   probe.qd_prev = qd;
+  probe.has_q = true;
+  probe.q_prev = q;
   ++probe.count;
   return worst;
 }
@@ -273,6 +310,13 @@ std::string Limits::describe(const Violation& v) const {
       return actuator(v.axis) + "'s velocity would change between two ticks at " + in_units(a.unit, v.value, "/s²") +
              ", beyond the " + in_units(a.unit, v.limit, "/s²") + " its acceleration and deceleration limits allow" +
              (scaled_ ? " (the programmed fractions of its maxima)" : "");
+    }
+    case K::PositionStep: {
+      const auto& a = info.actuators[v.axis];
+      return actuator(v.axis) + "'s position would change between two ticks as only an acceleration of " +
+             in_units(a.unit, v.value, "/s²") + " could make it, given the velocities at both (beyond the " +
+             in_units(a.unit, v.limit, "/s²") + " of its larger acceleration or deceleration limit" +
+             (scaled_ ? ", the programmed fraction of its maximum)" : ")");
     }
     case K::Joint: {
       const auto& j = info.joints[v.axis];

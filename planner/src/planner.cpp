@@ -189,7 +189,7 @@ double path_usage(const Segment& seg, const Limits& limits, bool& within) {
   Limits::Probe probe = Limits::Probe::after(Vec::Zero(seg.q0.size()));
   for (int k = 0; k <= seg.law.total_ticks(); ++k) {
     seg.eval(k * seg.law.tick, q, qd, qdd);
-    worst = std::max(worst, limits.usage(qd, qdd, probe, within));
+    worst = std::max(worst, limits.usage(q, qd, qdd, probe, within));
   }
   return worst;
 }

@@ -228,3 +228,51 @@ TEST(Findings, PointToPointBlendsKeepTheJointLimits) {
   EXPECT_GT(r.blends, 100);
   EXPECT_TRUE(r.violations.empty()) << r.violations.size() << " of " << r.programs << " programs:" << first_few(r.violations);
 }
+
+// Finding (motion invariants, PUMA 560 seed 3013647, minimized): a short spline whose q5
+// has an extremum at a node of the path table. The Fritsch–Carlson limiter puts a zero
+// tangent there, so q'' of the Hermite curve is large in the node's neighbouring intervals —
+// narrower than one tick. The set points sampled at the ticks were within every limit, but
+// between ticks 13 and 14 of the segment q5 moved 0.16° while its velocities (−4.7 and
+// 0 °/s) account for 0.076°: 1.37 of the most any motion whose |q̈| ≤ max(amax, dmax) could
+// do. The rule: |q(k) − q(k−1) − T·(q̇(k−1) + q̇(k))/2| ≤ max(A, D)·T²/4 (ups/planner.hpp,
+// Limits), with A, D the programmed limits.
+TEST(Findings, ASplineThroughAnExtremumKeepsItsPositionsConsistentWithItsVelocities) {
+  auto robot = kin::load_robot_file(std::string(UPS_SOURCE_DIR) + "/examples/robots/puma560.toml");
+  kin::Vec from(6);
+  from << -90.871165, -158.016294, 4.165544, 143.20795, 49.228768, -74.371661;   // move actuator(...)
+  for (int i = 0; i < 6; ++i) from[i] = kin::deg2rad(from[i]);
+  plan::MotionCommand c;
+  c.modal = plan::Modal::defaults(robot->info());
+  c.modal.deceleration = 0.92;
+  c.modal.acceleration = 0.57;
+  c.modal.accel_profile = plan::Profile::Square;   // disable sinusoidalaccel
+  c.kind = plan::MotionKind::Spline;
+  c.loc.line = 6;
+  auto pose = [](double a, double b, double cc, double x, double y, double z) {
+    kin::Pose T = kin::Pose::Identity();
+    T.linear() = kin::rxyz(kin::deg2rad(a), kin::deg2rad(b), kin::deg2rad(cc));
+    T.translation() << x, y, z;
+    return kin::Position::trans(T);
+  };
+  c.points = {pose(19.837422, -20.735358, 161.552629, 6.764515, 8.796829, 23.706774),
+              pose(19.925399, -20.255062, 160.636497, 7.115549, 8.3714, 23.910194)};
+  const plan::Segment s = plan::plan(*robot, c, from);
+  const double T = tick_of(*robot);
+  const auto& acts = robot->info().actuators;
+  kin::Vec q0 = from, v0 = kin::Vec::Zero(6), q, qd, qdd;
+  double worst = 0;
+  int axis = -1;
+  long at = -1;
+  for (int k = 0; k <= s.law.total_ticks(); ++k) {
+    s.eval(k * T, q, qd, qdd);
+    for (int i = 0; i < 6; ++i) {
+      const double M = std::max(c.modal.acceleration * acts[i].amax, c.modal.deceleration * acts[i].dmax);
+      const double r = std::abs(q[i] - q0[i] - T * (v0[i] + qd[i]) / 2) / (M * T * T / 4);
+      if (r > worst) worst = r, axis = i, at = k;
+    }
+    q0 = q;
+    v0 = qd;
+  }
+  EXPECT_LE(worst, 1 + 1e-9) << "axis " << axis + 1 << ", tick " << at << " of " << s.law.total_ticks();
+}

@@ -1,6 +1,6 @@
 // plan::Limits: each limit at its edge (exact positions, velocities and accelerations to a
 // relative 1e-12), the choice of acceleration or deceleration limit, the velocity step
-// between ticks, joints through the direct map, the workspace and the chord through an
+// between ticks, the position step (positions consistent with the velocities), joints through the direct map, the workspace and the chord through an
 // obstacle, scaled limits, located and readable violations.
 #include <gtest/gtest.h>
 
@@ -119,6 +119,53 @@ TEST(Limits, TheChangeOfVelocityBetweenTwoTicks) {
   EXPECT_EQ(v->index, 1);
 }
 
+TEST(Limits, ThePositionStepBetweenTwoTicks) {
+  // |p1 − p0 − T(v0 + v1)/2| ≤ max(A, D)·T²/4: on x, max(40, 20) = 40 in/s².
+  const plan::Limits l(gantry());
+  const double T = kTick, bound = 40 * T * T / 4;
+  auto step = [&](const plan::Limits& lim, double p0, double v0, double p1, double v1) {
+    plan::Limits::Probe p;
+    EXPECT_FALSE(lim.check(x_only(p0), x_only(v0), zero(), p));
+    return lim.check(x_only(p1), x_only(v1), zero(), p);
+  };
+  EXPECT_FALSE(step(l, 0, 0, bound, 0));                 // at rest at both ends: at most M·T²/4 apart
+  EXPECT_FALSE(step(l, 0, 0, -bound, 0));
+  auto v = step(l, 0, 0, bound * (1 + 1e-9), 0);
+  ASSERT_TRUE(v);
+  EXPECT_EQ(v->kind, K::PositionStep);
+  EXPECT_EQ(v->axis, 0);
+  EXPECT_EQ(v->limit, 40);
+  EXPECT_NEAR(v->value, 40 * (1 + 1e-9), 1e-9);
+  // Moving: the trapezoid of the velocities is what the positions may differ by, ± the bound.
+  EXPECT_FALSE(step(l, 3, 5, 3 + T * 5.5 + bound, 6));
+  EXPECT_TRUE(step(l, 3, 5, 3 + T * 5.5 + bound * 1.001, 6));
+  EXPECT_TRUE(step(l, 3, 5, 3 + T * 5.5 - bound * 1.001, 6));
+  // Far from zero the round-off of the difference is allowed, no more.
+  EXPECT_FALSE(step(l, 40, 0, 40 + bound, 0));
+  EXPECT_TRUE(step(l, 40, 0, 40 + bound * (1 + 1e-6), 0));
+  // Scaled: the larger of the programmed acceleration and deceleration, max(20, 5).
+  const plan::Limits s = l.scaled(1, 0.5, 0.25);
+  EXPECT_FALSE(step(s, 0, 0, bound / 2, 0));
+  v = step(s, 0, 0, bound / 2 * 1.001, 0);
+  ASSERT_TRUE(v);
+  EXPECT_EQ(v->kind, K::PositionStep);
+  EXPECT_EQ(v->limit, 20);
+  // A walk that starts after a velocity alone has no position to step from.
+  plan::Limits::Probe after = plan::Limits::Probe::after(zero());
+  EXPECT_FALSE(l.check(x_only(1), zero(), zero(), after));
+  // usage() measures it as the stretch that would bring it within: √(ratio).
+  plan::Limits::Probe u;
+  bool within = true;
+  l.usage(zero(), zero(), zero(), u, within);
+  EXPECT_NEAR(l.usage(x_only(4 * bound), zero(), zero(), u, within), 2, 1e-12);
+  EXPECT_FALSE(within);
+  within = true;
+  plan::Limits::Probe u2;
+  l.usage(zero(), zero(), zero(), u2, within);
+  EXPECT_NEAR(l.usage(x_only(bound), zero(), zero(), u2, within), 1, 1e-12);
+  EXPECT_TRUE(within);
+}
+
 TEST(Limits, ScaledLimitsAreTheProgrammedFractions) {
   const plan::Limits l = plan::Limits(gantry()).scaled(0.5, 0.25, 0.1);
   EXPECT_TRUE(l.is_scaled());
@@ -165,8 +212,9 @@ TEST(Limits, JointsThroughTheDirectMap) {
 TEST(Limits, WorkspaceAndTheChordThroughAnObstacle) {
   const plan::Limits l(gantry());
   plan::Limits::Probe p;
-  EXPECT_FALSE(l.check(x_only(9.9), zero(), zero(), p));
-  auto v = l.check(x_only(10.5), zero(), zero(), p);   // jumped over the 0.01 in wall
+  const double v06 = 0.6 / kTick;   // 18.75 in/s: 0.6 in in one tick, positions and velocities consistent
+  EXPECT_FALSE(l.check(x_only(9.9), x_only(v06), zero(), p));
+  auto v = l.check(x_only(10.5), x_only(v06), zero(), p);   // jumped over the 0.01 in wall
   ASSERT_TRUE(v);
   EXPECT_EQ(v->kind, K::Obstacle);
   EXPECT_EQ(v->index, 1);
@@ -187,10 +235,10 @@ TEST(Limits, UsageIsTheStretchThatWouldBringASetPointWithinTheLimits) {
   const plan::Limits l(gantry());
   bool within = true;
   plan::Limits::Probe p;
-  EXPECT_DOUBLE_EQ(l.usage(x_only(10), x_only(10), p, within), 0.5);   // half the speed, a quarter of the acceleration
+  EXPECT_DOUBLE_EQ(l.usage(zero(), x_only(10), x_only(10), p, within), 0.5);   // half the speed, a quarter of the acceleration
   EXPECT_TRUE(within);
   plan::Limits::Probe p2;
-  EXPECT_DOUBLE_EQ(l.usage(x_only(5), x_only(160), p2, within), 2.0);  // 4x the acceleration: twice as slow
+  EXPECT_DOUBLE_EQ(l.usage(zero(), x_only(5), x_only(160), p2, within), 2.0);  // 4x the acceleration: twice as slow
   EXPECT_FALSE(within);
 }
 
@@ -216,6 +264,10 @@ TEST(Limits, EveryKindReadsInTheLanguagesUnits) {
   v.value = 32.9;
   v.limit = 32;
   EXPECT_EQ(l.describe(v), "actuator 6 (q6)'s velocity would change between two ticks at 32.9 in/s², beyond the 32 in/s² its acceleration and deceleration limits allow");
+  v.kind = K::PositionStep;
+  v.value = 33;
+  v.limit = 32;
+  EXPECT_EQ(l.describe(v), "actuator 6 (q6)'s position would change between two ticks as only an acceleration of 33 in/s² could make it, given the velocities at both (beyond the 32 in/s² of its larger acceleration or deceleration limit)");
   v.kind = K::Position;
   v.value = -1.1e-5;
   v.limit = 0;
@@ -244,6 +296,6 @@ TEST(Limits, AMalformedSetPointNeverPasses) {
   EXPECT_EQ(one(l, zero(), x_only(std::nan("")), zero())->kind, K::Velocity);
   EXPECT_EQ(one(l, zero(), zero(), x_only(std::nan("")))->kind, K::Acceleration);
   bool within = true;
-  EXPECT_FALSE(std::isfinite(l.usage(kin::Vec::Zero(2), kin::Vec::Zero(2), p, within)));
+  EXPECT_FALSE(std::isfinite(l.usage(kin::Vec::Zero(2), kin::Vec::Zero(2), kin::Vec::Zero(2), p, within)));
   EXPECT_FALSE(within);
 }

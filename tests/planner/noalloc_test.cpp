@@ -81,7 +81,7 @@ TEST(NoAllocation, CheckingSetPointsAllocatesNothing) {
   const long before = g_allocations.load();
   for (const auto& sp : sps) {
     if (limits.check(sp.q, sp.qd, sp.qdd, probe)) ++bad;
-    limits.usage(sp.qd, sp.qdd, warm, within);
+    limits.usage(sp.q, sp.qd, sp.qdd, warm, within);
   }
   const long after = g_allocations.load();
   EXPECT_EQ(after - before, 0) << "allocations while checking " << sps.size() << " set points";

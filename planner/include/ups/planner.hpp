@@ -197,6 +197,17 @@ struct Setpoint {
 //                   same sign, |v1| < |v0|:  (|v0| − |v1|)/T_t ≤ D_i
 //                   opposite signs:          |v0|/D_i + |v1|/A_i ≤ T_t  (slow to zero, then speed up),
 //                   reported as (|v0| + |v1|)/T_t against (|v0| + |v1|)/(|v0|/D_i + |v1|/A_i)
+//   position step between the previous set point (p0, v0) and this one (p1, v1): the
+//                 positions must be those of a motion within the limits between the ticks,
+//                   |p1 − p0 − T_t·(v0 + v1)/2| ≤ M_i·T_t²/4,  M_i = max(A_i, D_i),
+//                 since p1 − p0 − T(v0 + v1)/2 = ∫₀ᵀ (T/2 − t)·q̈(t) dt for any motion with
+//                 these ends, and ∫₀ᵀ |T/2 − t| dt = T²/4 (the bound is sharp). It is what the
+//                 samples show of the acceleration between them: a Cartesian path's actuator
+//                 curve can bend sharply between two ticks (next to a node where its tangent
+//                 was limited to keep the hull, planner/src/path.hpp) while q̇ and q̈ at the
+//                 ticks look fine. Reported as the implied acceleration 4·|p1 − p0 − T(v0 +
+//                 v1)/2|/T_t² against M_i. Tolerance: kRelativeTolerance of the bound plus
+//                 the round-off of the difference, 4ε·(|p0| + |p1| + T_t·(|v0| + |v1|)).
 //   joints        φ = direct(q), seeded by the previous set point's φ, within the joint
 //                 limits to kJointTolerance
 //   workspace     the TCP (forward(φ)) inside the [workspace] box to kSpaceTolerance
@@ -218,6 +229,7 @@ struct Violation {
     Acceleration,   // |q̈| beyond A while speeding up
     Deceleration,   // |q̈| beyond D while slowing down
     VelocityStep,   // change of q̇ since the previous set point beyond what A, D allow in T_t
+    PositionStep,   // change of q since the previous set point not that of a motion within A, D
     Joint,          // effective joint outside its limits
     Kinematics,     // the direct map found no configuration for these actuator values
     Workspace,      // the TCP outside the workspace box
@@ -247,12 +259,15 @@ class Limits {
   Limits scaled(const Modal& m) const { return scaled(m.speed, m.acceleration, m.deceleration); }
 
   /// The state of one walk along consecutive set points: the previous set point's velocity
-  /// (for the velocity step), joints (to seed the direct map) and TCP (for the chord).
-  /// Inline storage: checking allocates nothing.
+  /// (for the velocity step) and position (for the position step; a walk that starts
+  /// `after` a velocity alone has none for its first step), joints (to seed the direct map)
+  /// and TCP (for the chord). Inline storage: checking allocates nothing.
   struct Probe {
     long count = 0;          // set points checked so far
     bool has_prev = false;
     Vec qd_prev;
+    bool has_q = false;
+    Vec q_prev;
     bool seeded = false;
     Vec phi;
     bool has_tcp = false;
@@ -273,12 +288,13 @@ class Limits {
   std::optional<Violation> check_position(const Vec& q) const;
 
   /// How much of the velocity and acceleration limits the set point uses: the largest of
-  /// |q̇_i|/V_i and the square roots of the acceleration and velocity-step ratios above (a
-  /// motion stretched f times in time has speeds 1/f and accelerations 1/f² times as large,
-  /// so this is the stretch that would bring it within them). Advances the probe's velocity
-  /// only; the timing of Cartesian paths uses it, so the planner times with the measures it
-  /// checks with. `within` is set to false if some ratio exceeds 1 + kRelativeTolerance.
-  double usage(const Vec& qd, const Vec& qdd, Probe& probe, bool& within) const;
+  /// |q̇_i|/V_i and the square roots of the acceleration, velocity-step and position-step
+  /// ratios above (a motion stretched f times in time has speeds 1/f and accelerations 1/f²
+  /// times as large, so this is the stretch that would bring it within them). Advances the
+  /// probe's velocity and position only; the timing of Cartesian paths uses it, so the
+  /// planner times with the measures it checks with. `within` is set to false if some ratio
+  /// exceeds its tolerance (as check() would).
+  double usage(const Vec& q, const Vec& qd, const Vec& qdd, Probe& probe, bool& within) const;
 
   /// Snap values within kSnap of an actuator (joint) limit onto it; return the first axis
   /// still outside (-1 if none).
