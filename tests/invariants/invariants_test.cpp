@@ -503,15 +503,15 @@ TEST(Findings, TheFeedHoldReproducerRunsToItsEndWithoutTheHold) {
   EXPECT_EQ(r.run, 4);
 }
 
-// FINDING (reported, not fixed here: runtime/ is another room). After a feed hold the rest of
-// the run follows the timeline at times between its planned ticks (the resume ramp leaves the
-// timeline time τ off the whole ticks the planner checked). Three segments later the spline of
-// line 10 then asks actuator 9 for 8.08 in/s² at tick 566, beyond its absolute 8 in/s²; the
-// controller's own check refuses that set point and stops the arm — safely, every set point
-// sent is within the limits — but the program ends with an error (exit 70) instead of going on
-// as planned. Enable with --gtest_also_run_disabled_tests once the runtime keeps a resumed
-// motion within the limits (or re-plans it).
-TEST(Findings, DISABLED_AFeedHoldAndResumeLetTheProgramGoOnAsPlanned) {
+// Finding (found by the long run, fixed in the runtime: after a feed hold the run trims
+// itself back onto the planned ticks). After a feed hold the rest of the run followed the
+// timeline at times between its planned ticks (the resume ramp left the timeline time τ off
+// the whole ticks the planner checked). Three segments later the spline of line 10 then
+// asked actuator 9 for 8.08 in/s² at tick 566, beyond its absolute 8 in/s²; the controller's
+// own check refused that set point and stopped the arm — safely — and the program ended with
+// an error (exit 70) instead of going on as planned. It was kept disabled until the fix; it
+// fails on the runtime before it.
+TEST(Findings, AFeedHoldAndResumeLetTheProgramGoOnAsPlanned) {
   const inv::RunResult r = inv::run_program(upsarm(), feed_hold_reproducer(), feed_hold());
   EXPECT_EQ(r.violations, 0) << (r.kept.empty() ? "" : r.kept[0].text());
   EXPECT_EQ(r.pauses, 1);
