@@ -217,7 +217,10 @@ RunResult run_program(const kin::Robot& robot, const Program& program, const Sch
   // Segment k is the k-th motion statement (straight-line programs: each runs once, in order).
   for (std::size_t k = 0; k < program.motions.size(); ++k) oracle.set_segment(static_cast<int>(k) + 1, program.motions[k]);
   long first_request = -1;
+  if (!rec.ticks.empty()) res.last_tick = rec.ticks.back().tick;
   for (const auto& [a, t] : rec.fired) {
+    static const char* const names[] = {"pause", "resume", "request_stop", "SIGINT", "SIGTERM"};
+    res.requests += (res.requests.empty() ? "" : " ") + std::string(names[static_cast<int>(a)]) + "@" + std::to_string(t);
     if (first_request < 0) first_request = t;
     if (a == Event::Action::Pause) ++res.pauses;
     if (is_stop(a)) ++res.stops;
@@ -293,7 +296,14 @@ RunResult run_program(const kin::Robot& robot, const Program& program, const Sch
     }
     stopped = true;
   }
-  if (res.stops > 0 && !out.stop) fail("stop", -1, "a stop was asked for and none was made");
+  if (res.stops > 0 && !out.stop) {
+    // A stop asked for with the last set point the run sends, the arm at rest there, finds
+    // nothing left to stop: the run ends as it would have (the program's end or its error).
+    long asked = -1;
+    for (const auto& [a, t] : rec.fired)
+      if (is_stop(a)) asked = t;
+    if (!(last && asked >= last->tick && last->qd.isZero(0))) fail("stop", -1, "a stop was asked for and none was made");
+  }
   const bool fault = out.stop && out.stop->reason == rt::StopReason::Fault;
   if (out.exit == session::Exit::Software && !fault) {
     // A runtime error: the planner refused a motion statement (its line and message).

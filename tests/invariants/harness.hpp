@@ -86,6 +86,8 @@ struct RunResult {
   std::map<std::string, long> ran;   // motions that ran, by Motion::word()
   int blends = 0, quintic_blends = 0;   // segments whose transition into the next was sent
   long ramp_set_points = 0;       // set points from the first operator request on
+  std::string requests;           // the operator's requests as fired: "pause@87 resume@97 ..."
+  long last_tick = -1;            // the tick of the last set point sent (-1: none)
 };
 
 RunResult run_program(const kin::Robot& robot, const Program& program, const Schedule& schedule,

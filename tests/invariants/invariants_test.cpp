@@ -340,6 +340,31 @@ TEST(Harness, ARunThatMovesNothingBeforeARefusalLeavesTheArmAtHome) {
   EXPECT_EQ(r.run, 1);
 }
 
+TEST(Harness, AStopAskedForAtTheLastSetPointOfARunThatEndsIsNotMissing) {
+  // The operator's stop comes with the last set point a refused program sends (the arm at
+  // rest on its last accepted target): the run ends there, with nothing left to stop and the
+  // program's error (found by the long run, seed 2006524: once flagged as a stop asked for
+  // and none made).
+  const auto p = handmade("move @3 50\nmove @3 500\nsync\nprint here\n", {single(1, 2, 50), single(2, 2, 500)});
+  const inv::RunResult plain = inv::run_program(upsarm(), p, {});
+  ASSERT_EQ(plain.end, inv::RunResult::End::Refused);
+  ASSERT_GT(plain.last_tick, 10);
+  inv::Schedule s;
+  s.events = {{inv::Event::Action::Stop, 1, static_cast<int>(plain.last_tick)}};
+  const inv::RunResult r = inv::run_program(upsarm(), p, s);
+  EXPECT_EQ(r.requests, "request_stop@" + std::to_string(plain.last_tick));
+  EXPECT_EQ(r.last_tick, plain.last_tick);
+  EXPECT_EQ(r.stops, 1);
+  EXPECT_EQ(r.violations, 0) << (r.kept.empty() ? "" : r.kept[0].text());
+  EXPECT_EQ(r.end, inv::RunResult::End::Refused);
+  // Earlier, while the arm moves, the stop is made (and checked); the refusal's error stays
+  // the program's outcome.
+  s.events = {{inv::Event::Action::Stop, 1, static_cast<int>(plain.last_tick / 2)}};
+  const inv::RunResult early = inv::run_program(upsarm(), p, s);
+  EXPECT_EQ(early.violations, 0) << (early.kept.empty() ? "" : early.kept[0].text());
+  EXPECT_LT(early.last_tick, plain.last_tick);
+}
+
 TEST(Harness, StopsAndFeedHoldsOfTheScheduleHappenAndPass) {
   const auto p = handmade("move @3 70\nmove @3 10\nsync\nprint here\n", {single(1, 2, 70), single(2, 2, 10)});
   for (auto a : {inv::Event::Action::Stop, inv::Event::Action::SigInt, inv::Event::Action::SigTerm}) {

@@ -164,6 +164,9 @@ int main(int argc, char** argv) {
           std::cout << "seed " << s << " run " << k + 1 << ": " << r.set_points << " set points, " << r.violations
                     << " violations";
           if (r.end == inv::RunResult::End::Refused) std::cout << ", refused line " << r.refusal_line << ": " << r.refusal;
+          std::cout << "; last set point at tick " << r.last_tick;
+          if (!r.requests.empty()) std::cout << "; requests at ticks: " << r.requests;
+          if (r.fault_stops) std::cout << "; stopped by the controller: " << r.fault;
           std::cout << "\n";
         }
       sum.add(pr);
