@@ -182,14 +182,27 @@ TimeLaw time_law(const kin::Robot& robot, const SourceLoc& loc, const Modal& m, 
 }
 
 // How far a path segment's set points are from the programmed limits: the largest
-// Limits::usage over its ticks (the arm at rest before the first); `within` as there.
+// Limits::usage over its ticks (the arm at rest before the first); `within` as there. The
+// curve between the ticks counts too, at kSubTicks − 1 times inside each tick (speed and
+// acceleration only: no set point is sent there, but a feed hold's ramps and the trim after
+// it sample the curve between its ticks, ups/runtime.hpp). The nodes of a path lie closer
+// than a tick (0.25 in or 0.5° apart) and its curvature term q''·ṡ² changes from node to node,
+// so a curve whose ticks keep the limits can ask for more between them (15 % more was seen on
+// the PUMA 560's wrist).
+constexpr int kSubTicks = 4;
 double path_usage(const Segment& seg, const Limits& limits, bool& within) {
   double worst = 0;
   Vec q, qd, qdd;
   Limits::Probe probe = Limits::Probe::after(Vec::Zero(seg.q0.size()));
-  for (int k = 0; k <= seg.law.total_ticks(); ++k) {
+  const int n = seg.law.total_ticks();
+  for (int k = 0; k <= n; ++k) {
     seg.eval(k * seg.law.tick, q, qd, qdd);
     worst = std::max(worst, limits.usage(q, qd, qdd, probe, within));
+    for (int j = 1; k < n && j < kSubTicks; ++j) {
+      seg.eval((k + static_cast<double>(j) / kSubTicks) * seg.law.tick, q, qd, qdd);
+      Limits::Probe alone;   // a time between ticks: no step from the tick before
+      worst = std::max(worst, limits.usage(q, qd, qdd, alone, within));
+    }
   }
   return worst;
 }
