@@ -276,3 +276,51 @@ TEST(Findings, ASplineThroughAnExtremumKeepsItsPositionsConsistentWithItsVelocit
   }
   EXPECT_LE(worst, 1 + 1e-9) << "axis " << axis + 1 << ", tick " << at << " of " << s.law.total_ticks();
 }
+
+// Finding (motion invariants, PUMA 560 seed 4000540, a feed hold and its resume): a spline
+// whose set points keep every limit at the ticks asked 15 % more deceleration of q6 between
+// two of them (276 °/s² against the programmed 240). No set point is sent there — but a
+// resumed run samples the curve between its ticks until it is back on them, and there no
+// rate gave a set point within the limits. The rule: a Cartesian path is timed with its
+// speed and acceleration at three times inside each tick as well (planner.cpp, path_usage).
+TEST(Findings, ASplineKeepsItsSpeedAndAccelerationBetweenItsTicks) {
+  auto robot = kin::load_robot_file(std::string(UPS_SOURCE_DIR) + "/examples/robots/puma560.toml");
+  kin::Vec phi(6), from(6);
+  phi << 150.824048, -60.315705, 195.018053, 116.008733, -22.324543, -177.742811;   // move joint(...)
+  for (int i = 0; i < 6; ++i) phi[i] = kin::deg2rad(phi[i]);
+  ASSERT_TRUE(robot->indirect(phi, from));
+  plan::MotionCommand c;
+  c.modal = plan::Modal::defaults(robot->info());
+  c.modal.speed = 0.365;
+  c.modal.acceleration = 0.735;
+  c.modal.deceleration = 0.994;
+  c.modal.decel_profile = plan::Profile::Square;   // disable sinusoidaldecel
+  c.kind = plan::MotionKind::Spline;
+  c.loc.line = 33;
+  auto pose = [](double a, double b, double cc, double x, double y, double z) {
+    kin::Pose T = kin::Pose::Identity();
+    T.linear() = kin::rxyz(kin::deg2rad(a), kin::deg2rad(b), kin::deg2rad(cc));
+    T.translation() << x, y, z;
+    return kin::Position::trans(T);
+  };
+  c.points = {pose(-37.920896, -6.325255, -89.621166, 0.732903, -6.367952, 28.09484),
+              pose(-33.710966, -10.676058, -90.875592, -1.388319, -5.135328, 28.725644)};
+  const plan::Segment s = plan::plan(*robot, c, from);
+  const double T = tick_of(*robot);
+  const auto& acts = robot->info().actuators;
+  kin::Vec q, qd, qdd;
+  double worst = 0;
+  int axis = -1;
+  double at = -1;
+  // Eight times per tick: twice as fine as the planner measures.
+  for (int k = 0; k < 8 * s.law.total_ticks(); ++k) {
+    s.eval(k * T / 8, q, qd, qdd);
+    for (int i = 0; i < 6; ++i) {
+      const bool slowing = qd[i] * qdd[i] < 0;
+      const double A = (slowing ? c.modal.deceleration * acts[i].dmax : c.modal.acceleration * acts[i].amax);
+      const double r = std::max(std::abs(qdd[i]) / A, std::abs(qd[i]) / (c.modal.speed * acts[i].vmax));
+      if (r > worst) worst = r, axis = i, at = k / 8.0;
+    }
+  }
+  EXPECT_LE(worst, 1.02) << "axis " << axis + 1 << ", tick " << at << " of " << s.law.total_ticks();
+}
