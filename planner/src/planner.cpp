@@ -248,6 +248,11 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
   seg.quintic_blend = m.quintic_blend;
   if (cmd.kind == MotionKind::PointToPoint) {
     seg.q1 = resolve_target(robot, data, cmd, from);
+    // A target that the maps' round trip puts within kSnap of where the arm stands (`move #6 0`
+    // with joint 6 at 0 gave q3 = 4.6 − 1.4e-14) is where it stands: a move shorter than that
+    // takes no tick, and the arm must not jump by the difference.
+    for (int i = 0; i < seg.q1.size(); ++i)
+      if (std::abs(seg.q1[i] - from[i]) <= Limits::kSnap) seg.q1[i] = from[i];
     Vec phi(robot.num_joints());
     kin::KinResult r = robot.direct(seg.q1, phi);
     if (!r)

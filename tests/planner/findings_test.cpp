@@ -324,3 +324,18 @@ TEST(Findings, ASplineKeepsItsSpeedAndAccelerationBetweenItsTicks) {
   }
   EXPECT_LE(worst, 1.02) << "axis " << axis + 1 << ", tick " << at << " of " << s.law.total_ticks();
 }
+
+// Finding (motion invariants, the UPSarm with an obstacle, seed 5001769, minimized to
+// `move #6 0` from home): the joint move's target came back from the direct and indirect maps
+// 1.4e-14 in from where the arm stood; the move took no tick, and the next set point stood
+// there — a jump without a velocity. Targets within Limits::kSnap of the start are the start.
+TEST(Findings, AMoveToWhereTheArmStandsIsExactlyNoMove) {
+  const kin::Robot& robot = upsarm();
+  plan::MotionCommand c;
+  c.modal = plan::Modal::defaults(robot.info());
+  c.kind = plan::MotionKind::PointToPoint;
+  c.single = plan::SingleAxis{kin::Space::Joint, 5, 0.0};
+  const plan::Segment s = plan::plan(robot, c, robot.home());
+  EXPECT_EQ(s.law.total_ticks(), 0);
+  EXPECT_EQ(s.q1, robot.home());
+}
