@@ -4,9 +4,9 @@
 // newline) and EOF are tokens of lexer.cpp.
 //
 // Besides the syntax, the parser does what Lua's parser does beside it: it resolves each name
-// as it is read (a local slot or a global index, in source order: a procedure's name is local
-// from its first assignment on), and it checks what the text settles (value counts, literal
-// values, the kinds of operands whose kind is known). It emits no code: each top-level
+// as it is read (a local slot or a global index; a name assigned anywhere in a procedure is
+// local to the whole call, predeclare_locals), and it checks what the text settles (value
+// counts, literal values, the kinds of operands whose kind is known). It emits no code: each top-level
 // statement, and each `def`, goes to the TreeSink (the code generator) as soon as it is
 // complete, and the tree's storage is then reused.
 //
@@ -730,6 +730,46 @@ class Parser {
     fail_expected("'=' or '(' after '" + n + "'");
   }
 
+  /// A name assigned anywhere in a procedure is local to the whole call (docs/language.md,
+  /// "Assignment"): a read before its first assignment is "used before it has a value", never
+  /// the global of that name. So the body's tokens are read ahead with a copy of the lexer, up
+  /// to the `end` that closes the `def` (`if`, `while`, `for` and `def` open a block, `end`
+  /// closes one), for NAME '=' (`=` only ever assigns, equality is `==`; `for NAME =` too) and
+  /// for `global` declarations; each name assigned and not declared global gets its slot now,
+  /// in the order of its first assignment. Errors in the body are left to the parse itself.
+  void predeclare_locals(Scope& scope) {
+    Lexer ahead = *lex_;
+    std::vector<std::string> assigned;
+    std::unordered_set<std::string> globals;
+    Token prev, t = cur_;
+    for (int depth = 1;;) {
+      switch (t.type) {
+        case Tok::Eof: depth = 0; break;
+        case Tok::If: case Tok::While: case Tok::For: case Tok::Def: ++depth; break;
+        case Tok::End: --depth; break;
+        case Tok::Assign:
+          if (prev.type == Tok::Ident) assigned.emplace_back(prev.text);
+          break;
+        case Tok::Global:
+          for (Token g = ahead.next();; g = ahead.next()) {
+            if (g.type == Tok::Ident) globals.emplace(g.text);
+            else if (g.type != Tok::Comma) {
+              t = std::move(g);
+              break;
+            }
+          }
+          prev = Token{};
+          continue;
+        default: break;
+      }
+      if (depth <= 0) break;
+      prev = std::move(t);
+      t = ahead.next();
+    }
+    for (const std::string& n : assigned)
+      if (!globals.count(n) && !scope.locals.count(n) && !is_builtin(n)) new_local(n);
+  }
+
   /// Resolve an assignment's target into `s` (local slot or global index).
   void store_variable(const std::string& name, ast::Stmt& s) {
     if (scope_->is_proc && !scope_->declared_globals.count(name)) {
@@ -910,6 +950,7 @@ class Parser {
     });
     scope_ = &scope;
     f.arity = static_cast<int>(f.local_names.size());
+    predeclare_locals(scope);
     f.start = loc_of(kw);
     {
       Restore<int> top(block_depth_, 0);
