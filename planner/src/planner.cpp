@@ -263,6 +263,14 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
       rate *= std::max(over, 1.0) * 1.01;
     }
   }
+  // A segment of no ticks is no motion (every distance is below what the time law times,
+  // 1e-12): it ends exactly where it starts, not on a target that differs from the start by
+  // the round-off of resolving it (indirect(direct(q)) ≠ q by an ulp or so), which the arm
+  // would otherwise jump by.
+  if (seg.law.total_ticks() == 0) {
+    seg.q1 = seg.q0;
+    seg.path.reset();
+  }
   check_ticks(seg, programmed);
   return seg;
 }

@@ -276,3 +276,42 @@ TEST(Findings, ASplineThroughAnExtremumKeepsItsPositionsConsistentWithItsVelocit
   }
   EXPECT_LE(worst, 1 + 1e-9) << "axis " << axis + 1 << ", tick " << at << " of " << s.law.total_ticks();
 }
+
+// Finding (motion invariants, the UPSarm, seed 5001769, minimized to `move #6 0` at home
+// followed by a wait): joint 6 is 0 at home already, so the move has no ticks — but its
+// target, the indirect map of the direct map of home, differs from home by round-off (q3, q9,
+// q10 by 1.4e-14 in), and the arm jumped by that much across the idle time that followed. A
+// segment of no ticks is no motion: it ends exactly where it starts.
+TEST(Findings, AMoveOfNoTicksEndsWhereItStarts) {
+  const kin::Robot& robot = upsarm();
+  plan::MotionCommand c;
+  c.modal = plan::Modal::defaults(robot.info());
+  c.loc.line = 2;
+  c.single = plan::SingleAxis{kin::Space::Joint, 5, 0.0};   // move #6 0
+  const plan::Segment s = plan::plan(robot, c, robot.home());
+  EXPECT_EQ(s.law.total_ticks(), 0);
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(s.q1[i], robot.home()[i]) << "actuator " << i + 1;
+  kin::Vec q, qd, qdd;
+  for (double t : {0.0, 1.0}) {
+    s.eval(t, q, qd, qdd);
+    for (int i = 0; i < 10; ++i) EXPECT_EQ(q[i], robot.home()[i]) << "actuator " << i + 1 << " at t = " << t;
+  }
+  // The same for a straight line to where the TCP already is.
+  c.single.reset();
+  c.kind = plan::MotionKind::Line;
+  kin::Vec phi(robot.num_joints());
+  ASSERT_TRUE(robot.direct(robot.home(), phi));
+  c.points = {kin::Position::trans(robot.forward(phi))};
+  try {
+    const plan::Segment l = plan::plan(robot, c, robot.home());
+    if (l.law.total_ticks() == 0) {
+      for (int i = 0; i < 10; ++i) EXPECT_EQ(l.q1[i], robot.home()[i]) << "line: actuator " << i + 1;
+      for (double t : {0.0, 1.0}) {
+        l.eval(t, q, qd, qdd);
+        for (int i = 0; i < 10; ++i) EXPECT_EQ(q[i], robot.home()[i]) << "line: actuator " << i + 1 << " at t = " << t;
+      }
+    }
+  } catch (const plan::PlanError&) {
+    // refusing a line of no length is fine too
+  }
+}

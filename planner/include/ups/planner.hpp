@@ -335,7 +335,9 @@ Vec resolve_target(const kin::Robot& robot, const MotionCommand& cmd, const Vec&
 /// (Limits::scaled by the command's modal fractions; the arm is at rest before tick 0 and
 /// after tick N). Pure: the same robot, command and `from` give the same segment, with
 /// index 0 and start_tick 0. Throws PlanError at the command's location, with the axis, the
-/// value, the limit and how far into the motion. `data` is the caller's kinematics workspace
+/// value, the limit and how far into the motion. A segment of no ticks (every actuator's
+/// distance within the time law's 1e-12 of zero) is no motion: q1 = q0 exactly, so the arm
+/// never jumps by the round-off of a target where it already is. `data` is the caller's kinematics workspace
 /// (solver scratch and counters; kin::Data): it changes no result, so one Robot may serve
 /// several planning threads, each with its own. The overload without one makes a temporary.
 Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd, const Vec& from);
