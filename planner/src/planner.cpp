@@ -182,14 +182,27 @@ TimeLaw time_law(const kin::Robot& robot, const SourceLoc& loc, const Modal& m, 
 }
 
 // How far a path segment's set points are from the programmed limits: the largest
-// Limits::usage over its ticks (the arm at rest before the first); `within` as there.
+// Limits::usage over its ticks (the arm at rest before the first); `within` as there. The
+// curve between the ticks counts too, at kSubTicks − 1 times inside each tick (speed and
+// acceleration only: no set point is sent there, but a feed hold's ramps and the trim after
+// it sample the curve between its ticks, ups/runtime.hpp). The nodes of a path lie closer
+// than a tick (0.25 in or 0.5° apart) and its curvature term q''·ṡ² changes from node to node,
+// so a curve whose ticks keep the limits can ask for more between them (15 % more was seen on
+// the PUMA 560's wrist).
+constexpr int kSubTicks = 4;
 double path_usage(const Segment& seg, const Limits& limits, bool& within) {
   double worst = 0;
   Vec q, qd, qdd;
   Limits::Probe probe = Limits::Probe::after(Vec::Zero(seg.q0.size()));
-  for (int k = 0; k <= seg.law.total_ticks(); ++k) {
+  const int n = seg.law.total_ticks();
+  for (int k = 0; k <= n; ++k) {
     seg.eval(k * seg.law.tick, q, qd, qdd);
     worst = std::max(worst, limits.usage(q, qd, qdd, probe, within));
+    for (int j = 1; k < n && j < kSubTicks; ++j) {
+      seg.eval((k + static_cast<double>(j) / kSubTicks) * seg.law.tick, q, qd, qdd);
+      Limits::Probe alone;   // a time between ticks: no step from the tick before
+      worst = std::max(worst, limits.usage(q, qd, qdd, alone, within));
+    }
   }
   return worst;
 }
@@ -235,6 +248,11 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
   seg.quintic_blend = m.quintic_blend;
   if (cmd.kind == MotionKind::PointToPoint) {
     seg.q1 = resolve_target(robot, data, cmd, from);
+    // A target that the maps' round trip puts within kSnap of where the arm stands (`move #6 0`
+    // with joint 6 at 0 gave q3 = 4.6 − 1.4e-14) is where it stands: a move shorter than that
+    // takes no tick, and the arm must not jump by the difference.
+    for (int i = 0; i < seg.q1.size(); ++i)
+      if (std::abs(seg.q1[i] - from[i]) <= Limits::kSnap) seg.q1[i] = from[i];
     Vec phi(robot.num_joints());
     kin::KinResult r = robot.direct(seg.q1, phi);
     if (!r)
