@@ -296,7 +296,9 @@ TEST(Findings, AMoveOfNoTicksEndsWhereItStarts) {
     s.eval(t, q, qd, qdd);
     for (int i = 0; i < 10; ++i) EXPECT_EQ(q[i], robot.home()[i]) << "actuator " << i + 1 << " at t = " << t;
   }
-  // The same for a straight line to where the TCP already is.
+  // The same for a straight line to where the TCP already is: no ticks, and its path's end
+  // node is off the start by the same round-off (this part fails with the kSnap rule for
+  // point-to-point targets alone).
   c.single.reset();
   c.kind = plan::MotionKind::Line;
   kin::Vec phi(robot.num_joints());
