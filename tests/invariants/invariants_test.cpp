@@ -552,8 +552,11 @@ TEST(Findings, AFeedHoldAndResumeLetTheProgramGoOnAsPlanned) {
 // between two set points. The jump is far inside every per-tick bound (the position step's
 // M·T²/4 is 7.9e-4 rad), so only the end of the run shows it: the single-joint move of
 // line 62 (`move #6 -138.975902`) ends with its other joints up to 2e-6 rad from their values
-// when the move began at rest (q1: 1.0e-6). Enable with --gtest_also_run_disabled_tests once a resume goes on from where the
-// arm rests (or the held segment's remainder is traveled).
+// when the move began at rest (q1: 1.0e-6). Since the planner's sub-tick timing of Cartesian
+// paths the segments are timed differently and this schedule's hold no longer lands in a
+// segment's last ticks: the test passes and no longer exercises the case. Kept disabled, the
+// finding open (docs/motion-invariants.md, finding 3), until a reproducer on the current
+// planner is found or the runtime's resume is shown to go on from where the arm rests.
 TEST(Findings, DISABLED_AResumeAtTheEndOfASegmentGoesOnFromWhereTheArmRests) {
   const inv::ProgramResult pr = inv::check_program(puma(), 4008973, inv::Mix{}, 0.5, 0.5, inv::RunOptions{}, 3);
   ASSERT_EQ(pr.runs.size(), 2u);
