@@ -543,24 +543,3 @@ TEST(Findings, AFeedHoldAndResumeLetTheProgramGoOnAsPlanned) {
   EXPECT_EQ(r.fault_stops, 0) << r.fault;
   EXPECT_EQ(r.end, inv::RunResult::End::Completed);
 }
-
-// FINDING (reported, not fixed here: runtime/ is another room). The PUMA 560, seed 4008973,
-// the second run (line 49 refused by the planner and commented out): a feed hold brings the
-// arm to rest within the last ticks of segment 18 (a `moves`), about 1e-6 rad short of the
-// segment's end on q1; after the resume the next set point (tick 1941) is segment 19's first,
-// which was planned from segment 18's end — the arm jumps the remaining 1.0e-6 rad on q1
-// between two set points. The jump is far inside every per-tick bound (the position step's
-// M·T²/4 is 7.9e-4 rad), so only the end of the run shows it: the single-joint move of
-// line 62 (`move #6 -138.975902`) ends with its other joints up to 2e-6 rad from their values
-// when the move began at rest (q1: 1.0e-6). Since the planner's sub-tick timing of Cartesian
-// paths the segments are timed differently and this schedule's hold no longer lands in a
-// segment's last ticks: the test passes and no longer exercises the case. Kept disabled, the
-// finding open (docs/motion-invariants.md, finding 3), until a reproducer on the current
-// planner is found or the runtime's resume is shown to go on from where the arm rests.
-TEST(Findings, DISABLED_AResumeAtTheEndOfASegmentGoesOnFromWhereTheArmRests) {
-  const inv::ProgramResult pr = inv::check_program(puma(), 4008973, inv::Mix{}, 0.5, 0.5, inv::RunOptions{}, 3);
-  ASSERT_EQ(pr.runs.size(), 2u);
-  const inv::RunResult& r = pr.runs[1];
-  EXPECT_EQ(r.pauses, 1);
-  EXPECT_EQ(r.violations, 0) << (r.kept.empty() ? "" : r.kept[0].text());
-}

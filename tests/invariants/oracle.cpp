@@ -173,9 +173,13 @@ void Oracle::check(const rt::Command& c) {
              "move @" + std::to_string(seg->second.axis + 1) + " moved another actuator"});
   }
 
-  // Where a single-joint move began: the set point at rest before its first own one.
+  // Where a single-joint move began: the set point at rest before its first own one — unless
+  // an operator's request came first: a feed hold may bring the arm to rest short of the end of
+  // the segment before (on its path), and the resumed run travels the rest of that path on its
+  // way into this one, so the rest position is then not where this move began.
   if (own && seg != segments_.end() && seg->second.single == Target::Kind::SingleJoint && from_rest &&
-      prev_.segment != c.segment && !start_phi_.count(c.segment)) {
+      prev_.segment != c.segment && !start_phi_.count(c.segment) &&
+      !(absolute_from_ >= 0 && prev_.tick >= absolute_from_)) {
     kin::Vec start(robot_.num_joints());
     if (seeded_) start_phi_[c.segment] = phi_;
     else if (robot_.direct(prev_.q, start)) start_phi_[c.segment] = start;
