@@ -1,0 +1,81 @@
+// tests/oracle/oracle.hpp — a differential oracle for the robot language.
+//
+// The law: for every seed, `generate(seed)` writes one random well-formed program twice, in
+// ups and in Lua 5.4, with the same meaning; `run_ups` runs the first in-process (compiler,
+// Vm, a null Machine), `run_lua` the second in a `lua5.4` subprocess after the helpers of
+// prelude.lua; the two must print the same lines and end the same way (both normally, or
+// both with a runtime error of the same kind after the same lines). Any other outcome is a
+// Difference, reported with the seed, both programs, both outputs and the first line where
+// they part. The generator is a pure function of (seed, features): a report is reproduced by
+// `ups_oracle --seed N`.
+//
+// The semantic gaps between the languages, and how the generator closes each one, are listed
+// in docs/reliability.md ("The differential oracle").
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace ups::oracle {
+
+/// The constructs the generator may use. All are on by default (and in the CTest run); a
+/// switch turns one off to tell which construct a difference depends on (`ups_oracle
+/// --without NAME`).
+struct Features {
+  bool procedures = true;       // def / return / calls
+  bool statement_calls = true;  // a procedure called as a statement, its value dropped
+  bool recursion = true;        // procedures that call themselves, bounded by a depth argument
+  bool loops = true;            // for (any step) and while
+  bool strings = true;          // string values, + on strings, string equality
+  bool scoping = true;          // a procedure reads a name before its first assignment there
+  bool unset_reads = true;      // reads that may come before any assignment (an error)
+  bool errors = true;           // division by zero, sqrt(-x), overflow, a call without value
+  bool layout = true;           // one-line blocks, comments, continued lists, redundant ( )
+};
+/// The names of the switches, for --without and for reports.
+std::vector<std::string> feature_names();
+/// Turns feature `name` off; false when there is no such feature.
+bool disable_feature(Features& f, const std::string& name);
+
+struct Case {
+  std::uint64_t seed = 0;
+  std::string ups;   // the ups program
+  std::string lua;   // the Lua program: one RUN(function() ... end) call, run after the prelude
+};
+
+/// The program pair of `seed`. Deterministic: the same seed and features give the same text
+/// on every machine (the generator has its own RNG, splitmix64).
+Case generate(std::uint64_t seed, const Features& features = {});
+
+/// prelude.lua: the helpers every Lua program runs after (FMT, P, N, D, ...).
+const std::string& lua_prelude();
+/// The prelude and the program: a file that `lua5.4 FILE` runs by itself.
+std::string lua_standalone(const Case& c);
+
+/// How a program ended: the lines it printed, and the kind of error that stopped it, if any.
+struct Outcome {
+  std::vector<std::string> lines;
+  std::string error;    // "" when it ended normally; else the kind ("division by zero", ...)
+  std::string detail;   // the full message, for the report
+};
+
+/// Compiles and runs an ups program in-process (the UPSarm robot, a Machine that no program
+/// of the generator calls, a step budget of `max_steps` and 1 MiB of output: generated
+/// programs need far less of both, so a runaway is a bug and stops with "step budget" or
+/// "output limit"). A compile error is the error kind "compile error".
+Outcome run_ups(const std::string& program, long max_steps = 200'000);
+
+/// Runs Lua programs (Case::lua texts) in one `lua` subprocess, each in a fresh global table.
+/// A process that cannot be started or that dies gives every unfinished program the error
+/// kind "lua process: ...".
+std::vector<Outcome> run_lua(const std::vector<std::string>& programs, const std::string& lua = "lua5.4");
+
+/// The class of an ups runtime error message, in the words prelude.lua uses ("division by
+/// zero", "non-finite number", ...), or "ups: MESSAGE" when it is none of them.
+std::string classify_ups_error(const std::string& message);
+
+/// "" when the outcomes agree; else the readable report of the difference.
+std::string compare(const Case& c, const Outcome& ups, const Outcome& lua, const std::string& reproduce);
+
+}  // namespace ups::oracle
