@@ -23,7 +23,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <functional>
 #include <map>
+#include <memory>
 #include <set>
 #include <string>
 #include <vector>
@@ -70,6 +72,51 @@ struct Var {
   Role role = Role::Plain;
 };
 
+}  // namespace
+
+// The program as a tree of statements, each written in both languages, so that the reducer
+// can delete a statement (or replace a compound one by one of its blocks) from both at once.
+struct Node;
+using Block = std::vector<Node>;
+struct Part {
+  std::string text;          // a line; with `block` ≥ 0 and `inline_block`, "\x04" marks the block
+  int block = -1;            // ≥ 0: that child block, `indent` deeper
+  int indent = 0;
+  bool inline_block = false; // ups one-line form: `if c then S end`
+};
+/// A procedure's header: rendered from what its body still holds, because after a reduction
+/// the names it assigns (its Lua locals) may be fewer than when it was generated.
+struct Def {
+  std::string name;
+  std::vector<std::string> params;
+  std::set<std::string> declared;   // `global` names
+  bool one_line = false;            // ups `def p(a) S end`, if the body is still one statement
+};
+struct Node {
+  std::vector<Part> u, l;
+  std::vector<Block> blocks;
+  std::vector<std::string> assigns;   // names this statement assigns itself (not in its blocks)
+  std::shared_ptr<const Def> def;     // a definition (the blocks[0] is its body): Lua hoists it
+  bool compound = false;              // if / for / while: may be replaced by one of its blocks
+  bool prologue = false;              // a prologue assignment: its global always has a value
+};
+struct Tree {
+  Block top;
+};
+
+namespace {
+
+Node simple(std::string u, std::string l) {
+  Node n;
+  n.u.push_back(Part{std::move(u)});
+  n.l.push_back(Part{std::move(l)});
+  return n;
+}
+
+bool is_simple(const Node& n) {
+  return n.blocks.empty() && n.u.size() == 1 && n.l.size() == 1 && n.u[0].block < 0 && n.l[0].block < 0;
+}
+
 struct Proc {
   enum Kind { Value, MaybeVoid, Void };
   std::string name;
@@ -80,20 +127,9 @@ struct Proc {
   int ret_cap = 0;
   bool recursive = false;
   long cost = 0;   // upper bound of the units one call costs
-  std::vector<std::string> u, l;   // the definition, line by line
+  Node def;        // the definition
 };
 
-struct Lines {
-  std::vector<std::string> u, l;
-  void add(std::string a, std::string b) {
-    u.push_back(std::move(a));
-    l.push_back(std::move(b));
-  }
-  void append(const Lines& o, const std::string& indent) {
-    for (const auto& s : o.u) u.push_back(indent + s);
-    for (const auto& s : o.l) l.push_back(indent + s);
-  }
-};
 
 struct Ctx {
   Proc* proc = nullptr;   // null: the top level
@@ -119,7 +155,7 @@ std::string lua_num(const std::string& text) {   // a float literal in Lua
 class Gen {
  public:
   Gen(std::uint64_t seed, const Features& f) : rng_{seed * 0x2545f4914f6cdd1dULL + 0x1234567ULL}, f_(f) {}
-  Case run(std::uint64_t seed);
+  Tree run();
 
  private:
   Rng rng_;
@@ -583,16 +619,17 @@ class Gen {
     return n;
   }
 
-  void assign(Ctx& c, Lines& out) {
+  void assign(Ctx& c, Block& out) {
     Var v;
     const std::string n = target(c, v);
     if (n.empty()) return print(c, out);
     Ex e = any(c, rng_.range(1, 3), v.ty, v.cap, false);
     assigned(c, n);
-    out.add(n + " = " + e.u, n + " = " + e.l);
+    out.push_back(simple(n + " = " + e.u, n + " = " + e.l));
+    out.back().assigns = {n};
   }
 
-  void accumulate(Ctx& c, Lines& out) {
+  void accumulate(Ctx& c, Block& out) {
     std::vector<std::string> accs;
     for (const auto& [n, x] : globals_)
       if (x.role == Role::Acc && !c.locals.count(n)) accs.push_back(n);
@@ -601,10 +638,11 @@ class Gen {
     if (c.proc) c.declared.insert(n);
     Ex e = str_lit(8);
     spend(c, 2);
-    out.add(n + " = " + n + " + " + e.u, n + " = " + n + " .. " + e.l);
+    out.push_back(simple(n + " = " + n + " + " + e.u, n + " = " + n + " .. " + e.l));
+    out.back().assigns = {n};
   }
 
-  void print(Ctx& c, Lines& out) {
+  void print(Ctx& c, Block& out) {
     const int n = rng_.chance(5) ? 0 : rng_.range(1, 4);
     std::string u = "print", l = "P(";
     const bool cont = f_.layout && n > 1 && rng_.chance(8);
@@ -615,41 +653,42 @@ class Gen {
       u += e.u;
       l += e.l;
     }
-    out.add(u, l + ")");
+    out.push_back(simple(u, l + ")"));
   }
 
-  void call_statement(Ctx& c, Lines& out) {
+  void call_statement(Ctx& c, Block& out) {
     std::vector<int> cands;
     for (int i = 0; i < static_cast<int>(procs_.size()); ++i)
       if (afford(c, procs_[static_cast<std::size_t>(i)].cost + 4)) cands.push_back(i);
     if (self_ok(c) && (cands.empty() || rng_.chance(40))) {
       Ex e = self_call(c);
-      out.add(e.u, e.l);
+      out.push_back(simple(e.u, e.l));
       return;
     }
     if (cands.empty()) return print(c, out);
     Proc& p = procs_[static_cast<std::size_t>(rng_.pick(cands))];
     spend(c, p.cost + 2);
     auto [u, l] = args(c, p, false);
-    out.add(p.name + "(" + u + ")", p.name + "(" + l + ")");
+    out.push_back(simple(p.name + "(" + u + ")", p.name + "(" + l + ")"));
   }
 
-  void return_statement(Ctx& c, Lines& out) {
+  void return_statement(Ctx& c, Block& out) {
     if (c.proc->kind == Proc::Void) {
-      out.add("return", "do return end");
+      out.push_back(simple("return", "do return end"));
       return;
     }
     Ex e = any(c, rng_.range(0, 3), c.proc->ret, c.proc->ret_cap, false);
-    out.add("return " + e.u, "do return " + e.l + " end");
+    out.push_back(simple("return " + e.u, "do return " + e.l + " end"));
   }
 
   /// Joins a one-statement block onto its header's line, when layout allows.
-  bool one_line(const Lines& body) {
-    return f_.layout && body.u.size() == 1 && body.l.size() == 1 && body.u[0].find('\n') == std::string::npos &&
-           body.u[0].find('#') == std::string::npos && rng_.chance(30);
+  bool one_line(const Block& body) {
+    return f_.layout && body.size() == 1 && is_simple(body[0]) && body[0].u[0].text.find('\n') == std::string::npos &&
+           body[0].u[0].text.find('#') == std::string::npos && rng_.chance(30);
   }
 
-  std::set<std::string> frame_after(Ctx& c, int n, bool& returned, Lines& body) {
+  /// A block's statements in a frame of their own; returns what they definitely assign.
+  std::set<std::string> frame_after(Ctx& c, int n, bool& returned, Block& body) {
     c.frames.emplace_back();
     ++c.depth;
     returned = false;
@@ -664,40 +703,52 @@ class Gen {
     return s;
   }
 
-  void if_statement(Ctx& c, Lines& out) {
+  void if_statement(Ctx& c, Block& out) {
     Ex cond = boolean(c, rng_.range(1, 3));
     const int elifs = rng_.chance(30) ? rng_.range(1, 2) : 0;
     const bool has_else = rng_.chance(50);
     std::vector<std::set<std::string>> sets;
     bool r = false;
-    Lines then;
-    sets.push_back(frame_after(c, rng_.range(1, 3), r, then));
-    if (elifs == 0 && !has_else && one_line(then)) {
-      out.add("if " + cond.u + " then " + then.u[0] + " end", "if " + cond.l + " then " + then.l[0] + " end");
-      return;
+    Node n;
+    n.compound = true;
+    n.blocks.emplace_back();
+    sets.push_back(frame_after(c, rng_.range(1, 3), r, n.blocks[0]));
+    if (elifs == 0 && !has_else && one_line(n.blocks[0])) {
+      n.u.push_back(Part{"if " + cond.u + " then \x04 end", 0, 0, true});
+    } else {
+      n.u.push_back(Part{"if " + cond.u + " then"});
+      n.u.push_back(Part{"", 0, 2});
     }
-    out.add("if " + cond.u + " then", "if " + cond.l + " then");
-    out.append(then, "  ");
+    n.l.push_back(Part{"if " + cond.l + " then"});
+    n.l.push_back(Part{"", 0, 2});
     for (int i = 0; i < elifs; ++i) {
       Ex ec = boolean(c, rng_.range(1, 2));
-      Lines b;
-      sets.push_back(frame_after(c, rng_.range(1, 3), r, b));
-      out.add("elif " + ec.u + " then", "elseif " + ec.l + " then");
-      out.append(b, "  ");
+      n.blocks.emplace_back();
+      const int b = static_cast<int>(n.blocks.size()) - 1;
+      sets.push_back(frame_after(c, rng_.range(1, 3), r, n.blocks.back()));
+      n.u.push_back(Part{"elif " + ec.u + " then"});
+      n.u.push_back(Part{"", b, 2});
+      n.l.push_back(Part{"elseif " + ec.l + " then"});
+      n.l.push_back(Part{"", b, 2});
     }
     if (has_else) {
-      Lines b;
-      sets.push_back(frame_after(c, rng_.range(1, 3), r, b));
-      out.add("else", "else");
-      out.append(b, "  ");
-      for (const auto& n : sets[0]) {   // assigned on every path: definite after the if
+      n.blocks.emplace_back();
+      const int b = static_cast<int>(n.blocks.size()) - 1;
+      sets.push_back(frame_after(c, rng_.range(1, 3), r, n.blocks.back()));
+      n.u.push_back(Part{"else"});
+      n.u.push_back(Part{"", b, 2});
+      n.l.push_back(Part{"else"});
+      n.l.push_back(Part{"", b, 2});
+      for (const auto& name : sets[0]) {   // assigned on every path: definite after the if
         bool all = true;
-        for (const auto& s : sets)
-          if (!s.count(n)) all = false;
-        if (all) c.frames.back().insert(n);
+        for (const auto& set : sets)
+          if (!set.count(name)) all = false;
+        if (all) c.frames.back().insert(name);
       }
     }
-    out.add("end", "end");
+    if (!(n.u[0].inline_block)) n.u.push_back(Part{"end"});
+    n.l.push_back(Part{"end"});
+    out.push_back(std::move(n));
   }
 
   std::string loop_name(Ctx& c, bool counter) {
@@ -715,7 +766,7 @@ class Gen {
     else globals_[n] = Var{Ty::Num, 0, Role::Loop};
   }
 
-  void for_statement(Ctx& c, Lines& out) {
+  void for_statement(Ctx& c, Block& out) {
     std::string v;
     if (c.proc && !c.proc->recursive && rng_.chance(15)) {   // a global loop variable inside a procedure
       v = "j" + c.proc->name + "_" + std::to_string(++n_tmp_);
@@ -765,36 +816,35 @@ class Gen {
     const long trips = static_cast<long>(std::floor(std::abs(b - s) / min_step + 1e-9)) + 2;
     const int id = ++n_tmp_;
     const std::string L = "L" + std::to_string(id), S = "S" + std::to_string(id);
-    Lines body;
+    Node n;
+    n.compound = true;
+    n.blocks.emplace_back();
     c.fixed.insert(v);
     c.mult *= trips;
     ++c.loop_depth;
     bool r = false;
-    frame_after(c, rng_.range(1, 4), r, body);
+    frame_after(c, rng_.range(1, 4), r, n.blocks[0]);
     --c.loop_depth;
     c.mult /= trips;
     c.fixed.erase(v);
     assigned(c, v);
     std::string head = "for " + v + " = " + start.u + " to " + bound.u + (default_step ? "" : " step " + step.u) + " do";
-    out.l.push_back("do");
-    out.l.push_back("  " + v + " = " + start.l);
-    out.l.push_back("  local " + L + " = " + bound.l);   // ups: start, then limit, then step
-    out.l.push_back("  local " + S + " = " + step.l);
-    out.l.push_back("  while FIN(" + v + ", " + L + ", " + S + ") do");
-    for (const auto& line : body.l) out.l.push_back("    " + line);
-    out.l.push_back("    " + v + " = " + v + " + " + S);
-    out.l.push_back("  end");
-    out.l.push_back("end");
-    if (one_line(body)) {
-      out.u.push_back(head + " " + body.u[0] + " end");
-    } else {
-      out.u.push_back(head);
-      for (const auto& line : body.u) out.u.push_back("  " + line);
-      out.u.push_back("end");
-    }
+    n.l = {Part{"do"},
+           Part{"  " + v + " = " + start.l},
+           Part{"  local " + L + " = " + bound.l},   // ups: start, then limit, then step
+           Part{"  local " + S + " = " + step.l},
+           Part{"  while FIN(" + v + ", " + L + ", " + S + ") do"},
+           Part{"", 0, 4},
+           Part{"    " + v + " = " + v + " + " + S},
+           Part{"  end"},
+           Part{"end"}};
+    n.assigns = {v};
+    if (one_line(n.blocks[0])) n.u = {Part{head + " \x04 end", 0, 0, true}};
+    else n.u = {Part{head}, Part{"", 0, 2}, Part{"end"}};
+    out.push_back(std::move(n));
   }
 
-  void while_statement(Ctx& c, Lines& out) {
+  void while_statement(Ctx& c, Block& out) {
     const std::string w = loop_name(c, true);
     if (c.proc) c.locals[w] = Var{Ty::Num, 0, Role::Counter};
     else globals_[w] = Var{Ty::Num, 0, Role::Counter};
@@ -802,8 +852,12 @@ class Gen {
     const bool half = rng_.chance(25);
     const bool down = rng_.chance(35);
     const long trips = (half ? 2 * k : k) + 1;
-    out.add((down ? w + " = " + std::to_string(k) : w + " = 0"),
-            (down ? w + " = " + lua_num(std::to_string(k)) : w + " = 0.0"));
+    Node n;
+    n.compound = true;
+    n.assigns = {w};
+    n.blocks.emplace_back();
+    n.u.push_back(Part{down ? w + " = " + std::to_string(k) : w + " = 0"});
+    n.l.push_back(Part{down ? w + " = " + lua_num(std::to_string(k)) : w + " = 0.0"});
     assigned(c, w);
     c.fixed.insert(w);
     const std::string inc = half ? "0.5" : "1";
@@ -819,24 +873,22 @@ class Gen {
       cond = binary(a, "and", b, kAnd, "(" + a.l + " and " + b.l + ")");
     }
     c.mult /= trips + 1;
-    Lines body;
     c.mult *= trips;
     bool r = false;
-    frame_after(c, rng_.range(1, 3), r, body);
+    frame_after(c, rng_.range(1, 3), r, n.blocks[0]);
     --c.loop_depth;
     c.mult /= trips;
     c.fixed.erase(w);
     const std::string step_u = w + " = " + w + (down ? " - " : " + ") + inc;
     const std::string step_l = w + " = N(" + w + (down ? " - " : " + ") + lua_num(inc) + ")";
-    out.add("while " + cond.u + " do", "while " + cond.l + " do");
-    out.append(body, "  ");
-    out.add("  " + step_u, "  " + step_l);
-    out.add("end", "end");
+    n.u.insert(n.u.end(), {Part{"while " + cond.u + " do"}, Part{"", 0, 2}, Part{"  " + step_u}, Part{"end"}});
+    n.l.insert(n.l.end(), {Part{"while " + cond.l + " do"}, Part{"", 0, 2}, Part{"  " + step_l}, Part{"end"}});
+    out.push_back(std::move(n));
   }
 
   /// One statement; true when it was a return (the block ends there).
-  bool statement(Ctx& c, Lines& out) {
-    const std::size_t before = out.u.size();
+  bool statement(Ctx& c, Block& out) {
+    const std::size_t before = out.size();
     const int k = rng_.below(100);
     bool ret = false;
     const bool nest = c.depth < 3 && rich(c);
@@ -852,10 +904,11 @@ class Gen {
       ret = true;
     } else assign(c, out);
     spend(c, 2);
-    if (f_.layout && out.u.size() == before + 1 && out.u.back().find('\n') == std::string::npos && rng_.chance(5)) {
+    if (f_.layout && out.size() == before + 1 && is_simple(out.back()) &&
+        out.back().u[0].text.find('\n') == std::string::npos && rng_.chance(5)) {
       const std::string note = comment();
-      out.u.back() += "   # " + note;
-      out.l.back() += "   -- " + note;
+      out.back().u[0].text += "   # " + note;
+      out.back().l[0].text += "   -- " + note;
     }
     return ret;
   }
@@ -890,25 +943,25 @@ class Gen {
       for (const auto& [n, v] : globals_)
         if ((v.role == Role::Plain || v.role == Role::Acc) && rng_.chance(40)) c.declared.insert(n);
     }
-    Lines body;
+    Node def;
+    def.blocks.emplace_back();
+    Block& body = def.blocks[0];
     c.depth = 1;
     if (p.recursive) {
       c.in_base = true;
-      Lines base;
-      if (p.kind == Proc::Void) base.add("return", "do return end");
+      Node base;
+      if (p.kind == Proc::Void) base = simple("return", "do return end");
       else {
         Ex e = any(c, 1, p.ret, p.ret_cap, false);
-        base.add("return " + e.u, "do return " + e.l + " end");
+        base = simple("return " + e.u, "do return " + e.l + " end");
       }
       c.in_base = false;
-      const std::string test = c.depth_param + " <= 0";
-      if (f_.layout && rng_.chance(50)) {
-        body.add("if " + test + " then " + base.u[0] + " end", "if " + c.depth_param + " <= 0.0 then " + base.l[0] + " end");
-      } else {
-        body.add("if " + test + " then", "if " + c.depth_param + " <= 0.0 then");
-        body.append(base, "  ");
-        body.add("end", "end");
-      }
+      Node test;
+      test.blocks.push_back({base});
+      if (f_.layout && rng_.chance(50)) test.u.push_back(Part{"if " + c.depth_param + " <= 0 then \x04 end", 0, 0, true});
+      else test.u = {Part{"if " + c.depth_param + " <= 0 then"}, Part{"", 0, 2}, Part{"end"}};
+      test.l = {Part{"if " + c.depth_param + " <= 0.0 then"}, Part{"", 0, 2}, Part{"end"}};
+      body.push_back(std::move(test));
     }
     const int n = rng_.range(1, p.recursive ? 2 : 6);
     bool returned = false;
@@ -928,60 +981,33 @@ class Gen {
         } else {
           e = any(c, rng_.range(0, 3), p.ret, p.ret_cap, false);
         }
-        body.add("return " + e.u, "do return " + e.l + " end");
+        body.push_back(simple("return " + e.u, "do return " + e.l + " end"));
       } else if (p.recursive && c.self_calls == 0) {
         call_statement(c, body);
       } else if (p.kind == Proc::Void && rng_.chance(20)) {
-        body.add("return", "do return end");
+        body.push_back(simple("return", "do return end"));
       }
     }
     p.cost = (c.cost + 4) * (p.recursive ? 63 : 1);
 
-    // Resolve reads of undeclared globals: a global that the procedure later assigned is a
-    // local for the whole call (an error to read before), one without a value yet may fail.
-    auto resolve = [&](std::string s) {
-      std::size_t at;
-      while ((at = s.find('\x02')) != std::string::npos) {
-        const std::size_t end = s.find('\x03', at);
-        const std::string name = s.substr(at + 1, end - at - 1);
-        const bool plain = !c.shadowed.count(name) && !c.locals.count(name) && prologue_.count(name);
-        s.replace(at, end - at + 1, plain ? name : "U(" + name + ")");
-      }
-      return s;
-    };
-    std::string ps;
-    for (std::size_t i = 0; i < p.params.size(); ++i) ps += (i ? ", " : "") + p.params[i];
-    p.u.push_back("def " + p.name + "(" + ps + ")");
-    p.l.push_back("function " + p.name + "(" + ps + ")");
-    std::vector<std::string> decl(c.declared.begin(), c.declared.end());
-    if (!decl.empty()) {
-      std::string d;
-      for (std::size_t i = 0; i < decl.size(); ++i) d += (i ? ", " : "") + decl[i];
-      p.u.push_back("  global " + d);
-      p.l.push_back("  -- global " + d);
-    }
-    std::string locals;
-    for (const auto& [ln, v] : c.locals)
-      if (std::find(p.params.begin(), p.params.end(), ln) == p.params.end()) locals += (locals.empty() ? "" : ", ") + ln;
-    if (!locals.empty()) p.l.push_back("  local " + locals);
-    for (const auto& s : body.u) p.u.push_back("  " + s);
-    for (const auto& s : body.l) p.l.push_back("  " + resolve(s));
-    p.u.push_back("end");
-    p.l.push_back("end");
-    if (f_.layout && p.u.size() == 3 && p.u[1].find('\n') == std::string::npos && p.u[1].find('#') == std::string::npos &&
-        rng_.chance(30))
-      p.u = {p.u[0] + " " + p.u[1].substr(2) + " end"};
+    // Reads of undeclared globals stay marked (\x02NAME\x03) until rendering, which knows
+    // whether the body still assigns NAME (then it is a local for the whole call).
+    auto d = std::make_shared<Def>();
+    d->name = p.name;
+    d->params = p.params;
+    d->declared = c.declared;
+    d->one_line = c.declared.empty() && one_line(body);
+    def.def = d;
+    p.def = std::move(def);
     procs_.push_back(std::move(p));
   }
 };
 
-Case Gen::run(std::uint64_t seed) {
-  Case out;
-  out.seed = seed;
+Tree Gen::run() {
   Ctx top;
   top.budget = 30000;
   top.frames.emplace_back();
-  std::vector<Lines> chunks;   // top-level statements, one chunk each
+  Block chunks;   // top-level statements
 
   // Prologue: globals every procedure may read.
   const int ng = rng_.range(2, 4);
@@ -993,9 +1019,9 @@ Case Gen::run(std::uint64_t seed) {
     if (v.ty == Ty::Num) e = num_lit();
     else if (v.ty == Ty::Str) e = str_lit(12);
     else e = rng_.chance(50) ? Ex{"true", "true"} : Ex{"false", "false"};
-    Lines l;
-    l.add(n + " = " + e.u, n + " = " + e.l);
-    chunks.push_back(l);
+    chunks.push_back(simple(n + " = " + e.u, n + " = " + e.l));
+    chunks.back().assigns = {n};
+    chunks.back().prologue = true;
     prologue_.insert(n);
     top.frames.back().insert(n);
   }
@@ -1003,9 +1029,9 @@ Case Gen::run(std::uint64_t seed) {
     const std::string n = "acc" + std::to_string(++n_accs_);
     globals_[n] = Var{Ty::Str, 0, Role::Acc};
     Ex e = str_lit(4);
-    Lines l;
-    l.add(n + " = " + e.u, n + " = " + e.l);
-    chunks.push_back(l);
+    chunks.push_back(simple(n + " = " + e.u, n + " = " + e.l));
+    chunks.back().assigns = {n};
+    chunks.back().prologue = true;
     prologue_.insert(n);
     top.frames.back().insert(n);
   }
@@ -1016,35 +1042,216 @@ Case Gen::run(std::uint64_t seed) {
 
   // The main program.
   const int n = rng_.range(6, 18);
-  for (int i = 0; i < n && afford(top, 20); ++i) {
-    Lines l;
-    statement(top, l);
-    chunks.push_back(l);
-  }
+  for (int i = 0; i < n && afford(top, 20); ++i) statement(top, chunks);
 
   // ups: the definitions anywhere between top-level statements (a call may come before the
-  // definition). Lua: the definitions first (they do nothing when run), then the rest.
+  // definition). Lua hoists them (render): they do nothing when run.
   std::vector<std::vector<int>> defs_at(chunks.size() + 1);
   for (int i = 0; i < np; ++i) defs_at[static_cast<std::size_t>(rng_.below(static_cast<int>(chunks.size()) + 1))].push_back(i);
-  std::string u, l;
+  Tree t;
   for (std::size_t i = 0; i <= chunks.size(); ++i) {
-    for (int d : defs_at[i])
-      for (const auto& s : procs_[static_cast<std::size_t>(d)].u) u += s + "\n";
-    if (i < chunks.size())
-      for (const auto& s : chunks[i].u) u += s + "\n";
+    for (int d : defs_at[i]) t.top.push_back(std::move(procs_[static_cast<std::size_t>(d)].def));
+    if (i < chunks.size()) t.top.push_back(std::move(chunks[i]));
   }
-  l = "RUN(function()\n";
-  for (const auto& p : procs_)
-    for (const auto& s : p.l) l += s + "\n";
-  for (std::size_t i = 0; i < chunks.size(); ++i)
-    for (const auto& s : chunks[i].l) l += s + "\n";
-  l += "end)\n";
-  out.ups = u;
-  out.lua = l;
-  return out;
+  return t;
+}
+
+// ---- rendering ----------------------------------------------------------------------------
+
+struct RenderCtx {
+  bool lua = false;
+  const std::set<std::string>* prologue = nullptr;   // globals a prologue line still assigns
+  const std::set<std::string>* locals = nullptr;     // the procedure being rendered: its locals
+};
+
+void render_block(const Block& b, int indent, const RenderCtx& rc, std::vector<std::string>& out);
+
+void collect_assigns(const Block& b, std::set<std::string>& out) {
+  for (const auto& n : b) {
+    if (n.def) continue;
+    out.insert(n.assigns.begin(), n.assigns.end());
+    for (const auto& c : n.blocks) collect_assigns(c, out);
+  }
+}
+
+/// A Lua line: a marked read of an undeclared global is the local of that name when the
+/// procedure assigns it (U: it may have no value yet), else the global (U unless a prologue
+/// line gives it a value before anything runs).
+std::string resolve(std::string t, const RenderCtx& rc) {
+  std::size_t at;
+  while ((at = t.find('\x02')) != std::string::npos) {
+    const std::size_t end = t.find('\x03', at);
+    const std::string name = t.substr(at + 1, end - at - 1);
+    const bool plain = !(rc.locals && rc.locals->count(name)) && rc.prologue->count(name);
+    t.replace(at, end - at + 1, plain ? name : "U(" + name + ")");
+  }
+  return t;
+}
+
+void render_def(const Node& n, int indent, const RenderCtx& outer, std::vector<std::string>& out) {
+  const Def& d = *n.def;
+  const Block& body = n.blocks[0];
+  std::string ps;
+  for (std::size_t i = 0; i < d.params.size(); ++i) ps += (i ? ", " : "") + d.params[i];
+  std::string decl;
+  for (const auto& g : d.declared) decl += (decl.empty() ? "" : ", ") + g;
+  std::set<std::string> locals;   // ups: names the procedure assigns, unless declared global
+  collect_assigns(body, locals);
+  for (const auto& x : d.params) locals.erase(x);
+  for (const auto& g : d.declared) locals.erase(g);
+  RenderCtx rc = outer;
+  rc.locals = &locals;
+  const std::string pad(static_cast<std::size_t>(indent), ' ');
+  std::vector<std::string> lines;
+  render_block(body, indent + 2, rc, lines);
+  if (!rc.lua) {
+    if (d.one_line && lines.size() <= 1) {
+      out.push_back(pad + "def " + d.name + "(" + ps + ") " + (lines.empty() ? "" : lines[0].substr(2 + indent)) + " end");
+      return;
+    }
+    out.push_back(pad + "def " + d.name + "(" + ps + ")");
+    if (!decl.empty()) out.push_back(pad + "  global " + decl);
+  } else {
+    out.push_back(pad + "function " + d.name + "(" + ps + ")");
+    if (!decl.empty()) out.push_back(pad + "  -- global " + decl);
+    std::string ls;
+    for (const auto& x : locals) ls += (ls.empty() ? "" : ", ") + x;
+    if (!ls.empty()) out.push_back(pad + "  local " + ls);
+  }
+  out.insert(out.end(), lines.begin(), lines.end());
+  out.push_back(pad + "end");
+}
+
+void render_node(const Node& n, int indent, const RenderCtx& rc, std::vector<std::string>& out) {
+  if (n.def) return render_def(n, indent, rc, out);
+  const std::string pad(static_cast<std::size_t>(indent), ' ');
+  for (const Part& p : rc.lua ? n.l : n.u) {
+    if (p.block < 0) {
+      out.push_back(pad + (rc.lua ? resolve(p.text, rc) : p.text));
+    } else if (p.inline_block) {
+      std::vector<std::string> inner;
+      render_block(n.blocks[static_cast<std::size_t>(p.block)], 0, rc, inner);
+      std::string joined;
+      for (const auto& line : inner) joined += (joined.empty() ? "" : " ") + line;
+      std::string text = p.text;
+      text.replace(text.find('\x04'), 1, joined);
+      out.push_back(pad + text);
+    } else {
+      render_block(n.blocks[static_cast<std::size_t>(p.block)], indent + p.indent, rc, out);
+    }
+  }
+}
+
+void render_block(const Block& b, int indent, const RenderCtx& rc, std::vector<std::string>& out) {
+  for (const auto& n : b) render_node(n, indent, rc, out);
+}
+
+Case render(const Tree& t, std::uint64_t seed) {
+  Case c;
+  c.seed = seed;
+  std::set<std::string> prologue;
+  for (const auto& n : t.top)
+    if (n.prologue) prologue.insert(n.assigns.begin(), n.assigns.end());
+  RenderCtx rc;
+  rc.prologue = &prologue;
+  std::vector<std::string> u, l;
+  render_block(t.top, 0, rc, u);
+  for (const auto& line : u) c.ups += line + "\n";
+  rc.lua = true;
+  l.push_back("RUN(function()");
+  for (const auto& n : t.top)
+    if (n.def) render_node(n, 0, rc, l);
+  for (const auto& n : t.top)
+    if (!n.def) render_node(n, 0, rc, l);
+  l.push_back("end)");
+  for (const auto& line : l) c.lua += line + "\n";
+  return c;
+}
+
+std::size_t count_nodes(const Block& b) {
+  std::size_t k = 0;
+  for (const auto& n : b) {
+    ++k;
+    for (const auto& c : n.blocks) k += count_nodes(c);
+  }
+  return k;
+}
+
+// ---- reduction ----------------------------------------------------------------------------
+
+/// One edit of the tree: at the node reached by `path` (block, node index pairs from the
+/// top), remove it (unwrap < 0) or replace it by the statements of its block `unwrap`.
+struct Edit {
+  std::vector<std::pair<int, int>> path;
+  int unwrap = -1;
+};
+
+void list_edits(const Block& b, std::vector<std::pair<int, int>>& path, int block, std::vector<Edit>& out) {
+  for (int i = 0; i < static_cast<int>(b.size()); ++i) {
+    path.emplace_back(block, i);
+    const Node& n = b[static_cast<std::size_t>(i)];
+    out.push_back(Edit{path, -1});
+    if (n.compound)
+      for (int k = 0; k < static_cast<int>(n.blocks.size()); ++k) out.push_back(Edit{path, k});
+    for (int k = 0; k < static_cast<int>(n.blocks.size()); ++k) list_edits(n.blocks[static_cast<std::size_t>(k)], path, k, out);
+    path.pop_back();
+  }
+}
+
+Tree apply(const Tree& t, const Edit& e) {
+  Tree r = t;
+  Block* b = &r.top;
+  for (std::size_t i = 0; i + 1 < e.path.size(); ++i)
+    b = &(*b)[static_cast<std::size_t>(e.path[i].second)].blocks[static_cast<std::size_t>(e.path[i + 1].first)];
+  const auto at = b->begin() + e.path.back().second;
+  if (e.unwrap < 0) {
+    b->erase(at);
+  } else {
+    Block inner = at->blocks[static_cast<std::size_t>(e.unwrap)];
+    const auto pos = b->erase(at);
+    b->insert(pos, inner.begin(), inner.end());
+  }
+  return r;
 }
 
 }  // namespace
+
+Case generate(std::uint64_t seed, const Features& features) { return render(Gen(seed, features).run(), seed); }
+
+Reduction reduce(std::uint64_t seed, const Features& features, const StillFails& still_fails) {
+  Tree t = Gen(seed, features).run();
+  Reduction r;
+  r.statements_before = count_nodes(t.top);
+  std::size_t from = 0;   // where the last successful edit was: likely more there
+  for (;;) {
+    std::vector<std::pair<int, int>> path;
+    std::vector<Edit> edits;
+    list_edits(t.top, path, 0, edits);
+    bool changed = false;
+    constexpr std::size_t kBatch = 48;
+    for (std::size_t done = 0; done < edits.size() && !changed; done += kBatch) {
+      std::vector<Tree> trees;
+      std::vector<Case> cases;
+      for (std::size_t k = done; k < std::min(edits.size(), done + kBatch); ++k) {
+        trees.push_back(apply(t, edits[(from + k) % edits.size()]));
+        cases.push_back(render(trees.back(), seed));
+      }
+      ++r.rounds;
+      const std::vector<bool> ok = still_fails(cases);
+      for (std::size_t k = 0; k < ok.size(); ++k)
+        if (ok[k]) {
+          t = std::move(trees[k]);
+          from = (from + done + k) % edits.size();
+          changed = true;
+          break;
+        }
+    }
+    if (!changed) break;
+  }
+  r.reduced = render(t, seed);
+  r.statements_after = count_nodes(t.top);
+  return r;
+}
 
 std::vector<std::string> feature_names() {
   return {"procedures", "statement_calls", "recursion", "loops", "strings", "scoping", "unset_reads", "errors", "layout"};
@@ -1062,6 +1269,5 @@ bool disable_feature(Features& f, const std::string& name) {
   return false;
 }
 
-Case generate(std::uint64_t seed, const Features& features) { return Gen(seed, features).run(seed); }
 
 }  // namespace ups::oracle

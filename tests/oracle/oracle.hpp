@@ -14,6 +14,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -48,6 +49,20 @@ struct Case {
 /// on every machine (the generator has its own RNG, splitmix64).
 Case generate(std::uint64_t seed, const Features& features = {});
 
+/// Delta debugging: the statements of a program, in both languages at once.
+/// `still_fails` gets candidate programs and says, for each, whether it still shows the
+/// difference being reduced (the same kind of difference, see ups_oracle.cpp).
+using StillFails = std::function<std::vector<bool>(const std::vector<Case>&)>;
+struct Reduction {
+  Case reduced;   // the smallest program reached: no single edit of it still fails
+  std::size_t statements_before = 0, statements_after = 0;
+  int rounds = 0;   // calls of still_fails
+};
+/// Reduces the program of `seed`: repeatedly deletes one statement (or replaces an if, for or
+/// while by one of its blocks) while `still_fails` holds for the result. The edits come from
+/// the generator's own statement tree, so both versions stay the same program.
+Reduction reduce(std::uint64_t seed, const Features& features, const StillFails& still_fails);
+
 /// prelude.lua: the helpers every Lua program runs after (FMT, P, N, D, ...).
 const std::string& lua_prelude();
 /// The prelude and the program: a file that `lua5.4 FILE` runs by itself.
@@ -75,7 +90,14 @@ std::vector<Outcome> run_lua(const std::vector<std::string>& programs, const std
 /// zero", "non-finite number", ...), or "ups: MESSAGE" when it is none of them.
 std::string classify_ups_error(const std::string& message);
 
-/// "" when the outcomes agree; else the readable report of the difference.
-std::string compare(const Case& c, const Outcome& ups, const Outcome& lua, const std::string& reproduce);
+/// "" when the outcomes agree; else the readable report of the difference: the seed, the
+/// command that reproduces it, `note` (when not empty), the first line where the outputs part,
+/// both programs and both outputs.
+std::string compare(const Case& c, const Outcome& ups, const Outcome& lua, const std::string& reproduce,
+                    const std::string& note = "");
+/// The kind of a difference, for counting them and for reduction: where the outputs part
+/// ("a printed line differs", "one side printed more lines", or the same lines) and how each
+/// side ended. "" when they agree.
+std::string difference_kind(const Outcome& ups, const Outcome& lua);
 
 }  // namespace ups::oracle

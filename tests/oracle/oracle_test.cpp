@@ -3,6 +3,7 @@
 // and its comparison fails on a difference with a readable report.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -243,4 +244,53 @@ TEST(OracleCompare, AnErrorOnOneSideOnlyIsADifference) {
                     "error: sqrt of a negative number"),
             std::string::npos)
       << r2;
+}
+
+// The reducer deletes statements from both versions at once: what it keeps is still one
+// program in two languages (they agree), and it keeps only what the predicate needs.
+TEST(OracleReduce, KeepsBothVersionsTheSameProgram) {
+  Features f;
+  for (const char* off : {"statement_calls", "scoping", "errors", "unset_reads"}) disable_feature(f, off);
+  int reduced = 0;
+  for (std::uint64_t seed = 1; seed <= 40 && reduced < 3; ++seed) {
+    const Case c = generate(seed, f);
+    const Outcome u = run_ups(c.ups);
+    if (!u.error.empty() || u.lines.size() < 2) continue;
+    const std::string second = u.lines[1];
+    // Still prints the original second line, and both languages agree.
+    const Reduction r = reduce(seed, f, [&](const std::vector<Case>& cands) {
+      std::vector<std::string> lua_programs;
+      for (const auto& k : cands) lua_programs.push_back(k.lua);
+      const auto lo = run_lua(lua_programs, lua());
+      std::vector<bool> keep;
+      for (std::size_t i = 0; i < cands.size(); ++i) {
+        const Outcome uo = run_ups(cands[i].ups);
+        keep.push_back(difference_kind(uo, lo[i]).empty() && uo.error.empty() &&
+                       std::find(uo.lines.begin(), uo.lines.end(), second) != uo.lines.end());
+      }
+      return keep;
+    });
+    ++reduced;
+    EXPECT_LT(r.statements_after, r.statements_before) << "seed " << seed;
+    EXPECT_LE(r.statements_after, 6u) << r.reduced.ups;
+    const Outcome ru = run_ups(r.reduced.ups);
+    const Outcome rl = run_lua({r.reduced.lua}, lua())[0];
+    EXPECT_EQ(difference_kind(ru, rl), "") << r.reduced.ups << r.reduced.lua;
+    EXPECT_NE(std::find(ru.lines.begin(), ru.lines.end(), second), ru.lines.end()) << r.reduced.ups;
+  }
+  EXPECT_EQ(reduced, 3);
+}
+
+TEST(OracleCompare, DifferenceKinds) {
+  Outcome a, b;
+  a.lines = {"1", "2"};
+  b.lines = {"1", "2"};
+  EXPECT_EQ(difference_kind(a, b), "");
+  b.lines = {"1", "3"};
+  EXPECT_EQ(difference_kind(a, b), "a printed line differs; ups ended normally, Lua ended normally");
+  b.lines = {"1"};
+  b.error = "division by zero";
+  EXPECT_EQ(difference_kind(a, b), "one side printed more lines; ups ended normally, Lua error 'division by zero'");
+  b.lines = a.lines;
+  EXPECT_EQ(difference_kind(a, b), "same lines; ups ended normally, Lua error 'division by zero'");
 }

@@ -14,6 +14,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -245,13 +246,26 @@ std::vector<Outcome> run_lua(const std::vector<std::string>& programs, const std
   return outcomes;
 }
 
-std::string compare(const Case& c, const Outcome& ups, const Outcome& lua, const std::string& reproduce) {
+std::string difference_kind(const Outcome& u, const Outcome& l) {
+  if (u.lines == l.lines && u.error == l.error) return "";
+  const std::size_t n = std::min(u.lines.size(), l.lines.size());
+  std::string where = "same lines";
+  for (std::size_t i = 0; i < n && where == "same lines"; ++i)
+    if (u.lines[i] != l.lines[i]) where = "a printed line differs";
+  if (where == "same lines" && u.lines.size() != l.lines.size()) where = "one side printed more lines";
+  auto end = [](const Outcome& o) { return o.error.empty() ? std::string("ended normally") : "error '" + o.error + "'"; };
+  return where + "; ups " + end(u) + ", Lua " + end(l);
+}
+
+std::string compare(const Case& c, const Outcome& ups, const Outcome& lua, const std::string& reproduce,
+                    const std::string& note) {
   if (ups.lines == lua.lines && ups.error == lua.error) return "";
   std::size_t first = 0;
   while (first < ups.lines.size() && first < lua.lines.size() && ups.lines[first] == lua.lines[first]) ++first;
   std::ostringstream r;
   r << "==== oracle: seed " << c.seed << ": ups and Lua differ ====\n";
   r << "reproduce: " << reproduce << "\n";
+  if (!note.empty()) r << note << "\n";
   if (first < ups.lines.size() || first < lua.lines.size()) {
     r << "first difference at output line " << first + 1 << ":\n";
     r << "  ups: " << show_line(ups, first) << "\n";

@@ -18,13 +18,14 @@ using namespace ups::oracle;
 
 namespace {
 
-std::string signature(const Outcome& u, const Outcome& l) {
-  const std::size_t n = std::min(u.lines.size(), l.lines.size());
-  for (std::size_t i = 0; i < n; ++i)
-    if (u.lines[i] != l.lines[i]) return "a printed line differs";
-  if (u.lines.size() != l.lines.size()) return "one side printed more lines";
-  return "same lines; ups " + (u.error.empty() ? std::string("ended normally") : "error '" + u.error + "'") +
-         ", Lua " + (l.error.empty() ? std::string("ended normally") : "error '" + l.error + "'");
+/// Runs programs in both languages.
+std::vector<std::pair<Outcome, Outcome>> run_both(const std::vector<Case>& cases, const std::string& lua) {
+  std::vector<std::string> lua_programs;
+  for (const auto& c : cases) lua_programs.push_back(c.lua);
+  const std::vector<Outcome> l = run_lua(lua_programs, lua);
+  std::vector<std::pair<Outcome, Outcome>> out;
+  for (std::size_t i = 0; i < cases.size(); ++i) out.emplace_back(run_ups(cases[i].ups), l[i]);
+  return out;
 }
 
 }  // namespace
@@ -37,7 +38,7 @@ int main(int argc, char** argv) {
   std::string lua = env_lua && *env_lua ? env_lua : "lua5.4";
   int max_reports = 3;
   std::size_t batch = 250;
-  bool print = false;
+  bool print = false, no_reduce = false;
   std::string write_dir;
   app.add_option("--from", from, "first seed (default 1)");
   app.add_option("--count", count, "number of seeds (default 1000)");
@@ -50,6 +51,7 @@ int main(int argc, char** argv) {
     for (const auto& n : feature_names()) s += (s.empty() ? "" : ", ") + n;
     return s;
   }());
+  app.add_flag("--no-reduce", no_reduce, "report the generated programs as they are, not reduced");
   app.add_option("--lua", lua, "the Lua 5.4 interpreter (default $UPS_LUA or lua5.4)");
   app.add_option("--max-reports", max_reports, "full reports printed (default 3); the rest are counted");
   app.add_option("--batch", batch, "Lua programs per subprocess (default 250)")->check(CLI::Range(1, 100000));
@@ -101,13 +103,28 @@ int main(int argc, char** argv) {
       ++programs;
       lines += u.lines.size();
       ++endings[u.error.empty() ? "ended normally" : "error: " + u.error];
-      const std::string reproduce = self + " --seed " + std::to_string(cases[i].seed) + flags;
-      const std::string report = compare(cases[i], u, lua_out[i], reproduce);
-      if (report.empty()) continue;
+      const std::string kind = difference_kind(u, lua_out[i]);
+      if (kind.empty()) continue;
       ++differences;
-      ++kinds[signature(u, lua_out[i])];
+      ++kinds[kind];
       if (differing.size() < 20) differing.push_back(cases[i].seed);
-      if (static_cast<int>(differences) <= max_reports) std::cout << report << "\n";
+      if (static_cast<int>(differences) > max_reports) continue;
+      const std::string reproduce = self + " --seed " + std::to_string(cases[i].seed) + flags;
+      if (no_reduce) {
+        std::cout << compare(cases[i], u, lua_out[i], reproduce) << "\n";
+        continue;
+      }
+      // Reduce: keep deleting statements while the same kind of difference remains.
+      const Reduction r = reduce(cases[i].seed, features, [&](const std::vector<Case>& candidates) {
+        std::vector<bool> still;
+        for (const auto& [cu, cl] : run_both(candidates, lua)) still.push_back(difference_kind(cu, cl) == kind);
+        return still;
+      });
+      const auto [ru, rl] = run_both({r.reduced}, lua)[0];
+      const std::string note = "reduced from " + std::to_string(r.statements_before) + " to " +
+                               std::to_string(r.statements_after) + " statements (" + reproduce +
+                               " --no-reduce: the program as generated)";
+      std::cout << compare(r.reduced, ru, rl, reproduce, note) << "\n";
     }
   }
   std::cout << "oracle: " << programs << " programs (seeds " << from << ".." << from + count - 1 << flags << "), "
@@ -122,7 +139,7 @@ int main(int argc, char** argv) {
     std::cout << "oracle: no differences\n";
     return 0;
   }
-  std::cout << "oracle: " << differences << " programs differ:";
+  std::cout << "oracle: " << differences << " programs differ (by where the outputs part and how each side ended):";
   for (const auto& [k, v] : kinds) std::cout << "\n  " << v << " × " << k;
   std::cout << "\noracle: first differing seeds:";
   for (auto s : differing) std::cout << " " << s;
