@@ -13,8 +13,9 @@
 //     self-recursion: a recursive procedure's first parameter is a depth d ≤ 4 at every
 //     outside call, each self call passes d − 1, − 1.5 or − 2, at most two self calls per
 //     invocation and none inside a loop, and d ≤ 0 returns: at most 63 invocations;
-//   * a cost model (one unit per expression node, multiplied by the enclosing loops' trip
-//     counts and by the callee's cost at a call) keeps every program under a fixed budget;
+//   * a cost model (one unit per expression node and per loop trip, multiplied by the
+//     enclosing loops' trip counts, and the callee's cost at a call) keeps every program
+//     under a fixed budget of 30000 units, so it takes fewer VM steps than that;
 //   * a string variable has a fixed capacity: only values that fit are stored in it (a read of
 //     a variable counts its capacity), so strings cannot double their way out of memory;
 //     accumulators (`acc = acc + "x"`) grow linearly and are only printed or compared.
@@ -579,10 +580,12 @@ class Gen {
           v = globals_.at(n);
           return n;
         }
-      } else if (k < 12 && f_.scoping) {   // assign a global's name: a local for the whole call
+      } else if (k < 12) {   // assign a global's name: a local for the whole call
         std::vector<std::string> g;
         for (const auto& [n, x] : globals_)
-          if (x.role == Role::Plain && !c.locals.count(n) && !c.declared.count(n)) g.push_back(n);
+          if (x.role == Role::Plain && !c.locals.count(n) && !c.declared.count(n) &&
+              (f_.scoping || !c.read_globals.count(n)))   // read before: `scoping`
+            g.push_back(n);
         if (!g.empty()) {
           const std::string n = rng_.pick(g);
           if (c.read_globals.count(n)) c.shadowed.insert(n);
@@ -819,6 +822,7 @@ class Gen {
     Node n;
     n.compound = true;
     n.blocks.emplace_back();
+    spend(c, trips);   // the loop's own test and step, once per trip: a step of the VM each
     c.fixed.insert(v);
     c.mult *= trips;
     ++c.loop_depth;
@@ -835,7 +839,7 @@ class Gen {
            Part{"  local " + S + " = " + step.l},
            Part{"  while FIN(" + v + ", " + L + ", " + S + ") do"},
            Part{"", 0, 4},
-           Part{"    " + v + " = " + v + " + " + S},
+           Part{"    " + v + " = N(" + v + " + " + S + ")"},
            Part{"  end"},
            Part{"end"}};
     n.assigns = {v};
@@ -860,6 +864,7 @@ class Gen {
     n.l.push_back(Part{down ? w + " = " + lua_num(std::to_string(k)) : w + " = 0.0"});
     assigned(c, w);
     c.fixed.insert(w);
+    spend(c, trips);   // the loop's own jump back, once per trip
     const std::string inc = half ? "0.5" : "1";
     Ex cond = down ? Ex{w + " > 0", "(" + w + " > 0.0)", kCmp}
                    : Ex{w + " < " + std::to_string(k), "(" + w + " < " + lua_num(std::to_string(k)) + ")", kCmp};

@@ -30,6 +30,9 @@ struct Features {
   bool loops = true;            // for (any step) and while
   bool strings = true;          // string values, + on strings, string equality
   bool scoping = true;          // a procedure reads a name before its first assignment there
+                                // (docs: the name is local for the whole call, so the read
+                                // has no value yet; assignments that shadow a global without
+                                // such a read are generated either way)
   bool unset_reads = true;      // reads that may come before any assignment (an error)
   bool errors = true;           // division by zero, sqrt(-x), overflow, a call without value
   bool layout = true;           // one-line blocks, comments, continued lists, redundant ( )
@@ -76,10 +79,10 @@ struct Outcome {
 };
 
 /// Compiles and runs an ups program in-process (the UPSarm robot, a Machine that no program
-/// of the generator calls, a step budget of `max_steps` and 1 MiB of output: generated
+/// of the generator calls, a step budget of `max_steps` and 256 KiB of output: generated
 /// programs need far less of both, so a runaway is a bug and stops with "step budget" or
 /// "output limit"). A compile error is the error kind "compile error".
-Outcome run_ups(const std::string& program, long max_steps = 200'000);
+Outcome run_ups(const std::string& program, long max_steps = 50'000);
 
 /// Runs Lua programs (Case::lua texts) in one `lua` subprocess, each in a fresh global table.
 /// A process that cannot be started or that dies gives every unfinished program the error

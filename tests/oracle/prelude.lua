@@ -17,7 +17,7 @@
 --   FIN(v,l,s)  the test of ups's `for` (ups FOR_IN): s > 0 ? v <= l : v >= l.
 --   RUN(f)      runs a program; an error ends it with the line "\1error KIND". A program
 --               stops with "instruction budget" after 5e7 Lua instructions and with
---               "output limit" beyond 1 MiB printed: generated programs need far less.
+--               "output limit" beyond 256 KiB printed: generated programs need far less.
 --
 -- Errors are tables {ups_error = KIND}; the driver compares KIND with the class of the ups
 -- runtime error (oracle.cpp, classify_ups_error). Any other Lua error is reported as
@@ -34,7 +34,7 @@ function FMT(x)
   return s
 end
 
-local OUTPUT_LIMIT, written = 1048576, 0   -- bytes per program, as the ups runner
+local OUTPUT_LIMIT, written = 262144, 0   -- bytes per program, as the ups runner
 
 function P(...)
   local n = select("#", ...)

@@ -30,7 +30,7 @@ extern const char* const kLuaPrelude;   // prelude.lua, embedded at build time
 
 namespace {
 
-constexpr std::size_t kOutputLimit = 1u << 20;   // generated programs print far less
+constexpr std::size_t kOutputLimit = 1u << 18;   // generated programs print far less
 
 /// The arm, for programs that never move: every call is accepted and nothing happens.
 class NullMachine : public lang::Machine {

@@ -19,12 +19,14 @@ using namespace ups::oracle;
 namespace {
 
 /// Runs programs in both languages.
+long max_steps = 50'000;
+
 std::vector<std::pair<Outcome, Outcome>> run_both(const std::vector<Case>& cases, const std::string& lua) {
   std::vector<std::string> lua_programs;
   for (const auto& c : cases) lua_programs.push_back(c.lua);
   const std::vector<Outcome> l = run_lua(lua_programs, lua);
   std::vector<std::pair<Outcome, Outcome>> out;
-  for (std::size_t i = 0; i < cases.size(); ++i) out.emplace_back(run_ups(cases[i].ups), l[i]);
+  for (std::size_t i = 0; i < cases.size(); ++i) out.emplace_back(run_ups(cases[i].ups, max_steps), l[i]);
   return out;
 }
 
@@ -53,6 +55,7 @@ int main(int argc, char** argv) {
   }());
   app.add_flag("--no-reduce", no_reduce, "report the generated programs as they are, not reduced");
   app.add_option("--lua", lua, "the Lua 5.4 interpreter (default $UPS_LUA or lua5.4)");
+  app.add_option("--max-steps", max_steps, "the ups step budget per program (default 50000)");
   app.add_option("--max-reports", max_reports, "full reports printed (default 3); the rest are counted");
   app.add_option("--batch", batch, "Lua programs per subprocess (default 250)")->check(CLI::Range(1, 100000));
   try {
@@ -99,7 +102,7 @@ int main(int argc, char** argv) {
     }
     const std::vector<Outcome> lua_out = run_lua(lua_programs, lua);
     for (std::size_t i = 0; i < cases.size(); ++i) {
-      const Outcome u = run_ups(cases[i].ups);
+      const Outcome u = run_ups(cases[i].ups, max_steps);
       ++programs;
       lines += u.lines.size();
       ++endings[u.error.empty() ? "ended normally" : "error: " + u.error];
