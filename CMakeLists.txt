@@ -24,24 +24,24 @@ target_compile_options(ups_warnings INTERFACE -Wall -Wextra -Wpedantic)
 enable_testing()
 include(GoogleTest)
 
-# Reliability machinery (docs/reliability.md). The sanitizer and fuzzing trees are configured
-# by CMakePresets.json; these switches say what each tree builds.
-option(UPS_BENCH "Build the benchmarks (bench/)" ON)
-option(UPS_ORACLE "Build the differential oracle of the language (tests/oracle/; needs lua5.4)" ON)
-option(UPS_FUZZ "Build the libFuzzer targets (fuzz/; needs clang)" OFF)
-
 # The flow: lang -> planner -> runtime -> driver; kinematics is a leaf all may use.
 foreach(dir kinematics planner runtime lang apps tests bench)
-  if(dir STREQUAL "bench" AND NOT UPS_BENCH)
-    continue()
-  endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# Reliability machinery (docs/reliability.md). The sanitizer and fuzzing trees are configured
+# by CMakePresets.json; these switches say what each tree builds.
+option(UPS_BENCH "Build the benchmarks (bench/) with everything else" ON)
+option(UPS_ORACLE "Build the differential oracle of the language (tests/oracle/; needs lua5.4)" ON)
+option(UPS_FUZZ "Build the libFuzzer programs (fuzz/; needs clang: the fuzz preset)" OFF)
+if(NOT UPS_BENCH AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
+  set_property(DIRECTORY bench PROPERTY EXCLUDE_FROM_ALL TRUE)
+endif()
 if(UPS_ORACLE)
   add_subdirectory(tests/oracle)
 endif()
-# The fuzz targets' entry points, replayed on their seeds and regressions by the normal suite;
-# with UPS_FUZZ also the libFuzzer programs.
+# The fuzz targets' entry points, replayed on their seeds and regressions by every tree's
+# suite; with UPS_FUZZ also the libFuzzer programs.
 add_subdirectory(fuzz)

@@ -5,7 +5,10 @@
 #   asan  build-asan/  AddressSanitizer + UndefinedBehaviorSanitizer, no recovery (any report
 #                      fails the test): the whole suite (ctest --preset asan)
 #   tsan  build-tsan/  ThreadSanitizer: the real-time tests, i.e. every test whose GoogleTest
-#                      suite name starts with "Realtime" (ctest --preset tsan)
+#                      suite name starts with "Realtime" (ctest --preset tsan). The tree
+#                      builds the binaries that hold them (the tsan build preset's targets:
+#                      runtime_tests); when build/ has a Realtime test the tree does not, this
+#                      step fails and names it, so a new one cannot be left out unnoticed.
 #   fuzz  build-fuzz/  clang + libFuzzer: each fuzz target for UPS_FUZZ_SECONDS (default 10)
 #
 #   scripts/sanitize.sh [asan] [tsan] [fuzz]      (default: all three, in that order)
@@ -21,12 +24,12 @@ command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -
 jobs=$(nproc)
 
 configure() { [ -f "build-$1/build.ninja" ] || cmake --preset "$1" "${launcher[@]}" >/dev/null; }
-timed() {   # NAME COMMAND...: runs it, prints its duration
-  local name=$1 t0=$SECONDS
+timed() {   # NAME COMMAND...: runs it, prints its wall and CPU time
+  local name=$1
   shift
   echo "== $name"
-  "$@"
-  echo "== $name: $((SECONDS - t0)) s"
+  local TIMEFORMAT="== $name: %0R s (CPU: %0U s user, %0S s system)"
+  time "$@"
 }
 
 for step in "${steps[@]}"; do
@@ -40,6 +43,15 @@ for step in "${steps[@]}"; do
       configure tsan
       timed "tsan: build" cmake --build --preset tsan -j"$jobs" -- --quiet
       timed "tsan: real-time tests" ctest --preset tsan -j"$jobs" --no-tests=error
+      if [ -f build/CTestTestfile.cmake ]; then
+        names() { sed -n 's/^ *Test *#[0-9]*: *//p' | sort; }
+        missing=$(comm -23 <(ctest --test-dir build -N -R '^Realtime' | names) <(ctest --preset tsan -N | names))
+        if [ -n "$missing" ]; then
+          echo "tsan: real-time tests that build-tsan does not build (add their binary to the tsan build preset's targets in CMakePresets.json):" >&2
+          echo "$missing" >&2
+          exit 1
+        fi
+      fi
       ;;
     fuzz)
       configure fuzz
