@@ -13,7 +13,8 @@
 #
 #   scripts/sanitize.sh [asan] [tsan] [fuzz]      (default: all three, in that order)
 #
-# Prints how long each step took. Installs what it needs through scripts/setup.sh.
+# Prints how long each step took; a failing step does not stop the next ones, the script fails
+# at the end naming them. Installs what it needs through scripts/setup.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup.sh
@@ -24,40 +25,46 @@ command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -
 jobs=$(nproc)
 
 configure() { [ -f "build-$1/build.ninja" ] || cmake --preset "$1" "${launcher[@]}" >/dev/null; }
-timed() {   # NAME COMMAND...: runs it, prints its wall and CPU time
+failed=()
+timed() {   # NAME COMMAND...: runs it, prints its wall and CPU time; records a failure
   local name=$1
   shift
   echo "== $name"
   local TIMEFORMAT="== $name: %0R s (CPU: %0U s user, %0S s system)"
-  time "$@"
+  time "$@" || { failed+=("$name"); return 1; }
 }
 
 for step in "${steps[@]}"; do
   case "$step" in
     asan)
       configure asan
-      timed "asan: build" cmake --build --preset asan -j"$jobs" -- --quiet
-      timed "asan: whole suite" ctest --preset asan -j"$jobs"
+      timed "asan: build" cmake --build --preset asan -j"$jobs" -- --quiet &&
+        timed "asan: whole suite" ctest --preset asan -j"$jobs" || true
       ;;
     tsan)
       configure tsan
-      timed "tsan: build" cmake --build --preset tsan -j"$jobs" -- --quiet
-      timed "tsan: real-time tests" ctest --preset tsan -j"$jobs" --no-tests=error
+      timed "tsan: build" cmake --build --preset tsan -j"$jobs" -- --quiet &&
+        timed "tsan: real-time tests" ctest --preset tsan -j"$jobs" --no-tests=error || true
       if [ -f build/CTestTestfile.cmake ]; then
         names() { sed -n 's/^ *Test *#[0-9]*: *//p' | sort; }
         missing=$(comm -23 <(ctest --test-dir build -N -R '^Realtime' | names) <(ctest --preset tsan -N | names))
         if [ -n "$missing" ]; then
           echo "tsan: real-time tests that build-tsan does not build (add their binary to the tsan build preset's targets in CMakePresets.json):" >&2
           echo "$missing" >&2
-          exit 1
+          failed+=("tsan: real-time tests not built")
         fi
       fi
       ;;
     fuzz)
       configure fuzz
-      timed "fuzz: build" cmake --build --preset fuzz -- --quiet
-      timed "fuzz: ${UPS_FUZZ_SECONDS:-10} s per target" ./scripts/fuzz.sh --no-build --time "${UPS_FUZZ_SECONDS:-10}"
+      timed "fuzz: build" cmake --build --preset fuzz -- --quiet &&
+        timed "fuzz: ${UPS_FUZZ_SECONDS:-10} s per target" ./scripts/fuzz.sh --no-build --time "${UPS_FUZZ_SECONDS:-10}" || true
       ;;
     *) echo "sanitize.sh: unknown step '$step' (asan, tsan, fuzz)" >&2; exit 64 ;;
   esac
 done
+if [ ${#failed[@]} -gt 0 ]; then
+  echo "sanitize.sh: FAILED: ${failed[*]}" >&2
+  exit 1
+fi
+echo "sanitize.sh: passed"
