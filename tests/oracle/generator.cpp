@@ -441,16 +441,27 @@ class Gen {
     }
     if (k < 83 && call_expr(c, Ty::Num, 0, e)) return e;
     if (k < 95) {   // built-ins
-      const int b = rng_.below(6);
+      const int b = rng_.below(9);
       Ex a = num(c, d - 1);
       switch (b) {
+        case 6: return Ex{"tan(" + a.u + ")", "TAN(" + a.l + ")"};
+        case 7: {   // asin, acos: mostly of a value in [-1, 1]
+          const bool as = rng_.chance(50);
+          const std::string f = as ? "asin" : "acos", F = as ? "ASIN" : "ACOS";
+          if (!f_.errors || rng_.chance(92)) return Ex{f + "(cos(" + a.u + "))", F + "(COS(" + a.l + "))"};
+          return Ex{f + "(" + a.u + ")", F + "(" + a.l + ")"};
+        }
+        case 8: {
+          Ex x = num(c, d - 1);
+          return Ex{"atan2(" + a.u + ", " + x.u + ")", "ATAN2(" + a.l + ", " + x.l + ")"};
+        }
         case 0: return Ex{"abs(" + a.u + ")", "math.abs(" + a.l + ")"};
         case 1:
           if (!f_.errors || rng_.chance(80)) return Ex{"sqrt(abs(" + a.u + "))", "SQ(math.abs(" + a.l + "))"};
           return Ex{"sqrt(" + a.u + ")", "SQ(" + a.l + ")"};
         case 2: return Ex{"sin(" + a.u + ")", "SIN(" + a.l + ")"};
         case 3: return Ex{"cos(" + a.u + ")", "COS(" + a.l + ")"};
-        default: {
+        default: {   // 4, 5
           const std::string name = b == 4 ? "min" : "max";
           std::string u = a.u, l = a.l;
           const int n = rng_.range(0, 2);

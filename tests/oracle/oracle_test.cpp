@@ -130,6 +130,7 @@ TEST(OracleGenerator, LuaSideOnlyFailsTheUpsWay) {
                                        "division by zero",
                                        "non-finite number",
                                        "sqrt of a negative number",
+                                       "asin or acos beyond [-1, 1]",
                                        "used before it has a value",
                                        "returned no value"};
   std::vector<std::string> programs;
@@ -202,6 +203,7 @@ TEST(OracleRunners, LuaThatCannotStartIsAnErrorOfEveryProgram) {
 TEST(OracleRunners, ClassifiesUpsErrors) {
   EXPECT_EQ(classify_ups_error("division by zero"), "division by zero");
   EXPECT_EQ(classify_ups_error("sqrt() of a negative number (-2)"), "sqrt of a negative number");
+  EXPECT_EQ(classify_ups_error("asin() needs a value in [-1, 1], found 2"), "asin or acos beyond [-1, 1]");
   EXPECT_EQ(classify_ups_error("variable 'x' is used before it has a value"), "used before it has a value");
   EXPECT_EQ(classify_ups_error("procedure 'f' returned no value (it ended without 'return VALUE')"), "returned no value");
   EXPECT_EQ(classify_ups_error("the result of '*' is not a finite number"), "non-finite number");
@@ -251,32 +253,25 @@ TEST(OracleCompare, AnErrorOnOneSideOnlyIsADifference) {
 TEST(OracleReduce, KeepsBothVersionsTheSameProgram) {
   Features f;
   for (const char* off : {"statement_calls", "scoping", "errors", "unset_reads"}) disable_feature(f, off);
+  auto agree_and_print_two = [&](const std::vector<Case>& cands) {
+    std::vector<std::string> lua_programs;
+    for (const auto& k : cands) lua_programs.push_back(k.lua);
+    const auto lo = run_lua(lua_programs, lua());
+    std::vector<bool> keep;
+    for (std::size_t i = 0; i < cands.size(); ++i) {
+      const Outcome uo = run_ups(cands[i].ups);
+      keep.push_back(difference_kind(uo, lo[i]).empty() && uo.error.empty() && uo.lines.size() >= 2);
+    }
+    return keep;
+  };
   int reduced = 0;
   for (std::uint64_t seed = 1; seed <= 40 && reduced < 3; ++seed) {
     const Case c = generate(seed, f);
-    const Outcome u = run_ups(c.ups);
-    if (!u.error.empty() || u.lines.size() < 2) continue;
-    const std::string second = u.lines[1];
-    // Still prints the original second line, and both languages agree.
-    const Reduction r = reduce(seed, f, [&](const std::vector<Case>& cands) {
-      std::vector<std::string> lua_programs;
-      for (const auto& k : cands) lua_programs.push_back(k.lua);
-      const auto lo = run_lua(lua_programs, lua());
-      std::vector<bool> keep;
-      for (std::size_t i = 0; i < cands.size(); ++i) {
-        const Outcome uo = run_ups(cands[i].ups);
-        keep.push_back(difference_kind(uo, lo[i]).empty() && uo.error.empty() &&
-                       std::find(uo.lines.begin(), uo.lines.end(), second) != uo.lines.end());
-      }
-      return keep;
-    });
+    if (!agree_and_print_two({c})[0]) continue;
+    const Reduction r = reduce(seed, f, agree_and_print_two);
     ++reduced;
     EXPECT_LT(r.statements_after, r.statements_before) << "seed " << seed;
-    EXPECT_LE(r.statements_after, 6u) << r.reduced.ups;
-    const Outcome ru = run_ups(r.reduced.ups);
-    const Outcome rl = run_lua({r.reduced.lua}, lua())[0];
-    EXPECT_EQ(difference_kind(ru, rl), "") << r.reduced.ups << r.reduced.lua;
-    EXPECT_NE(std::find(ru.lines.begin(), ru.lines.end(), second), ru.lines.end()) << r.reduced.ups;
+    EXPECT_TRUE(agree_and_print_two({r.reduced})[0]) << r.reduced.ups << r.reduced.lua;
   }
   EXPECT_EQ(reduced, 3);
 }

@@ -10,7 +10,9 @@
 --   N(x)        the result of + - * : a non-finite number is an error in ups.
 --   D(a, b)     a / b: division by zero is an error, so is a non-finite quotient.
 --   SQ(x)       sqrt(x): x < 0 is an error (Lua would give nan).
---   SIN, COS    of degrees, converted exactly as kin::deg2rad does (d * pi / 180).
+--   SIN, COS, TAN  of degrees, converted exactly as kin::deg2rad does (d * pi / 180);
+--   ASIN, ACOS, ATAN2  to degrees as kin::rad2deg does (r * 180 / pi); ASIN and ACOS of a
+--               value beyond [-1, 1] are an error.
 --   U(x)        a read of a variable that may not have a value yet: an error in ups
 --               ("used before it has a value"), nil in Lua.
 --   V(x)        the value of a call whose procedure may end without `return VALUE`.
@@ -69,6 +71,16 @@ function SQ(x)
 end
 function SIN(x) return math.sin(x * math.pi / 180.0) end
 function COS(x) return math.cos(x * math.pi / 180.0) end
+function TAN(x) return math.tan(x * math.pi / 180.0) end
+function ASIN(x)
+  if x < -1 or x > 1 then ERR("asin or acos beyond [-1, 1]") end
+  return math.asin(x) * 180.0 / math.pi
+end
+function ACOS(x)
+  if x < -1 or x > 1 then ERR("asin or acos beyond [-1, 1]") end
+  return math.acos(x) * 180.0 / math.pi
+end
+function ATAN2(y, x) return math.atan(y, x) * 180.0 / math.pi end
 function U(x)
   if x == nil then ERR("used before it has a value") end
   return x

@@ -138,6 +138,7 @@ std::string classify_ups_error(const std::string& m) {
   auto has = [&](const char* s) { return m.find(s) != std::string::npos; };
   if (has("division by zero")) return "division by zero";
   if (has("sqrt() of a negative")) return "sqrt of a negative number";
+  if ((has("asin()") || has("acos()")) && has("[-1, 1]")) return "asin or acos beyond [-1, 1]";
   if (has("returned no value")) return "returned no value";
   if (has("is used before it has a value")) return "used before it has a value";
   if (has("the program ran ") && has(" steps")) return "step budget";
