@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
   std::string lua = env_lua && *env_lua ? env_lua : "lua5.4";
   int max_reports = 3;
   std::size_t batch = 250;
-  bool print = false, no_reduce = false;
+  bool print = false, no_reduce = false, list = false;
   std::string write_dir;
   app.add_option("--from", from, "first seed (default 1)");
   app.add_option("--count", count, "number of seeds (default 1000)");
@@ -53,6 +53,7 @@ int main(int argc, char** argv) {
     for (const auto& n : feature_names()) s += (s.empty() ? "" : ", ") + n;
     return s;
   }());
+  app.add_flag("--list", list, "print one line per differing seed: the seed and the kind of difference");
   app.add_flag("--no-reduce", no_reduce, "report the generated programs as they are, not reduced");
   app.add_option("--lua", lua, "the Lua 5.4 interpreter (default $UPS_LUA or lua5.4)");
   app.add_option("--max-steps", max_steps, "the ups step budget per program (default 50000)");
@@ -111,6 +112,7 @@ int main(int argc, char** argv) {
       ++differences;
       ++kinds[kind];
       if (differing.size() < 20) differing.push_back(cases[i].seed);
+      if (list) std::cout << "seed " << cases[i].seed << ": " << kind << "\n";
       if (static_cast<int>(differences) > max_reports) continue;
       const std::string reproduce = self + " --seed " + std::to_string(cases[i].seed) + flags;
       if (no_reduce) {
