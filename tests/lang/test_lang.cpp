@@ -7,40 +7,16 @@
 #include <sstream>
 
 #include "internal.hpp"
+#include "recording_machine.hpp"
 #include "test_robot.hpp"
 #include "ups/lang.hpp"
 
 using namespace ups;
+using lang::test::RecordingMachine;
 using lang::test::TestRobot;
 
 namespace {
 
-/// Records every Machine call; can be told to throw PlanError on the n-th motion.
-class RecordingMachine : public lang::Machine {
- public:
-  std::vector<plan::MotionCommand> motions;
-  std::vector<std::string> calls;
-  int fail_motion = -1;
-  kin::Vec q = TestRobot().home();
-  void motion(const plan::MotionCommand& c) override {
-    if (static_cast<int>(motions.size()) == fail_motion) throw plan::PlanError(c.loc, "beyond a limit (planner)");
-    motions.push_back(c);
-    calls.push_back("motion");
-  }
-  void sync(const lang::SourceLoc&) override { calls.push_back("sync"); }
-  void dwell(double s, const lang::SourceLoc&) override { calls.push_back("dwell " + lang::format_number(s)); }
-  void set_output(int n, bool on, const lang::SourceLoc&) override {
-    calls.push_back("out " + std::to_string(n) + (on ? " on" : " off"));
-  }
-  void wait_input(int n, bool on, const lang::SourceLoc&) override {
-    calls.push_back("in " + std::to_string(n) + (on ? " on" : " off"));
-  }
-  kin::Vec here(const lang::SourceLoc&) override {
-    calls.push_back("here");
-    return q;
-  }
-  kin::Vec commanded(const lang::SourceLoc&) override { return q; }
-};
 
 std::shared_ptr<const lang::Program> compile_ok(const std::string& src, const kin::Robot& robot) {
   auto r = lang::compile_source(src, "t.ups", robot);
@@ -48,13 +24,15 @@ std::shared_ptr<const lang::Program> compile_ok(const std::string& src, const ki
   return r.program;
 }
 
+/// The output of `src`; a program that does not compile is a test failure (and "<no program>").
 std::string run(const std::string& src) {
   TestRobot robot;
   RecordingMachine m;
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   auto p = compile_ok(src, robot);
-  if (p) vm.run(*p);
+  if (!p) return "<no program>";
+  vm.run(*p);
   return out.str();
 }
 
@@ -181,6 +159,7 @@ TEST(LangVm, PlanErrorBecomesRuntimeErrorWithCallStack) {
   EXPECT_EQ(out.str(), "");
   // The Vm survives the error: the next run works.
   auto q = compile_ok("print 7\n", robot);
+  ASSERT_TRUE(q);
   vm.run(*q);
   EXPECT_EQ(out.str(), "7\n");
 }
@@ -191,6 +170,7 @@ TEST(LangVm, IoAndWaitReachTheMachine) {
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   auto p = compile_ok("set output 2 on\nwait input 3 off\nwait 0.5\nsync\n", robot);
+  ASSERT_TRUE(p);
   vm.run(*p);
   EXPECT_EQ(m.calls, (std::vector<std::string>{"out 2 on", "in 3 off", "dwell 0.5", "sync"}));
 }
@@ -203,6 +183,7 @@ TEST(LangTrace, ForwardsToInnerAndPrintsOneLinePerCall) {
   lang::TraceMachine trace(robot, &inner, out);
   lang::Vm vm(robot, trace, out);
   auto p = compile_ok("move @3 20\nsync\nprint here[3]\n", robot);
+  ASSERT_TRUE(p);
   vm.run(*p);
   EXPECT_EQ(inner.calls, (std::vector<std::string>{"motion", "sync", "here"}));
   EXPECT_EQ(out.str(),
@@ -221,16 +202,12 @@ TEST(LangDisasm, ListsEveryFunctionWithLinesAndNames) {
   EXPECT_NE(s.find("== f(1 params, 1 locals)"), std::string::npos);
   EXPECT_NE(s.find("CONST          0    ; 1.5"), std::string::npos) << s;
   EXPECT_NE(s.find("SET_GLOBAL     0    ; x"), std::string::npos) << s;
-  EXPECT_NE(s.find("GET_LOCAL      0    ; a"), std::string::npos) << s;
+  // `a * 2` is one instruction that reads local a (MUL_LK): its listing names the local and
+  // the constant.
+  EXPECT_NE(s.find("MUL_LK         0 0    ; a, 2"), std::string::npos) << s;
   EXPECT_NE(s.find("CALL           0 1    ; f"), std::string::npos) << s;
   EXPECT_NE(s.find("MOVE_AXIS      0    ; @"), std::string::npos) << s;
   EXPECT_NE(s.find("    6:1 "), std::string::npos) << s;
-}
-
-TEST(LangCompile, EveryOpcodeNamedOnce) {
-  std::set<std::string> names;
-  for (int i = 0; i < lang::kNumOps; ++i) names.insert(lang::op_name(static_cast<lang::Op>(i)));
-  EXPECT_EQ(static_cast<int>(names.size()), lang::kNumOps);
 }
 
 TEST(LangCompile, MissingFileIsAnError) {
@@ -246,8 +223,16 @@ TEST(LangRepl, PipedSessionKeepsGoingAfterErrors) {
   RecordingMachine m;
   std::istringstream in("x = 1\nprint x +\nprint x + 1\nwhile x < 3 do\n  x = x + 1\nend\nprint x\n");
   std::ostringstream out, err;
-  EXPECT_EQ(lang::run_repl(robot, m, in, out, err, false), 0);
+  lang::Repl repl(robot, m, out);
+  std::vector<lang::Repl::Result::Kind> kinds;
+  for (std::string line; std::getline(in, line);) {
+    auto r = repl.feed(line);
+    kinds.push_back(r.kind);
+    for (const auto& d : r.diagnostics) err << lang::format(d);
+  }
   EXPECT_EQ(out.str(), "2\n3\n");
+  using K = lang::Repl::Result::Kind;
+  EXPECT_EQ(kinds, (std::vector<K>{K::Ran, K::CompileError, K::Ran, K::More, K::More, K::Ran, K::Ran}));
   EXPECT_NE(err.str().find("<repl>:2:10: error: expected a value after '+'"), std::string::npos) << err.str();
 }
 

@@ -67,10 +67,30 @@ struct CompileResult {
   std::vector<Diagnostic> errors;           // every error of every file, in one run
 };
 
+/// What a compilation may know beyond the program's text.
+struct CompileOptions {
+  /// Digital inputs and outputs the driver carries, each numbered 1 to io_count (the
+  /// servo-board protocol carries 32 of each, docs/driver-protocol.md); a literal I/O number
+  /// beyond it is a compile error. 0: unknown, any whole number from 1 is accepted (give the
+  /// Vm the same count, Vm::set_io_count, so computed numbers are checked too).
+  int io_count = 0;
+  /// Allow calls to procedures and reads of globals this program does not define (the
+  /// REPL: an earlier input defined them); checked at run time instead.
+  bool allow_unresolved = false;
+  /// Line number of the first line of the text (the REPL numbers lines across inputs).
+  int first_line = 1;
+};
+
 /// Compile a file (and what it includes, relative to the including file). The robot checks
 /// what can be known at compile time (value counts of actuator()/joint(), axis indices).
+/// The program is produced only when there is no error; an inconsistency of the compiler
+/// itself (its stack bookkeeping, the verifier of the bytecode) is reported as an error
+/// "internal compiler error: ..." and produces no program either.
 CompileResult compile_file(const std::string& path, const kin::Robot& robot);
+CompileResult compile_file(const std::string& path, const kin::Robot& robot, const CompileOptions& opt);
 CompileResult compile_source(std::string_view text, const std::string& name, const kin::Robot& robot);
+CompileResult compile_source(std::string_view text, const std::string& name, const kin::Robot& robot,
+                             const CompileOptions& opt);
 
 /// The bytecode listing (`upsrun --disasm`).
 void disassemble(const Program& p, std::ostream& out);
@@ -113,6 +133,9 @@ class Vm {
   Vm(const Vm&) = delete;
   Vm& operator=(const Vm&) = delete;
   void set_limits(const VmLimits& limits);
+  /// Digital I/O numbers the driver carries (CompileOptions::io_count): a computed I/O number
+  /// beyond it is a runtime error at its line. 0 (the default): any whole number from 1.
+  void set_io_count(int count);
   void run(const Program& p);   // throws RuntimeError or Interrupted
  private:
   struct Impl;
@@ -142,9 +165,35 @@ class TraceMachine : public Machine {
   std::unique_ptr<plan::Planner> planner_;   // only when there is no inner machine
 };
 
-/// The interactive loop: reads statements (libedit when `interactive`), runs each as it is
-/// complete, reports errors without leaving. Returns the exit code (0 at end of input).
-int run_repl(const kin::Robot& robot, Machine& machine, std::istream& in, std::ostream& out,
-             std::ostream& err, bool interactive);
+/// The language side of an interactive session: lines in, each statement compiled and run
+/// in one Vm as soon as it is complete (a block when its `end` arrives), with line numbers
+/// counted across the inputs ("<repl>:LINE"). Globals and procedures persist; an input may
+/// use what an earlier one defined. Reading a terminal, signals and what the arm does between
+/// statements belong to the caller (ups::session's REPL).
+class Repl {
+ public:
+  Repl(const kin::Robot& robot, Machine& machine, std::ostream& out, CompileOptions opt = {});
+  struct Result {
+    enum Kind { More, Ran, CompileError, RuntimeError, Interrupted } kind = Ran;
+    std::vector<Diagnostic> diagnostics;   // the errors, or where an interruption found the program
+  };
+  /// One line of input (without its newline): More while a block is open.
+  Result feed(const std::string& line);
+  /// The end of the input: run what is pending (an unfinished block is a compile error).
+  Result finish();
+  /// Drop the pending lines (the operator cleared them).
+  void clear();
+  /// A block is open: the next line continues it.
+  bool continuing() const { return !chunk_.empty(); }
+  Vm& vm() { return vm_; }
+
+ private:
+  Result run_chunk();
+  const kin::Robot& robot_;
+  Vm vm_;
+  CompileOptions opt_;
+  std::string chunk_;
+  int next_line_ = 1, chunk_line_ = 1;
+};
 
 }  // namespace ups::lang

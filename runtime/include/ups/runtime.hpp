@@ -20,13 +20,17 @@
 #pragma once
 
 #include <atomic>
-#include <cstdint>
 #include <condition_variable>
+#include <cstdint>
+#include <exception>
 #include <functional>
 #include <map>
+#include <memory>
 #include <mutex>
-#include <thread>
+#include <optional>
 #include <string>
+#include <string_view>
+#include <thread>
 #include <vector>
 
 #include "ups/kinematics.hpp"
@@ -41,12 +45,108 @@ struct Command {
   long tick = 0;
   Vec q, qd, qdd;     // actuator set point (internal units)
   Vec feedforward;    // feedforward force/torque per actuator (zero where none is modelled)
+  int segment = 0;    // the segment it belongs to (1-based, in program order; 0: at rest)
+  bool blending = false;   // in the transition out of that segment
 };
 
-/// The boundary to the hardware: the servo boards (or their emulation).
-class Driver {
+/// A runtime error the program cannot go past (e.g. waiting for an input that never comes).
+class RuntimeFault : public std::runtime_error {
  public:
-  virtual ~Driver() = default;
+  RuntimeFault(plan::SourceLoc loc, const std::string& msg) : std::runtime_error(msg), loc(std::move(loc)) {}
+  plan::SourceLoc loc;
+};
+
+/// A fault of a driver or of what it reported, typed so that the controller can tell what it
+/// may still do. A following error or an implausible reading leaves the link and the servos
+/// working, so a controlled stop is still possible; after a lost link, a tripped board, a
+/// refused session or a protocol mismatch nothing more can be commanded. Every message names
+/// the axis (where there is one), its values in encoder counts and in the axis's unit, and the
+/// trajectory tick.
+class DriverFault : public RuntimeFault {
+ public:
+  enum class Kind {
+    LinkLost,         // no answer to a request, after the retries
+    BoardTripped,     // the board (or the in-process servo emulator) reports a trip
+    Implausible,      // an answer no axis can produce: an overflow value, beyond travel, a jump
+    FollowingError,   // the measured position too far from the commanded one
+    Refused,          // the board is in another controller's session
+    Protocol,         // another protocol version or axis count, a request the board cannot follow
+  };
+  DriverFault(Kind kind, long tick, int axis, const std::string& msg)
+      : RuntimeFault({}, msg), kind(kind), tick(tick), axis(axis) {}
+  Kind kind;
+  long tick;   // trajectory tick (−1: at the start, before the first)
+  int axis;    // actuator index from 0; −1 when the fault is not one axis's
+  /// The link and the servos still work: the controller may still command a stop.
+  bool controlled_stop_possible() const { return kind == Kind::FollowingError || kind == Kind::Implausible; }
+};
+/// "link lost", "board tripped", "implausible answer", "following error", "refused", "protocol".
+std::string_view fault_kind_name(DriverFault::Kind k);
+
+/// The following-error check the controller makes at every trajectory tick, whatever the
+/// driver. Law: for each actuator i, with q_i(k) the set point of tick k and m_i(k) the
+/// position the driver measured at the end of that tick's cycle,
+///
+///     e_i(k) = |q_i(k) − m_i(k)|         fault when e_i(k) > E_i, or m_i(k) is not finite,
+///
+/// where E_i is the actuator's `following_error` (robot description, internal units; default
+/// 1000 encoder counts). The first axis beyond its limit is reported, as a
+/// DriverFault::Kind::FollowingError.
+class FollowingErrorMonitor {
+ public:
+  explicit FollowingErrorMonitor(const kin::RobotInfo& info) : axes_(info.actuators) {}
+  /// The fault of the first axis beyond its limit, or nothing.
+  std::optional<DriverFault> check(const Command& c, const Vec& measured) const;
+
+ private:
+  std::vector<kin::ActuatorSpec> axes_;
+};
+
+/// The plausibility of the encoder counts a board answers; NetDriver checks every answer
+/// before it believes it. Law, for each axis i with c_i encoder counts per internal unit,
+/// travel [min_i, max_i], following-error limit E_i, speed limit vmax_i and trajectory
+/// cycle T_t:
+///
+///     |m_i| < 2^31 − 2^16                              not an overflow or sentinel value
+///     (min_i − E_i)·c_i ≤ m_i ≤ (max_i + E_i)·c_i      within the travel (the set points are,
+///                                                      and the arm lags them by E_i at most)
+///     |m_i(k) − m_i(k−1)| ≤ 1.25·vmax_i·T_t·c_i + 2    a move the axis can make in one cycle
+///                                                      (25 % over vmax; 2 counts of encoder
+///                                                      quantisation)
+///
+/// The last compares consecutive answers, one trajectory cycle apart; reset() forgets the
+/// previous one (a start re-seats the servos). A frozen encoder passes these checks and is
+/// caught by the FollowingErrorMonitor as soon as the command has moved away by E_i.
+class PlausibilityCheck {
+ public:
+  explicit PlausibilityCheck(const kin::RobotInfo& info);
+  void reset() { have_previous_ = false; }
+  /// `counts`: one reading per axis. On success it becomes the previous reading.
+  std::optional<DriverFault> check(long tick, const std::vector<std::int32_t>& counts);
+  static constexpr std::int32_t kSentinel = 2147483647 - 65535;   // |m| at or beyond: overflow
+  static constexpr double kSpeedMargin = 1.25;
+  static constexpr double kQuantisationCounts = 2;
+
+ private:
+  std::vector<kin::ActuatorSpec> axes_;
+  double cycle_;
+  std::vector<std::int32_t> previous_;
+  bool have_previous_ = false;
+};
+
+/// Encoder counts per internal unit of an actuator (the file gives counts per inch or per
+/// degree; inside, rotary axes are in radians).
+double counts_per_internal(const kin::ActuatorSpec& a);
+/// "12345 counts (6.1725 in)": a value of the axis (internal units) as counts and in its unit.
+std::string describe_counts(const kin::ActuatorSpec& a, double internal);
+
+
+/// The motion half of the boundary to the hardware: set points out, encoder positions back
+/// (the servo boards, or their emulation). Faults are thrown as DriverFault by start/send or
+/// reported by fault().
+class MotionDriver {
+ public:
+  virtual ~MotionDriver() = default;
   virtual std::string name() const = 0;
   /// The arm stands at q; nothing has been commanded yet.
   virtual void start(const Vec& q) = 0;
@@ -56,44 +156,99 @@ class Driver {
   virtual void clock(double dt_seconds) = 0;
   /// Actuator positions as the encoders read them now.
   virtual Vec measured() const = 0;
-  /// Digital I/O.
+  /// The driver's own fault (the servos tripped), once it has one; the controller then sends
+  /// nothing more.
+  virtual std::optional<DriverFault> fault() const { return std::nullopt; }
+  /// Virtual time: true when the last trajectory cycle ran on the same set point as the one
+  /// before and left the driver's whole state exactly as it found it, so further cycles on
+  /// that set point change nothing and the controller may let idle time pass in one step.
+  virtual bool settled() const { return false; }
+  /// Virtual time: `cycles` trajectory cycles pass on the current set point of a settled
+  /// driver (counters only; the state does not change).
+  virtual void skip(long cycles) { (void)cycles; }
+};
+
+/// The digital-I/O half. Inputs and outputs are numbered from 1, as in the language.
+class IoPort {
+ public:
+  virtual ~IoPort() = default;
+  /// The highest input/output number the port carries (the board protocol: 32); 0: no bound.
+  virtual int count() const = 0;
   virtual void set_output(int n, bool on) = 0;
   virtual bool output(int n) const = 0;
   virtual bool input(int n) const = 0;
-  /// Virtual time only: the next time (seconds from start) an input may change by itself;
-  /// negative when no input will ever change unless an output is set.
-  virtual double next_input_event() const { return -1; }
-  /// Non-empty when the servos have tripped (e.g. following error beyond its limit): the
-  /// controller stops the program with this message.
-  virtual std::string fault() const { return {}; }
+  /// Time passes (every clock period; in virtual time also idle time in one step): emulated
+  /// inputs follow their schedule.
+  virtual void advance(double seconds) { (void)seconds; }
+  /// When the next scheduled input change is due (seconds from the start); nullopt: none is.
+  virtual std::optional<double> next_event() const { return std::nullopt; }
+  /// The inputs come from the outside world (a board): any may change at any time.
+  virtual bool external() const { return false; }
 };
 
-/// Follows every set point exactly: measured = commanded. Inputs can be scheduled
-/// (input n becomes `on` at time t) and outputs can loop back to inputs.
+/// Emulated digital I/O: inputs follow a schedule (input n becomes `on` at time t) and, with
+/// a loopback plug, the outputs of the same number.
+class EmulatedIo : public IoPort {
+ public:
+  int count() const override { return count_; }
+  void set_output(int n, bool on) override;
+  bool output(int n) const override;
+  bool input(int n) const override;
+  void advance(double seconds) override;
+  std::optional<double> next_event() const override;
+  /// Input n changes to `on` at time t (seconds from start).
+  void schedule_input(int n, bool on, double t) { schedule_.push_back({t, n, on}); }
+  /// Output n drives input n (a loopback plug).
+  void set_loopback(bool on) { loopback_ = on; }
+  /// The highest I/O number (default 32, as the board protocol carries).
+  void set_count(int n) { count_ = n; }
+  /// Every output off (with the loopback plug, their inputs too).
+  void outputs_off() {
+    for (auto& [n, on] : outputs_) {
+      on = false;
+      if (loopback_) inputs_[n] = false;
+    }
+  }
+
+ private:
+  struct Event { double t; int n; bool on; };
+  double now_ = 0;
+  bool loopback_ = false;
+  int count_ = 32;
+  std::map<int, bool> outputs_, inputs_;
+  std::vector<Event> schedule_;
+};
+
+/// A driver with both halves: what a servo board (or its emulation) is.
+class Driver : public MotionDriver, public IoPort {};
+
+/// Follows every set point exactly: measured = commanded; emulated I/O.
 class IdealDriver : public Driver {
  public:
   explicit IdealDriver(int num_actuators) : q_(Vec::Zero(num_actuators)) {}
   std::string name() const override { return "ideal"; }
   void start(const Vec& q) override { q_ = q; }
-  void send(const Command& c) override { q_ = c.q; }
-  void clock(double dt) override;
+  void send(const Command& c) override {
+    same_ = c.q == q_;
+    q_ = c.q;
+  }
+  void clock(double) override {}
   Vec measured() const override { return q_; }
-  void set_output(int n, bool on) override;
-  bool output(int n) const override;
-  bool input(int n) const override;
-  double next_input_event() const override;
-  /// Input n changes to `on` at time t (seconds from start).
-  void schedule_input(int n, bool on, double t) { schedule_.push_back({t, n, on}); }
-  /// Output n drives input n (a loopback plug).
-  void set_loopback(bool on) { loopback_ = on; }
+  bool settled() const override { return same_; }
+  int count() const override { return io_.count(); }
+  void set_output(int n, bool on) override { io_.set_output(n, on); }
+  bool output(int n) const override { return io_.output(n); }
+  bool input(int n) const override { return io_.input(n); }
+  void advance(double seconds) override { io_.advance(seconds); }
+  std::optional<double> next_event() const override { return io_.next_event(); }
+  void schedule_input(int n, bool on, double t) { io_.schedule_input(n, on, t); }
+  void set_loopback(bool on) { io_.set_loopback(on); }
+  EmulatedIo& io() { return io_; }
 
  private:
-  struct Event { double t; int n; bool on; };
   Vec q_;
-  double now_ = 0;
-  bool loopback_ = false;
-  std::map<int, bool> outputs_, inputs_;
-  std::vector<Event> schedule_;
+  bool same_ = false;
+  EmulatedIo io_;
 };
 
 /// The simplified dynamics of one actuator (Cheng §5, Eq. 47 reduced as the paper does):
@@ -134,23 +289,41 @@ std::vector<AxisDynamics> default_dynamics(const kin::RobotInfo& info);
 /// inertia: a critically damped pair at ωn = 2π·8 Hz and an integral pole at ωn/4.
 /// The plant's inertia is 10 % above the model's, and it has viscous friction the
 /// feedforward does not know: tracking is good, not perfect, as on a real arm.
+///
+/// A trip (an axis's error beyond `kFollowingErrorCounts`, or a state that is not finite)
+/// is what a servo board does on its error limit: from that sample on the amplifiers are off
+/// (u = 0) and the brakes hold every axis where it stopped (q̇ = 0, q held), new set points
+/// are ignored, and every digital output is switched off and stays off. Only start() — a new
+/// session — clears it.
 class ServoEmulator : public Driver {
  public:
   explicit ServoEmulator(const kin::RobotInfo& info);
   ServoEmulator(const kin::RobotInfo& info, std::vector<AxisDynamics> model);
   std::string name() const override { return "servo emulator"; }
+  /// The arm stands at q: re-seat the servos there, and clear a trip.
   void start(const Vec& q) override;
+  /// Ignored once tripped.
   void send(const Command& c) override;
   void clock(double dt_seconds) override;
   Vec measured() const override;
-  void set_output(int n, bool on) override { io_.set_output(n, on); }
-  bool output(int n) const override { return io_.output(n); }
+  int count() const override { return io_.count(); }
+  /// Ignored once tripped (the outputs are held off).
+  void set_output(int n, bool on) override {
+    if (fault_.empty()) io_.set_output(n, on);
+  }
+  bool output(int n) const override { return fault_.empty() && io_.output(n); }
   bool input(int n) const override { return io_.input(n); }
-  double next_input_event() const override { return io_.next_input_event(); }
-  IdealDriver& io() { return io_; }
+  void advance(double seconds) override { io_.advance(seconds); }
+  std::optional<double> next_event() const override { return io_.next_event(); }
+  EmulatedIo& io() { return io_; }
   /// Trips when an axis's following error exceeds `kFollowingErrorCounts` encoder counts or
-  /// its state stops being finite, as a servo board's error limit does.
-  std::string fault() const override { return fault_; }
+  /// its state stops being finite, as a servo board's error limit does: a DriverFault
+  /// (board tripped) naming the axis and the tick.
+  std::optional<DriverFault> fault() const override;
+  bool settled() const override;
+  void skip(long cycles) override;
+  /// The axis that tripped (from 0), −1 when none has.
+  int fault_axis() const { return fault_axis_; }
   static constexpr double kFollowingErrorCounts = 1000;
 
   const std::vector<AxisDynamics>& model() const { return model_; }
@@ -168,26 +341,101 @@ class ServoEmulator : public Driver {
     double r_from = 0, r_to = 0;      // set point interpolation over the cycle
     double ff_from = 0, ff_to = 0;   // feedforward, interpolated like the set point
     double u = 0;
+    double y = 0;                     // the last encoder reading (counts)
   };
   const kin::RobotInfo& info_;
   std::vector<AxisDynamics> model_, plant_;
   std::vector<Axis> axes_;
-  IdealDriver io_;
+  EmulatedIo io_;
   void sample(double dt);
+  void trip(std::size_t axis, double err_counts);
+  std::vector<Axis> cycle_start_;   // the axes as the current trajectory cycle began
   double cycle_ = 0.032, phase_ = 0;
   double servo_dt_ = 0.001, due_ = 0;   // T_s, and the time since the last sample
   long samples_ = 0;
   Vec max_err_;
   Vec last_sp_;
   std::string fault_;
+  int fault_axis_ = -1;
+  long tick_ = 0;   // of the set point in force
 };
+
+/// The servo-board protocol on the wire (docs/driver-protocol.md), version 2. Little-endian.
+/// Every datagram starts with a magic and a version at the same offsets, so a peer of
+/// another version is recognised rather than misparsed.
+///
+///   request (controller → board), 36 + 6n bytes:
+///     u32 magic "UPSR", u16 version, u16 flags (bit 0: start, bit 1: end), u64 nonce, u32 seq,
+///     u32 outputs, i64 tick, u16 n, u16 reserved (0), n × { i32 target, i16 feedforward }
+///   answer (board → controller), 32 + 4n bytes:
+///     u32 magic "UPSA", u16 version, u16 status, u64 nonce, u32 seq (both echoed),
+///     u32 inputs, u32 outputs (as the board drives them), u16 n, u16 tripped axis (from 1;
+///     0: none), n × i32 measured
+///
+/// Version 1 (magic "UPSq" / "UPSa", no nonce) is recognised only to be refused.
+namespace wire {
+inline constexpr std::uint32_t kRequestMagic = 0x52535055;     // "UPSR"
+inline constexpr std::uint32_t kAnswerMagic = 0x41535055;      // "UPSA"
+inline constexpr std::uint32_t kV1RequestMagic = 0x71535055;   // "UPSq"
+inline constexpr std::uint32_t kV1AnswerMagic = 0x61535055;    // "UPSa"
+inline constexpr std::uint16_t kVersion = 2;
+inline constexpr std::size_t kRequestHeader = 36, kAnswerHeader = 32;
+// Request flags.
+inline constexpr std::uint16_t kStart = 1;   // the arm stands at these counts: re-seat the servos
+inline constexpr std::uint16_t kEnd = 2;     // the controller is done: end the session (no cycle)
+// Answer status bits.
+inline constexpr std::uint16_t kTripped = 1;      // the servos have tripped: amplifiers off, brakes on
+inline constexpr std::uint16_t kRefused = 2;      // a start refused: the board is in another session
+inline constexpr std::uint16_t kBadRequest = 4;   // a request it cannot follow (axis count)
+inline constexpr std::uint16_t kBadVersion = 8;   // a request of another protocol version
+
+struct Request {
+  std::uint16_t version = kVersion;
+  std::uint16_t flags = 0;
+  std::uint64_t nonce = 0;
+  std::uint32_t seq = 0;
+  std::uint32_t outputs = 0;
+  std::int64_t tick = 0;
+  std::vector<std::int32_t> target;
+  std::vector<std::int16_t> feedforward;   // as many as targets
+};
+struct Answer {
+  std::uint16_t version = kVersion;
+  std::uint16_t status = 0;
+  std::uint64_t nonce = 0;
+  std::uint32_t seq = 0;
+  std::uint32_t inputs = 0, outputs = 0;
+  std::uint16_t tripped_axis = 0;
+  std::vector<std::int32_t> measured;
+};
+enum class Decoded {
+  Ok,
+  NotOurs,        // too short for a header, or another magic: not the protocol at all
+  Version1,       // the first protocol version (no session): refused
+  OtherVersion,   // the magic, but another version (the field is filled in)
+  Malformed,      // the header, but a length that does not match its axis count
+};
+std::vector<unsigned char> encode(const Request& r);
+std::vector<unsigned char> encode(const Answer& a);
+Decoded decode(const unsigned char* p, std::size_t n, Request& r);
+Decoded decode(const unsigned char* p, std::size_t n, Answer& a);
+}  // namespace wire
 
 /// The set points over UDP to a servo board (docs/driver-protocol.md): one request per
 /// trajectory cycle carrying each axis's target in encoder counts, its feedforward in DAC
 /// counts (±32767 = ± the axis's force limit) and the digital outputs; the board answers with
-/// the encoder counts it measured and its inputs. The driver waits for each answer (up to
-/// `timeout_ms`, three tries), so a board that stops answering is a runtime error, not a
-/// silent loss of control.
+/// the encoder counts it measured and its inputs.
+///
+/// A session: the first start() picks a random 64-bit nonce (std::random_device) that every
+/// request carries; later starts re-seat the servos within the same session; the destructor
+/// ends the session (one datagram, not awaited), so the next controller may start at once.
+/// Each request
+/// has the next sequence number. The driver accepts only the answer to its current request
+/// (nonce and seq); it waits for it up to `timeout_ms` and sends the same request at most
+/// three times (the board answers a retransmission from its cache without running another
+/// cycle). Every answer is checked before it is believed (PlausibilityCheck). Failures are
+/// DriverFaults: no answer (LinkLost), the board's trip (BoardTripped), an implausible
+/// reading, a refused session, a protocol mismatch.
 class NetDriver : public Driver {
  public:
   NetDriver(const kin::RobotInfo& info, std::vector<AxisDynamics> model, const std::string& host, int port,
@@ -200,11 +448,24 @@ class NetDriver : public Driver {
   void send(const Command& c) override;
   void clock(double) override {}   // the board keeps its own servo clock
   Vec measured() const override { return measured_; }
+  /// I/O n (from 1) is bit n − 1 of the protocol's 32-bit words.
+  int count() const override { return 32; }
   void set_output(int n, bool on) override;
-  bool output(int n) const override { return n >= 0 && n < 32 && (outputs_ >> n & 1u); }
-  bool input(int n) const override { return n >= 0 && n < 32 && (inputs_ >> n & 1u); }
+  bool output(int n) const override { return n >= 1 && n <= 32 && (outputs_ >> (n - 1) & 1u); }
+  bool input(int n) const override { return n >= 1 && n <= 32 && (inputs_ >> (n - 1) & 1u); }
   /// A real board's inputs may change at any time.
-  double next_input_event() const override { return 1e300; }
+  bool external() const override { return true; }
+
+  /// The session's nonce (0 before the first start).
+  std::uint64_t session_nonce() const { return nonce_; }
+  /// The sequence number of the last request sent.
+  std::uint32_t last_seq() const { return seq_; }
+  /// Datagrams received and not taken as the answer: out of the session, late, malformed.
+  long dropped_answers() const { return dropped_; }
+  /// Requests sent again after a timeout.
+  long retransmissions() const { return retransmissions_; }
+  /// The digital outputs as the board last reported driving them.
+  std::uint32_t board_outputs() const { return board_outputs_; }
 
  private:
   void exchange(long tick, const Vec& q, const Vec* ff, bool start);
@@ -213,7 +474,10 @@ class NetDriver : public Driver {
   std::string where_;
   int fd_ = -1;
   int timeout_ms_;
-  std::uint32_t seq_ = 0, outputs_ = 0, inputs_ = 0;
+  std::uint64_t nonce_ = 0;
+  std::uint32_t seq_ = 0, outputs_ = 0, inputs_ = 0, board_outputs_ = 0;
+  long dropped_ = 0, retransmissions_ = 0;
+  PlausibilityCheck plausible_;
   Vec measured_;
 };
 
@@ -221,26 +485,66 @@ class NetDriver : public Driver {
 /// socket on the loopback interface. It is cycle-driven: each request's set point runs for
 /// one trajectory cycle of servo samples, then the board answers. For tests and for
 /// `upsboard`.
+///
+/// Sessions. A start request opens a session when there is none, or when the live one has
+/// had no request for `takeover_seconds`; the session is bound to the start's nonce and to
+/// the sender's address and port. In a session the board executes a request only when it
+/// comes from that address and port, with that nonce and the next sequence number; a
+/// request with the last sequence number (a retransmission) gets the cached answer again,
+/// without another servo cycle; everything else is dropped and counted. A start from anyone
+/// else while the session is live is refused (answered with the refused bit, and counted).
+/// Once the servos trip, the board answers every request of the session with the trip bit
+/// and the held position, runs no more servo cycles, follows no set point and drives no
+/// output, until a new session's start re-seats it. A request of the session with the end
+/// flag ends it: the board answers it (without a cycle) and is free for the next start.
 class ServoBoard {
  public:
+  /// Long enough that a live controller still retrying (3 × 200 ms) is never displaced;
+  /// short enough that a restarted controller takes the board over at once.
+  static constexpr double kTakeoverSeconds = 2.0;
   /// Binds 127.0.0.1:port (0: any free port; port() tells which).
-  ServoBoard(const kin::RobotInfo& info, int port = 0);
+  ServoBoard(const kin::RobotInfo& info, int port = 0, double takeover_seconds = kTakeoverSeconds);
   ~ServoBoard();
   ServoBoard(const ServoBoard&) = delete;
   ServoBoard& operator=(const ServoBoard&) = delete;
   int port() const { return port_; }
-  /// Answers requests until stop() or until `idle_seconds` pass without one (≤ 0: never).
+  /// Answers requests until stop() or until `idle_seconds` pass without a session's request
+  /// (≤ 0: never).
   void serve(double idle_seconds = 0);
   void stop() { stop_ = true; }
-  long requests() const { return requests_; }
+  /// Requests executed: starts and set points of a session, each once.
+  long requests() const { return stats_.executed; }
+  /// What the board did with the datagrams it received.
+  struct Stats {
+    long executed = 0;         // starts and set points of a session, executed once each
+    long retransmitted = 0;    // the last request again: answered from the cache
+    long out_of_session = 0;   // another nonce or sender, not a start: dropped
+    long out_of_order = 0;     // the session's, but not the next or the last seq: dropped
+    long refused = 0;          // starts refused while another session was live
+    long sessions = 0;         // sessions opened (a takeover included)
+    long ended = 0;            // sessions the controller ended
+    long malformed = 0;        // not a whole request (or not the protocol): dropped
+    long other_version = 0;    // a request of another protocol version (1 included): refused
+  };
+  /// Safe to call while serve() runs on another thread.
+  Stats stats() const;
+  /// Called (on serve()'s thread) with a line for the operator: a session opened or taken
+  /// over, a start refused, a peer of another version, a trip. Set before serve().
+  void on_event(std::function<void(const std::string&)> f) { log_ = std::move(f); }
   ServoEmulator& servo() { return servo_; }
 
  private:
+  struct Counters {
+    std::atomic<long> executed{0}, retransmitted{0}, out_of_session{0}, out_of_order{0}, refused{0}, sessions{0},
+        ended{0}, malformed{0}, other_version{0};
+  };
   const kin::RobotInfo& info_;
   ServoEmulator servo_;
   int fd_ = -1, port_ = 0;
+  double takeover_;
   std::atomic<bool> stop_{false};
-  std::atomic<long> requests_{0};
+  Counters stats_;
+  std::function<void(const std::string&)> log_;
 };
 
 /// A summary of one planned segment, as the CLI and the golden tests read it.
@@ -253,26 +557,88 @@ struct SegmentReport {
   long end_tick = 0;
 };
 
-/// A runtime error the program cannot go past (e.g. waiting for an input that never comes).
-class RuntimeFault : public std::runtime_error {
- public:
-  RuntimeFault(plan::SourceLoc loc, const std::string& msg) : std::runtime_error(msg), loc(std::move(loc)) {}
-  plan::SourceLoc loc;
+/// Why the arm was stopped before the program asked it to.
+enum class StopReason {
+  Operator,        // SIGINT (Ctrl-C), or request_stop from an interface
+  Terminate,       // SIGTERM
+  StopAfter,       // Options::stop_after: the run's time is up
+  EmergencyStop,   // the robot description's emergency-stop input
+  Fault,           // the driver or the controller's own checks
+};
+std::string_view stop_reason_name(StopReason r);
+
+/// How a stop went.
+struct StopReport {
+  StopReason reason = StopReason::Operator;
+  std::string message;           // the fault's text, or what asked for the stop
+  long tick = 0;                 // trajectory tick at which the stop began
+  long rest_tick = 0;            // tick of the first set point at rest (== tick when at rest already)
+  plan::SourceLoc loc;           // the motion in progress at the stop, or where the program was waiting
+  bool controlled = true;        // a ramp within the deceleration limits brought the arm to rest
+                                 // (false: the hardware allowed none; its brakes hold the arm)
+  std::optional<DriverFault> fault;   // the fault that caused it (reason Fault)
 };
 
+/// Thrown into the planning task (the program) once the arm has been stopped: the program
+/// cannot go on. The session asks the controller for the report and ends the run.
+class Stopped : public std::runtime_error {
+ public:
+  explicit Stopped(StopReport r) : std::runtime_error(r.message), report(std::move(r)) {}
+  StopReport report;
+};
+
+/// The controller: the paper's clock, trajectory task and planning queue (§6) over a
+/// MotionDriver and an IoPort, owning the timeline of planned segments.
+///
+/// Forward processing and its bound. `submit` plans a command (plan::Planner: every set point
+/// checked against every limit before it is queued) and queues it; it waits first while the
+/// queue holds `lookahead.segments` segments beyond the one moving or its end lies more than
+/// `lookahead.seconds` ahead. Nothing moves that has not been checked; a command that fails its
+/// checks throws PlanError and nothing of it is queued, so the arm comes to rest at the end of
+/// the last checked motion when the program ends there (`finish`).
+///
+/// Stops. Every way a motion can end early — the operator (request_stop, or the signal flag of
+/// Options::operator_stop, polled every tick), the run's time (stop_after), the emergency-stop
+/// input, a driver fault that still allows one — runs a controlled stop along the current path:
+/// the timeline is time-scaled, the set point at tick k+1 taken at timeline time
+/// τ_{k+1} = τ_k + (ρ_k + ρ_{k+1})/2 with rate ρ (1 as planned, 0 at rest), so the set point is
+/// q = Q(τ), q̇ = Q̇(τ)·ρ, q̈ = Q̈(τ)·ρ² + Q̇(τ)·(ρ_{k+1} − ρ_k)/T_t, where Q is the planned
+/// timeline. Each tick lowers ρ by as much as every actuator's deceleration limit allows:
+///     ρ_{k+1} = max(0, ρ_k − min_i (0.98·d_i − |Q̈_i|·ρ_k²)·T_t / |Q̇_i|),
+/// then checks the set point with plan::Limits (position, velocity, acceleration, the change
+/// of velocity since the last tick, effective joints, workspace) and halves the step until it
+/// passes. The arm thus comes to rest on the path it was following (Cartesian motion stays on
+/// its line), within d_i = dmax of each actuator, the absolute limits. What was queued after the
+/// stop point is dropped; the program gets Stopped at its next call. `pause`/`resume` (feed
+/// hold) use the same ramp down, hold, and the mirror ramp up with amax.
+///
+/// Faults. A DriverFault (thrown by the driver, reported by its fault(), or found by the
+/// controller: a measured position farther from its set point than the actuator's
+/// following_error) ends the run: with a controlled stop when the fault is stoppable, with no
+/// further set point otherwise. Exceptions never leave the clock thread.
+///
+/// Idle time in virtual time passes in one step when nothing can change (the arm at rest, the
+/// driver settled, only a dwell, a scheduled input or stop_after to wait for): the skipped
+/// ticks call no on_tick, so a trace shows the gap in its tick column.
 class Controller {
  public:
   struct Options {
-    int lookahead = 4;   // segments planned ahead of the one moving (enough to blend)
+    /// Bounds of forward processing; by default the robot description's [lookahead].
+    std::optional<kin::Lookahead> lookahead;
     /// The model the trajectory task computes feedforward from (empty: none is sent).
     std::vector<AxisDynamics> dynamics;
     /// Run the clock and trajectory task on a thread, in real time.
     bool realtime = false;
     /// Real time only: the clock runs this many times faster than the wall clock (tests).
     double time_scale = 1.0;
-    /// `wait input` returns at once, as if the input had come (a planning pass for a real
+    /// `wait input` returns at once, as if the input had come (checking a program for a real
     /// board, whose inputs cannot be known in advance).
     bool assume_inputs = false;
+    /// Stop the arm, as an operator would, this many seconds after the start.
+    std::optional<double> stop_after;
+    /// Polled every trajectory tick: a signal number (SIGINT, SIGTERM) set by a signal
+    /// handler asks for an operator stop. Null: none.
+    const std::atomic<int>* operator_stop = nullptr;
   };
   /// Real time only: how well the clock kept its deadlines.
   struct TimingStats {
@@ -281,71 +647,135 @@ class Controller {
     long late_periods = 0;        // wake-ups later than one whole clock period
     bool realtime_priority = false;   // SCHED_FIFO was granted
   };
-  Controller(const kin::Robot& robot, Driver& driver, Options opt);
-  Controller(const kin::Robot& robot, Driver& driver) : Controller(robot, driver, Options{}) {}
+  Controller(const kin::Robot& robot, MotionDriver& motion, IoPort& io, Options opt);
+  Controller(const kin::Robot& robot, Driver& driver, Options opt) : Controller(robot, driver, driver, std::move(opt)) {}
+  Controller(const kin::Robot& robot, Driver& driver) : Controller(robot, driver, driver, Options{}) {}
   ~Controller();
   Controller(const Controller&) = delete;
   Controller& operator=(const Controller&) = delete;
 
-  /// Forward processing: plan the command now (PlanError propagates, nothing moves for it);
-  /// if the lookahead is full, let time pass until a segment finishes first.
+  // ---- the planning task (the program) ----------------------------------------------
+  /// Plan and queue a motion (PlanError: nothing of it is queued). Throws Stopped after a stop.
   void submit(const plan::MotionCommand& cmd);
   /// Let time pass until the arm has stopped.
-  void sync();
+  void sync(const plan::SourceLoc& loc = {});
   /// Stop, then let `seconds` pass.
-  void dwell(double seconds);
+  void dwell(double seconds, const plan::SourceLoc& loc = {});
   void set_output(int n, bool on, const plan::SourceLoc& loc);
   void wait_input(int n, bool on, const plan::SourceLoc& loc);
   /// The commanded position after everything submitted (waits for the arm, as `here` does).
-  Vec here();
+  Vec here(const plan::SourceLoc& loc = {});
   /// The same without waiting: where the submitted motion will end.
   Vec commanded() const;
 
-  /// Called with each set point, every trajectory tick, at the end of its cycle (so
-  /// `measured` is where the driver got to while that set point was in force).
+  // ---- the operator (any thread) --------------------------------------------------------
+  /// Ask for a controlled stop (it begins at the next trajectory tick). Takes no lock of the
+  /// controller: callable from any thread, on_tick included.
+  void request_stop(StopReason reason, std::string message = {});
+  /// Feed hold: ramp the motion down to rest on its path and hold there; resume ramps it up
+  /// again and goes on as planned. Polled at the next tick, like request_stop.
+  void pause();
+  void resume();
+  bool paused() const;
+
+  /// End of the program (or of its run after an error or a stop): bring the arm to rest —
+  /// let the queued motion finish, or finish the stop in progress (begun now if a stop was
+  /// asked for and not yet begun) — then stop the clock thread. Returns how the arm was
+  /// stopped, if it was. No on_tick call follows its return.
+  std::optional<StopReport> finish();
+  /// The same without stopping the clock (the REPL, between statements): the arm at rest,
+  /// and how it was stopped, if it was.
+  std::optional<StopReport> settle();
+  /// After a stop (REPL): forget it; the arm stands where it stopped and takes new motions
+  /// from there. Not after a fault that allowed no controlled stop.
+  void clear_stop();
+  /// Set once a stop has been asked for or has begun; the program's VM polls it
+  /// (VmLimits::interrupt), and a signal handler may set it too (lock-free), so that a
+  /// program busy without calling the machine still stops.
+  std::atomic<bool>& interrupt_flag() { return stopping_; }
+  std::optional<StopReport> stop_report() const;
+
+  /// Called with each set point at the end of its cycle (so `measured` is where the driver
+  /// got to while that set point was in force). In real time it runs on the clock thread:
+  /// keep it short and non-blocking.
   void on_tick(std::function<void(const Command&, const Vec& measured)> f) { on_tick_ = std::move(f); }
 
-  long now() const { return now_; }
+  /// Trajectory ticks sent so far.
+  long now() const;
   TimingStats timing() const;
-  /// The driver has tripped (its fault() stopped the program); nothing more is sent.
-  bool faulted() const {
-    std::lock_guard<std::mutex> lock(mu_);
-    return !fault_.empty();
-  }
+  /// The driver has faulted and allows no further set point.
+  bool faulted() const;
   double tick_seconds() const { return tick_; }
-  const std::vector<SegmentReport>& report() const { return report_; }
-  /// Tick at which the arm stops after everything submitted so far.
-  long end_tick() const { return planner_.end_tick(); }
-  const plan::Planner& planner() const { return planner_; }
+  std::vector<SegmentReport> report() const;
+  /// Tick at which the arm stops after everything submitted so far (ticks of the timeline:
+  /// equal to trajectory ticks until a pause or a stop scales time).
+  long end_tick() const;
 
  private:
-  void trajectory_tick();
+  enum class Mode { Run, Ramp, Hold, Resume, Halted, Dead };
+  void cycle();            // one trajectory cycle (virtual time)
   void tick_send();
   void tick_finish();
-  void record(const plan::Segment& s);
+  Command next_setpoint();
+  void poll_stop_sources();
+  void begin_stop(StopReason reason, std::string message);
+  void on_fault(const DriverFault& f);
+  void halt();
+  bool at_rest() const;
   int pending_segments() const;
-  // Real time.
-  void start_clock();
-  void clock_thread();
+  void record(const plan::Segment& s);
+  plan::SourceLoc loc_now() const;
+  void sample(double tau, Command& c) const;
+  double ramp_step(double rho, const Vec& qd, const Vec& qdd, bool down) const;
+  template <class Pred, class Until>
+  void wait_until(Pred done, const plan::SourceLoc& loc, Until idle_until);
   template <class Pred>
-  void wait_for(Pred done);
-  Command pending_;   // the set point of the cycle in progress
+  void wait_until(Pred done, const plan::SourceLoc& loc);
+  bool idle_skip(long until_tick);
+  void start_clock();
+  void stop_clock();
+  void clock_thread();
+  [[noreturn]] void throw_stopped() const;
+
+  const kin::Robot& robot_;
+  MotionDriver& motion_;
+  IoPort& io_;
+  Options opt_;
+  kin::Lookahead lookahead_;
+  double tick_;
+  int clocks_per_tick_;
+  plan::Limits limits_;          // the absolute limits, for every set point before it is sent
+  FollowingErrorMonitor monitor_;   // every measured position against its set point
 
   mutable std::mutex mu_;
   std::condition_variable cv_;
   std::thread clock_;
-  std::atomic<bool> stop_{false};
+  std::atomic<bool> stop_clock_{false};
+  std::atomic<bool> finishing_{false};   // finish(): the clock ends once the arm has settled
+  bool settled_locked() const;
+  std::atomic<bool> stopping_{false};
   TimingStats stats_;
-  std::string fault_;   // the driver's fault, once it has tripped
 
-  const kin::Robot& robot_;
-  Driver& driver_;
-  Options opt_;
-  plan::Planner planner_;
-  double tick_;
-  int clocks_per_tick_;
-  long now_ = 0;
+  plan::Timeline timeline_;                  // the planned segments, from where the arm stands
+  kin::Data kin_data_;                       // the planning task's kinematics workspace (its thread only)
+  long now_ = 0;                             // trajectory ticks sent
+  double tau_ = -1;                          // timeline time (ticks) of the last set point made
+  double pending_tau_ = -1, done_tau_ = -1;  // ... of the one being sent, of the last one finished
+  double rho_ = 1;                           // rate of timeline time per tick
+  Mode mode_ = Mode::Run;
   bool started_ = false;
+  bool have_last_ = false;
+  bool halt_due_ = false;                    // the stop ramp reached rest: halt after this cycle
+  bool halted_ = false;                      // the stop is complete
+  plan::SourceLoc program_loc_;              // where the program last called
+  Command last_;                             // the last set point sent
+  plan::Limits::Probe probe_;                // the walk of the checks along the set points sent
+  Command pending_;                          // the set point of the cycle in progress
+  std::optional<StopReport> stop_;
+  std::atomic<int> stop_asked_{0};           // request_stop: its reason + 1, polled every tick
+  std::atomic<int> hold_asked_{0};           // 1 pause, 2 resume, polled every tick
+  std::mutex ask_mu_;                        // guards ask_message_ only
+  std::string ask_message_;
   std::vector<SegmentReport> report_;
   std::function<void(const Command&, const Vec&)> on_tick_;
 };
