@@ -24,7 +24,8 @@ launcher=()
 command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
 jobs=$(nproc)
 
-configure() { [ -f "build-$1/build.ninja" ] || cmake --preset "$1" "${launcher[@]}" >/dev/null; }
+# Always through the preset, so a changed preset reaches an existing tree (a no-op otherwise).
+configure() { cmake --preset "$1" "${launcher[@]}" >/dev/null; }
 failed=()
 timed() {   # NAME COMMAND...: runs it, prints its wall and CPU time; records a failure
   local name=$1
