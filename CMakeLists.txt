@@ -33,3 +33,18 @@ foreach(dir kinematics planner runtime lang session apps tests bench)
     add_subdirectory(${dir})
   endif()
 endforeach()
+
+# Reliability machinery (docs/reliability.md). The sanitizer and fuzzing trees are configured
+# by CMakePresets.json; these switches say what each tree builds.
+option(UPS_BENCH "Build the benchmarks (bench/) with everything else" ON)
+option(UPS_ORACLE "Build the differential oracle of the language (tests/oracle/; needs lua5.4)" ON)
+option(UPS_FUZZ "Build the libFuzzer programs (fuzz/; needs clang: the fuzz preset)" OFF)
+if(NOT UPS_BENCH AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
+  set_property(DIRECTORY bench PROPERTY EXCLUDE_FROM_ALL TRUE)
+endif()
+if(UPS_ORACLE)
+  add_subdirectory(tests/oracle)
+endif()
+# The fuzz targets' entry points, replayed on their seeds and regressions by every tree's
+# suite; with UPS_FUZZ also the libFuzzer programs.
+add_subdirectory(fuzz)
