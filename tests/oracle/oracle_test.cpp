@@ -147,11 +147,10 @@ TEST(OracleGenerator, LuaSideOnlyFailsTheUpsWay) {
   EXPECT_EQ(bad, 0);
 }
 
-// Without the constructs whose meaning the docs and the compiler disagree on (`scoping`),
-// every generated ups program compiles.
+// Every generated ups program compiles (`scoping` included: a read before a procedure's
+// assignment is a runtime error, not a compile-time one).
 TEST(OracleGenerator, UpsSideCompiles) {
   Features f;
-  disable_feature(f, "scoping");
   const auto robot = kin::default_robot();
   int bad = 0;
   for (std::uint64_t s = 1; s <= 1500; ++s) {
