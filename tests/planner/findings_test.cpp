@@ -21,6 +21,13 @@ const kin::Robot& upsarm() {
   return *r;
 }
 double tick_of(const kin::Robot& r) { return r.info().timing.tick_ms / 1000.0; }
+/// trans(rxyz(a, b, c), vect(x, y, z)) as the language writes it: degrees and inches.
+kin::Position pose(double a, double b, double c, double x, double y, double z) {
+  kin::Pose T = kin::Pose::Identity();
+  T.linear() = kin::rxyz(kin::deg2rad(a), kin::deg2rad(b), kin::deg2rad(c));
+  T.translation() << x, y, z;
+  return kin::Position::trans(T);
+}
 
 kin::Vec E() {
   kin::Vec q(10);
@@ -249,12 +256,6 @@ TEST(Findings, ASplineThroughAnExtremumKeepsItsPositionsConsistentWithItsVelocit
   c.modal.accel_profile = plan::Profile::Square;   // disable sinusoidalaccel
   c.kind = plan::MotionKind::Spline;
   c.loc.line = 6;
-  auto pose = [](double a, double b, double cc, double x, double y, double z) {
-    kin::Pose T = kin::Pose::Identity();
-    T.linear() = kin::rxyz(kin::deg2rad(a), kin::deg2rad(b), kin::deg2rad(cc));
-    T.translation() << x, y, z;
-    return kin::Position::trans(T);
-  };
   c.points = {pose(19.837422, -20.735358, 161.552629, 6.764515, 8.796829, 23.706774),
               pose(19.925399, -20.255062, 160.636497, 7.115549, 8.3714, 23.910194)};
   const plan::Segment s = plan::plan(*robot, c, from);
@@ -338,12 +339,6 @@ TEST(Findings, ASplineKeepsItsSpeedAndAccelerationBetweenItsTicks) {
   c.modal.decel_profile = plan::Profile::Square;   // disable sinusoidaldecel
   c.kind = plan::MotionKind::Spline;
   c.loc.line = 33;
-  auto pose = [](double a, double b, double cc, double x, double y, double z) {
-    kin::Pose T = kin::Pose::Identity();
-    T.linear() = kin::rxyz(kin::deg2rad(a), kin::deg2rad(b), kin::deg2rad(cc));
-    T.translation() << x, y, z;
-    return kin::Position::trans(T);
-  };
   c.points = {pose(-37.920896, -6.325255, -89.621166, 0.732903, -6.367952, 28.09484),
               pose(-33.710966, -10.676058, -90.875592, -1.388319, -5.135328, 28.725644)};
   const plan::Segment s = plan::plan(*robot, c, from);
