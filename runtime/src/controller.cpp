@@ -153,19 +153,6 @@ bool Controller::trim_plan(double& rho_a, long& target) const {
 // first whose set point passes every limit is taken. False: none does.
 bool Controller::scaled_setpoint(Command& c) {
   const int n = robot_.num_actuators();
-  // At rest beyond the timeline's end nothing moves: the run goes on from the next whole tick.
-  if (mode_ != Mode::Ramp && tau_ >= static_cast<double>(timeline_.end_tick()) && last_.qd.isZero(0)) {
-    tau_ = std::ceil(tau_ - 1e-9);
-    rho_ = 1;
-    trim_left_ = 0;
-    mode_ = Mode::Run;
-    sample(tau_ + 1, c);
-    plan::Limits::Probe p = probe_;
-    if (limits_.check(c.q, c.qd, c.qdd, p)) return false;
-    tau_ += 1;
-    probe_ = p;
-    return true;
-  }
   if (mode_ == Mode::Resume && rho_ >= kTrimRate) mode_ = Mode::Trim;
   Command here;
   sample(tau_, here);
@@ -276,6 +263,15 @@ Command Controller::next_setpoint() {
   const int n = robot_.num_actuators();
   Command c;
   c.tick = now_;
+  // Resumed, and at rest beyond the timeline's end: nothing moves, so the run goes on as
+  // planned from the next whole tick.
+  if ((mode_ == Mode::Resume || mode_ == Mode::Trim) && tau_ >= static_cast<double>(timeline_.end_tick()) &&
+      last_.qd.isZero(0)) {
+    tau_ = std::ceil(tau_ - 1e-9);
+    rho_ = 1;
+    trim_left_ = 0;
+    mode_ = Mode::Run;
+  }
   if (mode_ == Mode::Run) {
     sample(tau_ + 1, c);
     plan::Limits::Probe p = probe_;
