@@ -28,7 +28,7 @@ find_package(Threads REQUIRED)
 
 # The flow: lang -> planner -> runtime -> driver; kinematics is a leaf all may use; session
 # runs a program on a robot and a driver; apps are options and one call into session.
-foreach(dir kinematics planner runtime lang session apps tests bench)
+foreach(dir kinematics planner drivers runtime lang session apps tests bench)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -15,7 +15,7 @@
 
 #include "../cli_exit.hpp"
 #include "ups/kinematics.hpp"
-#include "ups/runtime.hpp"
+#include "ups/drivers.hpp"
 
 namespace {
 ups::rt::ServoBoard* g_board = nullptr;   // for the signal handler: stop() stores an atomic flag

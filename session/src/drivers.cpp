@@ -77,7 +77,7 @@ Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std
       d.dynamics = rt::default_dynamics(robot.info());
       d.driver = std::make_unique<rt::NetDriver>(robot.info(), d.dynamics, where.substr(0, colon), port);
       d.driver->start(robot.home());   // is the board there? An I/O error before anything runs.
-    } catch (const rt::RuntimeFault& e) {
+    } catch (const rt::DriverError& e) {
       throw Failure(Exit::Io, e.what());
     }
     d.external_inputs = true;

@@ -120,6 +120,8 @@ class Session::Machine : public lang::Machine {
       throw;
     } catch (const rt::RuntimeFault& e) {
       throw plan::PlanError(e.loc.line > 0 ? e.loc : loc, e.what());
+    } catch (const rt::DriverError& e) {
+      throw plan::PlanError(loc, e.what());
     }
   }
   Session& s_;

@@ -199,8 +199,8 @@ TEST(NetDriver, ABoardThatDoesNotAnswerIsAnError) {
   rt::NetDriver net(robot->info(), rt::default_dynamics(robot->info()), "127.0.0.1", port, 20);
   try {
     net.start(robot->home());
-    FAIL() << "expected a RuntimeFault";
-  } catch (const rt::RuntimeFault& e) {
+    FAIL() << "expected a DriverError";
+  } catch (const rt::DriverError& e) {
     EXPECT_NE(std::string(e.what()).find("no answer from the board at 127.0.0.1:" + std::to_string(port)),
               std::string::npos)
         << e.what();
@@ -209,8 +209,8 @@ TEST(NetDriver, ABoardThatDoesNotAnswerIsAnError) {
 
 TEST(NetDriver, ABadAddressIsAnError) {
   auto robot = kin::default_robot();
-  EXPECT_THROW(rt::NetDriver(robot->info(), {}, "not-an-address", 5000), rt::RuntimeFault);
-  EXPECT_THROW(rt::NetDriver(robot->info(), {}, "127.0.0.1", 70000), rt::RuntimeFault);
+  EXPECT_THROW(rt::NetDriver(robot->info(), {}, "not-an-address", 5000), rt::DriverError);
+  EXPECT_THROW(rt::NetDriver(robot->info(), {}, "127.0.0.1", 70000), rt::DriverError);
 }
 
 // ---- sessions and sequence numbers ----

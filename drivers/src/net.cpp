@@ -15,7 +15,7 @@
 #include <random>
 #include <vector>
 
-#include "ups/runtime.hpp"
+#include "ups/drivers.hpp"
 
 namespace ups::rt {
 
@@ -179,14 +179,14 @@ NetDriver::NetDriver(const kin::RobotInfo& info, std::vector<AxisDynamics> model
       plausible_(info), measured_(Vec::Zero(static_cast<int>(info.actuators.size()))) {
   const sockaddr_in a = loopback_or(host, port);
   if (a.sin_addr.s_addr == 0 || port <= 0 || port > 65535)
-    throw RuntimeFault({}, "driver: '" + where_ + "' is not an IPv4 address and port");
+    throw DriverError("driver: '" + where_ + "' is not an IPv4 address and port");
   fd_ = socket(AF_INET, SOCK_DGRAM, 0);
-  if (fd_ < 0) throw RuntimeFault({}, "driver: cannot open a UDP socket: " + std::string(std::strerror(errno)));
+  if (fd_ < 0) throw DriverError("driver: cannot open a UDP socket: " + std::string(std::strerror(errno)));
   // Connected: the kernel delivers datagrams from the board's address and port only.
   if (connect(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) {
     const std::string why = std::strerror(errno);
     close(fd_);
-    throw RuntimeFault({}, "driver: cannot reach " + where_ + ": " + why);
+    throw DriverError("driver: cannot reach " + where_ + ": " + why);
   }
 }
 
@@ -205,7 +205,7 @@ NetDriver::~NetDriver() {
 }
 
 void NetDriver::set_output(int n, bool on) {
-  if (n < 1 || n > 32) throw RuntimeFault({}, "output " + std::to_string(n) + " is beyond the board's outputs 1 to 32");
+  if (n < 1 || n > 32) throw DriverError("output " + std::to_string(n) + " is beyond the board's outputs 1 to 32");
   if (on) outputs_ |= 1u << (n - 1);   // I/O n is bit n − 1
   else outputs_ &= ~(1u << (n - 1));
 }
@@ -318,12 +318,12 @@ void NetDriver::exchange(long tick, const Vec& q, const Vec* ff, bool start) {
 ServoBoard::ServoBoard(const kin::RobotInfo& info, int port, double takeover_seconds)
     : info_(info), servo_(info), takeover_(takeover_seconds) {
   fd_ = socket(AF_INET, SOCK_DGRAM, 0);
-  if (fd_ < 0) throw RuntimeFault({}, "board: cannot open a UDP socket: " + std::string(std::strerror(errno)));
+  if (fd_ < 0) throw DriverError("board: cannot open a UDP socket: " + std::string(std::strerror(errno)));
   sockaddr_in a = loopback_or("127.0.0.1", port);
   if (bind(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) {
     const std::string why = std::strerror(errno);
     close(fd_);
-    throw RuntimeFault({}, "board: cannot listen on 127.0.0.1:" + std::to_string(port) + ": " + why);
+    throw DriverError("board: cannot listen on 127.0.0.1:" + std::to_string(port) + ": " + why);
   }
   socklen_t len = sizeof a;
   getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len);

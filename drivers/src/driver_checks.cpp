@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 
-#include "ups/runtime.hpp"
+#include "ups/drivers.hpp"
 
 namespace ups::rt {
 

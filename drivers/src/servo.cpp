@@ -5,7 +5,7 @@
 #include <limits>
 #include <sstream>
 
-#include "ups/runtime.hpp"
+#include "ups/drivers.hpp"
 
 namespace ups::rt {
 

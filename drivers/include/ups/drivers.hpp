@@ -1,0 +1,532 @@
+// ups/drivers.hpp — the boundary to the hardware: what the trajectory task sends every cycle
+// (Command), the two driver interfaces (MotionDriver: set points out, encoder positions back;
+// IoPort: digital I/O), and the drivers behind them — the ideal driver, the cycle-accurate
+// servo emulator, the UDP board driver and the emulated board on the other side of the wire.
+// A library of its own (ups_drivers, on kinematics alone), so that the emulated board
+// (upsboard) links nothing of the planner or the controller.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "ups/kinematics.hpp"
+
+namespace ups::rt {
+
+using kin::Vec;
+
+/// An error of a driver's set-up, not of the arm: an address that is not one, a socket that
+/// cannot be opened, an I/O number beyond what the driver carries.
+class DriverError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// What goes to a driver at each trajectory tick.
+struct Command {
+  long tick = 0;
+  Vec q, qd, qdd;     // actuator set point (internal units)
+  Vec feedforward;    // feedforward force/torque per actuator (zero where none is modelled)
+  int segment = 0;    // the segment it belongs to (1-based, in program order; 0: at rest)
+  bool blending = false;   // in the transition out of that segment
+};
+
+/// A fault of a driver or of what it reported, typed so that the controller can tell what it
+/// may still do. A following error or an implausible reading leaves the link and the servos
+/// working, so a controlled stop is still possible; after a lost link, a tripped board, a
+/// refused session or a protocol mismatch nothing more can be commanded. Every message names
+/// the axis (where there is one), its values in encoder counts and in the axis's unit, and the
+/// trajectory tick.
+class DriverFault : public DriverError {
+ public:
+  enum class Kind {
+    LinkLost,         // no answer to a request, after the retries
+    BoardTripped,     // the board (or the in-process servo emulator) reports a trip
+    Implausible,      // an answer no axis can produce: an overflow value, beyond travel, a jump
+    FollowingError,   // the measured position too far from the commanded one
+    Refused,          // the board is in another controller's session
+    Protocol,         // another protocol version or axis count, a request the board cannot follow
+  };
+  DriverFault(Kind kind, long tick, int axis, const std::string& msg)
+      : DriverError(msg), kind(kind), tick(tick), axis(axis) {}
+  Kind kind;
+  long tick;   // trajectory tick (−1: at the start, before the first)
+  int axis;    // actuator index from 0; −1 when the fault is not one axis's
+  /// The link and the servos still work: the controller may still command a stop.
+  bool controlled_stop_possible() const { return kind == Kind::FollowingError || kind == Kind::Implausible; }
+};
+/// "link lost", "board tripped", "implausible answer", "following error", "refused", "protocol".
+std::string_view fault_kind_name(DriverFault::Kind k);
+
+/// The following-error check the controller makes at every trajectory tick, whatever the
+/// driver. Law: for each actuator i, with q_i(k) the set point of tick k and m_i(k) the
+/// position the driver measured at the end of that tick's cycle,
+///
+///     e_i(k) = |q_i(k) − m_i(k)|         fault when e_i(k) > E_i, or m_i(k) is not finite,
+///
+/// where E_i is the actuator's `following_error` (robot description, internal units; default
+/// 1000 encoder counts). The first axis beyond its limit is reported, as a
+/// DriverFault::Kind::FollowingError.
+class FollowingErrorMonitor {
+ public:
+  explicit FollowingErrorMonitor(const kin::RobotInfo& info) : axes_(info.actuators) {}
+  /// The fault of the first axis beyond its limit, or nothing.
+  std::optional<DriverFault> check(const Command& c, const Vec& measured) const;
+
+ private:
+  std::vector<kin::ActuatorSpec> axes_;
+};
+
+/// The plausibility of the encoder counts a board answers; NetDriver checks every answer
+/// before it believes it. Law, for each axis i with c_i encoder counts per internal unit,
+/// travel [min_i, max_i], following-error limit E_i, speed limit vmax_i and trajectory
+/// cycle T_t:
+///
+///     |m_i| < 2^31 − 2^16                              not an overflow or sentinel value
+///     (min_i − E_i)·c_i ≤ m_i ≤ (max_i + E_i)·c_i      within the travel (the set points are,
+///                                                      and the arm lags them by E_i at most)
+///     |m_i(k) − m_i(k−1)| ≤ 1.25·vmax_i·T_t·c_i + 2    a move the axis can make in one cycle
+///                                                      (25 % over vmax; 2 counts of encoder
+///                                                      quantisation)
+///
+/// The last compares consecutive answers, one trajectory cycle apart; reset() forgets the
+/// previous one (a start re-seats the servos). A frozen encoder passes these checks and is
+/// caught by the FollowingErrorMonitor as soon as the command has moved away by E_i.
+class PlausibilityCheck {
+ public:
+  explicit PlausibilityCheck(const kin::RobotInfo& info);
+  void reset() { have_previous_ = false; }
+  /// `counts`: one reading per axis. On success it becomes the previous reading.
+  std::optional<DriverFault> check(long tick, const std::vector<std::int32_t>& counts);
+  static constexpr std::int32_t kSentinel = 2147483647 - 65535;   // |m| at or beyond: overflow
+  static constexpr double kSpeedMargin = 1.25;
+  static constexpr double kQuantisationCounts = 2;
+
+ private:
+  std::vector<kin::ActuatorSpec> axes_;
+  double cycle_;
+  std::vector<std::int32_t> previous_;
+  bool have_previous_ = false;
+};
+
+/// Encoder counts per internal unit of an actuator (the file gives counts per inch or per
+/// degree; inside, rotary axes are in radians).
+double counts_per_internal(const kin::ActuatorSpec& a);
+/// "12345 counts (6.1725 in)": a value of the axis (internal units) as counts and in its unit.
+std::string describe_counts(const kin::ActuatorSpec& a, double internal);
+
+
+/// The motion half of the boundary to the hardware: set points out, encoder positions back
+/// (the servo boards, or their emulation). Faults are thrown as DriverFault by start/send or
+/// reported by fault().
+class MotionDriver {
+ public:
+  virtual ~MotionDriver() = default;
+  virtual std::string name() const = 0;
+  /// The arm stands at q; nothing has been commanded yet.
+  virtual void start(const Vec& q) = 0;
+  /// A new set point, at the start of a trajectory cycle.
+  virtual void send(const Command& c) = 0;
+  /// One real-time clock period (T_c) passes.
+  virtual void clock(double dt_seconds) = 0;
+  /// Actuator positions as the encoders read them now.
+  virtual Vec measured() const = 0;
+  /// The driver's own fault (the servos tripped), once it has one; the controller then sends
+  /// nothing more.
+  virtual std::optional<DriverFault> fault() const { return std::nullopt; }
+  /// Virtual time: true when the last trajectory cycle ran on the same set point as the one
+  /// before and left the driver's whole state exactly as it found it, so further cycles on
+  /// that set point change nothing and the controller may let idle time pass in one step.
+  virtual bool settled() const { return false; }
+  /// Virtual time: `cycles` trajectory cycles pass on the current set point of a settled
+  /// driver (counters only; the state does not change).
+  virtual void skip(long cycles) { (void)cycles; }
+};
+
+/// The digital-I/O half. Inputs and outputs are numbered from 1, as in the language.
+class IoPort {
+ public:
+  virtual ~IoPort() = default;
+  /// The highest input/output number the port carries (the board protocol: 32); 0: no bound.
+  virtual int count() const = 0;
+  virtual void set_output(int n, bool on) = 0;
+  virtual bool output(int n) const = 0;
+  virtual bool input(int n) const = 0;
+  /// Time passes (every clock period; in virtual time also idle time in one step): emulated
+  /// inputs follow their schedule.
+  virtual void advance(double seconds) { (void)seconds; }
+  /// When the next scheduled input change is due (seconds from the start); nullopt: none is.
+  virtual std::optional<double> next_event() const { return std::nullopt; }
+  /// The inputs come from the outside world (a board): any may change at any time.
+  virtual bool external() const { return false; }
+};
+
+/// Emulated digital I/O: inputs follow a schedule (input n becomes `on` at time t) and, with
+/// a loopback plug, the outputs of the same number.
+class EmulatedIo : public IoPort {
+ public:
+  int count() const override { return count_; }
+  void set_output(int n, bool on) override;
+  bool output(int n) const override;
+  bool input(int n) const override;
+  void advance(double seconds) override;
+  std::optional<double> next_event() const override;
+  /// Input n changes to `on` at time t (seconds from start).
+  void schedule_input(int n, bool on, double t) { schedule_.push_back({t, n, on}); }
+  /// Output n drives input n (a loopback plug).
+  void set_loopback(bool on) { loopback_ = on; }
+  /// The highest I/O number (default 32, as the board protocol carries).
+  void set_count(int n) { count_ = n; }
+  /// Every output off (with the loopback plug, their inputs too).
+  void outputs_off() {
+    for (auto& [n, on] : outputs_) {
+      on = false;
+      if (loopback_) inputs_[n] = false;
+    }
+  }
+
+ private:
+  struct Event { double t; int n; bool on; };
+  double now_ = 0;
+  bool loopback_ = false;
+  int count_ = 32;
+  std::map<int, bool> outputs_, inputs_;
+  std::vector<Event> schedule_;
+};
+
+/// A driver with both halves: what a servo board (or its emulation) is.
+class Driver : public MotionDriver, public IoPort {};
+
+/// Follows every set point exactly: measured = commanded; emulated I/O.
+class IdealDriver : public Driver {
+ public:
+  explicit IdealDriver(int num_actuators) : q_(Vec::Zero(num_actuators)) {}
+  std::string name() const override { return "ideal"; }
+  void start(const Vec& q) override { q_ = q; }
+  void send(const Command& c) override {
+    same_ = c.q == q_;
+    q_ = c.q;
+  }
+  void clock(double) override {}
+  Vec measured() const override { return q_; }
+  bool settled() const override { return same_; }
+  int count() const override { return io_.count(); }
+  void set_output(int n, bool on) override { io_.set_output(n, on); }
+  bool output(int n) const override { return io_.output(n); }
+  bool input(int n) const override { return io_.input(n); }
+  void advance(double seconds) override { io_.advance(seconds); }
+  std::optional<double> next_event() const override { return io_.next_event(); }
+  void schedule_input(int n, bool on, double t) { io_.schedule_input(n, on, t); }
+  void set_loopback(bool on) { io_.set_loopback(on); }
+  EmulatedIo& io() { return io_; }
+
+ private:
+  Vec q_;
+  bool same_ = false;
+  EmulatedIo io_;
+};
+
+/// The simplified dynamics of one actuator (Cheng §5, Eq. 47 reduced as the paper does):
+/// principal inertia, gravity, Coulomb friction C·atan(q̇)·2/π, and — in the emulated plant
+/// only — viscous friction, which the feedforward ignores. Force units are arbitrary but
+/// consistent (force per unit of actuator acceleration = `inertia`).
+struct AxisDynamics {
+  double inertia = 1.0;    // reflected to the actuator (per in/s² or per rad/s²)
+  double gravity = 0.0;    // constant load the actuator holds
+  double coulomb = 0.0;    // C of C·atan(q̇)·2/π
+  double viscous = 0.0;    // V of V·q̇ (plant only: the feedforward leaves it out, §5)
+  double force_limit = 0;  // actuator saturation (0: none)
+};
+
+/// The feedforward the trajectory task sends with each set point (§5): for every actuator
+/// f = M·q̈ + g + C·atan(q̇)·2/π. Coriolis, centrifugal and viscous terms are left out, as in
+/// the paper.
+Vec feedforward(const std::vector<AxisDynamics>& model, const Vec& qd, const Vec& qdd);
+
+/// Default dynamics for a robot description: unit inertia, a force limit of 3× what the
+/// axis's maximum acceleration needs, gravity on the vertical slides and the crank (q1–q3),
+/// Coulomb friction of 5 % of the force limit.
+std::vector<AxisDynamics> default_dynamics(const kin::RobotInfo& info);
+
+/// The servo boards, emulated cycle by cycle. Each axis runs, at every servo sample T_s
+/// (1 ms), the PID-with-feedforward law of the Galil boards (§5, §6):
+///
+///     r(t)  = set point interpolated linearly over the trajectory cycle from the previous
+///             set point to the new one (contour mode), in encoder counts; the feedforward
+///             f_ff is interpolated the same way, so it stays in phase with r
+///     e_k   = r_k − y_k                           (y: quantised encoder reading, counts)
+///     u_k   = Kp·e_k + Ki·T_s·Σe + Kd·(e_k − e_{k−1})/T_s + f_ff          (clamped to ±F)
+///
+/// u is held for the sample (zero-order hold) and drives the plant
+///     m·q̈ = u − g − C·atan(q̇)·2/π − V·q̇
+/// integrated with 8 semi-implicit Euler sub-steps per sample. The integrator is clamped
+/// while the output saturates (anti-windup). Gains are set by pole placement for the model
+/// inertia: a critically damped pair at ωn = 2π·8 Hz and an integral pole at ωn/4.
+/// The plant's inertia is 10 % above the model's, and it has viscous friction the
+/// feedforward does not know: tracking is good, not perfect, as on a real arm.
+///
+/// A trip (an axis's error beyond `kFollowingErrorCounts`, or a state that is not finite)
+/// is what a servo board does on its error limit: from that sample on the amplifiers are off
+/// (u = 0) and the brakes hold every axis where it stopped (q̇ = 0, q held), new set points
+/// are ignored, and every digital output is switched off and stays off. Only start() — a new
+/// session — clears it.
+class ServoEmulator : public Driver {
+ public:
+  explicit ServoEmulator(const kin::RobotInfo& info);
+  ServoEmulator(const kin::RobotInfo& info, std::vector<AxisDynamics> model);
+  std::string name() const override { return "servo emulator"; }
+  /// The arm stands at q: re-seat the servos there, and clear a trip.
+  void start(const Vec& q) override;
+  /// Ignored once tripped.
+  void send(const Command& c) override;
+  void clock(double dt_seconds) override;
+  Vec measured() const override;
+  int count() const override { return io_.count(); }
+  /// Ignored once tripped (the outputs are held off).
+  void set_output(int n, bool on) override {
+    if (fault_.empty()) io_.set_output(n, on);
+  }
+  bool output(int n) const override { return fault_.empty() && io_.output(n); }
+  bool input(int n) const override { return io_.input(n); }
+  void advance(double seconds) override { io_.advance(seconds); }
+  std::optional<double> next_event() const override { return io_.next_event(); }
+  EmulatedIo& io() { return io_; }
+  /// Trips when an axis's following error exceeds `kFollowingErrorCounts` encoder counts or
+  /// its state stops being finite, as a servo board's error limit does: a DriverFault
+  /// (board tripped) naming the axis and the tick.
+  std::optional<DriverFault> fault() const override;
+  bool settled() const override;
+  void skip(long cycles) override;
+  /// The axis that tripped (from 0), −1 when none has.
+  int fault_axis() const { return fault_axis_; }
+  static constexpr double kFollowingErrorCounts = 1000;
+
+  const std::vector<AxisDynamics>& model() const { return model_; }
+  /// Largest |set point − measured| seen per axis since start (internal units).
+  const Vec& max_following_error() const { return max_err_; }
+  /// Servo samples run since start.
+  long samples() const { return samples_; }
+
+ private:
+  struct Axis {
+    double counts_per_internal = 1;   // encoder counts per inch or per radian
+    double kp = 0, ki = 0, kd = 0;
+    double q = 0, qd = 0;             // plant state
+    double integral = 0, prev_err = 0;
+    double r_from = 0, r_to = 0;      // set point interpolation over the cycle
+    double ff_from = 0, ff_to = 0;   // feedforward, interpolated like the set point
+    double u = 0;
+    double y = 0;                     // the last encoder reading (counts)
+  };
+  const kin::RobotInfo& info_;
+  std::vector<AxisDynamics> model_, plant_;
+  std::vector<Axis> axes_;
+  EmulatedIo io_;
+  void sample(double dt);
+  void trip(std::size_t axis, double err_counts);
+  std::vector<Axis> cycle_start_;   // the axes as the current trajectory cycle began
+  double cycle_ = 0.032, phase_ = 0;
+  double servo_dt_ = 0.001, due_ = 0;   // T_s, and the time since the last sample
+  long samples_ = 0;
+  Vec max_err_;
+  Vec last_sp_;
+  std::string fault_;
+  int fault_axis_ = -1;
+  long tick_ = 0;   // of the set point in force
+};
+
+/// The servo-board protocol on the wire (docs/driver-protocol.md), version 2. Little-endian.
+/// Every datagram starts with a magic and a version at the same offsets, so a peer of
+/// another version is recognised rather than misparsed.
+///
+///   request (controller → board), 36 + 6n bytes:
+///     u32 magic "UPSR", u16 version, u16 flags (bit 0: start, bit 1: end), u64 nonce, u32 seq,
+///     u32 outputs, i64 tick, u16 n, u16 reserved (0), n × { i32 target, i16 feedforward }
+///   answer (board → controller), 32 + 4n bytes:
+///     u32 magic "UPSA", u16 version, u16 status, u64 nonce, u32 seq (both echoed),
+///     u32 inputs, u32 outputs (as the board drives them), u16 n, u16 tripped axis (from 1;
+///     0: none), n × i32 measured
+///
+/// Version 1 (magic "UPSq" / "UPSa", no nonce) is recognised only to be refused.
+namespace wire {
+inline constexpr std::uint32_t kRequestMagic = 0x52535055;     // "UPSR"
+inline constexpr std::uint32_t kAnswerMagic = 0x41535055;      // "UPSA"
+inline constexpr std::uint32_t kV1RequestMagic = 0x71535055;   // "UPSq"
+inline constexpr std::uint32_t kV1AnswerMagic = 0x61535055;    // "UPSa"
+inline constexpr std::uint16_t kVersion = 2;
+inline constexpr std::size_t kRequestHeader = 36, kAnswerHeader = 32;
+// Request flags.
+inline constexpr std::uint16_t kStart = 1;   // the arm stands at these counts: re-seat the servos
+inline constexpr std::uint16_t kEnd = 2;     // the controller is done: end the session (no cycle)
+// Answer status bits.
+inline constexpr std::uint16_t kTripped = 1;      // the servos have tripped: amplifiers off, brakes on
+inline constexpr std::uint16_t kRefused = 2;      // a start refused: the board is in another session
+inline constexpr std::uint16_t kBadRequest = 4;   // a request it cannot follow (axis count)
+inline constexpr std::uint16_t kBadVersion = 8;   // a request of another protocol version
+
+struct Request {
+  std::uint16_t version = kVersion;
+  std::uint16_t flags = 0;
+  std::uint64_t nonce = 0;
+  std::uint32_t seq = 0;
+  std::uint32_t outputs = 0;
+  std::int64_t tick = 0;
+  std::vector<std::int32_t> target;
+  std::vector<std::int16_t> feedforward;   // as many as targets
+};
+struct Answer {
+  std::uint16_t version = kVersion;
+  std::uint16_t status = 0;
+  std::uint64_t nonce = 0;
+  std::uint32_t seq = 0;
+  std::uint32_t inputs = 0, outputs = 0;
+  std::uint16_t tripped_axis = 0;
+  std::vector<std::int32_t> measured;
+};
+enum class Decoded {
+  Ok,
+  NotOurs,        // too short for a header, or another magic: not the protocol at all
+  Version1,       // the first protocol version (no session): refused
+  OtherVersion,   // the magic, but another version (the field is filled in)
+  Malformed,      // the header, but a length that does not match its axis count
+};
+std::vector<unsigned char> encode(const Request& r);
+std::vector<unsigned char> encode(const Answer& a);
+Decoded decode(const unsigned char* p, std::size_t n, Request& r);
+Decoded decode(const unsigned char* p, std::size_t n, Answer& a);
+}  // namespace wire
+
+/// The set points over UDP to a servo board (docs/driver-protocol.md): one request per
+/// trajectory cycle carrying each axis's target in encoder counts, its feedforward in DAC
+/// counts (±32767 = ± the axis's force limit) and the digital outputs; the board answers with
+/// the encoder counts it measured and its inputs.
+///
+/// A session: the first start() picks a random 64-bit nonce (std::random_device) that every
+/// request carries; later starts re-seat the servos within the same session; the destructor
+/// ends the session (one datagram, not awaited), so the next controller may start at once.
+/// Each request
+/// has the next sequence number. The driver accepts only the answer to its current request
+/// (nonce and seq); it waits for it up to `timeout_ms` and sends the same request at most
+/// three times (the board answers a retransmission from its cache without running another
+/// cycle). Every answer is checked before it is believed (PlausibilityCheck). Failures are
+/// DriverFaults: no answer (LinkLost), the board's trip (BoardTripped), an implausible
+/// reading, a refused session, a protocol mismatch.
+class NetDriver : public Driver {
+ public:
+  NetDriver(const kin::RobotInfo& info, std::vector<AxisDynamics> model, const std::string& host, int port,
+            int timeout_ms = 200);
+  ~NetDriver() override;
+  NetDriver(const NetDriver&) = delete;
+  NetDriver& operator=(const NetDriver&) = delete;
+  std::string name() const override { return "board at " + where_; }
+  void start(const Vec& q) override;
+  void send(const Command& c) override;
+  void clock(double) override {}   // the board keeps its own servo clock
+  Vec measured() const override { return measured_; }
+  /// I/O n (from 1) is bit n − 1 of the protocol's 32-bit words.
+  int count() const override { return 32; }
+  void set_output(int n, bool on) override;
+  bool output(int n) const override { return n >= 1 && n <= 32 && (outputs_ >> (n - 1) & 1u); }
+  bool input(int n) const override { return n >= 1 && n <= 32 && (inputs_ >> (n - 1) & 1u); }
+  /// A real board's inputs may change at any time.
+  bool external() const override { return true; }
+
+  /// The session's nonce (0 before the first start).
+  std::uint64_t session_nonce() const { return nonce_; }
+  /// The sequence number of the last request sent.
+  std::uint32_t last_seq() const { return seq_; }
+  /// Datagrams received and not taken as the answer: out of the session, late, malformed.
+  long dropped_answers() const { return dropped_; }
+  /// Requests sent again after a timeout.
+  long retransmissions() const { return retransmissions_; }
+  /// The digital outputs as the board last reported driving them.
+  std::uint32_t board_outputs() const { return board_outputs_; }
+
+ private:
+  void exchange(long tick, const Vec& q, const Vec* ff, bool start);
+  const kin::RobotInfo& info_;
+  std::vector<AxisDynamics> model_;
+  std::string where_;
+  int fd_ = -1;
+  int timeout_ms_;
+  std::uint64_t nonce_ = 0;
+  std::uint32_t seq_ = 0, outputs_ = 0, inputs_ = 0, board_outputs_ = 0;
+  long dropped_ = 0, retransmissions_ = 0;
+  PlausibilityCheck plausible_;
+  Vec measured_;
+};
+
+/// An emulated servo board on the other side of the protocol: a ServoEmulator behind a UDP
+/// socket on the loopback interface. It is cycle-driven: each request's set point runs for
+/// one trajectory cycle of servo samples, then the board answers. For tests and for
+/// `upsboard`.
+///
+/// Sessions. A start request opens a session when there is none, or when the live one has
+/// had no request for `takeover_seconds`; the session is bound to the start's nonce and to
+/// the sender's address and port. In a session the board executes a request only when it
+/// comes from that address and port, with that nonce and the next sequence number; a
+/// request with the last sequence number (a retransmission) gets the cached answer again,
+/// without another servo cycle; everything else is dropped and counted. A start from anyone
+/// else while the session is live is refused (answered with the refused bit, and counted).
+/// Once the servos trip, the board answers every request of the session with the trip bit
+/// and the held position, runs no more servo cycles, follows no set point and drives no
+/// output, until a new session's start re-seats it. A request of the session with the end
+/// flag ends it: the board answers it (without a cycle) and is free for the next start.
+class ServoBoard {
+ public:
+  /// Long enough that a live controller still retrying (3 × 200 ms) is never displaced;
+  /// short enough that a restarted controller takes the board over at once.
+  static constexpr double kTakeoverSeconds = 2.0;
+  /// Binds 127.0.0.1:port (0: any free port; port() tells which).
+  ServoBoard(const kin::RobotInfo& info, int port = 0, double takeover_seconds = kTakeoverSeconds);
+  ~ServoBoard();
+  ServoBoard(const ServoBoard&) = delete;
+  ServoBoard& operator=(const ServoBoard&) = delete;
+  int port() const { return port_; }
+  /// Answers requests until stop() or until `idle_seconds` pass without a session's request
+  /// (≤ 0: never).
+  void serve(double idle_seconds = 0);
+  void stop() { stop_ = true; }
+  /// Requests executed: starts and set points of a session, each once.
+  long requests() const { return stats_.executed; }
+  /// What the board did with the datagrams it received.
+  struct Stats {
+    long executed = 0;         // starts and set points of a session, executed once each
+    long retransmitted = 0;    // the last request again: answered from the cache
+    long out_of_session = 0;   // another nonce or sender, not a start: dropped
+    long out_of_order = 0;     // the session's, but not the next or the last seq: dropped
+    long refused = 0;          // starts refused while another session was live
+    long sessions = 0;         // sessions opened (a takeover included)
+    long ended = 0;            // sessions the controller ended
+    long malformed = 0;        // not a whole request (or not the protocol): dropped
+    long other_version = 0;    // a request of another protocol version (1 included): refused
+  };
+  /// Safe to call while serve() runs on another thread.
+  Stats stats() const;
+  /// Called (on serve()'s thread) with a line for the operator: a session opened or taken
+  /// over, a start refused, a peer of another version, a trip. Set before serve().
+  void on_event(std::function<void(const std::string&)> f) { log_ = std::move(f); }
+  ServoEmulator& servo() { return servo_; }
+
+ private:
+  struct Counters {
+    std::atomic<long> executed{0}, retransmitted{0}, out_of_session{0}, out_of_order{0}, refused{0}, sessions{0},
+        ended{0}, malformed{0}, other_version{0};
+  };
+  const kin::RobotInfo& info_;
+  ServoEmulator servo_;
+  int fd_ = -1, port_ = 0;
+  double takeover_;
+  std::atomic<bool> stop_{false};
+  Counters stats_;
+  std::function<void(const std::string&)> log_;
+};
+
+}  // namespace ups::rt
