@@ -12,21 +12,29 @@
 // arm settled (sync, wait, I/O, here). Runs are deterministic to the bit.
 //
 // In real time (Options::realtime) the same tasks run on threads as in the paper: a clock
-// thread wakes every T_c (steady_clock, absolute deadlines, SCHED_FIFO when permitted), steps
-// the driver, and every T_t/T_c wakes runs the trajectory task; the caller's thread is the
-// planning task. It plans a segment outside the lock and attaches it inside (cheap), so the
-// trajectory task never waits for planning; a segment attached after its predecessor's slew
-// has ended is not blended (a continuous path degrades to point-to-point, §6).
+// thread wakes every T_c (steady_clock, absolute deadlines, SCHED_FIFO when permitted) from the
+// start of the run, steps the driver, and every T_t/T_c wakes runs the trajectory task; the
+// caller's thread is the planning task.
+//
+// Two halves that share no lock. The motion core (one trajectory cycle per call: the
+// timeline's segments, the rate state machine, the limits check of every set point, the
+// driver) is single-threaded: virtual time calls it on the caller's thread, real time on the
+// clock thread. The planning side (Controller's public calls) plans a segment, fits and checks
+// its blend with the segment before it against what it knows the core will run, and hands the
+// checked segment over through a fixed-capacity single-producer/single-consumer queue; the
+// core publishes its state as a snapshot the other threads read without a lock, and gives
+// each segment it is done with back through a second queue, to be freed on the planning
+// thread. The core never waits for the planning side, never allocates and never frees: a
+// segment that comes too late for its blend (the blend's start already passed) starts from
+// rest instead — a continuous path degrades to point-to-point (§6), which needs no new check
+// (every segment is checked from rest when it is planned).
 #pragma once
 
 #include <atomic>
-#include <condition_variable>
 #include <cstdint>
 #include <exception>
 #include <functional>
-#include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -57,6 +65,19 @@ struct SegmentReport {
   long start_tick = 0;
   int accel_ticks = 0, slew_ticks = 0, decel_ticks = 0, blend_ticks = 0;
   long end_tick = 0;
+  /// What became of it, once the run is over (Planned while it may still run).
+  enum class Fate { Planned, Ran, Stopped, NotRun };
+  Fate fate = Fate::Planned;
+  /// Stopped: the timeline tick at which the arm came to rest on it.
+  long rest_tick = 0;
+};
+
+/// The whole run's segments, of which report() keeps only the last ones (a bounded ring:
+/// a run's memory does not grow with its length).
+struct ReportTotals {
+  long segments = 0;        // segments planned in all
+  long shown = 0;           // of them kept in report()
+  long planned_ticks = 0;   // the end tick of the last planned segment
 };
 
 /// Why the arm was stopped before the program asked it to.
@@ -66,19 +87,27 @@ enum class StopReason {
   StopAfter,       // Options::stop_after: the run's time is up
   EmergencyStop,   // the robot description's emergency-stop input
   Fault,           // the driver or the controller's own checks
+  Internal,        // an internal error (an exception) in the trajectory task
+  Output,          // an output of the run could no longer be written (request_stop by the session)
 };
 std::string_view stop_reason_name(StopReason r);
 
-/// How a stop went.
+/// How a stop went. The typed fields are what the trajectory task recorded (without
+/// allocating); `message` is their wording, made off the clock thread.
 struct StopReport {
   StopReason reason = StopReason::Operator;
   std::string message;           // the fault's text, or what asked for the stop
   long tick = 0;                 // trajectory tick at which the stop began
   long rest_tick = 0;            // tick of the first set point at rest (== tick when at rest already)
   plan::SourceLoc loc;           // the motion in progress at the stop, or where the program was waiting
+  int segment = 0;               // the segment in progress at the stop (0: none, the arm was at rest)
   bool controlled = true;        // a ramp within the deceleration limits brought the arm to rest
                                  // (false: the hardware allowed none; its brakes hold the arm)
+  bool moving = true;            // the arm was moving when the stop began (false: already at rest)
   std::optional<DriverFault> fault;   // the fault that caused it (reason Fault)
+  std::optional<plan::Violation> violation;   // a set point that would have broken a limit
+  bool left_path = false;        // no rate along the path kept the limits: the arm stopped along its tangent
+  int signal = 0;                // Operator/Terminate from a signal: its number
 };
 
 /// Thrown into the planning task (the program) once the arm has been stopped: the program
@@ -89,15 +118,46 @@ class Stopped : public std::runtime_error {
   StopReport report;
 };
 
+/// The motion core's mode (the rate state machine's state).
+enum class MotionMode : std::uint8_t { Run, Ramp, Hold, Resume, Trim, Coast, Halted, Dead };
+std::string_view motion_mode_name(MotionMode m);
+
+/// The motion core's state, as the core published it at the end of its last cycle: read by
+/// any thread without a lock (Controller::state), e.g. a cell view's display.
+struct MotionState {
+  long tick = 0;            // trajectory ticks sent
+  double tau = -1;          // timeline time (ticks) of the last set point made
+  double done_tau = -1;     // ... of the last one whose cycle finished
+  long end_tick = 0;        // where the core's timeline ends, at rest
+  MotionMode mode = MotionMode::Run;
+  bool started = false;     // the first set point has been sent
+  bool stopping = false;    // a stop has begun (its report: Controller::stop_report)
+  bool halted = false;      // ... and is complete: the arm rests
+  bool paused = false;      // a feed hold is in force (ramping down or holding)
+  int segment = 0;          // the segment of the last set point (0: at rest)
+  int line = 0;             // the program line of the motion in progress (or of the program's last call)
+  long accepted = 0;        // segments the core has taken from the queue (or dropped)
+  long halts = 0;           // stops completed so far
+  long cycles = 0;          // trajectory cycles run (with idle time skipped in one)
+  bool have_last = false;   // a set point's cycle has finished
+  long clears = 0;          // stops cleared (clear_stop) so far
+  long outputs_applied = 0; // set_output requests carried out so far
+  std::uint64_t inputs = 0; // inputs 1 to 64 (bit n − 1), as the I/O port read them
+  bool has_next_event = false;   // a scheduled input change is due ...
+  double next_event = 0;         // ... at this time (seconds from the start)
+};
+
 /// The controller: the paper's clock, trajectory task and planning queue (§6) over a
 /// MotionDriver and an IoPort, owning the timeline of planned segments.
 ///
 /// Forward processing and its bound. `submit` plans a command (plan::Planner: every set point
 /// checked against every limit before it is queued) and queues it; it waits first while the
 /// queue holds `lookahead.segments` segments beyond the one moving or its end lies more than
-/// `lookahead.seconds` ahead. Nothing moves that has not been checked; a command that fails its
-/// checks throws PlanError and nothing of it is queued, so the arm comes to rest at the end of
-/// the last checked motion when the program ends there (`finish`).
+/// `lookahead.seconds` ahead, or while the segments handed to the core and not yet given back
+/// fill the core's fixed capacity (2·lookahead.segments + 8). Nothing moves that has not been
+/// checked; a command that fails its checks throws PlanError and nothing of it is queued, so
+/// the arm comes to rest at the end of the last checked motion when the program ends there
+/// (`finish`).
 ///
 /// Stops. Every way a motion can end early — the operator (request_stop, or the signal flag of
 /// Options::operator_stop, polled every tick), the run's time (stop_after), the emergency-stop
@@ -111,9 +171,10 @@ class Stopped : public std::runtime_error {
 /// of velocity since the last tick, effective joints, workspace) and halves the step until it
 /// passes, holding the rate (ρ_{k+1} = ρ_k: the path's own acceleration, scaled by ρ²) when no
 /// step does, then ρ·(1 ∓ f) for f = 0.01, 0.03, 0.1 (a lower rate scales the path's own
-/// acceleration by ρ², a change adds Q̇·Δρ/T_t). The arm thus comes to rest on the path it was following (Cartesian motion stays on
-/// its line), within d_i = dmax of each actuator, the absolute limits. What was queued after
-/// the stop point is dropped; the program gets Stopped at its next call.
+/// acceleration by ρ², a change adds Q̇·Δρ/T_t). The arm thus comes to rest on the path it was
+/// following (Cartesian motion stays on its line), within d_i = dmax of each actuator, the
+/// absolute limits. What was queued after the stop point is dropped; the program gets Stopped
+/// at its next call.
 ///
 /// Feed hold. `pause` runs the same ramp down and holds; `resume` runs the mirror ramp up with
 /// a_i = amax to the rate kTrimRate (0.9), then trims back onto the planned ticks: the timeline
@@ -136,13 +197,29 @@ class Stopped : public std::runtime_error {
 /// Faults. A DriverFault (thrown by the driver, reported by its fault(), or found by the
 /// controller: a measured position farther from its set point than the actuator's
 /// following_error) ends the run: with a controlled stop when the fault is stoppable, with no
-/// further set point otherwise. Exceptions never leave the clock thread.
+/// further set point otherwise. An exception of any other type in the trajectory task is an
+/// internal error (StopReason::Internal): the arm stops along the tangent of its last set point
+/// (the law above, which needs no timeline), as long as the driver takes set points.
+/// Exceptions never leave the clock thread.
 ///
 /// Idle time in virtual time passes in one step when nothing can change (the arm at rest, the
 /// driver settled, only a dwell, a scheduled input or stop_after to wait for): the skipped
 /// ticks call no on_tick, so a trace shows the gap in its tick column.
+///
+/// Threads. The planning calls (submit, sync, dwell, set_output, wait_input, here, commanded,
+/// settle, finish, clear_stop, report) belong to one thread, the planning task. The operator's
+/// calls (request_stop, pause, resume) and the readers (state, now, paused, faulted, timing,
+/// stop_report) may come from any thread, on_tick included: they take no lock and never wait.
 class Controller {
  public:
+  /// Where a test may park the planning thread (Options::planning_hook), holding whatever it
+  /// holds there, to show that the clock thread never waits for it.
+  enum class PlanningPoint {
+    Planned,    // a segment planned and fitted to its predecessor, not yet handed over
+    MidPush,    // the segment written into the queue's slot, not yet published
+    Waiting,    // inside a wait, between reading the core's state and waiting for the next tick
+    Freeing,    // giving back the memory of segments the core is done with
+  };
   struct Options {
     /// Bounds of forward processing; by default the robot description's [lookahead].
     std::optional<kin::Lookahead> lookahead;
@@ -160,6 +237,10 @@ class Controller {
     /// Polled every trajectory tick: a signal number (SIGINT, SIGTERM) set by a signal
     /// handler asks for an operator stop. Null: none.
     const std::atomic<int>* operator_stop = nullptr;
+    /// How many of the last segments report() keeps (older ones are counted in totals()).
+    int report_segments = 1000;
+    /// Tests: called on the planning thread at each PlanningPoint.
+    std::function<void(PlanningPoint)> planning_hook;
   };
   /// Real time only: how well the clock kept its deadlines.
   struct TimingStats {
@@ -168,12 +249,23 @@ class Controller {
     long late_periods = 0;        // wake-ups later than one whole clock period
     bool realtime_priority = false;   // SCHED_FIFO was granted
   };
+  /// What the run holds in memory, and the most it held (a run's memory is bounded).
+  struct MemoryStats {
+    long segments_in_flight = 0, segments_in_flight_peak = 0;   // handed to the core, not yet freed
+    long capacity = 0;                                          // the core's fixed capacity
+    long report_records = 0, report_records_peak = 0;           // kept for report()
+  };
   Controller(const kin::Robot& robot, MotionDriver& motion, IoPort& io, Options opt);
   Controller(const kin::Robot& robot, Driver& driver, Options opt) : Controller(robot, driver, driver, std::move(opt)) {}
   Controller(const kin::Robot& robot, Driver& driver) : Controller(robot, driver, driver, Options{}) {}
   ~Controller();
   Controller(const Controller&) = delete;
   Controller& operator=(const Controller&) = delete;
+
+  /// Real time: start the clock now (idempotent; every planning call starts it too). A run
+  /// starts it before the program runs, so that the run's time passes and the operator's
+  /// stops work whatever the program does. Set on_tick before.
+  void start();
 
   // ---- the planning task (the program) ----------------------------------------------
   /// Plan and queue a motion (PlanError: nothing of it is queued). Throws Stopped after a stop.
@@ -187,12 +279,15 @@ class Controller {
   /// The commanded position after everything submitted (waits for the arm, as `here` does).
   Vec here(const plan::SourceLoc& loc = {});
   /// The same without waiting: where the submitted motion will end.
-  Vec commanded() const;
+  Vec commanded();
+  /// The program is at `loc` (busy computing, not calling the machine): a stop now names it.
+  void at(const plan::SourceLoc& loc);
 
   // ---- the operator (any thread) --------------------------------------------------------
-  /// Ask for a controlled stop (it begins at the next trajectory tick). Takes no lock of the
-  /// controller: callable from any thread, on_tick included.
-  void request_stop(StopReason reason, std::string message = {});
+  /// Ask for a controlled stop (it begins at the next trajectory tick). Takes no lock and
+  /// never allocates on the clock thread: callable from any thread, on_tick included. The
+  /// message (who asked: "pendant") is kept to 120 bytes.
+  void request_stop(StopReason reason, std::string_view message = {});
   /// Feed hold: ramp the motion down to rest on its path and hold there; resume ramps it up
   /// again and goes on as planned. Polled at the next tick, like request_stop.
   void pause();
@@ -218,95 +313,60 @@ class Controller {
 
   /// Called with each set point at the end of its cycle (so `measured` is where the driver
   /// got to while that set point was in force). In real time it runs on the clock thread:
-  /// keep it short and non-blocking.
+  /// it must not block or allocate (session::TraceWriter queues rows in a preallocated ring).
   void on_tick(std::function<void(const Command&, const Vec& measured)> f) { on_tick_ = std::move(f); }
 
+  /// The core's state as last published (any thread, no lock).
+  MotionState state() const;
   /// Trajectory ticks sent so far.
   long now() const;
   TimingStats timing() const;
+  MemoryStats memory() const;
   /// The driver has faulted and allows no further set point.
   bool faulted() const;
   double tick_seconds() const { return tick_; }
+  /// The last Options::report_segments segments planned, each with what became of it.
   std::vector<SegmentReport> report() const;
+  ReportTotals totals() const;
   /// Tick at which the arm stops after everything submitted so far (ticks of the timeline:
   /// equal to trajectory ticks until a pause or a stop scales time).
   long end_tick() const;
 
  private:
-  enum class Mode { Run, Ramp, Hold, Resume, Trim, Coast, Halted, Dead };
-  static constexpr double kTrimRate = 0.9;    // Resume ramps up to this rate, then Trim
-  static constexpr int kTrimTicks = 64;       // the trim's final ramp to the rate 1, in ticks
-  void cycle();            // one trajectory cycle (virtual time)
-  void tick_send();
-  void tick_finish();
-  Command next_setpoint();
-  void poll_stop_sources();
-  void begin_stop(StopReason reason, std::string message);
-  void on_fault(const DriverFault& f);
-  void halt();
-  bool at_rest() const;
-  int pending_segments() const;
-  void record(const plan::Segment& s);
-  plan::SourceLoc loc_now() const;
-  void sample(double tau, Command& c) const;
-  double ramp_step(double rho, const Vec& qd, const Vec& qdd, bool down) const;
-  void scaled_at(double rho, double tau, Command& c) const;
-  bool trim_plan(double& rho_a, long& target) const;
-  bool scaled_setpoint(Command& c);
-  void coast(Command& c, bool begin);
+  class Core;
+  struct Mirror;
+  struct Records;
   template <class Pred, class Until>
   void wait_until(Pred done, const plan::SourceLoc& loc, Until idle_until);
   template <class Pred>
   void wait_until(Pred done, const plan::SourceLoc& loc);
-  bool idle_skip(long until_tick);
-  void start_clock();
+  void drain();
+  void resync_after_halt(const MotionState& s);
+  void hook(PlanningPoint p) const;
   void stop_clock();
   void clock_thread();
+  StopReport word_stop() const;
   [[noreturn]] void throw_stopped() const;
+  void set_program_loc(const plan::SourceLoc& loc);
 
   const kin::Robot& robot_;
-  MotionDriver& motion_;
-  IoPort& io_;
+  IoPort& io_;                        // count() and external() only, but in virtual time
   Options opt_;
   kin::Lookahead lookahead_;
   double tick_;
-  int clocks_per_tick_;
-  plan::Limits limits_;          // the absolute limits, for every set point before it is sent
-  FollowingErrorMonitor monitor_;   // every measured position against its set point
-
-  mutable std::mutex mu_;
-  std::condition_variable cv_;
-  std::thread clock_;
-  std::atomic<bool> stop_clock_{false};
-  std::atomic<bool> finishing_{false};   // finish(): the clock ends once the arm has settled
-  bool settled_locked() const;
+  std::unique_ptr<Core> core_;        // the motion core (its thread only, but for its queues and snapshot)
+  std::unique_ptr<Mirror> mirror_;    // the planning side's view of the timeline (planning thread)
+  std::unique_ptr<Records> records_;  // the report's ring and totals (planning thread)
+  kin::Data kin_data_;                // the planning task's kinematics workspace (its thread only)
+  plan::SourceLoc program_loc_;       // where the program last called (planning thread)
   std::atomic<bool> stopping_{false};
-  TimingStats stats_;
-
-  plan::Timeline timeline_;                  // the planned segments, from where the arm stands
-  kin::Data kin_data_;                       // the planning task's kinematics workspace (its thread only)
-  long now_ = 0;                             // trajectory ticks sent
-  double tau_ = -1;                          // timeline time (ticks) of the last set point made
-  double pending_tau_ = -1, done_tau_ = -1;  // ... of the one being sent, of the last one finished
-  double rho_ = 1;                           // rate of timeline time per tick
-  int trim_left_ = 0;                        // ticks left of the trim's plan (0: none)
-  long trim_target_ = 0;                     // the whole tick the trim lands on
-  double trim_first_ = 0;                    // the trim's first rate
-  Mode mode_ = Mode::Run;
-  bool started_ = false;
-  bool have_last_ = false;
-  bool halt_due_ = false;                    // the stop ramp reached rest: halt after this cycle
-  bool halted_ = false;                      // the stop is complete
-  plan::SourceLoc program_loc_;              // where the program last called
-  Command last_;                             // the last set point sent
-  plan::Limits::Probe probe_;                // the walk of the checks along the set points sent
-  Command pending_;                          // the set point of the cycle in progress
-  std::optional<StopReport> stop_;
-  std::atomic<int> stop_asked_{0};           // request_stop: its reason + 1, polled every tick
-  std::atomic<int> hold_asked_{0};           // 1 pause, 2 resume, polled every tick
-  std::mutex ask_mu_;                        // guards ask_message_ only
-  std::string ask_message_;
-  std::vector<SegmentReport> report_;
+  std::thread clock_;
+  std::atomic<bool> clock_started_{false};
+  std::atomic<bool> stop_clock_{false};
+  long halts_seen_ = 0;
+  long pushed_ = 0, returned_ = 0, in_flight_peak_ = 0;
+  char ask_message_[128] = {};
+  std::atomic<int> ask_state_{0};     // 0 none, 1 being written, 2 written
   std::function<void(const Command&, const Vec&)> on_tick_;
 };
 
