@@ -218,7 +218,7 @@ std::vector<FactResidual> evaluate_facts(const Robot& robot, const std::vector<C
 
 CalibrationProblem load_calibration_problem(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw DescriptionError(path + ": cannot open the facts file");
+  if (!in) throw DescriptionFileError(path + ": cannot open the facts file");
   std::ostringstream ss;
   ss << in.rdbuf();
   toml::table root = detail::parse_toml(ss.str(), path);

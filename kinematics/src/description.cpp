@@ -406,9 +406,9 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
 
 std::unique_ptr<Robot> load_robot_file(const std::string& path) {
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) throw DescriptionError(path + ": cannot open the robot description (not a file)");
+  if (!std::filesystem::is_regular_file(path, ec)) throw DescriptionFileError(path + ": cannot open the robot description (not a file)");
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw DescriptionError(path + ": cannot open the robot description");
+  if (!in) throw DescriptionFileError(path + ": cannot open the robot description");
   std::ostringstream s;
   s << in.rdbuf();
   return parse_robot(s.str(), path);

@@ -97,7 +97,7 @@ struct Arc : Geometry {
     const Vector3d uw = u.cross(w);
     const double d = uw.squaredNorm();
     if (d < 1e-12 * std::max(1.0, u.squaredNorm() * w.squaredNorm()))
-      throw PlanError(loc, "movec: the start, via and end points are on one line (or coincide); no circle passes through them");
+      throw PlanError(PlanError::Kind::Path, loc, "movec: the start, via and end points are on one line (or coincide); no circle passes through them");
     c = pa + (u.squaredNorm() * w.cross(uw) + w.squaredNorm() * uw.cross(u)) / (2 * d);
     n = uw.normalized();
     r0 = pa - c;
@@ -123,7 +123,7 @@ struct Spline : Geometry {
     for (int i = 1; i < n; ++i) {
       const double chord = (k[i].translation() - k[i - 1].translation()).norm();
       if (chord < 1e-9)
-        throw PlanError(loc, "movesp: points " + std::to_string(i) + " and " + std::to_string(i + 1) +
+        throw PlanError(PlanError::Kind::Path, loc, "movesp: points " + std::to_string(i) + " and " + std::to_string(i + 1) +
                                  " of the spline (counting the start) coincide");
       u[i] = u[i - 1] + chord;
       turn += angle_between(k[i - 1].linear(), k[i].linear());
@@ -203,23 +203,23 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
   auto pose_of = [&](const kin::Position& p, const char* what) {
     kin::Pose T;
     kin::KinResult r = robot.to_pose(p, T);
-    if (!r) throw PlanError(loc, word + ": cannot find the pose of the " + what + " (" + std::string(kin::status_name(r.status)) + ")");
+    if (!r) throw PlanError(PlanError::Kind::Path, loc, word + ": cannot find the pose of the " + what + " (" + std::string(kin::status_name(r.status)) + ")");
     return T;
   };
   Vec phi0(robot.num_joints());
   {
     kin::KinResult r = robot.direct(from, phi0);
-    if (!r) throw PlanError(loc, word + ": cannot find the joint values of the start (" + std::string(kin::status_name(r.status)) + ")");
+    if (!r) throw PlanError(PlanError::Kind::Path, loc, word + ": cannot find the joint values of the start (" + std::string(kin::status_name(r.status)) + ")");
   }
   const kin::Pose start = robot.forward(phi0);
-  if (cmd.points.empty()) throw PlanError(loc, word + " needs a target");
+  if (cmd.points.empty()) throw PlanError(PlanError::Kind::Path, loc, word + " needs a target");
   std::unique_ptr<Geometry> g;
   switch (cmd.kind) {
     case MotionKind::Line:
       g = std::make_unique<Line>(start, pose_of(cmd.points.back(), "target"));
       break;
     case MotionKind::Arc:
-      if (cmd.points.size() != 2) throw PlanError(loc, "movec needs a via point and an end point");
+      if (cmd.points.size() != 2) throw PlanError(PlanError::Kind::Path, loc, "movec needs a via point and an end point");
       g = std::make_unique<Arc>(start, pose_of(cmd.points[0], "via point").translation(),
                                 pose_of(cmd.points[1], "end point"), loc);
       break;
@@ -230,7 +230,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
       break;
     }
     case MotionKind::PointToPoint:
-      throw PlanError(loc, "internal: point-to-point motion is not a Cartesian path");
+      throw PlanError(PlanError::Kind::Path, loc, "internal: point-to-point motion is not a Cartesian path");
   }
 
   kin::InverseOptions opt;
@@ -255,7 +255,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
       if (robot.to_joint(target, from, o, pj)) roll1 = pj[roll];
     }
     if ((std::cos(roll0) < 0) != (std::cos(roll1) < 0) || (std::cos(roll0) < 0) != (cmd.modal.loading == kin::LoadingMode::Top))
-      throw PlanError(loc, word + ": the path would change the loading mode (joint " + std::to_string(roll + 1) + " from " + deg(roll0) + " to " + deg(roll1) +
+      throw PlanError(PlanError::Kind::Path, loc, word + ": the path would change the loading mode (joint " + std::to_string(roll + 1) + " from " + deg(roll0) + " to " + deg(roll1) +
                                " deg); a Cartesian path cannot change configuration — move there point-to-point");
     opt.phi7 = roll1;
   }
@@ -268,7 +268,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
     if (!r) {
       std::string why(kin::status_name(r.status));
       if (!r.detail.empty()) why += ": " + std::string(r.detail);
-      throw PlanError(loc, word + ": the end of the path cannot be reached (" + why + ")");
+      throw PlanError(PlanError::Kind::Path, loc, word + ": the end of the path cannot be reached (" + why + ")");
     }
   }
   // P_z of Eq. 25: the wrist point in the base frame.
@@ -291,7 +291,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
     if (!r) {
       std::string why(kin::status_name(r.status));
       if (!r.detail.empty()) why += ": " + std::string(r.detail);
-      throw PlanError(loc, word + ": the path leaves the reachable space at " + std::to_string(static_cast<int>(std::round(100 * s))) +
+      throw PlanError(PlanError::Kind::Path, loc, word + ": the path leaves the reachable space at " + std::to_string(static_cast<int>(std::round(100 * s))) +
                                " % of its length (" + why + ")");
     }
     if (k == 0) {
@@ -301,7 +301,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
       for (int i = 0; i < offset.size(); ++i) {
         const bool angular = robot.info().joints[i].unit == kin::Unit::Degree;
         if (std::abs(offset[i]) > (angular ? kin::deg2rad(5.0) : 1.0))
-          throw PlanError(loc, word + ": the arm's configuration at the start differs from the path's (joint " +
+          throw PlanError(PlanError::Kind::Path, loc, word + ": the arm's configuration at the start differs from the path's (joint " +
                                    std::to_string(i + 1) + " by " + (angular ? deg(offset[i]) + " deg" : std::to_string(offset[i]) + " in") +
                                    "); a straight-line path cannot change configuration — move there point-to-point first");
       }
@@ -311,7 +311,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
       for (int i = 0; i < sol.size(); ++i) {
         const bool angular = robot.info().joints[i].unit == kin::Unit::Degree;
         if (angular && std::abs(sol[i] - phi[i]) > kin::deg2rad(20.0))
-          throw PlanError(loc, word + ": the path needs a configuration change at " + std::to_string(static_cast<int>(std::round(100 * s))) +
+          throw PlanError(PlanError::Kind::Path, loc, word + ": the path needs a configuration change at " + std::to_string(static_cast<int>(std::round(100 * s))) +
                                    " % of its length (joint " + std::to_string(i + 1) + " jumps by " + deg(sol[i] - phi[i]) +
                                    " deg): it cannot be tracked; choose another path");
       }
@@ -321,16 +321,16 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
     const int pct = static_cast<int>(std::round(100 * s));
     const int j = limits.snap_joints(faded);
     if (j >= 0)
-      throw PlanError(loc, word + ": the path leaves the limits of joint " + std::to_string(j + 1) + " (" + robot.info().joints[j].name +
+      throw PlanError(PlanError::Kind::Path, loc, word + ": the path leaves the limits of joint " + std::to_string(j + 1) + " (" + robot.info().joints[j].name +
                                ") at " + std::to_string(pct) + " % of its length");
     kin::KinResult ri = robot.indirect(faded, q);
-    if (!ri) throw PlanError(loc, word + ": no actuator values for the path at " + std::to_string(pct) + " % (" + std::string(kin::status_name(ri.status)) + ")");
+    if (!ri) throw PlanError(PlanError::Kind::Path, loc, word + ": no actuator values for the path at " + std::to_string(pct) + " % (" + std::string(kin::status_name(ri.status)) + ")");
     if (k == 0) q = from;   // exactly where the arm is (not snapped: plan() checks it as tick 0)
     const int a = k == 0 ? -1 : limits.snap_actuators(q);
     if (a >= 0) {
       const auto& spec = robot.info().actuators[a];
-      if (k == nodes - 1) throw PlanError(loc, text::beyond_limit("actuator", a, spec, q[a]));
-      throw PlanError(loc, word + ": the path leaves the limits of actuator " + std::to_string(a + 1) + " (" + spec.name + ") at " +
+      if (k == nodes - 1) throw PlanError(PlanError::Kind::Path, loc, text::beyond_limit("actuator", a, spec, q[a]));
+      throw PlanError(PlanError::Kind::Path, loc, word + ": the path leaves the limits of actuator " + std::to_string(a + 1) + " (" + spec.name + ") at " +
                                std::to_string(pct) + " % of its length: " + text::value(spec.unit, q[a]) + " is outside [" +
                                text::value(spec.unit, spec.min) + ", " + text::value(spec.unit, spec.max) + "]");
     }

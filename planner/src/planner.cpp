@@ -99,37 +99,37 @@ Vec resolve_target(const kin::Robot& robot, kin::Data& data, const MotionCommand
   Vec q(robot.num_actuators());
   auto checked = [&](Vec v) {   // snapped onto a limit within kSnap of it, exactly inside
     const int i = limits.snap_actuators(v);
-    if (i >= 0) throw PlanError(cmd.loc, text::beyond_limit("actuator", i, info.actuators[i], v[i]));
+    if (i >= 0) throw PlanError(PlanError::Kind::Target, cmd.loc, text::beyond_limit("actuator", i, info.actuators[i], v[i]));
     return v;
   };
   if (cmd.single) {
     const SingleAxis& a = *cmd.single;
     if (a.space == kin::Space::Actuator) {
       if (a.index < 0 || a.index >= robot.num_actuators())
-        throw PlanError(cmd.loc, "actuator " + std::to_string(a.index + 1) + " does not exist (the robot has " +
+        throw PlanError(PlanError::Kind::Target, cmd.loc, "actuator " + std::to_string(a.index + 1) + " does not exist (the robot has " +
                                      std::to_string(robot.num_actuators()) + ")");
       q = from;
       q[a.index] = a.value;
       return checked(q);
     }
     if (a.index < 0 || a.index >= robot.num_joints())
-      throw PlanError(cmd.loc, "joint " + std::to_string(a.index + 1) + " does not exist (the robot has " +
+      throw PlanError(PlanError::Kind::Target, cmd.loc, "joint " + std::to_string(a.index + 1) + " does not exist (the robot has " +
                                    std::to_string(robot.num_joints()) + ")");
     Vec phi(robot.num_joints());
     kin::KinResult r = robot.direct(from, phi);
     if (!r)
-      throw PlanError(cmd.loc, "cannot find the joint values of the current position (" +
+      throw PlanError(PlanError::Kind::Target, cmd.loc, "cannot find the joint values of the current position (" +
                                    std::string(kin::status_name(r.status)) + ")");
     phi[a.index] = a.value;
     const auto& j = info.joints[a.index];
     if (phi[a.index] < j.min && phi[a.index] >= j.min - Limits::kSnap) phi[a.index] = j.min;
     if (phi[a.index] > j.max && phi[a.index] <= j.max + Limits::kSnap) phi[a.index] = j.max;
-    if (!(phi[a.index] >= j.min && phi[a.index] <= j.max)) throw PlanError(cmd.loc, text::beyond_limit("joint", a.index, j, a.value));
+    if (!(phi[a.index] >= j.min && phi[a.index] <= j.max)) throw PlanError(PlanError::Kind::Target, cmd.loc, text::beyond_limit("joint", a.index, j, a.value));
     r = robot.indirect(phi, q);
-    if (!r) throw PlanError(cmd.loc, "cannot convert joint values to actuator values (" + std::string(kin::status_name(r.status)) + ")");
+    if (!r) throw PlanError(PlanError::Kind::Target, cmd.loc, "cannot convert joint values to actuator values (" + std::string(kin::status_name(r.status)) + ")");
     return checked(q);
   }
-  if (cmd.points.empty()) throw PlanError(cmd.loc, "motion without a target");
+  if (cmd.points.empty()) throw PlanError(PlanError::Kind::Command, cmd.loc, "motion without a target");
   kin::KinResult r = robot.to_actuator(cmd.points.back(), from, opt, q);
   if (r.status == kin::KinStatus::ConfigurationChange && cmd.points.back().space == kin::Space::Cartesian) {
     // A point-to-point move may change configuration (e.g. the loading mode): solve without
@@ -141,7 +141,7 @@ Vec resolve_target(const kin::Robot& robot, kin::Data& data, const MotionCommand
   if (!r) {
     std::string what = std::string(kin::status_name(r.status));
     if (!r.detail.empty()) what += ": " + std::string(r.detail);
-    throw PlanError(cmd.loc, "target " + std::string(kin::space_name(cmd.points.back().space)) +
+    throw PlanError(PlanError::Kind::Target, cmd.loc, "target " + std::string(kin::space_name(cmd.points.back().space)) +
                                  " position cannot be reached (" + what + ")");
   }
   return checked(q);
@@ -173,7 +173,7 @@ TimeLaw time_law(const kin::Robot& robot, const SourceLoc& loc, const Modal& m, 
     o << "the motion would take " << (ta + ts + td) / 3600.0
       << " hours (accel " << ta << " s, slew " << ts << " s, decel " << td
       << " s); a phase may last at most an hour — is the speed, acceleration or deceleration meant to be so small?";
-    throw PlanError(loc, o.str());
+    throw PlanError(PlanError::Kind::Command, loc, o.str());
   }
   law.accel_ticks = ceil_ticks(ta, tick);
   law.slew_ticks = ceil_ticks(ts, tick);
@@ -217,9 +217,10 @@ void check_ticks(const Segment& seg, const Limits& limits) {
     seg.eval(k * seg.law.tick, q, qd, qdd);
     if (auto v = limits.check(q, qd, qdd, probe)) {
       const int pct = n ? static_cast<int>(std::lround(100.0 * k / n)) : 100;
-      throw PlanError(seg.loc, std::string(motion_word(seg.kind)) + ": " + limits.describe(*v) + " at " +
+      throw PlanError(PlanError::Kind::Limit, seg.loc, std::string(motion_word(seg.kind)) + ": " + limits.describe(*v) + " at " +
                                    std::to_string(pct) + " % of the motion (tick " + std::to_string(k) + " of " +
-                                   std::to_string(n) + ")");
+                                   std::to_string(n) + ")",
+                      std::make_shared<const Violation>(*v));
     }
   }
 }
@@ -234,9 +235,9 @@ Segment plan(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from)
 Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd, const Vec& from) {
   const Modal& m = cmd.modal;
   for (double f : {m.speed, m.acceleration, m.deceleration})
-    if (!(f > 0 && f <= 1)) throw PlanError(cmd.loc, "speed, acceleration and deceleration must be in (0, 1]");
+    if (!(f > 0 && f <= 1)) throw PlanError(PlanError::Kind::Command, cmd.loc, "speed, acceleration and deceleration must be in (0, 1]");
   if (from.size() != robot.num_actuators() || !from.allFinite())
-    throw PlanError(cmd.loc, "the start position has " + std::to_string(from.size()) + " finite values; the robot has " +
+    throw PlanError(PlanError::Kind::Command, cmd.loc, "the start position has " + std::to_string(from.size()) + " finite values; the robot has " +
                                  std::to_string(robot.num_actuators()) + " actuators");
   const Limits absolute(robot);
   const Limits programmed = absolute.scaled(m);
@@ -256,10 +257,10 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
     Vec phi(robot.num_joints());
     kin::KinResult r = robot.direct(seg.q1, phi);
     if (!r)
-      throw PlanError(cmd.loc, "the target's actuator values correspond to no configuration of the arm (" +
+      throw PlanError(PlanError::Kind::Target, cmd.loc, "the target's actuator values correspond to no configuration of the arm (" +
                                    std::string(kin::status_name(r.status)) + (r.detail.empty() ? "" : ": " + std::string(r.detail)) + ")");
     const int j = robot.joint_out_of_limits(phi, Limits::kJointTolerance);
-    if (j >= 0) throw PlanError(cmd.loc, text::beyond_limit("joint", j, robot.info().joints[j], phi[j]));
+    if (j >= 0) throw PlanError(PlanError::Kind::Target, cmd.loc, text::beyond_limit("joint", j, robot.info().joints[j], phi[j]));
     seg.law = time_law(robot, cmd.loc, m, seg.q1 - seg.q0);
   } else {
     auto table = plan_cartesian(robot, data, cmd, from, absolute);
@@ -276,7 +277,7 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
       const double over = path_usage(seg, programmed, within);
       if (within) break;
       if (iter == 40)
-        throw PlanError(cmd.loc, std::string(motion_word(cmd.kind)) +
+        throw PlanError(PlanError::Kind::Path, cmd.loc, std::string(motion_word(cmd.kind)) +
                                      ": cannot time the path within the programmed speed and acceleration");
       rate *= std::max(over, 1.0) * 1.01;
     }

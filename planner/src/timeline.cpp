@@ -39,7 +39,7 @@ bool Timeline::blend_within_limits(const BlendPiece& b, const Segment& next) con
 
 const Segment& Timeline::attach(Segment seg, long now_tick) {
   if (seg.q0.size() != end_q_.size() || seg.q0 != end_q_)
-    throw PlanError(seg.loc, std::string(motion_word(seg.kind)) +
+    throw PlanError(PlanError::Kind::Timeline, seg.loc, std::string(motion_word(seg.kind)) +
                                  ": the segment was planned from another position than where the timeline ends "
                                  "(it was stopped or changed since); plan it again");
   seg.index = next_index_;

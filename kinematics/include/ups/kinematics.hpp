@@ -308,6 +308,12 @@ class DescriptionError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
+/// A robot description or facts file that cannot be opened or read (an I/O error, not a bad
+/// description: exit 74 rather than 65).
+class DescriptionFileError : public DescriptionError {
+ public:
+  using DescriptionError::DescriptionError;
+};
 
 // ---- Calibration (issue 4 §4; kinematics/src/calibration.cpp) -----------------------------
 //

@@ -103,11 +103,27 @@ struct MotionCommand {
   Modal modal;
 };
 
-/// An error found while planning: a limit, an unreachable pose, a configuration change.
+struct Violation;
+
+/// An error found while planning: a limit, an unreachable pose, a configuration change. Typed:
+/// its kind, and for a limit the Violation itself (which limit, axis, value, bound); what()
+/// is its wording.
 class PlanError : public std::runtime_error {
  public:
+  enum class Kind {
+    Command,    // the command itself: no target, fractions out of range, a motion too slow to time
+    Target,     // the target: beyond an actuator's or a joint's travel, no such axis, no configuration
+    Path,       // a Cartesian path: unreachable, singular, a configuration change, beyond a travel
+    Limit,      // a set point of the motion would break a limit (violation says which)
+    Timeline,   // planned from another position than where the timeline ends
+    Runtime,    // the machine, at run time: an input that never comes, a driver (the session's)
+  };
   PlanError(SourceLoc loc, const std::string& msg) : std::runtime_error(msg), loc(std::move(loc)) {}
+  PlanError(Kind kind, SourceLoc loc, const std::string& msg, std::shared_ptr<const Violation> v = {})
+      : std::runtime_error(msg), loc(std::move(loc)), kind(kind), violation(std::move(v)) {}
   SourceLoc loc;
+  Kind kind = Kind::Command;
+  std::shared_ptr<const Violation> violation;   // Kind::Limit: the set point's violation
 };
 
 /// The normalised time law s(t) of one segment: 0 → 1 over Na + Ns + Nd ticks.
