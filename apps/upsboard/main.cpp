@@ -57,12 +57,9 @@ int main(int argc, char** argv) {
               << st.refused << " starts refused; dropped: " << st.out_of_session << " out of session, "
               << st.out_of_order << " out of sequence, " << st.malformed << " malformed, " << st.other_version
               << " of another protocol version" << std::endl;
-  } catch (const ups::kin::DescriptionError& e) {
-    std::cerr << "upsboard: error: " << e.what() << "\n";
-    return 65;
   } catch (const std::exception& e) {
     std::cerr << "upsboard: error: " << e.what() << "\n";
-    return 74;
+    return ups::apps::exit_code(e);   // by the error's type: a socket 74, a bad description 65
   }
-  return 0;
+  return static_cast<int>(ups::apps::Exit::Ok);
 }

@@ -6,8 +6,8 @@
 // [[facts]] by bounded least squares (NLopt), prints the fitted values and the residual of
 // every fact, and writes the fitted description (the input text with the values replaced)
 // to FITTED.toml, or to stdout with -o -. With --check it fits nothing: it prints the
-// residuals of the description as it is. Exit status (as upsrun's): 0 fitted, 64 usage,
-// 65 a bad facts file or description, 70 the fit did not converge, 74 I/O.
+// residuals of the description as it is. Exit status (as upsrun's, apps/cli_exit.hpp): 0 fitted,
+// 64 usage, 65 a bad facts file or description, 70 the fit did not converge, 74 I/O.
 #include <CLI/CLI.hpp>
 
 #include <cmath>
@@ -53,14 +53,14 @@ int main(int argc, char** argv) {
     if (!algorithm.empty()) {
       if (algorithm != "LD_SLSQP" && algorithm != "LN_BOBYQA") {
         std::fprintf(stderr, "upscal: --algorithm: expected LD_SLSQP or LN_BOBYQA, found %s\n", algorithm.c_str());
-        return 64;
+        return static_cast<int>(ups::apps::Exit::Usage);
       }
       pb.algorithm = algorithm;
     }
     if (check) {
       auto robot = ups::kin::parse_robot(pb.description_text, pb.description_source);
       print_residuals(ups::kin::evaluate_facts(*robot, pb.facts));
-      return 0;
+      return static_cast<int>(ups::apps::Exit::Ok);
     }
     ups::kin::CalibrationResult r = ups::kin::calibrate(pb);
     std::printf("%s: %s, %d evaluations, cost %.3g -> %.3g (%s)\n", pb.facts_source.c_str(), pb.algorithm.c_str(),
@@ -77,13 +77,13 @@ int main(int argc, char** argv) {
         o << r.description;
         if (!o) {
           std::fprintf(stderr, "upscal: cannot write %s\n", out.c_str());
-          return 74;
+          return static_cast<int>(ups::apps::Exit::Io);
         }
       }
     }
-    return r.ok ? 0 : 70;
-  } catch (const ups::kin::DescriptionError& e) {
+    return static_cast<int>(r.ok ? ups::apps::Exit::Ok : ups::apps::Exit::Software);
+  } catch (const std::exception& e) {
     std::fprintf(stderr, "upscal: error: %s\n", e.what());
-    return std::string(e.what()).find("cannot open") != std::string::npos ? 74 : 65;
+    return ups::apps::exit_code(e);   // by the error's type (a file that cannot be read: 74)
   }
 }

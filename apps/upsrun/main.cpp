@@ -45,6 +45,12 @@ int main(int argc, char** argv) {
   app.add_flag("--describe-robot", o.describe, "print the loaded robot as JSON");
   app.add_option("SCRIPT", o.script, "program to run (- reads it from standard input); without it, an interactive session");
   if (auto code = ups::apps::parse_or_exit(app, argc, argv)) return *code;
+  // One exit-code table for every ups program.
+  using E = ups::session::Exit;
+  using A = ups::apps::Exit;
+  static_assert(int(E::Ok) == int(A::Ok) && int(E::Incomplete) == int(A::Incomplete) && int(E::Usage) == int(A::Usage) &&
+                int(E::Data) == int(A::Data) && int(E::Software) == int(A::Software) && int(E::Io) == int(A::Io) &&
+                int(E::Interrupt) == int(A::Interrupt) && int(E::Terminate) == int(A::Terminate));
   if (stop->count()) o.stop_after = stop_after;
   if (horizon_opt->count()) o.check_horizon = horizon;
   return ups::session::upsrun(o, {std::cin, std::cout, std::cerr, isatty(0) != 0});

@@ -439,7 +439,14 @@ std::optional<StopReport> Controller::settle() {
   drain();
   if (opt_.realtime) {
     start();
+    // First a cycle that began after this call: it has polled every stop asked for before
+    // (the operator, a signal, the run's time), so a stop asked and not yet begun has begun.
     MotionState s = core_->state();
+    const long from = s.cycles;
+    while (s.cycles < from + 2 && clock_.joinable() && !stop_clock_) {
+      core_->wait_next(s.cycles);
+      s = core_->state();
+    }
     auto done = [&] {
       if (s.mode == MotionMode::Dead) return true;
       if (s.accepted < pushed_) return false;
@@ -496,8 +503,11 @@ StopReport Controller::word_stop() const {
   if (slot.segment > 0) {
     if (const Records::Entry* e = records_->find(slot.segment)) r.loc = e->loc;
     r.loc.line = slot.line;
-  } else if (slot.line > 0) {
+  } else if (program_loc_.line > 0) {
+    // The arm was at rest: the line the program is at (the session tells the controller where
+    // a stop found a program busy computing), or else where it last called.
     r.loc = program_loc_;
+  } else if (slot.line > 0) {
     r.loc.line = slot.line;
   }
   const int n = slot.events.load(std::memory_order_acquire);
@@ -635,7 +645,9 @@ void Controller::start() {
 
 void Controller::stop_clock() {
   stop_clock_ = true;
-  if (clock_.joinable()) clock_.join();
+  if (!clock_.joinable()) return;
+  clock_.join();
+  core_->publish();   // the core's thread has ended: its last state, whatever period it ended in
 }
 
 void Controller::clock_thread() {

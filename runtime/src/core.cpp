@@ -594,6 +594,7 @@ bool Controller::Core::check_following(const Vec& m) {
 // The trajectory task, in two halves around the clock periods of one trajectory cycle: at its
 // start, send the set point; at its end, check and report it with where the driver got to.
 void Controller::Core::tick_send() {
+  sent_probe_ = probe_;
   accept();
   if (mode_ == MotionMode::Dead) return;
   poll_stop_sources();
@@ -649,6 +650,7 @@ void Controller::Core::send_guarded() {
     on_internal("an exception of unknown type");
   }
   if (mode_ == MotionMode::Dead) return;
+  probe_ = sent_probe_;   // the checks go on from the last set point sent
   try {
     pending_ = next_setpoint();
     if (mode_ == MotionMode::Dead) return;

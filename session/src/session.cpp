@@ -1,4 +1,5 @@
 // Session: one program on a robot and its driver, in one pass. See ups/session.hpp.
+#include <csignal>
 #include <mutex>
 #include <sstream>
 
@@ -22,6 +23,14 @@ lang::Diagnostic diagnostic(const plan::SourceLoc& loc, const std::string& msg) 
   return d;
 }
 
+plan::SourceLoc location(const lang::Diagnostic& d) {
+  plan::SourceLoc loc;
+  loc.file = std::make_shared<const std::string>(d.file);
+  loc.line = d.line;
+  loc.column = d.column;
+  return loc;
+}
+
 std::string seconds(double s) {
   std::ostringstream o;
   o.precision(6);
@@ -31,37 +40,78 @@ std::string seconds(double s) {
 
 }  // namespace
 
-// What a stop means for the run: its exit code and its message.
+std::string format(const Note& n, std::string_view program) {
+  if (n.kind == Note::Kind::Diagnostic) return n.text;
+  std::string out;
+  if (!n.where.empty()) out = n.where + ": ";
+  else if (!program.empty()) out = std::string(program) + ": ";
+  if (n.kind == Note::Kind::Error) out += "error: ";
+  out += n.text;
+  out += '\n';
+  return out;
+}
+
+std::string format(const std::vector<Note>& notes, std::string_view program) {
+  std::string out;
+  for (const auto& n : notes) out += format(n, program);
+  return out;
+}
+
+// What a stop means for the run: its exit code and its note. One tick is named, the one the
+// stop began at; the rest is told as ticks after it.
 Outcome stopped(const rt::StopReport& s, double T) {
   Outcome out;
   out.stop = s;
-  const std::string at = where(s.loc).empty() ? "" : " at " + where(s.loc);
+  const std::string loc = where(s.loc);
+  const std::string at = loc.empty() ? "" : " at " + loc;
   const std::string when = " (tick " + std::to_string(s.tick) + ", " + seconds(s.tick * T) + ")";
-  const std::string rest = s.controlled ? "; the arm came to rest at tick " + std::to_string(s.rest_tick) +
-                                              " within its deceleration limits"
-                                        : "; no controlled stop was possible: the driver takes no set point more";
+  std::string rest;
+  if (!s.controlled) {
+    rest = "; no controlled stop was possible: the driver takes no set point more";
+  } else if (!s.moving || s.rest_tick <= s.tick) {
+    rest = "; the arm was at rest";
+  } else {
+    const long later = s.rest_tick - s.tick;
+    rest = "; the arm came to rest " + std::to_string(later) + (later == 1 ? " tick" : " ticks") +
+           " later within its deceleration limits";
+  }
+  Note n;
   switch (s.reason) {
     case rt::StopReason::Operator:
-      out.exit = Exit::Interrupt;
-      out.message = "upsrun: stopped by the operator" + at + when + rest + "\n";
+    case rt::StopReason::Terminate: {
+      out.exit = s.reason == rt::StopReason::Terminate ? Exit::Terminate : Exit::Interrupt;
+      const std::string who = s.signal == SIGINT    ? "SIGINT"
+                              : s.signal == SIGTERM ? "SIGTERM"
+                              : !s.message.empty()  ? s.message
+                              : s.reason == rt::StopReason::Terminate ? "terminate" : "request";
+      n.text = "stopped by the operator (" + who + ")" + at + when + rest;
       break;
-    case rt::StopReason::Terminate:
-      out.exit = Exit::Terminate;
-      out.message = "upsrun: stopped by the operator (SIGTERM)" + at + when + rest + "\n";
-      break;
+    }
     case rt::StopReason::StopAfter:
       out.exit = Exit::Ok;
-      out.message = "upsrun: stopped " + s.message + ", as --stop-after asked," + at + when + rest + "\n";
+      n.text = "stopped " + s.message + ", as --stop-after asked," + at + when + rest;
       break;
     case rt::StopReason::EmergencyStop:
       out.exit = Exit::Software;
-      out.message = (at.empty() ? "upsrun" : where(s.loc)) + ": error: emergency stop: " + s.message + when + rest + "\n";
+      n.kind = Note::Kind::Error;
+      n.where = loc;
+      n.text = "emergency stop: " + s.message + when + rest;
       break;
     case rt::StopReason::Fault:
+    case rt::StopReason::Internal:
       out.exit = Exit::Software;
-      out.message = (at.empty() ? "upsrun" : where(s.loc)) + ": error: " + s.message + when + rest + "\n";
+      n.kind = Note::Kind::Error;
+      n.where = loc;
+      n.text = s.message + when + rest;
+      break;
+    case rt::StopReason::Output:
+      out.exit = Exit::Io;
+      n.kind = Note::Kind::Error;
+      n.text = s.message + "; the arm was stopped" + at + when + rest;
       break;
   }
+  out.notes.push_back(n);
+  out.message = format(out.notes, "");
   return out;
 }
 
@@ -108,10 +158,11 @@ class Session::Machine : public lang::Machine {
         s_.output_failed_ = true;
         std::lock_guard<std::mutex> lock(s_.failure_mu_);
         s_.output_failure_ = why;
-        c_.request_stop(rt::StopReason::Fault, why);
+        c_.request_stop(rt::StopReason::Output, why);
       }
     }
     if (s_.output_failed_) throw lang::Interrupted(diagnostic(loc, s_.output_failure()));
+    c_.at(loc);
     try {
       return f();
     } catch (const rt::Stopped& e) {
@@ -119,9 +170,9 @@ class Session::Machine : public lang::Machine {
     } catch (const plan::PlanError&) {
       throw;
     } catch (const rt::RuntimeFault& e) {
-      throw plan::PlanError(e.loc.line > 0 ? e.loc : loc, e.what());
+      throw plan::PlanError(plan::PlanError::Kind::Runtime, e.loc.line > 0 ? e.loc : loc, e.what());
     } catch (const rt::DriverError& e) {
-      throw plan::PlanError(loc, e.what());
+      throw plan::PlanError(plan::PlanError::Kind::Runtime, loc, e.what());
     }
   }
   Session& s_;
@@ -137,6 +188,7 @@ Session::Session(const kin::Robot& robot, Drivers& drivers, Config cfg, std::ost
   opt.stop_after = cfg_.stop_after;
   opt.assume_inputs = cfg_.check && drivers_.external_inputs;
   opt.operator_stop = cfg_.signal;
+  opt.report_segments = cfg_.report_segments;
   ctl_ = std::make_unique<rt::Controller>(robot_, *drivers_.driver, opt);
   machine_ = std::make_unique<Machine>(*this, *ctl_);
 }
@@ -155,12 +207,25 @@ void Session::check_outputs(std::function<std::string()> f) {
   install_tick();
 }
 
+void Session::outputs_failed(std::function<bool()> f) {
+  outputs_failed_ = std::move(f);
+  install_tick();
+}
+
 // The controller's on_tick: the caller's, then the check of the outputs, so a failure is
-// seen within a tick even while the program waits (a stop request takes no lock).
+// seen within a tick even while the program waits. On the clock thread in real time: the
+// check is the lock-free flag when there is one, and the stop request takes no lock; the
+// failure is worded later, on the program's thread (output_failure).
 void Session::install_tick() {
   ctl_->on_tick([this](const rt::Command& c, const kin::Vec& m) {
     if (tick_) tick_(c, m);
-    if (check_outputs_ && !output_failed_.load(std::memory_order_relaxed)) {
+    if (output_failed_.load(std::memory_order_relaxed)) return;
+    if (outputs_failed_) {
+      if (outputs_failed_()) {
+        output_failed_ = true;
+        ctl_->request_stop(rt::StopReason::Output);
+      }
+    } else if (check_outputs_) {
       std::string why = check_outputs_();
       if (!why.empty()) {
         output_failed_ = true;
@@ -168,7 +233,7 @@ void Session::install_tick() {
           std::lock_guard<std::mutex> lock(failure_mu_);
           output_failure_ = why;
         }
-        ctl_->request_stop(rt::StopReason::Fault, why);
+        ctl_->request_stop(rt::StopReason::Output, why);
       }
     }
   });
@@ -176,6 +241,7 @@ void Session::install_tick() {
 
 std::string Session::output_failure() const {
   std::lock_guard<std::mutex> lock(failure_mu_);
+  if (output_failure_.empty() && check_outputs_) return check_outputs_();
   return output_failure_;
 }
 
@@ -190,11 +256,16 @@ Outcome Session::run(const lang::Program& program) {
   vm.set_limits({cfg_.max_steps, &ctl_->interrupt_flag()});
   vm.set_io_count(drivers_.driver->count());
   if (cfg_.signal == &SignalGuard::signal()) SignalGuard::set_interrupt(&ctl_->interrupt_flag());
+  // Real time: the clock runs from the start of the run, whatever the program does, so the
+  // run's time passes and a stop reaches a program that never calls the machine.
+  ctl_->start();
   std::optional<lang::Diagnostic> error;
   try {
     vm.run(program);
-  } catch (const lang::Interrupted&) {
-    // A stop (the controller has its report), the check's horizon, or a failed output.
+  } catch (const lang::Interrupted& e) {
+    // A stop (the controller has its report), the check's horizon, or a failed output. The
+    // line the program was at is the one a stop of an arm at rest names.
+    if (e.diag.line > 0) ctl_->at(location(e.diag));
   } catch (const lang::RuntimeError& e) {
     error = e.diag;
   }
@@ -204,28 +275,37 @@ Outcome Session::run(const lang::Program& program) {
   if (cfg_.signal == &SignalGuard::signal()) SignalGuard::set_interrupt(nullptr);
 
   const double T = ctl_->tick_seconds();
+  auto done = [&](Outcome o) {
+    o.message = format(o.notes, "");
+    return o;
+  };
   if (output_failed_) {
     out.exit = Exit::Io;
-    out.message = "upsrun: error: " + output_failure() + "; the arm was stopped\n";
-    return out;
+    out.notes.push_back({Note::Kind::Error, "", output_failure() + "; the arm was stopped"});
+    return done(std::move(out));
   }
   if (error) {
     out.exit = Exit::Software;
-    out.message = lang::format(*error);
-    if (out.stop) out.message += "upsrun: then " + std::string(rt::stop_reason_name(out.stop->reason)) + " (" + out.stop->message + ")\n";
-    return out;
+    out.error = error;
+    out.notes.push_back({Note::Kind::Diagnostic, "", lang::format(*error)});
+    if (out.stop)
+      out.notes.push_back({Note::Kind::Info, "", "then " + std::string(rt::stop_reason_name(out.stop->reason)) + " (" +
+                                                    out.stop->message + ")"});
+    return done(std::move(out));
   }
   if (machine_->horizon_reached && !out.stop) {
+    out.exit = Exit::Incomplete;
     out.horizon_reached = true;
-    out.message = "check: stopped at the horizon, " + seconds(*cfg_.horizon) +
-                  " of planned motion; the program goes on beyond it, unchecked\n";
-    return out;
+    out.notes.push_back({Note::Kind::Diagnostic, "",
+                         "check: stopped at the horizon, " + seconds(*cfg_.horizon) +
+                             " of planned motion; the program goes on beyond it, unchecked\n"});
+    return done(std::move(out));
   }
   if (!out.stop) return out;
-  const Outcome o = stopped(*out.stop, T);
+  Outcome o = stopped(*out.stop, T);
   out.exit = o.exit;
-  out.message = o.message;
-  return out;
+  out.notes = std::move(o.notes);
+  return done(std::move(out));
 }
 
 }  // namespace ups::session
@@ -271,6 +351,7 @@ int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, bool i
   if (own_signals) SignalGuard::set_interrupt(&ctl_->interrupt_flag());
   bool compile_errors = false, runtime_errors = false, terminated = false;
   const double T = ctl_->tick_seconds();
+  ctl_->start();   // real time: the clock holds the arm from the start of the session
 
   // After every statement the arm settles before the next prompt: the statement's motion
   // finishes, or a stop in progress does. A stop ends the statement, not the session: the
@@ -280,11 +361,11 @@ int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, bool i
     try {
       stop = ctl_->settle();
     } catch (const std::exception& e) {
-      err << "upsrun: error: " << e.what() << "\n";
+      err << format(Note{Note::Kind::Error, "", e.what()}, cfg_.program);
     }
     if (!stop) return;
     const Outcome o = stopped(*stop, T);
-    err << o.message;
+    err << format(o.notes, cfg_.program);
     if (stop->reason == rt::StopReason::Terminate) terminated = true;
     if (stop->reason != rt::StopReason::Operator && stop->reason != rt::StopReason::Terminate) runtime_errors = true;
     if (own_signals) SignalGuard::clear();
@@ -302,6 +383,9 @@ int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, bool i
         for (const auto& d : r.diagnostics) err << lang::format(d);
         break;
       case lang::Repl::Result::Interrupted:
+        // Where the statement was when it was stopped: the line a stop of an arm at rest names.
+        if (!r.diagnostics.empty() && r.diagnostics.front().line > 0) ctl_->at(location(r.diagnostics.front()));
+        break;
       case lang::Repl::Result::Ran: break;
     }
     settle();

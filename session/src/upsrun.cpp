@@ -87,6 +87,11 @@ int upsrun(const Options& o, Streams io) {
       throw Failure(Exit::Usage, "--stop-after: expected a number of seconds in [0, 1e9]");
     if (!(o.time_scale > 0 && o.time_scale <= 1000)) throw Failure(Exit::Usage, "--time-scale: expected a number in (0, 1000]");
     if (o.realtime && o.check) throw Failure(Exit::Usage, "--check moves nothing: it cannot run in --realtime");
+    // An option the mode would ignore is a usage error, never silently dropped.
+    if (o.check && !o.trace_path.empty()) throw Failure(Exit::Usage, "--check moves nothing: it has no trace (--trace)");
+    if (o.disasm && !o.trace_path.empty()) throw Failure(Exit::Usage, "--disasm runs nothing: it has no trace (--trace)");
+    if (o.describe && !o.script.empty())
+      throw Failure(Exit::Usage, "--describe-robot prints the robot and runs nothing: give it no program");
 
     std::unique_ptr<kin::Robot> robot = load_robot(o.robot_file);
     if (o.describe) {
@@ -137,7 +142,7 @@ int upsrun(const Options& o, Streams io) {
       if (!json_file) throw Failure(Exit::Io, "cannot write the plan '" + o.plan_json_path + "'");
     }
     std::unique_ptr<TraceWriter> trace;
-    if (!o.trace_path.empty() && !o.check) trace = std::make_unique<TraceWriter>(*robot, o.trace_path, o.realtime);
+    if (!o.trace_path.empty()) trace = std::make_unique<TraceWriter>(*robot, o.trace_path, o.realtime);
 
     // With the plan as JSON on standard output, the program's prints go to standard error.
     CheckedBuf checked((json_stdout ? io.err : io.out).rdbuf());
@@ -162,24 +167,26 @@ int upsrun(const Options& o, Streams io) {
       if (checked.failed()) return "writing the program's output failed";
       return {};
     });
+    // The clock thread's check: two lock-free flags.
+    session.outputs_failed([&] { return (trace && trace->failed()) || checked.failed(); });
     Outcome out = session.run(*compiled.program);
-    if (trace && !trace->close() && out.exit == Exit::Ok) {
+    if (trace && !trace->close() && (out.exit == Exit::Ok || out.exit == Exit::Incomplete)) {
       out.exit = Exit::Io;
-      out.message += "upsrun: error: writing the trace '" + o.trace_path + "' failed\n";
+      out.notes.push_back({Note::Kind::Error, "", "writing the trace '" + o.trace_path + "' failed"});
     }
     prints.flush();
-    if (checked.failed() && out.exit == Exit::Ok) {
+    if (checked.failed() && (out.exit == Exit::Ok || out.exit == Exit::Incomplete)) {
       out.exit = Exit::Io;
-      out.message += "upsrun: error: writing the program's output failed\n";
+      out.notes.push_back({Note::Kind::Error, "", "writing the program's output failed"});
     }
-    io.err << out.message;
+    io.err << format(out.notes, "upsrun");
     io.err.flush();
-    if (out.exit != Exit::Ok) return code(out.exit);
+    if (out.exit != Exit::Ok && out.exit != Exit::Incomplete) return code(out.exit);
 
-    const auto segments = session.controller().report();
+    const RunSummary ran = summary(session.controller());
     if (!o.plan_json_path.empty()) {
       std::ostream& js = json_stdout ? io.out : json_file;
-      plan_json(*robot, segments, js);
+      plan_json(*robot, ran, js);
       Out{js, json_stdout ? "standard output" : "the plan"}.check();
       if (!json_stdout) {
         json_file.close();
@@ -187,7 +194,7 @@ int upsrun(const Options& o, Streams io) {
       }
     }
     if (!json_stdout) {
-      segment_table(*robot, segments, io.out);
+      segment_table(*robot, ran, io.out);
       if (o.realtime) {
         const auto st = session.controller().timing();
         std::ostringstream line;
@@ -199,7 +206,7 @@ int upsrun(const Options& o, Streams io) {
       if (real.emulator) servo_summary(*real.emulator, *robot, io.out);
       Out{io.out, "standard output"}.check();
     }
-    return code(Exit::Ok);
+    return code(out.exit);
   } catch (const Failure& f) {
     io.err << "upsrun: error: " << f.what() << "\n";
     return code(f.exit);

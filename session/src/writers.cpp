@@ -1,11 +1,11 @@
 // What a run writes: the robot and the plan as JSON (nlohmann-json), the segment table, the
 // servo summary, and the trace (a CSV row per trajectory tick).
+#include <algorithm>
+#include <atomic>
 #include <charconv>
-#include <condition_variable>
 #include <cstdio>
 #include <fstream>
 #include <iomanip>
-#include <mutex>
 #include <nlohmann/json.hpp>
 #include <ostream>
 #include <sstream>
@@ -70,30 +70,107 @@ void describe_robot(const kin::Robot& r, std::ostream& out) {
   out << j.dump() << '\n';
 }
 
+RunSummary summary(const rt::Controller& c) {
+  RunSummary r;
+  r.segments = c.report();
+  r.totals = c.totals();
+  r.stop = c.stop_report();
+  return r;
+}
+
+namespace {
+
+const char* fate_word(rt::SegmentReport::Fate f) {
+  switch (f) {
+    case rt::SegmentReport::Fate::Stopped: return "stopped";
+    case rt::SegmentReport::Fate::NotRun: return "not run";
+    case rt::SegmentReport::Fate::Ran:
+    case rt::SegmentReport::Fate::Planned: break;
+  }
+  return "ran";
+}
+
+long not_run(const RunSummary& run) {
+  long n = 0;
+  for (const auto& s : run.segments) n += s.fate == rt::SegmentReport::Fate::NotRun;
+  return n;
+}
+
+}  // namespace
+
 void plan_json(const kin::Robot& robot, const std::vector<rt::SegmentReport>& segments, std::ostream& out) {
+  RunSummary run;
+  run.segments = segments;
+  run.totals.segments = run.totals.shown = static_cast<long>(segments.size());
+  run.totals.planned_ticks = segments.empty() ? 0 : segments.back().end_tick;
+  plan_json(robot, run, out);
+}
+
+void plan_json(const kin::Robot& robot, const RunSummary& run, std::ostream& out) {
   json segs = json::array();
-  for (const auto& s : segments)
-    segs.push_back({{"index", s.index}, {"line", s.line}, {"command", s.command}, {"start_tick", s.start_tick},
-                    {"accel_ticks", s.accel_ticks}, {"slew_ticks", s.slew_ticks}, {"decel_ticks", s.decel_ticks},
-                    {"blend_ticks", s.blend_ticks}});
+  for (const auto& s : run.segments) {
+    json j = {{"index", s.index}, {"line", s.line}, {"command", s.command}, {"start_tick", s.start_tick},
+              {"accel_ticks", s.accel_ticks}, {"slew_ticks", s.slew_ticks}, {"decel_ticks", s.decel_ticks},
+              {"blend_ticks", s.blend_ticks}};
+    if (run.stop) j["run"] = fate_word(s.fate);
+    segs.push_back(j);
+  }
   json j;
   j["tick_ms"] = robot.info().timing.tick_ms;
-  j["total_ticks"] = segments.empty() ? 0 : segments.back().end_tick;
+  j["total_ticks"] = run.stop ? run.stop->rest_tick : run.totals.planned_ticks;
+  if (run.totals.segments > run.totals.shown) j["segments_in_all"] = run.totals.segments;
+  if (run.stop) {
+    j["stop"] = {{"reason", std::string(rt::stop_reason_name(run.stop->reason))}, {"tick", run.stop->tick},
+                 {"rest_tick", run.stop->rest_tick}, {"line", run.stop->loc.line}, {"planned_ticks", run.totals.planned_ticks},
+                 {"not_run", not_run(run)}};
+  }
   j["segments"] = segs;
   out << j.dump() << '\n';
 }
 
 void segment_table(const kin::Robot& robot, const std::vector<rt::SegmentReport>& segments, std::ostream& out) {
+  RunSummary run;
+  run.segments = segments;
+  run.totals.segments = run.totals.shown = static_cast<long>(segments.size());
+  run.totals.planned_ticks = segments.empty() ? 0 : segments.back().end_tick;
+  segment_table(robot, run, out);
+}
+
+void segment_table(const kin::Robot& robot, const RunSummary& run, std::ostream& out) {
+  const double T = robot.info().timing.tick_ms / 1000.0;
   out << " seg  line  command   start  accel   slew  decel  blend     end\n";
-  for (const auto& s : segments) {
-    char buf[160];
-    std::snprintf(buf, sizeof buf, "%4d  %4d  %-7s  %6ld  %5d  %5d  %5d  %5d  %6ld\n", s.index, s.line,
-                  s.command.c_str(), s.start_tick, s.accel_ticks, s.slew_ticks, s.decel_ticks, s.blend_ticks,
-                  s.end_tick);
+  if (run.totals.segments > run.totals.shown)
+    out << "  ... " << run.totals.segments - run.totals.shown << " earlier segments (" << run.totals.segments
+        << " in all; the last " << run.totals.shown << " are shown)\n";
+  for (const auto& s : run.segments) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "%4d  %4d  %-7s  %6ld  %5d  %5d  %5d  %5d  %6ld", s.index, s.line, s.command.c_str(),
+                  s.start_tick, s.accel_ticks, s.slew_ticks, s.decel_ticks, s.blend_ticks, s.end_tick);
     out << buf;
+    if (run.stop && s.fate == rt::SegmentReport::Fate::Stopped) {
+      const long total = s.accel_ticks + s.slew_ticks + s.decel_ticks;
+      const long ran = std::clamp(s.rest_tick - s.start_tick, 0L, total);
+      out << "  stopped: ran " << ran << " of its " << total << " ticks";
+    } else if (run.stop && s.fate == rt::SegmentReport::Fate::NotRun) {
+      out << "  planned, not run";
+    }
+    out << '\n';
   }
-  const long total = segments.empty() ? 0 : segments.back().end_tick;
-  out << "total " << total << " ticks (" << num(total * robot.info().timing.tick_ms / 1000.0, 6) << " s)\n";
+  if (!run.stop) {
+    const long total = run.totals.planned_ticks;
+    out << "total " << total << " ticks (" << num(total * T, 6) << " s)\n";
+    return;
+  }
+  const rt::StopReport& st = *run.stop;
+  const long total = st.rest_tick;
+  out << "total " << total << " ticks (" << num(total * T, 6) << " s) run: " << rt::stop_reason_name(st.reason) << " at tick "
+      << st.tick;
+  if (st.loc.line > 0) out << ", line " << st.loc.line;
+  const long left = not_run(run);
+  if (run.totals.segments > 0)
+    out << "; " << left << (left == 1 ? " segment" : " segments") << " planned and not run (the plan had "
+        << run.totals.planned_ticks << " ticks)";
+  out << '\n';
 }
 
 void servo_summary(const rt::ServoEmulator& servo, const kin::Robot& robot, std::ostream& out) {
@@ -119,21 +196,55 @@ struct TraceWriter::Impl {
   kin::Vec phi;
   bool seeded = false;
   std::string line;
-  // Real time: rows queue here, written by the writer's thread.
-  struct Row {
-    rt::Command c;
-    kin::Vec m;
-  };
+  // Real time: rows are copied into a preallocated ring on the clock thread (single producer)
+  // and written by the writer's thread (single consumer): tick, then q, q̇, q̈, measured.
   bool threaded = false;
-  std::mutex mu;
-  std::condition_variable cv;
-  std::vector<Row> queue, spare;
-  bool closing = false;
+  int axes = 0;
+  std::size_t capacity = 0;
+  std::vector<long> ticks;
+  std::vector<double> values;   // capacity × 4·axes
+  alignas(64) std::atomic<std::size_t> head{0};   // next row to write out (the writer's thread)
+  alignas(64) std::atomic<std::size_t> tail{0};   // next free row (the clock thread)
+  std::atomic<unsigned> posted{0};
+  std::atomic<bool> closing{false};
   std::thread thread;
 
-  Impl(const kin::Robot& r, bool t) : robot(r), tick(r.info().timing.tick_ms / 1000.0), threaded(t) {
-    queue.reserve(1024);
-    spare.reserve(1024);
+  Impl(const kin::Robot& r, bool t, int rows)
+      : robot(r), tick(r.info().timing.tick_ms / 1000.0), threaded(t), axes(r.num_actuators()) {
+    if (threaded) {
+      capacity = static_cast<std::size_t>(std::max(2, rows));
+      ticks.resize(capacity);
+      values.resize(capacity * 4 * static_cast<std::size_t>(axes));
+    }
+  }
+
+  // The clock thread: false when the ring is full (the row is not written: a failed write).
+  bool push(const rt::Command& c, const kin::Vec& m) {
+    const std::size_t t = tail.load(std::memory_order_relaxed);
+    const std::size_t next = t + 1 == capacity ? 0 : t + 1;
+    if (next == head.load(std::memory_order_acquire)) return false;
+    ticks[t] = c.tick;
+    double* v = &values[t * 4 * static_cast<std::size_t>(axes)];
+    for (const kin::Vec* x : {&c.q, &c.qd, &c.qdd, &m})
+      for (int i = 0; i < axes; ++i) *v++ = i < x->size() ? (*x)[i] : 0.0;
+    tail.store(next, std::memory_order_release);
+    posted.fetch_add(1, std::memory_order_release);
+    posted.notify_one();
+    return true;
+  }
+
+  // The writer's thread: the next row, if there is one.
+  bool pop(rt::Command& c, kin::Vec& m) {
+    const std::size_t h = head.load(std::memory_order_relaxed);
+    if (h == tail.load(std::memory_order_acquire)) return false;
+    c.tick = ticks[h];
+    const double* v = &values[h * 4 * static_cast<std::size_t>(axes)];
+    for (kin::Vec* x : {&c.q, &c.qd, &c.qdd, &m}) {
+      x->resize(axes);
+      for (int i = 0; i < axes; ++i) (*x)[i] = *v++;
+    }
+    head.store(h + 1 == capacity ? 0 : h + 1, std::memory_order_release);
+    return true;
   }
 
   bool header() {
@@ -177,24 +288,22 @@ struct TraceWriter::Impl {
   }
 };
 
-TraceWriter::TraceWriter(const kin::Robot& robot, const std::string& path, bool threaded)
-    : impl_(std::make_unique<Impl>(robot, threaded)), path_(path) {
+TraceWriter::TraceWriter(const kin::Robot& robot, const std::string& path, bool threaded, int ring_rows)
+    : impl_(std::make_unique<Impl>(robot, threaded, ring_rows)), path_(path) {
   impl_->file.open(path, std::ios::binary | std::ios::trunc);
   if (!impl_->file) throw Failure(Exit::Io, "cannot write the trace '" + path + "'");
   if (!impl_->header()) throw Failure(Exit::Io, "writing the trace '" + path + "' failed");
   if (threaded) {
     impl_->thread = std::thread([this] {
       Impl& m = *impl_;
-      std::unique_lock<std::mutex> lock(m.mu);
+      rt::Command c;
+      kin::Vec measured;
       for (;;) {
-        m.cv.wait(lock, [&] { return m.closing || !m.queue.empty(); });
-        if (m.queue.empty() && m.closing) return;
-        m.spare.swap(m.queue);
-        lock.unlock();
-        for (const auto& r : m.spare)
-          if (!failed_ && !m.write(r.c, r.m)) failed_ = true;
-        m.spare.clear();
-        lock.lock();
+        const unsigned seen = m.posted.load(std::memory_order_acquire);
+        while (m.pop(c, measured))
+          if (!failed_ && !m.write(c, measured)) failed_ = true;
+        if (m.closing.load(std::memory_order_acquire) && m.head.load() == m.tail.load()) return;
+        m.posted.wait(seen, std::memory_order_acquire);
       }
     });
   }
@@ -208,20 +317,14 @@ void TraceWriter::row(const rt::Command& c, const kin::Vec& measured) {
     if (!impl_->write(c, measured)) failed_ = true;
     return;
   }
-  {
-    std::lock_guard<std::mutex> lock(impl_->mu);
-    impl_->queue.push_back({c, measured});
-  }
-  impl_->cv.notify_one();
+  if (!impl_->push(c, measured)) failed_ = true;   // the ring is full: the writer fell behind
 }
 
 bool TraceWriter::close() {
   if (impl_->thread.joinable()) {
-    {
-      std::lock_guard<std::mutex> lock(impl_->mu);
-      impl_->closing = true;
-    }
-    impl_->cv.notify_one();
+    impl_->closing.store(true, std::memory_order_release);
+    impl_->posted.fetch_add(1, std::memory_order_release);
+    impl_->posted.notify_one();
     impl_->thread.join();
   }
   if (impl_->file.is_open()) {

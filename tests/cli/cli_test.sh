@@ -8,6 +8,14 @@ fail() { echo "FAIL ($CASE): $*"; exit 1; }
 expect_rc() { local want=$1; shift; "$@" >"$T/out" 2>"$T/err"; local rc=$?; [ $rc -eq "$want" ] || { cat "$T/out" "$T/err"; fail "exit $rc, expected $want: $*"; }; }
 # A trace ends at rest and every change of velocity of actuator 3 (column 15) between two
 # ticks is within its 57.3 in/s² (the UPSarm's amax = dmax of q3); the ticks are consecutive.
+# Waits (up to a minute) until the trace $1 has more than $2 rows: a tick reached, not a duration.
+wait_rows() {
+  for _ in $(seq 1200); do
+    [ -f "$1" ] && [ "$(wc -l <"$1")" -gt "$2" ] && return 0
+    sleep 0.05
+  done
+  return 1
+}
 trace_ok() {
   awk -F, 'NR == 1 { next }
            NR > 2 { d = $15 - v; if (d < 0) d = -d; if (d / 0.032 > 57.3 * (1 + 1e-9)) { print "tick " $1 ": dv " d; exit 1 }
@@ -61,7 +69,13 @@ describe)
   if command -v python3 >/dev/null; then python3 -m json.tool "$T/out" >/dev/null || fail "not JSON"; fi ;;
 check)
   expect_rc 0 "$UPSRUN" --check "$SRC/examples/listing1.ups"
-  grep -q '^total 269 ticks' "$T/out" || fail "$(cat "$T/out")" ;;
+  grep -q '^total 269 ticks' "$T/out" || fail "$(cat "$T/out")"
+  # An option a mode would ignore is a usage error.
+  expect_rc 64 "$UPSRUN" --check --trace "$T/t.csv" "$SRC/examples/listing1.ups"
+  grep -q -- "--check moves nothing: it has no trace" "$T/err" || fail "$(cat "$T/err")"
+  expect_rc 64 "$UPSRUN" --disasm --trace "$T/t.csv" "$SRC/examples/listing1.ups"
+  expect_rc 64 "$UPSRUN" --describe-robot "$SRC/examples/listing1.ups"
+  [ ! -e "$T/t.csv" ] || fail "a trace was written" ;;
 usage)
   expect_rc 64 "$UPSRUN" --no-such-flag "$SRC/examples/listing1.ups" ;;
 missing_script)
@@ -183,24 +197,41 @@ endless_stop_after)
   # A cell program that never ends runs until its time is up, then stops under control.
   printf 'while true do\n  move @3 30\n  move @3 60\nend\n' >"$T/cell.ups"
   expect_rc 0 "$UPSRUN" --stop-after 60 --trace "$T/trace.csv" "$T/cell.ups"
-  grep -qE "^upsrun: stopped after 60 s, as --stop-after asked, at $T/cell.ups:[23] \(tick 1875, 60 s\); the arm came to rest at tick 18[0-9][0-9] within its deceleration limits" "$T/err" || fail "$(cat "$T/err")"
-  trace_ok "$T/trace.csv" || fail "trace" ;;
+  grep -qE "^upsrun: stopped after 60 s, as --stop-after asked, at $T/cell.ups:[23] \(tick 1875, 60 s\); the arm came to rest [0-9]+ ticks later within its deceleration limits" "$T/err" || fail "$(cat "$T/err")"
+  trace_ok "$T/trace.csv" || fail "trace"
+  # The table shows what ran: the segment stopped, the one planned after it not run.
+  grep -qE "stopped: ran [0-9]+ of its [0-9]+ ticks$" "$T/out" || fail "table: $(cat "$T/out")"
+  grep -qE "^total 18[0-9][0-9] ticks \(.* s\) run: stopped at the end of the run's time at tick 1875, line [23]; [0-9]+ segments? planned and not run" "$T/out" || fail "total: $(cat "$T/out")"
+  # Nothing ran: no total of the plan.
+  expect_rc 0 "$UPSRUN" --stop-after 0 "$SRC/examples/listing1.ups"
+  grep -q "^total 269 ticks" "$T/out" && fail "--stop-after 0: $(cat "$T/out")"
+  grep -qE "^ +2 +10 +move .*  planned, not run$" "$T/out" || fail "--stop-after 0: $(cat "$T/out")"
+  grep -q "^total 0 ticks (0 s) run: stopped at the end of the run's time at tick 0, line 5; 1 segment planned and not run" "$T/out" || fail "--stop-after 0: $(cat "$T/out")" ;;
+realtime_loops)
+  # In real time the clock runs from the start: --stop-after ends any program, whatever it does.
+  printf 'x = 0\nwhile true do\n  x = x + 1\nend\n' >"$T/spin.ups"
+  printf 'while true do\n  wait 0\nend\n' >"$T/wait0.ups"
+  printf 'move @3 20\nwhile true do\n  move @3 20\nend\n' >"$T/still.ups"
+  for p in spin wait0 still; do
+    expect_rc 0 timeout 30 "$UPSRUN" --realtime --time-scale 4 --stop-after 2 "$T/$p.ups"
+    grep -q "^upsrun: stopped after 2 s, as --stop-after asked, at $T/$p.ups:[0-9]* (tick 63, 2.016 s)" "$T/err" || fail "$p: $(cat "$T/err")"
+  done ;;
 sigint_realtime)
   # Ctrl-C in the middle of a real-time run: a controlled stop, the whole trace, exit 130.
   "$UPSRUN" --realtime --time-scale 4 --trace "$T/trace.csv" "$SRC/examples/listing1.ups" >"$T/out" 2>"$T/err" &
   pid=$!
-  sleep 1
+  wait_rows "$T/trace.csv" 40 || { kill $pid; fail "no motion: $(cat "$T/err")"; }
   kill -INT $pid
   wait $pid; rc=$?
   [ $rc -eq 130 ] || fail "exit $rc: $(cat "$T/err")"
-  grep -qE "^upsrun: stopped by the operator at .*listing1.ups:(5|10) \(tick [0-9]+, " "$T/err" || fail "$(cat "$T/err")"
+  grep -qE "^upsrun: stopped by the operator \(SIGINT\) at .*listing1.ups:(5|10) \(tick [0-9]+, " "$T/err" || fail "$(cat "$T/err")"
   trace_ok "$T/trace.csv" || fail "trace"
   [ "$(($(wc -l <"$T/trace.csv") - 1))" -lt 269 ] || fail "the run was not stopped" ;;
 sigterm)
   printf 'while true do\n  move @3 30\n  move @3 60\nend\n' >"$T/cell.ups"
   "$UPSRUN" --realtime --time-scale 4 --trace "$T/trace.csv" "$T/cell.ups" >"$T/out" 2>"$T/err" &
   pid=$!
-  sleep 1
+  wait_rows "$T/trace.csv" 40 || { kill $pid; fail "no motion: $(cat "$T/err")"; }
   kill -TERM $pid
   wait $pid; rc=$?
   [ $rc -eq 143 ] || fail "exit $rc: $(cat "$T/err")"
@@ -216,7 +247,7 @@ killed_board)
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
   "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" --trace "$T/trace.csv" "$SRC/examples/listing1.ups" >"$T/out" 2>"$T/err" &
   pid=$!
-  sleep 1
+  wait_rows "$T/trace.csv" 40 || { kill $pid $board; fail "no motion: $(cat "$T/err")"; }
   kill -KILL $board
   wait $pid; rc=$?
   [ $rc -eq 70 ] || fail "exit $rc: $(cat "$T/err")"
@@ -269,7 +300,8 @@ stdin_program)
 check_bounds)
   # --check proves a program that ends, bounds one that does not, and names an endless loop.
   printf 'while true do\n  move @3 30\n  move @3 60\nend\n' >"$T/cell.ups"
-  expect_rc 0 "$UPSRUN" --check --check-horizon 120 "$T/cell.ups"
+  # Checked only up to its horizon: exit 3, never 0.
+  expect_rc 3 "$UPSRUN" --check --check-horizon 120 "$T/cell.ups"
   grep -q "^check: stopped at the horizon, 120 s of planned motion; the program goes on beyond it, unchecked" "$T/err" || fail "$(cat "$T/err")"
   printf 'x = 0\nwhile true do\n  x = x + 1\nend\n' >"$T/spin.ups"
   expect_rc 70 "$UPSRUN" --check "$T/spin.ups"

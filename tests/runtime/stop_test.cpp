@@ -436,3 +436,91 @@ TEST(RealtimeStop, ADriverFaultOnTheClockThreadNeverAborts) {
   EXPECT_FALSE(rep->controlled);
   EXPECT_EQ(r.ticks.size(), 30u);
 }
+
+namespace {
+/// A driver with a bug: send() throws an exception that is no DriverFault from tick `at` on,
+/// `times` times.
+class BuggyDriver : public rt::IdealDriver {
+ public:
+  using rt::IdealDriver::IdealDriver;
+  long at = -1;
+  int times = 1;
+  void send(const rt::Command& c) override {
+    if (c.tick >= at && times > 0) {
+      --times;
+      throw std::runtime_error("boom");
+    }
+    rt::IdealDriver::send(c);
+  }
+};
+}  // namespace
+
+// An internal error in the trajectory task (any exception but a DriverFault) is a fault of its
+// own kind, not a lost link, and the arm still stops under control, along the tangent of its
+// last set point, while the driver takes set points; when it fails again, nothing more is sent.
+TEST(Stop, AnInternalErrorInTheTrajectoryTaskStopsTheArmUnderControl) {
+  for (int times : {1, 2}) {
+    Recording r;
+    BuggyDriver d(r.robot->num_actuators());
+    d.at = 60;
+    d.times = times;
+    rt::Controller ctl(*r.robot, d);
+    r.record(ctl);
+    for (const auto& c : test::listing1_commands(r.robot->info())) ctl.submit(c);
+    EXPECT_THROW(ctl.sync(), rt::Stopped);
+    const auto rep = ctl.finish();
+    ASSERT_TRUE(rep);
+    EXPECT_EQ(rep->reason, rt::StopReason::Internal);
+    EXPECT_NE(rep->message.find("internal error in the trajectory task: boom"), std::string::npos) << rep->message;
+    EXPECT_FALSE(rep->fault);
+    EXPECT_EQ(rep->tick, 60);
+    EXPECT_EQ(rep->loc.line, 2);
+    if (times == 1) {
+      EXPECT_TRUE(rep->controlled) << rep->message;
+      expect_within_limits(*r.robot, r.ticks, 0, "internal error");
+    } else {
+      EXPECT_FALSE(rep->controlled) << rep->message;
+      EXPECT_TRUE(ctl.faulted());
+    }
+  }
+}
+
+// A plan's error keeps its type up to the caller: its kind, and for a limit the Violation.
+TEST(Stop, APlanErrorKeepsItsKindAndItsViolation) {
+  auto robot = kin::default_robot();
+  rt::IdealDriver d(robot->num_actuators());
+  rt::Controller ctl(*robot, d);
+  plan::Modal m = plan::Modal::defaults(robot->info());
+  try {
+    ctl.submit(test::single(kin::Space::Actuator, 2, 500, m, 1));
+    FAIL() << "no error";
+  } catch (const plan::PlanError& e) {
+    EXPECT_EQ(e.kind, plan::PlanError::Kind::Target) << e.what();
+    EXPECT_FALSE(e.violation);
+  }
+  // Listing's G, then a line up through the trailer's ceiling (86 in): the workspace.
+  auto pose = [](double z) {
+    kin::Pose p = kin::Pose::Identity();
+    p.linear() = kin::rxyz(kin::deg2rad(-10), kin::deg2rad(-10), kin::deg2rad(62.6));
+    p.translation() = Eigen::Vector3d(125, -2, z);
+    return kin::Position::trans(p);
+  };
+  plan::MotionCommand g;
+  g.points = {pose(10)};
+  g.modal = m;
+  g.loc.line = 2;
+  ctl.submit(g);
+  plan::MotionCommand h = g;
+  h.kind = plan::MotionKind::Line;
+  h.points = {pose(95)};
+  h.loc.line = 3;
+  try {
+    ctl.submit(h);
+    FAIL() << "no error";
+  } catch (const plan::PlanError& e) {
+    EXPECT_EQ(e.kind, plan::PlanError::Kind::Limit) << e.what();
+    ASSERT_TRUE(e.violation) << e.what();
+    EXPECT_EQ(e.violation->kind, plan::Violation::Kind::Workspace);
+    EXPECT_EQ(e.loc.line, 3);
+  }
+}

@@ -4,8 +4,12 @@
 #include <gtest/gtest.h>
 
 #include <csignal>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 #include <cmath>
 #include <sstream>
+#include <thread>
 
 #include "../kinematics/busy.hpp"
 #include "ups/session.hpp"
@@ -161,7 +165,8 @@ TEST(Session, CheckStopsAtItsHorizonAndBoundsAProgramThatNeverWaits) {
   cfg.horizon = 600;
   cfg.max_steps = 1'000'000;
   auto endless = run("while true do\n  move @3 30\n  move @3 60\nend\n", cfg);
-  EXPECT_EQ(endless.outcome.exit, session::Exit::Ok) << endless.outcome.message;
+  // Checked only up to the horizon: an exit code of its own, never 0.
+  EXPECT_EQ(endless.outcome.exit, session::Exit::Incomplete) << endless.outcome.message;
   EXPECT_TRUE(endless.outcome.horizon_reached);
   EXPECT_NE(endless.outcome.message.find("check: stopped at the horizon, 600 s of planned motion"), std::string::npos);
   auto spin = run("x = 1\nwhile true do\nend\n", cfg);
@@ -231,7 +236,7 @@ TEST(SessionRepl, AStopEndsTheStatementNotTheSessionAndKeepsTheVariables) {
   const int rc = s.repl(in, prints, err, false);
   EXPECT_EQ(rc, 0) << err.str();   // an operator's stop is not an error
   EXPECT_EQ(prints.str(), "next\n42 true\n10\n");
-  EXPECT_NE(err.str().find("stopped by the operator at <repl>:2"), std::string::npos) << err.str();
+  EXPECT_NE(err.str().find("upsrun: stopped by the operator (pendant) at <repl>:2 (tick 41, "), std::string::npos) << err.str();
   expect_within_limits(*robot, ticks);
 }
 
@@ -359,4 +364,153 @@ TEST(Session, AFeedHoldAndResumeGoOnAsPlannedAndNoRampBreaksALimit) {
   for (const auto& c : plain.ticks) spline += c.segment >= 8 || (spline > 0 && c.segment == 0);
   ASSERT_GT(spline, 0u);
   EXPECT_GE(same, spline) << "only the last " << same << " set points are the planned ones";
+}
+
+// A run's memory does not grow with its length: the same endless cell program for 400 s and
+// for ten times as long keeps as many records for its table (a ring of the last segments,
+// here 50) and as many segments in flight (the core's fixed capacity), while its totals count
+// every segment.
+TEST(Session, AnEndlessProgramsMemoryDoesNotGrowWithItsRunTime) {
+  auto robot = kin::default_robot();
+  auto prog = compile("while true do\n  move @3 30\n  move @3 60\nend\n", *robot);
+  ASSERT_TRUE(prog);
+  struct Peak {
+    rt::Controller::MemoryStats mem;
+    rt::ReportTotals totals;
+  };
+  auto run_for = [&](double seconds) {
+    session::Drivers d = session::make_drivers("ideal", *robot, {}, false);
+    std::ostringstream prints;
+    session::Session::Config cfg;
+    cfg.stop_after = seconds;
+    cfg.report_segments = 50;
+    session::Session s(*robot, d, cfg, prints);
+    const auto out = s.run(*prog);
+    EXPECT_EQ(out.exit, session::Exit::Ok) << out.message;
+    return Peak{s.controller().memory(), s.controller().totals()};
+  };
+  const Peak a = run_for(400), b = run_for(4000);
+  EXPECT_GT(a.totals.segments, 80);
+  EXPECT_GT(b.totals.segments, 9 * a.totals.segments);
+  EXPECT_EQ(a.mem.report_records_peak, 50);
+  EXPECT_EQ(b.mem.report_records_peak, a.mem.report_records_peak);
+  EXPECT_EQ(b.totals.shown, 50);
+  EXPECT_LE(b.mem.segments_in_flight_peak, b.mem.capacity);
+  EXPECT_EQ(b.mem.segments_in_flight_peak, a.mem.segments_in_flight_peak);
+}
+
+// After a stop the table says what ran: the segment stopped and what it ran of its ticks,
+// the segments planned and not run, the total of what ran, not of the plan.
+TEST(Session, AfterAStopTheTableShowsWhatRanAndWhatWasNotRun) {
+  auto robot = kin::default_robot();
+  for (double after : {0.0, 3.0}) {
+    auto prog = compile("move @3 50\nmove @3 20\nmove @3 60\n", *robot);
+    ASSERT_TRUE(prog);
+    session::Drivers d = session::make_drivers("ideal", *robot, {}, false);
+    std::ostringstream prints, table;
+    session::Session::Config cfg;
+    cfg.stop_after = after;
+    session::Session s(*robot, d, cfg, prints);
+    const auto out = s.run(*prog);
+    ASSERT_EQ(out.exit, session::Exit::Ok) << out.message;
+    const session::RunSummary sum = session::summary(s.controller());
+    ASSERT_TRUE(sum.stop);
+    ASSERT_EQ(sum.segments.size(), 3u);
+    EXPECT_EQ(sum.segments[0].fate, rt::SegmentReport::Fate::Stopped) << after;
+    EXPECT_EQ(sum.segments[1].fate, rt::SegmentReport::Fate::NotRun);
+    EXPECT_EQ(sum.segments[2].fate, rt::SegmentReport::Fate::NotRun);
+    session::segment_table(*robot, sum, table);
+    EXPECT_NE(table.str().find("planned, not run\n"), std::string::npos) << table.str();
+    const std::string total = "total " + std::to_string(sum.stop->rest_tick) + " ticks (";
+    EXPECT_NE(table.str().find(total), std::string::npos) << table.str();
+    EXPECT_NE(table.str().find("; 2 segments planned and not run"), std::string::npos) << table.str();
+    if (after == 0) {
+      EXPECT_EQ(sum.stop->rest_tick, 0);
+    } else {
+      EXPECT_NE(table.str().find("stopped: ran "), std::string::npos) << table.str();
+    }
+  }
+}
+
+namespace {
+// A stream buffer that raises a flag once anything is written to it (the program printed).
+class FlagBuf : public std::stringbuf {
+ public:
+  explicit FlagBuf(std::atomic<bool>& f) : flag_(f) {}
+
+ protected:
+  std::streamsize xsputn(const char* p, std::streamsize n) override {
+    const auto k = std::stringbuf::xsputn(p, n);
+    flag_ = true;
+    flag_.notify_all();
+    return k;
+  }
+  int overflow(int c) override {
+    const int k = std::stringbuf::overflow(c);
+    flag_ = true;
+    flag_.notify_all();
+    return k;
+  }
+
+ private:
+  std::atomic<bool>& flag_;
+};
+}  // namespace
+
+// A stop names the line that was running, in the REPL too: the operator stops a statement
+// that is busy computing (its loop, lines 5-7) after a motion (line 1): the stop names the
+// loop's line, not the last line that called the machine.
+TEST(SessionRepl, AStopOfABusyStatementNamesItsLine) {
+  auto robot = kin::default_robot();
+  session::Drivers d = session::make_drivers("ideal", *robot, {}, false);
+  std::atomic<bool> printed{false};
+  FlagBuf buf(printed);
+  std::ostream prints(&buf);
+  std::ostringstream err;
+  std::atomic<int> signal{0};
+  session::Session::Config cfg;
+  cfg.signal = &signal;
+  session::Session s(*robot, d, cfg, prints);
+  std::thread op([&] {
+    printed.wait(false);   // the program is in its loop
+    signal = SIGINT;
+    s.controller().interrupt_flag() = true;
+  });
+  std::istringstream in("move @3 30\nx = 0\nif true then\n  print \"go\"\n  while x < 1e15 do\n    x = x + 1\n  end\nend\n");
+  const int rc = s.repl(in, prints, err, false);
+  op.join();
+  EXPECT_EQ(rc, 0) << err.str();
+  EXPECT_TRUE(err.str().find("upsrun: stopped by the operator (SIGINT) at <repl>:5 (tick ") != std::string::npos ||
+              err.str().find("upsrun: stopped by the operator (SIGINT) at <repl>:6 (tick ") != std::string::npos)
+      << err.str();
+  EXPECT_NE(err.str().find("; the arm was at rest"), std::string::npos) << err.str();
+}
+
+// The real-time trace: a ring that is full when a row comes is a failed write, never a silent
+// loss. The writer's file is a pipe nobody reads, so its thread blocks and the ring fills;
+// then the reader goes (the writer's next write fails, SIGPIPE ignored) and the writer ends.
+TEST(Trace, AFullRingIsAFailedWriteNeverASilentLoss) {
+  auto robot = kin::default_robot();
+  char dir[] = "/tmp/ups_fifo_XXXXXX";
+  ASSERT_NE(mkdtemp(dir), nullptr);
+  const std::string path = std::string(dir) + "/trace";
+  ASSERT_EQ(mkfifo(path.c_str(), 0600), 0);
+  const int reader = open(path.c_str(), O_RDONLY | O_NONBLOCK);
+  ASSERT_GE(reader, 0);
+  auto old = std::signal(SIGPIPE, SIG_IGN);
+  {
+    session::TraceWriter trace(*robot, path, true, 64);
+    rt::Command c{0, robot->home(), kin::Vec::Zero(10), kin::Vec::Zero(10), kin::Vec::Zero(10)};
+    long k = 0;
+    for (; k < 1000000 && !trace.failed(); ++k) {
+      c.tick = k;
+      trace.row(c, robot->home());
+    }
+    EXPECT_TRUE(trace.failed()) << k << " rows";
+    close(reader);
+    EXPECT_FALSE(trace.close());
+  }
+  std::signal(SIGPIPE, old);
+  unlink(path.c_str());
+  rmdir(dir);
 }

@@ -28,8 +28,10 @@
 
 namespace ups::session {
 
-/// Exit codes of every ups program (sysexits; 128 + the signal for an operator's stop).
-enum class Exit : int { Ok = 0, Usage = 64, Data = 65, Software = 70, Io = 74, Interrupt = 130, Terminate = 143 };
+/// Exit codes of every ups program (sysexits; 128 + the signal for an operator's stop; 3 a
+/// check that stopped at its horizon: the program was checked only up to it). The same values
+/// as apps/cli_exit.hpp's, which upscal and upsboard use.
+enum class Exit : int { Ok = 0, Incomplete = 3, Usage = 64, Data = 65, Software = 70, Io = 74, Interrupt = 130, Terminate = 143 };
 inline int code(Exit e) { return static_cast<int>(e); }
 
 /// An error and the exit code it means: a usage error (64), a bad program or robot
@@ -73,22 +75,38 @@ Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std
 /// The robot as JSON (actuators and joints with their limits in external units, workspace
 /// and obstacles).
 void describe_robot(const kin::Robot& robot, std::ostream& out);
-/// The planned segments as JSON: {"tick_ms", "total_ticks", "segments": [...]}.
+/// What ran, for the table and the JSON: the segments (the last ones of a long run), the
+/// run's totals, and the stop if there was one.
+struct RunSummary {
+  std::vector<rt::SegmentReport> segments;
+  rt::ReportTotals totals;
+  std::optional<rt::StopReport> stop;
+};
+RunSummary summary(const rt::Controller& c);
+/// The planned segments as JSON: {"tick_ms", "total_ticks", "segments": [...]}. After a stop,
+/// total_ticks is the tick the arm came to rest at, each segment says whether it "ran",
+/// was "stopped" or was "not run", and "stop" gives the tick and the line.
 void plan_json(const kin::Robot& robot, const std::vector<rt::SegmentReport>& segments, std::ostream& out);
-/// The planned segments as a table, one line per segment and the total.
+void plan_json(const kin::Robot& robot, const RunSummary& run, std::ostream& out);
+/// The planned segments as a table, one line per segment and the total. After a stop, the
+/// segment that was stopped and those planned and not run say so, and the total is what ran.
 void segment_table(const kin::Robot& robot, const std::vector<rt::SegmentReport>& segments, std::ostream& out);
+void segment_table(const kin::Robot& robot, const RunSummary& run, std::ostream& out);
 /// The emulated servos' largest following error.
 void servo_summary(const rt::ServoEmulator& servo, const kin::Robot& robot, std::ostream& out);
 
 /// The trace: a CSV row per trajectory tick (set point, velocity, acceleration, measured
 /// position, the set point's TCP), in external units; the file is created by the constructor
 /// (Failure(Io) when it cannot be). Rows come from the controller's on_tick, on the clock
-/// thread in real time: they are queued there and written by a thread of the writer's own,
-/// so the trajectory task never waits for the disk. A failed write is remembered (failed())
-/// and every later row dropped.
+/// thread in real time: there they are copied into a preallocated ring (no allocation, no
+/// lock, no wait) and written by a thread of the writer's own, so the trajectory task never
+/// waits for the disk. A ring that is full when a row comes is a failed write (the run stops
+/// under control and exits 74), never a silent loss or a growth. A failed write is
+/// remembered (failed()) and every later row dropped.
 class TraceWriter {
  public:
-  TraceWriter(const kin::Robot& robot, const std::string& path, bool threaded);
+  static constexpr int kRingRows = 4096;   // 131 s of trajectory ticks at 32 ms
+  TraceWriter(const kin::Robot& robot, const std::string& path, bool threaded, int ring_rows = kRingRows);
   ~TraceWriter();
   TraceWriter(const TraceWriter&) = delete;
   TraceWriter& operator=(const TraceWriter&) = delete;
@@ -126,13 +144,34 @@ class SignalGuard {
 
 // ---- running a program ----------------------------------------------------------------------
 
-/// How a run ended: the exit code, what to say on standard error, the stop if there was one.
+/// One thing to tell the operator: data, which each program words with its own name
+/// (format). `where` is FILE:LINE (empty: none); a diagnostic is already whole
+/// (FILE:LINE:COL: error: ..., with its source line).
+struct Note {
+  enum class Kind { Info, Error, Diagnostic };
+  Kind kind = Kind::Info;
+  std::string where;
+  std::string text;
+};
+/// "PROGRAM: text" (no location), "FILE:LINE: error: text", a diagnostic as it is; each
+/// ends with a newline. An empty program name leaves the prefix out.
+std::string format(const Note& n, std::string_view program);
+std::string format(const std::vector<Note>& notes, std::string_view program);
+
+/// How a run ended: the exit code, what to tell (notes; message is their text without a
+/// program's name), the stop if there was one.
 struct Outcome {
   Exit exit = Exit::Ok;
-  std::string message;               // empty when there is nothing to say
+  std::vector<Note> notes;
+  std::string message;               // format(notes, ""): empty when there is nothing to say
   std::optional<rt::StopReport> stop;
+  std::optional<lang::Diagnostic> error;   // the program's runtime error, if it had one
   bool horizon_reached = false;      // check: the program went on beyond the check's horizon
 };
+/// What a stop means for a run: its exit code and its note (T: the trajectory tick, s).
+/// Every operator stop reads "stopped by the operator (SIGINT|SIGTERM|who) at FILE:LINE
+/// (tick N, t s)", and the rest of the stop is told in ticks after that one.
+Outcome stopped(const rt::StopReport& s, double T);
 
 /// One program run on a robot and its driver, in one pass: the VM is the planning task,
 /// rt::Controller owns time and the stops. The session is the Machine the VM talks to.
@@ -151,6 +190,10 @@ class Session {
     const std::atomic<int>* signal = nullptr;   // SignalGuard::signal(), or a test's own
     /// Print each motion command as the VM gives it (TraceMachine lines), for --check.
     std::ostream* trace_commands = nullptr;
+    /// The name the interactive session puts before what it tells (its stops, its errors).
+    std::string program = "upsrun";
+    /// How many of the last segments the table at the end keeps (rt::Controller::Options).
+    int report_segments = 1000;
   };
   Session(const kin::Robot& robot, Drivers& drivers, Config cfg, std::ostream& prints);
   ~Session();
@@ -164,6 +207,10 @@ class Session {
   /// stops the arm (a controlled stop) and ends the run with exit 74 and that message (an
   /// output that can no longer be written).
   void check_outputs(std::function<std::string()> f);
+  /// The same check, cheap and lock-free, for the clock thread: true once an output failed
+  /// (its wording comes from check_outputs' function, off the clock thread). Without it the
+  /// tick asks check_outputs' function.
+  void outputs_failed(std::function<bool()> f);
 
   /// Runs the whole program, and brings the arm to rest however it ends.
   Outcome run(const lang::Program& program);
@@ -184,6 +231,7 @@ class Session {
   std::unique_ptr<Machine> machine_;
   std::function<void(const rt::Command&, const kin::Vec&)> tick_;
   std::function<std::string()> check_outputs_;
+  std::function<bool()> outputs_failed_;
   void install_tick();
   std::atomic<bool> output_failed_{false};
   mutable std::mutex failure_mu_;

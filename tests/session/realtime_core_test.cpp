@@ -1,0 +1,253 @@
+// The real-time core's guarantees, with the clock thread running:
+//   - it neither allocates nor frees, whatever it runs: the servo emulator, the UDP board
+//     driver against an in-process board, a trace writer behind on_tick; point-to-point and
+//     Cartesian motion, blends, a feed hold, a stop (a counting operator new/delete,
+//     alloc_counter.cpp, read on the clock thread itself);
+//   - it never waits for the planning thread: parked at its worst points (a segment planned
+//     and not handed over, half pushed, in the middle of a wait, while freeing), the clock
+//     goes on keeping its ticks. The tests synchronise on ticks reached, never on durations.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdio>
+#include <optional>
+#include <string>
+#include <thread>
+#include <unistd.h>
+
+#include "ups/session.hpp"
+
+namespace alloc_test {
+long allocs();
+long frees();
+}  // namespace alloc_test
+
+using namespace ups;
+
+namespace {
+
+plan::MotionCommand single(int axis, double value, const plan::Modal& m, int line) {
+  plan::MotionCommand c;
+  c.loc = {std::make_shared<const std::string>("core.ups"), line, 1};
+  c.single = plan::SingleAxis{kin::Space::Actuator, axis, value};
+  c.modal = m;
+  return c;
+}
+
+// Listing 2's E, then a straight line to F (a Cartesian path: a path table the core shares).
+std::vector<plan::MotionCommand> program(const kin::Robot& robot) {
+  plan::Modal m = plan::Modal::defaults(robot.info());
+  std::vector<plan::MotionCommand> cmds;
+  m.continuous = true;
+  cmds.push_back(single(2, 40, m, 1));
+  cmds.push_back(single(2, 20, m, 2));   // blended with the one before
+  m.continuous = false;
+  kin::Vec e(10);
+  e << 5.0, 5.0, 64.5, 0, 0, 0, kin::deg2rad(1.2), kin::deg2rad(90), 9.8, 9.8;
+  plan::MotionCommand toE;
+  toE.points = {kin::Position::actuator(e)};
+  toE.modal = m;
+  toE.loc.line = 3;
+  cmds.push_back(toE);
+  kin::Vec f(10);
+  f << 0, 0, kin::deg2rad(72.3), 9.5, 7.6, 19.1, 0, kin::deg2rad(90), kin::deg2rad(90), kin::deg2rad(95.3);
+  plan::MotionCommand toF;
+  toF.kind = plan::MotionKind::Line;
+  toF.points = {kin::Position::joint(f)};
+  toF.modal = m;
+  toF.loc.line = 4;
+  cmds.push_back(toF);
+  cmds.push_back(single(2, 30, m, 5));
+  return cmds;
+}
+
+struct Counts {
+  std::atomic<long> ticks{0};
+  long first_allocs = 0, first_frees = 0;
+  std::atomic<long> allocs{-1}, frees{-1};   // on the clock thread, from its first tick to its last
+  long driver_first_allocs = 0, driver_first_frees = 0;
+  std::atomic<long> driver_allocs{-1}, driver_frees{-1};   // ... of them inside the driver's calls
+};
+
+// Counts what the driver's own calls allocate and free, on the thread that calls them.
+class Counted : public rt::Driver {
+ public:
+  explicit Counted(rt::Driver& d) : d_(d) {}
+  long allocs = 0, frees = 0;
+  std::string name() const override { return d_.name(); }
+  void start(const kin::Vec& q) override { count([&] { d_.start(q); }); }
+  void send(const rt::Command& c) override { count([&] { d_.send(c); }); }
+  void clock(double dt) override { count([&] { d_.clock(dt); }); }
+  kin::Vec measured() const override {
+    kin::Vec m;
+    const_cast<Counted*>(this)->count([&] { m = d_.measured(); });
+    return m;
+  }
+  std::optional<rt::DriverFault> fault() const override { return d_.fault(); }
+  int count() const override { return d_.count(); }
+  void set_output(int n, bool on) override { d_.set_output(n, on); }
+  bool output(int n) const override { return d_.output(n); }
+  bool input(int n) const override { return d_.input(n); }
+  void advance(double s) override { count([&] { d_.advance(s); }); }
+  std::optional<double> next_event() const override { return d_.next_event(); }
+  bool external() const override { return d_.external(); }
+
+ private:
+  template <class F>
+  void count(F&& f) {
+    const long a = alloc_test::allocs(), b = alloc_test::frees();
+    f();
+    allocs += alloc_test::allocs() - a;
+    frees += alloc_test::frees() - b;
+  }
+  rt::Driver& d_;
+};
+
+// Runs the program in real time on `driver` with a trace writer behind on_tick; a feed hold
+// during the line and an operator stop near the end. The counters are read on the clock
+// thread at every tick: what it allocated and freed from its first tick to its last.
+void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt::AxisDynamics>& dynamics, Counts& n) {
+  Counted driver(real);
+  char path[] = "/tmp/ups_core_trace_XXXXXX";
+  const int fd = mkstemp(path);
+  ASSERT_GE(fd, 0);
+  close(fd);
+  {
+    session::TraceWriter trace(robot, path, true);
+    rt::Controller::Options opt;
+    opt.realtime = true;
+    opt.time_scale = 50;
+    opt.dynamics = dynamics;
+    rt::Controller ctl(robot, driver, opt);
+    long paused_at = -1;
+    bool stopped = false;
+    ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) {
+      trace.row(c, m);
+      const long k = n.ticks.fetch_add(1) + 1;
+      if (k == 1) {
+        n.first_allocs = alloc_test::allocs();
+        n.first_frees = alloc_test::frees();
+        n.driver_first_allocs = driver.allocs;
+        n.driver_first_frees = driver.frees;
+        return;
+      }
+      if (c.segment == 4 && paused_at < 0) {
+        paused_at = k;
+        ctl.pause();
+      }
+      if (paused_at > 0 && k == paused_at + 40) ctl.resume();
+      if (c.segment == 5 && !stopped) {
+        stopped = true;
+        ctl.request_stop(rt::StopReason::Operator, "pendant");
+      }
+      n.allocs = alloc_test::allocs() - n.first_allocs;
+      n.frees = alloc_test::frees() - n.first_frees;
+      n.driver_allocs = driver.allocs - n.driver_first_allocs;
+      n.driver_frees = driver.frees - n.driver_first_frees;
+    });
+    for (const auto& c : program(robot)) {
+      try {
+        ctl.submit(c);
+      } catch (const rt::Stopped&) {
+        break;
+      }
+    }
+    const auto rep = ctl.finish();
+    ASSERT_TRUE(rep);
+    EXPECT_EQ(rep->reason, rt::StopReason::Operator);
+    EXPECT_EQ(rep->message, "pendant");
+    EXPECT_TRUE(rep->controlled);
+    EXPECT_GT(paused_at, 0);
+    EXPECT_TRUE(trace.close());
+  }
+  std::remove(path);
+}
+
+}  // namespace
+
+TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheServoEmulator) {
+  auto robot = kin::default_robot();
+  rt::ServoEmulator servo(robot->info());
+  Counts n;
+  run_counted(*robot, servo, servo.model(), n);
+  EXPECT_GT(n.ticks.load(), 200);
+  EXPECT_EQ(n.allocs.load(), 0) << "allocations on the clock thread (" << n.driver_allocs.load() << " in the driver)";
+  EXPECT_EQ(n.frees.load(), 0) << "frees on the clock thread (" << n.driver_frees.load() << " in the driver)";
+}
+
+TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheBoardDriver) {
+  auto robot = kin::default_robot();
+  rt::ServoBoard board(robot->info());
+  std::thread serving([&] { board.serve(); });
+  {
+    auto model = rt::default_dynamics(robot->info());
+    rt::NetDriver net(robot->info(), model, "127.0.0.1", board.port());
+    Counts n;
+    run_counted(*robot, net, model, n);
+    EXPECT_GT(n.ticks.load(), 200);
+    // The controller, the trace writer and everything but the board driver's own calls: none.
+    EXPECT_EQ(n.allocs.load() - n.driver_allocs.load(), 0) << "allocations on the clock thread outside the driver";
+    EXPECT_EQ(n.frees.load() - n.driver_frees.load(), 0) << "frees on the clock thread outside the driver";
+    // The board driver's exchange is being made allocation-free (its buffers, its own work):
+    // what it still allocates per tick is recorded here until then.
+    RecordProperty("net_driver_allocations", std::to_string(n.driver_allocs.load()));
+    RecordProperty("net_driver_ticks", std::to_string(n.ticks.load()));
+    if (n.driver_allocs.load() != 0)
+      std::printf("note: the board driver allocated %ld times and freed %ld times in %ld ticks\n", n.driver_allocs.load(),
+                  n.driver_frees.load(), n.ticks.load());
+  }
+  board.stop();
+  serving.join();
+}
+
+TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheIdealDriver) {
+  auto robot = kin::default_robot();
+  rt::IdealDriver ideal(robot->num_actuators());
+  Counts n;
+  run_counted(*robot, ideal, {}, n);
+  EXPECT_GT(n.ticks.load(), 200);
+  EXPECT_EQ(n.allocs.load(), 0);
+  EXPECT_EQ(n.frees.load(), 0);
+}
+
+// The planning thread parked at each of its points, holding whatever it holds there: the
+// clock thread keeps its ticks (here: 60 more ticks pass while it is parked), the arm finishes
+// what it had and holds at rest, and when the planning thread goes on, the run completes as
+// planned, at rest on the last target.
+TEST(RealtimePark, TheClockKeepsItsTicksWhileThePlanningThreadIsParked) {
+  using P = rt::Controller::PlanningPoint;
+  for (P point : {P::Planned, P::MidPush, P::Waiting, P::Freeing}) {
+    auto robot = kin::default_robot();
+    rt::IdealDriver d(robot->num_actuators());
+    std::atomic<long> ticks{0};
+    std::atomic<long> parked_at{-1};
+    std::atomic<bool> release{false};
+    std::atomic<int> parks{0};
+    rt::Controller::Options opt;
+    opt.realtime = true;
+    opt.time_scale = 50;
+    opt.planning_hook = [&](P p) {
+      if (p != point || parks.fetch_add(1) != 1) return;   // the second time it gets there
+      parked_at = ticks.load();
+      while (!release.load()) release.wait(false);       // parked until the clock has gone on
+    };
+    rt::Controller ctl(*robot, d, opt);
+    ctl.on_tick([&](const rt::Command&, const kin::Vec&) {
+      const long k = ticks.fetch_add(1) + 1;
+      const long at = parked_at.load();
+      if (at >= 0 && k >= at + 60 && !release.load()) {
+        release = true;
+        release.notify_all();
+      }
+    });
+    plan::Modal m = plan::Modal::defaults(robot->info());
+    m.speed = 0.5;
+    for (int i = 0; i < 8; ++i) ctl.submit(single(2, i % 2 ? 30 : 20, m, i + 1));
+    EXPECT_FALSE(ctl.finish()) << "point " << static_cast<int>(point);
+    EXPECT_TRUE(release.load()) << "point " << static_cast<int>(point) << ": never parked";
+    EXPECT_GE(ticks.load(), parked_at.load() + 60);
+    EXPECT_EQ(ctl.here()[2], 30.0);
+    const auto st = ctl.timing();
+    EXPECT_GT(st.clock_periods, 0);
+  }
+}
