@@ -3,7 +3,7 @@
 //   upsrun [--robot FILE] [--driver emulator|ideal|net:HOST:PORT] [--input N=on@T ...]
 //          [--loopback] [--realtime [--time-scale X]] [--stop-after SECONDS]
 //          [--trace PATH] [--plan-json PATH|-] [--check [--check-horizon SECONDS]]
-//          [--disasm] [--describe-robot] [SCRIPT | -]
+//          [--memory-limit MIB] [--disasm] [--describe-robot] [SCRIPT | -]
 //
 // Options and one call: everything a run does is ups::session::upsrun (session/).
 #include <CLI/CLI.hpp>
@@ -41,6 +41,10 @@ int main(int argc, char** argv) {
                                      "with --check: stop checking once the planned motion reaches SECONDS (default 3600)")
                           ->check(CLI::Range(1e-3, 1e7))
                           ->needs(check);
+  app.add_option("--memory-limit", o.memory_limit_mib,
+                 "MiB the program's values (strings, positions) may take at once; 0: no limit")
+      ->capture_default_str()
+      ->check(CLI::Range(std::size_t{0}, std::size_t{1} << 20));
   app.add_flag("--disasm", o.disasm, "print the bytecode listing and run nothing");
   app.add_flag("--describe-robot", o.describe, "print the loaded robot as JSON");
   app.add_option("SCRIPT", o.script, "program to run (- reads it from standard input); without it, an interactive session");

@@ -10,6 +10,13 @@
 
 namespace ups::kin {
 
+namespace {
+/// The largest encoder count an axis may need (its travel and following error, in counts):
+/// below the board protocol's 32-bit overflow sentinel, 2^31 - 2^16 (docs/driver-protocol.md,
+/// rt::PlausibilityCheck::kSentinel).
+constexpr double kMaxAxisCounts = 2147483647.0 - 65535.0;
+}  // namespace
+
 namespace detail {
 
 std::string describe(const toml::node* n) {
@@ -72,6 +79,7 @@ Eigen::Vector3d Fields::vec3(const char* key) const {
     const toml::node& e = *a->get(i);
     if (!(e.is_integer() || e.is_floating_point())) fail(key, "an array of 3 numbers", "an array holding " + describe(&e));
     v[i] = e.value<double>().value();
+    if (!std::isfinite(v[i])) fail(key, "an array of 3 finite numbers", "an array holding " + describe(&e));
   }
   return v;
 }
@@ -222,12 +230,20 @@ Unit parse_unit(const Fields& f) {
   f.fail("unit", "\"in\" or \"deg\"", "\"" + u + "\"");
 }
 
+// Bounds a pose of the description must keep so that every layer can use it: angles within
+// a turn each way, offsets within kMaxOffset inches (a robot cell, not a survey).
+constexpr double kMaxAngleDeg = 360, kMaxOffset = 10000;
+
 Pose parse_transform(const Fields& parent, const char* key) {
   if (!parent.has(key)) return Pose::Identity();
   Fields f(parent.table(key), parent.file(), parent.path(key));
   f.only({"rxyz", "vect"});
   Eigen::Vector3d r = f.vec3_or("rxyz", Eigen::Vector3d::Zero());
   Eigen::Vector3d t = f.vec3_or("vect", Eigen::Vector3d::Zero());
+  if (!(r.cwiseAbs().maxCoeff() <= kMaxAngleDeg))
+    f.fail("rxyz", "angles from -360 to 360 degrees", detail::describe(f.raw().get("rxyz")));
+  if (!(t.cwiseAbs().maxCoeff() <= kMaxOffset))
+    f.fail("vect", "offsets from -10000 to 10000 in", detail::describe(f.raw().get("vect")));
   Pose T = Pose::Identity();
   T.linear() = rxyz(deg2rad(r[0]), deg2rad(r[1]), deg2rad(r[2]));
   T.translation() = t;
@@ -348,9 +364,30 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
       if (!(f.number(k) > 0)) f.fail(k, "a positive number", detail::describe(f.raw().get(k)));
     if (!(a.counts_per_unit > 0)) f.fail("counts_per_unit", "a positive number", detail::describe(f.raw().get("counts_per_unit")));
     // Default: 1000 encoder counts, the servo boards' own error limit.
-    a.following_error = to_internal(a.unit, f.number_or("following_error", 1000.0 / a.counts_per_unit));
+    const bool default_error = !f.has("following_error");
+    const double error_ext = f.number_or("following_error", 1000.0 / a.counts_per_unit);
+    a.following_error = to_internal(a.unit, error_ext);
     if (!(a.following_error > 0))
       f.fail("following_error", "a positive number", detail::describe(f.raw().get("following_error")));
+    // The counts must carry the axis: its travel, and a following error beyond it, as the
+    // board protocol's 32-bit counts (below their overflow sentinel, 2^31 - 2^16); and the
+    // following-error limit must be at least one count and at most the travel, or the check
+    // of every tick would be no check.
+    const double travel_ext = f.number("max") - f.number("min");
+    const double reach_counts = (std::max(std::abs(f.number("min")), std::abs(f.number("max"))) + error_ext) * a.counts_per_unit;
+    if (!(reach_counts < kMaxAxisCounts))
+      f.fail("counts_per_unit", "a count per " + std::string(unit_name(a.unit)) +
+                                    " that puts the travel and its following error within the protocol's 32-bit counts (" +
+                                    std::to_string(static_cast<long long>(kMaxAxisCounts)) + ")",
+             detail::describe(f.raw().get("counts_per_unit")));
+    if (!(error_ext * a.counts_per_unit >= 1))
+      f.fail(default_error ? "counts_per_unit" : "following_error", "a following error of at least one encoder count",
+             detail::describe(f.raw().get(default_error ? "counts_per_unit" : "following_error")));
+    if (!(error_ext <= travel_ext))
+      f.fail(default_error ? "counts_per_unit" : "following_error",
+             default_error ? "a count per unit that makes the default following error (1000 counts) at most the travel"
+                           : "a following error at most the travel (max - min)",
+             detail::describe(f.raw().get(default_error ? "counts_per_unit" : "following_error")));
     if (a.home < a.min || a.home > a.max) f.fail("home", "a value within [min, max]", detail::describe(f.raw().get("home")));
     for (const auto& other : info.actuators)
       if (other.name == a.name) f.fail("name", "a name no other actuator has", "\"" + a.name + "\" again");

@@ -16,6 +16,10 @@ namespace ups::lang {
 namespace fs = std::filesystem;
 
 void Reporter::at(int file, int line, int col, int length, const std::string& msg) {
+  if (errors_.size() >= static_cast<std::size_t>(CompileResult::kMaxErrors)) {
+    ++more_;
+    return;
+  }
   Diagnostic d;
   if (file >= 0 && static_cast<std::size_t>(file) < unit_.file_names.size()) {
     d.file = *unit_.file_names[static_cast<std::size_t>(file)];
@@ -52,6 +56,7 @@ CompileResult compile_text(const SourceText& src, const kin::Robot& robot, const
 
   CompileResult r;
   r.errors = rep.take_sorted();
+  r.more_errors = rep.more();
   if (!r.errors.empty()) return r;
   auto program = std::make_shared<Program>();
   program->unit = unit;

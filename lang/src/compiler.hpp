@@ -25,15 +25,20 @@ namespace ups::lang {
 class Reporter {
  public:
   explicit Reporter(const Unit& unit) : unit_(unit) {}
+  /// An error. Only the first CompileResult::kMaxErrors are kept as diagnostics (with their
+  /// source lines); the rest are counted (more()), so a file of a million bad lines costs
+  /// what its parse costs, not a million messages.
   void at(int file, int line, int col, int length, const std::string& msg);
   void at(const ast::Loc& l, const std::string& msg) { at(l.file, l.line, l.col, l.length, msg); }
   /// Sorted by file (in the order files were opened), then line, then column.
   std::vector<Diagnostic> take_sorted();
   bool any() const { return !errors_.empty(); }
+  long more() const { return more_; }
 
  private:
   const Unit& unit_;
   std::vector<Diagnostic> errors_;
+  long more_ = 0;
 };
 
 /// A text to compile and where it comes from (includes are relative to `dir`).

@@ -293,4 +293,10 @@ kin::Vec TraceMachine::here(const SourceLoc& loc) {
   return q;
 }
 
+std::string format_more_errors(const CompileResult& r) {
+  if (r.more_errors <= 0) return {};
+  return "and " + std::to_string(r.more_errors) + " more error" + (r.more_errors == 1 ? "" : "s") +
+         " (the first " + std::to_string(CompileResult::kMaxErrors) + " are shown)\n";
+}
+
 }  // namespace ups::lang

@@ -76,9 +76,20 @@ const char* loading_name(Loading l);
 
 enum class Tag : std::uint8_t { Undef, Nil, Num, Bool, Str, Pos };
 
+/// The bytes a Vm's values hold on the heap (VmLimits::max_memory): every object a running
+/// program makes is charged to its Vm's account when made and credited back when freed.
+/// Objects made by the compiler (constants) belong to no account.
+struct MemoryAccount {
+  std::size_t used = 0;
+};
+
 struct Obj {
   mutable int rc = 0;
-  virtual ~Obj() = default;
+  MemoryAccount* account = nullptr;   // charged `bytes` when made by a running program
+  std::size_t bytes = 0;
+  virtual ~Obj() {
+    if (account) account->used -= bytes;
+  }
 };
 struct StrObj final : Obj {
   explicit StrObj(std::string v) : s(std::move(v)) {}

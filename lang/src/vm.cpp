@@ -122,6 +122,8 @@ struct Vm::Impl {
   std::ostream& out;
   plan::Modal modal;
   int io_count = 0;
+  // Declared before every member that holds values, so it outlives them (they credit it).
+  MemoryAccount memory;
 
   std::vector<Value> globals;
   std::vector<std::string> global_names;
@@ -136,20 +138,50 @@ struct Vm::Impl {
   Frame frames[kMaxFrames];
   int frame_count = 0;
 
-  // Step budget and interrupt (VmLimits): `countdown` falls by one per backward jump or call;
-  // at zero, step_check() accounts the chunk, polls the interrupt and the budget, reloads.
+  // Step budget and interrupt (VmLimits): `countdown` falls by one per backward jump or call
+  // (by more for the work of a machine call or a long string); at zero or below,
+  // step_check() accounts the chunk, polls the interrupt, the progress and the budget, and
+  // reloads.
   VmLimits limits;
   long countdown = 0, chunk = 0, steps_done = 0;
+  std::uint64_t seen_progress = 0;
   void reset_steps() {
     steps_done = 0;
     chunk = 0;
+    if (limits.progress) seen_progress = limits.progress->load(std::memory_order_relaxed);
     reload_steps();
   }
   void reload_steps() {
-    constexpr long kPoll = 256;   // interrupt latency: at most this many steps
-    long c = limits.interrupt ? kPoll : std::numeric_limits<long>::max();
+    long c = limits.interrupt ? VmLimits::kPollSteps : std::numeric_limits<long>::max();
     if (limits.max_steps > 0) c = std::min(c, std::max(1L, limits.max_steps - steps_done));
     chunk = countdown = c;
+  }
+  /// Work worth `n` steps; the caller has saved the instruction pointer (a heavy handler).
+  void charge_steps(long n) {
+    countdown -= n;
+    if (countdown <= 0) step_check();
+  }
+  /// A new object of `bytes` for a value: within the memory budget, or an error at the line.
+  template <class O>
+  const O* account(O* obj, std::size_t bytes) {
+    obj->account = &memory;
+    obj->bytes = bytes;
+    memory.used += bytes;
+    return obj;
+  }
+  void reserve_memory(std::size_t bytes) {
+    if (limits.max_memory > 0 && (bytes > limits.max_memory || memory.used > limits.max_memory - bytes))
+      fail_memory(bytes);
+  }
+  /// A string value made by the program (charged to its memory and its steps).
+  Value new_str(std::string s) {
+    const std::size_t bytes = sizeof(StrObj) + s.capacity();
+    reserve_memory(bytes);
+    return Value::obj(Tag::Str, account(new StrObj(std::move(s)), bytes));
+  }
+  Value new_pos(kin::Position p) {
+    reserve_memory(sizeof(PosObj));
+    return Value::obj(Tag::Pos, account(new PosObj(std::move(p)), sizeof(PosObj)));
   }
   void step_check();
 
@@ -214,6 +246,11 @@ struct Vm::Impl {
   // The loop's errors: each builds its message here, never in the loop.
 #define UPS_COLD [[noreturn]] [[gnu::cold]] [[gnu::noinline]]
   UPS_COLD void fail_text(const char* msg) { fail(msg); }
+  UPS_COLD void fail_memory(std::size_t bytes) {
+    auto mib = [](std::size_t b) { return short_number(static_cast<double>(b) / (1024.0 * 1024.0)) + " MiB"; };
+    fail("out of memory: a value of " + mib(bytes) + " would take the program's values beyond " +
+         mib(limits.max_memory) + " (" + mib(memory.used) + " in use; the limit is --memory-limit)");
+  }
   UPS_COLD void fail_operands(const char* op, const Value& a, const Value& b) {
     fail(std::string("operands of '") + op + "' must be numbers, found " + what_of(a, b));
   }
@@ -331,10 +368,14 @@ struct Vm::Impl {
   // Where the queued motion ends: conversions between spaces choose their branch from it.
   kin::Vec conversion_seed() {
     const SourceLoc loc = here_loc();
-    return machine_call([&] { return machine.commanded(loc); });
+    return machine_call([&] { return machine.commanded(loc); }, /*waits=*/false);
   }
+  /// A call into the Machine. One that may wait for the arm or move it (every call but
+  /// `commanded`) counts VmLimits::kMachineCallSteps steps: a loop of calls that get nowhere
+  /// (`wait 0`, a move to where the arm is) stalls as quickly as a loop of arithmetic does.
   template <class F>
-  auto machine_call(F&& f) -> decltype(f()) {
+  auto machine_call(F&& f, bool waits = true) -> decltype(f()) {
+    if (waits) charge_steps(VmLimits::kMachineCallSteps);
     try {
       return f();
     } catch (const RuntimeError&) {
@@ -358,9 +399,27 @@ struct Vm::Impl {
   // Never inlined: the loop stays small and keeps its own state in registers.
 #define UPS_HEAVY [[gnu::noinline]]
   UPS_HEAVY Value* op_concat(Value* sp) {
-    put(sp[-2], Value::str(sp[-2].as_str() + sp[-1].as_str()));
+    const std::string &a = sp[-2].as_str(), &b = sp[-1].as_str();
+    const std::size_t n = a.size() + b.size();
+    reserve_memory(sizeof(StrObj) + n);   // nothing is made beyond the budget
+    charge_steps(static_cast<long>(n / VmLimits::kBytesPerStep));   // a long copy counts as what it costs
+    std::string joined;
+    joined.reserve(n);
+    append_polled(joined, a);
+    append_polled(joined, b);
+    put(sp[-2], new_str(std::move(joined)));
     drop(--sp);
     return sp;
+  }
+  /// Appends `from` to `to` in pieces, polling the interrupt between them, so that a stop
+  /// waits for no copy longer than kCopyPiece bytes (a millisecond, or tens of them where the
+  /// machine faults its pages in slowly), however long the strings the memory budget allows.
+  void append_polled(std::string& to, const std::string& from) {
+    constexpr std::size_t kCopyPiece = std::size_t{1} << 20;
+    for (std::size_t at = 0; at < from.size(); at += kCopyPiece) {
+      if (at > 0 && limits.interrupt && limits.interrupt->load(std::memory_order_relaxed)) step_check();
+      to.append(from, at, kCopyPiece);
+    }
   }
   UPS_HEAVY Value* op_print(Value* sp, int n) {
     std::string line;
@@ -387,7 +446,7 @@ struct Vm::Impl {
              " overflows when converted to " + (u == kin::Unit::Degree ? "radians" : "internal units"));
     }
     sp -= n;
-    *sp++ = Value::pos(joint ? kin::Position::joint(v) : kin::Position::actuator(v));
+    *sp++ = new_pos(joint ? kin::Position::joint(v) : kin::Position::actuator(v));
     return sp;
   }
   UPS_HEAVY Value* op_trans6(Value* sp) {
@@ -405,10 +464,10 @@ struct Vm::Impl {
     T.linear() = kin::rxyz(kin::deg2rad(x[0]), kin::deg2rad(x[1]), kin::deg2rad(x[2]));
     T.translation() = Eigen::Vector3d(x[3], x[4], x[5]);
     sp -= 6;
-    *sp++ = Value::pos(kin::Position::trans(T));
+    *sp++ = new_pos(kin::Position::trans(T));
     return sp;
   }
-  UPS_HEAVY void op_convert(Value& top, kin::Space to) { put(top, Value::pos(convert(top, to))); }
+  UPS_HEAVY void op_convert(Value& top, kin::Space to) { put(top, new_pos(convert(top, to))); }
   UPS_HEAVY Value* op_index(Value* sp) {
     const kin::Position& p = position(sp[-2], "P[i]");
     const int n = p.space == kin::Space::Cartesian ? 6 : static_cast<int>(p.values.size());
@@ -453,7 +512,7 @@ struct Vm::Impl {
     const SourceLoc loc = here_loc();
     kin::Vec q = machine_call([&] { return machine.here(loc); });
     if (!q.allFinite()) fail("here: the machine reported a position that is not a finite number");
-    *sp++ = Value::pos(kin::Position::actuator(q));
+    *sp++ = new_pos(kin::Position::actuator(q));
     return sp;
   }
   UPS_HEAVY Value* op_move(Value* sp, plan::MotionKind kind, int n) {
@@ -561,14 +620,26 @@ const Link& Vm::Impl::link(const Program& p) {
 }
 
 void Vm::Impl::step_check() {
-  steps_done += chunk;
+  steps_done += chunk - countdown;
   if (limits.interrupt && limits.interrupt->load(std::memory_order_relaxed)) {
     const Frame& f = frames[frame_count - 1];
     throw Interrupted(diagnostic(loc_of(f, f.ip), "interrupted"));
   }
-  if (limits.max_steps > 0 && steps_done >= limits.max_steps)
+  if (limits.progress) {
+    const std::uint64_t p = limits.progress->load(std::memory_order_relaxed);
+    if (p != seen_progress) {   // the program got somewhere: its steps count from here
+      seen_progress = p;
+      steps_done = 0;
+    }
+  }
+  if (limits.max_steps > 0 && steps_done >= limits.max_steps) {
+    if (limits.progress)
+      fail("the program ran " + std::to_string(steps_done) +
+           " steps (loop iterations, procedure calls, calls to the arm) without moving the arm or letting time pass, "
+           "the most a run allows: an endless loop?");
     fail("the program ran " + std::to_string(steps_done) +
          " steps (loop iterations and procedure calls) without ending, the most this run allows: an endless loop?");
+  }
   reload_steps();
 }
 

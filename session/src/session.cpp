@@ -70,6 +70,9 @@ class Session::Machine : public lang::Machine {
  public:
   Machine(Session& s, rt::Controller& c) : s_(s), c_(c) {}
   bool horizon_reached = false;
+  /// Moves on whenever the program gets somewhere: a motion that moves the arm (the planned
+  /// end moves on) or time passing (lang::VmLimits::progress).
+  std::atomic<std::uint64_t> progress{0};
 
   void motion(const plan::MotionCommand& cmd) override {
     call(cmd.loc, [&] { c_.submit(cmd); });
@@ -112,6 +115,13 @@ class Session::Machine : public lang::Machine {
       }
     }
     if (s_.output_failed_) throw lang::Interrupted(diagnostic(loc, s_.output_failure()));
+    struct Progress {   // after the call, however it ends
+      Machine& m;
+      ~Progress() {
+        const auto p = static_cast<std::uint64_t>(m.c_.now()) + static_cast<std::uint64_t>(m.c_.end_tick());
+        if (p != m.progress.load(std::memory_order_relaxed)) m.progress.store(p, std::memory_order_relaxed);
+      }
+    } progress_after{*this};
     try {
       return f();
     } catch (const rt::Stopped& e) {
@@ -142,6 +152,30 @@ Session::Session(const kin::Robot& robot, Drivers& drivers, Config cfg, std::ost
 }
 
 Session::~Session() = default;
+
+// What bounds the program's VM: the steps without progress, the memory, the stop's flag.
+lang::VmLimits Session::vm_limits() const {
+  lang::VmLimits limits;
+  limits.max_steps = cfg_.max_steps;
+  limits.interrupt = &ctl_->interrupt_flag();
+  limits.progress = &machine_->progress;
+  limits.max_memory = cfg_.max_memory;
+  return limits;
+}
+
+// A run does not start while the emergency-stop input is active: it would be stopped at its
+// first tick, after whatever the program did before its first motion (outputs, prints).
+std::optional<Outcome> Session::estop_at_start() {
+  const auto& safety = robot_.info().safety;
+  if (safety.estop_input <= 0) return std::nullopt;
+  drivers_.driver->advance(0);   // emulated inputs due at the start
+  if (drivers_.driver->input(safety.estop_input) != safety.estop_active) return std::nullopt;
+  Outcome out;
+  out.exit = Exit::Software;
+  out.message = "upsrun: error: the emergency-stop input " + std::to_string(safety.estop_input) + " is " +
+                (safety.estop_active ? "on" : "off") + " (active): the run does not start until it is released\n";
+  return out;
+}
 
 rt::Controller& Session::controller() { return *ctl_; }
 
@@ -186,8 +220,9 @@ Outcome Session::run(const lang::Program& program) {
     traced = std::make_unique<lang::TraceMachine>(robot_, machine_.get(), *cfg_.trace_commands);
     m = traced.get();
   }
+  if (auto refused = estop_at_start()) return *refused;
   lang::Vm vm(robot_, *m, prints_);
-  vm.set_limits({cfg_.max_steps, &ctl_->interrupt_flag()});
+  vm.set_limits(vm_limits());
   vm.set_io_count(drivers_.driver->count());
   if (cfg_.signal == &SignalGuard::signal()) SignalGuard::set_interrupt(&ctl_->interrupt_flag());
   std::optional<lang::Diagnostic> error;
@@ -266,7 +301,11 @@ int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, bool i
   copt.io_count = drivers_.driver->count();
   out.setf(std::ios::unitbuf);
   lang::Repl repl(robot_, *machine_, out, copt);
-  repl.vm().set_limits({0, &ctl_->interrupt_flag()});
+  repl.vm().set_limits(vm_limits());
+  if (auto refused = estop_at_start()) {
+    err << refused->message;
+    return code(refused->exit);
+  }
   const bool own_signals = cfg_.signal == &SignalGuard::signal();
   if (own_signals) SignalGuard::set_interrupt(&ctl_->interrupt_flag());
   bool compile_errors = false, runtime_errors = false, terminated = false;

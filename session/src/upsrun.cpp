@@ -104,6 +104,8 @@ int upsrun(const Options& o, Streams io) {
       cfg.realtime = o.realtime;
       cfg.time_scale = o.time_scale;
       cfg.signal = &SignalGuard::signal();
+      if (!o.realtime) cfg.max_steps = Options::kMaxIdleSteps;
+      cfg.max_memory = o.memory_limit_mib * 1024 * 1024;
       Session s(*robot, drivers, cfg, io.out);
       return s.repl(io.in, io.out, io.err, io.interactive);
     }
@@ -115,6 +117,7 @@ int upsrun(const Options& o, Streams io) {
     lang::CompileResult compiled = compile(o.script, io.in, *robot, copt);
     if (!compiled.program) {
       for (const auto& d : compiled.errors) io.err << lang::format(d);
+      io.err << lang::format_more_errors(compiled);
       return code(Exit::Data);
     }
     if (o.disasm) {
@@ -150,8 +153,9 @@ int upsrun(const Options& o, Streams io) {
     cfg.stop_after = o.stop_after;
     cfg.check = o.check;
     cfg.signal = &SignalGuard::signal();
+    if (!o.realtime) cfg.max_steps = Options::kMaxIdleSteps;
+    cfg.max_memory = o.memory_limit_mib * 1024 * 1024;
     if (o.check) {
-      cfg.max_steps = 100'000'000;
       cfg.horizon = o.check_horizon.value_or(3600.0);
       cfg.trace_commands = &io.out;
     }

@@ -280,6 +280,51 @@ idle_wait)
   expect_rc 0 timeout 20 "$UPSRUN" --plan-json - "$T/w.ups"
   start2=$(sed -n 's/.*"index":2,"line":3,"command":"move","start_tick":\([0-9]*\).*/\1/p' "$T/out")
   [ -n "$start2" ] && [ "$start2" -ge 3125000 ] || fail "second move at '$start2': $(cat "$T/out")" ;;
+run_bounds)
+  # Every run ends: a loop that gets nowhere (no motion, no time passing) is an error at its
+  # line after 10^8 steps, whatever --stop-after says; a string that would outgrow the memory
+  # budget is an error at its line, and nothing of it is made.
+  printf 'x = 0\nwhile true do x = x + 1 end\n' >"$T/spin.ups"
+  expect_rc 70 timeout 60 "$UPSRUN" --stop-after 2 "$T/spin.ups"
+  grep -qE "^$T/spin.ups:2:[0-9]+: error: the program ran [0-9]+ steps .* without moving the arm or letting time pass" "$T/err" || fail "$(cat "$T/err")"
+  printf 'while true do\n  wait 0\nend\n' >"$T/wait0.ups"
+  expect_rc 70 timeout 60 "$UPSRUN" --stop-after 2 "$T/wait0.ups"
+  grep -qE "^$T/wait0.ups:2:[0-9]+: error: the program ran" "$T/err" || fail "$(cat "$T/err")"
+  printf 's = "a"\nwhile true do\n  s = s + s\nend\n' >"$T/double.ups"
+  expect_rc 70 timeout 60 "$UPSRUN" "$T/double.ups"
+  grep -qE "^$T/double.ups:3:[0-9]+: error: out of memory: .* beyond 256 MiB" "$T/err" || fail "$(cat "$T/err")"
+  expect_rc 70 timeout 60 "$UPSRUN" --memory-limit 1 "$T/double.ups"
+  grep -qE "^$T/double.ups:3:[0-9]+: error: out of memory: .* beyond 1 MiB" "$T/err" || fail "$(cat "$T/err")"
+  expect_rc 64 "$UPSRUN" --memory-limit -1 "$T/double.ups" ;;
+many_errors)
+  # 10^5 bad lines: the first 20 errors, the count of the rest, exit 65.
+  awk 'BEGIN { for (i = 1; i <= 100000; i++) print "x = = " i }' >"$T/bad.ups"
+  expect_rc 65 timeout 60 "$UPSRUN" --check "$T/bad.ups"
+  [ "$(grep -c ': error: ' "$T/err")" -eq 20 ] || fail "$(head -c 2000 "$T/err")"
+  grep -q "^$T/bad.ups:20:5: error: " "$T/err" || fail "$(head -c 2000 "$T/err")"
+  tail -1 "$T/err" | grep -qx "and 99980 more errors (the first 20 are shown)" || fail "$(tail -3 "$T/err")" ;;
+robot_refused)
+  # Descriptions whose numbers no layer can use are refused (65), naming the key.
+  sed 's/^vect = \[-27.867421, 3.023347, 0.0\]/vect = [0, inf, 2]/' "$SRC/examples/robots/upsarm.toml" >"$T/inf.toml"
+  printf 'move @3 20\n' >"$T/p.ups"
+  expect_rc 65 "$UPSRUN" --robot "$T/inf.toml" "$T/p.ups"
+  grep -q "tool.vect: expected an array of 3 finite numbers" "$T/err" || fail "$(cat "$T/err")"
+  for cpu in 1e300 1e-300; do
+    awk -v c="$cpu" '!done && /^counts_per_unit/ { print "counts_per_unit = " c; done = 1; next } { print }' \
+      "$SRC/examples/robots/upsarm.toml" >"$T/cpu.toml"
+    expect_rc 65 "$UPSRUN" --robot "$T/cpu.toml" "$T/p.ups"
+    grep -q "actuators\[1\].counts_per_unit: expected" "$T/err" || fail "$cpu: $(cat "$T/err")"
+  done
+  sed 's/^min = \[-20.0, -51.0, -24.0\]/min = [-20.0, nan, -24.0]/' "$SRC/examples/robots/upsarm.toml" >"$T/nan.toml"
+  expect_rc 65 "$UPSRUN" --robot "$T/nan.toml" "$T/p.ups"
+  grep -q "workspace.min: expected an array of 3 finite numbers" "$T/err" || fail "$(cat "$T/err")"
+  # A run does not start while the emergency-stop input is active: nothing runs, exit 70.
+  { cat "$SRC/examples/robots/upsarm.toml"; printf '\n[safety]\nestop_input = 5\n'; } >"$T/estop.toml"
+  printf 'print "started"\nmove @3 20\n' >"$T/e.ups"
+  expect_rc 70 "$UPSRUN" --robot "$T/estop.toml" --input 5=on@0 "$T/e.ups"
+  grep -q "the emergency-stop input 5 is on (active): the run does not start" "$T/err" || fail "$(cat "$T/err")"
+  if grep -q started "$T/out"; then fail "the program ran: $(cat "$T/out")"; fi
+  expect_rc 0 "$UPSRUN" --robot "$T/estop.toml" "$T/e.ups" ;;
 *) fail "unknown case" ;;
 esac
 echo "ok $CASE"

@@ -154,3 +154,65 @@ TEST(Description, KinematicsTablesRefuseUnknownKeys) {
     EXPECT_NE(std::string(e.what()).find("u.toml: kinematics.wrist.lut_nodes: unknown key"), std::string::npos) << e.what();
   }
 }
+
+namespace {
+// The default robot's description with `from` replaced by `to` (once).
+std::string replaced_error(const std::string& from, const std::string& to) {
+  std::string t(default_robot_toml());
+  const auto p = t.find(from);
+  EXPECT_NE(p, std::string::npos) << from;
+  if (p != std::string::npos) t.replace(p, from.size(), to);
+  try {
+    parse_robot(t, "x.toml");
+  } catch (const DescriptionError& e) {
+    return e.what();
+  }
+  return "no error";
+}
+}  // namespace
+
+// Every number of a description is finite and in a range the layers below can use; the
+// message names the key at fault.
+TEST(Description, PosesAreFiniteAndBounded) {
+  const std::string tool = "vect = [-27.867421, 3.023347, 0.0]";
+  EXPECT_NE(replaced_error(tool, "vect = [0, inf, 2]").find("x.toml: tool.vect: expected an array of 3 finite numbers"),
+            std::string::npos)
+      << replaced_error(tool, "vect = [0, inf, 2]");
+  EXPECT_NE(replaced_error(tool, "vect = [nan, 0, 2]").find("tool.vect: expected an array of 3 finite numbers"),
+            std::string::npos);
+  EXPECT_NE(replaced_error(tool, "vect = [0, 1e9, 2]").find("tool.vect: expected offsets from -10000 to 10000 in"),
+            std::string::npos);
+  EXPECT_NE(replaced_error("rxyz = [0.0, 0.0, 0.0]\nvect = [-27", "rxyz = [0.0, 720.5, 0.0]\nvect = [-27")
+                .find("tool.rxyz: expected angles from -360 to 360 degrees"),
+            std::string::npos);
+  // A NaN in the workspace's min is blamed on min, not on max.
+  EXPECT_NE(replaced_error("min = [-20.0, -51.0, -24.0]", "min = [-20.0, nan, -24.0]")
+                .find("x.toml: workspace.min: expected an array of 3 finite numbers"),
+            std::string::npos)
+      << replaced_error("min = [-20.0, -51.0, -24.0]", "min = [-20.0, nan, -24.0]");
+}
+
+TEST(Description, EncoderCountsCarryTheAxis) {
+  // q1: travel [-5, 90] in. 1e300 counts per inch overflow the protocol's 32-bit counts;
+  // 1e-300 leave no following-error check (1000 counts would be beyond the travel).
+  const std::string cpu = "counts_per_unit = 2000";
+  EXPECT_NE(replaced_error(cpu, "counts_per_unit = 1e300").find("x.toml: actuators[1].counts_per_unit: expected a count per "
+                                                                "in that puts the travel and its following error within "
+                                                                "the protocol's 32-bit counts"),
+            std::string::npos)
+      << replaced_error(cpu, "counts_per_unit = 1e300");
+  EXPECT_NE(replaced_error(cpu, "counts_per_unit = 1e-300")
+                .find("actuators[1].counts_per_unit: expected a count per unit that makes the default following error "
+                      "(1000 counts) at most the travel"),
+            std::string::npos)
+      << replaced_error(cpu, "counts_per_unit = 1e-300");
+  // 90 in and 0.1 in of following error: 22,600,000 counts per inch are 2,036,260,000 counts, within
+  // 2^31 - 2^16 = 2,147,418,112; 24,000,000 are 2,162,400,000, beyond.
+  EXPECT_EQ(replaced_error(cpu, "counts_per_unit = 22600000\nfollowing_error = 0.1"), "no error");
+  EXPECT_NE(replaced_error(cpu, "counts_per_unit = 24000000\nfollowing_error = 0.1").find("actuators[1].counts_per_unit"),
+            std::string::npos);
+  // A following error below one count is named as such.
+  EXPECT_NE(replaced_error(cpu, "counts_per_unit = 2000\nfollowing_error = 0.0001")
+                .find("actuators[1].following_error: expected a following error of at least one encoder count"),
+            std::string::npos);
+}

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <atomic>
+#include <cstdint>
 #include <iosfwd>
 #include <memory>
 #include <stdexcept>
@@ -63,9 +64,14 @@ std::string format(const Diagnostic& d);
 class Program;   // compiled bytecode, constants, line/column table; immutable
 
 struct CompileResult {
+  /// The errors kept as diagnostics: the first ones found (at most this many), sorted.
+  static constexpr int kMaxErrors = 20;
   std::shared_ptr<const Program> program;   // null when there are errors
-  std::vector<Diagnostic> errors;           // every error of every file, in one run
+  std::vector<Diagnostic> errors;           // the first kMaxErrors errors of every file, in one run
+  long more_errors = 0;                     // errors found beyond those (counted, not kept)
 };
+/// "and 12 more errors\n" for a result with more errors than it keeps ("" otherwise).
+std::string format_more_errors(const CompileResult& r);
 
 /// What a compilation may know beyond the program's text.
 struct CompileOptions {
@@ -112,16 +118,37 @@ class Interrupted : public std::runtime_error {
   Diagnostic diag;
 };
 
-/// Bounds on one run() of a Vm. Both are checked at every backward jump and procedure call
+/// Bounds on one run() of a Vm, so that no program can run without end, unnoticed, or take
+/// the machine's memory. The steps are checked at every backward jump and procedure call
 /// (the only ways a program can run for long), so a straight-line stretch between two checks
-/// is at most a program's length.
+/// is at most a program's length; work that takes longer than a step counts as more:
+///
+///   a backward jump or a call                        1 step
+///   a call into the Machine (motion, wait, I/O, here) kMachineCallSteps
+///   making a string of n bytes                       n / kBytesPerStep steps
+///
+/// and the interrupt is polled at least every kPollSteps steps and every MiB of a long
+/// copy, so no instruction delays a stop by more than a few milliseconds.
 struct VmLimits {
-  /// Steps (backward jumps and calls) a run may take; 0: no bound. When spent, run() throws
-  /// RuntimeError at the line the program was at ("... ran N steps ...": `--check` and the
-  /// fuzzers use it to bound programs that do not end).
+  /// Steps a run may take; 0: no bound. With `progress` set, the steps counted are those
+  /// since the last check (every kPollSteps steps with an interrupt, else when the budget is
+  /// spent) that found `progress` changed: a program stalls, rather than runs long, when it
+  /// takes so many steps without any motion or time passing. When spent, run() throws RuntimeError
+  /// at the line the program was at ("... ran N steps ...").
   long max_steps = 0;
   /// Polled at the same points (every step when set); when true, run() throws Interrupted.
   const std::atomic<bool>* interrupt = nullptr;
+  /// A count the Machine moves on whenever the program gets anywhere: a motion handed over
+  /// that moves the arm, time passing. Null: every step counts.
+  const std::atomic<std::uint64_t>* progress = nullptr;
+  /// Bytes the program's values (strings, positions, and what holds them) may take at once;
+  /// 0: no bound. A value that would take more is a RuntimeError at its line ("out of
+  /// memory"), and nothing of it is made.
+  std::size_t max_memory = 0;
+
+  static constexpr long kMachineCallSteps = 1000;
+  static constexpr std::size_t kBytesPerStep = 64;   // about the time of one loop iteration
+  static constexpr long kPollSteps = 256;
 };
 
 /// Runs programs against a Machine; `print` goes to `out`. Globals persist across run()

@@ -146,7 +146,12 @@ class Session {
     /// has a step budget, and the run ends once the planned motion reaches `horizon`
     /// seconds.
     bool check = false;
-    long max_steps = 0;                     // VM steps (0: unbounded)
+    /// VM steps the program may take without getting anywhere — without a motion that
+    /// moves the arm or time passing (lang::VmLimits) — before it is stopped as an error at
+    /// its line (0: unbounded). Real time needs none: the clock and --stop-after end a run.
+    long max_steps = 0;
+    /// Bytes the program's values may take at once (0: unbounded), lang::VmLimits::max_memory.
+    std::size_t max_memory = 0;
     std::optional<double> horizon;          // seconds of planned motion
     const std::atomic<int>* signal = nullptr;   // SignalGuard::signal(), or a test's own
     /// Print each motion command as the VM gives it (TraceMachine lines), for --check.
@@ -176,6 +181,8 @@ class Session {
 
  private:
   class Machine;
+  lang::VmLimits vm_limits() const;
+  std::optional<Outcome> estop_at_start();
   const kin::Robot& robot_;
   Drivers& drivers_;
   Config cfg_;
@@ -198,6 +205,10 @@ std::string where(const plan::SourceLoc& loc);
 
 /// upsrun's options, as the command line gives them.
 struct Options {
+  /// In virtual time, the steps a program may take without getting anywhere (Config::max_steps).
+  static constexpr long kMaxIdleSteps = 100'000'000;
+  /// The default budget of the program's values (--memory-limit, in MiB).
+  static constexpr std::size_t kDefaultMemoryMiB = 256;
   std::string robot_file;                 // empty: the built-in UPSarm
   std::string driver = "emulator";
   std::vector<std::string> inputs;        // "N=on@T"
@@ -209,6 +220,7 @@ struct Options {
   bool check = false;
   std::optional<double> check_horizon;
   bool disasm = false, describe = false;
+  std::size_t memory_limit_mib = kDefaultMemoryMiB;   // 0: unbounded
   std::string script;                     // "-": standard input; empty: the interactive session
 };
 
