@@ -109,6 +109,8 @@ int upsrun(const Options& o, Streams io) {
       cfg.realtime = o.realtime;
       cfg.time_scale = o.time_scale;
       cfg.signal = &SignalGuard::signal();
+      if (!o.realtime) cfg.max_steps = Options::kMaxIdleSteps;
+      cfg.max_memory = o.memory_limit_mib * 1024 * 1024;
       Session s(*robot, drivers, cfg, io.out);
       return s.repl(io.in, io.out, io.err, io.interactive);
     }
@@ -120,6 +122,7 @@ int upsrun(const Options& o, Streams io) {
     lang::CompileResult compiled = compile(o.script, io.in, *robot, copt);
     if (!compiled.program) {
       for (const auto& d : compiled.errors) io.err << lang::format(d);
+      io.err << lang::format_more_errors(compiled);
       return code(Exit::Data);
     }
     if (o.disasm) {
@@ -142,7 +145,8 @@ int upsrun(const Options& o, Streams io) {
       if (!json_file) throw Failure(Exit::Io, "cannot write the plan '" + o.plan_json_path + "'");
     }
     std::unique_ptr<TraceWriter> trace;
-    if (!o.trace_path.empty()) trace = std::make_unique<TraceWriter>(*robot, o.trace_path, o.realtime);
+    if (!o.trace_path.empty())
+      trace = std::make_unique<TraceWriter>(*robot, o.trace_path, o.realtime, TraceWriter::ring_rows(*robot, o.time_scale));
 
     // With the plan as JSON on standard output, the program's prints go to standard error.
     CheckedBuf checked((json_stdout ? io.err : io.out).rdbuf());
@@ -155,8 +159,9 @@ int upsrun(const Options& o, Streams io) {
     cfg.stop_after = o.stop_after;
     cfg.check = o.check;
     cfg.signal = &SignalGuard::signal();
+    if (!o.realtime) cfg.max_steps = Options::kMaxIdleSteps;
+    cfg.max_memory = o.memory_limit_mib * 1024 * 1024;
     if (o.check) {
-      cfg.max_steps = 100'000'000;
       cfg.horizon = o.check_horizon.value_or(3600.0);
       cfg.trace_commands = &io.out;
     }

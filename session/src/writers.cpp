@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iomanip>
@@ -287,6 +288,11 @@ struct TraceWriter::Impl {
     return static_cast<bool>(file);
   }
 };
+
+int TraceWriter::ring_rows(const kin::Robot& robot, double time_scale) {
+  const double per_second = time_scale / (robot.info().timing.tick_ms / 1000.0);
+  return static_cast<int>(std::clamp(std::ceil(10 * per_second), static_cast<double>(kRingRows), 65536.0));
+}
 
 TraceWriter::TraceWriter(const kin::Robot& robot, const std::string& path, bool threaded, int ring_rows)
     : impl_(std::make_unique<Impl>(robot, threaded, ring_rows)), path_(path) {

@@ -113,7 +113,7 @@ void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt
   ASSERT_GE(fd, 0);
   close(fd);
   {
-    session::TraceWriter trace(robot, path, true);
+    session::TraceWriter trace(robot, path, true, session::TraceWriter::ring_rows(robot, 50));
     rt::Controller::Options opt;
     opt.realtime = true;
     opt.time_scale = 50;
@@ -225,9 +225,9 @@ TEST(RealtimePark, TheClockKeepsItsTicksWhileThePlanningThreadIsParked) {
     std::atomic<int> parks{0};
     rt::Controller::Options opt;
     opt.realtime = true;
-    opt.time_scale = 50;
+    opt.time_scale = 100;
     opt.planning_hook = [&](P p) {
-      if (p != point || parks.fetch_add(1) != 1) return;   // the second time it gets there
+      if (p != point || parks.fetch_add(1) != 0) return;   // the first time it gets there
       parked_at = ticks.load();
       while (!release.load()) release.wait(false);       // parked until the clock has gone on
     };
@@ -239,10 +239,15 @@ TEST(RealtimePark, TheClockKeepsItsTicksWhileThePlanningThreadIsParked) {
         release = true;
         release.notify_all();
       }
+      if (release.load() && ctl.paused()) ctl.resume();
     });
     plan::Modal m = plan::Modal::defaults(robot->info());
     m.speed = 0.5;
-    for (int i = 0; i < 8; ++i) ctl.submit(single(2, i % 2 ? 30 : 20, m, i + 1));
+    for (int i = 0; i < 6; ++i) ctl.submit(single(2, i % 2 ? 30 : 20, m, i + 1));
+    // A feed hold, then a wait for the arm: however far the clock got meanwhile, the planning
+    // thread waits here (the clock's on_tick resumes once the parking is over).
+    ctl.pause();
+    ctl.sync();
     EXPECT_FALSE(ctl.finish()) << "point " << static_cast<int>(point);
     EXPECT_TRUE(release.load()) << "point " << static_cast<int>(point) << ": never parked";
     EXPECT_GE(ticks.load(), parked_at.load() + 60);

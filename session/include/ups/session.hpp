@@ -106,6 +106,10 @@ void servo_summary(const rt::ServoEmulator& servo, const kin::Robot& robot, std:
 class TraceWriter {
  public:
   static constexpr int kRingRows = 4096;   // 131 s of trajectory ticks at 32 ms
+  /// The ring for a clock `time_scale` times faster than the wall clock: 10 s of wall time
+  /// (the writer's thread may be kept from the CPU that long on a busy machine), at least
+  /// kRingRows, at most 65536 rows (21 MB for the UPSarm).
+  static int ring_rows(const kin::Robot& robot, double time_scale);
   TraceWriter(const kin::Robot& robot, const std::string& path, bool threaded, int ring_rows = kRingRows);
   ~TraceWriter();
   TraceWriter(const TraceWriter&) = delete;
@@ -185,7 +189,12 @@ class Session {
     /// has a step budget, and the run ends once the planned motion reaches `horizon`
     /// seconds.
     bool check = false;
-    long max_steps = 0;                     // VM steps (0: unbounded)
+    /// VM steps the program may take without getting anywhere — without a motion that
+    /// moves the arm or time passing (lang::VmLimits) — before it is stopped as an error at
+    /// its line (0: unbounded). Real time needs none: the clock and --stop-after end a run.
+    long max_steps = 0;
+    /// Bytes the program's values may take at once (0: unbounded), lang::VmLimits::max_memory.
+    std::size_t max_memory = 0;
     std::optional<double> horizon;          // seconds of planned motion
     const std::atomic<int>* signal = nullptr;   // SignalGuard::signal(), or a test's own
     /// Print each motion command as the VM gives it (TraceMachine lines), for --check.
@@ -221,8 +230,19 @@ class Session {
   rt::Controller& controller();
   const kin::Robot& robot() const { return robot_; }
 
+  // ---- for an interface beside the run (a cell view, a pendant): any thread, no lock ----
+  /// The motion core's state as last published (tick, τ, mode, end tick, stop, line).
+  rt::MotionState state() const { return ctl_->state(); }
+  /// Feed hold and its resume; a controlled stop (`who` is told in the stop's message:
+  /// "stopped by the operator (who) at FILE:LINE").
+  void pause() { ctl_->pause(); }
+  void resume() { ctl_->resume(); }
+  void stop(std::string_view who) { ctl_->request_stop(rt::StopReason::Operator, who); }
+
  private:
   class Machine;
+  lang::VmLimits vm_limits() const;
+  std::optional<Outcome> estop_at_start();
   const kin::Robot& robot_;
   Drivers& drivers_;
   Config cfg_;
@@ -246,6 +266,10 @@ std::string where(const plan::SourceLoc& loc);
 
 /// upsrun's options, as the command line gives them.
 struct Options {
+  /// In virtual time, the steps a program may take without getting anywhere (Config::max_steps).
+  static constexpr long kMaxIdleSteps = 100'000'000;
+  /// The default budget of the program's values (--memory-limit, in MiB).
+  static constexpr std::size_t kDefaultMemoryMiB = 256;
   std::string robot_file;                 // empty: the built-in UPSarm
   std::string driver = "emulator";
   std::vector<std::string> inputs;        // "N=on@T"
@@ -257,6 +281,7 @@ struct Options {
   bool check = false;
   std::optional<double> check_horizon;
   bool disasm = false, describe = false;
+  std::size_t memory_limit_mib = kDefaultMemoryMiB;   // 0: unbounded
   std::string script;                     // "-": standard input; empty: the interactive session
 };
 
