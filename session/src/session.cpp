@@ -120,6 +120,10 @@ class Session::Machine : public lang::Machine {
  public:
   Machine(Session& s, rt::Controller& c) : s_(s), c_(c) {}
   bool horizon_reached = false;
+  /// Why the machine last interrupted the program (lang::Interrupted carries no reason): the
+  /// run's outcome is decided from this and the controller's typed stop, not from the exception.
+  enum class Interruption { None, Stop, Horizon, Output };
+  Interruption interruption = Interruption::None;
   /// Moves on whenever the program gets somewhere: a motion that moves the arm (the planned
   /// end moves on) or time passing (lang::VmLimits::progress).
   std::atomic<std::uint64_t> progress{0};
@@ -128,6 +132,7 @@ class Session::Machine : public lang::Machine {
     call(cmd.loc, [&] { c_.submit(cmd); });
     if (s_.cfg_.horizon && c_.end_tick() * c_.tick_seconds() >= *s_.cfg_.horizon) {
       horizon_reached = true;
+      interruption = Interruption::Horizon;
       throw lang::Interrupted(diagnostic(cmd.loc, "the check's horizon"));
     }
   }
@@ -164,7 +169,10 @@ class Session::Machine : public lang::Machine {
         c_.request_stop(rt::StopReason::Output, why);
       }
     }
-    if (s_.output_failed_) throw lang::Interrupted(diagnostic(loc, s_.output_failure()));
+    if (s_.output_failed_) {
+      interruption = Interruption::Output;
+      throw lang::Interrupted(diagnostic(loc, s_.output_failure()));
+    }
     c_.at(loc);
     struct Progress {   // after the call, however it ends
       Machine& m;
@@ -176,6 +184,7 @@ class Session::Machine : public lang::Machine {
     try {
       return f();
     } catch (const rt::Stopped& e) {
+      interruption = Interruption::Stop;
       throw lang::Interrupted(diagnostic(loc, e.what()));
     } catch (const plan::PlanError&) {
       throw;
@@ -316,7 +325,8 @@ Outcome Session::run(const lang::Program& program) {
     o.message = format(o.notes, "");
     return o;
   };
-  if (output_failed_) {
+  using I = Machine::Interruption;
+  if (output_failed_ || machine_->interruption == I::Output) {
     out.exit = Exit::Io;
     out.notes.push_back({Note::Kind::Error, "", output_failure() + "; the arm was stopped"});
     return done(std::move(out));
@@ -330,7 +340,7 @@ Outcome Session::run(const lang::Program& program) {
                                                     out.stop->message + ")"});
     return done(std::move(out));
   }
-  if (machine_->horizon_reached && !out.stop) {
+  if (machine_->interruption == I::Horizon && !out.stop) {
     out.exit = Exit::Incomplete;
     out.horizon_reached = true;
     out.notes.push_back({Note::Kind::Diagnostic, "",
