@@ -12,6 +12,8 @@
 #include <cstdio>
 #include <optional>
 #include <string>
+#include <type_traits>
+#include <utility>
 #include <thread>
 #include <unistd.h>
 
@@ -73,14 +75,18 @@ struct Counts {
 class Counted : public rt::Driver {
  public:
   explicit Counted(rt::Driver& d) : d_(d) {}
-  long allocs = 0, frees = 0;
+  mutable long allocs = 0, frees = 0;
   std::string name() const override { return d_.name(); }
   void start(const kin::Vec& q) override { count([&] { d_.start(q); }); }
   void send(const rt::Command& c) override { count([&] { d_.send(c); }); }
   void clock(double dt) override { count([&] { d_.clock(dt); }); }
-  kin::Vec measured() const override {
-    kin::Vec m;
-    const_cast<Counted*>(this)->count([&] { m = d_.measured(); });
+  // Whatever the interface returns (a value or a reference to the driver's own).
+  using Measured = decltype(std::declval<const rt::MotionDriver&>().measured());
+  Measured measured() const override {
+    const long a = alloc_test::allocs(), b = alloc_test::frees();
+    Measured m = d_.measured();
+    allocs += alloc_test::allocs() - a;
+    frees += alloc_test::frees() - b;
     return m;
   }
   std::optional<rt::DriverFault> fault() const override { return d_.fault(); }
@@ -188,13 +194,18 @@ TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheBoardDriver) {
     // The controller, the trace writer and everything but the board driver's own calls: none.
     EXPECT_EQ(n.allocs.load() - n.driver_allocs.load(), 0) << "allocations on the clock thread outside the driver";
     EXPECT_EQ(n.frees.load() - n.driver_frees.load(), 0) << "frees on the clock thread outside the driver";
-    // The board driver's exchange is being made allocation-free (its buffers, its own work):
-    // what it still allocates per tick is recorded here until then.
+    // The board driver's own exchange: allocation-free in the driver that encodes into its own
+    // buffers and whose measured() is a reference to them (protocol version 3); the driver of
+    // version 2 allocated per exchange, and its count is recorded instead.
     RecordProperty("net_driver_allocations", std::to_string(n.driver_allocs.load()));
     RecordProperty("net_driver_ticks", std::to_string(n.ticks.load()));
-    if (n.driver_allocs.load() != 0)
+    if constexpr (std::is_reference_v<Counted::Measured>) {
+      EXPECT_EQ(n.driver_allocs.load(), 0) << "allocations in the board driver";
+      EXPECT_EQ(n.driver_frees.load(), 0) << "frees in the board driver";
+    } else if (n.driver_allocs.load() != 0) {
       std::printf("note: the board driver allocated %ld times and freed %ld times in %ld ticks\n", n.driver_allocs.load(),
                   n.driver_frees.load(), n.ticks.load());
+    }
   }
   board.stop();
   serving.join();
