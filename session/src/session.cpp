@@ -68,8 +68,10 @@ Outcome stopped(const rt::StopReport& s, double T) {
   std::string rest;
   if (!s.controlled) {
     rest = "; no controlled stop was possible: the driver takes no set point more";
-  } else if (!s.moving || s.rest_tick <= s.tick) {
+  } else if (!s.moving) {
     rest = "; the arm was at rest";
+  } else if (s.rest_tick <= s.tick) {
+    rest = "; the arm came to rest on that tick within its deceleration limits";
   } else {
     const long later = s.rest_tick - s.tick;
     rest = "; the arm came to rest " + std::to_string(later) + (later == 1 ? " tick" : " ticks") +
