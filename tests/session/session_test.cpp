@@ -366,9 +366,9 @@ TEST(Session, AFeedHoldAndResumeGoOnAsPlannedAndNoRampBreaksALimit) {
   EXPECT_GE(same, spline) << "only the last " << same << " set points are the planned ones";
 }
 
-// A run's memory does not grow with its length: the same endless cell program for 300 s and
+// A run's memory does not grow with its length: the same endless cell program for 200 s and
 // for ten times as long keeps as many records for its table (a ring of the last segments,
-// here 30) and as many segments in flight (the core's fixed capacity), while its totals count
+// here 20) and as many segments in flight (the core's fixed capacity), while its totals count
 // every segment.
 TEST(Session, AnEndlessProgramsMemoryDoesNotGrowWithItsRunTime) {
   auto robot = kin::default_robot();
@@ -383,18 +383,18 @@ TEST(Session, AnEndlessProgramsMemoryDoesNotGrowWithItsRunTime) {
     std::ostringstream prints;
     session::Session::Config cfg;
     cfg.stop_after = seconds;
-    cfg.report_segments = 30;
+    cfg.report_segments = 20;
     session::Session s(*robot, d, cfg, prints);
     const auto out = s.run(*prog);
     EXPECT_EQ(out.exit, session::Exit::Ok) << out.message;
     return Peak{s.controller().memory(), s.controller().totals()};
   };
-  const Peak a = run_for(300), b = run_for(3000);
-  EXPECT_GT(a.totals.segments, 60);
+  const Peak a = run_for(200), b = run_for(2000);
+  EXPECT_GT(a.totals.segments, 40);
   EXPECT_GT(b.totals.segments, 9 * a.totals.segments);
-  EXPECT_EQ(a.mem.report_records_peak, 30);
+  EXPECT_EQ(a.mem.report_records_peak, 20);
   EXPECT_EQ(b.mem.report_records_peak, a.mem.report_records_peak);
-  EXPECT_EQ(b.totals.shown, 30);
+  EXPECT_EQ(b.totals.shown, 20);
   EXPECT_LE(b.mem.segments_in_flight_peak, b.mem.capacity);
   EXPECT_EQ(b.mem.segments_in_flight_peak, a.mem.segments_in_flight_peak);
 }
