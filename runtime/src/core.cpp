@@ -773,12 +773,14 @@ void Controller::Core::publish() {
   s.have_last = have_last_;
   s.clears = clears_;
   s.outputs_applied = outputs_applied_;
-  const int ios = io_.count() > 0 ? std::min(io_.count(), 64) : 64;
-  for (int i = 1; i <= ios; ++i)
-    if (io_.input(i)) s.inputs |= std::uint64_t{1} << (i - 1);
-  if (const auto t = io_.next_event()) {
-    s.has_next_event = true;
-    s.next_event = *t;
+  if (realtime_) {   // virtual time: the planning side reads the I/O port itself, on this thread
+    const int ios = io_.count() > 0 ? std::min(io_.count(), 64) : 64;
+    for (int i = 1; i <= ios; ++i)
+      if (io_.input(i)) s.inputs |= std::uint64_t{1} << (i - 1);
+    if (const auto t = io_.next_event()) {
+      s.has_next_event = true;
+      s.next_event = *t;
+    }
   }
   snap_.write(s);
   cycles_.store(cycles_published_);

@@ -142,7 +142,7 @@ struct MotionState {
   bool have_last = false;   // a set point's cycle has finished
   long clears = 0;          // stops cleared (clear_stop) so far
   long outputs_applied = 0; // set_output requests carried out so far
-  std::uint64_t inputs = 0; // inputs 1 to 64 (bit n − 1), as the I/O port read them
+  std::uint64_t inputs = 0; // real time: inputs 1 to 64 (bit n − 1), as the I/O port read them
   bool has_next_event = false;   // a scheduled input change is due ...
   double next_event = 0;         // ... at this time (seconds from the start)
 };
