@@ -17,6 +17,9 @@ std::string_view fault_kind_name(DriverFault::Kind k) {
     case DriverFault::Kind::FollowingError: return "following error";
     case DriverFault::Kind::Refused: return "refused";
     case DriverFault::Kind::Protocol: return "protocol";
+    case DriverFault::Kind::SetPointRefused: return "set point refused";
+    case DriverFault::Kind::LostLinkStop: return "stopped on a lost link";
+    case DriverFault::Kind::Pacing: return "pacing";
   }
   return "?";
 }

@@ -200,8 +200,9 @@ void ServoEmulator::trip(std::size_t axis, double err_counts) {
   io_.outputs_off();
 }
 
-Vec ServoEmulator::measured() const {
-  Vec m(static_cast<int>(axes_.size()));
+const Vec& ServoEmulator::measured() const {
+  Vec& m = measured_;
+  if (m.size() != static_cast<int>(axes_.size())) m.resize(static_cast<int>(axes_.size()));
   for (std::size_t i = 0; i < axes_.size(); ++i)
     m[i] = std::round(axes_[i].q * axes_[i].counts_per_internal) / axes_[i].counts_per_internal;
   return m;

@@ -59,7 +59,7 @@ void configure(rt::EmulatedIo& io, const std::vector<InputEvent>& inputs, bool l
 }  // namespace
 
 Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std::vector<InputEvent>& inputs,
-                     bool loopback) {
+                     bool loopback, double time_scale) {
   Drivers d;
   if (spec.rfind("net:", 0) == 0) {
     const std::string where = spec.substr(4);
@@ -75,7 +75,7 @@ Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std
       throw Failure(Exit::Usage, "--input and --loopback emulate inputs; a board has its own (--driver " + spec + ")");
     try {
       d.dynamics = rt::default_dynamics(robot.info());
-      d.driver = std::make_unique<rt::NetDriver>(robot.info(), d.dynamics, where.substr(0, colon), port);
+      d.driver = std::make_unique<rt::NetDriver>(robot.info(), d.dynamics, where.substr(0, colon), port, 200, time_scale);
       d.driver->start(robot.home());   // is the board there? An I/O error before anything runs.
     } catch (const rt::DriverError& e) {
       throw Failure(Exit::Io, e.what());

@@ -87,6 +87,12 @@ int upsrun(const Options& o, Streams io) {
       throw Failure(Exit::Usage, "--stop-after: expected a number of seconds in [0, 1e9]");
     if (!(o.time_scale > 0 && o.time_scale <= 1000)) throw Failure(Exit::Usage, "--time-scale: expected a number in (0, 1000]");
     if (o.realtime && o.check) throw Failure(Exit::Usage, "--check moves nothing: it cannot run in --realtime");
+    // A board runs on the clock: its set points go out one trajectory period apart, never
+    // faster, so a run on one is a real-time run (--check moves nothing and sends nothing).
+    if (o.driver.rfind("net:", 0) == 0 && !o.realtime && !o.check)
+      throw Failure(Exit::Usage, "--driver " + o.driver +
+                                     " runs the arm on the clock: add --realtime (and the board's --time-scale, if any, "
+                                     "as --time-scale)");
 
     std::unique_ptr<kin::Robot> robot = load_robot(o.robot_file);
     if (o.describe) {
@@ -98,7 +104,7 @@ int upsrun(const Options& o, Streams io) {
     for (const auto& spec : o.inputs) inputs.push_back(parse_input_event(spec));
 
     if (o.script.empty()) {   // the interactive session
-      Drivers drivers = make_drivers(o.driver, *robot, inputs, o.loopback);
+      Drivers drivers = make_drivers(o.driver, *robot, inputs, o.loopback, o.time_scale);
       SignalGuard guard;
       Session::Config cfg;
       cfg.realtime = o.realtime;
@@ -126,7 +132,7 @@ int upsrun(const Options& o, Streams io) {
     // Check mode moves nothing: an ideal driver with the same emulated inputs stands in for
     // the real one; a board's inputs cannot be known, so each awaited one is assumed to come.
     const bool board = o.driver.rfind("net:", 0) == 0;
-    Drivers real = make_drivers(o.check ? "ideal" : o.driver, *robot, inputs, o.loopback);
+    Drivers real = make_drivers(o.check ? "ideal" : o.driver, *robot, inputs, o.loopback, o.time_scale);
     if (o.check && board) real.external_inputs = true;
 
     // Outputs are opened before anything moves.

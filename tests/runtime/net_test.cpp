@@ -5,8 +5,10 @@
 // with the right typed fault. The wire format's round trip and its refusal of what is not
 // a whole datagram of this version.
 //
-// No assertion here is about time: loopback timeouts are generous, and a test that needs time
-// to pass (a takeover) waits several times longer than the board's threshold.
+// A board runs on the clock: every run through one is a real-time run, at kNetScale (a 4 ms
+// trajectory period of wall time), the board at the same scale. No assertion here is about
+// time: loopback timeouts are generous, and a test that needs time to pass (a takeover) waits
+// several times longer than the board's threshold.
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <poll.h>
@@ -25,11 +27,18 @@
 #include <thread>
 
 #include "listing1.hpp"
+#include "../drivers/net_helpers.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/planner.hpp"
 #include "ups/runtime.hpp"
 
 using namespace ups;
+using test::Udp;
+using test::Served;
+using test::request;
+using test::counts_of;
+using test::answer_of;
+using test::kNetScale;
 
 namespace {
 
@@ -38,10 +47,13 @@ struct Outcome {
   std::vector<kin::Vec> measured;
 };
 
+/// Listing 1 (continuous) on `d`: on the clock at `scale` (a board's), or in virtual time (0).
 Outcome run(const kin::Robot& robot, rt::Driver& d, const std::vector<rt::AxisDynamics>& model,
-            std::function<void(long tick)> each_tick = {}) {
+            std::function<void(long tick)> each_tick = {}, double scale = kNetScale) {
   rt::Controller::Options opt;
   opt.dynamics = model;
+  opt.realtime = scale > 0;
+  if (scale > 0) opt.time_scale = scale;
   rt::Controller ctl(robot, d, opt);
   Outcome o;
   ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) {
@@ -54,92 +66,6 @@ Outcome run(const kin::Robot& robot, rt::Driver& d, const std::vector<rt::AxisDy
   ctl.sync();
   o.report = ctl.report();
   return o;
-}
-
-/// A UDP socket on 127.0.0.1 for the tests: a second controller, an intruder, a fake board.
-class Udp {
- public:
-  Udp() {
-    fd_ = socket(AF_INET, SOCK_DGRAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    bind(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a);
-    socklen_t len = sizeof a;
-    getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len);
-    port_ = ntohs(a.sin_port);
-  }
-  ~Udp() { close(fd_); }
-  Udp(const Udp&) = delete;
-  Udp& operator=(const Udp&) = delete;
-  int port() const { return port_; }
-  void send_to(int port, const std::vector<unsigned char>& bytes) const {
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    a.sin_port = htons(static_cast<std::uint16_t>(port));
-    sendto(fd_, bytes.data(), bytes.size(), 0, reinterpret_cast<const sockaddr*>(&a), sizeof a);
-  }
-  /// The next datagram and the port it came from, or nothing within `ms`.
-  std::optional<std::vector<unsigned char>> receive(int ms = 10000, int* from_port = nullptr) const {
-    pollfd p{fd_, POLLIN, 0};
-    if (poll(&p, 1, ms) <= 0) return std::nullopt;
-    std::vector<unsigned char> buf(2048);
-    sockaddr_in from{};
-    socklen_t len = sizeof from;
-    const ssize_t got = recvfrom(fd_, buf.data(), buf.size(), 0, reinterpret_cast<sockaddr*>(&from), &len);
-    if (got < 0) return std::nullopt;
-    buf.resize(static_cast<std::size_t>(got));
-    if (from_port) *from_port = ntohs(from.sin_port);
-    return buf;
-  }
-
- private:
-  int fd_ = -1, port_ = 0;
-};
-
-/// A board served on a thread for the length of a test.
-struct Served {
-  explicit Served(const kin::RobotInfo& info, double takeover = rt::ServoBoard::kTakeoverSeconds,
-                  bool loopback = false)
-      : board(info, 0, takeover), thread([this, loopback] {
-          board.servo().io().set_loopback(loopback);   // on the board's thread, before it serves
-          board.serve();
-        }) {}
-  ~Served() { join(); }
-  void join() {
-    board.stop();
-    if (thread.joinable()) thread.join();
-  }
-  rt::ServoBoard board;
-  std::thread thread;
-};
-
-/// A request as a controller would send it.
-rt::wire::Request request(std::uint64_t nonce, std::uint32_t seq, const std::vector<std::int32_t>& counts,
-                          bool start = false, std::uint32_t outputs = 0) {
-  rt::wire::Request r;
-  r.nonce = nonce;
-  r.seq = seq;
-  r.flags = start ? rt::wire::kStart : 0;
-  r.outputs = outputs;
-  r.tick = seq;
-  r.target = counts;
-  r.feedforward.assign(counts.size(), 0);
-  return r;
-}
-
-std::vector<std::int32_t> counts_of(const kin::RobotInfo& info, const kin::Vec& q) {
-  std::vector<std::int32_t> c;
-  for (std::size_t i = 0; i < info.actuators.size(); ++i)
-    c.push_back(static_cast<std::int32_t>(std::lround(q[static_cast<int>(i)] * rt::counts_per_internal(info.actuators[i]))));
-  return c;
-}
-
-rt::wire::Answer answer_of(const std::vector<unsigned char>& bytes) {
-  rt::wire::Answer a;
-  EXPECT_EQ(rt::wire::decode(bytes.data(), bytes.size(), a), rt::wire::Decoded::Ok);
-  return a;
 }
 
 /// The first protocol's start request ("UPSq", no nonce), as an old controller sends it.
@@ -163,26 +89,55 @@ std::vector<unsigned char> version1_start(int axes) {
 
 }  // namespace
 
+namespace {
+
+/// Listing 1 through an emulated board (loopback plug, default dynamics), undisturbed: the
+/// reference the disturbed runs are compared with. Run once per test program: the board is
+/// cycle-driven, so the same set points give the same answers, bit for bit.
+struct CleanRun {
+  Outcome outcome;
+  long samples = 0, executed = 0;
+  bool input3 = false;
+};
+const CleanRun& clean_run() {
+  static const CleanRun clean = [] {
+    auto robot = kin::default_robot();
+    const auto& info = robot->info();
+    const auto model = rt::default_dynamics(info);
+    CleanRun c;
+    Served s(info, rt::ServoBoard::kTakeoverSeconds, true, kNetScale);
+    {
+      rt::NetDriver net(info, model, "127.0.0.1", s.board.port(), 200, kNetScale);
+      c.outcome = run(*robot, net, model);
+      c.input3 = net.input(3);   // output 3 went to the board and came back on its input
+    }
+    s.join();
+    c.samples = s.board.servo().samples();
+    c.executed = s.board.requests();
+    return c;
+  }();
+  return clean;
+}
+
+}  // namespace
+
 TEST(NetDriver, ListingOneThroughTheBoardMatchesTheEmulator) {
   auto robot = kin::default_robot();
-  rt::ServoBoard board(robot->info());
-  board.servo().io().set_loopback(true);
-  std::thread server([&] { board.serve(); });
   rt::ServoEmulator local(robot->info());
   local.io().set_loopback(true);
-  Outcome direct = run(*robot, local, local.model());
-  Outcome over_net;
-  {
-    rt::NetDriver net(robot->info(), local.model(), "127.0.0.1", board.port());
-    over_net = run(*robot, net, local.model());
-    EXPECT_TRUE(net.input(3));   // output 3 went to the board and came back on its input
-  }
-  board.stop();
-  server.join();
+  Outcome direct = run(*robot, local, local.model(), {}, 0);
+  const CleanRun& net = clean_run();
+  const Outcome& over_net = net.outcome;
+  EXPECT_TRUE(net.input3);   // output 3 went to the board and came back on its input
   ASSERT_EQ(over_net.report.size(), 2u);
   EXPECT_EQ(over_net.report[1].end_tick, 245);
-  ASSERT_EQ(over_net.measured.size(), direct.measured.size());
-  EXPECT_EQ(board.requests(), static_cast<long>(direct.measured.size()) + 1);   // + the start
+  // On the clock the run may end a tick or so later than in virtual time (the clock stops at
+  // the first tick that sees the arm settled), at rest.
+  ASSERT_GE(over_net.measured.size(), direct.measured.size());
+  ASSERT_LE(over_net.measured.size(), direct.measured.size() + 3);
+  // + the start, and the set point of a cycle the clock may have begun as the controller ended.
+  EXPECT_GE(net.executed, static_cast<long>(over_net.measured.size()) + 1);
+  EXPECT_LE(net.executed, static_cast<long>(over_net.measured.size()) + 2);
   // Feedforward crosses the wire as 16-bit DAC counts: a few encoder counts at most.
   const double count = 1.0 / 2000;
   for (std::size_t k = 0; k < direct.measured.size(); ++k)
@@ -196,7 +151,7 @@ TEST(NetDriver, ABoardThatDoesNotAnswerIsAnError) {
     rt::ServoBoard probe(robot->info());   // a port nobody will listen on after this
     port = probe.port();
   }
-  rt::NetDriver net(robot->info(), rt::default_dynamics(robot->info()), "127.0.0.1", port, 20);
+  rt::NetDriver net(robot->info(), rt::default_dynamics(robot->info()), "127.0.0.1", port, 20, kNetScale);
   try {
     net.start(robot->home());
     FAIL() << "expected a DriverError";
@@ -220,64 +175,80 @@ TEST(ServoBoard, DatagramsInjectedIntoARunningSessionChangeNothing) {
   const auto& info = robot->info();
   const auto model = rt::default_dynamics(info);
   // The run undisturbed.
-  Outcome clean;
-  long clean_samples = 0, clean_executed = 0;
-  {
-    Served s(info, rt::ServoBoard::kTakeoverSeconds, true);
-    rt::NetDriver net(info, model, "127.0.0.1", s.board.port());
-    clean = run(*robot, net, model);
-    s.join();
-    clean_samples = s.board.servo().samples();
-    clean_executed = s.board.requests();
-  }
+  const CleanRun& clean = clean_run();
   // The same run while an intruder on another port sends, every 25 ticks, a start of its
   // own, a start and a set point with the session's nonce and the next seq, a replay of the
-  // last request, a request with a random nonce, garbage and a version-1 start.
-  Served s(info, rt::ServoBoard::kTakeoverSeconds, true);
-  rt::NetDriver net(info, model, "127.0.0.1", s.board.port());
+  // last request, a request with a random nonce, garbage and a version-1 start. (From its
+  // own thread: the tick callback runs on the controller's clock.)
+  Served s(info, rt::ServoBoard::kTakeoverSeconds, true, kNetScale);
+  rt::NetDriver net(info, model, "127.0.0.1", s.board.port(), 200, kNetScale);
   Udp intruder;
-  std::mt19937_64 rng(7);
+  std::atomic<int> due{0};
+  std::atomic<bool> done{false};
+  std::atomic<std::uint64_t> nonce_at{0};
+  std::atomic<std::uint32_t> seq_at{0};
   int rounds = 0, refused_answers = 0;
   const auto home = counts_of(info, robot->home());
+  std::thread attacker([&] {
+    std::mt19937_64 rng(7);
+    while (!done || due > 0) {
+      if (due == 0) {
+        std::this_thread::sleep_for(std::chrono::microseconds(200));
+        continue;
+      }
+      --due;
+      ++rounds;
+      const std::uint64_t nonce = nonce_at;
+      const std::uint32_t seq = seq_at;
+      auto far = home;
+      far[2] += 20000;   // q3 10 in away: obeyed, it would move the arm or trip the servos
+      const std::uint32_t per = test::period_us(info, kNetScale);
+      intruder.send_to(s.board.port(), rt::wire::encode(request(rng() | 1, 1, far, true, 0, per)));
+      intruder.send_to(s.board.port(), rt::wire::encode(request(nonce, seq + 1, far, true, 0, per)));
+      intruder.send_to(s.board.port(), rt::wire::encode(request(nonce, seq + 1, far, false, 0, per)));
+      intruder.send_to(s.board.port(), rt::wire::encode(request(nonce, seq, far, false, 0, per)));
+      intruder.send_to(s.board.port(), rt::wire::encode(request(rng() | 1, seq + 1, far, false, 0, per)));
+      intruder.send_to(s.board.port(), {1, 2, 3, 4, 5});
+      intruder.send_to(s.board.port(), version1_start(static_cast<int>(info.actuators.size())));
+      // The two starts are refused, and told so (with their own nonce and seq).
+      for (int k = 0; k < 2; ++k)
+        if (auto a = intruder.receive()) {
+          const auto ans = answer_of(*a);
+          if (ans.status & rt::wire::kRefused) ++refused_answers;
+        }
+    }
+  });
   Outcome attacked = run(*robot, net, model, [&](long tick) {
     if (tick % 25 != 12) return;
-    ++rounds;
-    const std::uint64_t nonce = net.session_nonce();
-    const std::uint32_t seq = net.last_seq();
-    auto far = home;
-    far[2] += 20000;   // q3 10 in away: obeyed, it would move the arm or trip the servos
-    intruder.send_to(s.board.port(), rt::wire::encode(request(rng() | 1, 1, far, true)));
-    intruder.send_to(s.board.port(), rt::wire::encode(request(nonce, seq + 1, far, true)));
-    intruder.send_to(s.board.port(), rt::wire::encode(request(nonce, seq + 1, far)));
-    intruder.send_to(s.board.port(), rt::wire::encode(request(nonce, seq, far)));
-    intruder.send_to(s.board.port(), rt::wire::encode(request(rng() | 1, seq + 1, far)));
-    intruder.send_to(s.board.port(), {1, 2, 3, 4, 5});
-    intruder.send_to(s.board.port(), version1_start(static_cast<int>(info.actuators.size())));
-    // The two starts are refused, and told so (with their own nonce and seq).
-    for (int k = 0; k < 2; ++k)
-      if (auto a = intruder.receive()) {
-        const auto ans = answer_of(*a);
-        if (ans.status & rt::wire::kRefused) ++refused_answers;
-      }
+    nonce_at = net.session_nonce();
+    seq_at = net.last_seq();
+    ++due;
   });
+  done = true;
+  attacker.join();
   EXPECT_TRUE(net.input(3));
   s.join();
   ASSERT_GT(rounds, 5);
   EXPECT_EQ(refused_answers, 2 * rounds);
   // The run's set points and what the board did are those of the undisturbed run, exactly.
-  ASSERT_EQ(attacked.measured.size(), clean.measured.size());
-  for (std::size_t k = 0; k < clean.measured.size(); ++k) ASSERT_EQ(attacked.measured[k], clean.measured[k]) << "tick " << k;
-  EXPECT_EQ(s.board.servo().samples(), clean_samples);
+  ASSERT_EQ(attacked.measured.size(), clean.outcome.measured.size());
+  for (std::size_t k = 0; k < clean.outcome.measured.size(); ++k)
+    ASSERT_EQ(attacked.measured[k], clean.outcome.measured[k]) << "tick " << k;
+  EXPECT_EQ(s.board.servo().samples(), clean.samples);
   const auto st = s.board.stats();
-  EXPECT_EQ(st.executed, clean_executed);
+  EXPECT_EQ(st.executed, clean.executed);
   EXPECT_EQ(st.sessions, 1);
   EXPECT_EQ(st.refused, 2 * rounds);
   EXPECT_EQ(st.out_of_session, 3 * rounds);
   EXPECT_EQ(st.malformed, rounds);
   EXPECT_EQ(st.other_version, rounds);
-  EXPECT_EQ(st.retransmitted, 0);
+  // Every retransmission the board saw was the controller's own (on a busy machine an answer
+  // may come after a quarter of a cycle), and every answer it dropped was the copy of one.
+  EXPECT_EQ(st.retransmitted, net.retransmissions());
   EXPECT_EQ(st.out_of_order, 0);
-  EXPECT_EQ(net.dropped_answers(), 0);
+  EXPECT_LE(net.dropped_answers(), net.retransmissions());
+  EXPECT_EQ(st.set_points_refused, 0);
+  EXPECT_EQ(st.corrupt, 0);
 }
 
 TEST(ServoBoard, ASecondControllerIsRefusedWhileTheSessionIsLive) {
@@ -297,7 +268,8 @@ TEST(ServoBoard, ASecondControllerIsRefusedWhileTheSessionIsLive) {
   }
   // The first one's session goes on.
   rt::Command c{0, robot->home(), kin::Vec::Zero(10), kin::Vec::Zero(10), kin::Vec::Zero(10)};
-  first.send(c);
+  test::clocked_cycle(first, c, info);
+  EXPECT_FALSE(first.fault()) << first.fault()->what();
   s.join();
   EXPECT_EQ(s.board.stats().refused, 1);
   EXPECT_EQ(s.board.requests(), 2);
@@ -313,20 +285,17 @@ TEST(ServoBoard, ASessionIdleBeyondTheTakeoverTimeCanBeTakenOver) {
   rt::NetDriver second(info, rt::default_dynamics(info), "127.0.0.1", s.board.port());
   second.start(robot->home());
   rt::Command c{0, robot->home(), kin::Vec::Zero(10), kin::Vec::Zero(10), kin::Vec::Zero(10)};
-  second.send(c);
+  test::clocked_cycle(second, c, info);
+  EXPECT_FALSE(second.fault());
   // The old controller is out of the session now: its requests are dropped, so it loses
   // the link rather than moving the arm.
-  rt::NetDriver* old = &first;
-  try {
-    old->send(c);
-    FAIL() << "expected a lost link";
-  } catch (const rt::DriverFault& e) {
-    EXPECT_EQ(e.kind, rt::DriverFault::Kind::LinkLost) << e.what();
-  }
+  test::clocked_cycle(first, c, info);
+  ASSERT_TRUE(first.fault());
+  EXPECT_EQ(first.fault()->kind, rt::DriverFault::Kind::LinkLost) << first.fault()->what();
   s.join();
   const auto st = s.board.stats();
   EXPECT_EQ(st.sessions, 2);
-  EXPECT_EQ(st.out_of_session, 3);   // the old controller's three tries
+  EXPECT_EQ(st.out_of_session, rt::NetDriver::kTransmissions);   // the old controller's tries within its cycle
 }
 
 TEST(ServoBoard, ARetransmissionGetsTheCachedAnswerWithoutAnotherCycle) {
@@ -338,7 +307,7 @@ TEST(ServoBoard, ARetransmissionGetsTheCachedAnswerWithoutAnotherCycle) {
   auto q = counts_of(info, robot->home());
   ctl.send_to(s.board.port(), rt::wire::encode(request(nonce, 1, q, true)));
   ASSERT_TRUE(ctl.receive());
-  q[2] += 200;   // q3 0.1 in: one cycle's worth of motion
+  q[2] += 100;   // q3 0.05 in: one cycle's worth of motion from rest, within amax
   const auto set_point = rt::wire::encode(request(nonce, 2, q));
   ctl.send_to(s.board.port(), set_point);
   const auto first = ctl.receive();
@@ -367,49 +336,41 @@ TEST(NetDriver, ALostAnswerIsRetriedAndTheBoardRunsTheCycleOnce) {
   auto robot = kin::default_robot();
   const auto& info = robot->info();
   const auto model = rt::default_dynamics(info);
-  Outcome clean;
-  long clean_samples = 0;
-  {
-    Served s(info, rt::ServoBoard::kTakeoverSeconds, true);
-    rt::NetDriver net(info, model, "127.0.0.1", s.board.port());
-    clean = run(*robot, net, model);
-    s.join();
-    clean_samples = s.board.servo().samples();
-  }
+  const CleanRun& clean = clean_run();
   // A proxy between the driver and the board that loses the board's answer to the 40th
   // request once.
-  Served s(info, rt::ServoBoard::kTakeoverSeconds, true);
-  Udp front, back;
-  std::atomic<bool> done{false};
-  int answers = 0;
-  std::thread proxy([&] {
-    int driver_port = 0;
-    while (!done) {
-      if (auto req = front.receive(20, &driver_port)) back.send_to(s.board.port(), *req);
-      if (auto ans = back.receive(20))
-        if (++answers != 40) front.send_to(driver_port, *ans);
-    }
+  Served s(info, rt::ServoBoard::kTakeoverSeconds, true, kNetScale);
+  test::Proxy proxy(s.board.port(), [](test::Proxy::Dir d, long i, const std::vector<unsigned char>&) {
+    test::Proxy::Action a;
+    a.drop = d == test::Proxy::Dir::Answer && i == 39;
+    return a;
   });
   Outcome retried;
   long retransmissions = 0;
   {
-    rt::NetDriver net(info, model, "127.0.0.1", front.port(), 1000);
+    rt::NetDriver net(info, model, "127.0.0.1", proxy.port(), 1000, kNetScale);
     retried = run(*robot, net, model);
     retransmissions = net.retransmissions();
   }
-  done = true;
-  proxy.join();
   s.join();
-  EXPECT_EQ(retransmissions, 1);
-  EXPECT_EQ(s.board.stats().retransmitted, 1);
-  EXPECT_EQ(s.board.servo().samples(), clean_samples);
-  ASSERT_EQ(retried.measured.size(), clean.measured.size());
-  for (std::size_t k = 0; k < clean.measured.size(); ++k) ASSERT_EQ(retried.measured[k], clean.measured[k]) << "tick " << k;
+  // At least that one (on a busy machine an answer may also come after a quarter of a
+  // cycle and the request go out again); each answered from the cache, without a cycle.
+  EXPECT_GE(retransmissions, 1);
+  EXPECT_EQ(s.board.stats().retransmitted, retransmissions);
+  EXPECT_EQ(s.board.servo().samples(), clean.samples);
+  ASSERT_EQ(retried.measured.size(), clean.outcome.measured.size());
+  for (std::size_t k = 0; k < clean.outcome.measured.size(); ++k)
+    ASSERT_EQ(retried.measured[k], clean.outcome.measured[k]) << "tick " << k;
 }
 
 TEST(ServoBoard, ATripHoldsTheOutputsOffAndIgnoresSetPointsUntilANewSession) {
   auto robot = kin::default_robot();
-  const auto& info = robot->info();
+  // A board whose q3 may take any step its checks see (its limits raised a hundredfold),
+  // so that a set point its servos cannot follow reaches them and trips them.
+  kin::RobotInfo info = robot->info();
+  info.actuators[2].vmax *= 100;
+  info.actuators[2].amax *= 100;
+  info.actuators[2].dmax *= 100;
   Served s(info, 0.2, true);
   Udp ctl;
   const std::uint64_t nonce = 42;
@@ -426,7 +387,7 @@ TEST(ServoBoard, ATripHoldsTheOutputsOffAndIgnoresSetPointsUntilANewSession) {
   ctl.send_to(s.board.port(), rt::wire::encode(request(nonce, 2, far, false, out3)));
   const auto tripped = answer_of(*ctl.receive());
   EXPECT_TRUE(tripped.status & rt::wire::kTripped);
-  EXPECT_EQ(tripped.tripped_axis, 3);
+  EXPECT_EQ(tripped.axis, 3);
   EXPECT_EQ(tripped.outputs, 0u);   // every output off
   EXPECT_EQ(tripped.inputs, 0u);
   // Set points, outputs and even a start of the same session are ignored now.
@@ -448,7 +409,10 @@ TEST(ServoBoard, ATripHoldsTheOutputsOffAndIgnoresSetPointsUntilANewSession) {
   EXPECT_EQ(a.outputs, out3);
   auto near = home;
   near[2] += 100;
-  ctl.send_to(s.board.port(), rt::wire::encode(request(43, 2, near, false, out3)));
+  auto follow = request(43, 2, near, false, out3);
+  const auto& q3 = s.board.servo().model()[2];
+  follow.feedforward[2] = rt::to_dac(q3.gravity, q3.force_limit);   // it holds q3 against gravity, as a controller does
+  ctl.send_to(s.board.port(), rt::wire::encode(follow));
   a = answer_of(*ctl.receive());
   EXPECT_EQ(a.status, 0);
   EXPECT_GT(a.measured[2], home[2]);   // following again
@@ -476,6 +440,7 @@ class FakeBoard {
 
  private:
   void loop() {
+    test::realtime_priority();   // it stands for a board: it keeps up with the clock
     long index = 0;
     while (!done_) {
       int from = 0;
@@ -488,6 +453,7 @@ class FakeBoard {
       a.nonce = r.nonce;
       a.seq = r.seq;
       a.outputs = r.outputs;
+      a.period_us = r.period_us;
       a.measured = r.target;
       bool send = true;
       script_(r, a, index++);
@@ -506,8 +472,12 @@ std::optional<rt::DriverFault> run_against(FakeBoard::Script script, long* ticks
                                            int timeout_ms = 2000) {
   auto robot = kin::default_robot();
   FakeBoard fake(std::move(script));
-  rt::NetDriver net(robot->info(), rt::default_dynamics(robot->info()), "127.0.0.1", fake.port(), timeout_ms);
-  rt::Controller ctl(*robot, net);
+  rt::NetDriver net(robot->info(), rt::default_dynamics(robot->info()), "127.0.0.1", fake.port(), timeout_ms,
+                    kNetScale);
+  rt::Controller::Options opt;
+  opt.realtime = true;
+  opt.time_scale = kNetScale;
+  rt::Controller ctl(*robot, net, opt);
   long n = 0;
   ctl.on_tick([&](const rt::Command&, const kin::Vec&) { ++n; });
   std::optional<rt::DriverFault> fault;
@@ -594,7 +564,7 @@ TEST(NetDriver, ABoardThatReportsATripStopsTheRunWithNoControlledStop) {
   auto f = run_against([&](const rt::wire::Request&, rt::wire::Answer& a, long i) {
     if (i >= 30) {
       a.status = rt::wire::kTripped;
-      a.tripped_axis = 3;
+      a.axis = 3;
       a.outputs = 0;
     }
   });
@@ -612,6 +582,7 @@ TEST(NetDriver, AnswersOutsideTheSessionOrLateAreDroppedNotBelieved) {
   Udp udp;
   std::atomic<bool> done{false};
   std::thread board([&] {
+    test::realtime_priority();
     while (!done) {
       int from = 0;
       auto got = udp.receive(20, &from);
@@ -621,6 +592,8 @@ TEST(NetDriver, AnswersOutsideTheSessionOrLateAreDroppedNotBelieved) {
       rt::wire::Answer a;
       a.nonce = r.nonce;
       a.seq = r.seq;
+      a.outputs = r.outputs;
+      a.period_us = r.period_us;
       a.measured = r.target;
       rt::wire::Answer wrong = a;
       for (auto& m : wrong.measured) m += 3000;
@@ -632,20 +605,27 @@ TEST(NetDriver, AnswersOutsideTheSessionOrLateAreDroppedNotBelieved) {
       udp.send_to(from, rt::wire::encode(a));
     }
   });
-  long dropped = 0;
+  long dropped = 0, retransmissions = 0;
   {
-    rt::NetDriver net(robot->info(), {}, "127.0.0.1", udp.port(), 2000);
-    rt::Controller ctl(*robot, net);
+    rt::NetDriver net(robot->info(), {}, "127.0.0.1", udp.port(), 2000, kNetScale);
+    rt::Controller::Options opt;
+    opt.realtime = true;
+    opt.time_scale = kNetScale;
+    rt::Controller ctl(*robot, net, opt);
     double worst = 0;
     ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) { worst = std::max(worst, (c.q - m).cwiseAbs().maxCoeff()); });
     for (const auto& c : test::listing1_commands(robot->info(), {true})) ctl.submit(c);
     ctl.sync();
     EXPECT_LE(worst, 0.5 / 2000 + 1e-12);   // what was taken is the true answer, to the count
     dropped = net.dropped_answers();
+    retransmissions = net.retransmissions();
   }
   done = true;
   board.join();
-  EXPECT_EQ(dropped, 2 * (246 + 1));   // two per request: the start and ticks 0..245
+  // Two per request: the start and ticks 0..245; three more for each request sent again
+  // (on a busy machine an answer may come after a quarter of a cycle), but for the last.
+  EXPECT_GE(dropped, 2 * (246 + 1));
+  EXPECT_LE(dropped, 2 * (246 + 1) + 3 * retransmissions);
 }
 
 TEST(NetDriver, ABoardThatFallsSilentIsALostLink) {
@@ -690,9 +670,9 @@ TEST(ServoBoard, AVersionOneControllerIsIgnoredAndCounted) {
   std::thread server([&] { board.serve(); });
   Udp old;
   old.send_to(board.port(), version1_start(10));
-  // Any version but 2 in the new header: refused with the bad-version bit.
+  // Any version but 3 in the new header: refused with the bad-version bit.
   rt::wire::Request r = request(9, 1, counts_of(robot->info(), robot->home()), true);
-  r.version = 3;
+  r.version = 4;
   old.send_to(board.port(), rt::wire::encode(r));
   const auto a = old.receive();
   ASSERT_TRUE(a);
@@ -709,7 +689,7 @@ TEST(ServoBoard, AVersionOneControllerIsIgnoredAndCounted) {
             std::string::npos)
       << events[0];
   EXPECT_NE(events[0].find("update the controller"), std::string::npos) << events[0];
-  EXPECT_NE(events[1].find("a protocol version 3 request"), std::string::npos) << events[1];
+  EXPECT_NE(events[1].find("a protocol version 4 request"), std::string::npos) << events[1];
 }
 
 // ---- the wire format ----
@@ -724,12 +704,14 @@ TEST(Wire, RequestsAndAnswersRoundTrip) {
     r.outputs = static_cast<std::uint32_t>(rng());
     r.tick = static_cast<std::int64_t>(rng());
     const std::size_t n = rng() % 17;
+    r.period_us = static_cast<std::uint32_t>(rng());
     for (std::size_t i = 0; i < n; ++i) {
       r.target.push_back(static_cast<std::int32_t>(rng()));
+      r.velocity.push_back(static_cast<std::int32_t>(rng()));
       r.feedforward.push_back(static_cast<std::int16_t>(rng()));
     }
     const auto bytes = rt::wire::encode(r);
-    ASSERT_EQ(bytes.size(), rt::wire::kRequestHeader + 6 * n);
+    ASSERT_EQ(bytes.size(), rt::wire::request_size(n));
     rt::wire::Request back;
     ASSERT_EQ(rt::wire::decode(bytes.data(), bytes.size(), back), rt::wire::Decoded::Ok);
     EXPECT_EQ(back.flags, r.flags);
@@ -737,7 +719,9 @@ TEST(Wire, RequestsAndAnswersRoundTrip) {
     EXPECT_EQ(back.seq, r.seq);
     EXPECT_EQ(back.outputs, r.outputs);
     EXPECT_EQ(back.tick, r.tick);
+    EXPECT_EQ(back.period_us, r.period_us);
     EXPECT_EQ(back.target, r.target);
+    EXPECT_EQ(back.velocity, r.velocity);
     EXPECT_EQ(back.feedforward, r.feedforward);
 
     rt::wire::Answer a;
@@ -746,10 +730,12 @@ TEST(Wire, RequestsAndAnswersRoundTrip) {
     a.seq = static_cast<std::uint32_t>(rng());
     a.inputs = static_cast<std::uint32_t>(rng());
     a.outputs = static_cast<std::uint32_t>(rng());
-    a.tripped_axis = static_cast<std::uint16_t>(rng());
+    a.axis = static_cast<std::uint16_t>(rng());
+    a.reason = static_cast<rt::wire::Reason>(rng() % 9);
+    a.period_us = static_cast<std::uint32_t>(rng());
     for (std::size_t i = 0; i < n; ++i) a.measured.push_back(static_cast<std::int32_t>(rng()));
     const auto abytes = rt::wire::encode(a);
-    ASSERT_EQ(abytes.size(), rt::wire::kAnswerHeader + 4 * n);
+    ASSERT_EQ(abytes.size(), rt::wire::answer_size(n));
     rt::wire::Answer aback;
     ASSERT_EQ(rt::wire::decode(abytes.data(), abytes.size(), aback), rt::wire::Decoded::Ok);
     EXPECT_EQ(aback.status, a.status);
@@ -757,7 +743,9 @@ TEST(Wire, RequestsAndAnswersRoundTrip) {
     EXPECT_EQ(aback.seq, a.seq);
     EXPECT_EQ(aback.inputs, a.inputs);
     EXPECT_EQ(aback.outputs, a.outputs);
-    EXPECT_EQ(aback.tripped_axis, a.tripped_axis);
+    EXPECT_EQ(aback.axis, a.axis);
+    EXPECT_EQ(aback.reason, a.reason);
+    EXPECT_EQ(aback.period_us, a.period_us);
     EXPECT_EQ(aback.measured, a.measured);
   }
 }
@@ -767,10 +755,15 @@ TEST(Wire, IsLittleEndianWithTheMagicAndVersionFirst) {
   r.nonce = 0x0102030405060708ULL;
   const auto b = rt::wire::encode(r);
   const std::vector<unsigned char> head(b.begin(), b.begin() + 16);
-  EXPECT_EQ(head, (std::vector<unsigned char>{'U', 'P', 'S', 'R', 2, 0, 0, 0, 8, 7, 6, 5, 4, 3, 2, 1}));
+  EXPECT_EQ(head, (std::vector<unsigned char>{'U', 'P', 'S', 'R', 3, 0, 0, 0, 8, 7, 6, 5, 4, 3, 2, 1}));
   rt::wire::Answer a;
   const auto ab = rt::wire::encode(a);
-  EXPECT_EQ(std::vector<unsigned char>(ab.begin(), ab.begin() + 6), (std::vector<unsigned char>{'U', 'P', 'S', 'A', 2, 0}));
+  EXPECT_EQ(std::vector<unsigned char>(ab.begin(), ab.begin() + 6), (std::vector<unsigned char>{'U', 'P', 'S', 'A', 3, 0}));
+  // The last four bytes: the CRC-32C of all before, little-endian.
+  const std::uint32_t crc = rt::wire::crc32c(b.data(), b.size() - 4);
+  EXPECT_EQ(std::vector<unsigned char>(b.end() - 4, b.end()),
+            (std::vector<unsigned char>{static_cast<unsigned char>(crc), static_cast<unsigned char>(crc >> 8),
+                                        static_cast<unsigned char>(crc >> 16), static_cast<unsigned char>(crc >> 24)}));
 }
 
 TEST(Wire, AnythingButAWholeDatagramOfThisVersionIsRefused) {
@@ -780,12 +773,13 @@ TEST(Wire, AnythingButAWholeDatagramOfThisVersionIsRefused) {
   for (std::size_t len = 0; len < b.size(); ++len) {
     rt::wire::Request out;
     const auto d = rt::wire::decode(b.data(), len, out);
-    EXPECT_TRUE(d == rt::wire::Decoded::NotOurs || d == rt::wire::Decoded::Malformed) << len;
+    EXPECT_TRUE(d == rt::wire::Decoded::NotOurs || d == rt::wire::Decoded::Malformed || d == rt::wire::Decoded::Corrupt)
+        << len;
   }
   auto longer = b;
   longer.push_back(0);
   rt::wire::Request out;
-  EXPECT_EQ(rt::wire::decode(longer.data(), longer.size(), out), rt::wire::Decoded::Malformed);
+  EXPECT_EQ(rt::wire::decode(longer.data(), longer.size(), out), rt::wire::Decoded::Corrupt);
   // An answer is not a request, nor the reverse.
   rt::wire::Answer a;
   EXPECT_EQ(rt::wire::decode(b.data(), b.size(), a), rt::wire::Decoded::NotOurs);

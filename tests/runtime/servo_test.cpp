@@ -260,13 +260,14 @@ class OffsetDriver : public rt::IdealDriver {
     IdealDriver::send(c);
     tick_ = c.tick;
   }
-  kin::Vec measured() const override {
-    kin::Vec m = IdealDriver::measured();
-    if (tick_ >= from_) m[axis_] += offset_;
-    return m;
+  const kin::Vec& measured() const override {
+    m_ = IdealDriver::measured();
+    if (tick_ >= from_) m_[axis_] += offset_;
+    return m_;
   }
 
  private:
+  mutable kin::Vec m_;
   int axis_;
   double offset_;
   long from_, tick_ = -1;

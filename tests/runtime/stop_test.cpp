@@ -31,14 +31,15 @@ class FaultyDriver : public rt::IdealDriver {
     ++sent;
     rt::IdealDriver::send(c);
   }
-  kin::Vec measured() const override {
-    kin::Vec m = rt::IdealDriver::measured();
-    if (offset_from >= 0 && last_tick_ >= offset_from) m[2] += offset;
-    return m;
+  const kin::Vec& measured() const override {
+    m_ = rt::IdealDriver::measured();
+    if (offset_from >= 0 && last_tick_ >= offset_from) m_[2] += offset;
+    return m_;
   }
 
  private:
   long last_tick_ = -1;
+  mutable kin::Vec m_;
 };
 
 struct Recording {

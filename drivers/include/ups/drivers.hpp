@@ -52,7 +52,10 @@ class DriverFault : public DriverError {
     Implausible,      // an answer no axis can produce: an overflow value, beyond travel, a jump
     FollowingError,   // the measured position too far from the commanded one
     Refused,          // the board is in another controller's session
-    Protocol,         // another protocol version or axis count, a request the board cannot follow
+    Protocol,         // another protocol version, axis count or period, a request the board cannot follow
+    SetPointRefused,  // the board refused a set point (its limits, its pacing) and brings the axes to rest itself
+    LostLinkStop,     // the board's watchdog found the link lost and brought the axes to rest itself
+    Pacing,           // the driver would have sent set points faster than the trajectory period
   };
   DriverFault(Kind kind, long tick, int axis, const std::string& msg)
       : DriverError(msg), kind(kind), tick(tick), axis(axis) {}
@@ -61,8 +64,12 @@ class DriverFault : public DriverError {
   int axis;    // actuator index from 0; −1 when the fault is not one axis's
   /// The link and the servos still work: the controller may still command a stop.
   bool controlled_stop_possible() const { return kind == Kind::FollowingError || kind == Kind::Implausible; }
+  /// The board itself brings (or has brought) the axes to rest within their deceleration
+  /// limits: the controller sends nothing more, and the stop is still a controlled one.
+  bool board_stops() const { return kind == Kind::SetPointRefused || kind == Kind::LostLinkStop; }
 };
-/// "link lost", "board tripped", "implausible answer", "following error", "refused", "protocol".
+/// "link lost", "board tripped", "implausible answer", "following error", "refused", "protocol",
+/// "set point refused", "stopped on a lost link", "pacing".
 std::string_view fault_kind_name(DriverFault::Kind k);
 
 /// The following-error check the controller makes at every trajectory tick, whatever the
@@ -136,8 +143,9 @@ class MotionDriver {
   virtual void send(const Command& c) = 0;
   /// One real-time clock period (T_c) passes.
   virtual void clock(double dt_seconds) = 0;
-  /// Actuator positions as the encoders read them now.
-  virtual Vec measured() const = 0;
+  /// Actuator positions as the encoders read them now (a reference to the driver's own
+  /// storage, valid until its next call: reading it allocates nothing).
+  virtual const Vec& measured() const = 0;
   /// The driver's own fault (the servos tripped), once it has one; the controller then sends
   /// nothing more.
   virtual std::optional<DriverFault> fault() const { return std::nullopt; }
@@ -215,7 +223,7 @@ class IdealDriver : public Driver {
     q_ = c.q;
   }
   void clock(double) override {}
-  Vec measured() const override { return q_; }
+  const Vec& measured() const override { return q_; }
   bool settled() const override { return same_; }
   int count() const override { return io_.count(); }
   void set_output(int n, bool on) override { io_.set_output(n, on); }
@@ -287,7 +295,7 @@ class ServoEmulator : public Driver {
   /// Ignored once tripped.
   void send(const Command& c) override;
   void clock(double dt_seconds) override;
-  Vec measured() const override;
+  const Vec& measured() const override;
   int count() const override { return io_.count(); }
   /// Ignored once tripped (the outputs are held off).
   void set_output(int n, bool on) override {
@@ -337,40 +345,83 @@ class ServoEmulator : public Driver {
   long samples_ = 0;
   Vec max_err_;
   Vec last_sp_;
+  mutable Vec measured_;   // what measured() last returned
   std::string fault_;
   int fault_axis_ = -1;
   long tick_ = 0;   // of the set point in force
 };
 
-/// The servo-board protocol on the wire (docs/driver-protocol.md), version 2. Little-endian.
+/// The quantisation of the board protocol, one code path for whoever needs it (the driver,
+/// the emulated board): a position in encoder counts, rounded to the nearest and clamped to
+/// the i32 range rather than wrapped; a force in DAC counts, ±32767 = ± `limit` (0 when the
+/// limit or the force is not a number one can send).
+std::int32_t to_counts(const kin::ActuatorSpec& a, double q);
+std::int16_t to_dac(double f, double limit);
+
+/// The servo-board protocol on the wire (docs/driver-protocol.md), version 3. Little-endian.
 /// Every datagram starts with a magic and a version at the same offsets, so a peer of
-/// another version is recognised rather than misparsed.
+/// another version is recognised rather than misparsed, and — from version 3 on — ends with
+/// the CRC-32C (Castagnoli, RFC 3720 §B.4) of every byte before it, so that a datagram
+/// damaged on the way is dropped and counted like a lost one, never believed.
 ///
-///   request (controller → board), 36 + 6n bytes:
+///   request (controller → board), 44 + 10n bytes:
 ///     u32 magic "UPSR", u16 version, u16 flags (bit 0: start, bit 1: end), u64 nonce, u32 seq,
-///     u32 outputs, i64 tick, u16 n, u16 reserved (0), n × { i32 target, i16 feedforward }
-///   answer (board → controller), 32 + 4n bytes:
+///     u32 outputs, i64 tick, u32 period_us (the controller's trajectory period in wall-clock
+///     µs), u16 n, u16 reserved (0), n × { i32 target (counts), i32 velocity (counts/s),
+///     i16 feedforward (DAC counts) }, u32 crc32c
+///   answer (board → controller), 44 + 4n bytes:
 ///     u32 magic "UPSA", u16 version, u16 status, u64 nonce, u32 seq (both echoed),
-///     u32 inputs, u32 outputs (as the board drives them), u16 n, u16 tripped axis (from 1;
-///     0: none), n × i32 measured
+///     u32 inputs, u32 outputs (as the board drives them), u16 n, u16 axis (the axis the
+///     status is about, from 1; 0: none), u16 reason (why a set point or start was refused),
+///     u16 reserved (0), u32 period_us (the board's), n × i32 measured, u32 crc32c
 ///
-/// Version 1 (magic "UPSq" / "UPSa", no nonce) is recognised only to be refused.
+/// Version 1 (magic "UPSq" / "UPSa") and version 2 (the same magics, no CRC) are recognised
+/// only to be refused.
 namespace wire {
 inline constexpr std::uint32_t kRequestMagic = 0x52535055;     // "UPSR"
 inline constexpr std::uint32_t kAnswerMagic = 0x41535055;      // "UPSA"
 inline constexpr std::uint32_t kV1RequestMagic = 0x71535055;   // "UPSq"
 inline constexpr std::uint32_t kV1AnswerMagic = 0x61535055;    // "UPSa"
-inline constexpr std::uint16_t kVersion = 2;
-inline constexpr std::size_t kRequestHeader = 36, kAnswerHeader = 32;
+inline constexpr std::uint16_t kVersion = 3;
+inline constexpr std::size_t kRequestHeader = 40, kAnswerHeader = 40, kCrcBytes = 4;
+/// The most axes a datagram may carry; more is malformed (and fixed storage suffices).
+inline constexpr std::size_t kMaxAxes = 64;
+inline constexpr std::size_t request_size(std::size_t n) { return kRequestHeader + 10 * n + kCrcBytes; }
+inline constexpr std::size_t answer_size(std::size_t n) { return kAnswerHeader + 4 * n + kCrcBytes; }
+/// The largest datagram of this version (a receive buffer of this size takes any).
+inline constexpr std::size_t kMaxDatagram = request_size(kMaxAxes);
 // Request flags.
 inline constexpr std::uint16_t kStart = 1;   // the arm stands at these counts: re-seat the servos
 inline constexpr std::uint16_t kEnd = 2;     // the controller is done: end the session (no cycle)
 // Answer status bits.
-inline constexpr std::uint16_t kTripped = 1;      // the servos have tripped: amplifiers off, brakes on
-inline constexpr std::uint16_t kRefused = 2;      // a start refused: the board is in another session
-inline constexpr std::uint16_t kBadRequest = 4;   // a request it cannot follow (axis count)
-inline constexpr std::uint16_t kBadVersion = 8;   // a request of another protocol version
+inline constexpr std::uint16_t kTripped = 1;          // the servos have tripped: amplifiers off, brakes on
+inline constexpr std::uint16_t kRefused = 2;          // a start refused (another session; the board still stopping)
+inline constexpr std::uint16_t kBadRequest = 4;       // a request it cannot follow (axis count, period, travel)
+inline constexpr std::uint16_t kBadVersion = 8;       // a request of another protocol version
+inline constexpr std::uint16_t kSetPointRefused = 16; // a set point failed the board's checks: not executed
+inline constexpr std::uint16_t kLinkLostStop = 32;    // the watchdog fired: no valid request for W periods
+inline constexpr std::uint16_t kStopping = 64;        // the board is bringing the axes to rest itself
+/// Why the board refused (the answer's `reason`).
+enum class Reason : std::uint16_t {
+  None = 0,
+  Travel = 1,         // a target beyond the axis's travel
+  Step = 2,           // a step from the last target the axis's vmax cannot make in one period
+  Velocity = 8,       // a commanded velocity beyond the axis's vmax
+  Acceleration = 3,   // a change of step its acceleration limit cannot make in one period
+  Feedforward = 4,    // a feedforward beyond what the axis's dynamics can need
+  Pacing = 5,         // a set point sooner than the board's trajectory period allows
+  Period = 6,         // a start whose trajectory period is not the board's
+  Busy = 7,           // a start while the board is still bringing the axes to rest
+};
+/// "beyond its travel", "a step too large", ...; for messages.
+std::string_view reason_name(Reason r);
 
+/// CRC-32C (Castagnoli polynomial 0x1EDC6F41, reflected, initial value and final xor
+/// 0xFFFFFFFF): crc32c("123456789") = 0xE3069283.
+std::uint32_t crc32c(const unsigned char* p, std::size_t n);
+
+/// Fields as on the wire. `target`, `velocity`, `feedforward` and `measured` hold one value per axis; a
+/// decoder whose vectors have capacity kMaxAxes never allocates.
 struct Request {
   std::uint16_t version = kVersion;
   std::uint16_t flags = 0;
@@ -378,8 +429,10 @@ struct Request {
   std::uint32_t seq = 0;
   std::uint32_t outputs = 0;
   std::int64_t tick = 0;
+  std::uint32_t period_us = 0;
   std::vector<std::int32_t> target;
-  std::vector<std::int16_t> feedforward;   // as many as targets
+  std::vector<std::int32_t> velocity;      // the set point's velocity, counts/s (missing ones: 0)
+  std::vector<std::int16_t> feedforward;   // as many as targets (missing ones: 0)
 };
 struct Answer {
   std::uint16_t version = kVersion;
@@ -387,7 +440,9 @@ struct Answer {
   std::uint64_t nonce = 0;
   std::uint32_t seq = 0;
   std::uint32_t inputs = 0, outputs = 0;
-  std::uint16_t tripped_axis = 0;
+  std::uint16_t axis = 0;                 // from 1; 0: none
+  Reason reason = Reason::None;
+  std::uint32_t period_us = 0;
   std::vector<std::int32_t> measured;
 };
 enum class Decoded {
@@ -395,8 +450,14 @@ enum class Decoded {
   NotOurs,        // too short for a header, or another magic: not the protocol at all
   Version1,       // the first protocol version (no session): refused
   OtherVersion,   // the magic, but another version (the field is filled in)
-  Malformed,      // the header, but a length that does not match its axis count
+  Malformed,      // intact, but a length that does not match its axis count, or too many axes
+  Corrupt,        // the CRC-32C does not match: damaged on the way
 };
+/// Into `out` (at least request_size(n) / answer_size(n) bytes); the datagram's length, or 0
+/// when it does not fit or has more than kMaxAxes axes. Never allocates.
+std::size_t encode(const Request& r, unsigned char* out, std::size_t capacity);
+std::size_t encode(const Answer& a, unsigned char* out, std::size_t capacity);
+/// The same, as a new vector (tests, tools; not for the clock thread).
 std::vector<unsigned char> encode(const Request& r);
 std::vector<unsigned char> encode(const Answer& a);
 Decoded decode(const unsigned char* p, std::size_t n, Request& r);
@@ -408,28 +469,51 @@ Decoded decode(const unsigned char* p, std::size_t n, Answer& a);
 /// counts (±32767 = ± the axis's force limit) and the digital outputs; the board answers with
 /// the encoder counts it measured and its inputs.
 ///
+/// It runs on the controller's clock and never waits there. Law of one trajectory cycle
+/// (T_t of robot time, T_t / time_scale of wall time), with T_c the clock period:
+///
+///     send(c)     encodes the request into a buffer the driver owns and transmits it
+///                 (non-blocking): transmission 1.
+///     clock(T_c)  takes any datagram that has come (a zero-timeout receive); while the
+///                 answer has not come, transmits the same request again once T_t/4 has
+///                 passed since the last transmission: at most kTransmissions per cycle
+///                 (at 0, T_t/4, T_t/2, 3T_t/4; the board answers a repeat from its cache).
+///     at T_t      (the clock period that completes the cycle) no answer: DriverFault
+///                 LinkLost, reported by fault() at the cycle's end; measured() keeps the
+///                 last answer's positions.
+///
+/// The driver accepts only the answer to its current request (nonce and seq, CRC-32C intact);
+/// every other datagram is dropped and counted. An answer is believed only after its checks:
+/// its axis count, the PlausibilityCheck of its counts, outputs as asked, a status the driver
+/// knows. It never sends faster than its period: each send is held to the generic cell-rate
+/// law (ITU-T I.371's virtual scheduling) with increment T = T_t / time_scale of wall time and
+/// tolerance kBurstPeriods·T — a set point sent earlier than TAT − kBurstPeriods·T, where the
+/// theoretical arrival time TAT advances by T from max(now, TAT) at each conforming send, is
+/// not sent: DriverFault Pacing. So over any interval of length L at most L/T + kBurstPeriods
+/// + 1 set points go out, whatever the caller does.
+///
 /// A session: the first start() picks a random 64-bit nonce (std::random_device) that every
 /// request carries; later starts re-seat the servos within the same session; the destructor
 /// ends the session (one datagram, not awaited), so the next controller may start at once.
-/// Each request
-/// has the next sequence number. The driver accepts only the answer to its current request
-/// (nonce and seq); it waits for it up to `timeout_ms` and sends the same request at most
-/// three times (the board answers a retransmission from its cache without running another
-/// cycle). Every answer is checked before it is believed (PlausibilityCheck). Failures are
-/// DriverFaults: no answer (LinkLost), the board's trip (BoardTripped), an implausible
-/// reading, a refused session, a protocol mismatch.
+/// start() is not on the clock: it blocks up to `start_timeout_ms` for each of three tries,
+/// and throws. Every fault is a DriverFault: no answer (LinkLost), the board's trip
+/// (BoardTripped), a set point the board refused (SetPointRefused), the board's watchdog stop
+/// (LostLinkStop), an implausible answer, a refused session, a protocol mismatch (another
+/// version, axis count or trajectory period), a send the pacing law forbids (Pacing).
+/// The cycle's path (send, clock, measured, fault while none) never allocates.
 class NetDriver : public Driver {
  public:
   NetDriver(const kin::RobotInfo& info, std::vector<AxisDynamics> model, const std::string& host, int port,
-            int timeout_ms = 200);
+            int start_timeout_ms = 200, double time_scale = 1.0);
   ~NetDriver() override;
   NetDriver(const NetDriver&) = delete;
   NetDriver& operator=(const NetDriver&) = delete;
   std::string name() const override { return "board at " + where_; }
   void start(const Vec& q) override;
   void send(const Command& c) override;
-  void clock(double) override {}   // the board keeps its own servo clock
-  Vec measured() const override { return measured_; }
+  void clock(double dt_seconds) override;
+  const Vec& measured() const override { return measured_; }
+  std::optional<DriverFault> fault() const override { return fault_; }
   /// I/O n (from 1) is bit n − 1 of the protocol's 32-bit words.
   int count() const override { return 32; }
   void set_output(int n, bool on) override;
@@ -438,95 +522,187 @@ class NetDriver : public Driver {
   /// A real board's inputs may change at any time.
   bool external() const override { return true; }
 
+  static constexpr int kTransmissions = 4;    // per trajectory cycle, T_t/4 apart
+  static constexpr int kBurstPeriods = 2;     // the pacing law's tolerance, in periods
+
   /// The session's nonce (0 before the first start).
   std::uint64_t session_nonce() const { return nonce_; }
   /// The sequence number of the last request sent.
   std::uint32_t last_seq() const { return seq_; }
-  /// Datagrams received and not taken as the answer: out of the session, late, malformed.
+  /// Datagrams received and not taken as the answer: out of the session, late, malformed,
+  /// corrupt (those are also counted on their own).
   long dropped_answers() const { return dropped_; }
-  /// Requests sent again after a timeout.
+  /// Datagrams whose CRC-32C did not match.
+  long corrupt_answers() const { return corrupt_; }
+  /// Requests sent again within their cycle (or start) for want of an answer.
   long retransmissions() const { return retransmissions_; }
   /// The digital outputs as the board last reported driving them.
   std::uint32_t board_outputs() const { return board_outputs_; }
+  /// The trajectory period in wall-clock µs that the requests carry (T_t / time scale).
+  std::uint32_t period_us() const { return period_us_; }
 
  private:
-  void exchange(long tick, const Vec& q, const Vec* ff, bool start);
+  void transmit();
+  void receive_all();
+  // Takes one datagram; true when it was the answer to the current request (or a fault).
+  bool take(std::size_t len);
+  void fail(DriverFault f);
   const kin::RobotInfo& info_;
   std::vector<AxisDynamics> model_;
   std::string where_;
   int fd_ = -1;
-  int timeout_ms_;
+  int start_timeout_ms_;
+  double cycle_;                  // T_t, seconds of robot time
+  std::uint32_t period_us_;       // T_t / time scale, µs of wall time
+  double period_wall_;            // the same, seconds
   std::uint64_t nonce_ = 0;
   std::uint32_t seq_ = 0, outputs_ = 0, inputs_ = 0, board_outputs_ = 0;
-  long dropped_ = 0, retransmissions_ = 0;
+  long dropped_ = 0, corrupt_ = 0, retransmissions_ = 0;
   PlausibilityCheck plausible_;
   Vec measured_;
+  std::optional<DriverFault> fault_;
+  // The cycle in progress.
+  bool awaiting_ = false, starting_ = false;
+  long tick_ = -1;
+  double elapsed_ = 0, since_tx_ = 0;   // robot time since send() and since the last transmission
+  int transmissions_ = 0;
+  long dropped_in_cycle_ = 0, corrupt_in_cycle_ = 0;
+  double tat_ = 0;                      // the pacing law's theoretical arrival time (wall seconds)
+  bool paced_ = false;                  // tat_ is set (a set point went out since the start)
+  double sent_at_ = 0;                  // wall time of the cycle's first transmission
+  // Buffers the driver owns: the request being sent, a datagram received, the answer decoded.
+  wire::Request req_;
+  wire::Answer ans_;
+  std::size_t tx_len_ = 0;
+  unsigned char tx_[wire::kMaxDatagram] = {};
+  unsigned char rx_[wire::kMaxDatagram + 16] = {};
 };
 
 /// An emulated servo board on the other side of the protocol: a ServoEmulator behind a UDP
-/// socket on the loopback interface. It is cycle-driven: each request's set point runs for
-/// one trajectory cycle of servo samples, then the board answers. For tests and for
-/// `upsboard`.
+/// socket on the loopback interface, for tests and for `upsboard`.
+///
+/// Its servos run cycle by cycle: each executed request's set point runs for one trajectory
+/// cycle of servo samples, then the board answers. It also keeps a wall clock of its own,
+/// with period T = T_t / time_scale, for the pacing law and the watchdog.
 ///
 /// Sessions. A start request opens a session when there is none, or when the live one has
 /// had no request for `takeover_seconds`; the session is bound to the start's nonce and to
-/// the sender's address and port. In a session the board executes a request only when it
-/// comes from that address and port, with that nonce and the next sequence number; a
-/// request with the last sequence number (a retransmission) gets the cached answer again,
-/// without another servo cycle; everything else is dropped and counted. A start from anyone
-/// else while the session is live is refused (answered with the refused bit, and counted).
+/// the sender's address and port, and the start's period must be the board's T (else it is
+/// refused: Reason::Period). In a session the board executes a request only when it comes
+/// from that address and port, with that nonce and the next sequence number; a request with
+/// the last sequence number (a retransmission) gets the cached answer again, without another
+/// servo cycle; everything else is dropped and counted. A start from anyone else while the
+/// session is live is refused (answered with the refused bit, and counted).
+///
+/// Checks. Before it executes a set point the board checks it against each axis i (c_i
+/// counts per internal unit, travel [min_i, max_i], limits vmax_i, amax_i, dmax_i, its model's
+/// inertia M_i, gravity g_i, Coulomb friction C_i and force limit F_i; T_t the trajectory
+/// period; t(k) the target of this request, t(k−1) and t(k−2) those before, the start's
+/// standing for both at first):
+///
+///     min_i·c_i − 1 ≤ t_i(k) ≤ max_i·c_i + 1                                  (travel)
+///     |t_i(k) − t_i(k−1)| ≤ 1.25·vmax_i·T_t·c_i + 2                           (step)
+///     |v_i(k)| ≤ 1.25·vmax_i·c_i + 2                                          (velocity, counts/s)
+///     |t_i(k) − 2t_i(k−1) + t_i(k−2)| ≤ 1.25·max(amax_i, dmax_i)·T_t²·c_i + 2  (acceleration)
+///     |f_i(k)·F_i/32767 − g_i| ≤ 1.25·(M_i·max(amax_i, dmax_i) + C_i) + 2·F_i/32767  (feedforward)
+///
+/// and that it conforms to the pacing law (NetDriver's, with tolerance kBurstPeriods·T). A
+/// set point that fails is not executed: the board answers it with kSetPointRefused, the
+/// reason and the axis, and brings the axes to rest itself (below).
+///
+/// Watchdog. While it follows set points, a session that sends no valid request for
+/// W = `watchdog_periods` periods T (wall time) has lost its link: the board brings the axes
+/// to rest itself, and answers every later request of the session with kLinkLostStop.
+///
+/// Its own stop (a lost link, a refused set point, a session ended while the axes move):
+/// from the last executed target t(k) and its commanded velocity v(k), each axis
+/// decelerates at its own dmax_i, one trajectory cycle per period T of wall time:
+///
+///     v_i(j) = sign(v_i)·max(0, |v_i(j−1)| − dmax_i·T_t·c_i),  t_i(j) = t_i(j−1) + (v_i(j−1) + v_i(j))·T_t/2
+///
+/// (clamped to the travel), then kSettleCycles cycles on the last target so the servos come
+/// to rest, then no more cycles: the axes stay where they stopped, as brakes hold them
+/// (IEC 60204-1 stop category 1). Only a new session's start clears it; a start while the
+/// axes are still being brought to rest is refused (Reason::Busy).
+///
 /// Once the servos trip, the board answers every request of the session with the trip bit
 /// and the held position, runs no more servo cycles, follows no set point and drives no
 /// output, until a new session's start re-seats it. A request of the session with the end
 /// flag ends it: the board answers it (without a cycle) and is free for the next start.
 class ServoBoard {
  public:
-  /// Long enough that a live controller still retrying (3 × 200 ms) is never displaced;
-  /// short enough that a restarted controller takes the board over at once.
+  /// Long enough that a live controller still retrying is never displaced; short enough
+  /// that a restarted controller takes the board over at once.
   static constexpr double kTakeoverSeconds = 2.0;
+  static constexpr int kWatchdogPeriods = 3;
+  static constexpr int kSettleCycles = 8;
+  static constexpr double kLimitMargin = 1.25;
+  static constexpr int kBurstPeriods = NetDriver::kBurstPeriods + 1;   // one more: the network's jitter
+  struct Options {
+    int port = 0;                                  // 127.0.0.1:port (0: any free port)
+    double takeover_seconds = kTakeoverSeconds;
+    double time_scale = 1.0;                       // the board's period is T_t / time_scale
+    int watchdog_periods = kWatchdogPeriods;
+  };
   /// Binds 127.0.0.1:port (0: any free port; port() tells which).
   ServoBoard(const kin::RobotInfo& info, int port = 0, double takeover_seconds = kTakeoverSeconds);
+  ServoBoard(const kin::RobotInfo& info, const Options& opt);
   ~ServoBoard();
   ServoBoard(const ServoBoard&) = delete;
   ServoBoard& operator=(const ServoBoard&) = delete;
   int port() const { return port_; }
-  /// Answers requests until stop() or until `idle_seconds` pass without a session's request
-  /// (≤ 0: never).
+  /// Answers requests (and runs its own stops) until stop() or until `idle_seconds` pass
+  /// without a session's request (≤ 0: never). Runs its thread at SCHED_FIFO where it may.
   void serve(double idle_seconds = 0);
   void stop() { stop_ = true; }
   /// Requests executed: starts and set points of a session, each once.
   long requests() const { return stats_.executed; }
-  /// What the board did with the datagrams it received.
+  /// What the board did with the datagrams it received, and its own stops.
   struct Stats {
-    long executed = 0;         // starts and set points of a session, executed once each
-    long retransmitted = 0;    // the last request again: answered from the cache
-    long out_of_session = 0;   // another nonce or sender, not a start: dropped
-    long out_of_order = 0;     // the session's, but not the next or the last seq: dropped
-    long refused = 0;          // starts refused while another session was live
-    long sessions = 0;         // sessions opened (a takeover included)
-    long ended = 0;            // sessions the controller ended
-    long malformed = 0;        // not a whole request (or not the protocol): dropped
-    long other_version = 0;    // a request of another protocol version (1 included): refused
+    long executed = 0;          // starts and set points of a session, executed once each
+    long retransmitted = 0;     // the last request again: answered from the cache
+    long out_of_session = 0;    // another nonce or sender, not a start: dropped
+    long out_of_order = 0;      // the session's, but not the next or the last seq: dropped
+    long refused = 0;           // starts refused (another session live, the board still stopping)
+    long sessions = 0;          // sessions opened (a takeover included)
+    long ended = 0;             // sessions the controller ended
+    long malformed = 0;         // not a whole request (or not the protocol): dropped
+    long corrupt = 0;           // the CRC-32C did not match: dropped
+    long other_version = 0;     // a request of another protocol version (1 and 2 included): refused
+    long set_points_refused = 0;  // set points that failed the board's checks (or the pacing law)
+    long watchdog_stops = 0;    // sessions whose link was lost while following
+    long own_cycles = 0;        // cycles of the board's own stops (ramp and settling)
   };
   /// Safe to call while serve() runs on another thread.
   Stats stats() const;
   /// Called (on serve()'s thread) with a line for the operator: a session opened or taken
-  /// over, a start refused, a peer of another version, a trip. Set before serve().
+  /// over, a start refused, a peer of another version, a trip, a refused set point, a lost
+  /// link. Set before serve().
   void on_event(std::function<void(const std::string&)> f) { log_ = std::move(f); }
+  /// Called (on serve()'s thread) after every servo sample with the targets of the cycle in
+  /// force (counts), the encoder positions (the emulator's measured(), internal units) and
+  /// whether the cycle is one of the board's own stop. For tests. Set before serve().
+  void on_sample(std::function<void(const std::vector<std::int32_t>& target, const Vec& measured, bool own)> f) {
+    sample_ = std::move(f);
+  }
   ServoEmulator& servo() { return servo_; }
+  /// The board's trajectory period T in wall-clock µs.
+  std::uint32_t period_us() const { return period_us_; }
 
  private:
   struct Counters {
     std::atomic<long> executed{0}, retransmitted{0}, out_of_session{0}, out_of_order{0}, refused{0}, sessions{0},
-        ended{0}, malformed{0}, other_version{0};
+        ended{0}, malformed{0}, corrupt{0}, other_version{0}, set_points_refused{0}, watchdog_stops{0}, own_cycles{0};
   };
   const kin::RobotInfo& info_;
   ServoEmulator servo_;
+  Options opt_;
   int fd_ = -1, port_ = 0;
-  double takeover_;
+  std::uint32_t period_us_ = 0;
   std::atomic<bool> stop_{false};
   Counters stats_;
   std::function<void(const std::string&)> log_;
+  std::function<void(const std::vector<std::int32_t>&, const Vec&, bool)> sample_;
 };
 
 }  // namespace ups::rt

@@ -65,8 +65,10 @@ struct Drivers {
 /// "emulator" (the cycle-accurate servo emulator, default), "ideal" (follows every set point
 /// exactly) or "net:HOST:PORT" (a servo board over UDP; an absent board is Failure(Io)).
 /// Emulated inputs follow `inputs`; with `loopback` each output drives the input of its number.
+/// A board runs on the clock: its requests carry the trajectory period T_t / `time_scale` of
+/// wall time, which must be the board's (`upsboard --time-scale`).
 Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std::vector<InputEvent>& inputs,
-                     bool loopback);
+                     bool loopback, double time_scale = 1.0);
 
 // ---- writers --------------------------------------------------------------------------------
 

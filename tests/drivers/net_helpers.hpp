@@ -1,0 +1,257 @@
+// Helpers of the board-protocol tests (tests/drivers and tests/runtime): a UDP socket on
+// loopback, a board served on a thread, raw requests, a driver clocked by the test, and a
+// fault-injecting UDP proxy between a driver and a board.
+#pragma once
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <pthread.h>
+#include <sched.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <mutex>
+#include <optional>
+#include <random>
+#include <thread>
+#include <vector>
+
+#include "ups/drivers.hpp"
+
+namespace ups::test {
+
+/// The time scale of the tests that run the controller on the clock against a board: 8 × the
+/// wall clock, so a trajectory period is 4 ms of wall time — tens of times the loopback
+/// round trip, and the same as the other real-time tests.
+inline constexpr double kNetScale = 8.0;
+
+/// This thread at the real-time priority the controller's clock and the board use, where
+/// the user may (a proxy or a fake board in a test is part of the link: it must keep up).
+inline void realtime_priority() {
+  sched_param sp{};
+  sp.sched_priority = sched_get_priority_min(SCHED_FIFO) + 10;
+  (void)pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+}
+
+/// A UDP socket on 127.0.0.1 for the tests: a second controller, an intruder, a fake board.
+class Udp {
+ public:
+  Udp() {
+    fd_ = socket(AF_INET, SOCK_DGRAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    bind(fd_, reinterpret_cast<const sockaddr*>(&a), sizeof a);
+    socklen_t len = sizeof a;
+    getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len);
+    port_ = ntohs(a.sin_port);
+  }
+  ~Udp() { close(fd_); }
+  Udp(const Udp&) = delete;
+  Udp& operator=(const Udp&) = delete;
+  int port() const { return port_; }
+  int fd() const { return fd_; }
+  void send_to(int port, const std::vector<unsigned char>& bytes) const {
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    a.sin_port = htons(static_cast<std::uint16_t>(port));
+    sendto(fd_, bytes.data(), bytes.size(), 0, reinterpret_cast<const sockaddr*>(&a), sizeof a);
+  }
+  /// The next datagram and the port it came from, or nothing within `ms`.
+  std::optional<std::vector<unsigned char>> receive(int ms = 10000, int* from_port = nullptr) const {
+    pollfd p{fd_, POLLIN, 0};
+    if (poll(&p, 1, ms) <= 0) return std::nullopt;
+    std::vector<unsigned char> buf(2048);
+    sockaddr_in from{};
+    socklen_t len = sizeof from;
+    const ssize_t got = recvfrom(fd_, buf.data(), buf.size(), 0, reinterpret_cast<sockaddr*>(&from), &len);
+    if (got < 0) return std::nullopt;
+    buf.resize(static_cast<std::size_t>(got));
+    if (from_port) *from_port = ntohs(from.sin_port);
+    return buf;
+  }
+
+ private:
+  int fd_ = -1, port_ = 0;
+};
+
+/// A board served on a thread for the length of a test.
+struct Served {
+  explicit Served(const kin::RobotInfo& info, double takeover = rt::ServoBoard::kTakeoverSeconds,
+                  bool loopback = false, double time_scale = 1.0, int watchdog = rt::ServoBoard::kWatchdogPeriods)
+      : board(info, rt::ServoBoard::Options{0, takeover, time_scale, watchdog}), thread([this, loopback] {
+          board.servo().io().set_loopback(loopback);   // on the board's thread, before it serves
+          board.serve();
+        }) {}
+  ~Served() { join(); }
+  void join() {
+    board.stop();
+    if (thread.joinable()) thread.join();
+  }
+  rt::ServoBoard board;
+  std::thread thread;
+};
+
+/// The wall-clock trajectory period of a robot at a time scale, in µs (what requests carry).
+inline std::uint32_t period_us(const kin::RobotInfo& info, double time_scale = 1.0) {
+  return static_cast<std::uint32_t>(std::lround(info.timing.tick_ms * 1000.0 / time_scale));
+}
+
+/// A request as a controller would send it (a board at time scale 1 by default).
+inline rt::wire::Request request(std::uint64_t nonce, std::uint32_t seq, const std::vector<std::int32_t>& counts,
+                                 bool start = false, std::uint32_t outputs = 0, std::uint32_t period = 32000) {
+  rt::wire::Request r;
+  r.nonce = nonce;
+  r.seq = seq;
+  r.flags = start ? rt::wire::kStart : 0;
+  r.outputs = outputs;
+  r.tick = seq;
+  r.period_us = period;
+  r.target = counts;
+  r.velocity.assign(counts.size(), 0);
+  r.feedforward.assign(counts.size(), 0);
+  return r;
+}
+
+inline std::vector<std::int32_t> counts_of(const kin::RobotInfo& info, const kin::Vec& q) {
+  std::vector<std::int32_t> c;
+  for (std::size_t i = 0; i < info.actuators.size(); ++i) c.push_back(rt::to_counts(info.actuators[i], q[static_cast<int>(i)]));
+  return c;
+}
+
+inline rt::wire::Answer answer_of(const std::vector<unsigned char>& bytes) {
+  rt::wire::Answer a;
+  rt::wire::decode(bytes.data(), bytes.size(), a);
+  return a;
+}
+
+/// One trajectory cycle of a driver the test clocks itself, as the controller does: send,
+/// T_t/T_c clock periods, each `period` of wall time apart (time scale 1 by default: 1 ms).
+inline void clocked_cycle(rt::MotionDriver& d, const rt::Command& c, const kin::RobotInfo& info,
+                          double time_scale = 1.0) {
+  const int clocks = static_cast<int>(std::lround(info.timing.tick_ms / info.timing.clock_ms));
+  const double dt = info.timing.clock_ms / 1000.0;
+  const auto step = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(dt / time_scale));
+  auto next = std::chrono::steady_clock::now();
+  d.send(c);
+  for (int k = 0; k < clocks; ++k) {
+    next += step;
+    std::this_thread::sleep_until(next);
+    d.clock(dt);
+  }
+}
+
+/// A fault-injecting UDP proxy between a driver and a board, deterministic from its seed:
+/// the driver talks to port(), the proxy to the board. Every datagram in either direction
+/// goes through `fate`, which may flip bits, drop it, send it twice, hold it back for the
+/// next datagram of that direction (reordering) or for a number of milliseconds (delay), or
+/// send an earlier one again (replay). It runs at real-time priority, as the link it stands
+/// for.
+class Proxy {
+ public:
+  enum class Dir { Request, Answer };
+  struct Action {
+    std::vector<int> flip_bits;   // bit positions (from the datagram's first byte's bit 0) to flip
+    bool drop = false;
+    bool duplicate = false;
+    bool hold = false;            // send after the next datagram of this direction
+    int delay_ms = 0;
+    int replay = 0;               // also send the datagram this many datagrams back (0: none)
+    bool recompute_crc = false;   // after the flips, a valid CRC again (a peer that lies, not the wire)
+  };
+  /// Index: the datagram's number in its direction (from 0).
+  using Fate = std::function<Action(Dir, long index, const std::vector<unsigned char>&)>;
+
+  Proxy(int board_port, Fate fate) : board_(board_port), fate_(std::move(fate)), thread_([this] { loop(); }) {}
+  ~Proxy() {
+    done_ = true;
+    thread_.join();
+  }
+  int port() const { return front_.port(); }
+  long count(Dir d) const { return d == Dir::Request ? n_req_ : n_ans_; }
+
+ private:
+  struct Timed {
+    std::chrono::steady_clock::time_point at;
+    Dir dir;
+    std::vector<unsigned char> bytes;
+  };
+  void out(Dir d, const std::vector<unsigned char>& b) {
+    if (d == Dir::Request) back_.send_to(board_, b);
+    else if (driver_port_) front_.send_to(driver_port_, b);
+  }
+  void handle(Dir d, std::vector<unsigned char> b) {
+    const long index = d == Dir::Request ? n_req_++ : n_ans_++;
+    auto& history = d == Dir::Request ? req_history_ : ans_history_;
+    history.push_back(b);
+    Action a = fate_(d, index, b);
+    for (int bit : a.flip_bits)
+      if (bit >= 0 && static_cast<std::size_t>(bit / 8) < b.size()) b[static_cast<std::size_t>(bit / 8)] ^= static_cast<unsigned char>(1u << (bit % 8));
+    if (a.recompute_crc && b.size() >= 4) {
+      const std::uint32_t c = rt::wire::crc32c(b.data(), b.size() - 4);
+      for (int k = 0; k < 4; ++k) b[b.size() - 4 + k] = static_cast<unsigned char>(c >> (8 * k));
+    }
+    auto& held = d == Dir::Request ? held_req_ : held_ans_;
+    if (a.drop) return;
+    if (a.delay_ms > 0) {
+      timed_.push_back({std::chrono::steady_clock::now() + std::chrono::milliseconds(a.delay_ms), d, b});
+      return;
+    }
+    if (a.hold) {
+      held.push_back(b);
+      return;
+    }
+    out(d, b);
+    if (a.duplicate) out(d, b);
+    for (auto& h : held) out(d, h);
+    held.clear();
+    if (a.replay > 0 && static_cast<long>(history.size()) > a.replay) out(d, history[history.size() - 1 - a.replay]);
+  }
+  void loop() {
+    realtime_priority();
+    while (!done_) {
+      pollfd p[2] = {{front_.fd(), POLLIN, 0}, {back_.fd(), POLLIN, 0}};
+      int wait = 5;
+      if (!timed_.empty()) wait = 1;
+      if (poll(p, 2, wait) > 0) {
+        int from = 0;
+        if (p[0].revents & POLLIN)
+          if (auto b = front_.receive(0, &from)) {
+            driver_port_ = from;
+            handle(Dir::Request, std::move(*b));
+          }
+        if (p[1].revents & POLLIN)
+          if (auto b = back_.receive(0)) handle(Dir::Answer, std::move(*b));
+      }
+      const auto now = std::chrono::steady_clock::now();
+      for (auto it = timed_.begin(); it != timed_.end();) {
+        if (it->at <= now) {
+          out(it->dir, it->bytes);
+          it = timed_.erase(it);
+        } else {
+          ++it;
+        }
+      }
+    }
+  }
+  Udp front_, back_;
+  int board_;
+  Fate fate_;
+  std::atomic<bool> done_{false};
+  std::atomic<long> n_req_{0}, n_ans_{0};
+  int driver_port_ = 0;
+  std::vector<std::vector<unsigned char>> req_history_, ans_history_, held_req_, held_ans_;
+  std::deque<Timed> timed_;
+  std::thread thread_;
+};
+
+}  // namespace ups::test
