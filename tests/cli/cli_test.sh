@@ -130,35 +130,44 @@ generic_robot_line)
   expect_rc 0 "$UPSRUN" --robot "$SRC/examples/robots/upsarm-chain.toml" --driver ideal --plan-json - "$T/g.ups"
   grep -q '"command":"moves"' "$T/out" || fail "$(cat "$T/out")" ;;
 net_driver)
-  # An emulated board on loopback; the same plan, and the board saw every cycle.
+  # An emulated board on loopback; the same plan, and the board saw every cycle. A board runs
+  # on the clock: the run is a real-time one, at the board's time scale (8: 4 ms periods).
   UPSBOARD="$(dirname "$UPSRUN")/upsboard"
-  "$UPSBOARD" --idle 5 >"$T/board.log" 2>&1 &
+  "$UPSBOARD" --idle 5 --time-scale 8 >"$T/board.log" 2>&1 &
   board=$!
   for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
   [ -n "$port" ] || { kill $board; fail "no board: $(cat "$T/board.log")"; }
-  expect_rc 0 "$UPSRUN" --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
+  # Without --realtime: a usage error, before anything is sent.
+  expect_rc 64 "$UPSRUN" --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  grep -q "runs the arm on the clock: add --realtime" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
+  expect_rc 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
   grep -q '"total_ticks":269' "$T/out" || { kill $board; fail "$(cat "$T/out")"; }
+  # Another time scale than the board's: refused at the start (an I/O error before anything moves).
+  expect_rc 74 "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  grep -q "runs a trajectory period of 4.000 ms of wall time, this controller 8.000 ms" "$T/err" ||
+    { kill $board; fail "$(cat "$T/err")"; }
   # A program that waits for the board's input: the planning pass cannot know the input and
   # assumes it; the real run gets it from the board (upsboard --loopback: output 1 -> input 1).
   kill $board; wait $board 2>/dev/null
-  "$UPSBOARD" --idle 5 --loopback >"$T/board.log" 2>&1 &
+  "$UPSBOARD" --idle 5 --loopback --time-scale 8 >"$T/board.log" 2>&1 &
   board=$!
   for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
   printf 'move @3 20\nset output 1 on\nwait input 1 on\nprint "input came"\n' >"$T/io.ups"
-  expect_rc 0 "$UPSRUN" --driver "net:127.0.0.1:$port" "$T/io.ups"
+  expect_rc 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/io.ups"
   grep -q '^input came$' "$T/out" || { kill $board; fail "$(cat "$T/out" "$T/err")"; }
   # Beyond the 32 inputs the protocol carries: a compile error, before anything moves.
   printf 'move @3 20\nwait input 33 on\n' >"$T/io33.ups"
-  expect_rc 65 "$UPSRUN" --driver "net:127.0.0.1:$port" "$T/io33.ups"
+  expect_rc 65 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/io33.ups"
   grep -q "io33.ups:2:12: error: input number 33 is out of range: the driver has 32 inputs (1 to 32)" "$T/err" ||
     { kill $board; fail "$(cat "$T/err")"; }
   kill $board; wait $board 2>/dev/null
   # Nobody listening: an I/O error before anything runs.
-  expect_rc 74 "$UPSRUN" --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  expect_rc 74 "$UPSRUN" --realtime --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -q "no answer from the board at 127.0.0.1:$port" "$T/err" || fail "$(cat "$T/err")"
-  expect_rc 64 "$UPSRUN" --driver "net:nowhere" "$SRC/examples/listing1.ups" ;;
+  expect_rc 64 "$UPSRUN" --driver "net:nowhere" "$SRC/examples/listing1.ups"
+  expect_rc 64 "$UPSRUN" --realtime --driver "net:nowhere" "$SRC/examples/listing1.ups" ;;
 not_a_file)
   # A directory or a device is not a program, an include or a robot: an error, never an
   # empty program or a read without end.
@@ -210,7 +219,7 @@ killed_board)
   # The board dies in the middle of a real-time run: no crash, the trace up to the last
   # answer, exit 70 with the tick and the line.
   UPSBOARD="$(dirname "$UPSRUN")/upsboard"
-  "$UPSBOARD" --idle 10 >"$T/board.log" 2>&1 &
+  "$UPSBOARD" --idle 10 --time-scale 4 >"$T/board.log" 2>&1 &
   board=$!
   for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
