@@ -201,6 +201,7 @@ void ServoBoard::serve(double idle_seconds) {
     settle_left = moving ? kSettleCycles : 0;
     own = moving ? Own::Stopping : Own::Stopped;
     next_ramp = now;   // the servos' time has not passed since the last cycle: the ramp follows it
+    if (!moving) log("the axes were at rest: the board holds them there, as the brakes do");
   };
   auto ramp_cycle = [&] {
     if (servo_.fault()) {   // tripped meanwhile: the brakes hold it already
@@ -350,37 +351,39 @@ void ServoBoard::serve(double idle_seconds) {
   unsigned char buf[wire::kMaxDatagram + 64];
   unsigned char out[wire::kMaxDatagram];
   while (!stop_) {
-    double now = udp::now();
-    // The watchdog: a session that follows set points and has sent none for W periods.
-    if (session.live && session.following && own == Own::None && !servo_.fault() &&
-        now - session.last_valid >= watchdog) {
-      ++stats_.watchdog_stops;
-      begin_stop(wire::kLinkLostStop, wire::Reason::None, 0, now);
-      char line[160];
-      std::snprintf(line, sizeof line, "no valid request for %d trajectory periods (%.1f ms): the link is lost; %s",
-                    opt_.watchdog_periods, watchdog * 1000.0,
-                    own == Own::Stopping ? "the board brings the axes to rest itself" : "the axes were at rest");
-      log(line);
-    }
-    if (own == Own::Stopping && now >= next_ramp) {
-      ramp_cycle();
-      next_ramp = std::max(next_ramp + Tw, now);
-    }
-    double wait = 0.05;
-    if (own == Own::Stopping) wait = std::min(wait, next_ramp - now);
-    if (session.live && session.following && own == Own::None)
-      wait = std::min(wait, session.last_valid + watchdog - now);
-    pollfd p{fd_, POLLIN, 0};
-    const int ms = static_cast<int>(std::ceil(std::max(0.0, wait) * 1000.0));
-    if (poll(&p, 1, ms) <= 0) {
-      if (idle_seconds > 0 && own != Own::Stopping && udp::now() - last > idle_seconds) return;
-      continue;
-    }
+    // What has come first: a board whose own thread was late must not blame the controller
+    // for requests that are waiting in its socket.
     sockaddr_in from{};
     socklen_t flen = sizeof from;
     const ssize_t got = recvfrom(fd_, buf, sizeof buf, MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), &flen);
-    if (got <= 0 || flen != sizeof from || from.sin_family != AF_INET) continue;
-    now = udp::now();
+    double now = udp::now();
+    if (got < 0) {
+      // The watchdog: a session that follows set points and has sent none for W periods.
+      if (session.live && session.following && own == Own::None && !servo_.fault() &&
+          now - session.last_valid >= watchdog) {
+        ++stats_.watchdog_stops;
+        begin_stop(wire::kLinkLostStop, wire::Reason::None, 0, now);
+        char line[160];
+        std::snprintf(line, sizeof line, "no valid request for %d trajectory periods (%.1f ms): the link is lost; %s",
+                      opt_.watchdog_periods, watchdog * 1000.0,
+                      own == Own::Stopping ? "the board brings the axes to rest itself" : "the axes were at rest");
+        log(line);
+      }
+      if (own == Own::Stopping && now >= next_ramp) {
+        ramp_cycle();
+        next_ramp = std::max(next_ramp + Tw, now);
+      }
+      double wait = 0.05;
+      if (own == Own::Stopping) wait = std::min(wait, next_ramp - now);
+      if (session.live && session.following && own == Own::None)
+        wait = std::min(wait, session.last_valid + watchdog - now);
+      pollfd p{fd_, POLLIN, 0};
+      const int ms = static_cast<int>(std::ceil(std::max(0.0, wait) * 1000.0));
+      if (poll(&p, 1, ms) <= 0 && idle_seconds > 0 && own != Own::Stopping && udp::now() - last > idle_seconds)
+        return;
+      continue;
+    }
+    if (got == 0 || flen != sizeof from || from.sin_family != AF_INET) continue;
     switch (wire::decode(buf, static_cast<std::size_t>(got), r)) {
       case wire::Decoded::Ok: break;
       case wire::Decoded::Version1:

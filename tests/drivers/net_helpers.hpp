@@ -40,6 +40,17 @@ inline void realtime_priority() {
   (void)pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
 }
 
+/// Runs `f` on a thread of its own at that priority, and waits for it: a test that clocks a
+/// driver itself stands for the controller's clock thread, and must keep time as it does.
+template <class F>
+void on_clock_thread(F&& f) {
+  std::thread t([&] {
+    realtime_priority();
+    f();
+  });
+  t.join();
+}
+
 /// A UDP socket on 127.0.0.1 for the tests: a second controller, an intruder, a fake board.
 class Udp {
  public:

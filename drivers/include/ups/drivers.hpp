@@ -540,6 +540,8 @@ class NetDriver : public Driver {
   std::uint32_t board_outputs() const { return board_outputs_; }
   /// The trajectory period in wall-clock µs that the requests carry (T_t / time scale).
   std::uint32_t period_us() const { return period_us_; }
+  /// The current request has its answer (or the cycle ended in a fault).
+  bool answered() const { return !awaiting_; }
 
  private:
   void transmit();
