@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <algorithm>
 #include <random>
 
 #include "udp.hpp"
@@ -261,6 +262,13 @@ void NetDriver::start(const Vec& q) {
     req_.velocity[i] = 0;
     req_.feedforward[i] = 0;
   }
+  // Seated there already, and nothing sent since: the board's servos stand where this start
+  // would re-seat them, so it changes nothing — and a start on the clock thread costs no wait.
+  if (seated_ && std::equal(req_.target.begin(), req_.target.end(), seated_at_.begin())) {
+    --seq_;
+    return;
+  }
+  seated_ = false;
   tx_len_ = wire::encode(req_, tx_, sizeof tx_);
   tick_ = -1;
   starting_ = true;
@@ -298,6 +306,8 @@ void NetDriver::start(const Vec& q) {
     fail(DriverFault(Kind::LinkLost, -1, -1, msg));
   }
   if (fault_) throw *fault_;
+  seated_ = true;
+  seated_at_.assign(req_.target.begin(), req_.target.end());
 }
 
 void NetDriver::send(const Command& c) {
@@ -330,6 +340,7 @@ void NetDriver::send(const Command& c) {
   }
   tat_ = (paced_ ? std::max(now, tat_) : now) + period_wall_;
   paced_ = true;
+  seated_ = false;
   req_.flags = 0;
   req_.nonce = nonce_;
   req_.seq = ++seq_;

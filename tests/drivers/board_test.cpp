@@ -20,6 +20,7 @@ using test::answer_of;
 using test::counts_of;
 using test::request;
 using test::Udp;
+using test::Recorded;
 
 namespace dt {
 void counting(bool on);
@@ -28,46 +29,6 @@ long frees();
 }  // namespace dt
 
 namespace {
-
-/// A board on a thread, with what its servos did sample by sample and its operator lines.
-struct Recorded {
-  struct Sample {
-    std::vector<std::int32_t> target;
-    kin::Vec measured;
-    bool own;
-  };
-  explicit Recorded(const kin::RobotInfo& info, double scale = 1.0, int watchdog = 1000)
-      : board(info, rt::ServoBoard::Options{0, rt::ServoBoard::kTakeoverSeconds, scale, watchdog}) {
-    board.on_sample([this](const std::vector<std::int32_t>& t, const kin::Vec& m, bool own) {
-      std::lock_guard<std::mutex> lock(mu);
-      samples.push_back({t, m, own});
-    });
-    board.on_event([this](const std::string& line) {
-      std::lock_guard<std::mutex> lock(mu);
-      events.push_back(line);
-      cv.notify_all();
-    });
-    thread = std::thread([this] { board.serve(); });
-  }
-  ~Recorded() { join(); }
-  void join() {
-    board.stop();
-    if (thread.joinable()) thread.join();
-  }
-  /// Waits (up to 10 s) for an operator line containing `text`.
-  bool wait_for(const std::string& text) {
-    std::unique_lock<std::mutex> lock(mu);
-    return cv.wait_for(lock, std::chrono::seconds(10), [&] {
-      return std::any_of(events.begin(), events.end(), [&](const std::string& e) { return e.find(text) != std::string::npos; });
-    });
-  }
-  rt::ServoBoard board;
-  std::mutex mu;
-  std::condition_variable cv;
-  std::vector<Sample> samples;
-  std::vector<std::string> events;
-  std::thread thread;
-};
 
 rt::wire::Answer exchange(Udp& u, int port, const rt::wire::Request& r) {
   u.send_to(port, rt::wire::encode(r));

@@ -11,7 +11,10 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
+#include <condition_variable>
+#include <string>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -38,6 +41,23 @@ inline void realtime_priority() {
   sched_param sp{};
   sp.sched_priority = sched_get_priority_min(SCHED_FIFO) + 10;
   (void)pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+}
+
+/// Runs `f` on a thread of its own at a real-time priority just above every normal thread
+/// and below the clock's, the board's and the link's, and waits for it. For the planning side
+/// of a controller on the clock in a test: until the controller's clock thread no longer
+/// waits on the planning thread's lock, a planning thread preempted by a busy machine's other
+/// processes while it holds that lock makes the clock late, and a late clock squeezes a
+/// cycle's wall time below a round trip to the board.
+template <class F>
+void on_planning_thread(F&& f) {
+  std::thread t([&] {
+    sched_param sp{};
+    sp.sched_priority = sched_get_priority_min(SCHED_FIFO) + 1;
+    (void)pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    f();
+  });
+  t.join();
 }
 
 /// Runs `f` on a thread of its own at that priority, and waits for it: a test that clocks a
@@ -108,6 +128,48 @@ struct Served {
     if (thread.joinable()) thread.join();
   }
   rt::ServoBoard board;
+  std::thread thread;
+};
+
+/// A board on a thread, with what its servos did sample by sample and its operator lines.
+struct Recorded {
+  struct Sample {
+    std::vector<std::int32_t> target;
+    kin::Vec measured;
+    bool own;
+  };
+  explicit Recorded(const kin::RobotInfo& info, double scale = 1.0, int watchdog = 1000, bool loopback = false)
+      : board(info, rt::ServoBoard::Options{0, rt::ServoBoard::kTakeoverSeconds, scale, watchdog}) {
+    board.servo().io().set_loopback(loopback);
+    samples.reserve(1 << 15);   // never a reallocation on the board's thread in the middle of a cycle
+    board.on_sample([this](const std::vector<std::int32_t>& t, const kin::Vec& m, bool own) {
+      std::lock_guard<std::mutex> lock(mu);
+      samples.push_back({t, m, own});
+    });
+    board.on_event([this](const std::string& line) {
+      std::lock_guard<std::mutex> lock(mu);
+      events.push_back(line);
+      cv.notify_all();
+    });
+    thread = std::thread([this] { board.serve(); });
+  }
+  ~Recorded() { join(); }
+  void join() {
+    board.stop();
+    if (thread.joinable()) thread.join();
+  }
+  /// Waits (up to 10 s) for an operator line containing `text`.
+  bool wait_for(const std::string& text) {
+    std::unique_lock<std::mutex> lock(mu);
+    return cv.wait_for(lock, std::chrono::seconds(10), [&] {
+      return std::any_of(events.begin(), events.end(), [&](const std::string& e) { return e.find(text) != std::string::npos; });
+    });
+  }
+  rt::ServoBoard board;
+  std::mutex mu;
+  std::condition_variable cv;
+  std::vector<Sample> samples;
+  std::vector<std::string> events;
   std::thread thread;
 };
 

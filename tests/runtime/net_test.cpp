@@ -60,10 +60,14 @@ Outcome run(const kin::Robot& robot, rt::Driver& d, const std::vector<rt::AxisDy
     o.measured.push_back(m);
     if (each_tick) each_tick(c.tick);
   });
-  for (const auto& c : test::listing1_commands(robot.info(), {true})) ctl.submit(c);
-  ctl.set_output(3, true, {});
-  ctl.dwell(0.1);
-  ctl.sync();
+  auto plan = [&] {
+    for (const auto& c : test::listing1_commands(robot.info(), {true})) ctl.submit(c);
+    ctl.set_output(3, true, {});
+    ctl.dwell(0.1);
+    ctl.sync();
+  };
+  if (scale > 0) test::on_planning_thread(plan);
+  else plan();
   o.report = ctl.report();
   return o;
 }
@@ -449,6 +453,10 @@ class FakeBoard {
       rt::wire::Request r;
       if (rt::wire::decode(got->data(), got->size(), r) != rt::wire::Decoded::Ok) continue;
       if (r.flags & rt::wire::kEnd) continue;   // the controller is done
+      if (r.seq == last_seq_ && !last_.empty()) {   // a repeat: the same answer again, as a board does
+        udp_.send_to(from, last_);
+        continue;
+      }
       rt::wire::Answer a;
       a.nonce = r.nonce;
       a.seq = r.seq;
@@ -457,12 +465,19 @@ class FakeBoard {
       a.measured = r.target;
       bool send = true;
       script_(r, a, index++);
+      last_seq_ = r.seq;
+      last_.clear();
       if (a.seq == 0) send = false;   // the script's way to stay silent
-      if (send) udp_.send_to(from, rt::wire::encode(a));
+      if (send) {
+        last_ = rt::wire::encode(a);
+        udp_.send_to(from, last_);
+      }
     }
   }
   Udp udp_;
   Script script_;
+  std::uint32_t last_seq_ = 0;
+  std::vector<unsigned char> last_;
   std::atomic<bool> done_{false};
   std::thread thread_;
 };
@@ -481,13 +496,15 @@ std::optional<rt::DriverFault> run_against(FakeBoard::Script script, long* ticks
   long n = 0;
   ctl.on_tick([&](const rt::Command&, const kin::Vec&) { ++n; });
   std::optional<rt::DriverFault> fault;
-  try {
-    for (const auto& c : test::listing1_commands(robot->info(), {true})) ctl.submit(c);
-    ctl.sync();
-  } catch (const rt::Stopped& e) {   // a fault stops the arm; the report carries it, typed
-    fault = e.report.fault;
-    EXPECT_TRUE(fault) << e.what();
-  }
+  test::on_planning_thread([&] {
+    try {
+      for (const auto& c : test::listing1_commands(robot->info(), {true})) ctl.submit(c);
+      ctl.sync();
+    } catch (const rt::Stopped& e) {   // a fault stops the arm; the report carries it, typed
+      fault = e.report.fault;
+      EXPECT_TRUE(fault) << e.what();
+    }
+  });
   if (ticks) *ticks = n;
   if (faulted) *faulted = fault.has_value();
   return fault;
@@ -581,6 +598,7 @@ TEST(NetDriver, AnswersOutsideTheSessionOrLateAreDroppedNotBelieved) {
   auto robot = kin::default_robot();
   Udp udp;
   std::atomic<bool> done{false};
+  std::atomic<long> answered{0};
   std::thread board([&] {
     test::realtime_priority();
     while (!done) {
@@ -589,6 +607,7 @@ TEST(NetDriver, AnswersOutsideTheSessionOrLateAreDroppedNotBelieved) {
       if (!got) continue;
       rt::wire::Request r;
       if (rt::wire::decode(got->data(), got->size(), r) != rt::wire::Decoded::Ok || (r.flags & rt::wire::kEnd)) continue;
+      ++answered;
       rt::wire::Answer a;
       a.nonce = r.nonce;
       a.seq = r.seq;
@@ -614,18 +633,22 @@ TEST(NetDriver, AnswersOutsideTheSessionOrLateAreDroppedNotBelieved) {
     rt::Controller ctl(*robot, net, opt);
     double worst = 0;
     ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) { worst = std::max(worst, (c.q - m).cwiseAbs().maxCoeff()); });
-    for (const auto& c : test::listing1_commands(robot->info(), {true})) ctl.submit(c);
-    ctl.sync();
+    test::on_planning_thread([&] {
+      for (const auto& c : test::listing1_commands(robot->info(), {true})) ctl.submit(c);
+      ctl.sync();
+    });
     EXPECT_LE(worst, 0.5 / 2000 + 1e-12);   // what was taken is the true answer, to the count
     dropped = net.dropped_answers();
     retransmissions = net.retransmissions();
   }
   done = true;
   board.join();
-  // Two per request: the start and ticks 0..245; three more for each request sent again
-  // (on a busy machine an answer may come after a quarter of a cycle), but for the last.
+  // Two per request: the start and ticks 0..245 (and a cycle the clock may have begun as the
+  // run ended); each request sent again (on a busy machine an answer may come after a quarter
+  // of a cycle) was answered three times more, none of which the driver took.
   EXPECT_GE(dropped, 2 * (246 + 1));
-  EXPECT_LE(dropped, 2 * (246 + 1) + 3 * retransmissions);
+  EXPECT_LE(dropped, 3 * answered - (246 + 1));
+  EXPECT_LE(answered, 246 + 2 + retransmissions);
 }
 
 TEST(NetDriver, ABoardThatFallsSilentIsALostLink) {

@@ -496,7 +496,9 @@ Decoded decode(const unsigned char* p, std::size_t n, Answer& a);
 /// request carries; later starts re-seat the servos within the same session; the destructor
 /// ends the session (one datagram, not awaited), so the next controller may start at once.
 /// start() is not on the clock: it blocks up to `start_timeout_ms` for each of three tries,
-/// and throws. Every fault is a DriverFault: no answer (LinkLost), the board's trip
+/// and throws; a start where the last one seated the servos, with nothing sent since, changes
+/// nothing and sends nothing (upsrun starts the board once to see that it is there, and the
+/// controller starts it again at its first tick). Every fault is a DriverFault: no answer (LinkLost), the board's trip
 /// (BoardTripped), a set point the board refused (SetPointRefused), the board's watchdog stop
 /// (LostLinkStop), an implausible answer, a refused session, a protocol mismatch (another
 /// version, axis count or trajectory period), a send the pacing law forbids (Pacing).
@@ -571,6 +573,8 @@ class NetDriver : public Driver {
   long dropped_in_cycle_ = 0, corrupt_in_cycle_ = 0;
   double tat_ = 0;                      // the pacing law's theoretical arrival time (wall seconds)
   bool paced_ = false;                  // tat_ is set (a set point went out since the start)
+  bool seated_ = false;                 // a start was answered and nothing has been sent since
+  std::vector<std::int32_t> seated_at_; // where it seated the servos
   double sent_at_ = 0;                  // wall time of the cycle's first transmission
   // Buffers the driver owns: the request being sent, a datagram received, the answer decoded.
   wire::Request req_;
