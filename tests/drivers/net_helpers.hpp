@@ -19,6 +19,7 @@
 #include <cmath>
 #include <cstdint>
 #include <deque>
+#include <exception>
 #include <functional>
 #include <mutex>
 #include <optional>
@@ -49,15 +50,22 @@ inline void realtime_priority() {
 /// waits on the planning thread's lock, a planning thread preempted by a busy machine's other
 /// processes while it holds that lock makes the clock late, and a late clock squeezes a
 /// cycle's wall time below a round trip to the board.
+/// What `f` throws is thrown again here.
 template <class F>
 void on_planning_thread(F&& f) {
+  std::exception_ptr thrown;
   std::thread t([&] {
     sched_param sp{};
     sp.sched_priority = sched_get_priority_min(SCHED_FIFO) + 1;
     (void)pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
-    f();
+    try {
+      f();
+    } catch (...) {
+      thrown = std::current_exception();
+    }
   });
   t.join();
+  if (thrown) std::rethrow_exception(thrown);
 }
 
 /// Runs `f` on a thread of its own at that priority, and waits for it: a test that clocks a

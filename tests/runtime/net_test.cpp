@@ -53,7 +53,10 @@ Outcome run(const kin::Robot& robot, rt::Driver& d, const std::vector<rt::AxisDy
   rt::Controller::Options opt;
   opt.dynamics = model;
   opt.realtime = scale > 0;
-  if (scale > 0) opt.time_scale = scale;
+  if (scale > 0) {
+    opt.time_scale = scale;
+    d.start(robot.home());   // before the clock, as upsrun does (the controller's own start then changes nothing)
+  }
   rt::Controller ctl(robot, d, opt);
   Outcome o;
   ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) {
@@ -492,6 +495,7 @@ std::optional<rt::DriverFault> run_against(FakeBoard::Script script, long* ticks
   rt::Controller::Options opt;
   opt.realtime = true;
   opt.time_scale = kNetScale;
+  net.start(robot->home());   // before the clock, as upsrun does
   rt::Controller ctl(*robot, net, opt);
   long n = 0;
   ctl.on_tick([&](const rt::Command&, const kin::Vec&) { ++n; });
@@ -630,6 +634,7 @@ TEST(NetDriver, AnswersOutsideTheSessionOrLateAreDroppedNotBelieved) {
     rt::Controller::Options opt;
     opt.realtime = true;
     opt.time_scale = kNetScale;
+    net.start(robot->home());   // before the clock, as upsrun does
     rt::Controller ctl(*robot, net, opt);
     double worst = 0;
     ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) { worst = std::max(worst, (c.q - m).cwiseAbs().maxCoeff()); });
