@@ -126,10 +126,37 @@ std::string_view reason_name(Reason r) {
   return "an unknown reason";
 }
 
-std::uint32_t crc32c(const unsigned char* p, std::size_t n) {
+std::uint32_t crc32c_bytewise(const unsigned char* p, std::size_t n) {
   std::uint32_t c = 0xFFFFFFFFu;
   for (std::size_t i = 0; i < n; ++i) c = kTable[(c ^ p[i]) & 0xffu] ^ (c >> 8);
   return c ^ 0xFFFFFFFFu;
+}
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+namespace {
+// SSE 4.2's CRC32 instruction computes exactly this CRC (the Castagnoli polynomial,
+// reflected), eight bytes at a time.
+__attribute__((target("sse4.2"))) std::uint32_t crc32c_sse42(const unsigned char* p, std::size_t n) {
+  std::uint64_t c = 0xFFFFFFFFu;
+  std::size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    std::uint64_t w;
+    std::memcpy(&w, p + i, 8);   // little-endian, as the CRC's bit order wants
+    c = __builtin_ia32_crc32di(c, w);
+  }
+  auto c32 = static_cast<std::uint32_t>(c);
+  for (; i < n; ++i) c32 = __builtin_ia32_crc32qi(c32, p[i]);
+  return c32 ^ 0xFFFFFFFFu;
+}
+const bool kHaveSse42 = __builtin_cpu_supports("sse4.2");
+}  // namespace
+#endif
+
+std::uint32_t crc32c(const unsigned char* p, std::size_t n) {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  if (kHaveSse42) return crc32c_sse42(p, n);
+#endif
+  return crc32c_bytewise(p, n);
 }
 
 std::size_t encode(const Request& r, unsigned char* out, std::size_t capacity) {

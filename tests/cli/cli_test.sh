@@ -233,6 +233,27 @@ killed_board)
   grep -q "no controlled stop was possible" "$T/err" || fail "$(cat "$T/err")"
   rows=$(($(wc -l <"$T/trace.csv") - 1))
   [ "$rows" -gt 5 ] && [ "$rows" -lt 269 ] || fail "$rows rows" ;;
+killed_controller)
+  # The controller dies (SIGKILL) in the middle of a motion: the board's watchdog finds the
+  # link lost after 3 periods and brings the arm to rest itself, within its deceleration,
+  # then holds it; a later request of that session is told so.
+  UPSBOARD="$(dirname "$UPSRUN")/upsboard"
+  "$UPSBOARD" --idle 10 --time-scale 4 >"$T/board.log" 2>&1 &
+  board=$!
+  for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
+  port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log" | head -1)
+  "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" --trace "$T/trace.csv" "$SRC/examples/listing1.ups" >"$T/out" 2>"$T/err" &
+  pid=$!
+  # Synchronise on the motion, not on time: 60 ticks written (segment 1 is in its slew).
+  for _ in $(seq 200); do [ -f "$T/trace.csv" ] && [ "$(wc -l <"$T/trace.csv")" -gt 60 ] && break; sleep 0.05; done
+  [ "$(wc -l <"$T/trace.csv")" -gt 60 ] || { kill $board $pid; fail "no motion: $(cat "$T/err")"; }
+  kill -KILL $pid
+  wait $pid 2>/dev/null
+  for _ in $(seq 100); do grep -q "at rest after the board's own stop" "$T/board.log" && break; sleep 0.05; done
+  kill -INT $board; wait $board
+  grep -q "the link is lost; the board brings the axes to rest itself" "$T/board.log" || fail "$(cat "$T/board.log")"
+  grep -q "at rest after the board's own stop; the brakes hold them" "$T/board.log" || fail "$(cat "$T/board.log")"
+  grep -qE "1 lost links; (9|[1-9][0-9]+) cycles of the board's own stops" "$T/board.log" || fail "$(cat "$T/board.log")" ;;
 timescale_trace)
   # The clock thread writes the trace while the run ends: never a crash, always whole.
   for i in $(seq 10); do

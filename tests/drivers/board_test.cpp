@@ -47,6 +47,15 @@ TEST(Wire, Crc32cIsTheCastagnoliCheck) {
   EXPECT_EQ(rt::wire::crc32c(nullptr, 0), 0u);
   const std::vector<unsigned char> zeros(32, 0);   // RFC 3720 B.4: 32 bytes of zeros
   EXPECT_EQ(rt::wire::crc32c(zeros.data(), zeros.size()), 0x8A9136AAu);
+  EXPECT_EQ(rt::wire::crc32c_bytewise(zeros.data(), zeros.size()), 0x8A9136AAu);
+  // The processor's instruction (where there is one) and the table agree, at every length
+  // and alignment.
+  std::mt19937 rng(5);
+  std::vector<unsigned char> data(700);
+  for (auto& b : data) b = static_cast<unsigned char>(rng());
+  for (std::size_t off = 0; off < 9; ++off)
+    for (std::size_t len = 0; len + off <= data.size(); len += 1 + len / 8)
+      ASSERT_EQ(rt::wire::crc32c(data.data() + off, len), rt::wire::crc32c_bytewise(data.data() + off, len)) << off << " " << len;
 }
 
 TEST(Wire, EverySingleAndDoubleBitFlipOfARequestOrAnAnswerIsCaught) {

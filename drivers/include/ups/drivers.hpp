@@ -418,7 +418,10 @@ std::string_view reason_name(Reason r);
 
 /// CRC-32C (Castagnoli polynomial 0x1EDC6F41, reflected, initial value and final xor
 /// 0xFFFFFFFF): crc32c("123456789") = 0xE3069283.
+/// The processor's CRC32 instruction where it has one (SSE 4.2), else crc32c_bytewise.
 std::uint32_t crc32c(const unsigned char* p, std::size_t n);
+/// The same, a byte at a time from a 256-entry table: the portable reference.
+std::uint32_t crc32c_bytewise(const unsigned char* p, std::size_t n);
 
 /// Fields as on the wire. `target`, `velocity`, `feedforward` and `measured` hold one value per axis; a
 /// decoder whose vectors have capacity kMaxAxes never allocates.
