@@ -133,6 +133,41 @@ void BM_LoopbackExchange(benchmark::State& st) {
 }
 BENCHMARK(BM_LoopbackExchange)->UseRealTime();
 
+// The same exchange with the clock's sleeps left out: the driver's thread polls without a
+// pause until the answer is in (its CPU time then includes that spinning: an upper bound of
+// the work, without the cost of falling asleep and waking up on a busy machine).
+void BM_LoopbackExchangeSpinning(benchmark::State& st) {
+  auto robot = kin::default_robot();
+  const double scale = 16000;   // a 2 µs period: the pacing law lets any round trip through
+  rt::ServoBoard board(robot->info(), rt::ServoBoard::Options{0, 2.0, scale, 1000000});
+  std::thread server([&] { board.serve(); });
+  long polls = 0;
+  {
+    rt::NetDriver net(robot->info(), rt::default_dynamics(robot->info()), "127.0.0.1", board.port(), 2000, scale);
+    net.start(robot->home());
+    const int n = robot->num_actuators();
+    rt::Command c{0, robot->home(), kin::Vec::Zero(n), kin::Vec::Zero(n), kin::Vec::Zero(n)};
+    c.feedforward = kin::Vec::Zero(n);
+    for (auto _ : st) {
+      net.send(c);
+      while (!net.answered()) {
+        net.clock(0.0);
+        ++polls;
+      }
+      for (int k = 0; k < 32; ++k) net.clock(0.001);
+      if (net.fault()) {
+        st.SkipWithError(net.fault()->what());
+        break;
+      }
+      ++c.tick;
+    }
+  }
+  st.counters["polls"] = benchmark::Counter(static_cast<double>(polls), benchmark::Counter::kAvgIterations);
+  board.stop();
+  server.join();
+}
+BENCHMARK(BM_LoopbackExchangeSpinning)->UseRealTime();
+
 }  // namespace
 
 BENCHMARK_MAIN();
