@@ -39,7 +39,9 @@ Outcome stopped(const rt::StopReport& s, double T) {
   const std::string when = " (tick " + std::to_string(s.tick) + ", " + seconds(s.tick * T) + ")";
   const std::string rest = s.controlled ? "; the arm came to rest at tick " + std::to_string(s.rest_tick) +
                                               " within its deceleration limits"
-                                        : "; no controlled stop was possible: the driver takes no set point more";
+                          : s.fault && s.fault->board_stops()
+                              ? "; the board brings the arm to rest itself within its deceleration limits"
+                              : "; no controlled stop was possible: the driver takes no set point more";
   switch (s.reason) {
     case rt::StopReason::Operator:
       out.exit = Exit::Interrupt;

@@ -2,7 +2,7 @@ if(TARGET upsrun)
   foreach(case listing1_json listing1_continuous_json listing1_table plan_json_file trace describe check
                usage missing_script compile_error limit_before_motion bad_robot missing_robot
                robot_file_same_as_builtin inputs realtime workspace bad_workspace generic_robot_line plan_json_stdout_with_prints
-               net_driver not_a_file upscal endless_stop_after sigint_realtime sigterm killed_board killed_controller
+               net_driver not_a_file upscal endless_stop_after sigint_realtime sigterm killed_board killed_controller board_refuses
                timescale_trace unwritable piped_repl needs_script stdin_program check_bounds idle_wait
                run_bounds many_errors robot_refused)
     add_test(NAME cli.${case}

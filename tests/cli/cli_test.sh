@@ -254,6 +254,22 @@ killed_controller)
   grep -q "the link is lost; the board brings the axes to rest itself" "$T/board.log" || fail "$(cat "$T/board.log")"
   grep -q "at rest after the board's own stop; the brakes hold them" "$T/board.log" || fail "$(cat "$T/board.log")"
   grep -qE "1 lost links; (9|[1-9][0-9]+) cycles of the board's own stops" "$T/board.log" || fail "$(cat "$T/board.log")" ;;
+board_refuses)
+  # A board whose q3 may accelerate at 5 in/s² only: the controller's set points (28.65 in/s²)
+  # break its limit; it refuses the first such set point rather than execute it, brings the
+  # arm to rest itself, and the run ends with the fault, exit 70.
+  UPSBOARD="$(dirname "$UPSRUN")/upsboard"
+  sed 's/^amax = 57.3/amax = 5.0/; s/^dmax = 57.3/dmax = 5.0/' "$SRC/examples/robots/upsarm.toml" >"$T/slow.toml"
+  "$UPSBOARD" --idle 10 --time-scale 8 --robot "$T/slow.toml" >"$T/board.log" 2>&1 &
+  board=$!
+  for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
+  port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log" | head -1)
+  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  grep -qE "listing1.ups:(5|10): error: .*refused the set point at tick [0-9]+: actuator 3 \(q3\).* a change of step beyond its acceleration limit" "$T/err" ||
+    { kill $board; fail "$(cat "$T/err")"; }
+  grep -q "the board brings the arm to rest itself within its deceleration limits" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
+  kill -INT $board; wait $board
+  grep -q "1 set points refused" "$T/board.log" || fail "$(cat "$T/board.log")" ;;
 timescale_trace)
   # The clock thread writes the trace while the run ends: never a crash, always whole.
   for i in $(seq 10); do
