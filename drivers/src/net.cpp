@@ -133,19 +133,31 @@ bool NetDriver::take(std::size_t len) {
                          "; this controller speaks version " + std::to_string(wire::kVersion)));
     return true;
   }
-  if (d != wire::Decoded::Ok || ans_.nonce != nonce_ || ans_.seq != seq_) return drop();   // stray, old or late
-
-  // The answer to the current request: believed only after its checks.
-  awaiting_ = false;
+  if (d != wire::Decoded::Ok || ans_.nonce != nonce_) return drop();   // stray, or not this session's
+  // The answer to the current request, or to the one before when its cycle was squeezed
+  // (clock()): believed only after its checks.
+  const bool late = late_ && ans_.seq == late_seq_;
+  if (!late && ans_.seq != seq_) return drop();   // old, or late beyond the law
+  const long tick = late ? late_tick_ : tick_;
+  const std::uint32_t asked = late ? late_outputs_ : req_.outputs;
+  if (late) {
+    late_ = false;
+  } else {
+    awaiting_ = false;
+    if (late_) {   // the answer before it never came: this one supersedes it, two cycles on
+      late_ = false;
+      plausible_.reset();
+    }
+  }
   const std::uint16_t s = ans_.status;
   const int axis = ans_.axis >= 1 && ans_.axis <= n ? ans_.axis - 1 : -1;
   if (s & wire::kBadVersion) {
-    fail(DriverFault(Kind::Protocol, tick_, -1,
+    fail(DriverFault(Kind::Protocol, tick, -1,
                      board() + " does not speak protocol version " + std::to_string(wire::kVersion)));
     return true;
   }
   if (s & wire::kRefused) {
-    fail(DriverFault(Kind::Refused, tick_, -1,
+    fail(DriverFault(Kind::Refused, tick, -1,
                      ans_.reason == wire::Reason::Busy
                          ? board() + " refused the session: it is still bringing the axes to rest after the last "
                                      "one; start again when they are at rest"
@@ -166,17 +178,17 @@ bool NetDriver::take(std::size_t len) {
                     acts[axis].name.c_str());
     else
       std::snprintf(buf, sizeof buf, " cannot follow the request: it has %zu axes, the robot %d", ans_.measured.size(), n);
-    fail(DriverFault(Kind::Protocol, tick_, axis, board() + buf));
+    fail(DriverFault(Kind::Protocol, tick, axis, board() + buf));
     return true;
   }
   if (static_cast<int>(ans_.measured.size()) != n) {
-    fail(DriverFault(Kind::Protocol, tick_, -1,
+    fail(DriverFault(Kind::Protocol, tick, -1,
                      board() + " answers for " + std::to_string(ans_.measured.size()) + " axes, the robot has " +
                          std::to_string(n)));
     return true;
   }
   if (ans_.period_us != period_us_) {
-    fail(DriverFault(Kind::Protocol, tick_, -1,
+    fail(DriverFault(Kind::Protocol, tick, -1,
                      board() + " answers with a trajectory period of " + std::to_string(ans_.period_us) +
                          " us, this controller's is " + std::to_string(period_us_) + " us"));
     return true;
@@ -192,14 +204,14 @@ bool NetDriver::take(std::size_t len) {
     if (axis >= 0)
       which = ": " + where_axis(axis) + ", commanded " +
               describe_counts(acts[axis], req_.target[axis] / counts_per_internal(acts[axis]));
-    fail(DriverFault(Kind::BoardTripped, tick_, axis,
-                     board() + " reports a servo trip " + at_tick(tick_) + which +
+    fail(DriverFault(Kind::BoardTripped, tick, axis,
+                     board() + " reports a servo trip " + at_tick(tick) + which +
                          "; its amplifiers are off and the brakes hold the arm until a new session"));
     return true;
   }
   if (s & wire::kLinkLostStop) {
-    fail(DriverFault(Kind::LostLinkStop, tick_, -1,
-                     board() + " stopped the arm on a lost link before tick " + std::to_string(tick_) +
+    fail(DriverFault(Kind::LostLinkStop, tick, -1,
+                     board() + " stopped the arm on a lost link before tick " + std::to_string(tick) +
                          ": it had no valid request for " + std::to_string(ServoBoard::kWatchdogPeriods) +
                          " trajectory periods and brought every axis to rest itself within its deceleration "
                          "limits"));
@@ -211,8 +223,8 @@ bool NetDriver::take(std::size_t len) {
       which = ": actuator " + std::to_string(axis + 1) + " (" + acts[axis].name + "), target " +
               describe_counts(acts[axis], req_.target[axis] / counts_per_internal(acts[axis])) + " feedforward " +
               std::to_string(req_.feedforward[axis]) + " DAC counts,";
-    fail(DriverFault(Kind::SetPointRefused, tick_, axis,
-                     board() + " refused the set point " + at_tick(tick_) + which + " " +
+    fail(DriverFault(Kind::SetPointRefused, tick, axis,
+                     board() + " refused the set point " + at_tick(tick) + which + " " +
                          std::string(wire::reason_name(ans_.reason)) +
                          "; it did not execute it and brings the axes to rest itself within their deceleration "
                          "limits"));
@@ -221,24 +233,25 @@ bool NetDriver::take(std::size_t len) {
   constexpr std::uint16_t known = wire::kTripped | wire::kRefused | wire::kBadRequest | wire::kBadVersion |
                                   wire::kSetPointRefused | wire::kLinkLostStop | wire::kStopping;
   if ((s & ~known) || (s & wire::kStopping)) {   // stopping without a cause, or bits it does not know
-    fail(DriverFault(Kind::Implausible, tick_, -1,
-                     board() + ": implausible answer " + at_tick(tick_) + ": status " + std::to_string(s) +
+    fail(DriverFault(Kind::Implausible, tick, -1,
+                     board() + ": implausible answer " + at_tick(tick) + ": status " + std::to_string(s) +
                          " is no state a board of this version reports for a set point it executed"));
     return true;
   }
-  if (ans_.outputs != req_.outputs) {
-    fail(DriverFault(Kind::Implausible, tick_, -1,
-                     board() + ": implausible answer " + at_tick(tick_) + ": it drives the outputs " +
+  if (ans_.outputs != asked) {
+    fail(DriverFault(Kind::Implausible, tick, -1,
+                     board() + ": implausible answer " + at_tick(tick) + ": it drives the outputs " +
                          std::to_string(ans_.outputs) + " (bit k: output k + 1), the controller asked for " +
-                         std::to_string(req_.outputs)));
+                         std::to_string(asked)));
     return true;
   }
   if (starting_) plausible_.reset();
-  if (auto f = plausible_.check(tick_, ans_.measured)) {
+  if (auto f = plausible_.check(tick, ans_.measured)) {
     fail(DriverFault(f->kind, f->tick, f->axis, board() + ": " + f->what()));
     return true;
   }
-  for (int i = 0; i < n; ++i) measured_[i] = ans_.measured[i] / counts_per_internal(acts[i]);
+  if (!late || awaiting_)   // the newest answer the driver has
+    for (int i = 0; i < n; ++i) measured_[i] = ans_.measured[i] / counts_per_internal(acts[i]);
   return true;
 }
 
@@ -247,6 +260,7 @@ void NetDriver::start(const Vec& q) {
   const auto& acts = info_.actuators;
   const int n = static_cast<int>(acts.size());
   fault_.reset();
+  late_ = false;
   if (nonce_ == 0) {   // the session's nonce: random, never 0
     std::random_device rd;
     while (nonce_ == 0) nonce_ = static_cast<std::uint64_t>(rd()) << 32 ^ rd();
@@ -369,12 +383,27 @@ void NetDriver::clock(double dt) {
   if (!awaiting_) return;
   elapsed_ += dt;
   since_tx_ += dt;
-  if (elapsed_ >= cycle_ * (1 - 1e-9)) {   // the cycle is over: a lost link
+  if (elapsed_ >= cycle_ * (1 - 1e-9)) {   // the cycle is over
+    const double wall = udp::now() - sent_at_;
+    if (!late_ && wall < period_wall_ / 2) {
+      // A cycle the controller's clock squeezed below half its wall period (it was catching
+      // up): the answer may be on its way. It may still come within the next cycle, once;
+      // measured() keeps the last answer's positions meanwhile.
+      late_ = true;
+      late_seq_ = seq_;
+      late_tick_ = tick_;
+      late_outputs_ = req_.outputs;
+      std::memcpy(late_tx_, tx_, tx_len_);
+      late_len_ = tx_len_;
+      awaiting_ = false;
+      ++late_cycles_;
+      return;
+    }
     char buf[320];
     std::snprintf(buf, sizeof buf,
                   "driver: no answer from the board at %s to the set point at tick %ld within its trajectory cycle "
                   "(%d transmissions in %.0f ms; %.3f ms of wall time passed)",
-                  where_.c_str(), tick_, transmissions_, cycle_ * 1000.0, (udp::now() - sent_at_) * 1000.0);
+                  where_.c_str(), tick_, transmissions_, cycle_ * 1000.0, wall * 1000.0);
     std::string msg = buf;
     if (dropped_in_cycle_ > 0)
       msg += "; " + std::to_string(dropped_in_cycle_) + " datagrams that were not the answer were dropped";
@@ -384,6 +413,7 @@ void NetDriver::clock(double dt) {
   }
   if (since_tx_ >= cycle_ / kTransmissions * (1 - 1e-9) && transmissions_ < kTransmissions) {
     ++retransmissions_;   // the same request: the board answers it from its cache
+    if (late_) (void)::send(fd_, late_tx_, late_len_, MSG_DONTWAIT);   // the one before first, in order
     transmit();
   }
 }

@@ -351,6 +351,49 @@ TEST(NetDriver, NeverSendsFasterThanItsPeriod) {
   EXPECT_EQ(rec.board.requests(), 1 + rt::NetDriver::kBurstPeriods + 1);
 }
 
+TEST(NetDriver, ACycleTheClockSqueezedMayBeAnsweredInTheNextOnceInARow) {
+  // A clock catching up runs a cycle's periods back to back: no wall time for the round trip.
+  // That cycle's answer may come in the next one; a squeezed cycle while another request is
+  // still open is a lost link.
+  auto robot = kin::default_robot();
+  const auto& info = robot->info();
+  Recorded rec(info, 1.0, 100000);
+  rt::NetDriver net(info, {}, "127.0.0.1", rec.board.port());
+  net.start(robot->home());
+  const int n = robot->num_actuators();
+  rt::Command c{0, robot->home(), kin::Vec::Zero(n), kin::Vec::Zero(n), kin::Vec::Zero(n)};
+  auto squeezed = [&] {
+    net.send(c);
+    for (int k = 0; k < 32; ++k) net.clock(0.001);   // all at once
+    ++c.tick;
+  };
+  test::on_clock_thread([&] {
+    squeezed();
+    EXPECT_FALSE(net.fault());
+    EXPECT_EQ(net.squeezed_cycles(), 1);
+    std::this_thread::sleep_for(std::chrono::milliseconds(32));   // the pacing law's period
+    test::clocked_cycle(net, c, info);                            // a cycle with its wall time
+    ++c.tick;
+    EXPECT_FALSE(net.fault());
+    EXPECT_TRUE(net.answered());
+  });
+  EXPECT_EQ(rec.board.stats().set_points_refused, 0);
+  // The board gone: a squeezed cycle is let through once, the next one with the first still
+  // open is the lost link.
+  rec.join();
+  test::on_clock_thread([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(32));
+    squeezed();
+    EXPECT_FALSE(net.fault());
+    std::this_thread::sleep_for(std::chrono::milliseconds(32));
+    squeezed();
+  });
+  ASSERT_TRUE(net.fault());
+  EXPECT_EQ(net.fault()->kind, rt::DriverFault::Kind::LinkLost) << net.fault()->what();
+  EXPECT_NE(std::string(net.fault()->what()).find("ms of wall time passed"), std::string::npos);
+  EXPECT_EQ(net.squeezed_cycles(), 2);
+}
+
 // ---- the watchdog ----
 
 TEST(ServoBoard, ALostLinkBringsTheAxesToRestWithinTheirDeceleration) {

@@ -483,7 +483,13 @@ Decoded decode(const unsigned char* p, std::size_t n, Answer& a);
 ///                 (at 0, T_t/4, T_t/2, 3T_t/4; the board answers a repeat from its cache).
 ///     at T_t      (the clock period that completes the cycle) no answer: DriverFault
 ///                 LinkLost, reported by fault() at the cycle's end; measured() keeps the
-///                 last answer's positions.
+///                 last answer's positions. Except once in a row: a cycle that had less than
+///                 half its wall period (T_t / 2·time_scale) since its first transmission —
+///                 a clock catching up on periods it was late for — keeps its request open
+///                 into the next cycle, whose answer or its own may come there (the board
+///                 executes both in order), if no other request is still open then;
+///                 measured() keeps the last answer's positions for that tick. No answer to
+///                 either by the next cycle's end is the lost link.
 ///
 /// The driver accepts only the answer to its current request (nonce and seq, CRC-32C intact);
 /// every other datagram is dropped and counted. An answer is believed only after its checks:
@@ -545,8 +551,11 @@ class NetDriver : public Driver {
   std::uint32_t board_outputs() const { return board_outputs_; }
   /// The trajectory period in wall-clock µs that the requests carry (T_t / time scale).
   std::uint32_t period_us() const { return period_us_; }
-  /// The current request has its answer (or the cycle ended in a fault).
+  /// The current request has its answer (or the cycle ended in a fault, or was squeezed).
   bool answered() const { return !awaiting_; }
+  /// Cycles the controller's clock squeezed below half their wall period whose answer the
+  /// driver let come in the next cycle.
+  long squeezed_cycles() const { return late_cycles_; }
 
  private:
   void transmit();
@@ -579,6 +588,13 @@ class NetDriver : public Driver {
   bool seated_ = false;                 // a start was answered and nothing has been sent since
   std::vector<std::int32_t> seated_at_; // where it seated the servos
   double sent_at_ = 0;                  // wall time of the cycle's first transmission
+  // The request of a cycle the clock squeezed, whose answer may still come in the next one.
+  bool late_ = false;
+  std::uint32_t late_seq_ = 0, late_outputs_ = 0;
+  long late_tick_ = -1;
+  long late_cycles_ = 0;
+  std::size_t late_len_ = 0;
+  unsigned char late_tx_[wire::kMaxDatagram] = {};
   // Buffers the driver owns: the request being sent, a datagram received, the answer decoded.
   wire::Request req_;
   wire::Answer ans_;
