@@ -67,7 +67,9 @@ Outcome stopped(const rt::StopReport& s, double T) {
   const std::string when = " (tick " + std::to_string(s.tick) + ", " + seconds(s.tick * T) + ")";
   std::string rest;
   if (!s.controlled) {
-    rest = "; no controlled stop was possible: the driver takes no set point more";
+    rest = s.fault && s.fault->board_stops()
+               ? "; the board brings the arm to rest itself within its deceleration limits"
+               : "; no controlled stop was possible: the driver takes no set point more";
   } else if (!s.moving) {
     rest = "; the arm was at rest";
   } else if (s.rest_tick <= s.tick) {

@@ -92,6 +92,12 @@ int upsrun(const Options& o, Streams io) {
     if (o.disasm && !o.trace_path.empty()) throw Failure(Exit::Usage, "--disasm runs nothing: it has no trace (--trace)");
     if (o.describe && !o.script.empty())
       throw Failure(Exit::Usage, "--describe-robot prints the robot and runs nothing: give it no program");
+    // A board runs on the clock: its set points go out one trajectory period apart, never
+    // faster, so a run on one is a real-time run (--check moves nothing and sends nothing).
+    if (o.driver.rfind("net:", 0) == 0 && !o.realtime && !o.check)
+      throw Failure(Exit::Usage, "--driver " + o.driver +
+                                     " runs the arm on the clock: add --realtime (and the board's --time-scale, if any, "
+                                     "as --time-scale)");
 
     std::unique_ptr<kin::Robot> robot = load_robot(o.robot_file);
     if (o.describe) {
@@ -103,7 +109,7 @@ int upsrun(const Options& o, Streams io) {
     for (const auto& spec : o.inputs) inputs.push_back(parse_input_event(spec));
 
     if (o.script.empty()) {   // the interactive session
-      Drivers drivers = make_drivers(o.driver, *robot, inputs, o.loopback);
+      Drivers drivers = make_drivers(o.driver, *robot, inputs, o.loopback, o.time_scale);
       SignalGuard guard;
       Session::Config cfg;
       cfg.realtime = o.realtime;
@@ -134,7 +140,7 @@ int upsrun(const Options& o, Streams io) {
     // Check mode moves nothing: an ideal driver with the same emulated inputs stands in for
     // the real one; a board's inputs cannot be known, so each awaited one is assumed to come.
     const bool board = o.driver.rfind("net:", 0) == 0;
-    Drivers real = make_drivers(o.check ? "ideal" : o.driver, *robot, inputs, o.loopback);
+    Drivers real = make_drivers(o.check ? "ideal" : o.driver, *robot, inputs, o.loopback, o.time_scale);
     if (o.check && board) real.external_inputs = true;
 
     // Outputs are opened before anything moves.
