@@ -433,7 +433,10 @@ class Codegen {
       case ast::St::Modal:
         expr(s.a);
         locate(s.at);
-        emit(s.op);
+        if (s.op == Op::TOOL)
+          emit(s.op, {s.m});
+        else
+          emit(s.op);
         break;
       case ast::St::Mode: emit(Op::MODE, {s.m}); break;
       case ast::St::Loading: emit(Op::LOADING, {s.m}); break;

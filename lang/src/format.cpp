@@ -254,6 +254,10 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
           profile_word(m.accel_profile) + " decel " + format_number(m.deceleration) + " " + profile_word(m.decel_profile);
   if (m.continuous) text += " cp";
   if (m.quintic_blend) text += " c2";
+  if (m.time_optimal) text += " topt";
+  if (m.linear_speed > 0) text += " tcp " + format_number(m.linear_speed) + " in/s";
+  if (m.angular_speed > 0) text += " tcp " + format_number(kin::rad2deg(m.angular_speed)) + " deg/s";
+  if (std::isfinite(m.blend_zone)) text += " zone " + format_number(m.blend_zone) + " in";
   if (m.loading == kin::LoadingMode::Top) text += " top";
 
   if (inner_)

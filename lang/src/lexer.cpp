@@ -29,6 +29,7 @@ constexpr Keyword kKeywords[] = {
     {"movec", Tok::Movec},   {"movesp", Tok::Movesp}, {"wait", Tok::Wait},
     {"sync", Tok::Sync},     {"set", Tok::Set},       {"include", Tok::Include},
     {"global", Tok::Global}, {"loading", Tok::Loading},
+    {"linearspeed", Tok::Linearspeed}, {"angularspeed", Tok::Angularspeed}, {"blendzone", Tok::Blendzone},
 };
 
 bool is_ident_start(char c) { return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || c == '_'; }

@@ -14,6 +14,7 @@ enum class Tok {
   And, Or, Not, If, Then, Elif, Else, End, While, Do, For, Def, Return, Print, True, False,
   Speed, Acceleration, Deceleration, Enable, Disable, Move, Moves, Movec, Movesp, Wait, Sync,
   Set, Include, Global, Loading,
+  Linearspeed, Angularspeed, Blendzone,   // tool speeds and blend zones (in/s, deg/s, in)
 };
 
 struct Token {

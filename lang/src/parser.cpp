@@ -435,6 +435,9 @@ class Parser {
       case Tok::Speed: modal_statement(Op::SPEED, "speed"); break;
       case Tok::Acceleration: modal_statement(Op::ACCEL, "acceleration"); break;
       case Tok::Deceleration: modal_statement(Op::DECEL, "deceleration"); break;
+      case Tok::Linearspeed: tool_statement(0, "linearspeed", "in/s"); break;
+      case Tok::Angularspeed: tool_statement(1, "angularspeed", "deg/s"); break;
+      case Tok::Blendzone: tool_statement(2, "blendzone", "in"); break;
       case Tok::Enable: mode_statement(true); break;
       case Tok::Disable: mode_statement(false); break;
       case Tok::Loading: loading_statement(); break;
@@ -485,6 +488,24 @@ class Parser {
       report(at, std::string("expected a number after '") + word + "', found " + kind_name(e.kind));
     ast::Stmt s = stmt(ast::St::Modal);
     s.op = op;
+    s.a = e.id;
+    s.at = loc_of(at);
+    end_statement((std::string("'") + word + "' and its value").c_str());
+    add_stmt(s);
+  }
+
+  // tool_stmt = ( 'linearspeed' | 'angularspeed' | 'blendzone' ) expr   (in/s, deg/s, in; ≥ 0)
+  void tool_statement(int which, const char* word, const char* unit) {
+    const Token at = cur_;
+    if (at_statement_end()) fail_expected(std::string("a number after '") + word + "'");
+    Ex e = expression();
+    if (e.constant && !(e.value >= 0))
+      report(at, std::string(word) + " must be a number of " + unit + " (0 or more), found " + format_number(e.value));
+    else if (e.kind != Ex::Unknown && e.kind != Ex::Num)
+      report(at, std::string("expected a number after '") + word + "', found " + kind_name(e.kind));
+    ast::Stmt s = stmt(ast::St::Modal);
+    s.op = Op::TOOL;
+    s.m = which;
     s.a = e.id;
     s.at = loc_of(at);
     end_statement((std::string("'") + word + "' and its value").c_str());

@@ -270,6 +270,11 @@ struct Vm::Impl {
     if (a.tag != Tag::Num) fail(std::string(word) + " must be a number, found " + describe(a));
     fail(std::string(word) + " must be a fraction of the maximum in (0, 1], found " + format_number(a.n));
   }
+  UPS_COLD void fail_tool(unsigned m, const Value& a) {
+    const char* word = m == 0 ? "linearspeed" : m == 1 ? "angularspeed" : "blendzone";
+    if (a.tag != Tag::Num) fail(std::string(word) + " must be a number, found " + describe(a));
+    fail(std::string(word) + " must be 0 or more, found " + format_number(a.n));
+  }
   UPS_COLD void fail_numbers(const char* what, const Value& a) { fail(std::string(what) + describe(a)); }
   UPS_COLD void fail_stack(long got, long expected) {
     fail("internal error: the stack holds " + std::to_string(got) + " values above the locals here, the compiler "
@@ -1137,6 +1142,16 @@ L_HERE:
   MODAL(L_SPEED, speed, "speed")
   MODAL(L_ACCEL, acceleration, "acceleration")
   MODAL(L_DECEL, deceleration, "deceleration")
+L_TOOL : {
+  const unsigned m = READ8();
+  const Value& a = sp[-1];
+  if (a.tag != Tag::Num || !(a.n >= 0)) FAIL(fail_tool(m, a));
+  if (m == 0) modal.linear_speed = a.n;                     // in/s; 0: no limit
+  else if (m == 1) modal.angular_speed = kin::deg2rad(a.n);  // deg/s → rad/s; 0: no limit
+  else modal.blend_zone = a.n;                             // in
+  --sp;
+  DISPATCH();
+}
 L_MODE : {
   const unsigned m = READ8();
   const bool on = m & 1;

@@ -335,7 +335,14 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
                                text::value(spec.unit, spec.min) + ", " + text::value(spec.unit, spec.max) + "]");
     }
     table->q.push_back(q);
+    // The tool's rates here (central differences of the programmed path, one-sided at the ends).
+    const double e = 1e-6, sa = std::max(0.0, s - e), sb = std::min(1.0, s + e);
+    const kin::Pose Ta = g->at(sa), Tb = g->at(sb);
+    table->lin.push_back((Tb.translation() - Ta.translation()).norm() / (sb - sa));
+    table->ang.push_back(angle_between(Ta.linear(), Tb.linear()) / (sb - sa));
   }
+  for (double v : table->lin) table->max_lin = std::max(table->max_lin, v);
+  for (double v : table->ang) table->max_ang = std::max(table->max_ang, v);
   table->dq = hull_tangents(table->q);
   table->rate = Vec::Zero(robot.num_actuators());
   for (const Vec& m : table->dq) table->rate = table->rate.cwiseMax(m.cwiseAbs());

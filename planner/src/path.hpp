@@ -52,6 +52,10 @@ struct PathTable {
   std::vector<Vec> q;    // nodes Q_k at s = k/N
   std::vector<Vec> dq;   // tangents m_k = dq/ds at the nodes (after the limiter)
   Vec rate;              // max |m_k| over the nodes, per actuator
+  /// The TCP's rates along the programmed path at the nodes: |dp/ds| (in) and the rate of
+  /// turn of its orientation |dθ/ds| (rad), for linearspeed and angularspeed.
+  std::vector<double> lin, ang;
+  double max_lin = 0, max_ang = 0;
   const Vec& end() const { return q.back(); }
   const Vec& max_rate() const { return rate; }
   void eval(double s, double sd, double sdd, Vec& qq, Vec& qd, Vec& qdd) const;

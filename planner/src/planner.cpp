@@ -6,6 +6,7 @@
 
 #include "path.hpp"
 #include "text.hpp"
+#include "topp.hpp"
 #include "ups/planner.hpp"
 
 namespace ups::plan {
@@ -63,7 +64,24 @@ void BlendPiece::eval(double tau, Vec& q, Vec& qd, Vec& qdd) const {
 // ---- Segment ----
 void Segment::eval(double t, Vec& q, Vec& qd, Vec& qdd, bool left) const {
   double s, sd, sdd;
-  law.eval(t, s, sd, sdd, left);
+  if (optimal && !optimal->axes.empty()) {   // time-optimal point-to-point: a law per actuator
+    const int n = static_cast<int>(q0.size());
+    q.resize(n);
+    qd.resize(n);
+    qdd.resize(n);
+    for (int i = 0; i < n; ++i) {
+      optimal->axes[i].eval(t, s, sd, sdd, left);
+      const double d = q1[i] - q0[i];
+      qd[i] = d * sd;
+      qdd[i] = d * sdd;
+      q[i] = s >= 1.0 ? q1[i] : std::clamp(q0[i] + d * s, std::min(q0[i], q1[i]), std::max(q0[i], q1[i]));
+    }
+    return;
+  }
+  if (optimal)
+    optimal->eval(t, s, sd, sdd, left);
+  else
+    law.eval(t, s, sd, sdd, left);
   s = std::clamp(s, 0.0, 1.0);
   if (path) {
     path->eval(s, sd, sdd, q, qd, qdd);
@@ -181,6 +199,16 @@ TimeLaw time_law(const kin::Robot& robot, const SourceLoc& loc, const Modal& m, 
   return law;
 }
 
+// The tool-speed limits under the paper's law: the TCP moves at most `rate`·ṡ along the path
+// (rate = the largest |dp/ds| or |dθ/ds| of the path), and ṡ is at most the slew rate
+// 1/(T_t·(Na/2 + Ns + Nd/2)); lengthen the slew until rate·ṡ_peak ≤ the limit.
+void limit_tool_speed(TimeLaw& law, double rate, double limit) {
+  if (!(limit > 0) || !(rate > 0) || law.total_ticks() == 0) return;
+  const double need = rate / (limit * law.tick) - (law.accel_ticks + law.decel_ticks) / 2.0;   // slew ticks
+  const int ns = ceil_ticks(need * law.tick, law.tick);
+  if (ns > law.slew_ticks) law.slew_ticks = ns;
+}
+
 // How far a path segment's set points are from the programmed limits: the largest
 // Limits::usage over its ticks (the arm at rest before the first); `within` as there. The
 // curve between the ticks counts too, at kSubTicks − 1 times inside each tick (speed and
@@ -224,6 +252,52 @@ void check_ticks(const Segment& seg, const Limits& limits) {
   }
 }
 
+// The phases a time-optimal Cartesian profile shows: it speeds up until its first interval
+// that does not (accel), slows down from the last that does not (decel); the blend rule of
+// Timeline::attach uses them as it uses the paper's.
+TimeLaw optimal_phases(const ToppSolution& sol, int ticks, const Modal& m, double tick) {
+  TimeLaw law;
+  law.tick = tick;
+  law.accel_profile = m.accel_profile;
+  law.decel_profile = m.decel_profile;
+  const int M = static_cast<int>(sol.u.size());
+  const double f = ticks * tick / sol.duration;
+  int ja = 0;
+  while (ja < M && sol.u[ja] > 0) ++ja;
+  int jd = M;
+  while (jd > 0 && sol.u[jd - 1] < 0) --jd;
+  const int na = std::clamp(static_cast<int>(std::ceil(sol.t[ja] * f / tick - 1e-9)), 0, ticks);
+  const int nd = std::clamp(ticks - static_cast<int>(std::floor(sol.t[jd] * f / tick + 1e-9)), 0, ticks - na);
+  law.accel_ticks = na;
+  law.decel_ticks = nd;
+  law.slew_ticks = ticks - na - nd;
+  return law;
+}
+
+// `enable timeoptimal` on a Cartesian path: reachability analysis on the path's grid
+// (topp.hpp), stretched onto whole ticks. False when no profile was found (the caller keeps
+// the paper's law).
+bool time_optimal_path(Segment& seg, const Limits& programmed, const Modal& m) {
+  const PathTable& table = *seg.path;
+  const double tick = programmed.tick_seconds();
+  const int nodes = static_cast<int>(table.q.size()) - 1;
+  const int refine = nodes <= 512 ? 4 : nodes <= 1024 ? 2 : 1;
+  for (double margin : {1 - 1e-9, 1 - 1e-6, 0.999}) {
+    ToppProblem pb;
+    const ToppSolution sol = topp_path(table, programmed, m.linear_speed, m.angular_speed, refine, margin, pb);
+    if (!sol.ok || !(sol.duration > 0)) return false;
+    const int ticks = std::max(1, ceil_ticks(sol.duration, tick));
+    if (ticks * tick > kMaxPhaseSeconds) return false;
+    seg.optimal = topp_timing(sol, pb, ticks, tick);
+    seg.law = optimal_phases(sol, ticks, m, tick);
+    bool within = true;
+    path_usage(seg, programmed, within);
+    if (within) return true;
+  }
+  seg.optimal.reset();
+  return false;
+}
+
 }  // namespace
 
 Segment plan(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from) {
@@ -261,17 +335,46 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
     const int j = robot.joint_out_of_limits(phi, Limits::kJointTolerance);
     if (j >= 0) throw PlanError(cmd.loc, text::beyond_limit("joint", j, robot.info().joints[j], phi[j]));
     seg.law = time_law(robot, cmd.loc, m, seg.q1 - seg.q0);
+    if (m.time_optimal && seg.law.total_ticks() > 0) {   // synchronized time-optimal (sync.cpp)
+      auto timing = std::make_shared<OptimalTiming>();
+      const int ticks = sync_laws(seg.q1 - seg.q0, programmed, m.accel_profile, m.decel_profile, timing->axes);
+      if (ticks > 0) {
+        TimeLaw law = seg.law;
+        law.accel_ticks = law.decel_ticks = 0;
+        for (const TimeLaw& a : timing->axes) {
+          law.accel_ticks = std::max(law.accel_ticks, a.accel_ticks);
+          law.decel_ticks = std::max(law.decel_ticks, a.decel_ticks);
+        }
+        law.accel_ticks = std::min(law.accel_ticks, ticks);
+        law.decel_ticks = std::min(law.decel_ticks, ticks - law.accel_ticks);
+        law.slew_ticks = ticks - law.accel_ticks - law.decel_ticks;
+        Segment fast = seg;
+        fast.law = law;
+        fast.optimal = std::move(timing);
+        // The actuators no longer move in proportion: a tick that fails (a joint limit or the
+        // workspace off the paper's straight line in actuator space) keeps the paper's law.
+        try {
+          check_ticks(fast, programmed);
+          seg = std::move(fast);
+        } catch (const PlanError&) {
+        }
+      }
+    }
   } else {
     auto table = plan_cartesian(robot, data, cmd, from, absolute);
     seg.q1 = table->end();
     Vec rate = table->max_rate();
+    const double lin_rate = table->max_lin, ang_rate = table->max_ang;
     seg.path = std::move(table);
+    const bool optimal = m.time_optimal && time_optimal_path(seg, programmed, m);
     // The law bounds q'·ṡ and q'·s̈ by the largest q' at the nodes; between them, and in the
     // curvature term q''·ṡ², a curved actuator path can ask for more. Measure every tick as
     // Limits will check it (speed, speeding up and slowing down, the velocity step between
     // ticks) and slow the whole segment down until it is within the programmed limits.
-    for (int iter = 0;; ++iter) {
+    for (int iter = 0; !optimal; ++iter) {
       seg.law = time_law(robot, cmd.loc, m, rate);
+      limit_tool_speed(seg.law, lin_rate, m.linear_speed);
+      limit_tool_speed(seg.law, ang_rate, m.angular_speed);
       bool within = true;
       const double over = path_usage(seg, programmed, within);
       if (within) break;
@@ -288,8 +391,11 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
   if (seg.law.total_ticks() == 0) {
     seg.q1 = seg.q0;
     seg.path.reset();
+    seg.optimal.reset();
   }
   check_ticks(seg, programmed);
+  seg.proven = true;
+  seg.blend_zone = m.blend_zone;
   return seg;
 }
 

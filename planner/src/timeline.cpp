@@ -33,8 +33,71 @@ bool Timeline::blend_within_limits(const BlendPiece& b, const Segment& next) con
     b.eval(k * tick_, q, qd, qdd);
     if (limits_.check(q, qd, qdd, probe)) return false;
   }
-  next.eval(next.law.accel_ticks * tick_, q, qd, qdd);
+  next.eval(next.blend_in_at * tick_, q, qd, qdd);
   return !limits_.check(q, qd, qdd, probe);
+}
+
+namespace {
+
+// The TCP at actuator values q (seeded by phi, which it updates); false if there is none.
+bool tcp_at(const kin::Robot& robot, const Vec& q, Vec& phi, bool& seeded, Eigen::Vector3d& p) {
+  Vec out(robot.num_joints());
+  if (!robot.direct(q, out, seeded ? &phi : nullptr)) return false;
+  phi = out;
+  seeded = true;
+  p = robot.forward(phi).translation();
+  return true;
+}
+
+}  // namespace
+
+// The blend zone (modal `blendzone X` of the first segment): the transition may leave the
+// programmed corner C (the TCP at the first segment's end) by at most X. It begins at the
+// first tick of the first segment's deceleration (from the end of its slew on) whose TCP is
+// within X of C, and ends at the last tick of the second segment's acceleration up to which
+// every TCP is within X of C; it lasts the longer of the two pieces it replaces (the paper's
+// max(Nd₁, Na₂) when both are whole phases), and every tick of it must keep its TCP within X
+// of C, or there is no blend (the arm stops at the corner, as it does with X = 0).
+bool Timeline::zone_window(const Segment& prev, const Segment& next, int& from, int& to) const {
+  const double X = prev.blend_zone;
+  const kin::Robot& robot = limits_.robot();
+  Vec phi, q, qd, qdd;
+  bool seeded = false;
+  Eigen::Vector3d C, p;
+  if (!tcp_at(robot, prev.q1, phi, seeded, C)) return false;
+  const int np = prev.law.total_ticks();
+  from = np;
+  for (int k = prev.law.accel_ticks + prev.law.slew_ticks; k < np; ++k) {
+    prev.eval(k * tick_, q, qd, qdd, true);
+    if (!tcp_at(robot, q, phi, seeded, p)) return false;
+    if ((p - C).norm() <= X) {
+      from = k;
+      break;
+    }
+  }
+  to = 0;
+  seeded = false;
+  for (int k = 1; k <= next.law.accel_ticks; ++k) {
+    next.eval(k * tick_, q, qd, qdd);
+    if (!tcp_at(robot, q, phi, seeded, p)) return false;
+    if ((p - C).norm() > X) break;
+    to = k;
+  }
+  return from < np && to > 0;
+}
+
+bool Timeline::blend_within_zone(const BlendPiece& b, const Segment& prev) const {
+  const kin::Robot& robot = limits_.robot();
+  Vec phi, q, qd, qdd;
+  bool seeded = false;
+  Eigen::Vector3d C, p;
+  if (!tcp_at(robot, prev.q1, phi, seeded, C)) return false;
+  const double X = prev.blend_zone * (1 + 1e-9) + 1e-9;
+  for (int k = 0; k < b.ticks; ++k) {
+    b.eval(k * tick_, q, qd, qdd);
+    if (!tcp_at(robot, q, phi, seeded, p) || (p - C).norm() > X) return false;
+  }
+  return true;
 }
 
 const Segment& Timeline::attach(Segment seg, long now_tick) {
@@ -45,22 +108,31 @@ const Segment& Timeline::attach(Segment seg, long now_tick) {
   seg.index = next_index_;
   seg.start_tick = std::max(now_tick, end_tick());
   seg.blended_in = false;
+  seg.blend_in_at = 0;
   seg.blend_out = BlendPiece{};
   if (!segments_.empty()) {
     Segment& prev = segments_.back();
-    if (prev.continuous && now_tick <= prev.slew_end_tick() && prev.law.total_ticks() > 0 && seg.law.total_ticks() > 0) {
+    if (prev.continuous && prev.law.total_ticks() > 0 && seg.law.total_ticks() > 0) {
+      // The paper's window: from the end of prev's slew to the start of seg's; a blend zone
+      // moves both ends towards the corner.
+      int from = prev.law.accel_ticks + prev.law.slew_ticks, to = seg.law.accel_ticks;
+      const bool zoned = std::isfinite(prev.blend_zone);
+      const bool window = !zoned || zone_window(prev, seg, from, to);
       BlendPiece b;
-      b.start_tick = prev.slew_end_tick();
-      b.ticks = std::max(prev.law.decel_ticks, seg.law.accel_ticks);
-      Vec p0, v0, a0, p1, v1, a1;
-      prev.eval((prev.law.accel_ticks + prev.law.slew_ticks) * tick_, p0, v0, a0, true);   // the slew's side
-      seg.eval(seg.law.accel_ticks * tick_, p1, v1, a1);
-      if (b.ticks > 0) {
+      b.start_tick = prev.start_tick + from;
+      b.ticks = std::max(prev.law.total_ticks() - from, to);
+      if (window && now_tick <= b.start_tick && b.ticks > 0) {
+        Vec p0, v0, a0, p1, v1, a1;
+        prev.eval(from * tick_, p0, v0, a0, true);   // the side of the tick before
+        seg.eval(to * tick_, p1, v1, a1);
         b.fit(b.ticks * tick_, p0, v0, a0, p1, v1, a1, prev.quintic_blend);
-        if (blend_within_limits(b, seg)) {
-          seg.start_tick = b.start_tick + b.ticks - seg.law.accel_ticks;   // its slew begins where the transition ends
+        seg.blend_in_at = to;
+        if (blend_within_limits(b, seg) && (!zoned || blend_within_zone(b, prev))) {
+          seg.start_tick = b.start_tick + b.ticks - to;   // its own set points begin where the transition ends
           seg.blended_in = true;
           prev.blend_out = b;
+        } else {
+          seg.blend_in_at = 0;
         }
       }
     }
@@ -85,7 +157,7 @@ Setpoint Timeline::sample(double t) const {
   sp.qd = Vec::Zero(n);
   sp.qdd = Vec::Zero(n);
   // The segment that owns time t: the last whose own time has begun.
-  auto own_begin = [](const Segment& s) { return s.blended_in ? s.slew_begin_tick() : s.start_tick; };
+  auto own_begin = [](const Segment& s) { return s.blended_in ? s.start_tick + s.blend_in_at : s.start_tick; };
   auto it = std::upper_bound(segments_.begin(), segments_.end(), t,
                              [&](double tt, const Segment& s) { return tt < static_cast<double>(own_begin(s)); });
   if (it == segments_.begin()) {
@@ -93,7 +165,7 @@ Setpoint Timeline::sample(double t) const {
     return sp;
   }
   const Segment& s = *std::prev(it);
-  const long own_end = s.blend_out.ticks > 0 ? s.slew_end_tick() : s.end_tick();
+  const long own_end = s.blend_out.ticks > 0 ? s.blend_out.start_tick : s.end_tick();
   if (t < static_cast<double>(own_end)) {
     s.eval((t - static_cast<double>(s.start_tick)) * tick_, sp.q, sp.qd, sp.qdd);
     sp.segment = s.index;

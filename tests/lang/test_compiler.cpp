@@ -111,6 +111,7 @@ H = here
 speed 0.5
 acceleration 0.5
 deceleration 0.5
+linearspeed 10
 enable continuouspath
 loading top
 loading front
@@ -219,6 +220,7 @@ TEST(LangBuiltins, EveryModeIsAcceptedAppliedAndListedByName) {
                            [](const plan::Modal& m) { return m.decel_profile == plan::Profile::Square; }}},
       {"continuouspath", {[](const plan::Modal& m) { return m.continuous; }, [](const plan::Modal& m) { return !m.continuous; }}},
       {"quinticblend", {[](const plan::Modal& m) { return m.quintic_blend; }, [](const plan::Modal& m) { return !m.quintic_blend; }}},
+      {"timeoptimal", {[](const plan::Modal& m) { return m.time_optimal; }, [](const plan::Modal& m) { return !m.time_optimal; }}},
   };
   std::set<std::string> table;
   for (int i = 0; i < static_cast<int>(lang::Mode::COUNT_); ++i) table.insert(lang::mode_name(static_cast<lang::Mode>(i)));
@@ -241,6 +243,31 @@ TEST(LangBuiltins, EveryModeIsAcceptedAppliedAndListedByName) {
 // Uses only the public API, so it also runs against a compiler without builtins.def: there
 // (a second copy of the mode names in the disassembler) `enable quinticblend` was listed as
 // a bare `MODE 7`.
+// linearspeed (in/s), angularspeed (deg/s, radians in the command) and blendzone (in) are
+// modal: they stay until changed; negative values are errors at their line.
+TEST(LangBuiltins, ToolSpeedsAndBlendZonesAreModal) {
+  TestRobot robot;
+  auto r = lang::compile_source("move @1 1\nlinearspeed 4\nangularspeed 30\nblendzone 0.5\nmove @1 2\nlinearspeed 0\nmove @1 3\n",
+                                "t.ups", robot);
+  ASSERT_TRUE(r.program) << errors_of(r);
+  RecordingMachine m;
+  std::ostringstream out;
+  lang::Vm vm(robot, m, out);
+  vm.run(*r.program);
+  ASSERT_EQ(m.motions.size(), 3u);
+  EXPECT_EQ(m.motions[0].modal.linear_speed, 0);
+  EXPECT_FALSE(std::isfinite(m.motions[0].modal.blend_zone));
+  EXPECT_EQ(m.motions[1].modal.linear_speed, 4);
+  EXPECT_NEAR(m.motions[1].modal.angular_speed, kin::deg2rad(30), 1e-15);
+  EXPECT_EQ(m.motions[1].modal.blend_zone, 0.5);
+  EXPECT_EQ(m.motions[2].modal.linear_speed, 0);
+  EXPECT_EQ(m.motions[2].modal.blend_zone, 0.5);
+  auto bad = lang::compile_source("x = 1\nblendzone -1\n", "b.ups", robot);
+  EXPECT_FALSE(bad.program);
+  EXPECT_NE(errors_of(bad).find("b.ups:2:"), std::string::npos) << errors_of(bad);
+  EXPECT_NE(errors_of(bad).find("blendzone"), std::string::npos) << errors_of(bad);
+}
+
 TEST(LangBuiltins, ListingNamesEveryModeAndLoadingMode) {
   TestRobot robot;
   for (const char* mode : {"sinusoidalaccel", "sinusoidaldecel", "continuouspath", "quinticblend"}) {

@@ -41,6 +41,7 @@
 #pragma once
 
 #include <deque>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -69,6 +70,15 @@ struct Modal {
   Profile decel_profile = Profile::Sinusoidal;
   bool continuous = false;                                      // enable continuouspath
   bool quintic_blend = false;   // enable quinticblend: C2 transitions instead of the paper's cubic
+  /// enable timeoptimal: the fastest motion the programmed limits allow (planner/src/topp.hpp,
+  /// planner/src/sync.cpp) instead of the paper's law (off by default).
+  bool time_optimal = false;
+  /// linearspeed / angularspeed: the TCP's speed along a Cartesian path, in/s and rad/s
+  /// internally (the language: in/s, deg/s); 0 = no tool-speed limit (the default).
+  double linear_speed = 0, angular_speed = 0;
+  /// blendzone: how far (in) a blended path may leave the programmed corner at the end of
+  /// this motion; infinity = no bound (the paper's transition, the default).
+  double blend_zone = std::numeric_limits<double>::infinity();
   kin::LoadingMode loading = kin::LoadingMode::Front;
   static Modal defaults(const kin::RobotInfo& r) {
     Modal m;
@@ -149,6 +159,9 @@ struct BlendPiece {
 
 /// The actuator curve of a Cartesian path (defined in the planner's sources).
 struct PathTable;
+/// The timing of a time-optimal segment (`enable timeoptimal`; defined in the planner's
+/// sources): s(t) of a Cartesian path, or one law per actuator of a point-to-point move.
+struct OptimalTiming;
 
 /// A planned segment: a curve in actuator space with its phase ticks in the open.
 struct Segment {
@@ -161,7 +174,19 @@ struct Segment {
   bool continuous = false;   // asked to blend into the next segment (modal continuouspath)
   bool quintic_blend = false;   // ... with a quintic (C2) rather than a cubic
   bool blended_in = false;   // the previous segment blends into this one
+  /// When blended in: the tick (from start_tick) at which its own set points begin, where
+  /// the transition ends (the start of its slew for the paper's transition; earlier inside
+  /// its acceleration with a blend zone).
+  int blend_in_at = 0;
   BlendPiece blend_out;      // transition into the next segment (ticks 0: stops at its end)
+  double blend_zone = std::numeric_limits<double>::infinity();   // modal blendzone, inches
+  /// Every set point of the segment, ticks 0..N, was checked by plan() against the
+  /// programmed limits (always true of a segment plan() returns). A controller may trust
+  /// these ticks and check only the set points it makes itself (ramps, trims, stops), and
+  /// the transitions, which Timeline::attach checks against the absolute limits.
+  bool proven = false;
+  /// enable timeoptimal: the segment's timing (null under the paper's law, where `law` is it).
+  std::shared_ptr<const OptimalTiming> optimal;
   /// Cartesian paths: the actuator curve q(s), s in [0, 1], sampled at plan time (null for
   /// point-to-point, where q(s) = q0 + (q1 − q0)·s).
   std::shared_ptr<const PathTable> path;
@@ -380,6 +405,8 @@ class Timeline {
 
  private:
   bool blend_within_limits(const BlendPiece& b, const Segment& next) const;
+  bool zone_window(const Segment& prev, const Segment& next, int& from, int& to) const;
+  bool blend_within_zone(const BlendPiece& b, const Segment& prev) const;
 
   Limits limits_;
   double tick_;
