@@ -320,6 +320,7 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
   seg.q0 = from;
   seg.continuous = m.continuous;
   seg.quintic_blend = m.quintic_blend;
+  bool checked = false;   // every tick already checked (a time-optimal move's)
   if (cmd.kind == MotionKind::PointToPoint) {
     seg.q1 = resolve_target(robot, data, cmd, from);
     // A target that the maps' round trip puts within kSnap of where the arm stands (`move #6 0`
@@ -356,6 +357,7 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
         try {
           check_ticks(fast, programmed);
           seg = std::move(fast);
+          checked = true;
         } catch (const PlanError&) {
         }
       }
@@ -392,8 +394,9 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
     seg.q1 = seg.q0;
     seg.path.reset();
     seg.optimal.reset();
+    checked = false;
   }
-  check_ticks(seg, programmed);
+  if (!checked) check_ticks(seg, programmed);
   seg.proven = true;
   seg.blend_zone = m.blend_zone;
   return seg;

@@ -25,6 +25,10 @@ struct ProgramMix {
   double trans_target = 0.4;        // probability that a point-to-point target is a pose (solved by the planner)
   double retracted = 0;             // probability that a random target's telescope (joints 4-6) is fully retracted
   double at_limit = 0.1;            // probability that a joint of a random target sits on a limit
+  // Drawn only when > 0 (so the other mixes keep their random streams):
+  double time_optimal = 0;          // probability of enable timeoptimal
+  double tool_speed = 0;            // probability of linearspeed and angularspeed limits
+  double zone = 0;                  // probability of a blendzone (0 to 2 in)
 };
 
 class ProgramGenerator {
@@ -47,6 +51,12 @@ class ProgramGenerator {
     m.decel_profile = u() < 0.5 ? plan::Profile::Square : plan::Profile::Sinusoidal;
     m.continuous = u() < mix_.continuous;
     m.quintic_blend = u() < mix_.quintic;
+    if (mix_.time_optimal > 0) m.time_optimal = u() < mix_.time_optimal;
+    if (mix_.tool_speed > 0 && u() < mix_.tool_speed) {
+      m.linear_speed = 0.5 + 8 * u();
+      m.angular_speed = kin::deg2rad(2 + 40 * u());
+    }
+    if (mix_.zone > 0 && u() < mix_.zone) m.blend_zone = 2 * u();
     return m;
   }
 

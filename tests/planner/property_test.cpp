@@ -78,16 +78,18 @@ void check_boundaries(const plan::Timeline& tl, Totals& t, const std::string& wh
       ASSERT_LT(i + 1, segs.size());
       const plan::Segment& n = segs[i + 1];
       ASSERT_TRUE(n.blended_in);
-      s.eval((s.law.accel_ticks + s.law.slew_ticks) * T, q, qd, qdd);
+      // The transition starts at the end of s's slew (later inside its deceleration with a
+      // blend zone) and ends at n's blend_in_at (the start of its slew, or earlier).
+      s.eval(static_cast<double>(s.blend_out.start_tick - s.start_tick) * T, q, qd, qdd, true);
       s.blend_out.eval(0, bq, bqd, bqdd);
       if ((q - bq).cwiseAbs().maxCoeff() > 1e-9 || (qd - bqd).cwiseAbs().maxCoeff() > 1e-9)
         t.fail("discontinuity into a transition", where + " segment " + std::to_string(s.index));
-      n.eval(n.law.accel_ticks * T, q, qd, qdd);
+      n.eval(n.blend_in_at * T, q, qd, qdd);
       s.blend_out.eval(s.blend_out.duration, bq, bqd, bqdd);
       if ((q - bq).cwiseAbs().maxCoeff() > 1e-9 || (qd - bqd).cwiseAbs().maxCoeff() > 1e-9)
         t.fail("discontinuity out of a transition", where + " segment " + std::to_string(n.index));
       // The timeline's own samples agree on both sides of each join (fractional times).
-      for (double b : {static_cast<double>(s.slew_end_tick()), static_cast<double>(n.slew_begin_tick())}) {
+      for (double b : {static_cast<double>(s.blend_out.start_tick), static_cast<double>(n.start_tick + n.blend_in_at)}) {
         const plan::Setpoint l = tl.sample(b - 1e-7), r = tl.sample(b);
         if ((l.q - r.q).cwiseAbs().maxCoeff() > 1e-6 || (l.qd - r.qd).cwiseAbs().maxCoeff() > 1e-4)
           t.fail("sampled discontinuity at a join", where + " tick " + std::to_string(b));
@@ -155,6 +157,19 @@ void run_program(const kin::Robot& robot, unsigned seed, int length, const test:
     t.fail(v->what, where + ": " + v->text() + (sp.blending ? " (transition)" : "") + " segment " + std::to_string(sp.segment));
   }
   check_boundaries(tl, t, where);
+  // A transition with a blend zone keeps every tick's TCP within the zone of the corner.
+  for (const plan::Segment& s : tl.segments()) {
+    if (s.blend_out.ticks == 0 || !std::isfinite(s.blend_zone)) continue;
+    kin::Vec phi(robot.num_joints());
+    if (!robot.direct(s.q1, phi)) continue;
+    const Eigen::Vector3d corner = robot.forward(phi).translation();
+    for (long k = s.blend_out.start_tick; k < s.blend_out.start_tick + s.blend_out.ticks; ++k) {
+      if (!robot.direct(tl.sample(k).q, phi)) continue;
+      const double d = (robot.forward(phi).translation() - corner).norm();
+      if (d > s.blend_zone * (1 + 1e-9) + 1e-9)
+        t.fail("transition leaves its blend zone", where + ": " + std::to_string(d) + " in against " + std::to_string(s.blend_zone));
+    }
+  }
   // Every segment that comes to rest ends on its target; the last one always does.
   for (const Done& d : done) {
     const auto& segs = tl.segments();
@@ -207,6 +222,28 @@ TEST(Property, RandomLinesAroundListing2sF) {
   EXPECT_TRUE(t.failures.empty()) << t.report();
   EXPECT_GT(t.cartesian, 300);
   EXPECT_GT(t.blends, 100);
+}
+
+TEST(Property, RandomTimeOptimalProgramsAroundListing2sF) {
+  // enable timeoptimal (most commands), tool speeds and blend zones mixed into random programs
+  // of paths and moves from Listing 2's F: every tick within every limit (the oracle), the
+  // boundaries continuous, every rest on its target, every zoned transition inside its zone.
+  auto robot = kin::default_robot();
+  kin::Vec F(10), q(10);
+  F << 0.0, 0.0, kin::deg2rad(72.3), 9.5, 7.6, 19.1, 0.0, kin::deg2rad(90.0), kin::deg2rad(90.0), kin::deg2rad(95.3);
+  ASSERT_TRUE(robot->indirect(F, q));
+  test::ProgramMix mix;
+  mix.p2p = 0.25, mix.single = 0.05, mix.line = 0.35, mix.arc = 0.15, mix.spline = 0.2;
+  mix.trans_target = 1;
+  mix.time_optimal = 0.8, mix.tool_speed = 0.3, mix.zone = 0.3;
+  Totals t;
+  const unsigned seeds = std::getenv("UPS_PROPERTY_LONG") ? 30000 : 40;
+  for (unsigned seed = 1; seed <= seeds; ++seed) run_program(*robot, 5000 + seed, 5, mix, q, t);
+  std::cout << "UPSarm from F, timeoptimal: " << t.segments << " segments (" << t.cartesian << " Cartesian, " << t.blends
+            << " blended), " << t.refused << " refused, " << t.ticks << " ticks\n";
+  EXPECT_TRUE(t.failures.empty()) << t.report();
+  EXPECT_GT(t.cartesian, seeds);
+  EXPECT_GT(t.blends, seeds / 4);
 }
 
 TEST(Property, RandomProgramsOnAPuma560) {
