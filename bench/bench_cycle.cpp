@@ -254,7 +254,7 @@ void BM_SyncLaws10(benchmark::State& st) {
   const auto cmd = move_all(*robot, 0.7, true);
   const plan::Limits lim = plan::Limits(*robot).scaled(cmd.modal);
   const kin::Vec d = cmd.points[0].values - robot->home();
-  std::vector<plan::TimeLaw> laws;
+  std::vector<plan::AxisLaw> laws;
   for (auto _ : st) benchmark::DoNotOptimize(plan::sync_laws(d, lim, plan::Profile::Square, plan::Profile::Square, laws));
   st.counters["ticks"] = plan::sync_laws(d, lim, plan::Profile::Square, plan::Profile::Square, laws);
 }

@@ -340,14 +340,15 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
       auto timing = std::make_shared<OptimalTiming>();
       const int ticks = sync_laws(seg.q1 - seg.q0, programmed, m.accel_profile, m.decel_profile, timing->axes);
       if (ticks > 0) {
+        // The phases the blend rule sees: the longest ramp of any actuator, in whole ticks.
         TimeLaw law = seg.law;
-        law.accel_ticks = law.decel_ticks = 0;
-        for (const TimeLaw& a : timing->axes) {
-          law.accel_ticks = std::max(law.accel_ticks, a.accel_ticks);
-          law.decel_ticks = std::max(law.decel_ticks, a.decel_ticks);
+        double ta = 0, td = 0;
+        for (const AxisLaw& a : timing->axes) {
+          ta = std::max(ta, a.accel);
+          td = std::max(td, a.decel);
         }
-        law.accel_ticks = std::min(law.accel_ticks, ticks);
-        law.decel_ticks = std::min(law.decel_ticks, ticks - law.accel_ticks);
+        law.accel_ticks = std::min(ceil_ticks(ta, law.tick), ticks);
+        law.decel_ticks = std::min(ceil_ticks(td, law.tick), ticks - law.accel_ticks);
         law.slew_ticks = ticks - law.accel_ticks - law.decel_ticks;
         Segment fast = seg;
         fast.law = law;
@@ -368,7 +369,16 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
     Vec rate = table->max_rate();
     const double lin_rate = table->max_lin, ang_rate = table->max_ang;
     seg.path = std::move(table);
-    const bool optimal = m.time_optimal && time_optimal_path(seg, programmed, m);
+    bool optimal = m.time_optimal && time_optimal_path(seg, programmed, m);
+    if (optimal) {   // proven within the limits (topp.hpp); a tick that fails anyway keeps the paper's law
+      try {
+        check_ticks(seg, programmed);
+        checked = true;
+      } catch (const PlanError&) {
+        seg.optimal.reset();
+        optimal = false;
+      }
+    }
     // The law bounds q'·ṡ and q'·s̈ by the largest q' at the nodes; between them, and in the
     // curvature term q''·ṡ², a curved actuator path can ask for more. Measure every tick as
     // Limits will check it (speed, speeding up and slowing down, the velocity step between

@@ -121,6 +121,16 @@ ToppSolution topp_solve(const ToppProblem& p);
 /// Solve with the interior margins μ (the rounds described above).
 ToppSolution topp_solve_proven(ToppProblem& p);
 
+/// One actuator's law in a synchronized point-to-point move: the paper's shapes with phase
+/// times of its own (seconds; its phase boundaries need not fall on ticks), s from 0 to 1 over
+/// `total` seconds (sync.cpp).
+struct AxisLaw {
+  double accel = 0, slew = 0, decel = 0, total = 0;   // seconds
+  double rate = 0;                                    // ṡ during the cruise, 1/s (0: holds still)
+  Profile accel_profile = Profile::Square, decel_profile = Profile::Square;
+  void eval(double t, double& s, double& sd, double& sdd, bool left = false) const;
+};
+
 /// The timing of a time-optimal segment.
 struct OptimalTiming {
   /// Cartesian: grid times (stretched onto whole ticks), s and ṡ at the grid points, s̈ on
@@ -132,7 +142,7 @@ struct OptimalTiming {
   /// speed limit), which the continuous optimum does in an instant.
   std::vector<char> switching;
   /// Point-to-point: one law per actuator, every one lasting the segment's ticks.
-  std::vector<TimeLaw> axes;
+  std::vector<AxisLaw> axes;
   /// s, ṡ, s̈ of the Cartesian profile at t seconds (0 at and before 0; 1 from the end on,
   /// unless `left`: the limit from the left, as TimeLaw::eval).
   void eval(double t, double& s, double& sd, double& sdd, bool left = false) const;
@@ -144,13 +154,9 @@ std::shared_ptr<const OptimalTiming> topp_timing(const ToppSolution& sol, const 
 /// Synchronized time-optimal point-to-point (Ruckig's two steps, for rest-to-rest moves of
 /// the paper's profiles): see sync.cpp. Fills one law per actuator lasting the least number
 /// of whole ticks in which every actuator can make its move; returns that number.
-int sync_laws(const Vec& distance, const Limits& programmed, Profile accel, Profile decel, std::vector<TimeLaw>& laws);
-
-/// The least whole ticks in which one actuator can move `distance` with the profile family
-/// (accelerate to a peak, cruise, decelerate; phases on whole ticks) within v, a, d, and the
-/// phases for a given tick count (false when that count cannot be met).
-int axis_min_ticks(double distance, double v, double a, double d, Profile accel, Profile decel, double tick);
-bool axis_fit(double distance, double v, double a, double d, Profile accel, Profile decel, double tick, int ticks,
-              TimeLaw& law);
+int sync_laws(const Vec& distance, const Limits& programmed, Profile accel, Profile decel, std::vector<AxisLaw>& laws);
+/// The least time one actuator needs (the paper's law at full speed), and its law fitted to T ≥ that.
+double axis_min_time(double distance, double v, double a, double d, Profile accel, Profile decel);
+AxisLaw axis_fit(double distance, double v, double a, double d, Profile accel, Profile decel, double T);
 
 }  // namespace ups::plan

@@ -172,16 +172,16 @@ TEST(TimeOptimal, ReachabilityMatchesADenseDynamicProgramme) {
   EXPECT_GE(compared, 2);
 }
 
-// Point-to-point: the duration is the least whole number of ticks in which every actuator has
-// a profile of the chosen shape with whole-tick phases (found here by brute force over every
-// N_a, N_d), never longer than the paper's law.
+// Point-to-point: the duration is the synchronized minimum — the largest of the actuators'
+// least times (the paper's law at full speed for each alone: for these rest-to-rest profiles
+// every longer duration can be met too) — rounded up to whole ticks, never longer than the
+// paper's law; every actuator starts and ends with the segment.
 TEST(TimeOptimal, PointToPointTakesTheSynchronizedMinimum) {
   auto robot = kin::default_robot();
   test::ProgramGenerator gen(*robot, 5);
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> U(0.05, 1.0);
   const double T = 0.032;
-  const double kPi = kin::kPi;
   int optimal = 0, moves = 0;
   for (int trial = 0; trial < 60; ++trial) {
     plan::MotionCommand c;
@@ -203,28 +203,24 @@ TEST(TimeOptimal, PointToPointTakesTheSynchronizedMinimum) {
     EXPECT_LE(fast.law.total_ticks(), paper.law.total_ticks());
     if (!fast.optimal) continue;   // fell back to the paper's law (a tick off its straight line failed)
     ++optimal;
-    const double ka = c.modal.accel_profile == plan::Profile::Sinusoidal ? kPi / 2 : 1;
-    const double kd = c.modal.decel_profile == plan::Profile::Sinusoidal ? kPi / 2 : 1;
-    int want = 0;
+    double least = 0;
     for (int i = 0; i < 10; ++i) {
       const double D = std::abs(fast.q1[i] - fast.q0[i]);
       if (!(D > 1e-12)) continue;
       const auto& a = robot->info().actuators[i];
-      const double v = a.vmax * c.modal.speed, A = a.amax * c.modal.acceleration, Dd = a.dmax * c.modal.deceleration;
-      const plan::AxisTimes t = plan::axis_times(D, v, A, Dd, c.modal.accel_profile, c.modal.decel_profile);
-      int N = std::max(2, static_cast<int>(std::floor((t.accel + t.slew + t.decel) / T)));
-      for (;; ++N) {
-        bool fits = false;
-        for (int na = 1; na < N && !fits; ++na)
-          for (int nd = 1; na + nd <= N && !fits; ++nd) {
-            const double w = D / (T * (N - (na + nd) / 2.0));
-            fits = w <= v * (1 + 1e-12) && ka * w <= A * na * T * (1 + 1e-12) && kd * w <= Dd * nd * T * (1 + 1e-12);
-          }
-        if (fits) break;
-      }
-      want = std::max(want, N);
+      const plan::AxisTimes t = plan::axis_times(D, a.vmax * c.modal.speed, a.amax * c.modal.acceleration,
+                                                 a.dmax * c.modal.deceleration, c.modal.accel_profile, c.modal.decel_profile);
+      least = std::max(least, t.accel + t.slew + t.decel);
     }
-    EXPECT_EQ(fast.law.total_ticks(), want) << "trial " << trial;
+    EXPECT_EQ(fast.law.total_ticks(), static_cast<int>(std::ceil(least / T))) << "trial " << trial;
+    // Every actuator moves over the whole segment: on its way at the last tick but one.
+    kin::Vec q, qd, qdd;
+    fast.eval((fast.law.total_ticks() - 1) * T, q, qd, qdd);
+    for (int i = 0; i < 10; ++i) {
+      if (std::abs(fast.q1[i] - fast.q0[i]) > 1e-3) {
+        EXPECT_NE(q[i], fast.q1[i]) << "actuator " << i + 1 << ", trial " << trial;
+      }
+    }
   }
   EXPECT_GE(moves, 20);
   EXPECT_GE(optimal, moves * 8 / 10);
