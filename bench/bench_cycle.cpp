@@ -203,8 +203,8 @@ void report(benchmark::State& st, const Sums& s) {
 }
 
 // Arg 0: Listing 2 (square waves). 1: random lines, 2: arcs, 3: splines, 4: point-to-point
-// (seeded, from Listing 2's F, each from where the previous ended), acceleration = deceleration
-// so that the peers' symmetric limits are the same limits.
+// (seeded, from Listing 2's F, each from where the previous ended), square waves and
+// acceleration = deceleration, so that the peers' profiles and symmetric limits are the same.
 void BM_Durations(benchmark::State& st) {
   auto robot = kin::default_robot();
   const Listing2 L(*robot);
@@ -223,6 +223,7 @@ void BM_Durations(benchmark::State& st) {
       for (int i = 0; i < 40; ++i) {
         plan::MotionCommand c = gen.next(here, i + 1);
         c.modal.deceleration = c.modal.acceleration;
+        c.modal.accel_profile = c.modal.decel_profile = plan::Profile::Square;   // the peers' profiles
         c.modal.continuous = false;
         cmds.push_back(c);
         // Follow the arm where the paper's law would take it (the same end either way).

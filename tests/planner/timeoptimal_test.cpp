@@ -1,6 +1,6 @@
 // enable timeoptimal, tool speeds and blend zones: Listing 2 against the paper's law, the
 // reachability analysis against a dense dynamic-programming solution of the same discretised
-// problem, point-to-point durations against a brute-force synchronized minimum, the limits at
+// problem, point-to-point durations against the synchronized minimum computed apart, the limits at
 // every tick (the oracle of oracle.hpp, not plan::Limits), how much of some limit every tick
 // uses, the TCP's speed on a line, and a blended stroke's reach.
 #include <gtest/gtest.h>
@@ -241,7 +241,7 @@ TEST(TimeOptimal, EveryTickWithinTheLimitsAndSomeLimitNearlyFullyUsed) {
   double lowest = 1;
   kin::Vec here = L.F;
   int refused = 0;
-  long counted = 0, skipped = 0, below = 0;
+  long counted = 0, skipped = 0, skipped_used = 0, below = 0;
   for (int trial = 0; trial < 40; ++trial) {
     plan::MotionCommand c = gen.next(here, trial + 1);
     c.modal.time_optimal = true;
@@ -265,17 +265,19 @@ TEST(TimeOptimal, EveryTickWithinTheLimitsAndSomeLimitNearlyFullyUsed) {
       const int n = seg.law.total_ticks();
       const auto& o = *seg.optimal;
       for (int k = 1; k < n; ++k) {
-        // Ticks within one tick of a switch between arcs of the optimum are not counted (the
-        // discrete profile takes an interval to switch; the continuous one switches at once).
+        // A tick inside an interval where the profile switches between arcs of the optimum is
+        // not counted (the discrete profile takes an interval to switch; the continuous one
+        // switches at once).
         bool near_switch = false;
         for (std::size_t j = 0; j < o.switching.size() && !near_switch; ++j)
-          near_switch = o.switching[j] && o.t[j] <= (k + 1) * 0.032 && o.t[j + 1] >= (k - 1) * 0.032;
+          near_switch = o.switching[j] && o.t[j] <= k * 0.032 && o.t[j + 1] >= k * 0.032;
         ++counted;
+        const double u = unstretched_usage(seg, lim, k * 0.032);
         if (near_switch) {
           ++skipped;
+          if (u >= 0.97) ++skipped_used;
           continue;
         }
-        const double u = unstretched_usage(seg, lim, k * 0.032);
         lowest = std::min(lowest, u);
         EXPECT_GE(u, 0.85) << "tick " << k << " of " << n << ", trial " << trial;
         if (u < 0.97) ++below;
@@ -289,7 +291,7 @@ TEST(TimeOptimal, EveryTickWithinTheLimitsAndSomeLimitNearlyFullyUsed) {
   EXPECT_LE(skipped, counted / 5);
   EXPECT_LE(below, (counted - skipped) / 100);
   std::cout << paths << " time-optimal paths (" << refused << " commands refused), " << skipped << " of " << counted
-            << " ticks next to a switch; of the others " << below << " use less than 97 % of every limit, the least "
+            << " ticks inside a switch (" << skipped_used << " of them at 97 % of a limit all the same); of the others " << below << " use less than 97 % of every limit, the least "
             << lowest << "\n";
 }
 
