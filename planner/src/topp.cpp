@@ -225,6 +225,8 @@ ToppProblem topp_problem(const PathTable& path, const Limits& limits, double lin
 std::vector<ToppProblem::Piece> topp_refine(const ToppProblem& pb, const ToppSolution& sol, double variation) {
   std::vector<ToppProblem::Piece> out;
   out.reserve(pb.pieces.size());
+  std::vector<int> parts(pb.M, 1);
+  long total = 0;
   for (int j = 0; j < pb.M; ++j) {
     const double x = sol.x[j], u = sol.u[j], x1 = x + 2 * pb.delta[j] * u;
     double worst = 0;
@@ -237,10 +239,18 @@ std::vector<ToppProblem::Piece> topp_refine(const ToppProblem& pb, const ToppSol
       if (std::max(f0, f1) > 0.98 * w.hi) worst = std::max(worst, std::abs(f1 - f0) / w.hi);
       if (std::min(f0, f1) < 0.98 * w.lo) worst = std::max(worst, std::abs(f1 - f0) / -w.lo);
     }
-    const int parts = std::clamp(static_cast<int>(std::ceil(worst / variation)), 1, 64);
+    parts[j] = std::clamp(static_cast<int>(std::ceil(worst / variation)), 1, 64);
+    total += parts[j];
+  }
+  // A bounded problem: at most kMaxIntervals intervals (memory and planning time), the
+  // splits scaled down to fit.
+  constexpr long kMaxIntervals = 50000;
+  const double scale = total > kMaxIntervals ? static_cast<double>(kMaxIntervals - pb.M) / (total - pb.M) : 1.0;
+  for (int j = 0; j < pb.M; ++j) {
+    const int k = scale < 1 ? 1 + static_cast<int>((parts[j] - 1) * std::max(0.0, scale)) : parts[j];
     const auto& p = pb.pieces[j];
-    for (int l = 0; l < parts; ++l)
-      out.push_back({p.cell, p.w0 + (p.w1 - p.w0) * l / parts, l + 1 == parts ? p.w1 : p.w0 + (p.w1 - p.w0) * (l + 1) / parts});
+    for (int l = 0; l < k; ++l)
+      out.push_back({p.cell, p.w0 + (p.w1 - p.w0) * l / k, l + 1 == k ? p.w1 : p.w0 + (p.w1 - p.w0) * (l + 1) / k});
   }
   return out;
 }
