@@ -37,7 +37,16 @@
 // segment is shifted so its slew begins where the transition ends, which shortens the total
 // by min(Nd₁, Na₂) per blend (Listing 1: 269 → 245 ticks). A transition is made only if every
 // tick it covers, and the change of velocity across both of its joins, is within the
-// absolute limits (Limits, unscaled); otherwise the segments stop and go.
+// absolute limits (Limits, unscaled); otherwise the segments stop and go. With a blend zone
+// (`blendzone X`) the transition starts only within X of the corner and every tick of it stays
+// within X (docs/planner.md).
+//
+// `enable timeoptimal` (off by default) replaces the law above by the fastest the programmed
+// limits allow: a Cartesian path's s(t) by reachability analysis (Pham & Pham 2018), every
+// limit proven between the ticks (planner/src/topp.hpp); a point-to-point move synchronized at
+// the largest of the actuators' least times rounded up to ticks, each actuator with its own
+// profile of the chosen shape (planner/src/sync.cpp). `linearspeed` and `angularspeed` bound
+// the TCP on Cartesian paths under either law. Every tick is checked with Limits either way.
 #pragma once
 
 #include <deque>
