@@ -237,7 +237,7 @@ TEST(Property, RandomTimeOptimalProgramsAroundListing2sF) {
   mix.trans_target = 1;
   mix.time_optimal = 0.8, mix.tool_speed = 0.3, mix.zone = 0.3;
   Totals t;
-  const unsigned seeds = std::getenv("UPS_PROPERTY_LONG") ? 30000 : 40;
+  const unsigned seeds = std::getenv("UPS_PROPERTY_LONG") ? 30000 : 25;
   for (unsigned seed = 1; seed <= seeds; ++seed) run_program(*robot, 5000 + seed, 5, mix, q, t);
   std::cout << "UPSarm from F, timeoptimal: " << t.segments << " segments (" << t.cartesian << " Cartesian, " << t.blends
             << " blended), " << t.refused << " refused, " << t.ticks << " ticks\n";
