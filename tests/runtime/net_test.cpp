@@ -17,7 +17,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <chrono>
 #include <cstring>
 #include <functional>
@@ -44,8 +46,30 @@ namespace {
 
 struct Outcome {
   std::vector<rt::SegmentReport> report;
-  std::vector<kin::Vec> measured;
+  std::vector<kin::Vec> measured;   // from the first tick of the motion
+  long lead = 0;                    // ticks at rest before it: the clock runs from the start, so
+                                    // how many pass before the plan comes depends on the machine
+  long ticks() const { return lead + static_cast<long>(measured.size()); }
 };
+
+/// Two runs of the same motion: the same measured positions tick by tick from its start to
+/// the plan's end and as long as both ran. After the plan's end the arm is commanded at rest
+/// and the servos settle; how many of those ticks pass before the clock stops depends on the
+/// machine.
+void expect_same_motion(const Outcome& a, const Outcome& b) {
+  ASSERT_FALSE(b.report.empty());
+  const std::size_t n = std::min(a.measured.size(), b.measured.size());
+  const long planned = b.report.back().end_tick - b.report.front().start_tick;
+  ASSERT_GE(static_cast<long>(n), planned);
+  for (std::size_t k = 0; k < n; ++k) ASSERT_EQ(a.measured[k], b.measured[k]) << "tick " << k;
+}
+
+/// What the board's servo ran beyond one cycle of samples per tick on the wire (the start's):
+/// the same in two runs unless a cycle ran twice or not at all.
+long extra_samples(long samples, const Outcome& o, const kin::RobotInfo& info) {
+  const long per_tick = std::lround(info.timing.tick_ms / info.timing.servo_ms);
+  return samples - per_tick * o.ticks();
+}
 
 /// Listing 1 (continuous) on `d`: on the clock at `scale` (a board's), or in virtual time (0).
 Outcome run(const kin::Robot& robot, rt::Driver& d, const std::vector<rt::AxisDynamics>& model,
@@ -59,9 +83,15 @@ Outcome run(const kin::Robot& robot, rt::Driver& d, const std::vector<rt::AxisDy
   }
   rt::Controller ctl(robot, d, opt);
   Outcome o;
+  bool moving = false;
   ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) {
-    o.measured.push_back(m);
     if (each_tick) each_tick(c.tick);
+    if (!moving && c.segment == 0) {
+      ++o.lead;
+      return;
+    }
+    moving = true;
+    o.measured.push_back(m);
   });
   auto plan = [&] {
     for (const auto& c : test::listing1_commands(robot.info(), {true})) ctl.submit(c);
@@ -143,8 +173,8 @@ TEST(NetDriver, ListingOneThroughTheBoardMatchesTheEmulator) {
   ASSERT_GE(over_net.measured.size(), direct.measured.size());
   ASSERT_LE(over_net.measured.size(), direct.measured.size() + 3);
   // + the start, and the set point of a cycle the clock may have begun as the controller ended.
-  EXPECT_GE(net.executed, static_cast<long>(over_net.measured.size()) + 1);
-  EXPECT_LE(net.executed, static_cast<long>(over_net.measured.size()) + 2);
+  EXPECT_GE(net.executed, over_net.ticks() + 1);
+  EXPECT_LE(net.executed, over_net.ticks() + 2);
   // Feedforward crosses the wire as 16-bit DAC counts: a few encoder counts at most.
   const double count = 1.0 / 2000;
   for (std::size_t k = 0; k < direct.measured.size(); ++k)
@@ -238,12 +268,10 @@ TEST(ServoBoard, DatagramsInjectedIntoARunningSessionChangeNothing) {
   ASSERT_GT(rounds, 5);
   EXPECT_EQ(refused_answers, 2 * rounds);
   // The run's set points and what the board did are those of the undisturbed run, exactly.
-  ASSERT_EQ(attacked.measured.size(), clean.outcome.measured.size());
-  for (std::size_t k = 0; k < clean.outcome.measured.size(); ++k)
-    ASSERT_EQ(attacked.measured[k], clean.outcome.measured[k]) << "tick " << k;
-  EXPECT_EQ(s.board.servo().samples(), clean.samples);
+  expect_same_motion(attacked, clean.outcome);
+  EXPECT_EQ(extra_samples(s.board.servo().samples(), attacked, info), extra_samples(clean.samples, clean.outcome, info));
   const auto st = s.board.stats();
-  EXPECT_EQ(st.executed, clean.executed);
+  EXPECT_EQ(st.executed - attacked.ticks(), clean.executed - clean.outcome.ticks());
   EXPECT_EQ(st.sessions, 1);
   EXPECT_EQ(st.refused, 2 * rounds);
   EXPECT_EQ(st.out_of_session, 3 * rounds);
@@ -364,10 +392,8 @@ TEST(NetDriver, ALostAnswerIsRetriedAndTheBoardRunsTheCycleOnce) {
   // cycle and the request go out again); each answered from the cache, without a cycle.
   EXPECT_GE(retransmissions, 1);
   EXPECT_EQ(s.board.stats().retransmitted, retransmissions);
-  EXPECT_EQ(s.board.servo().samples(), clean.samples);
-  ASSERT_EQ(retried.measured.size(), clean.outcome.measured.size());
-  for (std::size_t k = 0; k < clean.outcome.measured.size(); ++k)
-    ASSERT_EQ(retried.measured[k], clean.outcome.measured[k]) << "tick " << k;
+  EXPECT_EQ(extra_samples(s.board.servo().samples(), retried, info), extra_samples(clean.samples, clean.outcome, info));
+  expect_same_motion(retried, clean.outcome);
 }
 
 TEST(ServoBoard, ATripHoldsTheOutputsOffAndIgnoresSetPointsUntilANewSession) {

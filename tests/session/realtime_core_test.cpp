@@ -112,7 +112,8 @@ class Counted : public rt::Driver {
 // Runs the program in real time on `driver` with a trace writer behind on_tick; a feed hold
 // during the line and an operator stop near the end. The counters are read on the clock
 // thread at every tick: what it allocated and freed from its first tick to its last.
-void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt::AxisDynamics>& dynamics, Counts& n) {
+void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt::AxisDynamics>& dynamics, Counts& n,
+                 double time_scale = 50) {
   Counted driver(real);
   char path[] = "/tmp/ups_core_trace_XXXXXX";
   const int fd = mkstemp(path);
@@ -122,7 +123,7 @@ void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt
     session::TraceWriter trace(robot, path, true, session::TraceWriter::ring_rows(robot, 50));
     rt::Controller::Options opt;
     opt.realtime = true;
-    opt.time_scale = 50;
+    opt.time_scale = time_scale;
     opt.dynamics = dynamics;
     rt::Controller ctl(robot, driver, opt);
     long paused_at = -1;
@@ -181,15 +182,22 @@ TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheServoEmulator) 
   EXPECT_EQ(n.frees.load(), 0) << "frees on the clock thread (" << n.driver_frees.load() << " in the driver)";
 }
 
+constexpr double kBoardScale = 8.0;   // the net tests' time scale: a round trip fits a period
+
 TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheBoardDriver) {
   auto robot = kin::default_robot();
-  rt::ServoBoard board(robot->info());
+  // The board paces the wire at the trajectory period of its time scale (the controller's,
+  // as upsrun --realtime --time-scale gives both): a clock faster than the board's is refused.
+  rt::ServoBoard::Options bopt;
+  bopt.time_scale = kBoardScale;
+  rt::ServoBoard board(robot->info(), bopt);
   std::thread serving([&] { board.serve(); });
   {
     auto model = rt::default_dynamics(robot->info());
-    rt::NetDriver net(robot->info(), model, "127.0.0.1", board.port());
+    rt::NetDriver net(robot->info(), model, "127.0.0.1", board.port(), 200, kBoardScale);
+    net.start(robot->home());   // before the clock, as upsrun does
     Counts n;
-    run_counted(*robot, net, model, n);
+    run_counted(*robot, net, model, n, kBoardScale);
     EXPECT_GT(n.ticks.load(), 200);
     // The controller, the trace writer and everything but the board driver's own calls: none.
     EXPECT_EQ(n.allocs.load() - n.driver_allocs.load(), 0) << "allocations on the clock thread outside the driver";
