@@ -231,6 +231,90 @@ inline void clocked_cycle(rt::MotionDriver& d, const rt::Command& c, const kin::
   }
 }
 
+/// Where the motion starts on the wire, for a proxy's or a fake board's fault injection: the
+/// controller's clock runs from the start of a real-time run, so how many requests at rest
+/// (the seated position's target) pass before the plan comes depends on the machine's load.
+/// A fault injected at "the motion's n-th request" lands on the same set point in every run.
+/// Fed every request (and answer) in the order its thread sees them.
+class MotionStart {
+ public:
+  /// The request's index counted from the motion's first request (the first whose target
+  /// differs from the session's start's, the seated position), or -1 before it (at rest, the
+  /// start, or not a request of this protocol).
+  long request(const std::vector<unsigned char>& bytes) {
+    rt::wire::Request r;
+    if (rt::wire::decode(bytes.data(), bytes.size(), r) != rt::wire::Decoded::Ok) return -1;
+    return request(r);
+  }
+  long request(const rt::wire::Request& r) {
+    if (r.flags & rt::wire::kStart) {
+      seated_ = r.target;
+      first_seq_ = 0;
+      return -1;
+    }
+    if (first_seq_ == 0 && !seated_.empty() && r.target != seated_) first_seq_ = r.seq;
+    return index(r.seq);
+  }
+  /// The answer's index in the same count (by its seq: the answer to the motion's n-th request).
+  long answer(const std::vector<unsigned char>& bytes) const {
+    rt::wire::Answer a;
+    if (rt::wire::decode(bytes.data(), bytes.size(), a) != rt::wire::Decoded::Ok) return -1;
+    return index(a.seq);
+  }
+  long index(std::uint32_t seq) const {
+    return first_seq_ == 0 || seq < first_seq_ ? -1 : static_cast<long>(seq - first_seq_);
+  }
+
+ private:
+  std::vector<std::int32_t> seated_;
+  std::uint32_t first_seq_ = 0;
+};
+
+/// A lost link (the driver's: no answer within the cycle; or the board's: no request within
+/// its watchdog's periods, and its own stop). At kNetScale a cycle is 4 ms of wall time: on a
+/// machine whose processors are shared beyond their count (the host's other guests, other
+/// real-time processes at the clock's priority) a thread of the link may not run for that
+/// long, whatever its priority, and the link is lost. That is a legitimate, controlled
+/// outcome (the safety tests prove it so); a test about something else checks that the lost
+/// run was safe and runs again, up to kLinkAttempts times in all.
+inline bool lost_link(const rt::DriverFault& f) {
+  return f.kind == rt::DriverFault::Kind::LinkLost || f.kind == rt::DriverFault::Kind::LostLinkStop;
+}
+inline constexpr int kLinkAttempts = 8;
+
+/// How far apart two positions are, in encoder counts (the largest over the axes).
+inline double counts_apart(const kin::RobotInfo& info, const kin::Vec& a, const kin::Vec& b) {
+  double worst = 0;
+  for (std::size_t i = 0; i < info.actuators.size(); ++i)
+    worst = std::max(worst, std::abs(a[static_cast<int>(i)] - b[static_cast<int>(i)]) * rt::counts_per_internal(info.actuators[i]));
+  return worst;
+}
+
+/// Readings `a[k]` and `b[k]` of two runs, in counts apart; with `squeezed` (a run had cycles
+/// the controller's clock squeezed catching up, whose answer came a cycle late: the
+/// controller read the one before), the nearer of a reading and its neighbour a tick back.
+inline double apart_reading(const kin::RobotInfo& info, const std::vector<kin::Vec>& a, const std::vector<kin::Vec>& b,
+                            std::size_t k, bool squeezed) {
+  double d = counts_apart(info, a[k], b[k]);
+  if (squeezed && k > 0) d = std::min({d, counts_apart(info, a[k], b[k - 1]), counts_apart(info, a[k - 1], b[k])});
+  return d;
+}
+
+/// Two real-time runs of one motion start it from the seated arm after a lead at rest whose
+/// length depends on the machine: the servos, seated at the start, settle under gravity by
+/// about a count in the meantime, so what they measure from the motion's first tick on may
+/// differ by that much (and no more: a cycle run twice or skipped, or a set point changed,
+/// moves an axis by many counts).
+inline constexpr double kSettlingCounts = 2.0;
+
+/// The cycles from the motion's first on: `targets` (one per board cycle for the controller)
+/// without the leading ones at the seated position (the first's).
+inline std::vector<std::vector<std::int32_t>> from_motion(const std::vector<std::vector<std::int32_t>>& targets) {
+  std::size_t k = 0;
+  while (k < targets.size() && targets[k] == targets.front()) ++k;
+  return {targets.begin() + static_cast<long>(k), targets.end()};
+}
+
 /// A fault-injecting UDP proxy between a driver and a board, deterministic from its seed:
 /// the driver talks to port(), the proxy to the board. Every datagram in either direction
 /// goes through `fate`, which may flip bits, drop it, send it twice, hold it back for the

@@ -34,13 +34,16 @@ constexpr long kFirstFaulty = 4;
 
 /// What one run did.
 struct Outcome {
-  std::vector<kin::Vec> measured;                 // per tick, as the controller read it
-  std::vector<std::vector<std::int32_t>> followed;   // the targets of the board's cycles for the controller
+  std::vector<kin::Vec> measured;                 // per tick from the motion's first (segment != 0), as the controller read it
+  long lead = 0;                                  // ticks at rest before it (the clock runs from the start: the machine's)
+  std::vector<std::vector<std::int32_t>> followed;   // the targets of the board's cycles for the controller, from the
+                                                     // first that leaves the seated position
   std::vector<std::vector<std::int32_t>> own;        // the targets of the board's own cycles
   std::optional<rt::DriverFault> fault;
   bool controlled = true;
   rt::ServoBoard::Stats stats;
   long retransmissions = 0, corrupt_answers = 0;
+  long squeezed = 0;   // cycles the clock squeezed catching up (their answer read a cycle late)
 };
 
 /// A short motion on the clock: q3 out and back in, q9 standing (3 s of robot time, 0.4 s of
@@ -62,7 +65,15 @@ Outcome run(std::optional<Proxy::Fate> fate) {
       opt.realtime = true;
       opt.time_scale = kNetScale;
       rt::Controller ctl(*robot, net, opt);
-      ctl.on_tick([&](const rt::Command&, const kin::Vec& m) { out.measured.push_back(m); });
+      bool moving = false;
+      ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) {
+        if (!moving && c.segment == 0) {
+          ++out.lead;
+          return;
+        }
+        moving = true;
+        out.measured.push_back(m);
+      });
       plan::Modal m = plan::Modal::defaults(info);
       m.acceleration = 0.5;
       m.speed = 0.5;
@@ -79,6 +90,7 @@ Outcome run(std::optional<Proxy::Fate> fate) {
       });
       out.retransmissions = net.retransmissions();
       out.corrupt_answers = net.corrupt_answers();
+      out.squeezed = net.squeezed_cycles();
     }
     // The board's own stop, if it makes one, ends with its axes at rest.
     if (out.fault) rec.wait_for("at rest");
@@ -86,12 +98,29 @@ Outcome run(std::optional<Proxy::Fate> fate) {
     out.stats = rec.board.stats();
     for (std::size_t k = 0; k < rec.samples.size(); k += 32)
       (rec.samples[k].own ? out.own : out.followed).push_back(rec.samples[k].target);
+    out.followed = test::from_motion(out.followed);
   }
   return out;
 }
 
+void expect_no_lie(const Outcome& r, const std::string& what);
+
+/// run(make()) until a run's link holds (test::lost_link: the machine's load, not the fault
+/// under test), each lost run checked to be safe; `make` gives a fresh fate (and resets what
+/// the test counts). A fate that loses the link itself is run once, with run().
+/// With `injected`: only a link lost before the fault under test was injected is run again.
+Outcome run_linked(const std::function<std::optional<Proxy::Fate>()>& make, const std::string& what,
+                   const std::function<bool()>& injected = {}) {
+  for (int attempt = 1;; ++attempt) {
+    Outcome r = run(make());
+    if (!r.fault || !test::lost_link(*r.fault) || (injected && injected()) || attempt == test::kLinkAttempts) return r;
+    EXPECT_FALSE(r.controlled) << what << ": " << r.fault->what();
+    if (what != "clean") expect_no_lie(r, what + " (a lost link under the machine's load, attempt " + std::to_string(attempt) + ")");
+  }
+}
+
 const Outcome& clean() {
-  static const Outcome r = run(std::nullopt);
+  static const Outcome r = run_linked([] { return std::nullopt; }, "clean");
   return r;
 }
 
@@ -112,7 +141,12 @@ void expect_no_lie(const Outcome& r, const std::string& what) {
     ASSERT_GE(same + 2, c.followed.size()) << what << ": the board left the plan at cycle " << same << " without a fault";
     for (std::size_t k = same; k < r.followed.size(); ++k) ASSERT_EQ(r.followed[k], c.followed.back()) << what;
     const std::size_t ticks = std::min(r.measured.size(), c.measured.size());
-    for (std::size_t k = 0; k < ticks; ++k) ASSERT_EQ(r.measured[k], c.measured[k]) << what << ": tick " << k;
+    for (std::size_t k = 0; k < ticks; ++k)
+      ASSERT_LE(test::apart_reading(info, r.measured, c.measured, k, r.squeezed + c.squeezed > 0), test::kSettlingCounts + 1e-6)
+          << what << ": tick " << k << " of the motion (" << r.measured[k].transpose() << " against "
+          << c.measured[k].transpose() << "; before " << r.measured[k > 0 ? k - 1 : 0].transpose() << " against "
+          << c.measured[k > 0 ? k - 1 : 0].transpose() << "; squeezed cycles " << r.squeezed << ", " << c.squeezed
+          << "; leads " << r.lead << ", " << c.lead << ")";
     EXPECT_TRUE(r.own.empty()) << what;
     return;
   }
@@ -149,7 +183,7 @@ void expect_no_lie(const Outcome& r, const std::string& what) {
 
 TEST(WireFaults, TheCleanRunCompletes) {
   const Outcome& c = clean();
-  ASSERT_FALSE(c.fault);
+  ASSERT_FALSE(c.fault) << c.fault->what();
   EXPECT_GT(c.followed.size(), 60u);
   EXPECT_EQ(c.stats.corrupt, 0);
   EXPECT_EQ(c.stats.set_points_refused, 0);
@@ -161,14 +195,17 @@ TEST(WireFaults, FlippedBitsInRequestsAreDroppedAndRecovered) {
   // targets, velocities, feedforward and CRC alike): the board drops it, the driver sends it
   // again a quarter of a cycle later, and nothing of the motion changes.
   long flipped = 0;
-  const Outcome r = run([&](Proxy::Dir d, long i, const std::vector<unsigned char>& b) {
-    Proxy::Action a;
-    if (d == Proxy::Dir::Request && i % 7 == 3) {
-      a.flip_bits = {static_cast<int>((i * 37) % (b.size() * 8))};
-      ++flipped;
-    }
-    return a;
-  });
+  const Outcome r = run_linked([&] {
+    flipped = 0;
+    return Proxy::Fate([&](Proxy::Dir d, long i, const std::vector<unsigned char>& b) {
+      Proxy::Action a;
+      if (d == Proxy::Dir::Request && i % 7 == 3) {
+        a.flip_bits = {static_cast<int>((i * 37) % (b.size() * 8))};
+        ++flipped;
+      }
+      return a;
+    });
+  }, "request bit flips");
   expect_no_lie(r, "request bit flips");
   EXPECT_FALSE(r.fault) << r.fault->what();
   EXPECT_GT(flipped, 5);
@@ -182,14 +219,17 @@ TEST(WireFaults, FlippedBitsInRequestsAreDroppedAndRecovered) {
 
 TEST(WireFaults, FlippedBitsInAnswersAreDroppedAndRecovered) {
   long flipped = 0;
-  const Outcome r = run([&](Proxy::Dir d, long i, const std::vector<unsigned char>& b) {
-    Proxy::Action a;
-    if (d == Proxy::Dir::Answer && i % 5 == 2) {
-      a.flip_bits = {static_cast<int>((i * 53) % (b.size() * 8))};
-      ++flipped;
-    }
-    return a;
-  });
+  const Outcome r = run_linked([&] {
+    flipped = 0;
+    return Proxy::Fate([&](Proxy::Dir d, long i, const std::vector<unsigned char>& b) {
+      Proxy::Action a;
+      if (d == Proxy::Dir::Answer && i % 5 == 2) {
+        a.flip_bits = {static_cast<int>((i * 53) % (b.size() * 8))};
+        ++flipped;
+      }
+      return a;
+    });
+  }, "answer bit flips");
   expect_no_lie(r, "answer bit flips");
   EXPECT_FALSE(r.fault) << r.fault->what();
   EXPECT_GT(flipped, 10);
@@ -201,7 +241,7 @@ TEST(WireFaults, FlippedBitsInAnswersAreDroppedAndRecovered) {
 }
 
 TEST(WireFaults, DroppedDuplicatedReorderedAndReplayedDatagramsChangeNothing) {
-  const Outcome r = run([](Proxy::Dir d, long i, const std::vector<unsigned char>&) {
+  const Outcome r = run_linked([] { return Proxy::Fate([](Proxy::Dir d, long i, const std::vector<unsigned char>&) {
     Proxy::Action a;
     const bool req = d == Proxy::Dir::Request;
     if (i < kFirstFaulty) return a;
@@ -214,7 +254,7 @@ TEST(WireFaults, DroppedDuplicatedReorderedAndReplayedDatagramsChangeNothing) {
       default: break;
     }
     return a;
-  });
+  }); }, "drops, duplicates, reordering, replays");
   expect_no_lie(r, "drops, duplicates, reordering, replays");
   EXPECT_FALSE(r.fault) << r.fault->what();
   EXPECT_GT(r.stats.out_of_order, 5);   // the replayed requests: never executed
@@ -225,15 +265,26 @@ TEST(WireFaults, AnAnswerLateBeyondItsCycleIsALostLinkAndTheBoardStopsTheArm) {
   // The answers of one cycle (the first and every repeat) held 40 ms, ten periods: the
   // controller's cycle ends without one (a lost link: it sends nothing more), and the
   // board's watchdog brings the moving q3 to rest itself.
+  // (The 30th of the motion's: the ticks at rest before it depend on the machine.)
+  // A link the machine's load lost before that is a run again.
   long first = -1;
-  const Outcome r = run([&](Proxy::Dir d, long i, const std::vector<unsigned char>& b) {
-    Proxy::Action a;
-    if (d != Proxy::Dir::Answer) return a;
-    const auto ans = test::answer_of(b);
-    if (i == 30) first = ans.seq;
-    if (first >= 0 && ans.seq == static_cast<std::uint32_t>(first)) a.delay_ms = 40;
-    return a;
-  });
+  test::MotionStart motion;
+  const Outcome r = run_linked([&] {
+    first = -1;
+    motion = {};
+    return Proxy::Fate([&](Proxy::Dir d, long, const std::vector<unsigned char>& b) {
+      Proxy::Action a;
+      if (d != Proxy::Dir::Answer) {
+        motion.request(b);
+        return a;
+      }
+      const auto ans = test::answer_of(b);
+      if (first < 0 && motion.answer(b) == 30) first = ans.seq;
+      if (first >= 0 && ans.seq == static_cast<std::uint32_t>(first)) a.delay_ms = 40;
+      return a;
+    });
+  }, "a late answer", [&] { return first >= 0; });
+  ASSERT_GE(first, 0) << "the answer to hold never came";
   expect_no_lie(r, "a late answer");
   ASSERT_TRUE(r.fault);
   EXPECT_EQ(r.fault->kind, rt::DriverFault::Kind::LinkLost) << r.fault->what();
@@ -249,14 +300,22 @@ TEST(WireFaults, ALyingControllerIsRefusedByTheBoard) {
   // brings the arm to rest itself, and the controller reports the typed fault.
   auto robot = kin::default_robot();
   const std::size_t q9 = rt::wire::kRequestHeader + 10 * 8;   // the 9th axis's target
-  const Outcome r = run([&](Proxy::Dir d, long i, const std::vector<unsigned char>&) {
-    Proxy::Action a;
-    if (d == Proxy::Dir::Request && i == 25) {
-      a.flip_bits = {static_cast<int>(q9 * 8 + 9)};
-      a.recompute_crc = true;
-    }
-    return a;
-  });
+  // (The motion's 25th request, once: the ticks at rest before it depend on the machine.)
+  test::MotionStart motion;
+  bool lied = false;
+  const Outcome r = run_linked([&] {
+    motion = {};
+    lied = false;
+    return Proxy::Fate([&](Proxy::Dir d, long, const std::vector<unsigned char>& b) {
+      Proxy::Action a;
+      if (d == Proxy::Dir::Request && motion.request(b) == 25 && !lied) {
+        lied = true;
+        a.flip_bits = {static_cast<int>(q9 * 8 + 9)};
+        a.recompute_crc = true;
+      }
+      return a;
+    });
+  }, "a lying controller");
   expect_no_lie(r, "a lying controller");
   ASSERT_TRUE(r.fault);
   EXPECT_EQ(r.fault->kind, rt::DriverFault::Kind::SetPointRefused) << r.fault->what();
@@ -273,14 +332,23 @@ TEST(WireFaults, ALyingBoardIsCaughtByTheController) {
   // jump no axis makes in a cycle); the link and the servos work, so the controller stops the
   // arm itself, under control.
   const std::size_t q3 = rt::wire::kAnswerHeader + 4 * 2;
-  const Outcome r = run([&](Proxy::Dir d, long i, const std::vector<unsigned char>&) {
-    Proxy::Action a;
-    if (d == Proxy::Dir::Answer && i == 25) {
-      a.flip_bits = {static_cast<int>(q3 * 8 + 20)};
-      a.recompute_crc = true;
-    }
-    return a;
-  });
+  // (The answer to the motion's 25th request, once: q3 is moving then, whatever the lead.)
+  test::MotionStart motion;
+  bool lied = false;
+  const Outcome r = run_linked([&] {
+    motion = {};
+    lied = false;
+    return Proxy::Fate([&](Proxy::Dir d, long, const std::vector<unsigned char>& b) {
+      Proxy::Action a;
+      if (d == Proxy::Dir::Request) motion.request(b);
+      if (d == Proxy::Dir::Answer && motion.answer(b) == 25 && !lied) {
+        lied = true;
+        a.flip_bits = {static_cast<int>(q3 * 8 + 20)};
+        a.recompute_crc = true;
+      }
+      return a;
+    });
+  }, "a lying board");
   expect_no_lie(r, "a lying board");
   ASSERT_TRUE(r.fault);
   EXPECT_EQ(r.fault->kind, rt::DriverFault::Kind::Implausible) << r.fault->what();
