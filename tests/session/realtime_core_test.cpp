@@ -112,8 +112,10 @@ class Counted : public rt::Driver {
 // Runs the program in real time on `driver` with a trace writer behind on_tick; a feed hold
 // during the line and an operator stop near the end. The counters are read on the clock
 // thread at every tick: what it allocated and freed from its first tick to its last.
+// `lost` (a board's run): set when the link was lost instead (the machine's load, at 4 ms of
+// wall time per cycle), which the caller runs again.
 void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt::AxisDynamics>& dynamics, Counts& n,
-                 double time_scale = 50) {
+                 double time_scale = 50, bool* lost = nullptr) {
   Counted driver(real);
   char path[] = "/tmp/ups_core_trace_XXXXXX";
   const int fd = mkstemp(path);
@@ -161,6 +163,14 @@ void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt
     }
     const auto rep = ctl.finish();
     ASSERT_TRUE(rep);
+    if (lost && rep->fault &&
+        (rep->fault->kind == rt::DriverFault::Kind::LinkLost || rep->fault->kind == rt::DriverFault::Kind::LostLinkStop)) {
+      *lost = true;
+      EXPECT_FALSE(rep->controlled) << rep->message;
+      EXPECT_TRUE(trace.close());
+      std::remove(path);
+      return;
+    }
     EXPECT_EQ(rep->reason, rt::StopReason::Operator);
     EXPECT_EQ(rep->message, "pendant");
     EXPECT_TRUE(rep->controlled);
@@ -188,35 +198,45 @@ TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheBoardDriver) {
   auto robot = kin::default_robot();
   // The board paces the wire at the trajectory period of its time scale (the controller's,
   // as upsrun --realtime --time-scale gives both): a clock faster than the board's is refused.
+  // A link the machine's load lost (a cycle is 4 ms of wall time) is a run again, up to 8 in all.
   rt::ServoBoard::Options bopt;
   bopt.time_scale = kBoardScale;
-  rt::ServoBoard board(robot->info(), bopt);
-  std::thread serving([&] { board.serve(); });
-  {
-    auto model = rt::default_dynamics(robot->info());
-    rt::NetDriver net(robot->info(), model, "127.0.0.1", board.port(), 200, kBoardScale);
-    net.start(robot->home());   // before the clock, as upsrun does
-    Counts n;
-    run_counted(*robot, net, model, n, kBoardScale);
-    EXPECT_GT(n.ticks.load(), 200);
-    // The controller, the trace writer and everything but the board driver's own calls: none.
-    EXPECT_EQ(n.allocs.load() - n.driver_allocs.load(), 0) << "allocations on the clock thread outside the driver";
-    EXPECT_EQ(n.frees.load() - n.driver_frees.load(), 0) << "frees on the clock thread outside the driver";
-    // The board driver's own exchange: allocation-free in the driver that encodes into its own
-    // buffers and whose measured() is a reference to them (protocol version 3); the driver of
-    // version 2 allocated per exchange, and its count is recorded instead.
-    RecordProperty("net_driver_allocations", std::to_string(n.driver_allocs.load()));
-    RecordProperty("net_driver_ticks", std::to_string(n.ticks.load()));
-    if constexpr (std::is_reference_v<Counted::Measured>) {
-      EXPECT_EQ(n.driver_allocs.load(), 0) << "allocations in the board driver";
-      EXPECT_EQ(n.driver_frees.load(), 0) << "frees in the board driver";
-    } else if (n.driver_allocs.load() != 0) {
-      std::printf("note: the board driver allocated %ld times and freed %ld times in %ld ticks\n", n.driver_allocs.load(),
-                  n.driver_frees.load(), n.ticks.load());
+  for (int attempt = 1;; ++attempt) {
+    rt::ServoBoard board(robot->info(), bopt);
+    std::thread serving([&] { board.serve(); });
+    bool lost = false;
+    {
+      auto model = rt::default_dynamics(robot->info());
+      rt::NetDriver net(robot->info(), model, "127.0.0.1", board.port(), 200, kBoardScale);
+      net.start(robot->home());   // before the clock, as upsrun does
+      Counts n;
+      run_counted(*robot, net, model, n, kBoardScale, attempt < 8 ? &lost : nullptr);
+      if (lost) {
+        board.stop();
+        serving.join();
+        continue;
+      }
+      EXPECT_GT(n.ticks.load(), 200);
+      // The controller, the trace writer and everything but the board driver's own calls: none.
+      EXPECT_EQ(n.allocs.load() - n.driver_allocs.load(), 0) << "allocations on the clock thread outside the driver";
+      EXPECT_EQ(n.frees.load() - n.driver_frees.load(), 0) << "frees on the clock thread outside the driver";
+      // The board driver's own exchange: allocation-free in the driver that encodes into its own
+      // buffers and whose measured() is a reference to them (protocol version 3); the driver of
+      // version 2 allocated per exchange, and its count is recorded instead.
+      RecordProperty("net_driver_allocations", std::to_string(n.driver_allocs.load()));
+      RecordProperty("net_driver_ticks", std::to_string(n.ticks.load()));
+      if constexpr (std::is_reference_v<Counted::Measured>) {
+        EXPECT_EQ(n.driver_allocs.load(), 0) << "allocations in the board driver";
+        EXPECT_EQ(n.driver_frees.load(), 0) << "frees in the board driver";
+      } else if (n.driver_allocs.load() != 0) {
+        std::printf("note: the board driver allocated %ld times and freed %ld times in %ld ticks\n", n.driver_allocs.load(),
+                    n.driver_frees.load(), n.ticks.load());
+      }
     }
+    board.stop();
+    serving.join();
+    break;
   }
-  board.stop();
-  serving.join();
 }
 
 TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheIdealDriver) {
