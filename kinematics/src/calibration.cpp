@@ -9,7 +9,7 @@
 //     C(x) = Σ_k Σ_c (w_kc · r_kc(x))²
 //
 // with weights w from the facts file (a weight of 0 records a residual without fitting it:
-// the UPSarm's E has a 1.2° roll the paper does not print, PAPER-NOTES).
+// the UPSarm's E has a 1.2° roll the paper does not print, docs/kinematics.md).
 //
 // METHOD. NLopt, bounded: LD_SLSQP (Kraft's sequential least squares QP) with the gradient
 // by central differences, h = 1e-7·max(1, |x_i|), clipped to the bounds; or LN_BOBYQA

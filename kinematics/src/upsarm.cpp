@@ -46,7 +46,7 @@
 // FORWARD (φ → T), §3.2: T = T_b^w · Π T_{i-1}^i(φ_i) · T_t^10                (Eq. 22)
 //   with the modified D-H rows of Table 1 (chain.hpp); T_b^w and T_t^10 come from the
 //   description's [base] and [tool] (Eqs. 23–24 would give the paper's world frame, but the
-//   paper's example poses are in the base frame, PAPER-NOTES).
+//   paper's example poses are in the base frame, docs/robot-description.md).
 //
 // INVERSE (T → φ), §3.3, closed form under the paper's redundancy rules:
 //   T_10^b = (T_b^w)⁻¹ T (T_t^10)⁻¹; P = its translation, the wrist centre     (Eq. 25–26)
@@ -62,7 +62,7 @@
 //   S = √(k² + P_y² − a7² c7²) − d8                                          (Eq. 36)
 //   φ_i = S φ_i,max / (φ4,max + φ5,max + φ6,max), i = 4, 5, 6                 (Eq. 37)
 //   R_10^7 = (R_7^b)ᵀ R_10^b                                                   (Eq. 38)
-//   and, from Table 1 (Eq. 39 is misprinted, PAPER-NOTES):
+//   and, from Table 1 (Eq. 39 is misprinted, docs/kinematics.md):
 //     R_10^7 = [[c8c9c10+s8s10, −c8c9s10+s8c10, c8s9],
 //               [s8c9c10−c8s10, −s8c9s10−c8c10, s8s9],
 //               [s9c10,          −s9s10,         −c9 ]]

@@ -1,5 +1,5 @@
 if(TARGET upsrun)
-  foreach(case listing1_json listing1_continuous_json listing1_table plan_json_file trace describe check
+  foreach(case listing1_json listing1_continuous_json listing2_json listing2_continuous_json listing1_table plan_json_file trace describe check
                usage missing_script compile_error limit_before_motion bad_robot missing_robot
                robot_file_same_as_builtin inputs realtime workspace bad_workspace generic_robot_line plan_json_stdout_with_prints
                net_driver not_a_file upscal endless_stop_after sigint_realtime sigterm killed_board

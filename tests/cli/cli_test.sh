@@ -25,6 +25,16 @@ listing1_continuous_json)
   expect_rc 0 "$UPSRUN" --plan-json - "$SRC/examples/listing1-continuous.ups"
   want='{"tick_ms":32,"total_ticks":245,"segments":[{"index":1,"line":5,"command":"move","start_tick":0,"accel_ticks":20,"slew_ticks":92,"decel_ticks":50,"blend_ticks":50},{"index":2,"line":10,"command":"move","start_tick":138,"accel_ticks":24,"slew_ticks":59,"decel_ticks":24,"blend_ticks":0}]}'
   [ "$(cat "$T/out")" = "$want" ] || fail "got $(cat "$T/out")" ;;
+listing2_json)
+  # Listing 2's ticks: the project's regression numbers (the paper prints none for Listing 2
+  # and leaves its start D open; D is the calibrated home here). docs/planner.md derives them.
+  expect_rc 0 "$UPSRUN" --plan-json - "$SRC/examples/listing2.ups"
+  want='{"tick_ms":32,"total_ticks":1139,"segments":[{"index":1,"line":10,"command":"move","start_tick":0,"accel_ticks":50,"slew_ticks":115,"decel_ticks":50,"blend_ticks":0},{"index":2,"line":11,"command":"moves","start_tick":215,"accel_ticks":50,"slew_ticks":541,"decel_ticks":50,"blend_ticks":0},{"index":3,"line":12,"command":"moves","start_tick":856,"accel_ticks":25,"slew_ticks":233,"decel_ticks":25,"blend_ticks":0}]}'
+  [ "$(cat "$T/out")" = "$want" ] || fail "got $(cat "$T/out")" ;;
+listing2_continuous_json)
+  expect_rc 0 "$UPSRUN" --plan-json - "$SRC/examples/listing2-continuous.ups"
+  want='{"tick_ms":32,"total_ticks":1064,"segments":[{"index":1,"line":11,"command":"move","start_tick":0,"accel_ticks":50,"slew_ticks":115,"decel_ticks":50,"blend_ticks":50},{"index":2,"line":12,"command":"moves","start_tick":165,"accel_ticks":50,"slew_ticks":541,"decel_ticks":50,"blend_ticks":50},{"index":3,"line":13,"command":"moves","start_tick":781,"accel_ticks":25,"slew_ticks":233,"decel_ticks":25,"blend_ticks":0}]}'
+  [ "$(cat "$T/out")" = "$want" ] || fail "got $(cat "$T/out")" ;;
 listing1_table)
   expect_rc 0 "$UPSRUN" "$SRC/examples/listing1.ups"
   grep -qE '^ +1 +5 +move +0 +20 +92 +50 +0 +162$' "$T/out" || fail "segment 1 row: $(cat "$T/out")"

@@ -1,4 +1,4 @@
-// The paper's facts (PAPER-NOTES F6–F9) with the shipped constants. Residuals are printed
+// The paper's facts (Cheng §7.1, §7.2) with the shipped constants. Residuals are printed
 // as test properties and listed in docs/kinematics.md.
 #include <gtest/gtest.h>
 
@@ -43,7 +43,7 @@ Pose lerp(const Pose& a, const Pose& b, double s) {
 }
 }  // namespace
 
-TEST(PaperFacts, F7_E) {
+TEST(PaperFacts, Listing2_E) {
   Vec phi;
   ASSERT_TRUE(arm().direct(qE(), phi));
   Pose T = arm().forward(phi);
@@ -58,7 +58,7 @@ TEST(PaperFacts, F7_E) {
   RecordProperty("E_roll_deg", std::to_string(dr.norm()));
 }
 
-TEST(PaperFacts, F8_F) {
+TEST(PaperFacts, Listing2_F) {
   Pose T = arm().forward(phiF());
   EXPECT_LT((T.translation() - poseF().translation()).cwiseAbs().maxCoeff(), 0.05);
   EXPECT_LT(rot_err_deg(T, poseF()).norm(), 0.05);
@@ -68,18 +68,18 @@ TEST(PaperFacts, F8_F) {
   EXPECT_LT((back - phiF()).cwiseAbs().maxCoeff(), 1e-9);
 }
 
-TEST(PaperFacts, F6_MoveHash3_90EqualsMoveAt3_73_3) {
+TEST(PaperFacts, Listing1_MoveHash3_90EqualsMoveAt3_73_3) {
   double q3;
   ASSERT_TRUE(arm().slider_crank_indirect(deg2rad(90), q3));
   EXPECT_NEAR(q3, 73.3, 1e-4);
 }
 
-TEST(PaperFacts, F9_G_ReachableWithinAllLimits) {
+TEST(PaperFacts, Listing2_G_ReachableWithinAllLimits) {
   Vec phiG;
   expect_reachable(poseG(), nullptr, "G", &phiG);
 }
 
-TEST(PaperFacts, F9_StraightLinesEFG_StayReachable) {
+TEST(PaperFacts, Listing2_StraightLinesEFG_StayReachable) {
   // E → F → G as the planner would track them: the TCP on the line, orientation slerped,
   // each set point seeded by the previous one; both with the planning rule (Eq. 31) and
   // with φ1 interpolated in P_z (Eq. 33).

@@ -5,7 +5,7 @@
 
 using namespace kt;
 
-TEST(UpsArmShoulder, F6_Phi3At90IsQ3At73_3) {
+TEST(UpsArmShoulder, Listing1_Phi3At90IsQ3At73_3) {
   double q3 = 0;
   ASSERT_TRUE(arm().slider_crank_indirect(deg2rad(90), q3));
   EXPECT_NEAR(q3, 73.3, 1e-4);

@@ -79,7 +79,7 @@ TEST(UpsArmWrist, WarmStartTakesAtMostThreeIterations) {
 }
 
 TEST(UpsArmWrist, EqualLinksAtRollNinetyMeanPitchNinety) {
-  // Symmetric hinges: q9 = q10 at φ8 = 90° puts φ9 at 90° (E's wrist, PAPER-NOTES).
+  // Symmetric hinges: q9 = q10 at φ8 = 90° puts φ9 at 90° (E's wrist, docs/robot-description.md).
   double f9, f10;
   ASSERT_TRUE(arm().wrist_direct(deg2rad(90), 9.8, 9.8, nullptr, nullptr, f9, f10));
   EXPECT_NEAR(rad2deg(f9), 90.0, 1e-9);

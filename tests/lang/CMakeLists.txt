@@ -28,7 +28,7 @@ endif()
 # corpus files whose output does not depend on the robot model. (Not motion/forward_order:
 # upsrun's emulated inputs never change, so its `wait input 2 on` is an error there.)
 if(TARGET upsrun)
-  foreach(rel listing/listing1 errors/all_in_one_run errors/modes errors/names runtime/call_stack
+  foreach(rel listing/listing1 listing/listing2_ticks listing/listing2_continuous_ticks errors/all_in_one_run errors/modes errors/names runtime/call_stack
               runtime/division runtime/unset control/nesting procs/recursion io/wait_sync
               modal/settings)
     add_test(NAME lang-cli/${rel} COMMAND lang_golden --cli $<TARGET_FILE:upsrun> ${rel}.ups

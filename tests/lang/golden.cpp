@@ -17,6 +17,8 @@
 //   # expect runtime error [FILE:]L: MSG  the runtime error that stops the program (exit 70)
 //   # expect stack: in F called at FILE:LINE   the runtime error's call stack, innermost first
 //   # expect stderr: TEXT              (REPL files) a diagnostic's first line, verbatim
+//   # expect plan: TEXT                a line of upsrun's plan table (segment rows, total),
+//                                      verbatim; checked by the --cli run only
 // Directives: `# robot: upsarm` runs FILE against kin::default_robot() instead of the test
 // robot (tests/lang/test_robot.hpp); `# io: N` compiles and runs FILE for a driver that
 // carries N inputs and N outputs (CompileOptions::io_count, Vm::set_io_count).
@@ -152,6 +154,7 @@ int check(const std::string& path, bool repl, const std::string& cli = "") {
   static const std::regex kRuntime(R"(# expect runtime error (?:([^ :]+):)?(\d+): (.*)$)");
   static const std::regex kStack(R"(# expect stack: (.*)$)");
   static const std::regex kStderr(R"(# expect stderr: (.*)$)");
+  static const std::regex kPlan(R"(# expect plan: (.*)$)");
   std::vector<std::string> want_out, want_err, want_stack;
   int want_code = 0;
   const std::string base = basename_of(path);
@@ -168,6 +171,9 @@ int check(const std::string& path, bool repl, const std::string& cli = "") {
       want_code = 70;
     } else if (std::regex_search(l, m, kStack)) want_stack.push_back(m[1].str());
     else if (std::regex_search(l, m, kStderr)) want_err.push_back(m[1].str());
+    else if (std::regex_search(l, m, kPlan)) {
+      if (!cli.empty()) want_out.push_back(m[1].str());   // only upsrun prints the plan table
+    }
     else if (std::regex_search(l, m, kPrint)) want_out.push_back(m[1].str());
   }
   if (repl) want_code = 0;

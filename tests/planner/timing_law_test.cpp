@@ -22,7 +22,7 @@ plan::MotionCommand move_to(const kin::Vec& q, plan::Modal m = {}) {
 }
 }  // namespace
 
-TEST(AxisTimes, SinusoidalTakesHalfPiTimesTheSquareWave) {   // F10
+TEST(AxisTimes, SinusoidalTakesHalfPiTimesTheSquareWave) {   // §4.1
   auto sq = plan::axis_times(100, 10, 20, 20, Profile::Square, Profile::Square);
   auto sn = plan::axis_times(100, 10, 20, 20, Profile::Sinusoidal, Profile::Sinusoidal);
   EXPECT_DOUBLE_EQ(sq.accel, 0.5);

@@ -92,7 +92,7 @@ TEST(Listing1, QuinticBlendKeepsTheTimingAndIsC2) {
   }
 }
 
-TEST(Listing1, Joint3At90DegreesIsActuator3At73Point3Inches) {   // F6
+TEST(Listing1, Joint3At90DegreesIsActuator3At73Point3Inches) {   // §7.1
   Listing1 a, b;
   a.run(false, false);
   b.run(false, true);

@@ -1,6 +1,15 @@
-// Listing 2 (§7.2, F9): move E (actuator space), moves F (joint space), moves G (Cartesian),
+// Listing 2 (§7.2): move E (actuator space), moves F (joint space), moves G (Cartesian),
 // with and without enable continuouspath. The TCP follows the straight lines, each segment
 // ends on its target, every limit holds.
+//
+// Golden ticks (the project's regression numbers: the paper prints no tick counts for Listing
+// 2 and leaves its start D open; here D is the calibrated home and the constants are those of
+// examples/robots/upsarm.toml — docs/planner.md says which numbers follow from what):
+//   D -> E (move, half-sine):  accel 50, slew 115, decel 50
+//   E -> F (moves):            accel 50, slew 541, decel 50
+//   F -> G (moves):            accel 25, slew 233, decel 25          total 1139 ticks
+//   with enable continuouspath: blends of max(50, 50) = 50 and max(50, 25) = 50 ticks,
+//   1139 − min(50, 50) − min(50, 25) = 1064 ticks.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -82,6 +91,30 @@ TEST(Listing2, PointToPointThenTwoStraightLines) {
     ASSERT_LT(distance_to_segment(l.pose_at(l.ticks[k].q).translation(), pE, pF), 0.01) << "tick " << k;
   for (long k = r[2].start_tick; k <= r[2].end_tick; ++k)
     ASSERT_LT(distance_to_segment(l.pose_at(l.ticks[k].q).translation(), pF, pG), 1e-4) << "tick " << k;
+}
+
+TEST(Listing2, GoldenTicks) {
+  struct Row {
+    int accel, slew, decel, blend;
+    long start;
+  };
+  for (bool cp : {false, true}) {
+    Listing2 l;
+    l.run(cp);
+    const auto& r = l.ctl.report();
+    ASSERT_EQ(r.size(), 3u);
+    const Row want[2][3] = {{{50, 115, 50, 0, 0}, {50, 541, 50, 0, 215}, {25, 233, 25, 0, 856}},
+                            {{50, 115, 50, 50, 0}, {50, 541, 50, 50, 165}, {25, 233, 25, 0, 781}}};
+    for (int i = 0; i < 3; ++i) {
+      SCOPED_TRACE("segment " + std::to_string(i + 1) + (cp ? ", continuous path" : ""));
+      EXPECT_EQ(r[i].accel_ticks, want[cp][i].accel);
+      EXPECT_EQ(r[i].slew_ticks, want[cp][i].slew);
+      EXPECT_EQ(r[i].decel_ticks, want[cp][i].decel);
+      EXPECT_EQ(r[i].blend_ticks, want[cp][i].blend);
+      EXPECT_EQ(r[i].start_tick, want[cp][i].start);
+    }
+    EXPECT_EQ(l.ctl.end_tick(), cp ? 1064 : 1139);
+  }
 }
 
 TEST(Listing2, ContinuousPathBlendsEveryCornerAndIsShorter) {

@@ -77,12 +77,12 @@ struct JointSpec {
   double min = 0, max = 0;
 };
 
-/// Modal defaults of the language, per the robot (PAPER-NOTES F2: 20 % of each maximum).
+/// Modal defaults of the language, per the robot (Cheng §7.1: 20 % of each maximum).
 struct MotionDefaults {
   double speed = 0.2, acceleration = 0.2, deceleration = 0.2;
 };
 
-/// Timing of the controller (PAPER-NOTES F1).
+/// Timing of the controller (Cheng §6, §7.1: T_c = T_s = 1 ms, T_t = 32 ms).
 struct Timing {
   double clock_ms = 1.0;   // T_c: real-time clock
   double servo_ms = 1.0;   // T_s: servo sample
