@@ -58,6 +58,7 @@ KinResult DhRobot::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) c
   if (!T.matrix().allFinite()) return {KinStatus::InvalidInput, 0, -1, "pose is not finite"};
   if (opt.data && &opt.data->robot() != this)
     return {KinStatus::InvalidInput, 0, -1, "the Data was made for another robot"};
+  if (opt.wrist) return {KinStatus::InvalidInput, 0, -1, "this model cannot solve with a given wrist"};
   return ik_->solve(T, opt.seed, opt.data, phi);
 }
 

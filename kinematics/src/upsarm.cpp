@@ -71,6 +71,19 @@
 //   The result is checked against the joint limits (OutOfLimits) and, when a seed is
 //   given, against the seed's configuration (loading mode of φ7, sign of φ9).
 //
+// INVERSE WITH A GIVEN WRIST (InverseOptions::wrist, combined Cartesian-joint motion, §4.2):
+//   Eqs. 27–36 are written for a general point r = (r_x, r_y, r_z) of frame 7, of which the
+//   wrist centre P_10^7 = (a7, 0, d8) above is one case. With φ8, φ9, φ10 given, the TCP is
+//     r = P_10^7 + R_10^7(φ8, φ9, φ10)·t,  t the tool's translation in frame 10,
+//   and P is the TCP in the base frame, P = ((T_b^w)⁻¹ T).translation (the tool not removed).
+//   With a_y = r_x s7 + r_y c7, a_x = r_x c7 − r_y s7 the same solution reads
+//     φ1 = clamp(P_z − a_y, φ1min, φ1max), φ2 = 0 when unclamped             (Eqs. 31–32)
+//     φ2 = atan2(−h, P_x) + asin(a_y / √(P_x² + h²)), h = P_z − φ1, otherwise  (Eq. 30)
+//     φ3 = atan2(P_y, k) + acos(a_x / √(k² + P_y²))                            (Eq. 35)
+//     S  = √(k² + P_y² − a_x²) − r_z                                           (Eq. 36)
+//   and Eq. 37; T's orientation is not used (the wrist and the arm determine it). Eq. 33
+//   (opt.path) reads as above, with this P_z.
+//
 // JACOBIAN: geometric, of the TCP over the effective joints (chain.hpp).
 #include "upsarm.hpp"
 
@@ -446,8 +459,21 @@ KinResult UpsArm::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) co
     return {KinStatus::InvalidInput, 0, -1, "the Data was made for another robot"};
   const JointSpec* J = info_.joints.data();
   Pose Tb = info_.base.inverse(Eigen::Isometry) * T * info_.tool.inverse(Eigen::Isometry);  // Eq. 25
-  const Eigen::Vector3d P = Tb.translation();
+  Eigen::Vector3d P = Tb.translation();
   Vec out(10);
+  // The point of frame 7 that Eqs. 27–36 place at P: the wrist centre, or with a given wrist
+  // the TCP (r = P_10^7 + R_10^7·t, P the TCP in the base frame).
+  Eigen::Vector3d r(g_.a7, 0.0, g_.d8);
+  if (opt.wrist) {
+    const Eigen::Vector3d& w = *opt.wrist;
+    if (!w.allFinite()) return {KinStatus::InvalidInput, 0, 7, "the given wrist joints are not finite"};
+    Eigen::Matrix3d Rw = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d pw = Eigen::Vector3d::Zero();
+    for (int i = 7; i < 10; ++i) apply_link(links_[i], w[i - 7], Rw, pw);
+    r = pw + Rw * info_.tool.translation();
+    P = (info_.base.inverse(Eigen::Isometry) * T).translation();
+    for (int i = 7; i < 10; ++i) out[i] = w[i - 7];
+  }
   double phi7 = opt.loading == LoadingMode::Front ? 0.0 : kPi;
   double c7 = opt.loading == LoadingMode::Front ? 1.0 : -1.0, s7 = 0.0;
   if (opt.phi7) {
@@ -458,6 +484,8 @@ KinResult UpsArm::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) co
       return {KinStatus::InvalidInput, 0, 6, "phi7 disagrees with the loading mode"};
   }
   out[6] = phi7;
+  const double ay = r.x() * s7 + r.y() * c7;   // a7·s7 for the wrist centre
+  const double ax = r.x() * c7 - r.y() * s7;   // a7·c7 for the wrist centre
 
   // Joints 1 and 2 (Eqs. 31–34).
   double phi1;
@@ -467,16 +495,16 @@ KinResult UpsArm::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) co
     phi1 = std::abs(dz) > 1e-12 ? c.phi1_begin + (c.phi1_end - c.phi1_begin) / dz * (P.z() - c.pz_begin)  // Eq. 33
                                 : c.phi1_begin;
   } else {
-    phi1 = std::clamp(P.z() - g_.a7 * s7, J[0].min, J[0].max);  // Eq. 31 (s7 = 0 in the paper)
+    phi1 = std::clamp(P.z() - ay, J[0].min, J[0].max);  // Eq. 31 (s7 = 0 and r_y = 0 in the paper)
   }
   double h = P.z() - phi1;
   double rho2 = std::hypot(P.x(), h);
   double phi2;
-  if (!opt.path && std::abs(h - g_.a7 * s7) < 1e-12) {
+  if (!opt.path && std::abs(h - ay) < 1e-12) {
     phi2 = 0.0;  // joint 2 locked (Eq. 32)
   } else {
     if (!(rho2 > 1e-9)) return {KinStatus::Singular, 0, 1, "wrist centre on the joint 2 axis"};
-    double sa = std::clamp(g_.a7 * s7 / rho2, -1.0, 1.0);
+    double sa = std::clamp(ay / rho2, -1.0, 1.0);
     phi2 = std::atan2(-h, P.x()) + std::asin(sa);  // Eq. 34
     if (phi2 > kHalfPi) phi2 -= kPi;
     if (phi2 < -kHalfPi) phi2 += kPi;
@@ -488,18 +516,43 @@ KinResult UpsArm::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) co
   double c2 = std::cos(phi2), s2 = std::sin(phi2);
   double k = P.x() * c2 - P.z() * s2 - g_.a2 + phi1 * s2;
   double rho = std::hypot(k, P.y());
-  double ax = g_.a7 * c7;
-  if (!(rho > std::abs(ax) + 1e-12)) return {KinStatus::Unreachable, 0, 2, "wrist centre too close to the joint 3 axis"};
-  double phi3 = std::atan2(P.y(), k) + std::acos(ax / rho);
-  while (phi3 > kPi) phi3 -= 2 * kPi;
-  while (phi3 <= -kPi) phi3 += 2 * kPi;
+  if (!(rho > std::abs(ax) + 1e-12))
+    return {KinStatus::Unreachable, 0, 2, opt.wrist ? "TCP too close to the joint 3 axis" : "wrist centre too close to the joint 3 axis"};
+  auto wrap = [](double a) {
+    while (a > kPi) a -= 2 * kPi;
+    while (a <= -kPi) a += 2 * kPi;
+    return a;
+  };
+  double phi3 = wrap(std::atan2(P.y(), k) + std::acos(ax / rho));
+  double S = std::sqrt(rho * rho - ax * ax) - r.z();  // Eq. 36
+  if (opt.wrist) {
+    // Eq. 35's other root, φ3 = atan2(P_y, k) − acos(a_x/ρ), has S = −√(ρ² − a_x²) − r_z: for
+    // the wrist centre (r_z = d8 > 0) never a telescope length, but for a TCP behind the wrist
+    // (r_z < 0) it can be one. Take the root nearer the seed's φ3 when both are lengths, the
+    // first without a seed, the second when only it is one.
+    const double phi3b = wrap(std::atan2(P.y(), k) - std::acos(ax / rho));
+    const double Sb = -std::sqrt(rho * rho - ax * ax) - r.z();
+    auto fits = [&](double s) { return s >= -1e-9 && s <= sum_tele_max_ + 1e-9; };
+    bool second = fits(Sb) && !fits(S);
+    if (fits(Sb) && fits(S) && opt.seed && opt.seed->size() == 10)
+      second = std::abs(wrap(phi3b - (*opt.seed)[2])) < std::abs(wrap(phi3 - (*opt.seed)[2]));
+    if (second) phi3 = phi3b, S = Sb;
+  }
   out[2] = phi3;
-  double S = std::sqrt(rho * rho - ax * ax) - g_.d8;  // Eq. 36
   if (S < -1e-9 || S > sum_tele_max_ + 1e-9)
-    return {KinStatus::OutOfLimits, 0, S < 0 ? 3 : 5, "telescope cannot reach the wrist centre"};
+    return {KinStatus::OutOfLimits, 0, S < 0 ? 3 : 5,
+            opt.wrist ? "telescope cannot reach the TCP with the given wrist" : "telescope cannot reach the wrist centre"};
   for (int i = 3; i < 6; ++i) out[i] = S * J[i].max / sum_tele_max_;  // Eq. 37
 
-  // The wrist (Eqs. 38–42, R_10^7 derived from Table 1).
+  // The wrist (Eqs. 38–42, R_10^7 derived from Table 1), unless it was given.
+  if (opt.wrist) {
+    phi = out;
+    const int bad = joint_out_of_limits(out);
+    if (bad >= 0) return {KinStatus::OutOfLimits, 0, bad, "joint limit"};
+    if (opt.seed && opt.seed->size() == 10 && (std::cos((*opt.seed)[6]) < 0) != (opt.loading == LoadingMode::Top))
+      return {KinStatus::ConfigurationChange, 0, 6, "solution is in another configuration than the seed"};
+    return {};
+  }
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
   Eigen::Vector3d p = Eigen::Vector3d::Zero();
   for (int i = 0; i < 7; ++i) apply_link(links_[i], out[i], R, p);

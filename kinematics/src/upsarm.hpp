@@ -42,6 +42,7 @@ class UpsArm final : public Robot {
   KinResult inverse(const Pose& T, const InverseOptions& opt, Vec& phi) const override;
   void jacobian(const Vec& phi, Jacobian& J) const override;
   int loading_joint() const override { return 6; }
+  int wrist_joint() const override { return 7; }
 
   const UpsArmGeometry& geometry() const { return g_; }
 

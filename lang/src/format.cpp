@@ -254,6 +254,7 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
           profile_word(m.accel_profile) + " decel " + format_number(m.deceleration) + " " + profile_word(m.decel_profile);
   if (m.continuous) text += " cp";
   if (m.quintic_blend) text += " c2";
+  if (m.cartesian_joint) text += " cj";
   if (m.loading == kin::LoadingMode::Top) text += " top";
 
   if (inner_)

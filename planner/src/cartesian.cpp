@@ -36,6 +36,7 @@ Matrix3d two_rotation(const Matrix3d& R0, const Matrix3d& R1, double s) {
 }
 
 void PathTable::eval(double s, double sd, double sdd, Vec& qq, Vec& qd, Vec& qdd) const {
+  if (!node_s.empty()) return eval_nonuniform(s, sd, sdd, qq, qd, qdd);   // cartesian_joint.cpp
   const int n = static_cast<int>(q.size()) - 1;
   s = std::clamp(s, 0.0, 1.0);
   const double x = s * n;   // exact at s = 0 and s = 1: the curve starts and ends on its nodes exactly
@@ -57,12 +58,7 @@ void PathTable::eval(double s, double sd, double sdd, Vec& qq, Vec& qd, Vec& qdd
 
 namespace {
 
-struct Geometry {
-  virtual ~Geometry() = default;
-  virtual kin::Pose at(double s) const = 0;
-  double length = 0;     // inches, for the node count
-  double turn = 0;       // radians of orientation change, likewise
-};
+using Geometry = PathGeometry;
 
 kin::Pose make_pose(const Matrix3d& R, const Vector3d& p) {
   kin::Pose T = kin::Pose::Identity();
@@ -196,8 +192,7 @@ std::vector<Vec> hull_tangents(const std::vector<Vec>& Q) {
   return m;
 }
 
-std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
-                                                const Vec& from, const Limits& limits) {
+std::unique_ptr<const PathGeometry> path_geometry(const kin::Robot& robot, const MotionCommand& cmd, const kin::Pose& start) {
   const SourceLoc& loc = cmd.loc;
   const std::string word(motion_word(cmd.kind));
   auto pose_of = [&](const kin::Position& p, const char* what) {
@@ -206,12 +201,6 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
     if (!r) throw PlanError(loc, word + ": cannot find the pose of the " + what + " (" + std::string(kin::status_name(r.status)) + ")");
     return T;
   };
-  Vec phi0(robot.num_joints());
-  {
-    kin::KinResult r = robot.direct(from, phi0);
-    if (!r) throw PlanError(loc, word + ": cannot find the joint values of the start (" + std::string(kin::status_name(r.status)) + ")");
-  }
-  const kin::Pose start = robot.forward(phi0);
   if (cmd.points.empty()) throw PlanError(loc, word + " needs a target");
   std::unique_ptr<Geometry> g;
   switch (cmd.kind) {
@@ -232,6 +221,21 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
     case MotionKind::PointToPoint:
       throw PlanError(loc, "internal: point-to-point motion is not a Cartesian path");
   }
+  return g;
+}
+
+std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
+                                                const Vec& from, const Limits& limits) {
+  const SourceLoc& loc = cmd.loc;
+  const std::string word(motion_word(cmd.kind));
+  Vec phi0(robot.num_joints());
+  {
+    kin::KinResult r = robot.direct(from, phi0);
+    if (!r) throw PlanError(loc, word + ": cannot find the joint values of the start (" + std::string(kin::status_name(r.status)) + ")");
+  }
+  const kin::Pose start = robot.forward(phi0);
+  if (cmd.points.empty()) throw PlanError(loc, word + " needs a target");
+  const std::unique_ptr<const Geometry> g = path_geometry(robot, cmd, start);
 
   kin::InverseOptions opt;
   opt.loading = cmd.modal.loading;

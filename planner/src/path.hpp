@@ -52,10 +52,30 @@ struct PathTable {
   std::vector<Vec> q;    // nodes Q_k at s = k/N
   std::vector<Vec> dq;   // tangents m_k = dq/ds at the nodes (after the limiter)
   Vec rate;              // max |m_k| over the nodes, per actuator
+  /// Node parameters s_k when they are not k/N (combined Cartesian-joint paths place their
+  /// nodes at the ticks, cartesian_joint.hpp); empty for uniform nodes.
+  std::vector<double> node_s;
   const Vec& end() const { return q.back(); }
   const Vec& max_rate() const { return rate; }
   void eval(double s, double sd, double sdd, Vec& qq, Vec& qd, Vec& qdd) const;
+  void eval_nonuniform(double s, double sd, double sdd, Vec& qq, Vec& qd, Vec& qdd) const;
 };
+
+/// The geometry of a Cartesian path: the pose of the TCP at s ∈ [0, 1] (s = 0 the start).
+struct PathGeometry {
+  virtual ~PathGeometry() = default;
+  virtual kin::Pose at(double s) const = 0;
+  double length = 0;     // inches, for the node count
+  double turn = 0;       // radians of orientation change, likewise
+};
+
+/// The geometry of a Line, Arc or Spline command from `start` (PlanError for a degenerate
+/// arc or spline, or a point without a pose).
+std::unique_ptr<const PathGeometry> path_geometry(const kin::Robot& robot, const MotionCommand& cmd, const kin::Pose& start);
+
+/// How far a path segment's set points (and three times inside each tick) are from `limits`:
+/// the largest Limits::usage (planner.cpp); `within` false if some sample is beyond them.
+double path_usage(const Segment& seg, const Limits& limits, bool& within);
 
 /// Orientation by the two-rotation method between R0 and R1, at s ∈ [0, 1].
 Eigen::Matrix3d two_rotation(const Eigen::Matrix3d& R0, const Eigen::Matrix3d& R1, double s);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "cartesian_joint.hpp"
 #include "path.hpp"
 #include "text.hpp"
 #include "ups/planner.hpp"
@@ -189,6 +190,8 @@ TimeLaw time_law(const kin::Robot& robot, const SourceLoc& loc, const Modal& m, 
 // than a tick (0.25 in or 0.5° apart) and its curvature term q''·ṡ² changes from node to node,
 // so a curve whose ticks keep the limits can ask for more between them (15 % more was seen on
 // the PUMA 560's wrist).
+}  // namespace
+
 constexpr int kSubTicks = 4;
 double path_usage(const Segment& seg, const Limits& limits, bool& within) {
   double worst = 0;
@@ -206,6 +209,8 @@ double path_usage(const Segment& seg, const Limits& limits, bool& within) {
   }
   return worst;
 }
+
+namespace {
 
 // Every set point the segment would send, ticks 0..N, against `limits`; the arm is at rest
 // before tick 0. A violation is a PlanError at the command's line: what, and how far in.
@@ -262,7 +267,8 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
     if (j >= 0) throw PlanError(cmd.loc, text::beyond_limit("joint", j, robot.info().joints[j], phi[j]));
     seg.law = time_law(robot, cmd.loc, m, seg.q1 - seg.q0);
   } else {
-    auto table = plan_cartesian(robot, data, cmd, from, absolute);
+    auto table = m.cartesian_joint ? plan_cartesian_joint(robot, data, cmd, from, absolute)
+                                   : plan_cartesian(robot, data, cmd, from, absolute);
     seg.q1 = table->end();
     Vec rate = table->max_rate();
     seg.path = std::move(table);
@@ -280,6 +286,8 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
                                      ": cannot time the path within the programmed speed and acceleration");
       rate *= std::max(over, 1.0) * 1.01;
     }
+    // Combined Cartesian-joint paths then put a node at every tick: exact set points.
+    if (m.cartesian_joint && seg.law.total_ticks() > 0) place_nodes_at_ticks(robot, data, cmd, from, absolute, programmed, seg);
   }
   // A segment of no ticks is no motion (every distance is below what the time law times,
   // 1e-12): it ends exactly where it starts, not on a target that differs from the start by

@@ -199,6 +199,14 @@ struct InverseOptions {
   /// straight line that starts at a taught position such as Listing 2's E (φ7 = 1.2°). Its
   /// cosine's sign must agree with `loading`. Eq. 31 then reads φ1 = P_z − a7·sin φ7.
   std::optional<double> phi7;
+  /// Combined Cartesian-joint motion (Cheng §4.2, §8): the wrist's three joints are given
+  /// (UPSarm: φ8, φ9, φ10, in radians; moved point-to-point by the planner) and the inverse
+  /// places the TCP at T's position with them, T's orientation being ignored (the wrist and
+  /// the arm determine it). Eqs. 27–36 hold for any point r of frame 7; with the TCP there,
+  /// r = P_10^7 + R_10^7·t (t the tool's translation), they give φ1–φ6 (Eq. 31 becomes
+  /// φ1 = P_z − (r_x·s7 + r_y·c7), P the TCP in the base frame). Only for models whose
+  /// `wrist_joint()` is not -1; others return InvalidInput.
+  std::optional<Eigen::Vector3d> wrist;
   /// The caller's workspace for this robot (solver scratch, counters), or null: the call then
   /// uses temporaries of its own. Either way the result is the same.
   Data* data = nullptr;
@@ -251,6 +259,9 @@ class Robot {
   /// loading mode (UPSarm: joint 7, index 6), or -1 when the model has no such redundancy.
   /// The planner interpolates it along Cartesian paths.
   virtual int loading_joint() const { return -1; }
+  /// The first of the three wrist joints that `InverseOptions::wrist` gives (UPSarm: φ8,
+  /// index 7), or -1 when the model's inverse cannot solve with a given wrist.
+  virtual int wrist_joint() const { return -1; }
 
   /// Limit checks; return the first offending axis (0-based) or -1.
   int actuator_out_of_limits(const Vec& q, double tol = 1e-9) const;

@@ -69,6 +69,9 @@ struct Modal {
   Profile decel_profile = Profile::Sinusoidal;
   bool continuous = false;                                      // enable continuouspath
   bool quintic_blend = false;   // enable quinticblend: C2 transitions instead of the paper's cubic
+  /// enable cartesianjoint: a Cartesian path's TCP follows the path while the wrist's joints
+  /// move point-to-point (combined Cartesian-joint motion, §4.2, planner/src/cartesian_joint.cpp)
+  bool cartesian_joint = false;
   kin::LoadingMode loading = kin::LoadingMode::Front;
   static Modal defaults(const kin::RobotInfo& r) {
     Modal m;
