@@ -268,7 +268,8 @@ toml::table parse_toml(std::string_view text, const std::string& source) {
 
 std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& source, const Robot* like) {
   Fields top(root, source, "");
-  top.only({"name", "timing", "defaults", "lookahead", "safety", "actuators", "joints", "base", "tool", "workspace", "obstacles", "kinematics"});
+  top.only({"name", "timing", "defaults", "lookahead", "safety", "actuators", "joints", "base", "tool", "workspace", "obstacles",
+            "carriage", "kinematics"});
   RobotInfo info;
   info.source = source;
   info.name = top.string("name");
@@ -374,6 +375,22 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
     info.joints.push_back(std::move(j));
   }
 
+  if (top.has("carriage")) {   // Eq. 23's b_z as an axis: inches, along the world's z
+    Fields c(top.table("carriage"), source, "carriage");
+    c.only({"min", "max", "vmax", "amax", "dmax", "home"});
+    CarriageSpec k;
+    k.min = c.number("min");
+    k.max = c.number("max");
+    if (!(k.min < k.max)) c.fail("max", "a value above min", detail::describe(c.raw().get("max")));
+    k.vmax = c.number("vmax");
+    k.amax = c.number("amax");
+    k.dmax = c.number("dmax");
+    for (const char* key : {"vmax", "amax", "dmax"})
+      if (!(c.number(key) > 0)) c.fail(key, "a positive number", detail::describe(c.raw().get(key)));
+    k.home = c.number_or("home", std::clamp(0.0, k.min, k.max));
+    if (k.home < k.min || k.home > k.max) c.fail("home", "a value within [min, max]", detail::describe(c.raw().get("home")));
+    info.carriage = k;
+  }
   info.base = parse_transform(top, "base");
   info.tool = parse_transform(top, "tool");
   auto parse_box = [&](const Fields& f, std::string name) {

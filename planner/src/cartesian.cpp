@@ -219,7 +219,8 @@ std::unique_ptr<const PathGeometry> path_geometry(const kin::Robot& robot, const
       break;
     }
     case MotionKind::PointToPoint:
-      throw PlanError(loc, "internal: point-to-point motion is not a Cartesian path");
+    case MotionKind::Carriage:
+      throw PlanError(loc, "internal: " + word + " is not a Cartesian path");
   }
   return g;
 }

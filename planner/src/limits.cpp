@@ -205,7 +205,7 @@ std::optional<Violation> Limits::check(const Vec& q, const Vec& qd, const Vec& q
   // interpolate each cycle linearly in actuator space; over the ≤ 1 in a tick covers the TCP's
   // path is all but straight), so a thin wall between two ticks is met too.
   if (!info.workspace && info.obstacles.empty()) return std::nullopt;
-  const Eigen::Vector3d p = robot_->forward(phi).translation();
+  const Eigen::Vector3d p = robot_->forward(phi).translation() + Eigen::Vector3d(0, 0, probe.carriage);   // world: Tz(c)
   const Eigen::Vector3d from = probe.has_tcp ? probe.tcp : p;
   probe.tcp = p;
   probe.has_tcp = true;

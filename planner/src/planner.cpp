@@ -4,6 +4,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "carriage.hpp"
 #include "cartesian_joint.hpp"
 #include "path.hpp"
 #include "text.hpp"
@@ -51,6 +52,10 @@ void BlendPiece::fit(double T, const Vec& p0, const Vec& v0, const Vec& a0, cons
 
 void BlendPiece::eval(double tau, Vec& q, Vec& qd, Vec& qdd) const {
   tau = std::clamp(tau, 0.0, duration);
+  if (table) {   // a Cartesian transition (cartesian_blend.cpp): s = τ/T
+    table->eval(tau / duration, 1 / duration, 0, q, qd, qdd);
+    return;
+  }
   q = c[order];
   qd = order * c[order];
   qdd = (order * (order - 1)) * c[order];
@@ -62,6 +67,20 @@ void BlendPiece::eval(double tau, Vec& q, Vec& qd, Vec& qdd) const {
 }
 
 // ---- Segment ----
+void Segment::carriage_at(double t, double& c, double& cd, double& cdd) const {
+  if (kind != MotionKind::Carriage || c1 == c0) {
+    c = c0;
+    cd = cdd = 0;
+    return;
+  }
+  double s, sd, sdd;
+  law.eval(t, s, sd, sdd);
+  s = std::clamp(s, 0.0, 1.0);
+  c = s == 1.0 ? c1 : std::clamp(c0 + (c1 - c0) * s, std::min(c0, c1), std::max(c0, c1));
+  cd = (c1 - c0) * sd;
+  cdd = (c1 - c0) * sdd;
+}
+
 void Segment::eval(double t, Vec& q, Vec& qd, Vec& qdd, bool left) const {
   double s, sd, sdd;
   law.eval(t, s, sd, sdd, left);
@@ -218,6 +237,7 @@ void check_ticks(const Segment& seg, const Limits& limits) {
   const int n = seg.law.total_ticks();
   Vec q, qd, qdd;
   Limits::Probe probe = Limits::Probe::after(Vec::Zero(seg.q0.size()));
+  probe.carriage = seg.c0;   // the arm moves while the carriage is at rest
   for (int k = 0; k <= n; ++k) {
     seg.eval(k * seg.law.tick, q, qd, qdd);
     if (auto v = limits.check(q, qd, qdd, probe)) {
@@ -237,6 +257,17 @@ Segment plan(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from)
 }
 
 Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd, const Vec& from) {
+  return plan(robot, data, cmd, from, carriage_home(robot));
+}
+
+Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& given, const Vec& from, double carriage) {
+  if (given.kind == MotionKind::Carriage) return plan_carriage(robot, given, from, carriage);
+  // World-frame targets (enable worldframe) into the frame the kinematics works in, with the
+  // carriage where it is when this segment starts (carriage.cpp).
+  MotionCommand local;
+  const bool world = given.modal.world_frame;
+  if (world) local = in_carriage_frame(given, carriage);
+  const MotionCommand& cmd = world ? local : given;
   const Modal& m = cmd.modal;
   for (double f : {m.speed, m.acceleration, m.deceleration})
     if (!(f > 0 && f <= 1)) throw PlanError(cmd.loc, "speed, acceleration and deceleration must be in (0, 1]");
@@ -251,6 +282,7 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
   seg.q0 = from;
   seg.continuous = m.continuous;
   seg.quintic_blend = m.quintic_blend;
+  seg.cartesian_blend = m.cartesian_blend;
   if (cmd.kind == MotionKind::PointToPoint) {
     seg.q1 = resolve_target(robot, data, cmd, from);
     // A target that the maps' round trip puts within kSnap of where the arm stands (`move #6 0`
@@ -297,6 +329,7 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
     seg.q1 = seg.q0;
     seg.path.reset();
   }
+  seg.c0 = seg.c1 = carriage;
   check_ticks(seg, programmed);
   return seg;
 }

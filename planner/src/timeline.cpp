@@ -4,12 +4,14 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "carriage.hpp"
+#include "cartesian_blend.hpp"
 #include "ups/planner.hpp"
 
 namespace ups::plan {
 
 Timeline::Timeline(const kin::Robot& robot, const Vec& start_q)
-    : limits_(robot), tick_(robot.info().timing.tick_ms / 1000.0), end_q_(start_q) {}
+    : limits_(robot), tick_(robot.info().timing.tick_ms / 1000.0), end_q_(start_q), end_carriage_(carriage_home(robot)) {}
 
 long Timeline::end_tick() const {
   return std::max(rest_tick_, segments_.empty() ? 0L : segments_.back().end_tick());
@@ -23,6 +25,7 @@ long Timeline::end_tick() const {
 // set points, checked when it was planned.
 bool Timeline::blend_within_limits(const BlendPiece& b, const Segment& next) const {
   Limits::Probe probe;
+  probe.carriage = next.c0;
   Vec q, qd, qdd;
   const long b0 = b.start_tick;
   if (b0 >= 1) {
@@ -42,21 +45,30 @@ const Segment& Timeline::attach(Segment seg, long now_tick) {
     throw PlanError(seg.loc, std::string(motion_word(seg.kind)) +
                                  ": the segment was planned from another position than where the timeline ends "
                                  "(it was stopped or changed since); plan it again");
+  if (seg.c0 != end_carriage_)
+    throw PlanError(seg.loc, std::string(motion_word(seg.kind)) +
+                                 ": the segment was planned with the carriage elsewhere than where the timeline has it; "
+                                 "plan it again");
   seg.index = next_index_;
   seg.start_tick = std::max(now_tick, end_tick());
   seg.blended_in = false;
   seg.blend_out = BlendPiece{};
   if (!segments_.empty()) {
     Segment& prev = segments_.back();
-    if (prev.continuous && now_tick <= prev.slew_end_tick() && prev.law.total_ticks() > 0 && seg.law.total_ticks() > 0) {
+    // No blend into or out of a carriage move: the arm is at rest while the carriage moves.
+    if (prev.continuous && now_tick <= prev.slew_end_tick() && prev.law.total_ticks() > 0 && seg.law.total_ticks() > 0 &&
+        prev.kind != MotionKind::Carriage && seg.kind != MotionKind::Carriage) {
       BlendPiece b;
       b.start_tick = prev.slew_end_tick();
       b.ticks = std::max(prev.law.decel_ticks, seg.law.accel_ticks);
       Vec p0, v0, a0, p1, v1, a1;
       prev.eval((prev.law.accel_ticks + prev.law.slew_ticks) * tick_, p0, v0, a0, true);   // the slew's side
       seg.eval(seg.law.accel_ticks * tick_, p1, v1, a1);
-      if (b.ticks > 0) {
-        b.fit(b.ticks * tick_, p0, v0, a0, p1, v1, a1, prev.quintic_blend);
+      // enable cartesianblend between two paths: the transition in Cartesian space
+      // (cartesian_blend.cpp); if it cannot be solved, no blend, as when a check fails.
+      const bool cartesian = prev.cartesian_blend && prev.path && seg.path && b.ticks >= 2;
+      if (b.ticks > 0 && !cartesian) b.fit(b.ticks * tick_, p0, v0, a0, p1, v1, a1, prev.quintic_blend);
+      if (b.ticks > 0 && (!cartesian || cartesian_transition(limits_.robot(), limits_, prev, seg, b))) {
         if (blend_within_limits(b, seg)) {
           seg.start_tick = b.start_tick + b.ticks - seg.law.accel_ticks;   // its slew begins where the transition ends
           seg.blended_in = true;
@@ -67,6 +79,7 @@ const Segment& Timeline::attach(Segment seg, long now_tick) {
   }
   ++next_index_;
   end_q_ = seg.q1;
+  end_carriage_ = seg.c1;
   segments_.push_back(std::move(seg));
   return segments_.back();
 }
@@ -90,12 +103,16 @@ Setpoint Timeline::sample(double t) const {
                              [&](double tt, const Segment& s) { return tt < static_cast<double>(own_begin(s)); });
   if (it == segments_.begin()) {
     sp.q = segments_.empty() ? end_q_ : segments_.front().q0;
+    sp.carriage = segments_.empty() ? end_carriage_ : segments_.front().c0;
     return sp;
   }
   const Segment& s = *std::prev(it);
   const long own_end = s.blend_out.ticks > 0 ? s.slew_end_tick() : s.end_tick();
+  sp.carriage = s.c1;
   if (t < static_cast<double>(own_end)) {
-    s.eval((t - static_cast<double>(s.start_tick)) * tick_, sp.q, sp.qd, sp.qdd);
+    const double tau = (t - static_cast<double>(s.start_tick)) * tick_;
+    s.eval(tau, sp.q, sp.qd, sp.qdd);
+    s.carriage_at(tau, sp.carriage, sp.carriage_v, sp.carriage_a);
     sp.segment = s.index;
     return sp;
   }
@@ -119,11 +136,15 @@ void Timeline::retire_before(long k) {
   }
 }
 
-void Timeline::rest_at(const Vec& q, long tick) {
+void Timeline::rest_at(const Vec& q, long tick) { rest_at(q, tick, sample(tick).carriage); }
+
+void Timeline::rest_at(const Vec& q, long tick, double carriage) {
+  if (!std::isfinite(carriage)) throw std::invalid_argument("Timeline::rest_at: the carriage position must be finite");
   if (q.size() != limits_.robot().num_actuators() || !q.allFinite())
     throw std::invalid_argument("Timeline::rest_at: the rest position must have one finite value per actuator");
   segments_.clear();
   end_q_ = q;
+  end_carriage_ = carriage;
   rest_tick_ = tick;
 }
 

@@ -94,6 +94,7 @@ std::string_view motion_word(MotionKind k) {
     case MotionKind::Line: return "moves";
     case MotionKind::Arc: return "movec";
     case MotionKind::Spline: return "movesp";
+    case MotionKind::Carriage: return "carriage";
   }
   return "?";
 }

@@ -116,6 +116,16 @@ struct Box {
   }
 };
 
+/// The self-propelled carriage that carries the arm up the stack (Cheng §1; Eq. 23's b_z, "a
+/// variable which will be updated during operation"): one controlled axis along the world's
+/// z, moved while the arm is at rest. Its position c adds to the base's world z:
+/// T_b^w(c) = Tz(c)·T_b^w, T_b^w the description's [base] (the base at c = 0). Inches.
+struct CarriageSpec {
+  double min = 0, max = 0;           // travel
+  double vmax = 0, amax = 0, dmax = 0;
+  double home = 0;                   // where it is when the program starts
+};
+
 /// What every robot description has, whatever its kinematics.
 struct RobotInfo {
   std::string name;
@@ -132,6 +142,9 @@ struct RobotInfo {
   /// enter ([[obstacles]]). The planner checks every planned motion against them.
   std::optional<Box> workspace;
   std::vector<Box> obstacles;
+  /// [carriage]: the moving carriage, when the cell has one (b_z then varies); without it
+  /// b_z is the constant of [base].
+  std::optional<CarriageSpec> carriage;
 };
 
 /// The three spaces a position can be written in.

@@ -72,6 +72,14 @@ struct Modal {
   /// enable cartesianjoint: a Cartesian path's TCP follows the path while the wrist's joints
   /// move point-to-point (combined Cartesian-joint motion, §4.2, planner/src/cartesian_joint.cpp)
   bool cartesian_joint = false;
+  /// enable cartesianblend: a corner between two Cartesian paths is blended in Cartesian space
+  /// (TCP and orientation by cubics, §7.2, planner/src/cartesian_blend.cpp), not per actuator
+  bool cartesian_blend = false;
+  /// enable worldframe: trans() targets are in the world frame, T_b^w(c) = Tz(c)·[base] with the
+  /// carriage at c (Eq. 23's b_z), so they stay where they are in the trailer when the carriage
+  /// moves; the default (disabled) is the base frame, which rides with the carriage: the
+  /// paper's example poses (§7.2) are base-frame poses (planner/src/carriage.cpp)
+  bool world_frame = false;
   kin::LoadingMode loading = kin::LoadingMode::Front;
   static Modal defaults(const kin::RobotInfo& r) {
     Modal m;
@@ -87,8 +95,9 @@ enum class MotionKind {
   Line,          // moves: straight line of the TCP
   Arc,           // movec VIA, P
   Spline,        // movesp P1, ..., Pn
+  Carriage,      // carriage Z: the carriage to Z (Eq. 23's b_z), the arm at rest
 };
-std::string_view motion_word(MotionKind k);   // "move", "moves", "movec", "movesp"
+std::string_view motion_word(MotionKind k);   // "move", "moves", "movec", "movesp", "carriage"
 
 /// `move @i v` / `move #i v`: one axis moves, every other holds its commanded value.
 struct SingleAxis {
@@ -103,6 +112,7 @@ struct MotionCommand {
   MotionKind kind = MotionKind::PointToPoint;
   std::vector<kin::Position> points;    // 1 target (move, moves), via + end (movec), n (movesp)
   std::optional<SingleAxis> single;     // set instead of points for `move @i v` / `move #i v`
+  double carriage = 0;                  // Carriage: the carriage's target, inches
   Modal modal;
 };
 
@@ -138,20 +148,22 @@ AxisTimes axis_times(double distance, double v, double a, double d, Profile acce
 /// The transition of one blend: a polynomial per actuator in τ ∈ [0, T] (seconds from its
 /// start), q(τ) = Σ c_k τ^k. Cubic (the paper's): position and velocity match both ends (C1).
 /// Quintic (the paper's suggested upgrade, `enable quinticblend`): acceleration too (C2).
+struct PathTable;
 struct BlendPiece {
   long start_tick = 0;   // end of the first segment's slew
   int ticks = 0;         // Nb = max(Nd1, Na2); 0 = no blend
   int order = 3;         // 3 or 5
   double duration = 0;   // T = ticks · T_t, seconds
   Vec c[6];              // coefficients c_0 .. c_order
+  /// `enable cartesianblend` between two paths: the transition is a Cartesian curve (TCP and
+  /// orientation by cubics) solved at every tick, q(τ) = table(τ/T); the coefficients are unused.
+  std::shared_ptr<const PathTable> table;
   /// Fit the polynomial to (p, v, a) at τ = 0 and τ = T (a used only by the quintic).
   void fit(double T, const Vec& p0, const Vec& v0, const Vec& a0, const Vec& p1, const Vec& v1, const Vec& a1,
            bool quintic);
   void eval(double tau, Vec& q, Vec& qd, Vec& qdd) const;
 };
 
-/// The actuator curve of a Cartesian path (defined in the planner's sources).
-struct PathTable;
 
 /// A planned segment: a curve in actuator space with its phase ticks in the open.
 struct Segment {
@@ -163,11 +175,17 @@ struct Segment {
   long start_tick = 0;       // global tick at which its acceleration starts (0 from plan())
   bool continuous = false;   // asked to blend into the next segment (modal continuouspath)
   bool quintic_blend = false;   // ... with a quintic (C2) rather than a cubic
+  bool cartesian_blend = false;   // ... in Cartesian space, when both are paths (cartesianblend)
   bool blended_in = false;   // the previous segment blends into this one
   BlendPiece blend_out;      // transition into the next segment (ticks 0: stops at its end)
   /// Cartesian paths: the actuator curve q(s), s in [0, 1], sampled at plan time (null for
   /// point-to-point, where q(s) = q0 + (q1 − q0)·s).
   std::shared_ptr<const PathTable> path;
+  /// The carriage (Eq. 23's b_z): from c0 to c1 on the law for a Carriage segment (the arm at
+  /// rest, q0 = q1), at c0 = c1 throughout any other (in).
+  double c0 = 0, c1 = 0;
+  /// The carriage's position, velocity and acceleration at time t after start_tick.
+  void carriage_at(double t, double& c, double& cd, double& cdd) const;
   int blend_ticks() const { return blend_out.ticks; }
   long end_tick() const { return start_tick + law.total_ticks(); }
   long slew_begin_tick() const { return start_tick + law.accel_ticks; }
@@ -183,6 +201,7 @@ struct Setpoint {
   Vec q, qd, qdd;
   int segment = 0;      // index of the segment it belongs to (0: at rest)
   bool blending = false;
+  double carriage = 0, carriage_v = 0, carriage_a = 0;   // the carriage (in, in/s, in/s²)
 };
 
 // ---- Limits ----------------------------------------------------------------------------
@@ -275,6 +294,9 @@ class Limits {
     Vec phi;
     bool has_tcp = false;
     Eigen::Vector3d tcp = Eigen::Vector3d::Zero();
+    /// The carriage's position during the walk: the workspace and the obstacles are in the
+    /// world frame, the TCP of forward() rides with the carriage (its z is raised by this).
+    double carriage = 0;
     /// A walk that continues from a set point with velocity qd that was already checked.
     static Probe after(const Vec& qd) {
       Probe p;
@@ -345,6 +367,13 @@ Vec resolve_target(const kin::Robot& robot, const MotionCommand& cmd, const Vec&
 /// several planning threads, each with its own. The overload without one makes a temporary.
 Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd, const Vec& from);
 Segment plan(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from);
+/// The same with the carriage at `carriage` when the segment starts (the overloads above take
+/// the carriage's home, or 0 without one): world-frame targets are resolved with it, a
+/// Carriage command moves it from there (planner/src/carriage.cpp).
+Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd, const Vec& from, double carriage);
+
+/// The carriage's start-of-program position: [carriage] home, or 0 without a carriage.
+double carriage_home(const kin::Robot& robot);
 
 /// The segments attached so far, with their blends: what the trajectory task samples.
 class Timeline {
@@ -370,11 +399,16 @@ class Timeline {
   /// Forget segments that end before tick k (they can no longer affect sampling).
   void retire_before(long k);
   /// End the timeline at rest at q from tick `tick` on: every segment is dropped (after a
-  /// stop, what was queued is not run) and the next attached segment starts from q.
+  /// stop, what was queued is not run) and the next attached segment starts from q. The
+  /// carriage rests at `carriage` (the overload without it: where the timeline has it at
+  /// `tick`, exact unless a stop ramp slowed a carriage segment down).
   void rest_at(const Vec& q, long tick);
+  void rest_at(const Vec& q, long tick, double carriage);
 
   /// Where the timeline ends (where `here` is) and the tick at which it is at rest there.
   const Vec& end_q() const { return end_q_; }
+  /// Where the carriage is when the timeline ends.
+  double end_carriage() const { return end_carriage_; }
   long end_tick() const;
   const std::deque<Segment>& segments() const { return segments_; }
   const Limits& limits() const { return limits_; }
@@ -387,6 +421,7 @@ class Timeline {
   Limits limits_;
   double tick_;
   Vec end_q_;
+  double end_carriage_ = 0;
   long rest_tick_ = 0;
   std::deque<Segment> segments_;
   int next_index_ = 1;
@@ -401,7 +436,9 @@ class Planner {
   /// PlanError, leaving the timeline unchanged.
   const Segment& append(const MotionCommand& cmd, long now_tick = 0) { return timeline_.attach(plan(cmd), now_tick); }
   /// Plan without attaching: plan(robot, cmd, end_q()).
-  Segment plan(const MotionCommand& cmd) const { return ups::plan::plan(robot_, data_, cmd, timeline_.end_q()); }
+  Segment plan(const MotionCommand& cmd) const {
+    return ups::plan::plan(robot_, data_, cmd, timeline_.end_q(), timeline_.end_carriage());
+  }
   const Segment& attach(Segment seg, long now_tick) { return timeline_.attach(std::move(seg), now_tick); }
   Vec resolve_target(const MotionCommand& cmd, const Vec& from) const {
     return ups::plan::resolve_target(robot_, data_, cmd, from);

@@ -1,0 +1,16 @@
+// Corners between Cartesian paths blended in Cartesian space (`enable cartesianblend`, Cheng
+// §7.2, Fig. 10). The law is in cartesian_blend.cpp.
+#pragma once
+
+#include "path.hpp"
+
+namespace ups::plan {
+
+/// The transition `b` (its start_tick and ticks already set by Timeline::attach: from the end
+/// of prev's slew to the start of next's) as a Cartesian curve of the TCP and the orientation,
+/// solved into actuator space at every tick. Returns false, leaving `b` without a table, when
+/// the curve cannot be tracked (unreachable, a configuration change, a node beyond the travel
+/// or joint limits); the caller then checks the table with Limits as for any transition.
+bool cartesian_transition(const kin::Robot& robot, const Limits& limits, const Segment& prev, const Segment& next, BlendPiece& b);
+
+}  // namespace ups::plan
