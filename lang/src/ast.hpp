@@ -75,6 +75,7 @@ enum class St : std::uint8_t {
   Loading,     // m: Loading
   Move,        // m: plan::MotionKind; args: the points
   MoveAxis,    // m: 0 actuator, 1 joint; a: index, b: value
+  Carriage,    // a: the carriage's target (in)
   Wait,        // a: seconds
   Sync,
   SetOutput,   // a: number; m: on

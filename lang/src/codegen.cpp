@@ -453,6 +453,11 @@ class Codegen {
         locate(s.at);
         emit(Op::WAIT);
         break;
+      case ast::St::Carriage:
+        expr(s.a);
+        locate(s.at);
+        emit(Op::CARRIAGE);
+        break;
       case ast::St::Sync: emit(Op::SYNC); break;
       case ast::St::SetOutput:
       case ast::St::WaitInput:

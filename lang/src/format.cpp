@@ -240,7 +240,9 @@ TraceMachine::TraceMachine(const kin::Robot& robot, Machine* inner, std::ostream
 void TraceMachine::motion(const plan::MotionCommand& cmd) {
   const auto& info = robot_.info();
   std::string text(plan::motion_word(cmd.kind));
-  if (cmd.single) {
+  if (cmd.kind == plan::MotionKind::Carriage) {
+    text += " " + format_number(cmd.carriage);
+  } else if (cmd.single) {
     const auto& s = *cmd.single;
     const bool joint = s.space == kin::Space::Joint;
     const kin::Unit u = joint ? info.joints[s.index].unit : info.actuators[s.index].unit;
@@ -255,6 +257,8 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
   if (m.continuous) text += " cp";
   if (m.quintic_blend) text += " c2";
   if (m.cartesian_joint) text += " cj";
+  if (m.cartesian_blend) text += " cb";
+  if (m.world_frame) text += " world";
   if (m.loading == kin::LoadingMode::Top) text += " top";
 
   if (inner_)

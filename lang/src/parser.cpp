@@ -438,6 +438,7 @@ class Parser {
       case Tok::Enable: mode_statement(true); break;
       case Tok::Disable: mode_statement(false); break;
       case Tok::Loading: loading_statement(); break;
+      case Tok::Carriage: carriage_statement(); break;
       case Tok::Move: move_statement(); break;
       case Tok::Moves: motion_statement(plan::MotionKind::Line, "moves", 1, 1); break;
       case Tok::Movec: motion_statement(plan::MotionKind::Arc, "movec", 2, 2); break;
@@ -530,6 +531,18 @@ class Parser {
     ast::Stmt s = stmt(ast::St::Loading);
     s.m = static_cast<std::uint8_t>(m);
     end_statement("the loading mode");
+    add_stmt(s);
+  }
+
+  // carriage_stmt = 'carriage' expr                  the carriage (Eq. 23's b_z) to expr inches
+  void carriage_statement() {
+    const Token kw = prev_;
+    if (at_statement_end()) fail_expected("the carriage's target (inches) after 'carriage'");
+    Ex e = expression();
+    ast::Stmt s = stmt(ast::St::Carriage);
+    s.a = e.id;
+    s.at = loc_of(kw);
+    end_statement("the carriage's target");
     add_stmt(s);
   }
 

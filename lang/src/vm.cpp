@@ -492,6 +492,18 @@ struct Vm::Impl {
     machine_call([&] { machine.motion(cmd); });
     return sp;
   }
+  UPS_HEAVY Value* op_carriage(Value* sp) {
+    const double v = number(sp[-1], "the carriage's target");
+    if (!std::isfinite(v)) fail("the carriage's target " + short_number(v) + " in is too large");
+    plan::MotionCommand cmd;
+    cmd.loc = here_loc();
+    cmd.kind = plan::MotionKind::Carriage;
+    cmd.modal = modal;
+    cmd.carriage = v;
+    --sp;
+    machine_call([&] { machine.motion(cmd); });
+    return sp;
+  }
   UPS_HEAVY Value* op_wait(Value* sp) {
     const double s = number(sp[-1], "the time of 'wait'");
     if (!(s >= 0)) fail("wait needs a time of 0 seconds or more, found " + format_number(s));
@@ -1172,6 +1184,9 @@ L_MOVE_AXIS : {
 }
 L_WAIT:
   HEAVY(sp = op_wait(sp));
+  DISPATCH();
+L_CARRIAGE:
+  HEAVY(sp = op_carriage(sp));
   DISPATCH();
 L_SYNC:
   HEAVY(op_sync());

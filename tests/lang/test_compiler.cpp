@@ -220,6 +220,8 @@ TEST(LangBuiltins, EveryModeIsAcceptedAppliedAndListedByName) {
       {"continuouspath", {[](const plan::Modal& m) { return m.continuous; }, [](const plan::Modal& m) { return !m.continuous; }}},
       {"quinticblend", {[](const plan::Modal& m) { return m.quintic_blend; }, [](const plan::Modal& m) { return !m.quintic_blend; }}},
       {"cartesianjoint", {[](const plan::Modal& m) { return m.cartesian_joint; }, [](const plan::Modal& m) { return !m.cartesian_joint; }}},
+      {"cartesianblend", {[](const plan::Modal& m) { return m.cartesian_blend; }, [](const plan::Modal& m) { return !m.cartesian_blend; }}},
+      {"worldframe", {[](const plan::Modal& m) { return m.world_frame; }, [](const plan::Modal& m) { return !m.world_frame; }}},
   };
   std::set<std::string> table;
   for (int i = 0; i < static_cast<int>(lang::Mode::COUNT_); ++i) table.insert(lang::mode_name(static_cast<lang::Mode>(i)));
@@ -244,7 +246,8 @@ TEST(LangBuiltins, EveryModeIsAcceptedAppliedAndListedByName) {
 // a bare `MODE 7`.
 TEST(LangBuiltins, ListingNamesEveryModeAndLoadingMode) {
   TestRobot robot;
-  for (const char* mode : {"sinusoidalaccel", "sinusoidaldecel", "continuouspath", "quinticblend", "cartesianjoint"}) {
+  for (const char* mode : {"sinusoidalaccel", "sinusoidaldecel", "continuouspath", "quinticblend", "cartesianjoint",
+                           "cartesianblend", "worldframe"}) {
     for (const char* word : {"enable", "disable"}) {
       const std::string stmt = std::string(word) + " " + mode;
       auto r = lang::compile_source(stmt + "\n", "m.ups", robot);
