@@ -501,15 +501,23 @@ void Controller::submit(const plan::MotionCommand& cmd) {
     return pending_segments() < lookahead_.segments &&
            (timeline_.end_tick() - std::max(tau_, 0.0)) * tick_ <= lookahead_.seconds;
   };
+  // The carriage (Eq. 23's b_z, `carriage Z`) is planned and checked by the planner, but no
+  // driver carries its axis yet and the stop ramps here do not include it (a stop with the arm
+  // at rest would end a carriage move at once, beyond its deceleration limit): refused.
+  if (cmd.kind == plan::MotionKind::Carriage)
+    throw plan::PlanError(cmd.loc, "carriage: this controller cannot move the carriage yet (no driver carries its axis, and its stop "
+                                   "ramps do not include it)");
   wait_until(room, cmd.loc);
   Vec from;
+  double carriage = 0;
   {
     std::lock_guard<std::mutex> lock(mu_);
     from = timeline_.end_q();
+    carriage = timeline_.end_carriage();
   }
   // Plan outside the lock: only this thread attaches, so the timeline still ends at `from`
   // when the segment is attached, unless a stop ended it at rest meanwhile (then it is dropped).
-  plan::Segment seg = plan::plan(robot_, kin_data_, cmd, from);
+  plan::Segment seg = plan::plan(robot_, kin_data_, cmd, from, carriage);
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (stop_) throw_stopped();
