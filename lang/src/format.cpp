@@ -259,6 +259,10 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
   if (m.cartesian_joint) text += " cj";
   if (m.cartesian_blend) text += " cb";
   if (m.world_frame) text += " world";
+  if (m.time_optimal) text += " topt";
+  if (m.linear_speed > 0) text += " tcp " + format_number(m.linear_speed) + " in/s";
+  if (m.angular_speed > 0) text += " tcp " + format_number(kin::rad2deg(m.angular_speed)) + " deg/s";
+  if (std::isfinite(m.blend_zone)) text += " zone " + format_number(m.blend_zone) + " in";
   if (m.loading == kin::LoadingMode::Top) text += " top";
 
   if (inner_)

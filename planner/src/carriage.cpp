@@ -67,21 +67,21 @@ MotionCommand in_carriage_frame(const MotionCommand& cmd, double carriage) {
 Segment plan_carriage(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from, double c0) {
   const auto& spec = robot.info().carriage;
   if (!spec)
-    throw PlanError(cmd.loc, "carriage: the robot has no carriage (its description has no [carriage]; Eq. 23's b_z is then the constant of [base])");
+    throw PlanError(PlanError::Kind::Command, cmd.loc, "carriage: the robot has no carriage (its description has no [carriage]; Eq. 23's b_z is then the constant of [base])");
   const Modal& m = cmd.modal;
   for (double f : {m.speed, m.acceleration, m.deceleration})
-    if (!(f > 0 && f <= 1)) throw PlanError(cmd.loc, "speed, acceleration and deceleration must be in (0, 1]");
+    if (!(f > 0 && f <= 1)) throw PlanError(PlanError::Kind::Command, cmd.loc, "speed, acceleration and deceleration must be in (0, 1]");
   if (from.size() != robot.num_actuators() || !from.allFinite())
-    throw PlanError(cmd.loc, "the start position has " + std::to_string(from.size()) + " finite values; the robot has " +
+    throw PlanError(PlanError::Kind::Command, cmd.loc, "the start position has " + std::to_string(from.size()) + " finite values; the robot has " +
                                  std::to_string(robot.num_actuators()) + " actuators");
   double c1 = cmd.carriage;
   if (c1 < spec->min && c1 >= spec->min - Limits::kSnap) c1 = spec->min;
   if (c1 > spec->max && c1 <= spec->max + Limits::kSnap) c1 = spec->max;
   if (!(c1 >= spec->min && c1 <= spec->max))
-    throw PlanError(cmd.loc, "target beyond the limit of the carriage: " + inches(cmd.carriage) + " is outside [" + inches(spec->min) +
+    throw PlanError(PlanError::Kind::Target, cmd.loc, "target beyond the limit of the carriage: " + inches(cmd.carriage) + " is outside [" + inches(spec->min) +
                                  ", " + inches(spec->max) + "]");
   if (!(c0 >= spec->min && c0 <= spec->max))
-    throw PlanError(cmd.loc, "carriage: it stands at " + inches(c0) + ", outside its travel [" + inches(spec->min) + ", " +
+    throw PlanError(PlanError::Kind::Target, cmd.loc, "carriage: it stands at " + inches(c0) + ", outside its travel [" + inches(spec->min) + ", " +
                                  inches(spec->max) + "]");
   if (std::abs(c1 - c0) <= Limits::kSnap) c1 = c0;
   const double V = m.speed * spec->vmax, A = m.acceleration * spec->amax, D = m.deceleration * spec->dmax;
@@ -100,7 +100,7 @@ Segment plan_carriage(const kin::Robot& robot, const MotionCommand& cmd, const V
   if (dist > 1e-12) {
     const AxisTimes t = axis_times(dist, V, A, D, m.accel_profile, m.decel_profile);
     if (!(t.accel + t.slew + t.decel <= 3 * 3600.0))
-      throw PlanError(cmd.loc, "carriage: the move would take more than an hour per phase; is the speed meant to be so small?");
+      throw PlanError(PlanError::Kind::Command, cmd.loc, "carriage: the move would take more than an hour per phase; is the speed meant to be so small?");
     seg.law.accel_ticks = ticks_of(t.accel, tick);
     seg.law.slew_ticks = ticks_of(t.slew, tick);
     seg.law.decel_ticks = ticks_of(t.decel, tick);
@@ -121,7 +121,8 @@ Segment plan_carriage(const kin::Robot& robot, const MotionCommand& cmd, const V
     seg.carriage_at(k * tick, c, v, a);
     const int pct = n ? static_cast<int>(std::lround(100.0 * k / n)) : 100;
     auto fail = [&](const std::string& what) {
-      throw PlanError(cmd.loc, "carriage: " + what + " at " + std::to_string(pct) + " % of the motion (tick " + std::to_string(k) +
+      // A limit of the carriage (no Violation: the carriage is not one of Limits' actuators).
+      throw PlanError(PlanError::Kind::Limit, cmd.loc, "carriage: " + what + " at " + std::to_string(pct) + " % of the motion (tick " + std::to_string(k) +
                                    " of " + std::to_string(n) + ")");
     };
     std::ostringstream o;
@@ -151,6 +152,7 @@ Segment plan_carriage(const kin::Robot& robot, const MotionCommand& cmd, const V
     c_prev = c;
     v_prev = v;
   }
+  seg.proven = true;   // every tick checked above
   return seg;
 }
 

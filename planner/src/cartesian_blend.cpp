@@ -6,7 +6,11 @@
 // cubic per actuator in actuator space; this one is the paper's, in Cartesian space. Its
 // timing is the paper's blending rule (§4.2): it starts at the end of the first path's slew
 // (time 0, pose A, TCP velocity v_A, angular velocity ω_A) and ends at the start of the
-// second's (time T = Nb·T_t, Nb = max(Nd₁, Na₂); B, v_B, ω_B). Then, with τ ∈ [0, T]:
+// second's (time T = Nb·T_t, Nb = max(Nd₁, Na₂); B, v_B, ω_B). With a blend zone (`blendzone
+// X`) the window is the zone's (timeline.cpp: it starts inside the first path's deceleration
+// and ends inside the second's acceleration, both within X of the corner), A and B the
+// segments' set points at its ends, and every tick of the transition must keep the TCP within
+// X of the corner, as for an actuator-space blend. Then, with τ ∈ [0, T]:
 //
 //   TCP       p(τ) = the cubic Hermite with p(0) = p_A, p'(0) = v_A, p(T) = p_B, p'(T) = v_B
 //   rotation  R(τ) = R_A·Exp(θ(τ)), θ(τ) the cubic Hermite in the rotation vector with
@@ -23,8 +27,8 @@
 // between the joins' φ1 in P_z, Eq. 37; the arm's own configuration at each join may differ
 // a little from that resolution (E's roll, a telescope split other than Eq. 37's): both
 // differences are faded linearly over the transition (each at most 5° or 1 in), so the curve
-// starts and ends exactly on the segments' set points. Node 0 is the first segment's slew end
-// and node Nb the second's slew start, exactly; the tangents at the nodes are hull_tangents'
+// starts and ends exactly on the segments' set points. Node 0 is the first segment's set point
+// where the window opens and node Nb the second's where it closes, exactly; the tangents at the nodes are hull_tangents'
 // (path.hpp), except at the two ends, which are the segments' own velocities: the transition is
 // C1 in actuator space at both joins. The set points at the ticks are exact solutions (the TCP
 // on the cubic, the orientation on R(τ)); between ticks the hull-keeping Hermite of path.hpp.
@@ -98,16 +102,17 @@ V hermite(double tau, double T, const V& p0, const V& v0, const V& p1, const V& 
 
 }  // namespace
 
-bool cartesian_transition(const kin::Robot& robot, const Limits& limits, const Segment& prev, const Segment& next, BlendPiece& b) {
+bool cartesian_transition(const kin::Robot& robot, const Limits& limits, const Segment& prev, const Segment& next, int from,
+                          int to, BlendPiece& b) {
   if (b.ticks < 2) return false;   // hull_tangents needs three nodes
   const double tick = limits.tick_seconds();
   const double T = b.ticks * tick;
   Join A, B;
   {
     Vec q, qd, qdd;
-    prev.eval((prev.law.accel_ticks + prev.law.slew_ticks) * tick, q, qd, qdd, true);   // the slew's side
+    prev.eval(from * tick, q, qd, qdd, true);   // the side of the tick before
     if (!make_join(robot, q, qd, A)) return false;
-    next.eval(next.law.accel_ticks * tick, q, qd, qdd);
+    next.eval(to * tick, q, qd, qdd);
     if (!make_join(robot, q, qd, B)) return false;
   }
   const Matrix3d RA = A.T.linear();

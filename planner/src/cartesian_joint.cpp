@@ -41,6 +41,13 @@
 // interval. If the rebuilt curve uses more than the programmed limits anywhere (it is the same
 // curve to the interpolation error, so this is rare), the slew is lengthened by the excess and
 // the nodes are placed again. A segment may have at most kMaxTicks ticks.
+//
+// Tool speeds and time-optimal timing. `linearspeed` bounds the TCP by its rate along the
+// geometry, |dp/ds| (as for every path); `angularspeed` by the rate of turn of the orientation
+// the arm and the wrist give, |dθ/ds| from the nodes' orientations (neighbour to neighbour).
+// Under `enable timeoptimal` a combined path keeps the paper's law (planner.cpp): its nodes
+// are placed at the ticks of that law, and a time-optimal profile proven on the uniform table
+// would not carry its proof over to the rebuilt curve.
 #include "cartesian_joint.hpp"
 
 #include <algorithm>
@@ -136,13 +143,13 @@ std::shared_ptr<const PathTable> plan_cartesian_joint(const kin::Robot& robot, k
   const std::string word = std::string(motion_word(cmd.kind)) + " (cartesianjoint)";
   const int w = robot.wrist_joint();
   if (w < 0 || w + 3 > robot.num_joints())
-    throw PlanError(loc, std::string(motion_word(cmd.kind)) +
+    throw PlanError(PlanError::Kind::Path, loc, std::string(motion_word(cmd.kind)) +
                              ": enable cartesianjoint needs a robot whose inverse kinematics places the TCP with a given "
                              "wrist (the UPSarm's); this robot's cannot");
   Vec phi0(robot.num_joints());
   {
     kin::KinResult r = robot.direct(from, phi0);
-    if (!r) throw PlanError(loc, word + ": cannot find the joint values of the start (" + why(r, robot) + ")");
+    if (!r) throw PlanError(PlanError::Kind::Path, loc, word + ": cannot find the joint values of the start (" + why(r, robot) + ")");
   }
   const kin::Pose start = robot.forward(phi0);
   const std::unique_ptr<const PathGeometry> g = path_geometry(robot, cmd, start);
@@ -162,14 +169,14 @@ std::shared_ptr<const PathTable> plan_cartesian_joint(const kin::Robot& robot, k
     o.loading = cmd.modal.loading;
     o.data = &data;
     kin::KinResult r = robot.to_joint(target, from, o, phi_target);
-    if (!r) throw PlanError(loc, word + ": cannot find the joint values of the target (" + why(r, robot) + ")");
+    if (!r) throw PlanError(PlanError::Kind::Path, loc, word + ": cannot find the joint values of the target (" + why(r, robot) + ")");
     taught = true;
   }
   if (has_roll) {
     roll0 = phi0[roll];
     roll1 = taught ? phi_target[roll] : cmd.modal.loading == kin::LoadingMode::Top ? kin::kPi : 0.0;
     if ((std::cos(roll0) < 0) != (std::cos(roll1) < 0) || (std::cos(roll0) < 0) != (cmd.modal.loading == kin::LoadingMode::Top))
-      throw PlanError(loc, word + ": the path would change the loading mode (joint " + std::to_string(roll + 1) + " from " + deg(roll0) +
+      throw PlanError(PlanError::Kind::Path, loc, word + ": the path would change the loading mode (joint " + std::to_string(roll + 1) + " from " + deg(roll0) +
                                " to " + deg(roll1) + " deg); a Cartesian path cannot change configuration — move there point-to-point");
   }
   // The wrist's target: a taught target's own joints; for a pose, the plan-phase inverse
@@ -185,7 +192,7 @@ std::shared_ptr<const PathTable> plan_cartesian_joint(const kin::Robot& robot, k
       o.seed = nullptr;
       r = robot.inverse(end, o, phi_target);
     }
-    if (!r) throw PlanError(loc, word + ": the end of the path cannot be reached (" + why(r, robot) + ")");
+    if (!r) throw PlanError(PlanError::Kind::Path, loc, word + ": the end of the path cannot be reached (" + why(r, robot) + ")");
   }
   const Eigen::Vector3d w0(phi0[w], phi0[w + 1], phi0[w + 2]);
   const Eigen::Vector3d w1(phi_target[w], phi_target[w + 1], phi_target[w + 2]);
@@ -201,6 +208,8 @@ std::shared_ptr<const PathTable> plan_cartesian_joint(const kin::Robot& robot, k
   const int count = static_cast<int>(nodes->size());
   auto table = std::make_shared<PathTable>();
   table->q.reserve(count);
+  std::vector<Eigen::Matrix3d> turn;   // the tool's orientation at the nodes (for angularspeed)
+  turn.reserve(count);
   Vec phi = phi0, offset;
   Vec q(robot.num_actuators());
   for (int k = 0; k < count; ++k) {
@@ -212,7 +221,7 @@ std::shared_ptr<const PathTable> plan_cartesian_joint(const kin::Robot& robot, k
     if (has_roll) opt.phi7 = roll0 + s * (roll1 - roll0);
     kin::KinResult r = robot.inverse(g->at(s), opt, sol);
     if (!r)
-      throw PlanError(loc, word + ": the path leaves the reachable space at " + std::to_string(pct) + " % of its length (" + why(r, robot) + ")");
+      throw PlanError(PlanError::Kind::Path, loc, word + ": the path leaves the reachable space at " + std::to_string(pct) + " % of its length (" + why(r, robot) + ")");
     if (k == 0) {
       // Where the arm stands may differ a little from the path's redundancy resolution (Eq.
       // 37's share of the telescope, joint 2): faded out along the path as for every path.
@@ -220,7 +229,7 @@ std::shared_ptr<const PathTable> plan_cartesian_joint(const kin::Robot& robot, k
       for (int i = 0; i < offset.size(); ++i) {
         const bool angular = robot.info().joints[i].unit == kin::Unit::Degree;
         if (std::abs(offset[i]) > (angular ? kin::deg2rad(5.0) : 1.0))
-          throw PlanError(loc, word + ": the arm's configuration at the start differs from the path's (joint " + std::to_string(i + 1) +
+          throw PlanError(PlanError::Kind::Path, loc, word + ": the arm's configuration at the start differs from the path's (joint " + std::to_string(i + 1) +
                                    " by " + (angular ? deg(offset[i]) + " deg" : std::to_string(offset[i]) + " in") +
                                    "); a Cartesian path cannot change configuration — move there point-to-point first");
       }
@@ -228,7 +237,7 @@ std::shared_ptr<const PathTable> plan_cartesian_joint(const kin::Robot& robot, k
       for (int i = 0; i < sol.size(); ++i) {
         const bool angular = robot.info().joints[i].unit == kin::Unit::Degree;
         if (angular && std::abs(sol[i] - phi[i]) > kin::deg2rad(20.0))
-          throw PlanError(loc, word + ": the path needs a configuration change at " + std::to_string(pct) + " % of its length (joint " +
+          throw PlanError(PlanError::Kind::Path, loc, word + ": the path needs a configuration change at " + std::to_string(pct) + " % of its length (joint " +
                                    std::to_string(i + 1) + " jumps by " + deg(sol[i] - phi[i]) + " deg): it cannot be tracked; choose another path");
       }
     }
@@ -236,21 +245,34 @@ std::shared_ptr<const PathTable> plan_cartesian_joint(const kin::Robot& robot, k
     Vec faded = sol + (1.0 - s) * offset;
     const int j = limits.snap_joints(faded);
     if (j >= 0)
-      throw PlanError(loc, word + ": the path leaves the limits of joint " + std::to_string(j + 1) + " (" + robot.info().joints[j].name +
+      throw PlanError(PlanError::Kind::Path, loc, word + ": the path leaves the limits of joint " + std::to_string(j + 1) + " (" + robot.info().joints[j].name +
                                ") at " + std::to_string(pct) + " % of its length");
     kin::KinResult ri = robot.indirect(faded, q);
-    if (!ri) throw PlanError(loc, word + ": no actuator values for the path at " + std::to_string(pct) + " % (" + why(ri, robot) + ")");
+    if (!ri) throw PlanError(PlanError::Kind::Path, loc, word + ": no actuator values for the path at " + std::to_string(pct) + " % (" + why(ri, robot) + ")");
     if (k == 0) q = from;   // exactly where the arm is
     const int a = k == 0 ? -1 : limits.snap_actuators(q);
     if (a >= 0) {
       const auto& spec = robot.info().actuators[a];
-      if (k == count - 1) throw PlanError(loc, text::beyond_limit("actuator", a, spec, q[a]));
-      throw PlanError(loc, word + ": the path leaves the limits of actuator " + std::to_string(a + 1) + " (" + spec.name + ") at " +
+      if (k == count - 1) throw PlanError(PlanError::Kind::Path, loc, text::beyond_limit("actuator", a, spec, q[a]));
+      throw PlanError(PlanError::Kind::Path, loc, word + ": the path leaves the limits of actuator " + std::to_string(a + 1) + " (" + spec.name + ") at " +
                                std::to_string(pct) + " % of its length: " + text::value(spec.unit, q[a]) + " is outside [" +
                                text::value(spec.unit, spec.min) + ", " + text::value(spec.unit, spec.max) + "]");
     }
     table->q.push_back(q);
+    // The tool's rates (linearspeed, angularspeed): |dp/ds| of the path's geometry (central
+    // differences, one-sided at the ends); the orientation is what the arm and the wrist give.
+    const double e = 1e-6, sa = std::max(0.0, s - e), sb = std::min(1.0, s + e);
+    table->lin.push_back((g->at(sb).translation() - g->at(sa).translation()).norm() / (sb - sa));
+    turn.push_back(robot.forward(faded).linear());
   }
+  // |dθ/ds| at node k from its neighbours' orientations (one-sided at the ends).
+  for (int k = 0; k < count; ++k) {
+    const int a = std::max(0, k - 1), b = std::min(count - 1, k + 1);
+    const double ds = (*nodes)[b] - (*nodes)[a];
+    table->ang.push_back(ds > 0 ? Eigen::AngleAxisd(Eigen::Matrix3d(turn[a].transpose() * turn[b])).angle() / ds : 0.0);
+  }
+  for (double v : table->lin) table->max_lin = std::max(table->max_lin, v);
+  for (double v : table->ang) table->max_ang = std::max(table->max_ang, v);
   if (nodes == &uniform) {
     table->dq = hull_tangents(table->q);
   } else {
@@ -270,7 +292,7 @@ void place_nodes_at_ticks(const kin::Robot& robot, kin::Data& data, const Motion
       std::ostringstream o;
       o << motion_word(cmd.kind) << " (cartesianjoint): the motion would take " << n << " ticks (" << n * seg.law.tick
         << " s); a combined Cartesian-joint path may take at most " << kMaxTicks << " ticks";
-      throw PlanError(cmd.loc, o.str());
+      throw PlanError(PlanError::Kind::Path, cmd.loc, o.str());
     }
     std::vector<double> nodes(n + 1);
     for (int k = 0; k <= n; ++k) {
@@ -286,7 +308,7 @@ void place_nodes_at_ticks(const kin::Robot& robot, kin::Data& data, const Motion
     const double over = path_usage(seg, programmed, within);
     if (within) return;
     if (iter == 20)
-      throw PlanError(cmd.loc, std::string(motion_word(cmd.kind)) +
+      throw PlanError(PlanError::Kind::Path, cmd.loc, std::string(motion_word(cmd.kind)) +
                                    " (cartesianjoint): cannot time the path within the programmed speed and acceleration");
     // Lower the peak rate by the excess: ṡ_peak = 1/(T·(Na/2 + Ns + Nd/2)).
     const double half = seg.law.accel_ticks / 2.0 + seg.law.slew_ticks + seg.law.decel_ticks / 2.0;

@@ -55,6 +55,10 @@ struct PathTable {
   /// Node parameters s_k when they are not k/N (combined Cartesian-joint paths place their
   /// nodes at the ticks, cartesian_joint.hpp); empty for uniform nodes.
   std::vector<double> node_s;
+  /// The TCP's rates along the programmed path at the nodes: |dp/ds| (in) and the rate of
+  /// turn of its orientation |dθ/ds| (rad), for linearspeed and angularspeed.
+  std::vector<double> lin, ang;
+  double max_lin = 0, max_ang = 0;
   const Vec& end() const { return q.back(); }
   const Vec& max_rate() const { return rate; }
   void eval(double s, double sd, double sdd, Vec& qq, Vec& qd, Vec& qdd) const;

@@ -40,6 +40,9 @@ struct Listing2 {
   void run(bool continuous) {
     plan::Modal m = plan::Modal::defaults(robot->info());
     m.continuous = continuous;
+    run(m);
+  }
+  void run(const plan::Modal& m) {
     plan::MotionCommand c;
     c.modal = m;
     c.loc.line = 7;
@@ -168,4 +171,37 @@ TEST(Listing2, ALineThatLeavesTheWorkspaceIsRefusedBeforeMotion) {
     EXPECT_NE(std::string(e.what()).find("moves"), std::string::npos) << e.what();
   }
   EXPECT_EQ(l.ctl.report().size(), 1u);
+}
+
+// The controller blends as the planner's Timeline does (one rule, plan::blend_into): with
+// cartesianblend, a blend zone and both, every set point it sends is the Timeline's to 1e-12,
+// the corners' transitions included (Cartesian ones where the mode asks for them).
+TEST(Listing2, TheControllerBlendsAsThePlannersTimeline) {
+  for (int variant = 0; variant < 3; ++variant) {
+    SCOPED_TRACE(variant == 0 ? "cartesianblend" : variant == 1 ? "blendzone 1" : "cartesianblend, blendzone 1");
+    Listing2 l;
+    plan::Modal m = plan::Modal::defaults(l.robot->info());
+    m.continuous = true;
+    m.cartesian_blend = variant != 1;
+    if (variant > 0) m.blend_zone = 1.0;
+    l.run(m);
+    plan::Planner p(*l.robot, l.robot->home());
+    plan::MotionCommand c;
+    c.modal = m;
+    c.points = {kin::Position::actuator(l.E)};
+    p.append(c);
+    c.kind = plan::MotionKind::Line;
+    c.points = {kin::Position::joint(l.F)};
+    p.append(c);
+    c.points = {kin::Position::trans(l.G)};
+    p.append(c);
+    ASSERT_EQ(l.ctl.end_tick(), p.end_tick());
+    const auto& r = l.ctl.report();
+    ASSERT_EQ(r.size(), 3u);
+    for (int i = 0; i < 3; ++i) EXPECT_EQ(r[i].blend_ticks, p.segments()[i].blend_ticks()) << "segment " << i + 1;
+    EXPECT_EQ(p.segments()[1].blend_out.table != nullptr, m.cartesian_blend);
+    ASSERT_GE(static_cast<long>(l.ticks.size()), p.end_tick() + 1);
+    for (long k = 0; k <= p.end_tick(); ++k)
+      ASSERT_LT((l.ticks[k].q - p.sample(k).q).cwiseAbs().maxCoeff(), 1e-12) << "tick " << k;
+  }
 }
