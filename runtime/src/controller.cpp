@@ -56,16 +56,22 @@ std::string_view motion_mode_name(MotionMode m) {
 // ---- the planning side's mirror of the timeline ----
 // The segments handed to the core and not yet given back, with the start ticks and blends
 // the core acknowledged (or, until it has, proposed), and where the timeline ends: what the
-// next segment is planned from and fitted to. Attaching follows plan::Timeline::attach (the
-// blending rule of ups/planner.hpp, §4.2) exactly.
+// next segment is planned from and fitted to. Attaching blends by plan::blend_into, the very
+// rule of plan::Timeline::attach (ups/planner.hpp: §4.2's window, blend zones, Cartesian
+// corner blends), so the mirror cannot drift from the planner's timeline.
 struct Controller::Mirror {
   explicit Mirror(const kin::Robot& robot)
-      : limits(robot), monitor(robot.info()), tick(robot.info().timing.tick_ms / 1000.0), end_q(robot.home()) {}
+      : limits(robot),
+        monitor(robot.info()),
+        tick(robot.info().timing.tick_ms / 1000.0),
+        end_q(robot.home()),
+        end_carriage(plan::carriage_home(robot)) {}
   plan::Limits limits;               // the absolute limits (blends; the wording of stops)
   FollowingErrorMonitor monitor;     // the wording of a following error
   double tick;
   std::deque<plan::Segment> segs;
   Vec end_q;
+  double end_carriage;   // the carriage stays at its home: submit() refuses a carriage move
   long rest_tick = 0;
   int next_index = 1;
 
@@ -74,53 +80,42 @@ struct Controller::Mirror {
     detail::sample_segments(segs.size(), [this](std::size_t i) -> const plan::Segment& { return segs[i]; }, end_q, tick,
                             t, c);
   }
-  // plan::Timeline's blend check: every tick the transition replaces and both its joins.
-  bool blend_within_limits(const plan::BlendPiece& b, const plan::Segment& next) const {
-    plan::Limits::Probe probe;
-    Vec q, qd, qdd;
-    const long b0 = b.start_tick;
-    if (b0 >= 1) {
-      Command before;
-      sample(static_cast<double>(b0 - 1), before);
-      if (limits.check(before.q, before.qd, before.qdd, probe)) return false;
+  // What plan::blend_into reads: the mirror's set point at a tick.
+  struct View final : plan::TimelineView {
+    explicit View(const Mirror& m) : m(m) {}
+    plan::Setpoint at(long k) const override {
+      Command c;
+      m.sample(static_cast<double>(k), c);
+      plan::Setpoint sp;
+      sp.tick = k;
+      sp.q = c.q;
+      sp.qd = c.qd;
+      sp.qdd = c.qdd;
+      sp.segment = c.segment;
+      sp.blending = c.blending;
+      sp.carriage = m.end_carriage;
+      return sp;
     }
-    for (int k = 0; k < b.ticks; ++k) {
-      b.eval(k * tick, q, qd, qdd);
-      if (limits.check(q, qd, qdd, probe)) return false;
-    }
-    next.eval(next.law.accel_ticks * tick, q, qd, qdd);
-    return !limits.check(q, qd, qdd, probe);
-  }
+    const Mirror& m;
+  };
   const plan::Segment& attach(plan::Segment seg, long now_tick) {
     if (seg.q0.size() != end_q.size() || seg.q0 != end_q)
-      throw plan::PlanError(seg.loc, std::string(plan::motion_word(seg.kind)) +
+      throw plan::PlanError(plan::PlanError::Kind::Timeline, seg.loc, std::string(plan::motion_word(seg.kind)) +
                                          ": the segment was planned from another position than where the timeline ends "
                                          "(it was stopped or changed since); plan it again");
+    if (seg.c0 != end_carriage)
+      throw plan::PlanError(plan::PlanError::Kind::Timeline, seg.loc, std::string(plan::motion_word(seg.kind)) +
+                                         ": the segment was planned with the carriage elsewhere than where the timeline has it; "
+                                         "plan it again");
     seg.index = next_index;
     seg.start_tick = std::max(now_tick, end_tick());
     seg.blended_in = false;
+    seg.blend_in_at = 0;
     seg.blend_out = plan::BlendPiece{};
-    if (!segs.empty()) {
-      plan::Segment& prev = segs.back();
-      if (prev.continuous && now_tick <= prev.slew_end_tick() && prev.law.total_ticks() > 0 && seg.law.total_ticks() > 0) {
-        plan::BlendPiece b;
-        b.start_tick = prev.slew_end_tick();
-        b.ticks = std::max(prev.law.decel_ticks, seg.law.accel_ticks);
-        Vec p0, v0, a0, p1, v1, a1;
-        prev.eval((prev.law.accel_ticks + prev.law.slew_ticks) * tick, p0, v0, a0, true);   // the slew's side
-        seg.eval(seg.law.accel_ticks * tick, p1, v1, a1);
-        if (b.ticks > 0) {
-          b.fit(b.ticks * tick, p0, v0, a0, p1, v1, a1, prev.quintic_blend);
-          if (blend_within_limits(b, seg)) {
-            seg.start_tick = b.start_tick + b.ticks - seg.law.accel_ticks;   // its slew begins where the transition ends
-            seg.blended_in = true;
-            prev.blend_out = b;
-          }
-        }
-      }
-    }
+    if (!segs.empty()) plan::blend_into(limits, View(*this), segs.back(), seg, now_tick);   // plan::Timeline's rule
     ++next_index;
     end_q = seg.q1;
+    end_carriage = seg.c1;
     segs.push_back(std::move(seg));
     return segs.back();
   }
@@ -217,6 +212,7 @@ void Controller::drain() {
         }
       m->start_tick = a.start_tick;
       m->blended_in = a.blended_in;
+      if (!a.blended_in) m->blend_in_at = 0;
       if (!a.blended_in) m->blend_out = plan::BlendPiece{};
     }
     if (e) {
@@ -288,10 +284,16 @@ void Controller::submit(const plan::MotionCommand& cmd) {
     return pending < lookahead_.segments && (mirror_->end_tick() - std::max(s.tau, 0.0)) * tick_ <= lookahead_.seconds &&
            pushed_ - returned_ < capacity;
   };
+  // The carriage (Eq. 23's b_z, `carriage Z`) is planned and checked by the planner, but no
+  // driver carries its axis yet and the stop ramps here do not include it (a stop with the arm
+  // at rest would end a carriage move at once, beyond its deceleration limit): refused.
+  if (cmd.kind == plan::MotionKind::Carriage)
+    throw plan::PlanError(plan::PlanError::Kind::Command, cmd.loc, "carriage: this controller cannot move the carriage yet (no driver carries its axis, and its stop "
+                                   "ramps do not include it)");
   wait_until(room, cmd.loc);
   // Plan on this thread: only it attaches, so the mirror still ends at `from` when the
   // segment is attached, unless a stop ended it at rest meanwhile (then Stopped).
-  plan::Segment planned = plan::plan(robot_, kin_data_, cmd, mirror_->end_q);
+  plan::Segment planned = plan::plan(robot_, kin_data_, cmd, mirror_->end_q, mirror_->end_carriage);
   drain();
   const MotionState s = core_->state();
   if (s.stopping) throw_stopped();

@@ -49,6 +49,7 @@ Controller::Core::Core(const kin::Robot& robot, MotionDriver& motion, IoPort& io
   pending_ = last_;
   measured_ = robot.home();
   probe_ = plan::Limits::Probe::after(Vec::Zero(n));   // at rest before the first set point
+  probe_.carriage = plan::carriage_home(robot);          // the workspace in the world frame (no carriage move is run)
   stop_.rest_q = robot.home();
   for (auto& e : stop_.event) {
     e.fault.q = Vec::Zero(n);
@@ -152,13 +153,14 @@ void Controller::Core::accept() {
     if (s->blended_in && count_ > 0) {
       plan::Segment& prev = seg(count_ - 1);
       if (prev.index == p.prev_index && prev.start_tick == p.prev_start && prev.blended_in == p.prev_blended_in &&
-          prev.blend_out.ticks == 0 && now_tick <= prev.slew_end_tick()) {
+          prev.blend_out.ticks == 0 && now_tick <= p.prev_blend.start_tick) {
         prev.blend_out = p.prev_blend;
         blended = true;
       }
     }
     if (!blended) {
       s->blended_in = false;
+      s->blend_in_at = 0;
       s->blend_out = plan::BlendPiece{};
       s->start_tick = std::max({s->start_tick, now_tick, end_tick()});
     }

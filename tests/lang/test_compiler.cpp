@@ -113,6 +113,7 @@ acceleration 0.5
 deceleration 0.5
 linearspeed 10
 enable continuouspath
+carriage 10
 loading top
 loading front
 move P
@@ -176,7 +177,7 @@ TEST(LangBytecode, EveryOpcodeIsEmittedDecodedByItsOperandsAndListedByName) {
   lang::Vm vm(robot, m, out);
   vm.run(*r.program);
   EXPECT_EQ(out.str(), "1\n2\n1\n30 45 1 2 2\n");
-  EXPECT_EQ(m.calls, (std::vector<std::string>{"here", "motion", "motion", "dwell 0", "sync", "out 1 on", "in 1 on"}));
+  EXPECT_EQ(m.calls, (std::vector<std::string>{"here", "motion", "motion", "motion", "dwell 0", "sync", "out 1 on", "in 1 on"}));
 }
 
 // ---- builtins.def: one table for the compiler, the VM and the disassembler ----------
@@ -220,6 +221,9 @@ TEST(LangBuiltins, EveryModeIsAcceptedAppliedAndListedByName) {
                            [](const plan::Modal& m) { return m.decel_profile == plan::Profile::Square; }}},
       {"continuouspath", {[](const plan::Modal& m) { return m.continuous; }, [](const plan::Modal& m) { return !m.continuous; }}},
       {"quinticblend", {[](const plan::Modal& m) { return m.quintic_blend; }, [](const plan::Modal& m) { return !m.quintic_blend; }}},
+      {"cartesianjoint", {[](const plan::Modal& m) { return m.cartesian_joint; }, [](const plan::Modal& m) { return !m.cartesian_joint; }}},
+      {"cartesianblend", {[](const plan::Modal& m) { return m.cartesian_blend; }, [](const plan::Modal& m) { return !m.cartesian_blend; }}},
+      {"worldframe", {[](const plan::Modal& m) { return m.world_frame; }, [](const plan::Modal& m) { return !m.world_frame; }}},
       {"timeoptimal", {[](const plan::Modal& m) { return m.time_optimal; }, [](const plan::Modal& m) { return !m.time_optimal; }}},
   };
   std::set<std::string> table;
@@ -240,9 +244,6 @@ TEST(LangBuiltins, EveryModeIsAcceptedAppliedAndListedByName) {
   }
 }
 
-// Uses only the public API, so it also runs against a compiler without builtins.def: there
-// (a second copy of the mode names in the disassembler) `enable quinticblend` was listed as
-// a bare `MODE 7`.
 // linearspeed (in/s), angularspeed (deg/s, radians in the command) and blendzone (in) are
 // modal: they stay until changed; negative values are errors at their line.
 TEST(LangBuiltins, ToolSpeedsAndBlendZonesAreModal) {
@@ -268,9 +269,13 @@ TEST(LangBuiltins, ToolSpeedsAndBlendZonesAreModal) {
   EXPECT_NE(errors_of(bad).find("blendzone"), std::string::npos) << errors_of(bad);
 }
 
+// Uses only the public API, so it also runs against a compiler without builtins.def: there
+// (a second copy of the mode names in the disassembler) `enable quinticblend` was listed as
+// a bare `MODE 7`.
 TEST(LangBuiltins, ListingNamesEveryModeAndLoadingMode) {
   TestRobot robot;
-  for (const char* mode : {"sinusoidalaccel", "sinusoidaldecel", "continuouspath", "quinticblend"}) {
+  for (const char* mode : {"sinusoidalaccel", "sinusoidaldecel", "continuouspath", "quinticblend", "cartesianjoint",
+                           "cartesianblend", "worldframe", "timeoptimal"}) {
     for (const char* word : {"enable", "disable"}) {
       const std::string stmt = std::string(word) + " " + mode;
       auto r = lang::compile_source(stmt + "\n", "m.ups", robot);

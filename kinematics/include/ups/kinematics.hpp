@@ -77,12 +77,12 @@ struct JointSpec {
   double min = 0, max = 0;
 };
 
-/// Modal defaults of the language, per the robot (PAPER-NOTES F2: 20 % of each maximum).
+/// Modal defaults of the language, per the robot (Cheng §7.1: 20 % of each maximum).
 struct MotionDefaults {
   double speed = 0.2, acceleration = 0.2, deceleration = 0.2;
 };
 
-/// Timing of the controller (PAPER-NOTES F1).
+/// Timing of the controller (Cheng §6, §7.1: T_c = T_s = 1 ms, T_t = 32 ms).
 struct Timing {
   double clock_ms = 1.0;   // T_c: real-time clock
   double servo_ms = 1.0;   // T_s: servo sample
@@ -116,6 +116,16 @@ struct Box {
   }
 };
 
+/// The self-propelled carriage that carries the arm up the stack (Cheng §1; Eq. 23's b_z, "a
+/// variable which will be updated during operation"): one controlled axis along the world's
+/// z, moved while the arm is at rest. Its position c adds to the base's world z:
+/// T_b^w(c) = Tz(c)·T_b^w, T_b^w the description's [base] (the base at c = 0). Inches.
+struct CarriageSpec {
+  double min = 0, max = 0;           // travel
+  double vmax = 0, amax = 0, dmax = 0;
+  double home = 0;                   // where it is when the program starts
+};
+
 /// What every robot description has, whatever its kinematics.
 struct RobotInfo {
   std::string name;
@@ -132,6 +142,9 @@ struct RobotInfo {
   /// enter ([[obstacles]]). The planner checks every planned motion against them.
   std::optional<Box> workspace;
   std::vector<Box> obstacles;
+  /// [carriage]: the moving carriage, when the cell has one (b_z then varies); without it
+  /// b_z is the constant of [base].
+  std::optional<CarriageSpec> carriage;
 };
 
 /// The three spaces a position can be written in.
@@ -199,6 +212,14 @@ struct InverseOptions {
   /// straight line that starts at a taught position such as Listing 2's E (φ7 = 1.2°). Its
   /// cosine's sign must agree with `loading`. Eq. 31 then reads φ1 = P_z − a7·sin φ7.
   std::optional<double> phi7;
+  /// Combined Cartesian-joint motion (Cheng §4.2, §8): the wrist's three joints are given
+  /// (UPSarm: φ8, φ9, φ10, in radians; moved point-to-point by the planner) and the inverse
+  /// places the TCP at T's position with them, T's orientation being ignored (the wrist and
+  /// the arm determine it). Eqs. 27–36 hold for any point r of frame 7; with the TCP there,
+  /// r = P_10^7 + R_10^7·t (t the tool's translation), they give φ1–φ6 (Eq. 31 becomes
+  /// φ1 = P_z − (r_x·s7 + r_y·c7), P the TCP in the base frame). Only for models whose
+  /// `wrist_joint()` is not -1; others return InvalidInput.
+  std::optional<Eigen::Vector3d> wrist;
   /// The caller's workspace for this robot (solver scratch, counters), or null: the call then
   /// uses temporaries of its own. Either way the result is the same.
   Data* data = nullptr;
@@ -251,6 +272,9 @@ class Robot {
   /// loading mode (UPSarm: joint 7, index 6), or -1 when the model has no such redundancy.
   /// The planner interpolates it along Cartesian paths.
   virtual int loading_joint() const { return -1; }
+  /// The first of the three wrist joints that `InverseOptions::wrist` gives (UPSarm: φ8,
+  /// index 7), or -1 when the model's inverse cannot solve with a given wrist.
+  virtual int wrist_joint() const { return -1; }
 
   /// Limit checks; return the first offending axis (0-based) or -1.
   int actuator_out_of_limits(const Vec& q, double tol = 1e-9) const;
