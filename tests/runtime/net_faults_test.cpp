@@ -34,7 +34,7 @@ constexpr long kFirstFaulty = 4;
 
 /// What one run did.
 struct Outcome {
-  std::vector<kin::Vec> measured;                 // per tick from the motion's first (segment != 0), as the controller read it
+  std::vector<kin::Vec> measured;                 // per tick from the motion's first (the first set point off the seat), as read
   long lead = 0;                                  // ticks at rest before it (the clock runs from the start: the machine's)
   std::vector<std::vector<std::int32_t>> followed;   // the targets of the board's cycles for the controller, from the
                                                      // first that leaves the seated position
@@ -66,8 +66,10 @@ Outcome run(std::optional<Proxy::Fate> fate) {
       opt.time_scale = kNetScale;
       rt::Controller ctl(*robot, net, opt);
       bool moving = false;
+      std::optional<kin::Vec> seated;
       ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) {
-        if (!moving && c.segment == 0) {
+        if (!seated) seated = c.q;
+        if (!moving && (c.segment == 0 || c.q == *seated)) {   // (the first segment's tick 0 is at the seat)
           ++out.lead;
           return;
         }

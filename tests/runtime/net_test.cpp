@@ -62,7 +62,7 @@ void expect_same_motion(const kin::RobotInfo& info, const Outcome& a, const Outc
   ASSERT_FALSE(b.report.empty());
   const std::size_t n = std::min(a.measured.size(), b.measured.size());
   const long planned = b.report.back().end_tick - b.report.front().start_tick;
-  ASSERT_GE(static_cast<long>(n), planned);
+  ASSERT_GE(static_cast<long>(n), planned - 1);   // all but the first tick, at the seat
   for (std::size_t k = 0; k < n; ++k)
     ASSERT_LE(test::apart_reading(info, a.measured, b.measured, k, a.squeezed + b.squeezed > 0), test::kSettlingCounts + 1e-6)
         << "tick " << k << " of the motion: " << a.measured[k].transpose() << " against " << b.measured[k].transpose()
@@ -89,9 +89,14 @@ Outcome run(const kin::Robot& robot, rt::Driver& d, const std::vector<rt::AxisDy
   rt::Controller ctl(robot, d, opt);
   Outcome o;
   bool moving = false;
+  std::optional<kin::Vec> seated;
   ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) {
     if (each_tick) each_tick(c.tick);
-    if (!moving && c.segment == 0) {
+    if (!seated) seated = c.q;
+    // From the first set point that leaves the seated position: the first segment's tick 0
+    // (at the seated position) may run or, the segment coming as the clock reaches it, be
+    // among the ticks at rest.
+    if (!moving && (c.segment == 0 || c.q == *seated)) {
       ++o.lead;
       return;
     }
@@ -568,7 +573,7 @@ class FakeBoard {
 };
 
 /// Listing 1 through a fake board; the fault it stops with (none: nullopt). `ticks`: those of
-/// the motion (segment != 0; the clock runs from the start, so how many ticks at rest come
+/// the motion (segment != 0, from the first that leaves the seated position; the clock runs from the start, so how many ticks at rest come
 /// before it and after it depends on the machine). A link the machine's load lost
 /// (test::lost_link) is run again, up to test::kLinkAttempts times in all, unless `lost`: a
 /// test of a lost link runs again only a run whose link was lost before the script changed
@@ -596,7 +601,13 @@ std::optional<rt::DriverFault> run_once(const FakeBoard::Script& script, long* t
   net.start(robot->home());   // before the clock, as upsrun does
   rt::Controller ctl(*robot, net, opt);
   long n = 0;
-  ctl.on_tick([&](const rt::Command& c, const kin::Vec&) { n += c.segment != 0; });
+  std::optional<kin::Vec> seated;
+  bool moving = false;
+  ctl.on_tick([&](const rt::Command& c, const kin::Vec&) {
+    if (!seated) seated = c.q;
+    moving = moving || (c.segment != 0 && c.q != *seated);
+    n += moving && c.segment != 0;
+  });
   std::optional<rt::DriverFault> fault;
   test::on_planning_thread([&] {
     try {
@@ -620,7 +631,9 @@ bool has(const rt::DriverFault& f, const std::string& text) { return std::string
 TEST(NetDriver, APerfectFakeBoardRunsTheListingToTheEnd) {
   long ticks = 0;
   EXPECT_FALSE(run_against([](const rt::wire::Request&, rt::wire::Answer&, long) {}, &ticks));
-  EXPECT_EQ(ticks, 245);   // the motion's (Listing 1 with continuous path: 245 ticks), all of them
+  // The motion's: Listing 1 with continuous path plans 245 ticks, the first at the seated
+  // position; the 244 that leave it, all of them.
+  EXPECT_EQ(ticks, 244);
 }
 
 TEST(NetDriver, AFrozenEncoderStopsTheRunWithAFollowingError) {
