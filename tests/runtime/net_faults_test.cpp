@@ -140,7 +140,11 @@ void expect_no_lie(const Outcome& r, const std::string& what) {
   if (!r.fault) {
     // All of it, and at most a cycle or two more at rest at the end (the clock stops at the
     // first tick that sees the arm settled).
-    ASSERT_GE(same + 2, c.followed.size()) << what << ": the board left the plan at cycle " << same << " without a fault";
+    // (The clean run's cycles at rest after its plan's end, as many as its machine made, count
+    // as one.)
+    std::size_t motion = c.followed.size();
+    while (motion > 1 && c.followed[motion - 2] == c.followed.back()) --motion;
+    ASSERT_GE(same + 2, motion) << what << ": the board left the plan at cycle " << same << " without a fault";
     for (std::size_t k = same; k < r.followed.size(); ++k) ASSERT_EQ(r.followed[k], c.followed.back()) << what;
     const std::size_t ticks = std::min(r.measured.size(), c.measured.size());
     for (std::size_t k = 0; k < ticks; ++k)
