@@ -76,9 +76,11 @@ TEST(Realtime, LatePlanningDegradesTheContinuousPathToPointToPoint) {
   m.continuous = true;
   m.acceleration = 0.5;
   ctl.submit(test::single(kin::Space::Actuator, 2, 50.75, m));
-  // Segment 1's slew ends at tick 112; the planning task is late: it plans the next one only
-  // once the core's timeline is past it (an event, not a duration).
-  while (ctl.state().tau < 115) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  // Segment 1's slew ends 112 ticks after its start (the clock runs from the start: the ticks
+  // at rest before it depend on the machine); the planning task is late: it plans the next
+  // one only once the core's timeline is past it (an event, not a duration).
+  const long slew_end = ctl.report().at(0).start_tick + 112;
+  while (ctl.state().tau < slew_end + 3) std::this_thread::sleep_for(std::chrono::milliseconds(1));
   ctl.submit(test::single(kin::Space::Actuator, 2, 60, m));
   ctl.sync();
   const auto& r = ctl.report();
