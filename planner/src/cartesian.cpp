@@ -200,18 +200,24 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
                                                 const Vec& from, const Limits& limits) {
   const SourceLoc& loc = cmd.loc;
   const std::string word(motion_word(cmd.kind));
+  // With a `tool` (Modal::tool) the path is one of its TCP, D = tool_offset: the geometry is
+  // built from the tool's TCP poses (forward(φ)·D where the arm stands, a taught target's
+  // pose·D) and each of its poses G is solved as the description's TCP at G·D⁻¹.
+  const std::optional<kin::Pose> tcp = tool_offset(robot, cmd.modal);
+  const kin::Pose D = tcp ? *tcp : kin::Pose::Identity();
+  const kin::Pose D_inv = D.inverse(Eigen::Isometry);
   auto pose_of = [&](const kin::Position& p, const char* what) {
     kin::Pose T;
     kin::KinResult r = robot.to_pose(p, T);
     if (!r) throw PlanError(loc, word + ": cannot find the pose of the " + what + " (" + std::string(kin::status_name(r.status)) + ")");
-    return T;
+    return p.space == kin::Space::Cartesian ? T : kin::Pose(T * D);
   };
   Vec phi0(robot.num_joints());
   {
     kin::KinResult r = robot.direct(from, phi0);
     if (!r) throw PlanError(loc, word + ": cannot find the joint values of the start (" + std::string(kin::status_name(r.status)) + ")");
   }
-  const kin::Pose start = robot.forward(phi0);
+  const kin::Pose start = robot.forward(phi0) * D;
   if (cmd.points.empty()) throw PlanError(loc, word + " needs a target");
   std::unique_ptr<Geometry> g;
   switch (cmd.kind) {
@@ -260,7 +266,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
     opt.phi7 = roll1;
   }
   // Plan-phase solution at the end (Eq. 31-32), then Eq. 33 along the path.
-  const kin::Pose end = g->at(1.0);
+  const kin::Pose end = g->at(1.0) * D_inv;   // the description's TCP there
   Vec phi_end(robot.num_joints());
   {
     opt.seed = &phi0;
@@ -275,7 +281,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
   auto pz = [&](const kin::Pose& T) {
     return (robot.info().base.inverse(Eigen::Isometry) * T * robot.info().tool.inverse(Eigen::Isometry)).translation().z();
   };
-  opt.path = kin::InverseOptions::PathContext{phi0[0], phi_end[0], pz(start), pz(end)};
+  opt.path = kin::InverseOptions::PathContext{phi0[0], phi_end[0], pz(start * D_inv), pz(end)};
 
   const int nodes = std::clamp(static_cast<int>(std::ceil(std::max(g->length / 0.25, g->turn / kin::deg2rad(0.5)))), 32, 4096) + 1;
   auto table = std::make_shared<PathTable>();
@@ -287,7 +293,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
     Vec sol(robot.num_joints());
     opt.seed = &phi;
     if (has_roll) opt.phi7 = roll0 + s * (roll1 - roll0);
-    kin::KinResult r = robot.inverse(g->at(s), opt, sol);
+    kin::KinResult r = robot.inverse(tcp ? kin::Pose(g->at(s) * D_inv) : g->at(s), opt, sol);
     if (!r) {
       std::string why(kin::status_name(r.status));
       if (!r.detail.empty()) why += ": " + std::string(r.detail);

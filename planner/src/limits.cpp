@@ -114,6 +114,21 @@ Limits Limits::scaled(double speed, double acceleration, double deceleration) co
   return l;
 }
 
+Limits Limits::scaled(const Modal& m) const {
+  return scaled(m.speed, m.acceleration, m.deceleration).with_tcp(tool_offset(*robot_, m));
+}
+
+Limits Limits::with_tcp(const std::optional<kin::Pose>& offset) const {
+  Limits l = *this;
+  l.tcp_ = offset;
+  return l;
+}
+
+std::optional<kin::Pose> tool_offset(const kin::Robot& robot, const Modal& m) {
+  if (!m.tool) return std::nullopt;
+  return kin::Pose(robot.info().tool.inverse(Eigen::Isometry) * *m.tool);
+}
+
 std::optional<Violation> Limits::check_position(const Vec& q) const {
   const auto& acts = robot_->info().actuators;
   for (int i = 0; i < q.size(); ++i) {
@@ -205,7 +220,8 @@ std::optional<Violation> Limits::check(const Vec& q, const Vec& qd, const Vec& q
   // interpolate each cycle linearly in actuator space; over the ≤ 1 in a tick covers the TCP's
   // path is all but straight), so a thin wall between two ticks is met too.
   if (!info.workspace && info.obstacles.empty()) return std::nullopt;
-  const Eigen::Vector3d p = robot_->forward(phi).translation();
+  const Eigen::Vector3d p = tcp_ ? Eigen::Vector3d((robot_->forward(phi) * *tcp_).translation())
+                                 : Eigen::Vector3d(robot_->forward(phi).translation());
   const Eigen::Vector3d from = probe.has_tcp ? probe.tcp : p;
   probe.tcp = p;
   probe.has_tcp = true;

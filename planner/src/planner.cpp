@@ -130,12 +130,16 @@ Vec resolve_target(const kin::Robot& robot, kin::Data& data, const MotionCommand
     return checked(q);
   }
   if (cmd.points.empty()) throw PlanError(cmd.loc, "motion without a target");
-  kin::KinResult r = robot.to_actuator(cmd.points.back(), from, opt, q);
-  if (r.status == kin::KinStatus::ConfigurationChange && cmd.points.back().space == kin::Space::Cartesian) {
+  // A pose target of a `tool`'s TCP is the description's TCP at P·D⁻¹ (tool_offset).
+  kin::Position target = cmd.points.back();
+  if (const auto d = tool_offset(robot, cmd.modal); d && target.space == kin::Space::Cartesian)
+    target.pose = target.pose * d->inverse(Eigen::Isometry);
+  kin::KinResult r = robot.to_actuator(target, from, opt, q);
+  if (r.status == kin::KinStatus::ConfigurationChange && target.space == kin::Space::Cartesian) {
     // A point-to-point move may change configuration (e.g. the loading mode): solve without
     // the current configuration as the branch to keep.
     Vec phi(robot.num_joints());
-    r = robot.inverse(cmd.points.back().pose, opt, phi);
+    r = robot.inverse(target.pose, opt, phi);
     if (r) r = robot.indirect(phi, q);
   }
   if (!r) {

@@ -70,6 +70,10 @@ struct Modal {
   bool continuous = false;                                      // enable continuouspath
   bool quintic_blend = false;   // enable quinticblend: C2 transitions instead of the paper's cubic
   kin::LoadingMode loading = kin::LoadingMode::Front;
+  /// `tool T` (the language): the TCP in the flange frame for this motion, in place of the
+  /// robot description's [tool] (kin::RobotInfo::tool). Cartesian targets, Cartesian paths and
+  /// the workspace and obstacle checks are then of this TCP. Empty: the description's.
+  std::optional<kin::Pose> tool;
   static Modal defaults(const kin::RobotInfo& r) {
     Modal m;
     m.speed = r.defaults.speed;
@@ -256,7 +260,11 @@ class Limits {
   /// The same limits with V, A, D scaled by the programmed fractions (positions, joints and
   /// the workspace unchanged). Throws std::invalid_argument unless each is in (0, 1].
   Limits scaled(double speed, double acceleration, double deceleration) const;
-  Limits scaled(const Modal& m) const { return scaled(m.speed, m.acceleration, m.deceleration); }
+  Limits scaled(const Modal& m) const;
+  /// The same limits for the TCP `offset` (the TCP in the frame of the description's TCP,
+  /// tool_offset): the workspace and obstacle checks are of that point. nullopt: the
+  /// description's TCP.
+  Limits with_tcp(const std::optional<kin::Pose>& offset) const;
 
   /// The state of one walk along consecutive set points: the previous set point's velocity
   /// (for the velocity step) and position (for the position step; a walk that starts
@@ -321,7 +329,13 @@ class Limits {
   bool scaled_ = false;
   double fv_ = 1, fa_ = 1, fd_ = 1;
   Vec v_, a_, d_;
+  std::optional<kin::Pose> tcp_;   // with_tcp
 };
+
+/// The TCP of Modal::tool in the frame of the robot description's TCP, D = T_tool⁻¹·T, so
+/// the pose of the tool's TCP is forward(φ)·D and a target pose P of it is the description's
+/// TCP at P·D⁻¹. nullopt when the modal has no tool.
+std::optional<kin::Pose> tool_offset(const kin::Robot& robot, const Modal& m);
 
 // ---- Planning --------------------------------------------------------------------------
 
