@@ -45,7 +45,10 @@ enum class Ex : std::uint8_t {
   Or,        // a or b
   Index,     // a[b]
   Call,      // index: Unit::procs; args; need_value: its value is used
-  Builtin,   // op ACTUATOR JOINT TRANS6 TO_* MATH1 (m) ATAN2 MIN MAX HERE; args
+  Builtin,   // op ACTUATOR JOINT TRANS6 TO_* MATH1 (m) ATAN2 MIN MAX HERE CLAMP LEN STR FORMAT
+             //    INV OFFSET RELTOOL INPUT OUTPUT; args
+  List,      // [args]
+  WaitInput, // wait input a on|off timeout b (m: WAIT_INPUT_T's operand): true when it came
   Invalid,   // a built-in call with errors: args evaluated and dropped, a placeholder pushed
 };
 
@@ -84,6 +87,13 @@ enum class St : std::uint8_t {
   While,       // a: condition (kNone after a header error); body
   For,         // local, index: the loop variable; a start, b limit, c step; body
   Dead,        // body compiled but never run (a `for` whose header has an error)
+  ForIn,       // for NAME in a: local, index: the variable; body
+  SetIndex,    // local, index: the list variable; a: index, b: value
+  Append,      // local, index: the list variable; a: value
+  Frame,       // a: the frame (kNone: the base frame); b: kNone, or local/index to assign first
+  Tool,        // a: the tool pose
+  Pulse,       // a: output number, b: seconds
+  WaitInputT,  // a: input number, b: seconds; m: WAIT_INPUT_T's operand (error on timeout)
 };
 
 struct Stmt {

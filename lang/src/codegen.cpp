@@ -234,6 +234,7 @@ class Codegen {
   /// chain of binary operators, and/or and indexing is walked by a loop: only right operands
   /// recurse, and their depth is bounded by the parser's nesting limit.
   void expr(Id id) {
+    if (add_chain(id)) return;
     const std::size_t base = spine_.size();
     Id x = id;
     while (chains_left(t_->exprs[static_cast<std::size_t>(x)].kind)) {
@@ -264,6 +265,39 @@ class Codegen {
     }
   }
 
+  /// A chain of 3 to 255 `+` with no number literal among its operands (`a + b + a`, most
+  /// likely strings being joined): every operand, then one ADDN, which joins strings with one
+  /// allocation (Lua's OP_CONCAT does the same for `a .. b .. a`). Its value is that of the
+  /// left-to-right chain of ADDs (numbers add until a string joins in).
+  bool add_chain(Id id) {
+    const ast::Expr* e = &t_->exprs[static_cast<std::size_t>(id)];
+    if (e->kind != ast::Ex::Binary || e->op != Op::ADD) return false;
+    const std::size_t base = chain_.size();
+    Id x = id;
+    while (true) {
+      const ast::Expr& n = t_->exprs[static_cast<std::size_t>(x)];
+      if (n.kind != ast::Ex::Binary || n.op != Op::ADD) break;
+      chain_.push_back(n.b);
+      x = n.a;
+      if (chain_.size() - base > 254) break;
+    }
+    chain_.push_back(x);
+    const std::size_t count = chain_.size() - base;
+    bool ok = count >= 3 && count <= 255 && t_->exprs[static_cast<std::size_t>(x)].kind != ast::Ex::Binary;
+    for (std::size_t i = base; ok && i < chain_.size(); ++i)
+      if (t_->exprs[static_cast<std::size_t>(chain_[i])].kind == ast::Ex::Number) ok = false;
+    if (!ok) {
+      chain_.resize(base);
+      return false;
+    }
+    const ast::Loc at = e->loc;
+    for (std::size_t i = chain_.size(); i-- > base;) expr(chain_[i]);   // leftmost first
+    chain_.resize(base);
+    locate(at);
+    emit(Op::ADDN, {static_cast<int>(count)});
+    return true;
+  }
+
   /// The fused form of a binary operator with a local left and a constant right operand, or
   /// HALT for none.
   static Op local_with_constant(Op op) {
@@ -272,6 +306,8 @@ class Codegen {
       case Op::SUB: return Op::SUB_LK;
       case Op::MUL: return Op::MUL_LK;
       case Op::DIV: return Op::DIV_LK;
+      case Op::MOD: return Op::MOD_LK;
+      case Op::IDIV: return Op::IDIV_LK;
       case Op::LT: return Op::LT_LK;
       case Op::LE: return Op::LE_LK;
       case Op::GT: return Op::GT_LK;
@@ -283,7 +319,7 @@ class Codegen {
   /// (a literal 0 divisor stays a division, for its error).
   bool constant_right(const ast::Expr& e) const {
     const ast::Expr& r = t_->exprs[static_cast<std::size_t>(e.b)];
-    return r.kind == ast::Ex::Number && !(e.op == Op::DIV && r.number == 0);
+    return r.kind == ast::Ex::Number && !((e.op == Op::DIV || e.op == Op::MOD || e.op == Op::IDIV) && r.number == 0);
   }
 
   /// The fused form of a binary operator with a constant right operand, or HALT for none.
@@ -293,6 +329,8 @@ class Codegen {
       case Op::SUB: return Op::SUB_K;
       case Op::MUL: return Op::MUL_K;
       case Op::DIV: return Op::DIV_K;
+      case Op::MOD: return Op::MOD_K;
+      case Op::IDIV: return Op::IDIV_K;
       case Op::LT: return Op::LT_K;
       case Op::LE: return Op::LE_K;
       case Op::GT: return Op::GT_K;
@@ -378,9 +416,21 @@ class Codegen {
           case Op::ACTUATOR:
           case Op::JOINT:
           case Op::MIN:
-          case Op::MAX: emit(e.op, {e.args.count}); return;
+          case Op::MAX:
+          case Op::FORMAT: emit(e.op, {e.args.count}); return;
           default: emit(e.op); return;
         }
+      case ast::Ex::List:
+        args(e.args);
+        locate(e.loc);
+        emit(Op::LIST, {e.args.count});
+        return;
+      case ast::Ex::WaitInput:
+        expr(e.a);
+        expr(e.b);
+        locate(e.loc);
+        emit(Op::WAIT_INPUT_T, {e.m});
+        return;
       case ast::Ex::Invalid:   // only in a program with errors: never run
         args(e.args);
         locate(e.loc);
@@ -481,6 +531,50 @@ class Codegen {
         break;
       }
       case ast::St::For: for_statement(s); break;
+      case ast::St::ForIn: for_in_statement(s); break;
+      case ast::St::SetIndex:
+        expr(s.a);
+        expr(s.b);
+        locate(s.at);
+        emit(s.local ? Op::SET_INDEX_L : Op::SET_INDEX_G, {s.index});
+        break;
+      case ast::St::Append:
+        expr(s.a);
+        locate(s.at);
+        emit(s.local ? Op::APPEND_L : Op::APPEND_G, {s.index});
+        break;
+      case ast::St::Frame:
+        if (s.a == kNone) {
+          emit(Op::FRAME_BASE);
+          break;
+        }
+        expr(s.a);
+        if (s.b != kNone) {   // frame NAME = P: assign, then read it back as the frame
+          locate(s.at2);
+          emit(s.local ? Op::SET_LOCAL : Op::SET_GLOBAL, {s.index});
+          emit(s.local ? Op::GET_LOCAL : Op::GET_GLOBAL, {s.index});
+        }
+        locate(s.at);
+        emit(Op::FRAME);
+        break;
+      case ast::St::Tool:
+        expr(s.a);
+        locate(s.at);
+        emit(Op::TOOL);
+        break;
+      case ast::St::Pulse:
+        expr(s.a);
+        expr(s.b);
+        locate(s.at);
+        emit(Op::PULSE);
+        break;
+      case ast::St::WaitInputT:
+        expr(s.a);
+        expr(s.b);
+        locate(s.at);
+        emit(Op::WAIT_INPUT_T, {s.m});
+        emit(Op::POP);
+        break;
       case ast::St::Dead: {
         const int skip = emit(Op::JUMP, {0xffff});
         block(s.body, s.loc);
@@ -538,6 +632,25 @@ class Codegen {
     emit(Op::POPN, {2});
   }
 
+  // for v in L: push L; FOR_IN_PREP checks it and pushes the counter; FOR_ITER steps the
+  // counter and jumps past the loop at the list's end, else sets v to the item; the body;
+  // LOOP back to FOR_ITER; POPN 2 drops the list and the counter. The loop holds its own
+  // reference to the list: a change of the variable in the body does not change the items
+  // the loop goes through.
+  void for_in_statement(const ast::Stmt& s) {
+    expr(s.a);
+    locate(s.at2);
+    emit(Op::FOR_IN_PREP);
+    const int top = pc();
+    locate(s.at);
+    const int iter = emit(s.local ? Op::FOR_ITER_L : Op::FOR_ITER_G, {s.index, 0xffff});
+    block(s.body, s.loc);
+    locate(s.at2);
+    emit(Op::LOOP, {back_to(top, 0)});
+    patch_here(iter, 1);
+    emit(Op::POPN, {2});
+  }
+
   const Unit& unit_;
   Reporter& rep_;
   const CodegenFaults& faults_;
@@ -552,6 +665,7 @@ class Codegen {
   std::unordered_map<std::string, int> str_consts_;
   std::vector<Boundary> boundaries_;
   std::vector<Id> spine_;
+  std::vector<Id> chain_;   // operands of `+` chains (add_chain), a stack of runs
 };
 
 }  // namespace

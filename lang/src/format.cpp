@@ -1,4 +1,5 @@
 // Printing: numbers, positions, diagnostics, the bytecode listing and TraceMachine.
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <ostream>
@@ -60,6 +61,90 @@ std::string format_number(double x) {
   return s;
 }
 
+std::string format_shortest(double x) {
+  if (std::isnan(x)) return "nan";
+  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
+  if (x == 0) return "0";   // -0 too
+  char buf[40];
+  const auto r = std::to_chars(buf, buf + sizeof buf, x, std::chars_format::scientific);
+  // buf: [-]d[.ddd]e(+|-)XX — the fewest digits that read back to x.
+  std::string_view t(buf, static_cast<std::size_t>(r.ptr - buf));
+  std::string out;
+  if (t.front() == '-') {
+    out += '-';
+    t.remove_prefix(1);
+  }
+  const std::size_t e_at = t.find('e');
+  std::string digits;
+  for (char c : t.substr(0, e_at))
+    if (c != '.') digits += c;
+  int exp = 0;
+  std::from_chars(t.data() + e_at + 1 + (t[e_at + 1] == '+'), t.data() + t.size(), exp);
+  const int k = static_cast<int>(digits.size());
+  const int n = exp + 1;   // x = 0.DIGITS * 10^n
+  if (n > -6 && n <= 21) {
+    if (k <= n) {
+      out += digits;
+      out.append(static_cast<std::size_t>(n - k), '0');
+    } else if (n > 0) {
+      out.append(digits, 0, static_cast<std::size_t>(n));
+      out += '.';
+      out.append(digits, static_cast<std::size_t>(n));
+    } else {
+      out += "0.";
+      out.append(static_cast<std::size_t>(-n), '0');
+      out += digits;
+    }
+    return out;
+  }
+  out += digits[0];
+  if (k > 1) {
+    out += '.';
+    out.append(digits, 1);
+  }
+  out += exp < 0 ? "e-" : "e+";
+  out += std::to_string(exp < 0 ? -exp : exp);
+  return out;
+}
+
+void append_text(const kin::Robot& robot, const Value& v, std::string& out, bool quote_strings) {
+  switch (v.tag) {
+    case Tag::Num: out += format_shortest(v.n); return;
+    case Tag::Bool: out += v.b ? "true" : "false"; return;
+    case Tag::Str:
+      if (!quote_strings) {
+        out += v.as_str();
+        return;
+      }
+      out += '"';
+      for (char c : v.as_str()) {
+        switch (c) {
+          case '"': out += "\\\""; break;
+          case '\\': out += "\\\\"; break;
+          case '\n': out += "\\n"; break;
+          case '\t': out += "\\t"; break;
+          default: out += c;
+        }
+      }
+      out += '"';
+      return;
+    case Tag::Pos: out += format_position(robot, v.as_pos()); return;
+    case Tag::List: {   // nesting is bounded (kMaxListDepth): so is this recursion
+      out += '[';
+      bool first = true;
+      for (const Value& item : v.as_list().items) {
+        if (!first) out += ", ";
+        first = false;
+        append_text(robot, item, out, true);
+      }
+      out += ']';
+      return;
+    }
+    case Tag::Nil: out += "nothing"; return;
+    case Tag::Undef: out += "undefined"; return;
+  }
+}
+
 std::string format_position(const kin::Robot& robot, const kin::Position& p) {
   std::string s;
   const auto& info = robot.info();
@@ -96,20 +181,16 @@ std::string describe(const Value& v) {
         case kin::Space::Joint: return "a joint position";
         case kin::Space::Cartesian: return "a trans position";
       }
+      break;
+    case Tag::List: return "a list";
   }
   return "a value";
 }
 
 std::string format_value(const kin::Robot& robot, const Value& v) {
-  switch (v.tag) {
-    case Tag::Num: return format_number(v.n);
-    case Tag::Bool: return v.b ? "true" : "false";
-    case Tag::Str: return v.as_str();
-    case Tag::Pos: return format_position(robot, v.as_pos());
-    case Tag::Nil: return "nothing";
-    case Tag::Undef: return "undefined";
-  }
-  return "?";
+  std::string s;
+  append_text(robot, v, s);
+  return s;
 }
 
 std::string format(const Diagnostic& d) {
@@ -200,6 +281,7 @@ void disassemble_function(const kin::Robot* robot, const Function& f, std::ostre
           else if (op == Op::MOVE) comment = std::string(plan::motion_word(static_cast<plan::MotionKind>(v)));
           else if (op == Op::MOVE_AXIS) comment = v ? "#" : "@";
           else if (op == Op::SET_OUTPUT || op == Op::WAIT_INPUT) comment = v ? "on" : "off";
+          else if (op == Op::WAIT_INPUT_T) comment = std::string((v & 1) ? "on" : "off") + ((v & 2) ? ", error on timeout" : "");
           break;
       }
     }
@@ -218,6 +300,23 @@ void disassemble(const Program& p, std::ostream& out) {
       out << '\n';
       disassemble_function(nullptr, *f, out);
     }
+}
+
+// ---- Machine: the defaults of the I/O calls added after the first ones -------------------
+
+bool Machine::input(int n, const SourceLoc& loc) {
+  throw plan::PlanError(loc, "input(" + std::to_string(n) + "): this machine cannot read an input as a value");
+}
+bool Machine::output(int n, const SourceLoc& loc) {
+  throw plan::PlanError(loc, "output(" + std::to_string(n) + "): this machine cannot read an output as a value");
+}
+bool Machine::wait_input_for(int n, bool, double, const SourceLoc& loc) {
+  throw plan::PlanError(loc, "wait input " + std::to_string(n) + " ... timeout: this machine has no timed wait");
+}
+void Machine::pulse_output(int n, double seconds, const SourceLoc& loc) {
+  set_output(n, true, loc);
+  dwell(seconds, loc);
+  set_output(n, false, loc);
 }
 
 // ---- TraceMachine ----------------------------------------------------------------------
@@ -255,6 +354,7 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
   if (m.continuous) text += " cp";
   if (m.quintic_blend) text += " c2";
   if (m.loading == kin::LoadingMode::Top) text += " top";
+  if (m.tool) text += " tool " + format_position(robot_, kin::Position::trans(*m.tool));
 
   if (inner_)
     inner_->motion(cmd);
@@ -274,13 +374,46 @@ void TraceMachine::dwell(double seconds, const SourceLoc& loc) {
 }
 
 void TraceMachine::set_output(int n, bool on, const SourceLoc& loc) {
-  if (inner_) inner_->set_output(n, on, loc);
+  if (inner_) {
+    inner_->set_output(n, on, loc);
+  } else if (n >= 1 && n <= (1 << 16)) {
+    if (outputs_.size() <= static_cast<std::size_t>(n)) outputs_.resize(static_cast<std::size_t>(n) + 1);
+    outputs_[static_cast<std::size_t>(n)] = on;
+  }
   out_ << where(loc) << "set output " << n << (on ? " on" : " off") << '\n';
 }
 
 void TraceMachine::wait_input(int n, bool on, const SourceLoc& loc) {
   if (inner_) inner_->wait_input(n, on, loc);
   out_ << where(loc) << "wait input " << n << (on ? " on" : " off") << '\n';
+}
+
+bool TraceMachine::input(int n, const SourceLoc& loc) {
+  const bool on = inner_ ? inner_->input(n, loc) : n >= 1 && static_cast<std::size_t>(n) < outputs_.size() && outputs_[n];
+  out_ << where(loc) << "input " << n << (on ? " on" : " off") << '\n';
+  return on;
+}
+
+bool TraceMachine::output(int n, const SourceLoc& loc) {
+  return inner_ ? inner_->output(n, loc) : n >= 1 && static_cast<std::size_t>(n) < outputs_.size() && outputs_[n];
+}
+
+bool TraceMachine::wait_input_for(int n, bool on, double timeout, const SourceLoc& loc) {
+  bool came;
+  if (inner_) {
+    came = inner_->wait_input_for(n, on, timeout, loc);
+  } else {
+    const bool now = n >= 1 && static_cast<std::size_t>(n) < outputs_.size() && outputs_[n];
+    came = now == on;
+  }
+  out_ << where(loc) << "wait input " << n << (on ? " on" : " off") << " timeout " << format_number(timeout)
+       << (came ? " came" : " timed out") << '\n';
+  return came;
+}
+
+void TraceMachine::pulse_output(int n, double seconds, const SourceLoc& loc) {
+  if (inner_) inner_->pulse_output(n, seconds, loc);
+  out_ << where(loc) << "pulse output " << n << " " << format_number(seconds) << '\n';
 }
 
 kin::Vec TraceMachine::commanded(const SourceLoc& loc) {

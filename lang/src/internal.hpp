@@ -74,7 +74,7 @@ const char* loading_name(Loading l);
 
 // ---- values ---------------------------------------------------------------------------
 
-enum class Tag : std::uint8_t { Undef, Nil, Num, Bool, Str, Pos };
+enum class Tag : std::uint8_t { Undef, Nil, Num, Bool, Str, Pos, List };
 
 struct Obj {
   mutable int rc = 0;
@@ -88,6 +88,8 @@ struct PosObj final : Obj {
   explicit PosObj(kin::Position v) : p(std::move(v)) {}
   kin::Position p;
 };
+
+struct ListObj;
 
 /// A small tagged value. Numbers and booleans live inline; strings and positions are
 /// immutable, reference-counted objects (copying a value never copies them).
@@ -106,6 +108,7 @@ struct Value {
   static Value obj(Tag t, const Obj* p) { Value v; v.tag = t; v.o = p; ++p->rc; return v; }
   static Value str(std::string s) { return obj(Tag::Str, new StrObj(std::move(s))); }
   static Value pos(kin::Position p) { return obj(Tag::Pos, new PosObj(std::move(p))); }
+  static inline Value list(ListObj* l);
 
   Value(const Value& v) : tag(v.tag), bits(v.bits) {
     if (heap()) ++o->rc;
@@ -144,6 +147,7 @@ struct Value {
   bool heap() const { return tag >= Tag::Str; }
   const std::string& as_str() const { return static_cast<const StrObj*>(o)->s; }
   const kin::Position& as_pos() const { return static_cast<const PosObj*>(o)->p; }
+  inline const ListObj& as_list() const;
 
   /// Drop a reference (the caller then overwrites or forgets the tag).
   void release() {
@@ -151,10 +155,30 @@ struct Value {
   }
 };
 
+/// A list: values, 1-based in the language. Lists are values, as numbers and positions are:
+/// copying one copies a reference, and a change (L[i] = v, append) copies the items first
+/// when anyone else holds them (copy on write), so no list can ever contain itself and
+/// reference counting frees every list. Nesting is bounded (kMaxListDepth), so destroying,
+/// printing and comparing a list recurse at most that deep.
+struct ListObj final : Obj {
+  std::vector<Value> items;
+  int depth = 1;   // 1 + the deepest list among the items (an upper bound after changes)
+};
+inline constexpr int kMaxListDepth = 64;
+inline constexpr std::size_t kMaxListItems = 1u << 20;   // 1,048,576 values in one list
+Value Value::list(ListObj* l) { return obj(Tag::List, l); }
+const ListObj& Value::as_list() const { return *static_cast<const ListObj*>(o); }
+
 /// "a number", "an actuator position", ... for messages.
 std::string describe(const Value& v);
-/// Shortest form with at most 6 decimals: 0.25, 3.333333, 45, -0 -> 0.
+/// Shortest form with at most 6 decimals: 0.25, 3.333333, 45, -0 -> 0 (positions, traces).
 std::string format_number(double x);
+/// The shortest form that reads back to exactly x (print, str, string + number): digits as
+/// few as round-trip needs, fixed notation for 1e-7 <= |x| < 1e21 and exponent notation
+/// outside it (1e-8, 1.5e+21), as JavaScript writes numbers; -0 -> 0.
+std::string format_shortest(double x);
+/// A value as print and str() write it (numbers by format_shortest, lists as [a, b]).
+void append_text(const kin::Robot& robot, const Value& v, std::string& out, bool quote_strings = false);
 /// A position in the language's syntax (external units), so it can be pasted back.
 std::string format_position(const kin::Robot& robot, const kin::Position& p);
 std::string format_value(const kin::Robot& robot, const Value& v);

@@ -5,6 +5,7 @@
 // and goes on, so no value in a program is ever infinite and the error does not cascade.
 #include "lexer.hpp"
 
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <utility>
@@ -28,13 +29,25 @@ constexpr Keyword kKeywords[] = {
     {"disable", Tok::Disable}, {"move", Tok::Move},   {"moves", Tok::Moves},
     {"movec", Tok::Movec},   {"movesp", Tok::Movesp}, {"wait", Tok::Wait},
     {"sync", Tok::Sync},     {"set", Tok::Set},       {"include", Tok::Include},
-    {"global", Tok::Global}, {"loading", Tok::Loading},
+    {"global", Tok::Global}, {"loading", Tok::Loading}, {"frame", Tok::Frame},
+    {"tool", Tok::Tool},     {"pulse", Tok::Pulse},
 };
+constexpr std::size_t kNumKeywords = sizeof kKeywords / sizeof kKeywords[0];
 
 bool is_ident_start(char c) { return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || c == '_'; }
 bool is_digit(char c) { return c >= '0' && c <= '9'; }
 
 }  // namespace
+
+const std::string_view* Lexer::keywords(std::size_t& count) {
+  static const auto words = [] {
+    std::array<std::string_view, kNumKeywords> w{};
+    for (std::size_t i = 0; i < kNumKeywords; ++i) w[i] = kKeywords[i].word;
+    return w;
+  }();
+  count = words.size();
+  return words.data();
+}
 
 bool Lexer::is_keyword(std::string_view w) {
   for (const auto& k : kKeywords)
@@ -93,7 +106,9 @@ Token Lexer::next() {
     case '+': return make(Tok::Plus, start, line, col);
     case '-': return make(Tok::Minus, start, line, col);
     case '*': return make(Tok::Star, start, line, col);
-    case '/': return make(Tok::Slash, start, line, col);
+    case '/': return two('/', Tok::SlashSlash, Tok::Slash);
+    case '%': return make(Tok::Percent, start, line, col);
+    case '^': return make(Tok::Caret, start, line, col);
     case '@': return make(Tok::At, start, line, col);
     case '#': return make(Tok::Hash, start, line, col);
     case '=': return two('=', Tok::Eq, Tok::Assign);

@@ -9,11 +9,11 @@ namespace ups::lang {
 enum class Tok {
   Eof, Newline, Number, String, Ident, Error,
   LParen, RParen, LBracket, RBracket, Comma, Assign,
-  Eq, Ne, Lt, Le, Gt, Ge, Plus, Minus, Star, Slash, At, Hash,
+  Eq, Ne, Lt, Le, Gt, Ge, Plus, Minus, Star, Slash, SlashSlash, Percent, Caret, At, Hash,
   // keywords (lowercase)
   And, Or, Not, If, Then, Elif, Else, End, While, Do, For, Def, Return, Print, True, False,
   Speed, Acceleration, Deceleration, Enable, Disable, Move, Moves, Movec, Movesp, Wait, Sync,
-  Set, Include, Global, Loading,
+  Set, Include, Global, Loading, Frame, Tool, Pulse,
 };
 
 struct Token {
@@ -33,6 +33,8 @@ class Lexer {
   Token next();
   /// Whether `w` is a keyword (and so cannot name a variable or procedure).
   static bool is_keyword(std::string_view w);
+  /// Every keyword, in the order of the Tok enum (for "did you mean" suggestions).
+  static const std::string_view* keywords(std::size_t& count);
 
  private:
   Token make(Tok t, std::size_t start, int line, int col);

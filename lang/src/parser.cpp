@@ -17,6 +17,7 @@
 // function, the nesting depth, the block depth, the current file — is restored by a guard on
 // the way up, so the errors after the first are the real ones.
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -38,11 +39,11 @@ using ast::kNone;
 
 struct ParseAbort {};
 
-enum Prec { P_NONE, P_OR, P_AND, P_NOT, P_CMP, P_TERM, P_FACTOR, P_UNARY, P_POSTFIX };
+enum Prec { P_NONE, P_OR, P_AND, P_NOT, P_CMP, P_TERM, P_FACTOR, P_UNARY, P_POW, P_POSTFIX };
 
 /// What the parser knows about an expression it just read: its node and its kind.
 struct Ex {
-  enum Kind { Unknown, Num, Str, Bool, Pos } kind = Unknown;
+  enum Kind { Unknown, Num, Str, Bool, Pos, List } kind = Unknown;
   bool constant = false;   // a literal number (value below)
   double value = 0;
   Id id = kNone;
@@ -84,6 +85,72 @@ std::string loading_list() {
   std::string s;
   for (std::size_t i = 0; i < n; ++i) s += (i == 0 ? "" : i + 1 == n ? " or " : ", ") + ("'" + std::string(kNames[i]) + "'");
   return s;
+}
+
+/// Edit distance with transpositions (optimal string alignment), at most `limit + 1`.
+int edit_distance(std::string_view a, std::string_view b, int limit) {
+  const int n = static_cast<int>(a.size()), m = static_cast<int>(b.size());
+  if (std::abs(n - m) > limit) return limit + 1;
+  std::vector<int> prev2(static_cast<std::size_t>(m + 1)), prev(static_cast<std::size_t>(m + 1)), cur(static_cast<std::size_t>(m + 1));
+  for (int j = 0; j <= m; ++j) prev[static_cast<std::size_t>(j)] = j;
+  for (int i = 1; i <= n; ++i) {
+    cur[0] = i;
+    for (int j = 1; j <= m; ++j) {
+      const auto J = static_cast<std::size_t>(j);
+      const int cost = a[static_cast<std::size_t>(i - 1)] == b[J - 1] ? 0 : 1;
+      cur[J] = std::min({prev[J] + 1, cur[J - 1] + 1, prev[J - 1] + cost});
+      if (i > 1 && j > 1 && a[static_cast<std::size_t>(i - 1)] == b[J - 2] && a[static_cast<std::size_t>(i - 2)] == b[J - 1])
+        cur[J] = std::min(cur[J], prev2[J - 2] + 1);
+    }
+    prev2.swap(prev);
+    prev.swap(cur);
+  }
+  return prev[static_cast<std::size_t>(m)];
+}
+
+std::string lower(std::string_view w) {
+  std::string s(w);
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+/// The candidate closest to `word` (the same but for case first, then within an edit
+/// distance of 1 for words of 3 or 4 letters, 2 for longer ones), or "".
+std::string closest(std::string_view word, const std::vector<std::string_view>& candidates) {
+  const std::string lw = lower(word);
+  for (std::string_view c : candidates)
+    if (c != word && lower(c) == lw) return std::string(c);
+  const int limit = word.size() <= 2 ? 0 : word.size() <= 4 ? 1 : 2;   // no guesses at x or P
+  if (limit == 0) return {};
+  std::string best;
+  int best_d = limit + 1;
+  for (std::string_view c : candidates) {
+    if (c == word) continue;
+    const int d = edit_distance(lw, lower(c), limit);
+    if (d < best_d) {
+      best_d = d;
+      best = std::string(c);
+    }
+  }
+  return best;
+}
+
+/// " (did you mean 'x'?)" or "".
+std::string did_you_mean(const std::string& s) { return s.empty() ? "" : " (did you mean '" + s + "'?)"; }
+
+std::vector<std::string_view> keyword_names() {
+  std::size_t n = 0;
+  const std::string_view* k = Lexer::keywords(n);
+  return std::vector<std::string_view>(k, k + n);
+}
+std::vector<std::string_view> builtin_names() {
+  static const char* const kNames[] = {
+#define MATH1(id, name, domain, value, error) name,
+#define POSITION(id, name, space, build, convert) name,
+#define FUNC(id, name) name,
+#include "builtins.def"
+  };
+  return std::vector<std::string_view>(std::begin(kNames), std::end(kNames));
 }
 
 /// Name resolution of the function being parsed.
@@ -210,6 +277,17 @@ class Parser {
   bool check_word(std::string_view w) const { return cur_.type == Tok::Ident && cur_.text == w; }
   void skip_newlines() {
     while (check(Tok::Newline)) advance();
+  }
+  /// At a newline inside brackets: the next line continues them only when it starts with
+  /// `a` or `b` (a closing bracket, a comma); then the newlines are skipped. Otherwise they
+  /// stay, so an unclosed bracket is an error at the end of its own line and the next line
+  /// is parsed as the statement it is.
+  void continue_line_if(Tok a, Tok b = Tok::Eof) {
+    if (!check(Tok::Newline)) return;
+    Lexer ahead = *lex_;
+    Token t = ahead.next();
+    while (t.type == Tok::Newline) t = ahead.next();
+    if (t.type == a || (b != Tok::Eof && t.type == b)) skip_newlines();
   }
   bool at_statement_end() const {
     return check(Tok::Newline) || check(Tok::Eof) || check(Tok::End) || check(Tok::Elif) || check(Tok::Else);
@@ -451,6 +529,9 @@ class Parser {
       case Tok::Include: include_statement(); break;
       case Tok::Global: global_statement(); break;
       case Tok::Return: return_statement(t); break;
+      case Tok::Frame: frame_statement(t); break;
+      case Tok::Tool: tool_statement(t); break;
+      case Tok::Pulse: pulse_statement(t); break;
       case Tok::Ident: ident_statement(t); break;
       case Tok::Error: fail(t, t.str);
       default:
@@ -497,6 +578,7 @@ class Parser {
       case Ex::Str: return "a string";
       case Ex::Bool: return "true/false";
       case Ex::Pos: return "a position";
+      case Ex::List: return "a list";
       default: return "a value";
     }
   }
@@ -512,7 +594,12 @@ class Parser {
     int m = -1;
     for (int i = 0; i < static_cast<int>(Mode::COUNT_); ++i)
       if (cur_.text == mode_name(static_cast<Mode>(i))) m = i;
-    if (m < 0) fail(cur_, "unknown mode '" + std::string(cur_.text) + "' after '" + word + "': expected " + valid);
+    if (m < 0) {
+      std::vector<std::string_view> modes;
+      for (int i = 0; i < static_cast<int>(Mode::COUNT_); ++i) modes.push_back(mode_name(static_cast<Mode>(i)));
+      const std::string near = closest(cur_.text, modes);
+      fail(cur_, "unknown mode '" + std::string(cur_.text) + "' after '" + word + "'" + did_you_mean(near) + ": expected " + valid);
+    }
     advance();
     ast::Stmt s = stmt(ast::St::Mode);
     s.m = static_cast<std::uint8_t>(m * 2 + (on ? 1 : 0));
@@ -577,11 +664,24 @@ class Parser {
     const Token kw = prev_;
     if (check_word("input")) {
       advance();
+      const Id n = io_number("input");
+      const bool on = on_off("input");
+      if (check_word("timeout")) {   // an error at this line when the time is up
+        advance();
+        ast::Stmt s = stmt(ast::St::WaitInputT);
+        s.a = n;
+        s.b = timeout_value();
+        s.m = static_cast<std::uint8_t>((on ? 1 : 0) | 2);
+        s.at = loc_of(kw);
+        end_statement("the timeout");
+        add_stmt(s);
+        return;
+      }
       ast::Stmt s = stmt(ast::St::WaitInput);
-      s.a = io_number("input");
-      s.m = on_off("input") ? 1 : 0;
+      s.a = n;
+      s.m = on ? 1 : 0;
       s.at = loc_of(kw);
-      end_statement("'on' or 'off'");
+      end_statement("'on', 'off' or 'timeout SECONDS'");
       add_stmt(s);
       return;
     }
@@ -593,6 +693,105 @@ class Parser {
     s.a = e.id;
     s.at = loc_of(kw);
     end_statement("the time of 'wait'");
+    add_stmt(s);
+  }
+
+  // timeout = expr                      (seconds, 0 or more)
+  Id timeout_value() {
+    const Token at = cur_;
+    if (at_statement_end() || check(Tok::Then) || check(Tok::Do)) fail_expected("a number of seconds after 'timeout'");
+    Ex e = expression(P_TERM);
+    if (e.constant && !(e.value >= 0)) report(at, "a timeout of 0 seconds or more, found " + format_number(e.value));
+    else if (e.kind != Ex::Unknown && e.kind != Ex::Num)
+      report(at, std::string("expected a number of seconds after 'timeout', found ") + kind_name(e.kind));
+    return e.id;
+  }
+
+  // wait_expr = 'wait' 'input' io_number on_off 'timeout' timeout      (a value: whether it came)
+  Ex wait_expression(const Token& kw) {
+    if (!check_word("input")) fail_expected("'input' after 'wait' in a value (wait input N on timeout T)");
+    advance();
+    ast::Expr e = located(ast::Ex::WaitInput, kw);
+    e.a = io_number("input");
+    const bool on = on_off("input");
+    if (!check_word("timeout"))
+      fail_expected("'timeout SECONDS': as a value, 'wait input' gives whether the input came in time");
+    advance();
+    e.b = timeout_value();
+    e.m = on ? 1 : 0;
+    return Ex{Ex::Bool, false, 0, add(e)};
+  }
+
+  // pulse_stmt = 'pulse' 'output' io_number expr
+  void pulse_statement(const Token& kw) {
+    if (!check_word("output")) fail_expected("'output' after 'pulse'");
+    advance();
+    ast::Stmt s = stmt(ast::St::Pulse);
+    s.a = io_number("output");
+    const Token at = cur_;
+    if (at_statement_end()) fail_expected("the pulse's length in seconds");
+    Ex t = expression();
+    if (t.constant && !(t.value >= 0)) report(at, "a pulse of 0 seconds or more, found " + format_number(t.value));
+    s.b = t.id;
+    s.at = loc_of(kw);
+    end_statement("the pulse's length");
+    add_stmt(s);
+  }
+
+  // frame_stmt = 'frame' ( 'base' | NAME '=' expr | expr )
+  void frame_statement(const Token& kw) {
+    ast::Stmt s = stmt(ast::St::Frame);
+    s.at = loc_of(kw);
+    if (check_word("base")) {
+      advance();
+      end_statement("'frame base'");
+      add_stmt(s);
+      return;
+    }
+    if (at_statement_end()) fail_expected("a trans position, 'NAME = trans(...)' or 'base' after 'frame'");
+    if (check(Tok::Ident)) {   // frame NAME = expr: assign, then make it the frame
+      Lexer ahead = *lex_;
+      if (ahead.next().type == Tok::Assign) {
+        const Token name = cur_;
+        const std::string n(name.text);
+        if (is_builtin(n)) fail(name, "'" + n + "' is a built-in and cannot be assigned");
+        advance();
+        advance();   // =
+        const Token at = cur_;
+        if (at_statement_end()) fail_expected("a trans position after '='");
+        Ex e = expression();
+        check_pose(e, at, "frame");
+        s.a = e.id;
+        s.b = 1;
+        s.at2 = loc_of(name);
+        store_variable(n, s);
+        end_statement("the frame");
+        add_stmt(s);
+        return;
+      }
+    }
+    const Token at = cur_;
+    Ex e = expression();
+    check_pose(e, at, "frame");
+    s.a = e.id;
+    end_statement("the frame");
+    add_stmt(s);
+  }
+  void check_pose(const Ex& e, const Token& at, const char* word) {
+    if (e.kind != Ex::Unknown && e.kind != Ex::Pos)
+      report(at, std::string("'") + word + "' needs a trans position, found " + kind_name(e.kind));
+  }
+
+  // tool_stmt = 'tool' expr
+  void tool_statement(const Token& kw) {
+    const Token at = cur_;
+    if (at_statement_end()) fail_expected("the tool's pose after 'tool' (trans(rxyz(a, b, c), vect(x, y, z)))");
+    Ex e = expression();
+    check_pose(e, at, "tool");
+    ast::Stmt s = stmt(ast::St::Tool);
+    s.a = e.id;
+    s.at = loc_of(kw);
+    end_statement("the tool");
     add_stmt(s);
   }
 
@@ -706,17 +905,18 @@ class Parser {
     if (check(Tok::Assign)) {
       if (is_builtin(n)) fail(name, "'" + n + "' is a built-in and cannot be assigned");
       advance();
+      ast::Stmt s = stmt(ast::St::Assign);
+      s.at = loc_of(name);
+      store_variable(n, s);   // first: a value with an error still defines the name (no cascade)
       if (at_statement_end()) fail_expected("a value after '='");
       Ex e = expression();
-      ast::Stmt s = stmt(ast::St::Assign);
       s.a = e.id;
-      s.at = loc_of(name);
-      store_variable(n, s);
       end_statement("the value");
       add_stmt(s);
       return;
     }
     if (check(Tok::LParen)) {
+      if (n == "append") return append_statement(name);
       ast::Stmt s = stmt(ast::St::Expr);
       // a built-in used as a statement is evaluated and its value dropped, like a call's
       s.a = is_builtin(n) ? builtin_call(name).id : proc_call(name, false);
@@ -724,10 +924,73 @@ class Parser {
       add_stmt(s);
       return;
     }
-    if (check(Tok::LBracket)) fail(cur_, "positions cannot be changed in place: build a new one (e.g. P = actuator(...))");
+    if (check(Tok::LBracket)) return set_index_statement(name);
     if (check(Tok::Eq)) fail(cur_, "expected '=' to assign to '" + n + "', found '=='");
     if (name.text == "here" && at_statement_end()) fail(name, "'here' is a value: use it in an expression (e.g. P = here)");
+    // A misspelt statement (`mvoe P`, `MOVE P`): the keyword it is closest to.
+    const std::string kw = closest(n, keyword_names());
+    if (!kw.empty()) {
+      if (lower(n) == kw) fail(name, "unknown statement '" + n + "': keywords are lowercase (did you mean '" + kw + "'?)");
+      fail(name, "unknown statement '" + n + "'" + did_you_mean(kw));
+    }
     fail_expected("'=' or '(' after '" + n + "'");
+  }
+
+  // set_index_stmt = NAME '[' expr ']' '=' expr
+  void set_index_statement(const Token& name) {
+    const std::string n(name.text);
+    if (is_builtin(n)) fail(name, "'" + n + "' is a built-in and cannot be changed");
+    const Token open = cur_;
+    advance();
+    ast::Stmt s = stmt(ast::St::SetIndex);
+    s.a = expression().id;
+    consume(Tok::RBracket, "']' after the index");
+    if (check(Tok::LBracket))
+      fail(cur_, "only one index may be assigned (NAME[i] = value): change a copy of the inner list, then put it back "
+                 "(row = G[i]; row[j] = v; G[i] = row)");
+    if (!check(Tok::Assign)) fail_expected("'=' after '" + n + "[...]' (an item is changed with NAME[i] = value)");
+    advance();
+    if (at_statement_end()) fail_expected("a value after '='");
+    s.b = expression().id;
+    s.at = loc_of(open);
+    resolve_changed(name, s);
+    end_statement("the value");
+    add_stmt(s);
+  }
+
+  // append_stmt = 'append' '(' NAME ',' expr ')'
+  void append_statement(const Token& kw) {
+    advance();   // (
+    skip_newlines();
+    if (!check(Tok::Ident)) fail_expected("the name of a list variable as the first value of append (append(L, v))");
+    const Token name = cur_;
+    if (is_builtin(std::string(name.text))) fail(name, "append needs a list variable, found the built-in '" + std::string(name.text) + "'");
+    advance();
+    skip_newlines();
+    if (check(Tok::LBracket) || check(Tok::LParen))
+      fail(cur_, "append needs a list variable (append(L, v)); to add to a list in a list, change a copy and put it back");
+    consume(Tok::Comma, "',' and the value to append (append(L, v))");
+    skip_newlines();
+    ast::Stmt s = stmt(ast::St::Append);
+    s.a = expression().id;
+    skip_newlines();
+    if (check(Tok::Comma)) fail(cur_, "append takes a list variable and one value (append(L, v))");
+    consume(Tok::RParen, "')' to close append(");
+    s.at = loc_of(kw);
+    resolve_changed(name, s);
+    end_statement("append(...)");
+    add_stmt(s);
+  }
+
+  /// The variable that `L[i] = v` or `append(L, v)` changes: where a read of L would find it
+  /// (a local of the procedure, else the global), so a procedure may change a global list's
+  /// items as it may read them; the list must exist (a read of a name never assigned is the
+  /// "undefined variable" error).
+  void resolve_changed(const Token& name, ast::Stmt& s) {
+    const Id v = load_variable(name);
+    const ast::Expr& e = t_.exprs[static_cast<std::size_t>(v)];
+    s.local = e.kind == ast::Ex::Local;
+    s.index = e.index;
   }
 
   /// A name assigned anywhere in a procedure is local to the whole call (docs/language.md,
@@ -749,6 +1012,9 @@ class Parser {
         case Tok::End: --depth; break;
         case Tok::Assign:
           if (prev.type == Tok::Ident) assigned.emplace_back(prev.text);
+          break;
+        case Tok::Ident:
+          if (prev.type == Tok::For) assigned.emplace_back(t.text);   // for NAME = / for NAME in
           break;
         case Tok::Global:
           for (Token g = ahead.next();; g = ahead.next()) {
@@ -866,7 +1132,7 @@ class Parser {
     end_compound();
   }
 
-  // for_stmt = 'for' NAME '=' expr 'to' expr [ 'step' expr ] 'do' block 'end'
+  // for_stmt = 'for' NAME ( '=' expr 'to' expr [ 'step' expr ] | 'in' expr ) 'do' block 'end'
   void for_statement() {
     const Token kw = prev_;
     ast::Stmt s = stmt(ast::St::For);
@@ -877,7 +1143,21 @@ class Parser {
       const std::string n(name.text);
       if (is_builtin(n)) fail(name, "'" + n + "' is a built-in and cannot be a loop variable");
       advance();
-      consume(Tok::Assign, "'=' after the loop variable");
+      if (check_word("in")) {   // for NAME in LIST do
+        advance();
+        const Token at = cur_;
+        if (check(Tok::Do) || at_statement_end()) fail_expected("a list after 'in'");
+        Ex l = expression();
+        if (l.kind != Ex::Unknown && l.kind != Ex::List)
+          report(at, std::string("'for ... in' goes through a list, found ") + kind_name(l.kind));
+        s.kind = ast::St::ForIn;
+        s.a = l.id;
+        s.at = loc_of(name);
+        store_variable(n, s);
+        consume(Tok::Do, "'do' after the list of 'for ... in'");
+        return;
+      }
+      consume(Tok::Assign, "'=' or 'in' after the loop variable");
       if (check_word("to")) fail_expected("the start value of the loop");
       s.a = expression().id;
       s.at = loc_of(name);
@@ -997,7 +1277,8 @@ class Parser {
       case Tok::And: return P_AND;
       case Tok::Eq: case Tok::Ne: case Tok::Lt: case Tok::Le: case Tok::Gt: case Tok::Ge: return P_CMP;
       case Tok::Plus: case Tok::Minus: return P_TERM;
-      case Tok::Star: case Tok::Slash: return P_FACTOR;
+      case Tok::Star: case Tok::Slash: case Tok::SlashSlash: case Tok::Percent: return P_FACTOR;
+      case Tok::Caret: return P_POW;
       case Tok::LBracket: return P_POSTFIX;
       default: return P_NONE;
     }
@@ -1013,7 +1294,7 @@ class Parser {
       e.a = left.id;
       e.b = expression().id;
       consume(Tok::RBracket, "']' after the index");
-      return Ex{Ex::Num, false, 0, add(e)};
+      return Ex{left.kind == Ex::Pos ? Ex::Num : Ex::Unknown, false, 0, add(e)};   // a list's item: any value
     }
     if (op.type == Tok::And || op.type == Tok::Or) {
       ast::Expr e = located(op.type == Tok::And ? ast::Ex::And : ast::Ex::Or, op);
@@ -1024,7 +1305,8 @@ class Parser {
     }
     if (at_statement_end() || check(Tok::Then) || check(Tok::Do))
       fail_expected("a value after '" + std::string(op.text) + "'");
-    Ex right = expression(prec + 1);
+    // '^' is right-associative (2 ^ 3 ^ 2 is 2 ^ 9), as in Lua; the others left-associative.
+    Ex right = expression(op.type == Tok::Caret ? prec : prec + 1);
     ast::Expr e = located(ast::Ex::Binary, op);
     e.a = left.id;
     e.b = right.id;
@@ -1037,6 +1319,15 @@ class Parser {
         if (right.constant && right.value == 0) report(op, "division by zero");
         e.op = Op::DIV;
         break;
+      case Tok::SlashSlash:
+        if (right.constant && right.value == 0) report(op, "division by zero");
+        e.op = Op::IDIV;
+        break;
+      case Tok::Percent:
+        if (right.constant && right.value == 0) report(op, "modulo by zero");
+        e.op = Op::MOD;
+        break;
+      case Tok::Caret: e.op = Op::POW; break;
       case Tok::Eq: e.op = Op::EQ; kind = Ex::Bool; break;
       case Tok::Ne: e.op = Op::NE; kind = Ex::Bool; break;
       case Tok::Lt: e.op = Op::LT; kind = Ex::Bool; break;
@@ -1045,7 +1336,11 @@ class Parser {
       case Tok::Ge: e.op = Op::GE; kind = Ex::Bool; break;
       default: break;
     }
-    if (e.op == Op::ADD && left.kind == Ex::Str) kind = Ex::Str;
+    if (e.op == Op::ADD && (left.kind == Ex::Str || right.kind == Ex::Str)) kind = Ex::Str;
+    if (e.op == Op::ADD && left.kind == Ex::List && right.kind == Ex::List) kind = Ex::List;
+    if (e.op == Op::MUL && left.kind == Ex::Pos && right.kind == Ex::Pos) kind = Ex::Pos;
+    if (e.op == Op::ADD && (left.kind == Ex::Unknown || right.kind == Ex::Unknown) && kind == Ex::Num) kind = Ex::Unknown;
+    if (e.op == Op::MUL && (left.kind == Ex::Unknown || right.kind == Ex::Unknown)) kind = Ex::Unknown;
     return Ex{kind, false, 0, add(e)};
   }
 
@@ -1079,18 +1374,21 @@ class Parser {
         advance();
         skip_newlines();
         Ex e = expression();
-        skip_newlines();
+        continue_line_if(Tok::RParen);
         consume(Tok::RParen, "')' to close '(' at " + std::to_string(t.line) + ":" + std::to_string(t.col));
         return e;
       }
       case Tok::Minus: {
         advance();
-        if (check(Tok::Number)) {   // a negative literal: fold it
+        if (check(Tok::Number)) {   // a negative literal: fold it (not in -2 ^ 2, which is -(2 ^ 2))
+          Lexer ahead = *lex_;
+          if (ahead.next().type == Tok::Caret) goto negate;
           const Token n = cur_;
           advance();
           if (n.too_large) report(n, n.str);
           return Ex{Ex::Num, !n.too_large, -n.number, number(-n.number, n)};
         }
+      negate:
         ast::Expr e = located(ast::Ex::Unary, t);
         e.op = Op::NEG;
         e.a = expression(P_UNARY).id;
@@ -1103,6 +1401,27 @@ class Parser {
         e.a = expression(P_NOT).id;
         return Ex{Ex::Bool, false, 0, add(e)};
       }
+      case Tok::LBracket: {   // [a, b, c]
+        advance();
+        Run<Arg> items(args_);
+        skip_newlines();
+        if (!check(Tok::RBracket)) {
+          do {
+            skip_newlines();
+            if (check(Tok::RBracket)) break;   // a trailing comma
+            const Token at = cur_;
+            Ex e = expression();
+            items.push({loc_of(at), e});
+            if (items.size() > 255) fail(at, "a list literal holds at most 255 values (append adds more)");
+            continue_line_if(Tok::RBracket, Tok::Comma);
+          } while (match(Tok::Comma));
+        }
+        consume(Tok::RBracket, "']' or ',' in the list that opens at " + std::to_string(t.line) + ":" + std::to_string(t.col));
+        ast::Expr e = located(ast::Ex::List, t);
+        e.args = ids_of(items);
+        return Ex{Ex::List, false, 0, add(e)};
+      }
+      case Tok::Wait: advance(); return wait_expression(t);
       case Tok::Ident: {
         advance();
         const std::string n(t.text);
@@ -1144,7 +1463,7 @@ class Parser {
         Ex e = expression();
         args.push({loc_of(at), e});
         if (args.size() > 255) fail(at, "at most 255 arguments");
-        skip_newlines();
+        continue_line_if(Tok::RParen, Tok::Comma);
       } while (match(Tok::Comma));
     }
     consume(Tok::RParen, "')' or ',' in the arguments of '" + std::string(callee.text) + "'");
@@ -1202,6 +1521,8 @@ class Parser {
       fail(name, n + "(...) is only valid inside trans(rxyz(a, b, c), vect(x, y, z))");
     if (!check(Tok::LParen)) fail_expected("'(' after the built-in '" + n + "'");
     if (n == "trans") return trans_call(name);
+    if (n == "offset" || n == "reltool") return offset_call(name, n == "reltool");
+    if (n == "append") fail(name, "append(L, v) is a statement (it changes the list L), not a value");
     Run<Arg> args(args_);
     arguments(name, args);
     const std::size_t argc = args.size();
@@ -1241,12 +1562,109 @@ class Parser {
       }
       return builtin(name, Op::ATAN2, args, Ex::Num);
     }
+    auto fixed = [&](std::size_t want, const char* takes, Op op, Ex::Kind kind) {
+      if (argc != want) {
+        argc_error(name, takes, argc);
+        return invalid(name, args, kind);
+      }
+      return builtin(name, op, args, kind);
+    };
+    if (n == "clamp") return fixed(3, "3 values (x, lo, hi)", Op::CLAMP, Ex::Num);
+    if (n == "len") {
+      if (argc == 1 && args[0].second.kind != Ex::Unknown && args[0].second.kind != Ex::List &&
+          args[0].second.kind != Ex::Str)
+        rep_.at(args[0].first, std::string("len() needs a list or a string, found ") + kind_name(args[0].second.kind));
+      return fixed(1, "1 value (a list or a string)", Op::LEN, Ex::Num);
+    }
+    if (n == "str") return fixed(1, "1 value", Op::STR, Ex::Str);
+    if (n == "inv") {
+      if (argc == 1) check_pose(args[0].second, args[0].first, "inv");
+      return fixed(1, "1 trans position", Op::INV, Ex::Pos);
+    }
+    if (n == "input" || n == "output") {
+      if (argc == 1) check_io_literal(args[0], n.c_str());
+      return fixed(1, ("1 " + n + " number").c_str(), n == "input" ? Op::INPUT : Op::OUTPUT, Ex::Bool);
+    }
+    if (n == "format") {
+      if (argc < 1) {
+        argc_error(name, "a format string and its values", argc);
+        return invalid(name, args, Ex::Str);
+      }
+      if (args[0].second.kind != Ex::Unknown && args[0].second.kind != Ex::Str)
+        rep_.at(args[0].first, std::string("format() needs a format string first, found ") + kind_name(args[0].second.kind));
+      ast::Expr e = located(ast::Ex::Builtin, name);
+      e.op = Op::FORMAT;
+      e.args = ids_of(args);
+      return Ex{Ex::Str, false, 0, add(e)};
+    }
     // min, max
     if (argc < 1) {
       argc_error(name, "at least 1 value", argc);
       return invalid(name, args, Ex::Num);
     }
     return builtin(name, n == "min" ? Op::MIN : Op::MAX, args, Ex::Num);
+  }
+
+  void check_pose(const Arg& a, const char* word) { check_pose(a.second, a.first, word); }
+  void check_pose(const Ex& e, const ast::Loc& at, const char* word) {
+    if (e.kind != Ex::Unknown && e.kind != Ex::Pos)
+      rep_.at(at, std::string(word) + "() needs a trans position, found " + kind_name(e.kind));
+  }
+  void check_io_literal(const Arg& a, const char* what) {
+    const Ex& e = a.second;
+    if (e.constant && !(e.value >= 1 && e.value == std::floor(e.value)))
+      rep_.at(a.first, std::string(what) + " number must be a whole number from 1, found " + format_number(e.value));
+    else if (e.constant && opt_.io_count > 0 && e.value > opt_.io_count)
+      rep_.at(a.first, std::string(what) + " number " + format_number(e.value) + " is out of range: the driver has " +
+                           std::to_string(opt_.io_count) + " " + what + "s (1 to " + std::to_string(opt_.io_count) + ")");
+  }
+
+  // offset_call  = 'offset' '(' expr ',' 'vect' arguments ')'
+  // reltool_call = 'reltool' '(' expr ',' 'vect' arguments [ ',' 'rxyz' arguments ] ')'
+  Ex offset_call(const Token& name, bool tool) {
+    const std::string n(name.text);
+    const std::string usage = tool ? "reltool(P, vect(dx, dy, dz), rxyz(a, b, c))" : "offset(P, vect(dx, dy, dz))";
+    advance();   // (
+    skip_newlines();
+    Run<Arg> all(args_);
+    const Token at = cur_;
+    if (check(Tok::RParen)) fail(cur_, n + "() takes " + usage);
+    Ex p = expression();
+    check_pose(p, loc_of(at), n.c_str());
+    all.push({loc_of(at), p});
+    skip_newlines();
+    consume(Tok::Comma, "',' then vect(dx, dy, dz): " + usage);
+    skip_newlines();
+    if (!check_word("vect")) fail_expected("vect(dx, dy, dz) in " + usage);
+    const Token v = cur_;
+    advance();
+    arguments(v, all);
+    bool ok = all.size() == 4;
+    if (!ok) argc_error(v, "3 distances (dx, dy, dz, in inches)", all.size() - 1);
+    skip_newlines();
+    if (tool) {
+      const std::size_t before = all.size();
+      if (match(Tok::Comma)) {
+        skip_newlines();
+        if (!check_word("rxyz")) fail_expected("rxyz(a, b, c) after vect(...) in " + usage);
+        const Token r = cur_;
+        advance();
+        arguments(r, all);
+        if (all.size() - before != 3) {
+          argc_error(r, "3 angles (about X, Y, Z, in degrees)", all.size() - before);
+          ok = false;
+        }
+        skip_newlines();
+      } else {   // no turn
+        for (int i = 0; i < 3; ++i) all.push({loc_of(name), Ex{Ex::Num, true, 0, number(0, name)}});
+      }
+    }
+    consume(Tok::RParen, "')' to close " + n + "(");
+    for (std::size_t i = 1; i < all.size(); ++i)
+      if (all[i].second.kind != Ex::Unknown && all[i].second.kind != Ex::Num)
+        rep_.at(all[i].first, "expected a number in " + usage + ", found " + kind_name(all[i].second.kind));
+    if (!ok) return invalid(name, all, Ex::Pos);
+    return builtin(name, tool ? Op::RELTOOL : Op::OFFSET, all, Ex::Pos);
   }
 
   // trans_call = 'trans' '(' { NL } ( 'rxyz' arguments { NL } ',' { NL } 'vect' arguments
@@ -1302,14 +1720,24 @@ class Parser {
           rep_.at(c.loc, "procedure '" + unit_.procs[c.proc] + "' takes " + std::to_string(d.arity) +
                              (d.arity == 1 ? " argument" : " arguments") + ", found " + std::to_string(c.argc));
       } else if (!opt_.allow_unresolved) {
-        rep_.at(c.loc, "no procedure named '" + unit_.procs[c.proc] + "'");
+        std::vector<std::string_view> names = builtin_names();
+        for (std::size_t i = 0; i < proc_def_.size(); ++i)
+          if (proc_def_[i].defined) names.push_back(unit_.procs[i]);
+        rep_.at(c.loc, "no procedure named '" + unit_.procs[c.proc] + "'" + did_you_mean(closest(unit_.procs[c.proc], names)));
       }
     }
     if (opt_.allow_unresolved) return;
     std::unordered_set<int> seen;
+    std::vector<std::string_view> defined;
+    for (int g : assigned_globals_) defined.push_back(unit_.globals[static_cast<std::size_t>(g)]);
+    std::sort(defined.begin(), defined.end());   // the same suggestion on every run
     for (const auto& r : global_reads_) {
       if (assigned_globals_.count(r.global) || !seen.insert(r.global).second) continue;
-      rep_.at(r.loc, "undefined variable '" + unit_.globals[r.global] + "'");
+      const std::string& n = unit_.globals[r.global];
+      std::string near = closest(n, defined);
+      if (near.empty()) near = closest(n, builtin_names());
+      if (near.empty()) near = closest(n, keyword_names());
+      rep_.at(r.loc, "undefined variable '" + n + "'" + did_you_mean(near));
     }
   }
 

@@ -5,7 +5,7 @@
 //   d(0) = 0
 //   d(next) = d(pc) - pops(pc) + pushes(pc)         on the fall-through path (opcodes.def)
 //   d(target) = d(pc)                               for the taken jump of AND, OR, FOR_TEST,
-//                                                   FOR_NEXT, LOOP, JUMP (they pop nothing there)
+//                                                   FOR_NEXT, FOR_ITER, LOOP, JUMP (they pop nothing there)
 //   d(target) = d(pc) - 1                           for JUMP_IF_FALSE (the condition is popped)
 // and must be single-valued: two paths reaching one instruction agree on its depth. Checked
 // with it: every opcode is known, every operand in range (constants, locals, globals,
@@ -129,7 +129,9 @@ std::string verify(Function& f, const Unit& unit, const std::vector<Boundary>& b
         case Op::FOR_TEST_L:
         case Op::FOR_TEST_G:
         case Op::FOR_NEXT_L:
-        case Op::FOR_NEXT_G: reach(jump, d, pc); break;
+        case Op::FOR_NEXT_G:
+        case Op::FOR_ITER_L:
+        case Op::FOR_ITER_G: reach(jump, d, pc); break;
         case Op::RETURN:
         case Op::RETURN_NIL:
           if (depth_operand != d)

@@ -30,8 +30,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <deque>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <unordered_map>
 
@@ -41,7 +43,8 @@ namespace ups::lang {
 
 namespace {
 
-constexpr int kMaxFrames = 2000;
+constexpr int kMaxFrames = 2001;                 // the top level and 2000 nested calls
+constexpr std::size_t kMaxString = 1u << 24;     // 16 MiB in one string
 constexpr std::size_t kInitialSlots = 1024;      // 16 KiB
 constexpr std::size_t kMaxSlots = 1u << 18;      // 4 MiB
 
@@ -92,6 +95,13 @@ bool values_equal(const Value& a, const Value& b) {
       if (p.space == kin::Space::Cartesian) return p.pose.matrix() == q.pose.matrix();
       return p.values.size() == q.values.size() && p.values == q.values;
     }
+    case Tag::List: {   // item by item; nesting is bounded (kMaxListDepth)
+      const auto &x = a.as_list().items, &y = b.as_list().items;
+      if (x.size() != y.size()) return false;
+      for (std::size_t i = 0; i < x.size(); ++i)
+        if (!values_equal(x[i], y[i])) return false;
+      return true;
+    }
     default: return true;
   }
 }
@@ -103,6 +113,16 @@ std::string short_number(double x) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.6g", x);
   return buf;
+}
+
+/// Lua 5.4's float modulo (luai_nummod): fmod (a - trunc(a/b)*b, exact), then the divisor
+/// added when the remainder is not 0 and its sign differs from the divisor's, so the result
+/// is a - floor(a/b)*b with the sign of the divisor. (The signs are compared, not m * b < 0,
+/// which underflows to -0 for tiny operands: the differential oracle found it.)
+inline double floored_mod(double a, double b) {
+  double m = std::fmod(a, b);
+  if ((m > 0) ? b < 0 : (m < 0 && b > 0)) m += b;
+  return m;
 }
 
 bool finite_position(const kin::Position& p) {
@@ -121,6 +141,7 @@ struct Vm::Impl {
   Machine& machine;
   std::ostream& out;
   plan::Modal modal;
+  std::optional<kin::Pose> user_frame;   // `frame F`: later Cartesian positions are given in F
   int io_count = 0;
 
   std::vector<Value> globals;
@@ -189,11 +210,17 @@ struct Vm::Impl {
     if (frame_count > 0) {
       d.source_line = text_of(*frames[frame_count - 1].fn, loc);
     }
-    const int shown = 20;
+    // Innermost first; of a deep stack the 10 innermost and the 10 outermost calls (the last
+    // one names the top-level line that started it all), the ones between counted.
+    constexpr int kEnds = 10;
+    const int calls = frame_count - 1;
     for (int i = frame_count - 1; i >= 1; --i) {
-      if (frame_count - 1 - i == shown) {
-        d.call_stack.push_back("... " + std::to_string(i) + " more calls");
-        break;
+      const int from_top = frame_count - 1 - i;   // 0: innermost
+      if (calls > 2 * kEnds + 1 && from_top == kEnds) {
+        const int skipped = calls - 2 * kEnds;
+        d.call_stack.push_back("... " + std::to_string(skipped) + " more calls ...");
+        i -= skipped - 1;
+        continue;
       }
       const SourceLoc call = loc_of(frames[i - 1], frames[i - 1].ip);
       d.call_stack.push_back("in " + frames[i].fn->name + " called at " + call.file_name() + ":" + std::to_string(call.line));
@@ -221,7 +248,7 @@ struct Vm::Impl {
     fail(std::string("operands of '") + op + "' must be numbers, found " + describe(a) + " and a number");
   }
   UPS_COLD void fail_add(const Value& a, const Value& b) {
-    fail("operands of '+' must be two numbers or two strings, found " + what_of(a, b));
+    fail("operands of '+' must be two numbers, a string and any value, or two lists, found " + what_of(a, b));
   }
   UPS_COLD void fail_overflow(const char* op, double a, double b) {
     fail("arithmetic overflow: " + short_number(a) + " " + op + " " + short_number(b) +
@@ -261,7 +288,7 @@ struct Vm::Impl {
     fail("procedure '" + f->name + "' takes " + std::to_string(f->arity) + " arguments, found " + std::to_string(argc));
   }
   UPS_COLD void fail_frames() {
-    fail("too many nested procedure calls (more than " + std::to_string(kMaxFrames) + "): runaway recursion?");
+    fail("too many nested procedure calls (more than " + std::to_string(kMaxFrames - 1) + "): runaway recursion?");
   }
   UPS_COLD void fail_no_value(std::uint32_t slot) {
     fail("procedure '" + proc_names[slot] + "' returned no value (it ended without 'return VALUE')");
@@ -271,6 +298,15 @@ struct Vm::Impl {
     fail(std::string(word) + " must be a fraction of the maximum in (0, 1], found " + format_number(a.n));
   }
   UPS_COLD void fail_numbers(const char* what, const Value& a) { fail(std::string(what) + describe(a)); }
+  UPS_COLD void fail_clamp(double lo, double hi) {
+    fail("clamp(x, lo, hi) needs lo <= hi, found " + format_shortest(lo) + " and " + format_shortest(hi));
+  }
+  UPS_COLD void fail_pow(double a, double b, double r) {
+    if (std::isnan(r))
+      fail("arithmetic error: " + short_number(a) + " ^ " + short_number(b) +
+           " is not a real number (a negative number to a fractional power)");
+    fail("arithmetic overflow: " + short_number(a) + " ^ " + short_number(b) + " is beyond the largest number (about 1.8e308)");
+  }
   UPS_COLD void fail_stack(long got, long expected) {
     fail("internal error: the stack holds " + std::to_string(got) + " values above the locals here, the compiler "
          "recorded " + std::to_string(expected) + " (the program is stopped before it can go wrong)");
@@ -278,6 +314,7 @@ struct Vm::Impl {
 #undef UPS_COLD
 
   // ---- helpers --------------------------------------------------------------------
+  [[gnu::noinline]] void frame_reset() { user_frame.reset(); }
   double number(const Value& v, const char* what) {
     if (v.tag != Tag::Num) fail(std::string(what) + " must be a number, found " + describe(v));
     return v.n;
@@ -314,13 +351,23 @@ struct Vm::Impl {
     kin::KinResult r;
     kin::Position out;
     out.space = to;
+    // A pose of the program is of the tool's TCP (`tool`), given in the frame (`frame`):
+    // the robot's maps are of the description's TCP in the base frame.
+    const std::optional<kin::Pose> tcp = plan::tool_offset(robot, modal);
     if (to == kin::Space::Cartesian) {
       r = robot.to_pose(p, out.pose);
+      if (tcp) out.pose = out.pose * *tcp;
+      if (user_frame) out.pose = user_frame->inverse(Eigen::Isometry) * out.pose;
     } else {
       const kin::Vec from = conversion_seed();
       out.values.resize(to == kin::Space::Actuator ? robot.num_actuators() : robot.num_joints());
-      r = to == kin::Space::Actuator ? robot.to_actuator(p, from, inverse_options(), out.values)
-                                     : robot.to_joint(p, from, inverse_options(), out.values);
+      kin::Position in = p;
+      if (in.space == kin::Space::Cartesian) {
+        if (user_frame) in.pose = *user_frame * in.pose;
+        if (tcp) in.pose = in.pose * tcp->inverse(Eigen::Isometry);
+      }
+      r = to == kin::Space::Actuator ? robot.to_actuator(in, from, inverse_options(), out.values)
+                                     : robot.to_joint(in, from, inverse_options(), out.values);
     }
     if (!r) conversion_failed(p, std::string(kin::space_name(to)).c_str(), r);
     if (!finite_position(out))
@@ -357,9 +404,252 @@ struct Vm::Impl {
   // ---- heavy handlers: called from the loop, return the new stack top -------------------
   // Never inlined: the loop stays small and keeps its own state in registers.
 #define UPS_HEAVY [[gnu::noinline]]
-  UPS_HEAVY Value* op_concat(Value* sp) {
-    put(sp[-2], Value::str(sp[-2].as_str() + sp[-1].as_str()));
+  // a + b when they are not two numbers: a string on either side joins the other's text
+  // (str()), two lists join into one; anything else is an error.
+  UPS_HEAVY Value* op_add(Value* sp) {
+    Value& a = sp[-2];
+    const Value& b = sp[-1];
+    if (a.tag == Tag::Str || b.tag == Tag::Str) {
+      std::string s;
+      append_text(robot, a, s);
+      append_text(robot, b, s);
+      check_string(s.size());
+      put(a, Value::str(std::move(s)));
+    } else if (a.tag == Tag::List && b.tag == Tag::List) {
+      join_lists(a, b);
+    } else {
+      fail_add(a, b);
+    }
     drop(--sp);
+    return sp;
+  }
+  /// a + constant number k, a not a number.
+  UPS_HEAVY void op_add_k(Value& a, double k) {
+    if (a.tag != Tag::Str) fail_operand_k("+", a);
+    std::string s = a.as_str();
+    s += format_shortest(k);
+    check_string(s.size());
+    put(a, Value::str(std::move(s)));
+  }
+  /// v1 + ... + vn, left to right, as a chain of ADDs would give it; once a string is in,
+  /// the text of everything after it is joined in one buffer.
+  UPS_HEAVY Value* op_addn(Value* sp, int n) {
+    Value* v = sp - n;
+    Value& acc = v[0];
+    for (int i = 1; i < n; ++i) {
+      Value& b = v[i];
+      if (acc.tag == Tag::Num && b.tag == Tag::Num) {
+        const double r = acc.n + b.n;
+        if (!std::isfinite(r)) fail_overflow("+", acc.n, b.n);
+        acc.n = r;
+        continue;
+      }
+      if (acc.tag == Tag::Str || b.tag == Tag::Str) {
+        std::size_t size = acc.tag == Tag::Str ? acc.as_str().size() : 24;
+        for (int j = i; j < n; ++j) size += v[j].tag == Tag::Str ? v[j].as_str().size() : 24;
+        std::string s;
+        s.reserve(size);
+        append_text(robot, acc, s);
+        for (int j = i; j < n; ++j) append_text(robot, v[j], s);
+        check_string(s.size());
+        put(acc, Value::str(std::move(s)));
+        break;
+      }
+      if (acc.tag == Tag::List && b.tag == Tag::List) {
+        join_lists(acc, b);
+        continue;
+      }
+      fail_add(acc, b);
+    }
+    drop_range(v + 1, sp);
+    return v + 1;
+  }
+  void join_lists(Value& a, const Value& b) {
+    const auto &x = a.as_list(), &y = b.as_list();
+    check_list_size(x.items.size() + y.items.size());
+    auto* l = new ListObj;
+    Value made = Value::list(l);
+    l->items.reserve(x.items.size() + y.items.size());
+    l->items = x.items;
+    l->items.insert(l->items.end(), y.items.begin(), y.items.end());
+    l->depth = std::max(x.depth, y.depth);
+    put(a, std::move(made));
+  }
+  UPS_HEAVY Value* op_mul(Value* sp) {
+    Value& a = sp[-2];
+    const Value& b = sp[-1];
+    if (a.tag == Tag::Pos && b.tag == Tag::Pos && a.as_pos().space == kin::Space::Cartesian &&
+        b.as_pos().space == kin::Space::Cartesian) {
+      const kin::Pose T = a.as_pos().pose * b.as_pos().pose;
+      put(a, Value::pos(kin::Position::trans(T)));
+      drop(--sp);
+      return sp;
+    }
+    if (a.tag == Tag::Pos || b.tag == Tag::Pos)
+      fail("'*' of positions composes two trans positions (A * B), found " + what_of(a, b) +
+           " (convert with trans(P) first)");
+    fail_operands("*", a, b);
+  }
+  UPS_HEAVY void check_string(std::size_t n) {
+    if (n > kMaxString)
+      fail("a string of " + std::to_string(n) + " bytes: strings hold at most " + std::to_string(kMaxString) + " bytes");
+  }
+  UPS_HEAVY void check_list_size(std::size_t n) {
+    if (n > kMaxListItems)
+      fail("a list of " + std::to_string(n) + " values: lists hold at most " + std::to_string(kMaxListItems) + " values");
+  }
+  static int depth_of(const Value& v) { return v.tag == Tag::List ? v.as_list().depth : 0; }
+  UPS_HEAVY Value* op_list(Value* sp, int n) {
+    auto* l = new ListObj;
+    Value made = Value::list(l);   // owns l from here on, whatever fails
+    l->items.resize(static_cast<std::size_t>(n));
+    int depth = 0;
+    for (int i = 0; i < n; ++i) depth = std::max(depth, depth_of(sp[i - n]));
+    if (depth + 1 > kMaxListDepth)
+      fail("lists nested more than " + std::to_string(kMaxListDepth) + " deep");
+    l->depth = depth + 1;
+    for (int i = 0; i < n; ++i) {   // a bitwise move off the stack
+      Value& from = sp[i - n];
+      l->items[static_cast<std::size_t>(i)].tag = from.tag;
+      l->items[static_cast<std::size_t>(i)].bits = from.bits;
+      from.tag = Tag::Undef;
+    }
+    sp -= n;
+    sp->tag = made.tag;
+    sp->bits = made.bits;
+    made.tag = Tag::Undef;
+    return sp + 1;
+  }
+  /// The list in variable `var`, ready to be changed: its own copy when anyone else holds it.
+  ListObj& own_list(Value& var, const std::string& name, const char* what) {
+    if (var.tag == Tag::Undef) fail_unset(name);
+    if (var.tag == Tag::Pos)
+      fail(std::string(what) + ": positions cannot be changed in place: build a new one (e.g. P = actuator(...))");
+    if (var.tag != Tag::List) fail(std::string(what) + " needs a list, found " + describe(var) + " in '" + name + "'");
+    if (var.o->rc > 1) {   // copy on write
+      auto* l = new ListObj;
+      Value copy = Value::list(l);
+      l->items = var.as_list().items;
+      l->depth = var.as_list().depth;
+      put(var, std::move(copy));
+    }
+    return *const_cast<ListObj*>(&var.as_list());
+  }
+  UPS_HEAVY Value* op_set_index(Value* sp, Value& var, const std::string& name) {
+    ListObj& l = own_list(var, name, "NAME[i] = v");
+    const int n = static_cast<int>(l.items.size());
+    const int i = whole(sp[-2], "index", 1, std::max(n, 1),
+                        "the list '" + name + "' has " + std::to_string(n) + (n == 1 ? " value" : " values") +
+                            (n ? " (1 to " + std::to_string(n) + ")" : "") + "; append adds one") - 1;
+    if (i >= n) fail("index 1 is out of range: the list '" + name + "' is empty; append adds a value");
+    const int depth = depth_of(sp[-1]) + 1;
+    if (depth > kMaxListDepth) fail("lists nested more than " + std::to_string(kMaxListDepth) + " deep");
+    l.depth = std::max(l.depth, depth);
+    l.items[static_cast<std::size_t>(i)] = std::move(sp[-1]);
+    drop_range(sp - 2, sp);
+    return sp - 2;
+  }
+  UPS_HEAVY Value* op_append(Value* sp, Value& var, const std::string& name) {
+    ListObj& l = own_list(var, name, "append");
+    check_list_size(l.items.size() + 1);
+    const int depth = depth_of(sp[-1]) + 1;
+    if (depth > kMaxListDepth) fail("lists nested more than " + std::to_string(kMaxListDepth) + " deep");
+    l.depth = std::max(l.depth, depth);
+    l.items.push_back(std::move(sp[-1]));
+    drop(sp - 1);
+    return sp - 1;
+  }
+  UPS_HEAVY void op_len(Value& a) {
+    double n;
+    if (a.tag == Tag::List) n = static_cast<double>(a.as_list().items.size());
+    else if (a.tag == Tag::Str) n = static_cast<double>(a.as_str().size());
+    else fail("len() needs a list or a string, found " + describe(a));
+    put(a, Value::num(n));
+  }
+  UPS_HEAVY void op_str(Value& a) {
+    if (a.tag == Tag::Str) return;
+    std::string s;
+    append_text(robot, a, s);
+    put(a, Value::str(std::move(s)));
+  }
+  UPS_HEAVY Value* op_format(Value* sp, int n);
+  UPS_HEAVY void fail_for_in(const Value& v) { fail("'for ... in' goes through a list, found " + describe(v)); }
+  const kin::Pose& pose(const Value& v, const char* what) {
+    if (v.tag != Tag::Pos || v.as_pos().space != kin::Space::Cartesian)
+      fail(std::string(what) + " needs a trans position, found " + describe(v) +
+           (v.tag == Tag::Pos ? " (convert it with trans(P))" : ""));
+    return v.as_pos().pose;
+  }
+  UPS_HEAVY void op_inv(Value& a) { put(a, Value::pos(kin::Position::trans(pose(a, "inv()").inverse(Eigen::Isometry)))); }
+  double coordinate(const Value& v, const char* what) {
+    if (v.tag != Tag::Num) fail(std::string(what) + " needs numbers, found " + describe(v));
+    return v.n;
+  }
+  UPS_HEAVY Value* op_offset(Value* sp, bool tool) {
+    const int n = tool ? 7 : 4;
+    Value* a = sp - n;
+    const char* what = tool ? "reltool(P, vect(dx, dy, dz), rxyz(a, b, c))" : "offset(P, vect(dx, dy, dz))";
+    kin::Pose T = pose(a[0], tool ? "reltool()" : "offset()");
+    const Eigen::Vector3d d(coordinate(a[1], what), coordinate(a[2], what), coordinate(a[3], what));
+    if (!tool) {
+      T.translation() += d;   // in the base frame (of the frame the pose is given in)
+    } else {
+      double r[3];
+      for (int i = 0; i < 3; ++i) {
+        r[i] = kin::deg2rad(coordinate(a[4 + i], what));
+        if (!std::isfinite(r[i])) fail(std::string(what) + ": an angle that overflows when converted to radians");
+      }
+      kin::Pose M = kin::Pose::Identity();   // in the pose's own frame: moved by d, then turned
+      M.linear() = kin::rxyz(r[0], r[1], r[2]);
+      M.translation() = d;
+      T = T * M;
+    }
+    if (!T.matrix().allFinite()) fail(std::string(what) + ": the result is not a finite position");
+    drop_range(a, sp);
+    a[0] = Value::pos(kin::Position::trans(T));
+    return a + 1;
+  }
+  UPS_HEAVY Value* op_frame(Value* sp, bool tool) {
+    const kin::Pose& T = pose(sp[-1], tool ? "tool" : "frame");
+    if (!T.matrix().allFinite()) fail(std::string(tool ? "tool" : "frame") + ": a pose that is not finite");
+    if (tool) modal.tool = T;
+    else user_frame = T;
+    drop(sp - 1);
+    return sp - 1;
+  }
+  UPS_HEAVY Value* op_io_value(Value* sp, bool input) {
+    const char* what = input ? "input" : "output";
+    const int hi = io_count > 0 ? io_count : 1 << 30;
+    const int n = whole(sp[-1], input ? "input number" : "output number", 1, hi, io_hint(what));
+    const SourceLoc loc = here_loc();
+    const bool on = input ? machine_call([&] { return machine.input(n, loc); })
+                          : machine_call([&] { return machine.output(n, loc); });
+    sp[-1].set_bool(on);
+    return sp;
+  }
+  UPS_HEAVY Value* op_wait_input_t(Value* sp, unsigned m) {
+    const int hi = io_count > 0 ? io_count : 1 << 30;
+    const int n = whole(sp[-2], "input number", 1, hi, io_hint("input"));
+    const double t = number(sp[-1], "the timeout");
+    if (!(t >= 0)) fail("a timeout of 0 seconds or more, found " + format_number(t));
+    const bool on = m & 1;
+    const SourceLoc loc = here_loc();
+    const bool came = machine_call([&] { return machine.wait_input_for(n, on, t, loc); });
+    if (!came && (m & 2))
+      fail("input " + std::to_string(n) + " did not turn " + (on ? "on" : "off") + " within " + format_shortest(t) +
+           " s (wait input ... timeout)");
+    drop(sp - 1);
+    sp[-2].set_bool(came);
+    return sp - 1;
+  }
+  UPS_HEAVY Value* op_pulse(Value* sp) {
+    const int hi = io_count > 0 ? io_count : 1 << 30;
+    const int n = whole(sp[-2], "output number", 1, hi, io_hint("output"));
+    const double t = number(sp[-1], "the pulse's length");
+    if (!(t >= 0)) fail("a pulse of 0 seconds or more, found " + format_number(t));
+    const SourceLoc loc = here_loc();
+    machine_call([&] { machine.pulse_output(n, t, loc); });
+    sp -= 2;
     return sp;
   }
   UPS_HEAVY Value* op_print(Value* sp, int n) {
@@ -410,6 +700,19 @@ struct Vm::Impl {
   }
   UPS_HEAVY void op_convert(Value& top, kin::Space to) { put(top, Value::pos(convert(top, to))); }
   UPS_HEAVY Value* op_index(Value* sp) {
+    if (sp[-2].tag == Tag::List) {
+      const auto& items = sp[-2].as_list().items;
+      const int n = static_cast<int>(items.size());
+      if (n == 0 && sp[-1].tag == Tag::Num) fail("index " + format_shortest(sp[-1].n) + " is out of range: the list is empty");
+      const int i = whole(sp[-1], "index", 1, n, "the list has " + std::to_string(n) + (n == 1 ? " value" : " values") +
+                                                    " (1 to " + std::to_string(n) + ")") - 1;
+      Value item = items[static_cast<std::size_t>(i)];
+      put(sp[-2], std::move(item));
+      drop(--sp);
+      return sp;
+    }
+    if (sp[-2].tag != Tag::Pos)
+      fail("[i] needs a list or a position, found " + describe(sp[-2]));
     const kin::Position& p = position(sp[-2], "P[i]");
     const int n = p.space == kin::Space::Cartesian ? 6 : static_cast<int>(p.values.size());
     const std::string hint = describe(sp[-2]) + " has components 1 to " + std::to_string(n);
@@ -465,7 +768,9 @@ struct Vm::Impl {
     const std::string word = "'" + std::string(plan::motion_word(kind)) + "'";
     for (int i = 0; i < n; ++i) {
       cmd.points.push_back(position(sp[i - n], word.c_str()));
-      if (!finite_position(cmd.points.back())) fail(word + ": a target that is not a finite number");
+      kin::Position& p = cmd.points.back();
+      if (user_frame && p.space == kin::Space::Cartesian) p.pose = *user_frame * p.pose;   // given in the frame
+      if (!finite_position(p)) fail(word + ": a target that is not a finite number");
     }
     drop_range(sp - n, sp);
     sp -= n;
@@ -517,6 +822,110 @@ struct Vm::Impl {
   }
 #undef UPS_HEAVY
 };
+
+// format(f, v1, ...): the conversions of C's printf that Lua 5.4's string.format takes, with
+// its rules, each checked before anything is formatted: %d %i (a whole number; flags -+0 and
+// space), %o %x %X (a whole number; flags -#0), %e %E %f %F %g %G (flags -+ #0), %s (any
+// value as str() writes it; flag -), %% — a width and a precision of at most two digits each.
+// Anything else, a value of the wrong kind, or a count of values other than the format's, is
+// an error at the call: snprintf only ever sees a format it can take.
+Value* Vm::Impl::op_format(Value* sp, int n) {
+  Value* a = sp - n;
+  if (a[0].tag != Tag::Str) fail("format() needs a format string first, found " + describe(a[0]));
+  const std::string& f = a[0].as_str();
+  auto quoted = [&] { return "\"" + (f.size() > 40 ? f.substr(0, 40) + "..." : f) + "\""; };
+  std::string out;
+  int next = 1;
+  char buf[512];
+  for (std::size_t i = 0; i < f.size(); ++i) {
+    if (f[i] != '%') {
+      out += f[i];
+      continue;
+    }
+    const std::size_t start = i++;
+    if (i < f.size() && f[i] == '%') {
+      out += '%';
+      continue;
+    }
+    std::size_t j = i;
+    while (j < f.size() && std::strchr("-+ #0", f[j]) && f[j] != '\0') ++j;
+    const std::string flags = f.substr(i, j - i);
+    auto two_digits = [&](std::size_t& k) {
+      const std::size_t from = k;
+      while (k < f.size() && k - from < 3 && f[k] >= '0' && f[k] <= '9') ++k;
+      return k - from;
+    };
+    const std::size_t width = (j < f.size() && f[j] != '0') ? two_digits(j) : 0;
+    bool has_precision = false;
+    std::size_t precision = 0, precision_digits = 0;
+    if (j < f.size() && f[j] == '.') {
+      ++j;
+      has_precision = true;
+      const std::size_t from = j;
+      precision_digits = two_digits(j);
+      if (precision_digits > 0 && precision_digits <= 2) precision = static_cast<std::size_t>(std::stoi(f.substr(from, precision_digits)));
+    }
+    const std::string spec = f.substr(start, j + 1 - start);
+    if (j >= f.size()) fail("format(): the conversion '" + f.substr(start) + "' in " + quoted() + " has no letter");
+    const char conv = f[j];
+    const char* allowed = nullptr;
+    bool integer = false, floating = false;
+    switch (conv) {
+      case 'd': case 'i': allowed = "-+0 "; integer = true; break;
+      case 'o': case 'x': case 'X': allowed = "-#0"; integer = true; break;
+      case 'e': case 'E': case 'f': case 'F': case 'g': case 'G': allowed = "-+ #0"; floating = true; break;
+      case 's': allowed = "-"; break;
+      default: break;
+    }
+    bool ok = allowed && width <= 2 && precision_digits <= 2;
+    for (char c : flags) ok = ok && std::strchr(allowed, c);
+    if (!ok)
+      fail("format(): '" + spec + "' in " + quoted() +
+           " is not a conversion format() takes (%d %i %o %x %X %e %E %f %F %g %G %s %%, flags -+ #0, width and "
+           "precision of at most 2 digits)");
+    if (next >= n)
+      fail("format(): " + quoted() + " needs a value for '" + spec + "', found " + std::to_string(n - 1) +
+           (n - 1 == 1 ? " value" : " values"));
+    const Value& v = a[next++];
+    std::string c_spec = spec;
+    int len = 0;
+    if (integer) {
+      if (v.tag != Tag::Num) fail("format(): '" + spec + "' needs a number, found " + describe(v));
+      if (v.n != std::floor(v.n) || !(v.n >= -9223372036854775808.0 && v.n < 9223372036854775808.0))
+        fail("format(): '" + spec + "' needs a whole number, found " + format_shortest(v.n));
+      c_spec.insert(c_spec.size() - 1, "ll");
+      len = std::snprintf(buf, sizeof buf, c_spec.c_str(), static_cast<long long>(v.n));
+    } else if (floating) {
+      if (v.tag != Tag::Num) fail("format(): '" + spec + "' needs a number, found " + describe(v));
+      len = std::snprintf(buf, sizeof buf, c_spec.c_str(), v.n);
+    } else {
+      // %s by hand (a text may hold any byte): the precision cuts it, the width pads it
+      std::string text;
+      append_text(robot, v, text);
+      if (has_precision && text.size() > precision) text.resize(precision);
+      const std::size_t w = width ? static_cast<std::size_t>(std::stoi(spec.substr(1 + flags.size(), width))) : 0;
+      if (text.size() < w) {
+        if (flags.find('-') != std::string::npos) text.append(w - text.size(), ' ');
+        else text.insert(0, w - text.size(), ' ');
+      }
+      out += text;
+      check_string(out.size());
+      i = j;
+      continue;
+    }
+    if (len < 0 || static_cast<std::size_t>(len) >= sizeof buf) fail("format(): '" + spec + "' gives more than 511 characters");
+    out.append(buf, static_cast<std::size_t>(len));
+    check_string(out.size());
+    i = j;
+  }
+  if (next < n)
+    fail("format(): " + quoted() + " has " + std::to_string(next - 1) + (next - 1 == 1 ? " conversion" : " conversions") +
+         ", found " + std::to_string(n - 1) + (n - 1 == 1 ? " value" : " values"));
+  check_string(out.size());
+  drop_range(a, sp);
+  a[0] = Value::str(std::move(out));
+  return a + 1;
+}
 
 const LineEntry* Function::find_line(std::size_t pc) const {
   if (lines.empty()) return nullptr;
@@ -772,14 +1181,70 @@ L_ADD : {
     --sp;
     DISPATCH();
   }
-  if (a.tag == Tag::Str && b.tag == Tag::Str) {
-    HEAVY(sp = op_concat(sp));
-    DISPATCH();
-  }
-  FAIL(fail_add(a, b));
+  HEAVY(sp = op_add(sp));   // strings, lists, or an error
+  DISPATCH();
+}
+L_ADDN : {
+  const int n = READ8();
+  HEAVY(sp = op_addn(sp, n));
+  DISPATCH();
 }
   ARITH(L_SUB, -, "-")
-  ARITH(L_MUL, *, "*")
+L_MUL : {
+  Value& a = sp[-2];
+  const Value& b = sp[-1];
+  if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
+    const double r = a.n * b.n;
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("*", a.n, b.n));
+    a.n = r;
+    --sp;
+    DISPATCH();
+  }
+  HEAVY(sp = op_mul(sp));   // poses, or an error
+  DISPATCH();
+}
+// a % b (floored) and a // b, as Lua 5.4 computes them on floats; b = 0 is an error.
+L_MOD : {
+  Value& a = sp[-2];
+  const Value& b = sp[-1];
+  if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
+    if (b.n == 0) [[unlikely]]
+      FAIL(fail_text("modulo by zero"));
+    a.n = floored_mod(a.n, b.n);
+    --sp;
+    DISPATCH();
+  }
+  FAIL(fail_operands("%", a, b));
+}
+L_IDIV : {
+  Value& a = sp[-2];
+  const Value& b = sp[-1];
+  if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
+    if (b.n == 0) [[unlikely]]
+      FAIL(fail_text("division by zero"));
+    const double r = std::floor(a.n / b.n);
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("//", a.n, b.n));
+    a.n = r;
+    --sp;
+    DISPATCH();
+  }
+  FAIL(fail_operands("//", a, b));
+}
+L_POW : {
+  Value& a = sp[-2];
+  const Value& b = sp[-1];
+  if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
+    const double r = std::pow(a.n, b.n);
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_pow(a.n, b.n, r));
+    a.n = r;
+    --sp;
+    DISPATCH();
+  }
+  FAIL(fail_operands("^", a, b));
+}
 L_DIV : {
   Value& a = sp[-2];
   const Value& b = sp[-1];
@@ -825,10 +1290,43 @@ L_NE : {
     }                                            \
     FAIL(fail_operand_k(word, a));               \
   }
-  ARITH_K(L_ADD_K, +, "+")
+L_ADD_K : {
+  Value& a = sp[-1];
+  const double kv = k[READ16()].n;
+  if (a.tag == Tag::Num) [[likely]] {
+    const double r = a.n + kv;
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("+", a.n, kv));
+    a.n = r;
+    DISPATCH();
+  }
+  HEAVY(op_add_k(a, kv));   // a string, or an error
+  DISPATCH();
+}
   ARITH_K(L_SUB_K, -, "-")
   ARITH_K(L_MUL_K, *, "*")
   ARITH_K(L_DIV_K, /, "/")
+L_MOD_K : {
+  Value& a = sp[-1];
+  const double kv = k[READ16()].n;
+  if (a.tag == Tag::Num) [[likely]] {
+    a.n = floored_mod(a.n, kv);
+    DISPATCH();
+  }
+  FAIL(fail_operand_k("%", a));
+}
+L_IDIV_K : {
+  Value& a = sp[-1];
+  const double kv = k[READ16()].n;
+  if (a.tag == Tag::Num) [[likely]] {
+    const double r = std::floor(a.n / kv);
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("//", a.n, kv));
+    a.n = r;
+    DISPATCH();
+  }
+  FAIL(fail_operand_k("//", a));
+}
 #define COMPARE_K(label, op, word)               \
   label : {                                      \
     Value& a = sp[-1];                           \
@@ -862,10 +1360,53 @@ L_NE : {
     }                                            \
     FAIL(fail_local_operand(word, &v, base, ip - 5)); \
   }
-  ARITH_LK(L_ADD_LK, +, "+")
+L_ADD_LK : {
+  const Value& v = base[READ16()];
+  const double kv = k[READ16()].n;
+  if (v.tag == Tag::Num) [[likely]] {
+    const double r = v.n + kv;
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("+", v.n, kv));
+    sp->tag = Tag::Num;
+    sp->n = r;
+    ++sp;
+    DISPATCH();
+  }
+  if (v.tag == Tag::Str) {   // a string joins the number's text
+    push_copy(sp, v);
+    HEAVY(op_add_k(sp[-1], kv));
+    DISPATCH();
+  }
+  FAIL(fail_local_operand("+", &v, base, ip - 5));
+}
   ARITH_LK(L_SUB_LK, -, "-")
   ARITH_LK(L_MUL_LK, *, "*")
   ARITH_LK(L_DIV_LK, /, "/")
+L_MOD_LK : {
+  const Value& v = base[READ16()];
+  const double kv = k[READ16()].n;
+  if (v.tag == Tag::Num) [[likely]] {
+    sp->tag = Tag::Num;
+    sp->n = floored_mod(v.n, kv);
+    ++sp;
+    DISPATCH();
+  }
+  FAIL(fail_local_operand("%", &v, base, ip - 5));
+}
+L_IDIV_LK : {
+  const Value& v = base[READ16()];
+  const double kv = k[READ16()].n;
+  if (v.tag == Tag::Num) [[likely]] {
+    const double r = std::floor(v.n / kv);
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("//", v.n, kv));
+    sp->tag = Tag::Num;
+    sp->n = r;
+    ++sp;
+    DISPATCH();
+  }
+  FAIL(fail_local_operand("//", &v, base, ip - 5));
+}
 #define COMPARE_LK(label, op, word)              \
   label : {                                      \
     const Value& v = base[READ16()];             \
@@ -987,6 +1528,33 @@ L_FOR_TEST_G : {
   FOR_NEXT(L_FOR_NEXT_L, base[READ16()])
   FOR_NEXT(L_FOR_NEXT_G, G[gmap[READ16()]])
 
+L_FOR_IN_PREP:
+  if (sp[-1].tag != Tag::List) [[unlikely]]
+    FAIL(fail_for_in(sp[-1]));
+  (sp++)->set_num(0);
+  DISPATCH();
+// The hidden counter counts the items done; past the last, the loop ends.
+#define FOR_ITER(label, var)                                          \
+  label : {                                                           \
+    Value& v = var;                                                   \
+    const unsigned off = READ16();                                    \
+    const auto& items = sp[-2].as_list().items;                       \
+    const double i = sp[-1].n;                                        \
+    if (i >= static_cast<double>(items.size())) {                     \
+      ip += off;                                                      \
+      DISPATCH();                                                     \
+    }                                                                 \
+    sp[-1].n = i + 1;                                                 \
+    const Value& item = items[static_cast<std::size_t>(i)];          \
+    if (item.heap()) ++item.o->rc;                                    \
+    if (v.heap()) v.release();                                        \
+    v.tag = item.tag;                                                 \
+    v.bits = item.bits;                                               \
+    DISPATCH();                                                       \
+  }
+  FOR_ITER(L_FOR_ITER_L, base[READ16()])
+  FOR_ITER(L_FOR_ITER_G, G[gmap[READ16()]])
+
 L_CALL : {
   STEP();
   const unsigned p = READ16();
@@ -1091,8 +1659,90 @@ L_TO_JOINT:
 L_TO_TRANS:
   HEAVY(op_convert(sp[-1], kin::Space::Cartesian));
   DISPATCH();
-L_INDEX:
+L_INDEX : {
+  // A list's item at a whole index within it: inline (the item's reference moves into the
+  // list's slot before the list's own reference is dropped). Everything else, errors too,
+  // is op_index's.
+  Value& a = sp[-2];
+  const Value& b = sp[-1];
+  if (a.tag == Tag::List && b.tag == Tag::Num) [[likely]] {
+    const auto& items = static_cast<const ListObj*>(a.o)->items;
+    const double x = b.n;
+    if (x >= 1 && x <= static_cast<double>(items.size())) {
+      const auto i = static_cast<std::size_t>(x);
+      if (static_cast<double>(i) == x) {
+        const Value& item = items[i - 1];
+        const Tag tag = item.tag;
+        const std::uint64_t bits = item.bits;
+        if (item.heap()) ++item.o->rc;
+        a.release();
+        a.tag = tag;
+        a.bits = bits;
+        --sp;
+        DISPATCH();
+      }
+    }
+  }
   HEAVY(sp = op_index(sp));
+  DISPATCH();
+}
+L_LIST : {
+  const int n = READ8();
+  HEAVY(sp = op_list(sp, n));
+  DISPATCH();
+}
+L_SET_INDEX_L : {
+  const unsigned l = READ16();
+  HEAVY(sp = op_set_index(sp, base[l], frame->fn->local_names[l]));
+  DISPATCH();
+}
+L_SET_INDEX_G : {
+  const std::uint32_t g = gmap[READ16()];
+  HEAVY(sp = op_set_index(sp, G[g], global_names[g]));
+  DISPATCH();
+}
+L_APPEND_L : {
+  const unsigned l = READ16();
+  HEAVY(sp = op_append(sp, base[l], frame->fn->local_names[l]));
+  DISPATCH();
+}
+L_APPEND_G : {
+  const std::uint32_t g = gmap[READ16()];
+  HEAVY(sp = op_append(sp, G[g], global_names[g]));
+  DISPATCH();
+}
+L_LEN:
+  HEAVY(op_len(sp[-1]));
+  DISPATCH();
+L_STR:
+  HEAVY(op_str(sp[-1]));
+  DISPATCH();
+L_FORMAT : {
+  const int n = READ8();
+  HEAVY(sp = op_format(sp, n));
+  DISPATCH();
+}
+L_CLAMP : {
+  Value& x = sp[-3];
+  const Value& lo = sp[-2];
+  const Value& hi = sp[-1];
+  if (x.tag != Tag::Num || lo.tag != Tag::Num || hi.tag != Tag::Num) [[unlikely]]
+    FAIL(fail_numbers("clamp() needs three numbers, found ",
+                      x.tag != Tag::Num ? x : lo.tag != Tag::Num ? lo : hi));
+  if (lo.n > hi.n) [[unlikely]]
+    FAIL(fail_clamp(lo.n, hi.n));
+  x.n = x.n < lo.n ? lo.n : x.n > hi.n ? hi.n : x.n;
+  sp -= 2;
+  DISPATCH();
+}
+L_INV:
+  HEAVY(op_inv(sp[-1]));
+  DISPATCH();
+L_OFFSET:
+  HEAVY(sp = op_offset(sp, false));
+  DISPATCH();
+L_RELTOOL:
+  HEAVY(sp = op_offset(sp, true));
   DISPATCH();
 L_MATH1 : {
   const unsigned m = READ8();
@@ -1159,6 +1809,15 @@ L_LOADING : {
   if (m < sizeof kModes / sizeof kModes[0]) modal.loading = kModes[m];
   DISPATCH();
 }
+L_FRAME:
+  HEAVY(sp = op_frame(sp, false));
+  DISPATCH();
+L_FRAME_BASE:
+  frame_reset();
+  DISPATCH();
+L_TOOL:
+  HEAVY(sp = op_frame(sp, true));
+  DISPATCH();
 L_MOVE : {
   const auto kind = static_cast<plan::MotionKind>(READ8());
   const int n = READ8();
@@ -1186,6 +1845,20 @@ L_WAIT_INPUT : {
   HEAVY(sp = op_io(sp, false, on));
   DISPATCH();
 }
+L_WAIT_INPUT_T : {
+  const unsigned m = READ8();
+  HEAVY(sp = op_wait_input_t(sp, m));
+  DISPATCH();
+}
+L_PULSE:
+  HEAVY(sp = op_pulse(sp));
+  DISPATCH();
+L_INPUT:
+  HEAVY(sp = op_io_value(sp, true));
+  DISPATCH();
+L_OUTPUT:
+  HEAVY(sp = op_io_value(sp, false));
+  DISPATCH();
 
 #undef READ8
 #undef READ16
@@ -1204,6 +1877,7 @@ L_WAIT_INPUT : {
 #undef MODAL
 #undef FOR_IN
 #undef FOR_NEXT
+#undef FOR_ITER
 }
 
 #if defined(__GNUC__)

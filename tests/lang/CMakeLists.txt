@@ -37,6 +37,20 @@ if(TARGET upsrun)
   endforeach()
 endif()
 
+# The palletizing example on the emulator, end to end: one minute of it in virtual time
+# (--stop-after, exit 0), and the whole program planned (--check); --loopback stands in for
+# the vacuum sensor. (The golden test examples/palletizing checks every motion.)
+if(TARGET upsrun)
+  add_test(NAME lang-example/palletizing-emulator
+           COMMAND upsrun --loopback --stop-after 60 ${PROJECT_SOURCE_DIR}/examples/palletizing.ups)
+  set_tests_properties(lang-example/palletizing-emulator PROPERTIES LABELS "lang;cli" TIMEOUT 60
+                       PASS_REGULAR_EXPRESSION "box  5: row 1, column 5.*stopped after 60 s")
+  add_test(NAME lang-example/palletizing-check
+           COMMAND upsrun --check --loopback ${PROJECT_SOURCE_DIR}/examples/palletizing.ups)
+  set_tests_properties(lang-example/palletizing-check PROPERTIES LABELS "lang;cli" TIMEOUT 60
+                       PASS_REGULAR_EXPRESSION "24 of 24 boxes placed")
+endif()
+
 # The driver can fail: each selftest/wrong_*.ups (and friends) has a wrong expectation and
 # must be reported as failing; selftest/right.ups must pass.
 file(GLOB UPS_LANG_SELFTEST CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/selftest/*.ups)

@@ -16,6 +16,7 @@
 //   # expect error [FILE:]L:C: MSG     a compile error (the program does not run; exit 65)
 //   # expect runtime error [FILE:]L: MSG  the runtime error that stops the program (exit 70)
 //   # expect stack: in F called at FILE:LINE   the runtime error's call stack, innermost first
+//                                      (or `... N more calls ...` where a deep one is cut)
 //   # expect stderr: TEXT              (REPL files) a diagnostic's first line, verbatim
 // Directives: `# robot: upsarm` runs FILE against kin::default_robot() instead of the test
 // robot (tests/lang/test_robot.hpp); `# io: N` compiles and runs FILE for a driver that
@@ -192,6 +193,8 @@ int check(const std::string& path, bool repl, const std::string& cli = "") {
       else got_err.push_back(basename_of(m[1].str()) + ":" + m[2].str() + ":" + m[3].str() + ": error: " + m[4].str());
     } else if (std::regex_match(l, m, kCall)) {
       got_stack.push_back("in " + m[1].str() + " called at " + basename_of(m[2].str()) + ":" + m[3].str());
+    } else if (l.rfind("  ... ", 0) == 0) {   // the count of the calls a deep stack leaves out
+      got_stack.push_back(l.substr(2));
     } else if (l.rfind("  ", 0) != 0 && !l.empty() && cli.empty()) {
       got_err.push_back(l);   // anything else on stderr is unexpected (and reported)
     }

@@ -36,6 +36,20 @@ class RecordingMachine : public Machine {
     return q;
   }
   kin::Vec commanded(const SourceLoc&) override { return q; }
+  bool input(int n, const SourceLoc&) override {
+    calls.push_back("input " + std::to_string(n));
+    return false;
+  }
+  bool output(int n, const SourceLoc&) override {
+    calls.push_back("output " + std::to_string(n));
+    return true;
+  }
+  /// Comes when `came` says so (default: always).
+  bool came = true;
+  bool wait_input_for(int n, bool on, double t, const SourceLoc&) override {
+    calls.push_back("in " + std::to_string(n) + (on ? " on" : " off") + " timeout " + format_number(t));
+    return came;
+  }
 };
 
 }  // namespace ups::lang::test

@@ -120,6 +120,39 @@ wait 0
 sync
 set output 1 on
 wait input 1 on
+m = x % 3 + x // 2 + 2 ^ x + x % y + x // y
+def g(n)
+  return n % 4 + n // 2
+end
+print g(7), m
+L = [1, 2, 3]
+L[2] = 5
+append(L, 4)
+for v in L do
+  print v
+end
+def h(M)
+  M[1] = 9
+  append(M, 0)
+  for u in M do
+    print u
+  end
+  return len(M)
+end
+print h(L), L, len("abc"), str(1.5) + "x", format("%.2f|%5s", 2, "ab"), clamp(5, 0, 3)
+s2 = s + s + s
+print s2
+G2 = inv(G) * G
+G3 = offset(G, vect(1, 2, 3))
+G4 = reltool(G, vect(0, 0, 1), rxyz(0, 0, 90))
+print G3, G4
+frame G
+frame base
+tool trans(rxyz(0, 0, 0), vect(0, 0, 1))
+pulse output 2 0.5
+ok = wait input 3 on timeout 1
+wait input 3 on timeout 1
+print input(1), output(2), ok
 )";
 
 }  // namespace
@@ -174,8 +207,12 @@ TEST(LangBytecode, EveryOpcodeIsEmittedDecodedByItsOperandsAndListedByName) {
   std::ostringstream out;
   lang::Vm vm(robot, m, out);
   vm.run(*r.program);
-  EXPECT_EQ(out.str(), "1\n2\n1\n30 45 1 2 2\n");
-  EXPECT_EQ(m.calls, (std::vector<std::string>{"here", "motion", "motion", "dwell 0", "sync", "out 1 on", "in 1 on"}));
+  EXPECT_EQ(out.str(),
+            "1\n2\n1\n30 45 1 2 2\n6 -2.9737219870233216\n1\n5\n3\n4\n9\n5\n3\n4\n0\n5 [1, 5, 3, 4] 3 1.5x 2.00|   ab 3\n"
+            "ababab\ntrans(rxyz(0, 0, 0), vect(61, 2, 13)) trans(rxyz(0, 0, 90), vect(60, 0, 11))\nfalse true true\n");
+  EXPECT_EQ(m.calls, (std::vector<std::string>{"here", "motion", "motion", "dwell 0", "sync", "out 1 on", "in 1 on", "out 2 on",
+                                               "dwell 0.5", "out 2 off", "in 3 on timeout 1", "in 3 on timeout 1", "input 1",
+                                               "output 2"}));
 }
 
 // ---- builtins.def: one table for the compiler, the VM and the disassembler ----------
@@ -185,7 +222,9 @@ TEST(LangBuiltins, EveryMathFunctionIsAcceptedComputedAndListedByName) {
   // builtins.def without an expectation fails the first check.
   const std::map<std::string, std::pair<double, double>> expect = {
       {"sin", {30, 0.5}},           {"cos", {60, 0.5}},          {"tan", {45, 1}},  {"asin", {0.5, 30}},
-      {"acos", {0.5, 60}},          {"sqrt", {6.25, 2.5}},       {"abs", {-3.5, 3.5}}};
+      {"acos", {0.5, 60}},          {"sqrt", {6.25, 2.5}},       {"abs", {-3.5, 3.5}},
+      {"floor", {-2.5, -3}},        {"ceil", {-2.5, -2}},        {"round", {-2.5, -3}}, {"int", {-2.5, -2}},
+      {"sign", {-2.5, -1}},         {"exp", {0, 1}},             {"log", {1, 0}}};
   std::set<std::string> table;
   for (int i = 0; i < static_cast<int>(lang::Math1::COUNT_); ++i) table.insert(lang::math1_name(static_cast<lang::Math1>(i)));
   std::set<std::string> names;
@@ -193,7 +232,8 @@ TEST(LangBuiltins, EveryMathFunctionIsAcceptedComputedAndListedByName) {
   ASSERT_EQ(table, names);
   TestRobot robot;
   for (const auto& [name, io] : expect) {
-    const std::string src = "x = " + lang::format_number(io.first) + "\nprint " + name + "(x)\n";
+    // to 9 decimals: sin(30) is 0.49999999999999994 (30 degrees in radians is not pi/6 exactly)
+    const std::string src = "x = " + lang::format_number(io.first) + "\nprint round(" + name + "(x) * 1e9) / 1e9\n";
     auto r = lang::compile_source(src, "m.ups", robot);
     ASSERT_TRUE(r.program) << name << "\n" << errors_of(r);
     EXPECT_NE(listing(*r.program).find("; " + name + "\n"), std::string::npos) << listing(*r.program);

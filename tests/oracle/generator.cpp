@@ -53,7 +53,7 @@ struct Rng {
 };
 
 enum class Ty { Num, Str, Bool };
-enum Prec { kOr = 1, kAnd, kNot, kCmp, kTerm, kFactor, kUnary, kPrimary };
+enum Prec { kOr = 1, kAnd, kNot, kCmp, kTerm, kFactor, kUnary, kPow, kPrimary };
 
 /// An expression in both languages. `u` is minimally parenthesised by ups's precedence
 /// (so the generator tests it); `l` is fully parenthesised (Lua's precedence differs: `not`
@@ -165,6 +165,13 @@ class Gen {
   std::set<std::string> prologue_;   // assigned before anything else: always have a value
   std::vector<Proc> procs_;
   int n_globals_ = 0, n_accs_ = 0, n_tmp_ = 0;
+  /// List globals (`lists`): numbers only, assigned in the prologue, appended to only at the
+  /// top level (where the multiplier of the cost model is exact), so `max_len` bounds the
+  /// trips of a `for x in L`.
+  struct ListVar {
+    long max_len = 0;
+  };
+  std::map<std::string, ListVar> lists_;
 
   // ---- bookkeeping ----------------------------------------------------------------------
   bool afford(const Ctx& c, long units) const { return c.cost + units * c.mult <= c.budget; }
@@ -409,6 +416,7 @@ class Gen {
     Ex e;
     if (d <= 0 || k < 25) {
       spend(c, 1);
+      if (f_.lists && !lists_.empty() && rng_.chance(12)) return list_read(c);
       if (rng_.chance(55) && var_read(c, Ty::Num, 0, false, e)) return e;
       return num_lit();
     }
@@ -423,6 +431,7 @@ class Gen {
       e.l = "(-" + a.l + ")";
       return e;
     }
+    if (k < 65 && f_.arith && rng_.chance(25)) return arith(c, d);
     if (k < 65) {
       Ex a = num(c, d - 1), b = num(c, d - 1);
       static const char* const ops[] = {"+", "-", "*"};
@@ -440,6 +449,7 @@ class Gen {
       return e;
     }
     if (k < 83 && call_expr(c, Ty::Num, 0, e)) return e;
+    if (k < 95 && f_.arith && rng_.chance(40)) return arith_builtin(c, d);
     if (k < 95) {   // built-ins
       const int b = rng_.below(9);
       Ex a = num(c, d - 1);
@@ -481,6 +491,189 @@ class Gen {
     return num_lit();
   }
 
+  /// a % b, a // b, a ^ b.
+  Ex arith(Ctx& c, int d) {
+    Ex a = num(c, d - 1);
+    const int w = rng_.below(3);
+    if (w == 2) {   // ^: right-associative, above unary minus
+      static const std::vector<std::string> small = {"2", "0.5", "3", "1.5", "0", "1", "-1", "-2"};
+      Ex b;
+      if (rng_.chance(60)) {
+        const std::string t = rng_.pick(small);
+        b = Ex{t, lua_num(t), t[0] == '-' ? kUnary : kPrimary, true, std::strtod(t.c_str(), nullptr), 0};
+        if (t[0] == '-') b.l = "(" + b.l + ")";
+      } else {
+        b = num(c, d - 1);
+      }
+      Ex e;
+      e.u = paren_u(a, a.prec <= kPow) + " ^ " + paren_u(b, b.prec < kPow);
+      e.l = "POW(" + a.l + ", " + b.l + ")";
+      e.prec = kPow;
+      maybe_paren(e);
+      return e;
+    }
+    Ex b = rng_.chance(60) ? num_lit(true) : num(c, d - 1);
+    if (b.literal && b.value == 0) b = num_lit(true);
+    Ex e = w == 0 ? binary(a, "%", b, kFactor, "MOD(" + a.l + ", " + b.l + ")")
+                  : binary(a, "//", b, kFactor, "IDIV(" + a.l + ", " + b.l + ")");
+    maybe_paren(e);
+    return e;
+  }
+
+  /// floor ceil round int sign clamp exp log
+  Ex arith_builtin(Ctx& c, int d) {
+    Ex a = num(c, d - 1);
+    switch (rng_.below(8)) {
+      case 0: return Ex{"floor(" + a.u + ")", "FLOOR(" + a.l + ")"};
+      case 1: return Ex{"ceil(" + a.u + ")", "CEIL(" + a.l + ")"};
+      case 2: return Ex{"round(" + a.u + ")", "ROUND(" + a.l + ")"};
+      case 3: return Ex{"int(" + a.u + ")", "INT(" + a.l + ")"};
+      case 4: return Ex{"sign(" + a.u + ")", "SIGN(" + a.l + ")"};
+      case 5: {
+        if (f_.errors && rng_.chance(10)) {
+          Ex lo = num(c, 0), hi = num(c, 0);
+          return Ex{"clamp(" + a.u + ", " + lo.u + ", " + hi.u + ")", "CLAMP(" + a.l + ", " + lo.l + ", " + hi.l + ")"};
+        }
+        const int lo = rng_.range(-50, 10), hi = lo + rng_.range(0, 60);
+        Ex l = int_lit(lo), h = int_lit(hi);
+        return Ex{"clamp(" + a.u + ", " + l.u + ", " + h.u + ")", "CLAMP(" + a.l + ", " + l.l + ", " + h.l + ")"};
+      }
+      case 6:
+        if (!f_.errors || rng_.chance(70)) return Ex{"exp(min(" + a.u + ", 50))", "EXP(math.min(" + a.l + ", 50.0))"};
+        return Ex{"exp(" + a.u + ")", "EXP(" + a.l + ")"};
+      default:
+        if (!f_.errors || rng_.chance(85)) return Ex{"log(abs(" + a.u + ") + 1)", "LOG(N(math.abs(" + a.l + ") + 1.0))"};
+        return Ex{"log(" + a.u + ")", "LOG(" + a.l + ")"};
+    }
+  }
+  static Ex int_lit(int v) {
+    const std::string t = std::to_string(v);
+    Ex e{t, lua_num(t), v < 0 ? kUnary : kPrimary, true, static_cast<double>(v), 0};
+    if (v < 0) e.l = "(" + e.l + ")";
+    return e;
+  }
+
+  /// An index of list L: mostly within it (1 + floor(abs(x)) % len(L)), sometimes anything.
+  Ex list_index(Ctx& c, const std::string& L) {
+    if (f_.errors && rng_.chance(6)) {
+      Ex x = num(c, 0);
+      return x;
+    }
+    if (rng_.chance(30)) return Ex{"1", "1.0", kPrimary, true, 1, 0};
+    Ex x = num(c, 0);
+    Ex e;
+    e.u = "1 + floor(abs(" + x.u + ")) % len(" + L + ")";
+    e.l = "(1.0 + MOD(FLOOR(math.abs(" + x.l + ")), LEN(" + L + ")))";
+    e.prec = kTerm;
+    return e;
+  }
+  Ex list_read(Ctx& c) {
+    std::vector<std::string> names;
+    for (const auto& [n, v] : lists_) names.push_back(n);
+    const std::string L = rng_.pick(names);
+    spend(c, 3);
+    if (rng_.chance(25)) return Ex{"len(" + L + ")", "LEN(" + L + ")"};
+    Ex i = list_index(c, L);
+    return Ex{L + "[" + i.u + "]", "IX(" + L + ", " + i.l + ")"};
+  }
+
+  /// Statements on lists: append (top level only), L[i] = v, for x in L (top level only).
+  void list_statement(Ctx& c, Block& out) {
+    std::vector<std::string> names;
+    for (const auto& [n, v] : lists_) names.push_back(n);
+    const std::string L = rng_.pick(names);
+    const int k = rng_.below(100);
+    if (!c.proc && k < 40) {
+      Ex x = num(c, rng_.range(0, 2));
+      lists_[L].max_len += c.mult;
+      spend(c, 2);
+      out.push_back(simple("append(" + L + ", " + x.u + ")", L + "[#" + L + " + 1] = " + x.l));
+      return;
+    }
+    // Not inside a loop: an append after it in the loop's body would lengthen the list
+    // beyond max_len before the next time it runs.
+    if (!c.proc && k < 70 && c.loop_depth == 0 && c.depth < 3 && rich(c) && f_.loops) return for_in(c, out, L);
+    if (!c.proc && k < 80) {
+      out.push_back(simple("print " + L, "P(" + L + ")"));
+      return;
+    }
+    Ex i = list_index(c, L);
+    Ex x = num(c, rng_.range(0, 2));
+    spend(c, 3);
+    out.push_back(simple(L + "[" + i.u + "] = " + x.u, "SETIX(" + L + ", " + i.l + ", " + x.l + ")"));
+  }
+
+  void for_in(Ctx& c, Block& out, const std::string& L) {
+    const std::string v = "e" + std::to_string(++n_tmp_);
+    globals_[v] = Var{Ty::Num, 0, Role::Loop};
+    const long trips = lists_[L].max_len + 1;
+    const int id = ++n_tmp_;
+    const std::string T = "T" + std::to_string(id), K = "K" + std::to_string(id);
+    Node n;
+    n.compound = true;
+    n.blocks.emplace_back();
+    spend(c, trips);
+    c.fixed.insert(v);
+    c.mult *= trips;
+    ++c.loop_depth;
+    c.frames.emplace_back();   // v has a value inside the loop, not necessarily after it
+    c.frames.back().insert(v);
+    bool r = false;
+    frame_after(c, rng_.range(1, 3), r, n.blocks[0]);
+    c.frames.pop_back();
+    --c.loop_depth;
+    c.mult /= trips;
+    c.fixed.erase(v);
+    assigned(c, v);   // a list is never empty: the loop ran at least once
+    n.l = {Part{"do"},
+           Part{"  local " + T + " = CP(" + L + ")"},
+           Part{"  local " + K + " = 0"},
+           Part{"  while " + K + " < #" + T + " do"},
+           Part{"    " + K + " = " + K + " + 1"},
+           Part{"    " + v + " = " + T + "[" + K + "]"},
+           Part{"", 0, 4},
+           Part{"  end"},
+           Part{"end"}};
+    n.assigns = {v};
+    const std::string head = "for " + v + " in " + L + " do";
+    if (one_line(n.blocks[0])) n.u = {Part{head + " \x04 end", 0, 0, true}};
+    else n.u = {Part{head}, Part{"", 0, 2}, Part{"end"}};
+    out.push_back(std::move(n));
+  }
+
+  /// format(...) with a format string from a fixed list, its values of the kinds it needs.
+  Ex format_call(Ctx& c, int d) {
+    struct Spec { const char* f; const char* kinds; };   // N number, I whole number, S string
+    static const Spec specs[] = {{"%.3f", "N"}, {"%5.1f", "N"}, {"%e", "G"}, {"%.2e", "G"}, {"%g", "G"},
+                                 {"%10.4g", "G"}, {"%-8.2f|", "N"}, {"%+.1f", "N"}, {"%d", "I"}, {"%5d", "I"},
+                                 {"%x", "I"}, {"%05d", "I"}, {"%s", "S"}, {"%-6s|", "S"}, {"%.2s", "S"},
+                                 {"x=%.2f y=%d", "NI"}, {"%% %d", "I"}, {"[%s] %g", "SG"}, {"%#x", "I"}, {"% d", "I"}};
+    const Spec& sp = specs[rng_.below(static_cast<int>(sizeof specs / sizeof specs[0]))];
+    std::string u = std::string("format(\"") + sp.f + "\"", l = std::string("string.format(\"") + sp.f + "\"";
+    for (const char* k = sp.kinds; *k; ++k) {
+      u += ", ";
+      l += ", ";
+      if (*k == 'S') {
+        Ex s = str(c, d - 1, 20, false);
+        u += s.u;
+        l += s.l;
+      } else {
+        Ex x = num(c, d - 1);
+        if (*k == 'N') {
+          u += "clamp(" + x.u + ", -1e9, 1e9)";
+          l += "CLAMP(" + x.l + ", -1e9, 1e9)";
+        } else if (*k == 'I') {
+          u += "round(clamp(" + x.u + ", -1e6, 1e6))";
+          l += "ROUND(CLAMP(" + x.l + ", -1e6, 1e6))";
+        } else {
+          u += x.u;
+          l += x.l;
+        }
+      }
+    }
+    return Ex{u + ")", l + ")", kPrimary, false, 0, 60};
+  }
+
   Ex str(Ctx& c, int d, int budget, bool acc_ok) {
     if (!rich(c)) d = 0;
     const int k = rng_.below(100);
@@ -489,6 +682,22 @@ class Gen {
     if (d <= 0 || k < 35) {
       if (rng_.chance(55) && var_read(c, Ty::Str, budget, acc_ok, e)) return e;
       return str_lit(std::min(budget, 12));
+    }
+    if (f_.formatting && k < 50 && budget >= 60 && rng_.chance(30)) {
+      const int w = rng_.below(4);
+      if (w == 0) {
+        Ex a = num(c, d - 1);
+        return Ex{"str(" + a.u + ")", "STR(" + a.l + ")", kPrimary, false, 0, 24};
+      }
+      if (w == 1 && budget >= 80) return format_call(c, d);
+      // a string and a number: the number joins as str() writes it
+      Ex s = str(c, d - 1, budget - 24, acc_ok);
+      Ex x = num(c, d - 1);
+      if (w == 2) e = binary(s, "+", x, kTerm, "(" + s.l + " .. STR(" + x.l + "))");
+      else e = binary(x, "+", s, kTerm, "(STR(" + x.l + ") .. " + s.l + ")");
+      e.len = s.len + 24;
+      maybe_paren(e);
+      return e;
     }
     if (k < 75) {
       const int left = acc_ok ? budget : budget / 2;
@@ -908,7 +1117,8 @@ class Gen {
     const int k = rng_.below(100);
     bool ret = false;
     const bool nest = c.depth < 3 && rich(c);
-    if (k < 28) assign(c, out);
+    if (f_.lists && !lists_.empty() && rng_.chance(10)) list_statement(c, out);
+    else if (k < 28) assign(c, out);
     else if (k < 50) print(c, out);
     else if (k < 60 && nest) if_statement(c, out);
     else if (k < 70 && nest && f_.loops) for_statement(c, out);
@@ -1028,7 +1238,7 @@ Tree Gen::run() {
   // Prologue: globals every procedure may read.
   const int ng = rng_.range(2, 4);
   for (int i = 0; i < ng; ++i) {
-    const std::string n = "g" + std::to_string(++n_globals_);
+    const std::string n = std::string("g") + std::to_string(++n_globals_);   // (not "g" + ...: GCC 12 bug 105329)
     Var v{random_type(), rng_.range(20, 80), Role::Plain};
     globals_[n] = v;
     Ex e;
@@ -1042,7 +1252,7 @@ Tree Gen::run() {
     top.frames.back().insert(n);
   }
   if (f_.strings && rng_.chance(60)) {
-    const std::string n = "acc" + std::to_string(++n_accs_);
+    const std::string n = std::string("acc") + std::to_string(++n_accs_);
     globals_[n] = Var{Ty::Str, 0, Role::Acc};
     Ex e = str_lit(4);
     chunks.push_back(simple(n + " = " + e.u, n + " = " + e.l));
@@ -1050,6 +1260,25 @@ Tree Gen::run() {
     chunks.back().prologue = true;
     prologue_.insert(n);
     top.frames.back().insert(n);
+  }
+
+  if (f_.lists && rng_.chance(60)) {
+    const int nl = rng_.range(1, 2);
+    for (int i = 1; i <= nl; ++i) {
+      const std::string n = std::string("ls") + std::to_string(i);   // (the for loops use L1, L2, ... in Lua)
+      const int items = rng_.range(1, 5);
+      std::string u = n + " = [", l = n + " = {";
+      for (int j = 0; j < items; ++j) {
+        Ex x = num_lit();
+        u += (j ? ", " : "") + x.u;
+        l += (j ? ", " : "") + x.l;
+      }
+      lists_[n].max_len = items;
+      chunks.push_back(simple(u + "]", l + "}"));
+      chunks.back().assigns = {n};
+      chunks.back().prologue = true;
+      prologue_.insert(n);
+    }
   }
 
   // Procedures: each may call those before it.
@@ -1270,12 +1499,13 @@ Reduction reduce(std::uint64_t seed, const Features& features, const StillFails&
 }
 
 std::vector<std::string> feature_names() {
-  return {"procedures", "statement_calls", "recursion", "loops", "strings", "scoping", "unset_reads", "errors", "layout"};
+  return {"procedures", "statement_calls", "recursion", "loops", "strings", "scoping", "unset_reads", "errors", "layout",
+          "arith", "lists", "formatting"};
 }
 
 bool disable_feature(Features& f, const std::string& name) {
   bool* const flags[] = {&f.procedures, &f.statement_calls, &f.recursion, &f.loops, &f.strings,
-                         &f.scoping, &f.unset_reads, &f.errors, &f.layout};
+                         &f.scoping, &f.unset_reads, &f.errors, &f.layout, &f.arith, &f.lists, &f.formatting};
   const auto names = feature_names();
   for (std::size_t i = 0; i < names.size(); ++i)
     if (names[i] == name) {

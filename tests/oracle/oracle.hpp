@@ -36,6 +36,9 @@ struct Features {
   bool unset_reads = true;      // reads that may come before any assignment (an error)
   bool errors = true;           // division by zero, sqrt(-x), overflow, a call without value
   bool layout = true;           // one-line blocks, comments, continued lists, redundant ( )
+  bool arith = true;            // % // ^ floor ceil round int sign clamp exp log
+  bool lists = true;            // list literals, L[i], L[i] = v, append, len, for x in L, print
+  bool formatting = true;       // str(x), format(...), string + number
 };
 /// The names of the switches, for --without and for reports.
 std::vector<std::string> feature_names();

@@ -1,4 +1,4 @@
-// Tests of the oracle itself: its Lua formatting is lang::format_number, its generator is
+// Tests of the oracle itself: its Lua formatting is lang::format_shortest, its generator is
 // deterministic and writes programs both languages accept, its runners report what happened,
 // and its comparison fails on a difference with a readable report.
 #include <gtest/gtest.h>
@@ -11,7 +11,7 @@
 #include <limits>
 #include <set>
 
-#include "internal.hpp"   // lang::format_number, internal to ups_lang
+#include "internal.hpp"   // lang::format_shortest, internal to ups_lang
 #include "oracle.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/lang.hpp"
@@ -58,6 +58,13 @@ std::vector<double> parity_values() {
     const double k = static_cast<double>(next(s) % 2000000) - 1000000;
     v.push_back((k + 0.5) / 1e6);
   }
+  for (int e = -1074; e <= 1023; e += 1) v.push_back(std::ldexp(1.0, e));   // every power of two:
+  for (int e = -1022; e <= 1023; e += 7) v.push_back(-std::ldexp(1.0, e));  // their gaps are uneven
+  for (int e = -7; e <= 22; ++e) {   // where the layout changes: 1e-6 and 1e21
+    v.push_back(std::pow(10.0, e));
+    v.push_back(1.5 * std::pow(10.0, e));
+    v.push_back(std::nextafter(std::pow(10.0, e), 0.0));
+  }
   return v;
 }
 
@@ -71,8 +78,8 @@ std::string lua_literal(double d) {
 
 }  // namespace
 
-// FMT in prelude.lua must print every double exactly as lang::format_number does.
-TEST(OracleFormat, LuaFormatIsFormatNumber) {
+// FMT in prelude.lua must print every double exactly as lang::format_shortest (print) does.
+TEST(OracleFormat, LuaFormatIsFormatShortest) {
   const std::vector<double> values = parity_values();
   std::vector<std::string> programs;
   for (std::size_t at = 0; at < values.size(); at += 1000) {
@@ -86,11 +93,11 @@ TEST(OracleFormat, LuaFormatIsFormatNumber) {
     ASSERT_EQ(o.error, "");
     for (const auto& line : o.lines) {
       ASSERT_LT(i, values.size());
-      const std::string want = lang::format_number(values[i]);
+      const std::string want = lang::format_shortest(values[i]);
       if (line != want && ++mismatches <= 10) {
         char buf[64];
         std::snprintf(buf, sizeof buf, "%a", values[i]);
-        ADD_FAILURE() << "value " << buf << ": format_number \"" << want << "\", Lua FMT \"" << line << "\"";
+        ADD_FAILURE() << "value " << buf << ": format_shortest \"" << want << "\", Lua FMT \"" << line << "\"";
       }
       ++i;
     }
@@ -100,10 +107,12 @@ TEST(OracleFormat, LuaFormatIsFormatNumber) {
 }
 
 TEST(OracleFormat, KnownForms) {   // the parity test compares something: a few fixed points
-  const auto out = run_lua({"RUN(function() P(1.0/3.0, -0.0, 45.0, 1e20, 0.0000016, 0.0000005, 2.5, -1e-9, 1.0/0.0) end)"}, lua());
+  const auto out = run_lua({"RUN(function() P(1.0/3.0, -0.0, 45.0, 1e20, 0.0000016, 0.0000005, 2.5, -1e-9, 1.0/0.0, 1e21, "
+                            "0.1 + 0.2, 1e-7, 123456789012.5) end)"}, lua());
   ASSERT_EQ(out.size(), 1u);
   ASSERT_EQ(out[0].lines.size(), 1u);
-  EXPECT_EQ(out[0].lines[0], "0.333333 0 45 100000000000000000000 0.000002 0 2.5 0 inf");
+  EXPECT_EQ(out[0].lines[0], "0.3333333333333333 0 45 100000000000000000000 0.0000016 5e-7 2.5 -1e-9 inf 1e+21 "
+                             "0.30000000000000004 1e-7 123456789012.5");
 }
 
 TEST(OracleGenerator, DeterministicPerSeed) {
@@ -132,7 +141,10 @@ TEST(OracleGenerator, LuaSideOnlyFailsTheUpsWay) {
                                        "sqrt of a negative number",
                                        "asin or acos beyond [-1, 1]",
                                        "used before it has a value",
-                                       "returned no value"};
+                                       "returned no value",
+                                       "index out of range",
+                                       "log of a number not above 0",
+                                       "clamp bounds"};
   std::vector<std::string> programs;
   std::vector<std::uint64_t> seeds;
   for (std::uint64_t s = 1; s <= 1500; ++s) {
@@ -163,7 +175,7 @@ TEST(OracleGenerator, UpsSideCompiles) {
 TEST(OracleRunners, UpsOutcomes) {
   Outcome o = run_ups("print 1 / 3, \"a\" + \"b\", 2 > 1\nprint\n");
   EXPECT_EQ(o.error, "");
-  EXPECT_EQ(o.lines, (std::vector<std::string>{"0.333333 ab true", ""}));
+  EXPECT_EQ(o.lines, (std::vector<std::string>{"0.3333333333333333 ab true", ""}));
   o = run_ups("x = 0\nprint 1\nprint 1 / x\nprint 2\n");
   EXPECT_EQ(o.error, "division by zero");
   EXPECT_EQ(o.lines, std::vector<std::string>{"1"});
@@ -184,7 +196,7 @@ TEST(OracleRunners, LuaOutcomes) {
                            lua());
   ASSERT_EQ(out.size(), 6u);
   EXPECT_EQ(out[0].error, "");
-  EXPECT_EQ(out[0].lines, (std::vector<std::string>{"0.333333 ab true", ""}));
+  EXPECT_EQ(out[0].lines, (std::vector<std::string>{"0.3333333333333333 ab true", ""}));
   EXPECT_EQ(out[1].error, "division by zero");
   EXPECT_EQ(out[1].lines, std::vector<std::string>{"1"});
   EXPECT_EQ(out[2].error, "returned no value");

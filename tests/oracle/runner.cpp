@@ -136,7 +136,11 @@ std::string lua_standalone(const Case& c) { return lua_prelude() + "\n" + c.lua;
 
 std::string classify_ups_error(const std::string& m) {
   auto has = [&](const char* s) { return m.find(s) != std::string::npos; };
-  if (has("division by zero")) return "division by zero";
+  if (has("division by zero") || has("modulo by zero")) return "division by zero";
+  if (has("is out of range") && (has("list") || has("index"))) return "index out of range";
+  if (has("log() needs a number above 0")) return "log of a number not above 0";
+  if (has("clamp(x, lo, hi) needs lo <= hi")) return "clamp bounds";
+  if (has("not a real number")) return "non-finite number";
   if (has("sqrt() of a negative")) return "sqrt of a negative number";
   if ((has("asin()") || has("acos()")) && has("[-1, 1]")) return "asin or acos beyond [-1, 1]";
   if (has("returned no value")) return "returned no value";

@@ -43,6 +43,20 @@ class Machine {
   /// conversions between spaces (`joint(G)`, ...) with it, so they choose the branch the arm
   /// will be on when the converted position is used.
   virtual kin::Vec commanded(const SourceLoc& loc) = 0;
+
+  // The I/O values and timed waits (`input(n)`, `output(n)`, `wait input n on timeout t`,
+  // `pulse output n t`). The defaults let a Machine written before them still compile: the
+  // first three refuse (a runtime error at the statement), the pulse is made of the calls
+  // above.
+  /// Whether input n is on, read after the arm has stopped.
+  virtual bool input(int n, const SourceLoc& loc);
+  /// Whether output n is on (as the program last set it).
+  virtual bool output(int n, const SourceLoc& loc);
+  /// After the arm has stopped, wait until input n is `on` or `timeout` seconds have passed;
+  /// returns whether the input came (false: the time was up).
+  virtual bool wait_input_for(int n, bool on, double timeout, const SourceLoc& loc);
+  /// After the arm has stopped: output n on, `seconds` pass, output n off.
+  virtual void pulse_output(int n, double seconds, const SourceLoc& loc);
 };
 
 
@@ -158,11 +172,20 @@ class TraceMachine : public Machine {
   void wait_input(int n, bool on, const SourceLoc& loc) override;
   kin::Vec here(const SourceLoc& loc) override;
   kin::Vec commanded(const SourceLoc& loc) override;
+  /// With no inner machine the I/O is a loopback plug: input n is on when output n was last
+  /// set on (so `set output 2 on` then `wait input 2 on timeout 1` comes at once, and a wait
+  /// for an input nothing sets times out after its time), except that `wait input` without
+  /// a timeout returns at once.
+  bool input(int n, const SourceLoc& loc) override;
+  bool output(int n, const SourceLoc& loc) override;
+  bool wait_input_for(int n, bool on, double timeout, const SourceLoc& loc) override;
+  void pulse_output(int n, double seconds, const SourceLoc& loc) override;
  private:
   const kin::Robot& robot_;
   Machine* inner_;
   std::ostream& out_;
   std::unique_ptr<plan::Planner> planner_;   // only when there is no inner machine
+  std::vector<bool> outputs_;                // only when there is no inner machine
 };
 
 /// The language side of an interactive session: lines in, each statement compiled and run
