@@ -579,6 +579,45 @@ void Controller::wait_input(int n, bool on, const plan::SourceLoc& loc) {
                                 ": nothing will ever change that input (no emulated input event is scheduled)");
 }
 
+bool Controller::wait_input(int n, bool on, double timeout, const plan::SourceLoc& loc) {
+  if (io_.count() > 0 && (n < 1 || n > io_.count()))
+    throw RuntimeFault(loc, "input " + std::to_string(n) + " is beyond the driver's inputs 1 to " + std::to_string(io_.count()));
+  if (!(timeout >= 0 && timeout <= 1e9))
+    throw RuntimeFault(loc, "a timeout from 0 to 1e9 seconds, found " + std::to_string(timeout));
+  sync(loc);
+  if (opt_.assume_inputs) return true;
+  long until;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    until = now_ + static_cast<long>(std::ceil(timeout / tick_ - 1e-9));
+  }
+  bool came = false;
+  auto done = [&] { return (came = io_.input(n) == on) || now_ >= until; };
+  // Idle time passes up to the tick after the next scheduled input change, or to the deadline.
+  auto idle_until = [&] {
+    const auto t = io_.next_event();
+    return t ? std::min(static_cast<long>(std::floor(*t / tick_)) + 2, until) : until;
+  };
+  wait_until(done, loc, idle_until);
+  return came;
+}
+
+bool Controller::input(int n, const plan::SourceLoc& loc) {
+  if (io_.count() > 0 && (n < 1 || n > io_.count()))
+    throw RuntimeFault(loc, "input " + std::to_string(n) + " is beyond the driver's inputs 1 to " + std::to_string(io_.count()));
+  sync(loc);
+  if (opt_.assume_inputs) return false;
+  std::lock_guard<std::mutex> lock(mu_);
+  return io_.input(n);
+}
+
+bool Controller::output(int n, const plan::SourceLoc& loc) const {
+  if (io_.count() > 0 && (n < 1 || n > io_.count()))
+    throw RuntimeFault(loc, "output " + std::to_string(n) + " is beyond the driver's outputs 1 to " + std::to_string(io_.count()));
+  std::lock_guard<std::mutex> lock(mu_);
+  return io_.output(n);
+}
+
 Vec Controller::commanded() const {
   std::lock_guard<std::mutex> lock(mu_);
   return timeline_.end_q();

@@ -90,6 +90,15 @@ class Session::Machine : public lang::Machine {
   void wait_input(int n, bool on, const plan::SourceLoc& loc) override {
     call(loc, [&] { c_.wait_input(n, on, loc); });
   }
+  bool input(int n, const plan::SourceLoc& loc) override {
+    return call(loc, [&] { return c_.input(n, loc); });
+  }
+  bool output(int n, const plan::SourceLoc& loc) override {
+    return call(loc, [&] { return c_.output(n, loc); });
+  }
+  bool wait_input_for(int n, bool on, double timeout, const plan::SourceLoc& loc) override {
+    return call(loc, [&] { return c_.wait_input(n, on, timeout, loc); });
+  }
   kin::Vec here(const plan::SourceLoc& loc) override {
     return call(loc, [&] { return c_.here(loc); });
   }

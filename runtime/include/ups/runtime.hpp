@@ -184,6 +184,13 @@ class Controller {
   void dwell(double seconds, const plan::SourceLoc& loc = {});
   void set_output(int n, bool on, const plan::SourceLoc& loc);
   void wait_input(int n, bool on, const plan::SourceLoc& loc);
+  /// The same for at most `timeout` seconds: whether the input came (false: the time was up,
+  /// also when nothing will ever change the input). With Options::assume_inputs: true at once.
+  bool wait_input(int n, bool on, double timeout, const plan::SourceLoc& loc);
+  /// Input n, read after the arm has stopped (assume_inputs: false, as nothing is known).
+  bool input(int n, const plan::SourceLoc& loc);
+  /// Output n as last set.
+  bool output(int n, const plan::SourceLoc& loc) const;
   /// The commanded position after everything submitted (waits for the arm, as `here` does).
   Vec here(const plan::SourceLoc& loc = {});
   /// The same without waiting: where the submitted motion will end.
