@@ -1,17 +1,30 @@
 // Benchmarks of the robot language: compiling a 100,000-line program, the fixed cost of a
-// run (a Vm, an empty program), running a recursive fib(30) and a 10^7-step arithmetic loop, and Lua 5.4 (/usr/bin/lua5.4) on the same two
-// programs (bench/lua/*.lua) for comparison. Figures: docs/performance.md, "Language".
+// run (a Vm, an empty program), and programs run side by side with Lua 5.4, which is linked
+// into this binary (Debian's liblua5.4-dev): the same program in both languages, each
+// benchmark timed the same way — one iteration is a fresh interpreter (a lang::Vm; a
+// lua_State with its libraries) running the already compiled program (ups: compiled once;
+// Lua: the chunk loaded once per state, as luaL_loadstring must) — and compared in CPU time,
+// the column Google Benchmark reports as "CPU". Figures and method: docs/performance.md,
+// "Language".
 //
-//   build-*/bench/bench_lang --benchmark_min_time=1
+//   build/bench/bench_lang --benchmark_min_time=1
+//
+// Pairs (BM_<name> ups, BM_Lua_<name> Lua): Fib30 (calls), Loop1e7 (a 10^7-step loop of
+// float arithmetic; Lua's on floats, as ups numbers are doubles, and on integers, its
+// fastest), ModIdiv1e6 (% and // in a loop), ListAppendSum1e6 (a list grown by append and
+// summed by index and by `for x in`; Lua: a table, `t[#t + 1] = x`, ipairs), StringJoin1e6
+// (`s = a + b + a` against `a .. b .. a`), ListIndex1e7 (reads of a list's items).
 #include <benchmark/benchmark.h>
 
-#include <chrono>
-#include <cstdlib>
 #include <sstream>
 #include <string>
 
 #include "ups/kinematics.hpp"
 #include "ups/lang.hpp"
+
+#ifdef UPS_HAVE_LUA
+#include <lua5.4/lua.hpp>
+#endif
 
 using namespace ups;
 
@@ -39,14 +52,27 @@ const kin::Robot& robot() {
   return *r;
 }
 
-const char* const kFib =
+/// One program in both languages; `expect` is what each prints (the check that they agree).
+struct Pair {
+  const char* ups;
+  const char* lua;
+  const char* expect;
+};
+
+const Pair kFib = {
     "def fib(n)\n"
     "  if n < 2 then return n end\n"
     "  return fib(n - 1) + fib(n - 2)\n"
     "end\n"
-    "print fib(30)\n";
+    "print fib(30)\n",
+    "local function fib(n)\n"
+    "  if n < 2 then return n end\n"
+    "  return fib(n - 1) + fib(n - 2)\n"
+    "end\n"
+    "return fib(30.0)\n",
+    "832040"};
 
-const char* const kLoop =
+const Pair kLoop = {
     "def loop(n)\n"
     "  s = 0\n"
     "  for i = 1 to n do\n"
@@ -54,7 +80,162 @@ const char* const kLoop =
     "  end\n"
     "  return s\n"
     "end\n"
-    "print loop(10000000)\n";
+    "print loop(10000000)\n",
+    "local function loop(n)\n"
+    "  local s = 0.0\n"
+    "  for i = 1.0, n do\n"
+    "    s = s + i * 2.0 - 1.0\n"
+    "  end\n"
+    "  return s\n"
+    "end\n"
+    "return loop(10000000.0)\n",
+    "100000000000000"};
+
+const Pair kLoopInt = {nullptr,
+                       "local function loop(n)\n"
+                       "  local s = 0\n"
+                       "  for i = 1, n do\n"
+                       "    s = s + i * 2 - 1\n"
+                       "  end\n"
+                       "  return s\n"
+                       "end\n"
+                       "return loop(10000000)\n",
+                       "100000000000000"};
+
+const Pair kModIdiv = {
+    "def f(n)\n"
+    "  s = 0\n"
+    "  for i = 1 to n do\n"
+    "    s = s + i % 7 + i // 3\n"
+    "  end\n"
+    "  return s\n"
+    "end\n"
+    "print f(1000000)\n",
+    "local function f(n)\n"
+    "  local s = 0.0\n"
+    "  for i = 1.0, n do\n"
+    "    s = s + i % 7.0 + i // 3.0\n"
+    "  end\n"
+    "  return s\n"
+    "end\n"
+    "return f(1000000.0)\n",
+    "166669499998"};
+
+const Pair kList = {
+    "def f(n)\n"
+    "  L = []\n"
+    "  for i = 1 to n do\n"
+    "    append(L, i)\n"
+    "  end\n"
+    "  s = 0\n"
+    "  for x in L do\n"
+    "    s = s + x\n"
+    "  end\n"
+    "  for i = 1 to len(L) do\n"
+    "    s = s + L[i]\n"
+    "  end\n"
+    "  return s\n"
+    "end\n"
+    "print f(1000000)\n",
+    "local function f(n)\n"
+    "  local t = {}\n"
+    "  for i = 1.0, n do\n"
+    "    t[#t + 1] = i\n"
+    "  end\n"
+    "  local s = 0.0\n"
+    "  for _, x in ipairs(t) do\n"
+    "    s = s + x\n"
+    "  end\n"
+    "  for i = 1, #t do\n"
+    "    s = s + t[i]\n"
+    "  end\n"
+    "  return s\n"
+    "end\n"
+    "return f(1000000.0)\n",
+    "1000001000000"};
+
+const Pair kListIndex = {
+    "def f(n)\n"
+    "  L = [1, 2, 3, 4, 5, 6, 7, 8]\n"
+    "  s = 0\n"
+    "  for i = 1 to n do\n"
+    "    s = s + L[i % 8 + 1]\n"
+    "  end\n"
+    "  return s\n"
+    "end\n"
+    "print f(10000000)\n",
+    "local function f(n)\n"
+    "  local t = {1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0}\n"
+    "  local s = 0.0\n"
+    "  for i = 1.0, n do\n"
+    "    s = s + t[i % 8.0 + 1.0]\n"
+    "  end\n"
+    "  return s\n"
+    "end\n"
+    "return f(10000000.0)\n",
+    "45000000"};
+
+const Pair kJoin = {
+    "def f(n)\n"
+    "  a = \"pallet\"\n"
+    "  b = \"-\"\n"
+    "  k = 0\n"
+    "  for i = 1 to n do\n"
+    "    s = a + b + a\n"
+    "    k = k + len(s)\n"
+    "  end\n"
+    "  return k\n"
+    "end\n"
+    "print f(1000000)\n",
+    "local function f(n)\n"
+    "  local a, b = \"pallet\", \"-\"\n"
+    "  local k = 0.0\n"
+    "  for i = 1.0, n do\n"
+    "    local s = a .. b .. a\n"
+    "    k = k + #s\n"
+    "  end\n"
+    "  return k\n"
+    "end\n"
+    "return f(1000000.0)\n",
+    "13000000"};
+
+void BM_Compile100kLines(benchmark::State& state);
+
+void run_ups(benchmark::State& state, const Pair& p) {
+  auto r = lang::compile_source(p.ups, "bench.ups", robot());
+  if (!r.program) {
+    state.SkipWithError(lang::format(r.errors.front()).c_str());
+    return;
+  }
+  NullMachine m(robot().home());
+  std::ostringstream out;
+  for (auto _ : state) {
+    lang::Vm vm(robot(), m, out);
+    vm.run(*r.program);
+  }
+  std::string first = out.str().substr(0, out.str().find('\n'));
+  if (first != p.expect) state.SkipWithError(("ups printed " + first + ", expected " + p.expect).c_str());
+}
+
+#ifdef UPS_HAVE_LUA
+void run_lua(benchmark::State& state, const Pair& p) {
+  std::string got;
+  for (auto _ : state) {
+    lua_State* L = luaL_newstate();
+    luaL_openlibs(L);
+    if (luaL_loadstring(L, p.lua) != LUA_OK || lua_pcall(L, 0, 1, 0) != LUA_OK) {
+      state.SkipWithError(lua_tostring(L, -1));
+      lua_close(L);
+      break;
+    }
+    const double v = lua_tonumber(L, -1);
+    benchmark::DoNotOptimize(v);
+    got = std::to_string(static_cast<long long>(v));
+    lua_close(L);
+  }
+  if (!got.empty() && got != p.expect) state.SkipWithError(("Lua returned " + got + ", expected " + p.expect).c_str());
+}
+#endif
 
 /// 100,000 lines of a plausible robot program: procedures, loops, positions, motion,
 /// modal settings, I/O, prints.
@@ -110,20 +291,6 @@ void BM_Compile100kLines(benchmark::State& state) {
 }
 BENCHMARK(BM_Compile100kLines)->Unit(benchmark::kMillisecond);
 
-void run_program(benchmark::State& state, const char* src) {
-  auto r = lang::compile_source(src, "bench.ups", robot());
-  if (!r.program) {
-    state.SkipWithError(lang::format(r.errors.front()).c_str());
-    return;
-  }
-  NullMachine m(robot().home());
-  std::ostringstream out;
-  for (auto _ : state) {
-    lang::Vm vm(robot(), m, out);
-    vm.run(*r.program);
-  }
-}
-
 /// The fixed cost of running a program: construct a Vm, compile an empty program, run it.
 void BM_EmptyProgram(benchmark::State& state) {
   NullMachine m(robot().home());
@@ -140,34 +307,28 @@ void BM_EmptyProgram(benchmark::State& state) {
 }
 BENCHMARK(BM_EmptyProgram)->Unit(benchmark::kMicrosecond);
 
-void BM_Fib30(benchmark::State& state) { run_program(state, kFib); }
-BENCHMARK(BM_Fib30)->Unit(benchmark::kMillisecond);
+#ifdef UPS_HAVE_LUA
+#define PAIR(name, pair)                                                     \
+  void BM_##name(benchmark::State& state) { run_ups(state, pair); }         \
+  BENCHMARK(BM_##name)->Unit(benchmark::kMillisecond);                       \
+  void BM_Lua_##name(benchmark::State& state) { run_lua(state, pair); }     \
+  BENCHMARK(BM_Lua_##name)->Unit(benchmark::kMillisecond);
+#else
+#define PAIR(name, pair)                                             \
+  void BM_##name(benchmark::State& state) { run_ups(state, pair); } \
+  BENCHMARK(BM_##name)->Unit(benchmark::kMillisecond);
+#endif
 
-void BM_Loop1e7(benchmark::State& state) { run_program(state, kLoop); }
-BENCHMARK(BM_Loop1e7)->Unit(benchmark::kMillisecond);
-
-/// Lua 5.4 on the same program, timed as a whole process (start-up is about 1 ms).
-void run_lua(benchmark::State& state, const char* script) {
-  std::string dir = __FILE__;
-  dir = dir.substr(0, dir.find_last_of('/'));
-  const std::string cmd = "/usr/bin/lua5.4 " + dir + "/lua/" + script + " > /dev/null";
-  for (auto _ : state) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const int rc = std::system(cmd.c_str());
-    const auto t1 = std::chrono::steady_clock::now();
-    if (rc != 0) {
-      state.SkipWithError(("lua5.4 failed: " + cmd).c_str());
-      break;
-    }
-    state.SetIterationTime(std::chrono::duration<double>(t1 - t0).count());
-  }
-}
-void BM_Lua_Fib30(benchmark::State& state) { run_lua(state, "fib.lua"); }
-BENCHMARK(BM_Lua_Fib30)->UseManualTime()->Unit(benchmark::kMillisecond);
-void BM_Lua_Loop1e7(benchmark::State& state) { run_lua(state, "loop.lua"); }
-BENCHMARK(BM_Lua_Loop1e7)->UseManualTime()->Unit(benchmark::kMillisecond);
-void BM_Lua_Loop1e7_Float(benchmark::State& state) { run_lua(state, "loop_float.lua"); }
-BENCHMARK(BM_Lua_Loop1e7_Float)->UseManualTime()->Unit(benchmark::kMillisecond);
+PAIR(Fib30, kFib)
+PAIR(Loop1e7, kLoop)
+PAIR(ModIdiv1e6, kModIdiv)
+PAIR(ListAppendSum1e6, kList)
+PAIR(ListIndex1e7, kListIndex)
+PAIR(StringJoin1e6, kJoin)
+#ifdef UPS_HAVE_LUA
+void BM_Lua_Loop1e7_Integer(benchmark::State& state) { run_lua(state, kLoopInt); }
+BENCHMARK(BM_Lua_Loop1e7_Integer)->Unit(benchmark::kMillisecond);
+#endif
 
 }  // namespace
 

@@ -3,7 +3,7 @@
 # Idempotent: when everything is already there it does nothing and prints nothing.
 set -euo pipefail
 pkgs=(cmake ninja-build g++ libeigen3-dev libnlopt-cxx-dev libtomlplusplus-dev libcli11-dev
-      libgtest-dev libgmock-dev libbenchmark-dev libfmt-dev libedit-dev lua5.4 liborocos-kdl-dev nlohmann-json3-dev
+      libgtest-dev libgmock-dev libbenchmark-dev libfmt-dev libedit-dev lua5.4 liblua5.4-dev liborocos-kdl-dev nlohmann-json3-dev
       clang libclang-rt-14-dev)
 missing=()
 for p in "${pkgs[@]}"; do

@@ -262,7 +262,7 @@ void disassemble_function(const kin::Robot* robot, const Function& f, std::ostre
           out << v;
           if (v < f.constants.size()) {
             const Value& k = f.constants[v];
-            note(k.tag == Tag::Str ? "\"" + k.as_str() + "\"" : robot ? format_value(*robot, k) : format_number(k.n));
+            note(k.tag == Tag::Str ? "\"" + std::string(k.as_str()) + "\"" : robot ? format_value(*robot, k) : format_number(k.n));
           }
           break;
         case 'g': out << v; if (v < u.globals.size()) note(u.globals[v]); break;

@@ -2,7 +2,10 @@
 #pragma once
 
 #include <cstdint>
+#include <cstdlib>
+#include <cstring>
 #include <memory>
+#include <new>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -80,9 +83,31 @@ struct Obj {
   mutable int rc = 0;
   virtual ~Obj() = default;
 };
+/// A string: its bytes follow the object in the same allocation (one malloc per string, as
+/// Lua's TString), made by StrObj::make and freed by `delete` through Obj's virtual
+/// destructor and this class's operator delete.
 struct StrObj final : Obj {
-  explicit StrObj(std::string v) : s(std::move(v)) {}
-  std::string s;
+  std::size_t size = 0;
+  /// A string of n bytes, not yet written (chars() is where they go; a '\0' follows them).
+  static StrObj* make(std::size_t n) {
+    void* mem = ::operator new(sizeof(StrObj) + n + 1);
+    auto* o = new (mem) StrObj();
+    o->size = n;
+    o->chars()[n] = '\0';
+    return o;
+  }
+  static StrObj* make(std::string_view s) {
+    StrObj* o = make(s.size());
+    if (!s.empty()) std::memcpy(o->chars(), s.data(), s.size());
+    return o;
+  }
+  char* chars() { return reinterpret_cast<char*>(this + 1); }
+  const char* chars() const { return reinterpret_cast<const char*>(this + 1); }
+  std::string_view view() const { return {chars(), size}; }
+  static void operator delete(void* p) { ::operator delete(p); }
+
+ private:
+  StrObj() = default;
 };
 struct PosObj final : Obj {
   explicit PosObj(kin::Position v) : p(std::move(v)) {}
@@ -106,7 +131,7 @@ struct Value {
   static Value boolean(bool x) { Value v; v.tag = Tag::Bool; v.n = 0; v.b = x; return v; }
   static Value nil() { Value v; v.tag = Tag::Nil; return v; }
   static Value obj(Tag t, const Obj* p) { Value v; v.tag = t; v.o = p; ++p->rc; return v; }
-  static Value str(std::string s) { return obj(Tag::Str, new StrObj(std::move(s))); }
+  static Value str(std::string_view s) { return obj(Tag::Str, StrObj::make(s)); }
   static Value pos(kin::Position p) { return obj(Tag::Pos, new PosObj(std::move(p))); }
   static inline Value list(ListObj* l);
 
@@ -145,7 +170,7 @@ struct Value {
     b = x;
   }
   bool heap() const { return tag >= Tag::Str; }
-  const std::string& as_str() const { return static_cast<const StrObj*>(o)->s; }
+  std::string_view as_str() const { return static_cast<const StrObj*>(o)->view(); }
   const kin::Position& as_pos() const { return static_cast<const PosObj*>(o)->p; }
   inline const ListObj& as_list() const;
 
@@ -160,8 +185,58 @@ struct Value {
 /// when anyone else holds them (copy on write), so no list can ever contain itself and
 /// reference counting frees every list. Nesting is bounded (kMaxListDepth), so destroying,
 /// printing and comparing a list recurse at most that deep.
+/// The items of a list: a growable array of Values that grows with realloc (a Value holds no
+/// pointer into itself, so moving its bytes moves it), so a large list grows in place or by
+/// remapping its pages instead of copying them into fresh ones — std::vector's growth cost
+/// twice Lua's (page faults and copies) in bench_lang's ListAppendSum.
+class ValueArray {
+ public:
+  ValueArray() = default;
+  ValueArray(const ValueArray&) = delete;
+  ValueArray& operator=(const ValueArray&) = delete;
+  ~ValueArray() {
+    for (std::size_t i = 0; i < n_; ++i) p_[i].~Value();
+    std::free(p_);
+  }
+  std::size_t size() const { return n_; }
+  bool empty() const { return n_ == 0; }
+  Value& operator[](std::size_t i) { return p_[i]; }
+  const Value& operator[](std::size_t i) const { return p_[i]; }
+  Value* begin() { return p_; }
+  Value* end() { return p_ + n_; }
+  const Value* begin() const { return p_; }
+  const Value* end() const { return p_ + n_; }
+  void reserve(std::size_t n) {
+    if (n <= cap_) return;
+    void* q = std::realloc(static_cast<void*>(p_), n * sizeof(Value));
+    if (!q) throw std::bad_alloc();
+    p_ = static_cast<Value*>(q);
+    cap_ = n;
+  }
+  /// A new last item, without a value (Undef).
+  Value& emplace_back() {
+    if (n_ == cap_) reserve(cap_ < 4 ? 4 : cap_ * 2);
+    return *new (static_cast<void*>(p_ + n_++)) Value();
+  }
+  void push_back(Value v) { emplace_back() = std::move(v); }
+  /// n items without a value.
+  void resize_empty(std::size_t n) {
+    reserve(n);
+    while (n_ < n) new (static_cast<void*>(p_ + n_++)) Value();
+  }
+  /// Copies of [from, to) at the end (each holds one more reference).
+  void append(const Value* from, const Value* to) {
+    reserve(n_ + static_cast<std::size_t>(to - from));
+    for (; from != to; ++from) new (static_cast<void*>(p_ + n_++)) Value(*from);
+  }
+
+ private:
+  Value* p_ = nullptr;
+  std::size_t n_ = 0, cap_ = 0;
+};
+
 struct ListObj final : Obj {
-  std::vector<Value> items;
+  ValueArray items;
   int depth = 1;   // 1 + the deepest list among the items (an upper bound after changes)
 };
 inline constexpr int kMaxListDepth = 64;

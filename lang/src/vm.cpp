@@ -409,7 +409,14 @@ struct Vm::Impl {
   UPS_HEAVY Value* op_add(Value* sp) {
     Value& a = sp[-2];
     const Value& b = sp[-1];
-    if (a.tag == Tag::Str || b.tag == Tag::Str) {
+    if (a.tag == Tag::Str && b.tag == Tag::Str) {   // two strings: one allocation
+      const std::string_view x = a.as_str(), y = b.as_str();
+      check_string(x.size() + y.size());
+      StrObj* o = StrObj::make(x.size() + y.size());
+      if (!x.empty()) std::memcpy(o->chars(), x.data(), x.size());
+      if (!y.empty()) std::memcpy(o->chars() + x.size(), y.data(), y.size());
+      put(a, Value::obj(Tag::Str, o));
+    } else if (a.tag == Tag::Str || b.tag == Tag::Str) {
       std::string s;
       append_text(robot, a, s);
       append_text(robot, b, s);
@@ -426,7 +433,7 @@ struct Vm::Impl {
   /// a + constant number k, a not a number.
   UPS_HEAVY void op_add_k(Value& a, double k) {
     if (a.tag != Tag::Str) fail_operand_k("+", a);
-    std::string s = a.as_str();
+    std::string s(a.as_str());
     s += format_shortest(k);
     check_string(s.size());
     put(a, Value::str(std::move(s)));
@@ -445,6 +452,23 @@ struct Vm::Impl {
         continue;
       }
       if (acc.tag == Tag::Str || b.tag == Tag::Str) {
+        if (acc.tag == Tag::Str) {   // strings only, the common case: one allocation, no copy
+          std::size_t total = acc.as_str().size();
+          int j = i;
+          for (; j < n && v[j].tag == Tag::Str; ++j) total += v[j].as_str().size();
+          if (j == n) {
+            check_string(total);
+            StrObj* o = StrObj::make(total);
+            char* at = o->chars();
+            for (int q = 0; q < n; ++q) {   // (acc is a string only from the start: i is 1)
+              const std::string_view piece = v[q].as_str();
+              if (!piece.empty()) std::memcpy(at, piece.data(), piece.size());
+              at += piece.size();
+            }
+            put(acc, Value::obj(Tag::Str, o));
+            break;
+          }
+        }
         std::size_t size = acc.tag == Tag::Str ? acc.as_str().size() : 24;
         for (int j = i; j < n; ++j) size += v[j].tag == Tag::Str ? v[j].as_str().size() : 24;
         std::string s;
@@ -470,8 +494,8 @@ struct Vm::Impl {
     auto* l = new ListObj;
     Value made = Value::list(l);
     l->items.reserve(x.items.size() + y.items.size());
-    l->items = x.items;
-    l->items.insert(l->items.end(), y.items.begin(), y.items.end());
+    l->items.append(x.items.begin(), x.items.end());
+    l->items.append(y.items.begin(), y.items.end());
     l->depth = std::max(x.depth, y.depth);
     put(a, std::move(made));
   }
@@ -490,9 +514,12 @@ struct Vm::Impl {
            " (convert with trans(P) first)");
     fail_operands("*", a, b);
   }
-  UPS_HEAVY void check_string(std::size_t n) {
-    if (n > kMaxString)
-      fail("a string of " + std::to_string(n) + " bytes: strings hold at most " + std::to_string(kMaxString) + " bytes");
+  void check_string(std::size_t n) {
+    if (n > kMaxString) [[unlikely]]
+      fail_string(n);
+  }
+  UPS_HEAVY [[noreturn]] [[gnu::cold]] void fail_string(std::size_t n) {
+    fail("a string of " + std::to_string(n) + " bytes: strings hold at most " + std::to_string(kMaxString) + " bytes");
   }
   UPS_HEAVY void check_list_size(std::size_t n) {
     if (n > kMaxListItems)
@@ -502,7 +529,7 @@ struct Vm::Impl {
   UPS_HEAVY Value* op_list(Value* sp, int n) {
     auto* l = new ListObj;
     Value made = Value::list(l);   // owns l from here on, whatever fails
-    l->items.resize(static_cast<std::size_t>(n));
+    l->items.resize_empty(static_cast<std::size_t>(n));
     int depth = 0;
     for (int i = 0; i < n; ++i) depth = std::max(depth, depth_of(sp[i - n]));
     if (depth + 1 > kMaxListDepth)
@@ -529,7 +556,7 @@ struct Vm::Impl {
     if (var.o->rc > 1) {   // copy on write
       auto* l = new ListObj;
       Value copy = Value::list(l);
-      l->items = var.as_list().items;
+      l->items.append(var.as_list().items.begin(), var.as_list().items.end());
       l->depth = var.as_list().depth;
       put(var, std::move(copy));
     }
@@ -832,7 +859,7 @@ struct Vm::Impl {
 Value* Vm::Impl::op_format(Value* sp, int n) {
   Value* a = sp - n;
   if (a[0].tag != Tag::Str) fail("format() needs a format string first, found " + describe(a[0]));
-  const std::string& f = a[0].as_str();
+  const std::string f(a[0].as_str());
   auto quoted = [&] { return "\"" + (f.size() > 40 ? f.substr(0, 40) + "..." : f) + "\""; };
   std::string out;
   int next = 1;
@@ -1701,19 +1728,48 @@ L_SET_INDEX_G : {
   HEAVY(sp = op_set_index(sp, G[g], global_names[g]));
   DISPATCH();
 }
+// append: inline when the variable holds a list no one else holds and the value is not a
+// list (its depth needs no check); the value's reference moves into the list.
+#define APPEND_FAST(var)                                                                   \
+  if (var.tag == Tag::List && var.o->rc == 1 && sp[-1].tag != Tag::List) [[likely]] {     \
+    auto& items = const_cast<ListObj*>(static_cast<const ListObj*>(var.o))->items;         \
+    if (items.size() < kMaxListItems) [[likely]] {                                         \
+      --sp;                                                                                \
+      Value& dst = items.emplace_back();                                                   \
+      dst.tag = sp->tag;                                                                   \
+      dst.bits = sp->bits;                                                                 \
+      sp->tag = Tag::Undef;                                                                \
+      DISPATCH();                                                                          \
+    }                                                                                      \
+  }
 L_APPEND_L : {
   const unsigned l = READ16();
-  HEAVY(sp = op_append(sp, base[l], frame->fn->local_names[l]));
+  Value& var = base[l];
+  APPEND_FAST(var)
+  HEAVY(sp = op_append(sp, var, frame->fn->local_names[l]));
   DISPATCH();
 }
 L_APPEND_G : {
   const std::uint32_t g = gmap[READ16()];
-  HEAVY(sp = op_append(sp, G[g], global_names[g]));
+  Value& var = G[g];
+  APPEND_FAST(var)
+  HEAVY(sp = op_append(sp, var, global_names[g]));
   DISPATCH();
 }
-L_LEN:
-  HEAVY(op_len(sp[-1]));
+#undef APPEND_FAST
+L_LEN : {
+  Value& a = sp[-1];
+  if (a.tag == Tag::Str || a.tag == Tag::List) [[likely]] {
+    const double n = a.tag == Tag::Str ? static_cast<double>(a.as_str().size())
+                                       : static_cast<double>(a.as_list().items.size());
+    a.release();
+    a.tag = Tag::Num;
+    a.n = n;
+    DISPATCH();
+  }
+  HEAVY(op_len(a));   // an error
   DISPATCH();
+}
 L_STR:
   HEAVY(op_str(sp[-1]));
   DISPATCH();
