@@ -257,6 +257,22 @@ class Codegen {
         x = kNone;
       }
     }
+    // local OP expression (`s + i * 2`): the right operand first, then one instruction that
+    // reads the local itself as the left operand. Nothing an expression does can change a
+    // procedure's local, so only the time of the read moves, not its value.
+    if (x != kNone && spine_.size() > base && leftmost.kind == ast::Ex::Local) {
+      const ast::Expr& e = t_->exprs[static_cast<std::size_t>(spine_.back())];
+      const Op fused = e.kind == ast::Ex::Binary ? local_with_operand(e.op) : Op::HALT;
+      if (fused != Op::HALT) {
+        expr(e.b);
+        locate(e.loc);
+        const int at = emit(fused, {leftmost.index});
+        fn_->operand_lines.push_back({static_cast<std::uint32_t>(at), static_cast<std::uint16_t>(leftmost.loc.file),
+                                      leftmost.loc.line, leftmost.loc.col});
+        spine_.pop_back();
+        x = kNone;
+      }
+    }
     if (x != kNone) leaf(x);
     while (spine_.size() > base) {
       const Id y = spine_.back();
@@ -296,6 +312,27 @@ class Codegen {
     locate(at);
     emit(Op::ADDN, {static_cast<int>(count)});
     return true;
+  }
+
+  /// The storing form of a binary operator with a constant right operand, or HALT.
+  static Op with_constant_stored(Op op) {
+    switch (op) {
+      case Op::ADD: return Op::ADD_KS;
+      case Op::SUB: return Op::SUB_KS;
+      case Op::MUL: return Op::MUL_KS;
+      case Op::DIV: return Op::DIV_KS;
+      default: return Op::HALT;
+    }
+  }
+  /// The fused form of a binary operator with a local left operand and any right one, or HALT.
+  static Op local_with_operand(Op op) {
+    switch (op) {
+      case Op::ADD: return Op::ADD_LX;
+      case Op::SUB: return Op::SUB_LX;
+      case Op::MUL: return Op::MUL_LX;
+      case Op::DIV: return Op::DIV_LX;
+      default: return Op::HALT;
+    }
   }
 
   /// The fused form of a binary operator with a local left and a constant right operand, or
@@ -471,11 +508,23 @@ class Codegen {
         expr(s.a);
         if (!faults_.keep_statement_call_values) emit(Op::POP);   // its value is not used
         break;
-      case ast::St::Assign:
+      case ast::St::Assign: {
+        // local = a OP constant: the operator stores the result itself (ADD_KS, ...).
+        const ast::Expr& e = t_->exprs[static_cast<std::size_t>(s.a)];
+        const Op stored = s.local && e.kind == ast::Ex::Binary && constant_right(e) ? with_constant_stored(e.op) : Op::HALT;
+        if (stored != Op::HALT) {
+          expr(e.a);
+          const ast::Expr& r = t_->exprs[static_cast<std::size_t>(e.b)];
+          const int k = number_constant(r.number, r.loc);
+          locate(e.loc);
+          emit(stored, {k, s.index});
+          break;
+        }
         expr(s.a);
         locate(s.at);
         emit(s.local ? Op::SET_LOCAL : Op::SET_GLOBAL, {s.index});
         break;
+      }
       case ast::St::Print:
         args(s.args);
         emit(Op::PRINT, {s.args.count});

@@ -83,6 +83,13 @@ struct Obj {
   mutable int rc = 0;
   virtual ~Obj() = default;
 };
+/// The bytes the language's strings and list items hold on this thread (the VM's own
+/// accounting: every StrObj and ValueArray adds what it allocates and takes it off when it
+/// is freed). The VM refuses, as a runtime error at the line, a string or list that would
+/// take it beyond kMemoryBudget, so no program can exhaust the machine's memory with them.
+inline thread_local long long live_bytes = 0;   // signed: a value freed on another thread only lowers it
+inline constexpr long long kMemoryBudget = 64LL << 20;   // 64 MiB
+
 /// A string: its bytes follow the object in the same allocation (one malloc per string, as
 /// Lua's TString), made by StrObj::make and freed by `delete` through Obj's virtual
 /// destructor and this class's operator delete.
@@ -94,8 +101,10 @@ struct StrObj final : Obj {
     auto* o = new (mem) StrObj();
     o->size = n;
     o->chars()[n] = '\0';
+    live_bytes += static_cast<long long>(n);
     return o;
   }
+  ~StrObj() override { live_bytes -= static_cast<long long>(size); }
   static StrObj* make(std::string_view s) {
     StrObj* o = make(s.size());
     if (!s.empty()) std::memcpy(o->chars(), s.data(), s.size());
@@ -197,8 +206,10 @@ class ValueArray {
   ~ValueArray() {
     for (std::size_t i = 0; i < n_; ++i) p_[i].~Value();
     std::free(p_);
+    live_bytes -= static_cast<long long>(cap_ * sizeof(Value));
   }
   std::size_t size() const { return n_; }
+  std::size_t capacity() const { return cap_; }
   bool empty() const { return n_ == 0; }
   Value& operator[](std::size_t i) { return p_[i]; }
   const Value& operator[](std::size_t i) const { return p_[i]; }
@@ -211,6 +222,7 @@ class ValueArray {
     void* q = std::realloc(static_cast<void*>(p_), n * sizeof(Value));
     if (!q) throw std::bad_alloc();
     p_ = static_cast<Value*>(q);
+    live_bytes += static_cast<long long>((n - cap_) * sizeof(Value));
     cap_ = n;
   }
   /// A new last item, without a value (Undef).

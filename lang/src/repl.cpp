@@ -7,18 +7,24 @@
 namespace ups::lang {
 
 namespace {
-/// Open blocks in `text`: def/if/while/for open one, `end` closes one.
+/// Whether `text` goes on at the next line: a def/if/while/for block without its `end`, an
+/// unclosed `(` or `[` (a list or arguments written over several lines), or a last line that
+/// ends with a comma (a `print` or `movesp` list continued).
 int open_blocks(const std::string& text) {
   Lexer lex(text);
-  int depth = 0;
+  int depth = 0, brackets = 0;
+  Tok last = Tok::Newline;
   for (Token t = lex.next(); t.type != Tok::Eof; t = lex.next()) {
     switch (t.type) {
       case Tok::Def: case Tok::If: case Tok::While: case Tok::For: ++depth; break;
       case Tok::End: --depth; break;
+      case Tok::LParen: case Tok::LBracket: ++brackets; break;
+      case Tok::RParen: case Tok::RBracket: --brackets; break;
       default: break;
     }
+    if (t.type != Tok::Newline) last = t.type;
   }
-  return depth;
+  return depth > 0 || brackets > 0 || last == Tok::Comma ? 1 : 0;
 }
 }  // namespace
 

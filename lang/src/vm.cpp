@@ -499,6 +499,29 @@ struct Vm::Impl {
     l->depth = std::max(x.depth, y.depth);
     put(a, std::move(made));
   }
+  /// a OP constant into a local when a is not a number: a string + number joins, else the
+  /// operator's error.
+  UPS_HEAVY Value* op_ks(Value* sp, double kv, Value& dst, const char* word) {
+    if (word[0] != '+') fail_operand_k(word, sp[-1]);
+    op_add_k(sp[-1], kv);
+    put(dst, std::move(sp[-1]));
+    drop(--sp);
+    return sp;
+  }
+  /// local OP top when they are not two numbers: the local goes below the top, then the
+  /// operator's own slow path (strings and lists for +, poses for *, else the error).
+  UPS_HEAVY Value* op_lx(Value* sp, const Value& local, Op op) {
+    sp->tag = sp[-1].tag;   // the top moves up one slot (a bitwise move)
+    sp->bits = sp[-1].bits;
+    sp[-1].tag = Tag::Undef;
+    push_copy(--sp, local);   // sp[-1] := local, sp back one above the moved top
+    ++sp;
+    switch (op) {
+      case Op::ADD: return op_add(sp);
+      case Op::MUL: return op_mul(sp);
+      default: fail_operands(op == Op::SUB ? "-" : "/", sp[-2], sp[-1]);
+    }
+  }
   UPS_HEAVY Value* op_mul(Value* sp) {
     Value& a = sp[-2];
     const Value& b = sp[-1];
@@ -517,6 +540,17 @@ struct Vm::Impl {
   void check_string(std::size_t n) {
     if (n > kMaxString) [[unlikely]]
       fail_string(n);
+    check_memory(n);
+  }
+  /// `extra` more bytes for strings and lists would stay within kMemoryBudget.
+  void check_memory(std::size_t extra) {
+    if (extra > static_cast<std::size_t>(kMemoryBudget) || live_bytes + static_cast<long long>(extra) > kMemoryBudget) [[unlikely]]
+      fail_memory(extra);
+  }
+  UPS_HEAVY [[noreturn]] [[gnu::cold]] void fail_memory(std::size_t extra) {
+    fail("out of memory for values: " + std::to_string(extra) + " more bytes of strings and lists would make " +
+         std::to_string((live_bytes + static_cast<long long>(extra)) >> 20) + " MiB, beyond the " + std::to_string(kMemoryBudget >> 20) +
+         " MiB a program may hold");
   }
   UPS_HEAVY [[noreturn]] [[gnu::cold]] void fail_string(std::size_t n) {
     fail("a string of " + std::to_string(n) + " bytes: strings hold at most " + std::to_string(kMaxString) + " bytes");
@@ -524,9 +558,11 @@ struct Vm::Impl {
   UPS_HEAVY void check_list_size(std::size_t n) {
     if (n > kMaxListItems)
       fail("a list of " + std::to_string(n) + " values: lists hold at most " + std::to_string(kMaxListItems) + " values");
+    check_memory(n * sizeof(Value));
   }
   static int depth_of(const Value& v) { return v.tag == Tag::List ? v.as_list().depth : 0; }
   UPS_HEAVY Value* op_list(Value* sp, int n) {
+    check_memory(static_cast<std::size_t>(n) * sizeof(Value));
     auto* l = new ListObj;
     Value made = Value::list(l);   // owns l from here on, whatever fails
     l->items.resize_empty(static_cast<std::size_t>(n));
@@ -554,6 +590,7 @@ struct Vm::Impl {
       fail(std::string(what) + ": positions cannot be changed in place: build a new one (e.g. P = actuator(...))");
     if (var.tag != Tag::List) fail(std::string(what) + " needs a list, found " + describe(var) + " in '" + name + "'");
     if (var.o->rc > 1) {   // copy on write
+      check_memory(var.as_list().items.size() * sizeof(Value));
       auto* l = new ListObj;
       Value copy = Value::list(l);
       l->items.append(var.as_list().items.begin(), var.as_list().items.end());
@@ -579,6 +616,7 @@ struct Vm::Impl {
   UPS_HEAVY Value* op_append(Value* sp, Value& var, const std::string& name) {
     ListObj& l = own_list(var, name, "append");
     check_list_size(l.items.size() + 1);
+    if (l.items.size() == l.items.capacity()) check_memory(std::max<std::size_t>(4, l.items.capacity()) * sizeof(Value));
     const int depth = depth_of(sp[-1]) + 1;
     if (depth > kMaxListDepth) fail("lists nested more than " + std::to_string(kMaxListDepth) + " deep");
     l.depth = std::max(l.depth, depth);
@@ -597,6 +635,7 @@ struct Vm::Impl {
     if (a.tag == Tag::Str) return;
     std::string s;
     append_text(robot, a, s);
+    check_string(s.size());
     put(a, Value::str(std::move(s)));
   }
   UPS_HEAVY Value* op_format(Value* sp, int n);
@@ -1286,6 +1325,43 @@ L_DIV : {
   }
   FAIL(fail_operands("/", a, b));
 }
+// local OP top: the local is read in place as the left operand.
+#define ARITH_LX(label, op, word, code)                              \
+  label : {                                                          \
+    const Value& v = base[READ16()];                                 \
+    Value& b = sp[-1];                                               \
+    if (v.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {         \
+      const double r = v.n op b.n;                                   \
+      if (!std::isfinite(r)) [[unlikely]]                            \
+        FAIL(fail_overflow(word, v.n, b.n));                         \
+      b.n = r;                                                       \
+      DISPATCH();                                                    \
+    }                                                                \
+    if (v.tag == Tag::Undef) [[unlikely]]                            \
+      FAIL(fail_local_operand(word, &v, base, ip - 3));              \
+    HEAVY(sp = op_lx(sp, v, code));                                  \
+    DISPATCH();                                                      \
+  }
+  ARITH_LX(L_ADD_LX, +, "+", Op::ADD)
+  ARITH_LX(L_SUB_LX, -, "-", Op::SUB)
+  ARITH_LX(L_MUL_LX, *, "*", Op::MUL)
+L_DIV_LX : {
+  const Value& v = base[READ16()];
+  Value& b = sp[-1];
+  if (v.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
+    if (b.n == 0) FAIL(fail_text("division by zero"));
+    const double r = v.n / b.n;
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("/", v.n, b.n));
+    b.n = r;
+    DISPATCH();
+  }
+  if (v.tag == Tag::Undef) [[unlikely]]
+    FAIL(fail_local_operand("/", &v, base, ip - 3));
+  HEAVY(sp = op_lx(sp, v, Op::DIV));
+  DISPATCH();
+}
+#undef ARITH_LX
 L_NEG : {
   Value& a = sp[-1];
   if (a.tag != Tag::Num) FAIL(fail_unary("operand of unary '-' must be a number, found ", a));
@@ -1330,6 +1406,31 @@ L_ADD_K : {
   HEAVY(op_add_k(a, kv));   // a string, or an error
   DISPATCH();
 }
+// a OP constant into local l: the sum is stored, not pushed.
+#define ARITH_KS(label, op, word)                \
+  label : {                                      \
+    Value& a = sp[-1];                           \
+    const double kv = k[READ16()].n;             \
+    Value& dst = base[READ16()];                 \
+    if (a.tag == Tag::Num) [[likely]] {          \
+      const double r = a.n op kv;                \
+      if (!std::isfinite(r)) [[unlikely]]        \
+        FAIL(fail_overflow(word, a.n, kv));      \
+      if (dst.heap()) [[unlikely]]               \
+        dst.release();                           \
+      dst.tag = Tag::Num;                        \
+      dst.n = r;                                 \
+      --sp;                                      \
+      DISPATCH();                                \
+    }                                            \
+    HEAVY(sp = op_ks(sp, kv, dst, word));        \
+    DISPATCH();                                  \
+  }
+  ARITH_KS(L_ADD_KS, +, "+")
+  ARITH_KS(L_SUB_KS, -, "-")
+  ARITH_KS(L_MUL_KS, *, "*")
+  ARITH_KS(L_DIV_KS, /, "/")
+#undef ARITH_KS
   ARITH_K(L_SUB_K, -, "-")
   ARITH_K(L_MUL_K, *, "*")
   ARITH_K(L_DIV_K, /, "/")
@@ -1733,7 +1834,7 @@ L_SET_INDEX_G : {
 #define APPEND_FAST(var)                                                                   \
   if (var.tag == Tag::List && var.o->rc == 1 && sp[-1].tag != Tag::List) [[likely]] {     \
     auto& items = const_cast<ListObj*>(static_cast<const ListObj*>(var.o))->items;         \
-    if (items.size() < kMaxListItems) [[likely]] {                                         \
+    if (items.size() < items.capacity()) [[likely]] { /* growth: op_append checks it */    \
       --sp;                                                                                \
       Value& dst = items.emplace_back();                                                   \
       dst.tag = sp->tag;                                                                   \

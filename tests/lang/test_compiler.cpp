@@ -69,6 +69,9 @@ def f(a, b)
   e = a - 1
   e = a * 2
   e = a / 2
+  e = a - b
+  e = a / b
+  t = a - 1 < a * 2 or a / 2 > 0
   t = a < 1 or a <= 1 and a > 1 or a >= 1
   for i = 1 to 2 do
     c = c + i
