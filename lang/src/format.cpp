@@ -1,4 +1,5 @@
 // Printing: numbers, positions, diagnostics, the bytecode listing and TraceMachine.
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -107,14 +108,23 @@ std::string format_shortest(double x) {
   return out;
 }
 
-void append_text(const kin::Robot& robot, const Value& v, std::string& out, bool quote_strings) {
+namespace {
+// append_text's work: false as soon as `out` would hold more than max_size bytes (it then
+// holds a prefix of the text, at most max_size bytes plus one item's; `reached` is how long
+// the text is known to be, at least).
+bool text_into(const kin::Robot& robot, const Value& v, std::string& out, bool quote_strings, std::size_t max_size,
+               std::size_t& reached) {
   switch (v.tag) {
-    case Tag::Num: out += format_shortest(v.n); return;
-    case Tag::Bool: out += v.b ? "true" : "false"; return;
+    case Tag::Num: out += format_shortest(v.n); break;
+    case Tag::Bool: out += v.b ? "true" : "false"; break;
     case Tag::Str:
+      if (v.as_str().size() > max_size - std::min(max_size, out.size())) {
+        reached = out.size() + v.as_str().size();
+        return false;
+      }
       if (!quote_strings) {
         out += v.as_str();
-        return;
+        return true;
       }
       out += '"';
       for (char c : v.as_str()) {
@@ -127,22 +137,35 @@ void append_text(const kin::Robot& robot, const Value& v, std::string& out, bool
         }
       }
       out += '"';
-      return;
-    case Tag::Pos: out += format_position(robot, v.as_pos()); return;
+      break;
+    case Tag::Pos: out += format_position(robot, v.as_pos()); break;
     case Tag::List: {   // nesting is bounded (kMaxListDepth): so is this recursion
       out += '[';
       bool first = true;
       for (const Value& item : v.as_list().items) {
         if (!first) out += ", ";
         first = false;
-        append_text(robot, item, out, true);
+        if (!text_into(robot, item, out, true, max_size, reached)) return false;
       }
       out += ']';
-      return;
+      break;
     }
-    case Tag::Nil: out += "nothing"; return;
-    case Tag::Undef: out += "undefined"; return;
+    case Tag::Nil: out += "nothing"; break;
+    case Tag::Undef: out += "undefined"; break;
   }
+  reached = out.size();
+  return out.size() <= max_size;
+}
+}  // namespace
+
+void append_text(const kin::Robot& robot, const Value& v, std::string& out, bool quote_strings) {
+  std::size_t reached = 0;
+  text_into(robot, v, out, quote_strings, std::string::npos, reached);
+}
+
+bool append_text_within(const kin::Robot& robot, const Value& v, std::string& out, std::size_t max_size,
+                        std::size_t& reached) {
+  return text_into(robot, v, out, false, max_size, reached);
 }
 
 std::string format_position(const kin::Robot& robot, const kin::Position& p) {
@@ -424,6 +447,12 @@ kin::Vec TraceMachine::here(const SourceLoc& loc) {
   kin::Vec q = inner_ ? inner_->here(loc) : planner_->end_q();
   out_ << where(loc) << "here " << format_position(robot_, kin::Position::actuator(q)) << '\n';
   return q;
+}
+
+std::string format_more_errors(const CompileResult& r) {
+  if (r.more_errors <= 0) return {};
+  return "and " + std::to_string(r.more_errors) + " more error" + (r.more_errors == 1 ? "" : "s") +
+         " (the first " + std::to_string(CompileResult::kMaxErrors) + " are shown)\n";
 }
 
 }  // namespace ups::lang

@@ -79,20 +79,25 @@ const char* loading_name(Loading l);
 
 enum class Tag : std::uint8_t { Undef, Nil, Num, Bool, Str, Pos, List };
 
+/// The bytes a Vm's values hold on the heap (VmLimits::max_memory): every object a running
+/// program makes is charged to its Vm's account when made and credited back when freed.
+/// Objects made by the compiler (constants) belong to no account.
+struct MemoryAccount {
+  std::size_t used = 0;
+};
+
 struct Obj {
   mutable int rc = 0;
-  virtual ~Obj() = default;
+  MemoryAccount* account = nullptr;   // charged `bytes` when made by a running program
+  std::size_t bytes = 0;
+  virtual ~Obj() {
+    if (account) account->used -= bytes;
+  }
 };
-/// The bytes the language's strings and list items hold on this thread (the VM's own
-/// accounting: every StrObj and ValueArray adds what it allocates and takes it off when it
-/// is freed). The VM refuses, as a runtime error at the line, a string or list that would
-/// take it beyond kMemoryBudget, so no program can exhaust the machine's memory with them.
-inline thread_local long long live_bytes = 0;   // signed: a value freed on another thread only lowers it
-inline constexpr long long kMemoryBudget = 64LL << 20;   // 64 MiB
-
 /// A string: its bytes follow the object in the same allocation (one malloc per string, as
 /// Lua's TString), made by StrObj::make and freed by `delete` through Obj's virtual
-/// destructor and this class's operator delete.
+/// destructor and this class's operator delete. A running program makes its strings through
+/// the Vm (Vm::Impl::make_str), which charges them to its MemoryAccount.
 struct StrObj final : Obj {
   std::size_t size = 0;
   /// A string of n bytes, not yet written (chars() is where they go; a '\0' follows them).
@@ -101,10 +106,8 @@ struct StrObj final : Obj {
     auto* o = new (mem) StrObj();
     o->size = n;
     o->chars()[n] = '\0';
-    live_bytes += static_cast<long long>(n);
     return o;
   }
-  ~StrObj() override { live_bytes -= static_cast<long long>(size); }
   static StrObj* make(std::string_view s) {
     StrObj* o = make(s.size());
     if (!s.empty()) std::memcpy(o->chars(), s.data(), s.size());
@@ -206,7 +209,6 @@ class ValueArray {
   ~ValueArray() {
     for (std::size_t i = 0; i < n_; ++i) p_[i].~Value();
     std::free(p_);
-    live_bytes -= static_cast<long long>(cap_ * sizeof(Value));
   }
   std::size_t size() const { return n_; }
   std::size_t capacity() const { return cap_; }
@@ -222,7 +224,6 @@ class ValueArray {
     void* q = std::realloc(static_cast<void*>(p_), n * sizeof(Value));
     if (!q) throw std::bad_alloc();
     p_ = static_cast<Value*>(q);
-    live_bytes += static_cast<long long>((n - cap_) * sizeof(Value));
     cap_ = n;
   }
   /// A new last item, without a value (Undef).
@@ -266,6 +267,11 @@ std::string format_number(double x);
 std::string format_shortest(double x);
 /// A value as print and str() write it (numbers by format_shortest, lists as [a, b]).
 void append_text(const kin::Robot& robot, const Value& v, std::string& out, bool quote_strings = false);
+/// append_text within a bound: false as soon as `out` would hold more than max_size bytes
+/// (it then holds a prefix of the text, and `reached` how long the text is at least), so that
+/// the text of a list holding one long string many times is refused before it is made.
+bool append_text_within(const kin::Robot& robot, const Value& v, std::string& out, std::size_t max_size,
+                        std::size_t& reached);
 /// A position in the language's syntax (external units), so it can be pasted back.
 std::string format_position(const kin::Robot& robot, const kin::Position& p);
 std::string format_value(const kin::Robot& robot, const Value& v);

@@ -44,7 +44,6 @@ namespace ups::lang {
 namespace {
 
 constexpr int kMaxFrames = 2001;                 // the top level and 2000 nested calls
-constexpr std::size_t kMaxString = 1u << 24;     // 16 MiB in one string
 constexpr std::size_t kInitialSlots = 1024;      // 16 KiB
 constexpr std::size_t kMaxSlots = 1u << 18;      // 4 MiB
 
@@ -143,6 +142,8 @@ struct Vm::Impl {
   plan::Modal modal;
   std::optional<kin::Pose> user_frame;   // `frame F`: later Cartesian positions are given in F
   int io_count = 0;
+  // Declared before every member that holds values, so it outlives them (they credit it).
+  MemoryAccount memory;
 
   std::vector<Value> globals;
   std::vector<std::string> global_names;
@@ -157,20 +158,104 @@ struct Vm::Impl {
   Frame frames[kMaxFrames];
   int frame_count = 0;
 
-  // Step budget and interrupt (VmLimits): `countdown` falls by one per backward jump or call;
-  // at zero, step_check() accounts the chunk, polls the interrupt and the budget, reloads.
+  // Step budget and interrupt (VmLimits): `countdown` falls by one per backward jump or call
+  // (by more for the work of a machine call or a long string); at zero or below,
+  // step_check() accounts the chunk, polls the interrupt, the progress and the budget, and
+  // reloads.
   VmLimits limits;
   long countdown = 0, chunk = 0, steps_done = 0;
+  std::uint64_t seen_progress = 0;
   void reset_steps() {
     steps_done = 0;
     chunk = 0;
+    if (limits.progress) seen_progress = limits.progress->load(std::memory_order_relaxed);
     reload_steps();
   }
   void reload_steps() {
-    constexpr long kPoll = 256;   // interrupt latency: at most this many steps
-    long c = limits.interrupt ? kPoll : std::numeric_limits<long>::max();
+    long c = limits.interrupt ? VmLimits::kPollSteps : std::numeric_limits<long>::max();
     if (limits.max_steps > 0) c = std::min(c, std::max(1L, limits.max_steps - steps_done));
     chunk = countdown = c;
+  }
+  /// Work worth `n` steps; the caller has saved the instruction pointer (a heavy handler).
+  void charge_steps(long n) {
+    countdown -= n;
+    if (countdown <= 0) step_check();
+  }
+  /// A new object of `bytes` for a value: within the memory budget, or an error at the line.
+  template <class O>
+  const O* account(O* obj, std::size_t bytes) {
+    obj->account = &memory;
+    obj->bytes = bytes;
+    memory.used += bytes;
+    return obj;
+  }
+  void reserve_memory(std::size_t bytes) {
+    if (limits.max_memory > 0 && (bytes > limits.max_memory || memory.used > limits.max_memory - bytes))
+      fail_memory(bytes);
+  }
+  /// A string value made by the program (charged to its memory and its steps).
+  /// A string of n bytes made by the program, to be written (chars()): charged to its memory
+  /// and, for a long one, to its steps (a long copy counts as what it costs).
+  StrObj* make_str(std::size_t n) {
+    const std::size_t bytes = sizeof(StrObj) + n + 1;
+    reserve_memory(bytes);   // nothing is made beyond the budget
+    charge_steps(static_cast<long>(n / VmLimits::kBytesPerStep));
+    return const_cast<StrObj*>(account(StrObj::make(n), bytes));
+  }
+  Value new_str(std::string_view s) {
+    StrObj* o = make_str(s.size());
+    Value v = Value::obj(Tag::Str, o);   // owns o from here on, whatever fails
+    copy_polled(o->chars(), s.data(), s.size());
+    return v;
+  }
+  /// A list made by the program, with room for `capacity` items (charged to its memory).
+  Value new_list(std::size_t capacity) {
+    check_list_size(capacity);
+    const std::size_t bytes = sizeof(ListObj) + capacity * sizeof(Value);
+    reserve_memory(bytes);
+    auto* l = new ListObj;
+    Value v = Value::list(l);
+    l->items.reserve(capacity);
+    account(l, bytes);
+    return v;
+  }
+  ListObj& list_of(Value& v) { return *const_cast<ListObj*>(&v.as_list()); }
+  /// Room for `capacity` items in a list the program made (the growth charged to its memory).
+  void grow_list(ListObj& l, std::size_t capacity) {
+    if (capacity <= l.items.capacity()) return;
+    check_list_size(capacity);
+    const std::size_t extra = (capacity - l.items.capacity()) * sizeof(Value);
+    reserve_memory(extra);
+    l.items.reserve(capacity);
+    l.bytes += extra;
+    if (l.account) l.account->used += extra;
+  }
+  /// Copies `n` bytes in pieces, polling the interrupt between them, so that a stop waits
+  /// for no copy longer than kCopyPiece bytes (a millisecond, or tens of them where the
+  /// machine faults its pages in slowly), however long the strings the memory budget allows.
+  void copy_polled(char* to, const char* from, std::size_t n) {
+    constexpr std::size_t kCopyPiece = std::size_t{1} << 20;
+    for (std::size_t at = 0; at < n; at += kCopyPiece) {
+      if (at > 0 && limits.interrupt && limits.interrupt->load(std::memory_order_relaxed)) step_check();
+      std::memcpy(to + at, from + at, std::min(kCopyPiece, n - at));
+    }
+  }
+  /// The text of v (as str() writes it) at the end of s, refused as soon as s would hold more
+  /// than the memory budget has left: the text is a value too, and a list may hold one long
+  /// string many times over (its text far beyond the budget, and made before it is charged).
+  void text_into(const Value& v, std::string& s) {
+    if (limits.max_memory == 0) {
+      append_text(robot, v, s);
+      return;
+    }
+    const std::size_t left = limits.max_memory - std::min(limits.max_memory, memory.used + sizeof(StrObj) + 1);
+    std::size_t reached = 0;
+    if (!append_text_within(robot, v, s, left, reached)) [[unlikely]]
+      fail_memory_text(reached);
+  }
+  Value new_pos(kin::Position p) {
+    reserve_memory(sizeof(PosObj));
+    return Value::obj(Tag::Pos, account(new PosObj(std::move(p)), sizeof(PosObj)));
   }
   void step_check();
 
@@ -241,6 +326,16 @@ struct Vm::Impl {
   // The loop's errors: each builds its message here, never in the loop.
 #define UPS_COLD [[noreturn]] [[gnu::cold]] [[gnu::noinline]]
   UPS_COLD void fail_text(const char* msg) { fail(msg); }
+  UPS_COLD void fail_memory(std::size_t bytes) {
+    auto mib = [](std::size_t b) { return short_number(static_cast<double>(b) / (1024.0 * 1024.0)) + " MiB"; };
+    fail("out of memory: a value of " + mib(bytes) + " would take the program's values beyond " +
+         mib(limits.max_memory) + " (" + mib(memory.used) + " in use; the limit is --memory-limit)");
+  }
+  UPS_COLD void fail_memory_text(std::size_t bytes) {
+    auto mib = [](std::size_t b) { return short_number(static_cast<double>(b) / (1024.0 * 1024.0)) + " MiB"; };
+    fail("out of memory: a text of at least " + mib(bytes) + " would take the program's values beyond " +
+         mib(limits.max_memory) + " (" + mib(memory.used) + " in use; the limit is --memory-limit)");
+  }
   UPS_COLD void fail_operands(const char* op, const Value& a, const Value& b) {
     fail(std::string("operands of '") + op + "' must be numbers, found " + what_of(a, b));
   }
@@ -378,10 +473,14 @@ struct Vm::Impl {
   // Where the queued motion ends: conversions between spaces choose their branch from it.
   kin::Vec conversion_seed() {
     const SourceLoc loc = here_loc();
-    return machine_call([&] { return machine.commanded(loc); });
+    return machine_call([&] { return machine.commanded(loc); }, /*waits=*/false);
   }
+  /// A call into the Machine. One that may wait for the arm or move it (every call but
+  /// `commanded`) counts VmLimits::kMachineCallSteps steps: a loop of calls that get nowhere
+  /// (`wait 0`, a move to where the arm is) stalls as quickly as a loop of arithmetic does.
   template <class F>
-  auto machine_call(F&& f) -> decltype(f()) {
+  auto machine_call(F&& f, bool waits = true) -> decltype(f()) {
+    if (waits) charge_steps(VmLimits::kMachineCallSteps);
     try {
       return f();
     } catch (const RuntimeError&) {
@@ -411,17 +510,16 @@ struct Vm::Impl {
     const Value& b = sp[-1];
     if (a.tag == Tag::Str && b.tag == Tag::Str) {   // two strings: one allocation
       const std::string_view x = a.as_str(), y = b.as_str();
-      check_string(x.size() + y.size());
-      StrObj* o = StrObj::make(x.size() + y.size());
-      if (!x.empty()) std::memcpy(o->chars(), x.data(), x.size());
-      if (!y.empty()) std::memcpy(o->chars() + x.size(), y.data(), y.size());
-      put(a, Value::obj(Tag::Str, o));
+      StrObj* o = make_str(x.size() + y.size());
+      Value joined = Value::obj(Tag::Str, o);
+      copy_polled(o->chars(), x.data(), x.size());
+      copy_polled(o->chars() + x.size(), y.data(), y.size());
+      put(a, std::move(joined));
     } else if (a.tag == Tag::Str || b.tag == Tag::Str) {
       std::string s;
-      append_text(robot, a, s);
-      append_text(robot, b, s);
-      check_string(s.size());
-      put(a, Value::str(std::move(s)));
+      text_into(a, s);
+      text_into(b, s);
+      put(a, new_str(s));
     } else if (a.tag == Tag::List && b.tag == Tag::List) {
       join_lists(a, b);
     } else {
@@ -435,8 +533,7 @@ struct Vm::Impl {
     if (a.tag != Tag::Str) fail_operand_k("+", a);
     std::string s(a.as_str());
     s += format_shortest(k);
-    check_string(s.size());
-    put(a, Value::str(std::move(s)));
+    put(a, new_str(s));
   }
   /// v1 + ... + vn, left to right, as a chain of ADDs would give it; once a string is in,
   /// the text of everything after it is joined in one buffer.
@@ -457,15 +554,15 @@ struct Vm::Impl {
           int j = i;
           for (; j < n && v[j].tag == Tag::Str; ++j) total += v[j].as_str().size();
           if (j == n) {
-            check_string(total);
-            StrObj* o = StrObj::make(total);
+            StrObj* o = make_str(total);
+            Value joined = Value::obj(Tag::Str, o);
             char* at = o->chars();
             for (int q = 0; q < n; ++q) {   // (acc is a string only from the start: i is 1)
               const std::string_view piece = v[q].as_str();
-              if (!piece.empty()) std::memcpy(at, piece.data(), piece.size());
+              copy_polled(at, piece.data(), piece.size());
               at += piece.size();
             }
-            put(acc, Value::obj(Tag::Str, o));
+            put(acc, std::move(joined));
             break;
           }
         }
@@ -473,10 +570,9 @@ struct Vm::Impl {
         for (int j = i; j < n; ++j) size += v[j].tag == Tag::Str ? v[j].as_str().size() : 24;
         std::string s;
         s.reserve(size);
-        append_text(robot, acc, s);
-        for (int j = i; j < n; ++j) append_text(robot, v[j], s);
-        check_string(s.size());
-        put(acc, Value::str(std::move(s)));
+        text_into(acc, s);
+        for (int j = i; j < n; ++j) text_into(v[j], s);
+        put(acc, new_str(s));
         break;
       }
       if (acc.tag == Tag::List && b.tag == Tag::List) {
@@ -490,10 +586,8 @@ struct Vm::Impl {
   }
   void join_lists(Value& a, const Value& b) {
     const auto &x = a.as_list(), &y = b.as_list();
-    check_list_size(x.items.size() + y.items.size());
-    auto* l = new ListObj;
-    Value made = Value::list(l);
-    l->items.reserve(x.items.size() + y.items.size());
+    Value made = new_list(x.items.size() + y.items.size());
+    ListObj* l = &list_of(made);
     l->items.append(x.items.begin(), x.items.end());
     l->items.append(y.items.begin(), y.items.end());
     l->depth = std::max(x.depth, y.depth);
@@ -528,7 +622,7 @@ struct Vm::Impl {
     if (a.tag == Tag::Pos && b.tag == Tag::Pos && a.as_pos().space == kin::Space::Cartesian &&
         b.as_pos().space == kin::Space::Cartesian) {
       const kin::Pose T = a.as_pos().pose * b.as_pos().pose;
-      put(a, Value::pos(kin::Position::trans(T)));
+      put(a, new_pos(kin::Position::trans(T)));
       drop(--sp);
       return sp;
     }
@@ -537,34 +631,17 @@ struct Vm::Impl {
            " (convert with trans(P) first)");
     fail_operands("*", a, b);
   }
-  void check_string(std::size_t n) {
-    if (n > kMaxString) [[unlikely]]
-      fail_string(n);
-    check_memory(n);
+  void check_list_size(std::size_t n) {
+    if (n > kMaxListItems) [[unlikely]]
+      fail_list_size(n);
   }
-  /// `extra` more bytes for strings and lists would stay within kMemoryBudget.
-  void check_memory(std::size_t extra) {
-    if (extra > static_cast<std::size_t>(kMemoryBudget) || live_bytes + static_cast<long long>(extra) > kMemoryBudget) [[unlikely]]
-      fail_memory(extra);
-  }
-  UPS_HEAVY [[noreturn]] [[gnu::cold]] void fail_memory(std::size_t extra) {
-    fail("out of memory for values: " + std::to_string(extra) + " more bytes of strings and lists would make " +
-         std::to_string((live_bytes + static_cast<long long>(extra)) >> 20) + " MiB, beyond the " + std::to_string(kMemoryBudget >> 20) +
-         " MiB a program may hold");
-  }
-  UPS_HEAVY [[noreturn]] [[gnu::cold]] void fail_string(std::size_t n) {
-    fail("a string of " + std::to_string(n) + " bytes: strings hold at most " + std::to_string(kMaxString) + " bytes");
-  }
-  UPS_HEAVY void check_list_size(std::size_t n) {
-    if (n > kMaxListItems)
-      fail("a list of " + std::to_string(n) + " values: lists hold at most " + std::to_string(kMaxListItems) + " values");
-    check_memory(n * sizeof(Value));
+  UPS_HEAVY [[noreturn]] [[gnu::cold]] void fail_list_size(std::size_t n) {
+    fail("a list of " + std::to_string(n) + " values: lists hold at most " + std::to_string(kMaxListItems) + " values");
   }
   static int depth_of(const Value& v) { return v.tag == Tag::List ? v.as_list().depth : 0; }
   UPS_HEAVY Value* op_list(Value* sp, int n) {
-    check_memory(static_cast<std::size_t>(n) * sizeof(Value));
-    auto* l = new ListObj;
-    Value made = Value::list(l);   // owns l from here on, whatever fails
+    Value made = new_list(static_cast<std::size_t>(n));   // owns the list from here on, whatever fails
+    ListObj* l = &list_of(made);
     l->items.resize_empty(static_cast<std::size_t>(n));
     int depth = 0;
     for (int i = 0; i < n; ++i) depth = std::max(depth, depth_of(sp[i - n]));
@@ -590,9 +667,8 @@ struct Vm::Impl {
       fail(std::string(what) + ": positions cannot be changed in place: build a new one (e.g. P = actuator(...))");
     if (var.tag != Tag::List) fail(std::string(what) + " needs a list, found " + describe(var) + " in '" + name + "'");
     if (var.o->rc > 1) {   // copy on write
-      check_memory(var.as_list().items.size() * sizeof(Value));
-      auto* l = new ListObj;
-      Value copy = Value::list(l);
+      Value copy = new_list(var.as_list().items.size());
+      ListObj* l = &list_of(copy);
       l->items.append(var.as_list().items.begin(), var.as_list().items.end());
       l->depth = var.as_list().depth;
       put(var, std::move(copy));
@@ -616,7 +692,8 @@ struct Vm::Impl {
   UPS_HEAVY Value* op_append(Value* sp, Value& var, const std::string& name) {
     ListObj& l = own_list(var, name, "append");
     check_list_size(l.items.size() + 1);
-    if (l.items.size() == l.items.capacity()) check_memory(std::max<std::size_t>(4, l.items.capacity()) * sizeof(Value));
+    if (l.items.size() == l.items.capacity())   // room for twice as many, charged to the program
+      grow_list(l, std::min(kMaxListItems, std::max<std::size_t>(4, 2 * l.items.capacity())));
     const int depth = depth_of(sp[-1]) + 1;
     if (depth > kMaxListDepth) fail("lists nested more than " + std::to_string(kMaxListDepth) + " deep");
     l.depth = std::max(l.depth, depth);
@@ -634,9 +711,8 @@ struct Vm::Impl {
   UPS_HEAVY void op_str(Value& a) {
     if (a.tag == Tag::Str) return;
     std::string s;
-    append_text(robot, a, s);
-    check_string(s.size());
-    put(a, Value::str(std::move(s)));
+    text_into(a, s);
+    put(a, new_str(s));
   }
   UPS_HEAVY Value* op_format(Value* sp, int n);
   UPS_HEAVY void fail_for_in(const Value& v) { fail("'for ... in' goes through a list, found " + describe(v)); }
@@ -646,7 +722,7 @@ struct Vm::Impl {
            (v.tag == Tag::Pos ? " (convert it with trans(P))" : ""));
     return v.as_pos().pose;
   }
-  UPS_HEAVY void op_inv(Value& a) { put(a, Value::pos(kin::Position::trans(pose(a, "inv()").inverse(Eigen::Isometry)))); }
+  UPS_HEAVY void op_inv(Value& a) { put(a, new_pos(kin::Position::trans(pose(a, "inv()").inverse(Eigen::Isometry)))); }
   double coordinate(const Value& v, const char* what) {
     if (v.tag != Tag::Num) fail(std::string(what) + " needs numbers, found " + describe(v));
     return v.n;
@@ -671,8 +747,9 @@ struct Vm::Impl {
       T = T * M;
     }
     if (!T.matrix().allFinite()) fail(std::string(what) + ": the result is not a finite position");
+    Value made = new_pos(kin::Position::trans(T));
     drop_range(a, sp);
-    a[0] = Value::pos(kin::Position::trans(T));
+    a[0] = std::move(made);
     return a + 1;
   }
   UPS_HEAVY Value* op_frame(Value* sp, bool tool) {
@@ -722,7 +799,7 @@ struct Vm::Impl {
     std::string line;
     for (int i = 0; i < n; ++i) {
       if (i) line += ' ';
-      line += format_value(robot, sp[i - n]);
+      text_into(sp[i - n], line);
     }
     line += '\n';
     out << line;
@@ -743,7 +820,7 @@ struct Vm::Impl {
              " overflows when converted to " + (u == kin::Unit::Degree ? "radians" : "internal units"));
     }
     sp -= n;
-    *sp++ = Value::pos(joint ? kin::Position::joint(v) : kin::Position::actuator(v));
+    *sp++ = new_pos(joint ? kin::Position::joint(v) : kin::Position::actuator(v));
     return sp;
   }
   UPS_HEAVY Value* op_trans6(Value* sp) {
@@ -761,10 +838,10 @@ struct Vm::Impl {
     T.linear() = kin::rxyz(kin::deg2rad(x[0]), kin::deg2rad(x[1]), kin::deg2rad(x[2]));
     T.translation() = Eigen::Vector3d(x[3], x[4], x[5]);
     sp -= 6;
-    *sp++ = Value::pos(kin::Position::trans(T));
+    *sp++ = new_pos(kin::Position::trans(T));
     return sp;
   }
-  UPS_HEAVY void op_convert(Value& top, kin::Space to) { put(top, Value::pos(convert(top, to))); }
+  UPS_HEAVY void op_convert(Value& top, kin::Space to) { put(top, new_pos(convert(top, to))); }
   UPS_HEAVY Value* op_index(Value* sp) {
     if (sp[-2].tag == Tag::List) {
       const auto& items = sp[-2].as_list().items;
@@ -822,7 +899,7 @@ struct Vm::Impl {
     const SourceLoc loc = here_loc();
     kin::Vec q = machine_call([&] { return machine.here(loc); });
     if (!q.allFinite()) fail("here: the machine reported a position that is not a finite number");
-    *sp++ = Value::pos(kin::Position::actuator(q));
+    *sp++ = new_pos(kin::Position::actuator(q));
     return sp;
   }
   UPS_HEAVY Value* op_move(Value* sp, plan::MotionKind kind, int n) {
@@ -967,7 +1044,7 @@ Value* Vm::Impl::op_format(Value* sp, int n) {
     } else {
       // %s by hand (a text may hold any byte): the precision cuts it, the width pads it
       std::string text;
-      append_text(robot, v, text);
+      text_into(v, text);
       if (has_precision && text.size() > precision) text.resize(precision);
       const std::size_t w = width ? static_cast<std::size_t>(std::stoi(spec.substr(1 + flags.size(), width))) : 0;
       if (text.size() < w) {
@@ -975,21 +1052,21 @@ Value* Vm::Impl::op_format(Value* sp, int n) {
         else text.insert(0, w - text.size(), ' ');
       }
       out += text;
-      check_string(out.size());
+      reserve_memory(out.size());
       i = j;
       continue;
     }
     if (len < 0 || static_cast<std::size_t>(len) >= sizeof buf) fail("format(): '" + spec + "' gives more than 511 characters");
     out.append(buf, static_cast<std::size_t>(len));
-    check_string(out.size());
+    reserve_memory(out.size());
     i = j;
   }
   if (next < n)
     fail("format(): " + quoted() + " has " + std::to_string(next - 1) + (next - 1 == 1 ? " conversion" : " conversions") +
          ", found " + std::to_string(n - 1) + (n - 1 == 1 ? " value" : " values"));
-  check_string(out.size());
+  Value made = new_str(out);
   drop_range(a, sp);
-  a[0] = Value::str(std::move(out));
+  a[0] = std::move(made);
   return a + 1;
 }
 
@@ -1036,14 +1113,26 @@ const Link& Vm::Impl::link(const Program& p) {
 }
 
 void Vm::Impl::step_check() {
-  steps_done += chunk;
+  steps_done += chunk - countdown;
   if (limits.interrupt && limits.interrupt->load(std::memory_order_relaxed)) {
     const Frame& f = frames[frame_count - 1];
     throw Interrupted(diagnostic(loc_of(f, f.ip), "interrupted"));
   }
-  if (limits.max_steps > 0 && steps_done >= limits.max_steps)
+  if (limits.progress) {
+    const std::uint64_t p = limits.progress->load(std::memory_order_relaxed);
+    if (p != seen_progress) {   // the program got somewhere: its steps count from here
+      seen_progress = p;
+      steps_done = 0;
+    }
+  }
+  if (limits.max_steps > 0 && steps_done >= limits.max_steps) {
+    if (limits.progress)
+      fail("the program ran " + std::to_string(steps_done) +
+           " steps (loop iterations, procedure calls, calls to the arm) without moving the arm or letting time pass, "
+           "the most a run allows: an endless loop?");
     fail("the program ran " + std::to_string(steps_done) +
          " steps (loop iterations and procedure calls) without ending, the most this run allows: an endless loop?");
+  }
   reload_steps();
 }
 

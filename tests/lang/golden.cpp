@@ -20,7 +20,8 @@
 //   # expect stderr: TEXT              (REPL files) a diagnostic's first line, verbatim
 // Directives: `# robot: upsarm` runs FILE against kin::default_robot() instead of the test
 // robot (tests/lang/test_robot.hpp); `# io: N` compiles and runs FILE for a driver that
-// carries N inputs and N outputs (CompileOptions::io_count, Vm::set_io_count).
+// carries N inputs and N outputs (CompileOptions::io_count, Vm::set_io_count); `# memory-limit:
+// MIB` runs FILE with that memory budget (VmLimits::max_memory, upsrun's --memory-limit).
 // Every output line must be expected and every expectation met; exit code must match.
 #include <sys/wait.h>
 
@@ -64,7 +65,14 @@ int io_count_of(const std::string& text) {
   return std::regex_search(text, m, kIo) ? std::stoi(m[2].str()) : 0;
 }
 
-Outcome run_file(const std::string& path, const kin::Robot& robot, int io_count) {
+/// The `# memory-limit: MIB` directive's bytes, or 0 (no limit).
+std::size_t memory_limit_of(const std::string& text) {
+  static const std::regex kLimit(R"((^|\n)# memory-limit: (\d+))");
+  std::smatch m;
+  return std::regex_search(text, m, kLimit) ? std::stoul(m[2].str()) << 20 : 0;
+}
+
+Outcome run_file(const std::string& path, const kin::Robot& robot, int io_count, std::size_t memory_limit) {
   Outcome o;
   std::ostringstream out, err;
   lang::CompileOptions opt;
@@ -77,6 +85,9 @@ Outcome run_file(const std::string& path, const kin::Robot& robot, int io_count)
     lang::TraceMachine trace(robot, nullptr, out);
     lang::Vm vm(robot, trace, out);
     vm.set_io_count(io_count);
+    lang::VmLimits limits;
+    limits.max_memory = memory_limit;
+    vm.set_limits(limits);
     try {
       vm.run(*r.program);
     } catch (const lang::RuntimeError& e) {
@@ -145,7 +156,7 @@ int check(const std::string& path, bool repl, const std::string& cli = "") {
   auto robot = make_robot(text);
   const Outcome o = !cli.empty() ? run_cli(cli, path)
                     : repl         ? run_repl_file(path, *robot)
-                                   : run_file(path, *robot, io_count_of(text));
+                                   : run_file(path, *robot, io_count_of(text), memory_limit_of(text));
 
   static const std::regex kPrint(R"(# expect: ?(.*)$)");
   static const std::regex kMotion(R"(# expect motion: (.*)$)");
@@ -241,7 +252,7 @@ int main(int argc, char** argv) {
     std::stringstream ss;
     ss << f.rdbuf();
     auto robot = make_robot(ss.str());
-    const Outcome o = run_file(argv[2], *robot, io_count_of(ss.str()));
+    const Outcome o = run_file(argv[2], *robot, io_count_of(ss.str()), memory_limit_of(ss.str()));
     std::cout << o.out;
     std::cerr << o.err;
     return o.code;
