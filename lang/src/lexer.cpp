@@ -31,6 +31,7 @@ constexpr Keyword kKeywords[] = {
     {"sync", Tok::Sync},     {"set", Tok::Set},       {"include", Tok::Include},
     {"global", Tok::Global}, {"loading", Tok::Loading}, {"frame", Tok::Frame},
     {"tool", Tok::Tool},     {"pulse", Tok::Pulse},
+    {"linearspeed", Tok::Linearspeed}, {"angularspeed", Tok::Angularspeed}, {"blendzone", Tok::Blendzone},
 };
 constexpr std::size_t kNumKeywords = sizeof kKeywords / sizeof kKeywords[0];
 

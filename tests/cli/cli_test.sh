@@ -8,6 +8,14 @@ fail() { echo "FAIL ($CASE): $*"; exit 1; }
 expect_rc() { local want=$1; shift; "$@" >"$T/out" 2>"$T/err"; local rc=$?; [ $rc -eq "$want" ] || { cat "$T/out" "$T/err"; fail "exit $rc, expected $want: $*"; }; }
 # A trace ends at rest and every change of velocity of actuator 3 (column 15) between two
 # ticks is within its 57.3 in/s² (the UPSarm's amax = dmax of q3); the ticks are consecutive.
+# Waits (up to a minute) until the trace $1 has more than $2 rows: a tick reached, not a duration.
+wait_rows() {
+  for _ in $(seq 1200); do
+    [ -f "$1" ] && [ "$(wc -l <"$1")" -gt "$2" ] && return 0
+    sleep 0.05
+  done
+  return 1
+}
 trace_ok() {
   awk -F, 'NR == 1 { next }
            NR > 2 { d = $15 - v; if (d < 0) d = -d; if (d / 0.032 > 57.3 * (1 + 1e-9)) { print "tick " $1 ": dv " d; exit 1 }
@@ -61,7 +69,13 @@ describe)
   if command -v python3 >/dev/null; then python3 -m json.tool "$T/out" >/dev/null || fail "not JSON"; fi ;;
 check)
   expect_rc 0 "$UPSRUN" --check "$SRC/examples/listing1.ups"
-  grep -q '^total 269 ticks' "$T/out" || fail "$(cat "$T/out")" ;;
+  grep -q '^total 269 ticks' "$T/out" || fail "$(cat "$T/out")"
+  # An option a mode would ignore is a usage error.
+  expect_rc 64 "$UPSRUN" --check --trace "$T/t.csv" "$SRC/examples/listing1.ups"
+  grep -q -- "--check moves nothing: it has no trace" "$T/err" || fail "$(cat "$T/err")"
+  expect_rc 64 "$UPSRUN" --disasm --trace "$T/t.csv" "$SRC/examples/listing1.ups"
+  expect_rc 64 "$UPSRUN" --describe-robot "$SRC/examples/listing1.ups"
+  [ ! -e "$T/t.csv" ] || fail "a trace was written" ;;
 usage)
   expect_rc 64 "$UPSRUN" --no-such-flag "$SRC/examples/listing1.ups" ;;
 missing_script)
@@ -108,8 +122,13 @@ inputs)
   grep -q "the driver's inputs are 1 to 32" "$T/err" || fail "$(cat "$T/err")" ;;
 realtime)
   # The same plan in real time (the clock 16x faster than the wall clock, so 0.5 s).
+  # The clock runs from the start: the plan starts at the tick the program reached its first
+  # motion, and lasts 245 ticks, blended.
   expect_rc 0 "$UPSRUN" --realtime --time-scale 16 --plan-json "$T/plan.json" "$SRC/examples/listing1-continuous.ups"
-  grep -q '"total_ticks":245' "$T/plan.json" || fail "$(cat "$T/plan.json")"
+  start1=$(sed -n 's/.*"index":1,"line":5,"command":"move","start_tick":\([0-9]*\).*/\1/p' "$T/plan.json")
+  total=$(sed -n 's/.*"total_ticks":\([0-9]*\).*/\1/p' "$T/plan.json")
+  [ -n "$start1" ] && [ -n "$total" ] && [ $((total - start1)) -eq 245 ] || fail "$(cat "$T/plan.json")"
+  grep -q '"blend_ticks":50' "$T/plan.json" || fail "not blended: $(cat "$T/plan.json")"
   grep -q '^real time: [0-9]* clock periods' "$T/out" || fail "$(cat "$T/out")" ;;
 workspace)
   # G lifted to 95 in: above the trailer's ceiling (86 in in the workspace box).
@@ -130,35 +149,44 @@ generic_robot_line)
   expect_rc 0 "$UPSRUN" --robot "$SRC/examples/robots/upsarm-chain.toml" --driver ideal --plan-json - "$T/g.ups"
   grep -q '"command":"moves"' "$T/out" || fail "$(cat "$T/out")" ;;
 net_driver)
-  # An emulated board on loopback; the same plan, and the board saw every cycle.
+  # An emulated board on loopback; the same plan, and the board saw every cycle. A board runs
+  # on the clock: the run is a real-time one, at the board's time scale (8: 4 ms periods).
   UPSBOARD="$(dirname "$UPSRUN")/upsboard"
-  "$UPSBOARD" --idle 5 >"$T/board.log" 2>&1 &
+  "$UPSBOARD" --idle 5 --time-scale 8 >"$T/board.log" 2>&1 &
   board=$!
   for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
   [ -n "$port" ] || { kill $board; fail "no board: $(cat "$T/board.log")"; }
-  expect_rc 0 "$UPSRUN" --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
+  # Without --realtime: a usage error, before anything is sent.
+  expect_rc 64 "$UPSRUN" --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  grep -q "runs the arm on the clock: add --realtime" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
+  expect_rc 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
   grep -q '"total_ticks":269' "$T/out" || { kill $board; fail "$(cat "$T/out")"; }
+  # Another time scale than the board's: refused at the start (an I/O error before anything moves).
+  expect_rc 74 "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  grep -q "runs a trajectory period of 4.000 ms of wall time, this controller 8.000 ms" "$T/err" ||
+    { kill $board; fail "$(cat "$T/err")"; }
   # A program that waits for the board's input: the planning pass cannot know the input and
   # assumes it; the real run gets it from the board (upsboard --loopback: output 1 -> input 1).
   kill $board; wait $board 2>/dev/null
-  "$UPSBOARD" --idle 5 --loopback >"$T/board.log" 2>&1 &
+  "$UPSBOARD" --idle 5 --loopback --time-scale 8 >"$T/board.log" 2>&1 &
   board=$!
   for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
   printf 'move @3 20\nset output 1 on\nwait input 1 on\nprint "input came"\n' >"$T/io.ups"
-  expect_rc 0 "$UPSRUN" --driver "net:127.0.0.1:$port" "$T/io.ups"
+  expect_rc 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/io.ups"
   grep -q '^input came$' "$T/out" || { kill $board; fail "$(cat "$T/out" "$T/err")"; }
   # Beyond the 32 inputs the protocol carries: a compile error, before anything moves.
   printf 'move @3 20\nwait input 33 on\n' >"$T/io33.ups"
-  expect_rc 65 "$UPSRUN" --driver "net:127.0.0.1:$port" "$T/io33.ups"
+  expect_rc 65 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/io33.ups"
   grep -q "io33.ups:2:12: error: input number 33 is out of range: the driver has 32 inputs (1 to 32)" "$T/err" ||
     { kill $board; fail "$(cat "$T/err")"; }
   kill $board; wait $board 2>/dev/null
   # Nobody listening: an I/O error before anything runs.
-  expect_rc 74 "$UPSRUN" --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  expect_rc 74 "$UPSRUN" --realtime --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -q "no answer from the board at 127.0.0.1:$port" "$T/err" || fail "$(cat "$T/err")"
-  expect_rc 64 "$UPSRUN" --driver "net:nowhere" "$SRC/examples/listing1.ups" ;;
+  expect_rc 64 "$UPSRUN" --driver "net:nowhere" "$SRC/examples/listing1.ups"
+  expect_rc 64 "$UPSRUN" --realtime --driver "net:nowhere" "$SRC/examples/listing1.ups" ;;
 not_a_file)
   # A directory or a device is not a program, an include or a robot: an error, never an
   # empty program or a read without end.
@@ -183,24 +211,41 @@ endless_stop_after)
   # A cell program that never ends runs until its time is up, then stops under control.
   printf 'while true do\n  move @3 30\n  move @3 60\nend\n' >"$T/cell.ups"
   expect_rc 0 "$UPSRUN" --stop-after 60 --trace "$T/trace.csv" "$T/cell.ups"
-  grep -qE "^upsrun: stopped after 60 s, as --stop-after asked, at $T/cell.ups:[23] \(tick 1875, 60 s\); the arm came to rest at tick 18[0-9][0-9] within its deceleration limits" "$T/err" || fail "$(cat "$T/err")"
-  trace_ok "$T/trace.csv" || fail "trace" ;;
+  grep -qE "^upsrun: stopped after 60 s, as --stop-after asked, at $T/cell.ups:[23] \(tick 1875, 60 s\); the arm came to rest [0-9]+ ticks later within its deceleration limits" "$T/err" || fail "$(cat "$T/err")"
+  trace_ok "$T/trace.csv" || fail "trace"
+  # The table shows what ran: the segment stopped, the one planned after it not run.
+  grep -qE "stopped: ran [0-9]+ of its [0-9]+ ticks$" "$T/out" || fail "table: $(cat "$T/out")"
+  grep -qE "^total 18[0-9][0-9] ticks \(.* s\) run: stopped at the end of the run's time at tick 1875, line [23]; [0-9]+ segments? planned and not run" "$T/out" || fail "total: $(cat "$T/out")"
+  # Nothing ran: no total of the plan.
+  expect_rc 0 "$UPSRUN" --stop-after 0 "$SRC/examples/listing1.ups"
+  grep -q "^total 269 ticks" "$T/out" && fail "--stop-after 0: $(cat "$T/out")"
+  grep -qE "^ +2 +10 +move .*  planned, not run$" "$T/out" || fail "--stop-after 0: $(cat "$T/out")"
+  grep -q "^total 0 ticks (0 s) run: stopped at the end of the run's time at tick 0, line 5; 1 segment planned and not run" "$T/out" || fail "--stop-after 0: $(cat "$T/out")" ;;
+realtime_loops)
+  # In real time the clock runs from the start: --stop-after ends any program, whatever it does.
+  printf 'x = 0\nwhile true do\n  x = x + 1\nend\n' >"$T/spin.ups"
+  printf 'while true do\n  wait 0\nend\n' >"$T/wait0.ups"
+  printf 'move @3 20\nwhile true do\n  move @3 20\nend\n' >"$T/still.ups"
+  for p in spin wait0 still; do
+    expect_rc 0 timeout 30 "$UPSRUN" --realtime --time-scale 4 --stop-after 2 "$T/$p.ups"
+    grep -q "^upsrun: stopped after 2 s, as --stop-after asked, at $T/$p.ups:[0-9]* (tick 63, 2.016 s)" "$T/err" || fail "$p: $(cat "$T/err")"
+  done ;;
 sigint_realtime)
   # Ctrl-C in the middle of a real-time run: a controlled stop, the whole trace, exit 130.
   "$UPSRUN" --realtime --time-scale 4 --trace "$T/trace.csv" "$SRC/examples/listing1.ups" >"$T/out" 2>"$T/err" &
   pid=$!
-  sleep 1
+  wait_rows "$T/trace.csv" 40 || { kill $pid; fail "no motion: $(cat "$T/err")"; }
   kill -INT $pid
   wait $pid; rc=$?
   [ $rc -eq 130 ] || fail "exit $rc: $(cat "$T/err")"
-  grep -qE "^upsrun: stopped by the operator at .*listing1.ups:(5|10) \(tick [0-9]+, " "$T/err" || fail "$(cat "$T/err")"
+  grep -qE "^upsrun: stopped by the operator \(SIGINT\) at .*listing1.ups:(5|10) \(tick [0-9]+, " "$T/err" || fail "$(cat "$T/err")"
   trace_ok "$T/trace.csv" || fail "trace"
   [ "$(($(wc -l <"$T/trace.csv") - 1))" -lt 269 ] || fail "the run was not stopped" ;;
 sigterm)
   printf 'while true do\n  move @3 30\n  move @3 60\nend\n' >"$T/cell.ups"
   "$UPSRUN" --realtime --time-scale 4 --trace "$T/trace.csv" "$T/cell.ups" >"$T/out" 2>"$T/err" &
   pid=$!
-  sleep 1
+  wait_rows "$T/trace.csv" 40 || { kill $pid; fail "no motion: $(cat "$T/err")"; }
   kill -TERM $pid
   wait $pid; rc=$?
   [ $rc -eq 143 ] || fail "exit $rc: $(cat "$T/err")"
@@ -210,13 +255,13 @@ killed_board)
   # The board dies in the middle of a real-time run: no crash, the trace up to the last
   # answer, exit 70 with the tick and the line.
   UPSBOARD="$(dirname "$UPSRUN")/upsboard"
-  "$UPSBOARD" --idle 10 >"$T/board.log" 2>&1 &
+  "$UPSBOARD" --idle 10 --time-scale 4 >"$T/board.log" 2>&1 &
   board=$!
   for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
   "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" --trace "$T/trace.csv" "$SRC/examples/listing1.ups" >"$T/out" 2>"$T/err" &
   pid=$!
-  sleep 1
+  wait_rows "$T/trace.csv" 40 || { kill $pid $board; fail "no motion: $(cat "$T/err")"; }
   kill -KILL $board
   wait $pid; rc=$?
   [ $rc -eq 70 ] || fail "exit $rc: $(cat "$T/err")"
@@ -224,6 +269,43 @@ killed_board)
   grep -q "no controlled stop was possible" "$T/err" || fail "$(cat "$T/err")"
   rows=$(($(wc -l <"$T/trace.csv") - 1))
   [ "$rows" -gt 5 ] && [ "$rows" -lt 269 ] || fail "$rows rows" ;;
+killed_controller)
+  # The controller dies (SIGKILL) in the middle of a motion: the board's watchdog finds the
+  # link lost after 3 periods and brings the arm to rest itself, within its deceleration,
+  # then holds it; a later request of that session is told so.
+  UPSBOARD="$(dirname "$UPSRUN")/upsboard"
+  "$UPSBOARD" --idle 10 --time-scale 4 >"$T/board.log" 2>&1 &
+  board=$!
+  for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
+  port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log" | head -1)
+  "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" --trace "$T/trace.csv" "$SRC/examples/listing1.ups" >"$T/out" 2>"$T/err" &
+  pid=$!
+  # Synchronise on the motion, not on time: 60 ticks written (segment 1 is in its slew).
+  for _ in $(seq 200); do [ -f "$T/trace.csv" ] && [ "$(wc -l <"$T/trace.csv")" -gt 60 ] && break; sleep 0.05; done
+  [ "$(wc -l <"$T/trace.csv")" -gt 60 ] || { kill $board $pid; fail "no motion: $(cat "$T/err")"; }
+  kill -KILL $pid
+  wait $pid 2>/dev/null
+  for _ in $(seq 100); do grep -q "at rest after the board's own stop" "$T/board.log" && break; sleep 0.05; done
+  kill -INT $board; wait $board
+  grep -q "the link is lost; the board brings the axes to rest itself" "$T/board.log" || fail "$(cat "$T/board.log")"
+  grep -q "at rest after the board's own stop; the brakes hold them" "$T/board.log" || fail "$(cat "$T/board.log")"
+  grep -qE "1 lost links; (9|[1-9][0-9]+) cycles of the board's own stops" "$T/board.log" || fail "$(cat "$T/board.log")" ;;
+board_refuses)
+  # A board whose q3 may accelerate at 5 in/s² only: the controller's set points (28.65 in/s²)
+  # break its limit; it refuses the first such set point rather than execute it, brings the
+  # arm to rest itself, and the run ends with the fault, exit 70.
+  UPSBOARD="$(dirname "$UPSRUN")/upsboard"
+  sed 's/^amax = 57.3/amax = 5.0/; s/^dmax = 57.3/dmax = 5.0/' "$SRC/examples/robots/upsarm.toml" >"$T/slow.toml"
+  "$UPSBOARD" --idle 10 --time-scale 8 --robot "$T/slow.toml" >"$T/board.log" 2>&1 &
+  board=$!
+  for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
+  port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log" | head -1)
+  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  grep -qE "listing1.ups:(5|10): error: .*refused the set point at tick [0-9]+: actuator 3 \(q3\).* a change of step beyond its acceleration limit" "$T/err" ||
+    { kill $board; fail "$(cat "$T/err")"; }
+  grep -q "the board brings the arm to rest itself within its deceleration limits" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
+  kill -INT $board; wait $board
+  grep -q "1 set points refused" "$T/board.log" || fail "$(cat "$T/board.log")" ;;
 timescale_trace)
   # The clock thread writes the trace while the run ends: never a crash, always whole.
   for i in $(seq 10); do
@@ -269,7 +351,8 @@ stdin_program)
 check_bounds)
   # --check proves a program that ends, bounds one that does not, and names an endless loop.
   printf 'while true do\n  move @3 30\n  move @3 60\nend\n' >"$T/cell.ups"
-  expect_rc 0 "$UPSRUN" --check --check-horizon 120 "$T/cell.ups"
+  # Checked only up to its horizon: exit 3, never 0.
+  expect_rc 3 "$UPSRUN" --check --check-horizon 120 "$T/cell.ups"
   grep -q "^check: stopped at the horizon, 120 s of planned motion; the program goes on beyond it, unchecked" "$T/err" || fail "$(cat "$T/err")"
   printf 'x = 0\nwhile true do\n  x = x + 1\nend\n' >"$T/spin.ups"
   expect_rc 70 "$UPSRUN" --check "$T/spin.ups"
