@@ -800,6 +800,27 @@ struct Vm::Impl {
     sp -= 2;
     return sp;
   }
+  /// a == b for two lists, item by item, its work counted as steps (16 items a step), so that
+  /// comparing lists that share their items (64 levels of [a, a] hold 2^64 items) ends at the
+  /// step budget or a stop, at its line, as a loop would.
+  bool lists_equal(const Value& a, const Value& b, std::size_t& work) {
+    const auto &x = a.as_list().items, &y = b.as_list().items;
+    if (x.size() != y.size()) return false;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      if ((++work & 4095) == 0) charge_steps(256);
+      const Value &p = x[i], &q = y[i];
+      if (p.tag == Tag::List && q.tag == Tag::List) {
+        if (!lists_equal(p, q, work)) return false;   // nesting is bounded (kMaxListDepth)
+      } else if (!values_equal(p, q)) {
+        return false;
+      }
+    }
+    return true;
+  }
+  UPS_HEAVY bool op_lists_equal(const Value& a, const Value& b) {
+    std::size_t work = 0;
+    return lists_equal(a, b, work);
+  }
   UPS_HEAVY Value* op_print(Value* sp, int n) {
     std::string line;
     for (int i = 0; i < n; ++i) {
@@ -1463,13 +1484,21 @@ L_NEG : {
   DISPATCH();
 }
 L_EQ : {
-  const bool r = values_equal(sp[-2], sp[-1]);
+  bool r;
+  if (sp[-2].tag == Tag::List && sp[-1].tag == Tag::List) [[unlikely]]
+    HEAVY(r = op_lists_equal(sp[-2], sp[-1]));
+  else
+    r = values_equal(sp[-2], sp[-1]);
   sp[-2].set_bool(r);
   drop(--sp);
   DISPATCH();
 }
 L_NE : {
-  const bool r = !values_equal(sp[-2], sp[-1]);
+  bool r;
+  if (sp[-2].tag == Tag::List && sp[-1].tag == Tag::List) [[unlikely]]
+    HEAVY(r = !op_lists_equal(sp[-2], sp[-1]));
+  else
+    r = !values_equal(sp[-2], sp[-1]);
   sp[-2].set_bool(r);
   drop(--sp);
   DISPATCH();

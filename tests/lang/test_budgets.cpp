@@ -175,6 +175,26 @@ TEST(LangBudget, TheTextOfAValueIsRefusedBeforeItIsMade) {
   }
 }
 
+TEST(LangBudget, ComparingListsThatShareTheirItemsCountsItsWork) {
+  // 40 levels of [a, a]: 80 lists in memory, 2^40 items to compare; the step budget ends the
+  // comparison at its line.
+  lang::VmLimits limits;
+  limits.max_steps = 100000;
+  const auto d = error_of("a = []\nb = []\nfor i = 1 to 40 do\n  a = [a, a]\n  b = [b, b]\nend\nprint a == b\n", limits);
+  EXPECT_EQ(d.line, 7);
+  EXPECT_NE(d.message.find("steps (loop iterations and procedure calls) without ending"), std::string::npos) << d.message;
+  // Lists that differ, or are the same, compare as before.
+  TestRobot robot;
+  RecordingMachine m;
+  std::ostringstream out;
+  lang::Vm vm(robot, m, out);
+  vm.set_limits(limits);
+  auto p = compile_ok("a = [1, [2, 3]]\nprint a == [1, [2, 3]], a != [1, [2, 4]], a == [1, 2], [] == []\n", robot);
+  ASSERT_TRUE(p);
+  vm.run(*p);
+  EXPECT_EQ(out.str(), "true true false true\n");
+}
+
 TEST(LangBudget, AStopReachesALongCopyBeforeItEnds) {
   // The interrupt is set before the copy starts: the statement is interrupted at its line,
   // whatever the budget allows (a copy is polled every MiB, a loop every 256 steps).
