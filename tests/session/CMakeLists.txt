@@ -8,4 +8,4 @@ target_compile_definitions(session_tests PRIVATE UPS_SOURCE_DIR="${PROJECT_SOURC
 # never run at the same time (one CTest resource lock): neither may slow the other down.
 gtest_discover_tests(session_tests DISCOVERY_TIMEOUT 30 TEST_FILTER "-Realtime*:SessionDeterminism*")
 gtest_discover_tests(session_tests DISCOVERY_TIMEOUT 30 TEST_FILTER "Realtime*:SessionDeterminism*"
-                     PROPERTIES RESOURCE_LOCK ups_realtime)
+                     PROPERTIES RESOURCE_LOCK ups_realtime TIMEOUT 300)

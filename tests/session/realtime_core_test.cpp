@@ -242,6 +242,7 @@ TEST(RealtimePark, TheClockKeepsItsTicksWhileThePlanningThreadIsParked) {
     std::atomic<long> parked_at{-1};
     std::atomic<bool> release{false};
     std::atomic<int> parks{0};
+    long held = 0;   // ticks of the feed hold before any parking (the clock thread's)
     rt::Controller::Options opt;
     opt.realtime = true;
     opt.time_scale = 100;
@@ -258,7 +259,10 @@ TEST(RealtimePark, TheClockKeepsItsTicksWhileThePlanningThreadIsParked) {
         release = true;
         release.notify_all();
       }
-      if (release.load() && ctl.paused()) ctl.resume();
+      // Resumed once the parking is over; or, when the hold came before the planning thread
+      // got to its point (the Freeing point needs a segment the core is done with, and the
+      // hold may come inside the first), after 100 ticks of it, so that it gets there.
+      if (ctl.paused() && (release.load() || (parked_at.load() < 0 && ++held > 100))) ctl.resume();
     });
     plan::Modal m = plan::Modal::defaults(robot->info());
     m.speed = 0.5;
