@@ -1,4 +1,4 @@
-// The command-line parse every ups program does the same way: --help prints and exits 0, a
+// The command-line parse every ups program does the same way: --help and --version print and exit 0, a
 // usage error prints and exits 64 (EX_USAGE), as upsrun's exit codes promise.
 #pragma once
 
@@ -13,6 +13,8 @@ inline std::optional<int> parse_or_exit(CLI::App& app, int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
     app.exit(e);

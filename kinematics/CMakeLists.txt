@@ -12,4 +12,4 @@ add_custom_command(
 file(GLOB UPS_KIN_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(ups_kinematics ${UPS_KIN_SOURCES} ${UPS_DEFAULT_ROBOT_CPP})
 target_include_directories(ups_kinematics PUBLIC include PRIVATE src)
-target_link_libraries(ups_kinematics PUBLIC Eigen3::Eigen PRIVATE tomlplusplus::tomlplusplus NLopt::nlopt_cxx ups_warnings)
+target_link_libraries(ups_kinematics PUBLIC Eigen3::Eigen PRIVATE tomlplusplus::tomlplusplus PkgConfig::NLOPT ups_warnings)

@@ -7,7 +7,7 @@
 #   tsan  build-tsan/  ThreadSanitizer: the real-time tests, i.e. every test whose GoogleTest
 #                      suite name starts with "Realtime" (ctest --preset tsan). The tree
 #                      builds the binaries that hold them (the tsan build preset's targets:
-#                      runtime_tests, session_tests); when build/ has a Realtime test the tree does not, this
+#                      runtime_tests, session_tests, view_tests); when build/ has a Realtime test the tree does not, this
 #                      step fails and names it, so a new one cannot be left out unnoticed.
 #   fuzz  build-fuzz/  clang + libFuzzer: each fuzz target for UPS_FUZZ_SECONDS (default 10)
 #

@@ -1,5 +1,5 @@
 # One folder per room; each has its own CMakeLists.txt.
-foreach(room planner runtime kinematics lang session cli invariants)
+foreach(room planner runtime kinematics lang session cli invariants view package)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${room}/CMakeLists.txt)
     add_subdirectory(${room})
   endif()

@@ -26,6 +26,7 @@ extern "C" void on_signal(int) {
 
 int main(int argc, char** argv) {
   CLI::App app{"upsboard: an emulated servo board (PID with feedforward at 1 kHz) on 127.0.0.1"};
+  app.set_version_flag("--version", std::string("upsboard (ups) ") + UPS_VERSION);
   std::string robot_file;
   int port = 0;
   double idle = 10;

@@ -41,6 +41,7 @@ void print_residuals(const std::vector<ups::kin::FactResidual>& rs) {
 
 int main(int argc, char** argv) {
   CLI::App app{"upscal: fit robot description constants to facts (NLopt least squares)"};
+  app.set_version_flag("--version", std::string("upscal (ups) ") + UPS_VERSION);
   std::string facts, out, algorithm;
   bool check = false;
   app.add_option("facts", facts, "facts file (TOML)")->required();

@@ -82,6 +82,24 @@ inline Pose chain_forward(const DhLink* links, int n, const Vec& q, const Pose& 
   return T;
 }
 
+/// The world pose of every link frame (base, then frames 1..n) and the TCP, for drawing.
+inline void chain_skeleton(const DhLink* links, int n, const Vec& q, const Pose& base, const Pose& tool,
+                           Skeleton& s, bool tool_rotates = true) {
+  Eigen::Matrix3d R = base.linear();
+  Eigen::Vector3d p = base.translation();
+  s.frames.assign(1, base);
+  s.prismatic.clear();
+  for (int i = 0; i < n; ++i) {
+    apply_link(links[i], q[i], R, p);
+    Pose F = Pose::Identity();
+    F.linear() = R;
+    F.translation() = p;
+    s.frames.push_back(F);
+    s.prismatic.push_back(links[i].prismatic);
+  }
+  s.tcp = chain_forward(links, n, q, base, tool, tool_rotates);
+}
+
 /// Geometric Jacobian (linear on top, world frame) of the tool point; also returns the pose.
 inline Pose chain_jacobian(const DhLink* links, int n, const Vec& q, const Pose& base, const Pose& tool,
                            Jacobian& J) {

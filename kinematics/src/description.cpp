@@ -138,6 +138,13 @@ Eigen::Vector3d to_rxyz(const Eigen::Matrix3d& R) {
   return {a, b, c};
 }
 
+Skeleton Robot::skeleton(const Vec& phi) const {
+  Skeleton s;
+  s.frames.push_back(info_.base);
+  s.tcp = forward(phi);
+  return s;
+}
+
 Vec Robot::home() const {
   Vec q(num_actuators());
   for (int i = 0; i < num_actuators(); ++i) q[i] = info_.actuators[i].home;

@@ -50,6 +50,12 @@ Pose DhRobot::forward(const Vec& phi) const {
   return chain_forward(links_.data(), num_joints(), phi, info_.base, info_.tool);
 }
 
+Skeleton DhRobot::skeleton(const Vec& phi) const {
+  Skeleton s;
+  chain_skeleton(links_.data(), num_joints(), phi, info_.base, info_.tool, s);
+  return s;
+}
+
 void DhRobot::jacobian(const Vec& phi, Jacobian& J) const {
   chain_jacobian(links_.data(), num_joints(), phi, info_.base, info_.tool, J);
 }

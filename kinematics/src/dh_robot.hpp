@@ -21,6 +21,7 @@ class DhRobot final : public Robot {
   Pose forward(const Vec& phi) const override;
   KinResult inverse(const Pose& T, const InverseOptions& opt, Vec& phi) const override;
   void jacobian(const Vec& phi, Jacobian& J) const override;
+  Skeleton skeleton(const Vec& phi) const override;
 
   const std::vector<DhLink>& links() const { return links_; }
   const NumericIk& ik() const { return *ik_; }

@@ -436,6 +436,29 @@ Pose UpsArm::forward(const Vec& phi) const {
   return chain_forward(links_.data(), 10, phi, info_.base, info_.tool, !info_.tool.linear().isIdentity(0));
 }
 
+// The drawing: the chain's frames, and the rods whose lengths are the actuators q3, q9, q10.
+// Joint 3's screw runs from the pivot F, fixed in the 3b frame (frame 3 before its rotation
+// φ3), to the pin P on body 3 (P0 in frame 3; Eqs. 45–46). The wrist's links run from R1, L1
+// on body 7, given in the 8b frame (frame 8 = 8b · Rz(φ8 − 90°), Eq. 14), to R6, L6 on body
+// 10, given in frame 10 (Eqs. 12–16).
+Skeleton UpsArm::skeleton(const Vec& phi) const {
+  Skeleton s;
+  chain_skeleton(links_.data(), 10, phi, info_.base, info_.tool, s, !info_.tool.linear().isIdentity(0));
+  const Pose& F3 = s.frames[3];
+  const Pose& F8 = s.frames[8];
+  const Pose& F10 = s.frames[10];
+  const Eigen::Matrix3d undo3 = Eigen::AngleAxisd(-phi[2], Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Matrix3d to8b = Eigen::AngleAxisd(kHalfPi - phi[7], Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  auto in = [](const Pose& F, const Eigen::Matrix3d& R, const Eigen::Vector3d& v) {
+    return Eigen::Vector3d(F.translation() + F.linear() * (R * v));
+  };
+  const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+  s.rods.push_back({"q3", in(F3, undo3, {g_.f.x(), g_.f.y(), 0}), in(F3, I, {g_.p0.x(), g_.p0.y(), 0})});
+  s.rods.push_back({"q9", in(F8, to8b, g_.r1), in(F10, I, g_.r6)});
+  s.rods.push_back({"q10", in(F8, to8b, g_.l1w), in(F10, I, g_.l6)});
+  return s;
+}
+
 void UpsArm::jacobian(const Vec& phi, Jacobian& J) const {
   chain_jacobian(links_.data(), 10, phi, info_.base, info_.tool, J);
 }

@@ -41,6 +41,7 @@ class UpsArm final : public Robot {
   Pose forward(const Vec& phi) const override;
   KinResult inverse(const Pose& T, const InverseOptions& opt, Vec& phi) const override;
   void jacobian(const Vec& phi, Jacobian& J) const override;
+  Skeleton skeleton(const Vec& phi) const override;
   int loading_joint() const override { return 6; }
 
   const UpsArmGeometry& geometry() const { return g_; }

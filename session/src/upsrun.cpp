@@ -1,5 +1,11 @@
 // upsrun as a whole: options → robot, program, driver, outputs → one Session → exit code.
 #include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <cstdlib>
+#include <mutex>
+#include <thread>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -33,7 +39,7 @@ lang::CompileResult compile(const std::string& script, std::istream& in, const k
 
 // Options that only mean something with a program.
 void needs_script(const Options& o) {
-  const char* which = o.check ? "--check" : !o.trace_path.empty() ? "--trace" : !o.plan_json_path.empty() ? "--plan-json"
+  const char* which = o.check ? "--check" : o.plan_json_path == "-" ? "--plan-json -"
                     : o.disasm ? "--disasm" : o.stop_after ? "--stop-after" : o.check_horizon ? "--check-horizon" : nullptr;
   if (which) throw Failure(Exit::Usage, std::string(which) + " needs a program (SCRIPT, or - for standard input)");
 }
@@ -75,6 +81,65 @@ struct Out {
   }
 };
 
+// A line of progress on standard error (a terminal) for a run longer than two seconds: the
+// tick, the planned motion done, the segment, the motion left and the wall time left at the
+// pace so far. Cleared at the end. Reads atomics only: the tick and segment the clock thread
+// stores, and the planned end the program's thread stores (Session::planned_end_tick), so it
+// never waits for the controller's lock.
+class Progress {
+ public:
+  Progress(bool on, const Session& s, const std::atomic<long>& tick, const std::atomic<int>& seg, std::ostream& err)
+      : s_(s), T_(s.robot().info().timing.tick_ms / 1000.0), tick_(tick), seg_(seg), err_(err) {
+    if (on) thread_ = std::thread([this] { loop(); });
+  }
+  ~Progress() { end(); }
+  void end() {
+    if (!thread_.joinable()) return;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      done_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+    if (shown_) err_ << "\r\033[K" << std::flush;
+  }
+
+ private:
+  void loop() {
+    using clock = std::chrono::steady_clock;
+    // After two seconds (UPS_PROGRESS_AFTER, seconds, for tests), then twice a second.
+    double after = 2.0;
+    if (const char* e = std::getenv("UPS_PROGRESS_AFTER")) after = std::atof(e);
+    std::unique_lock<std::mutex> lock(mu_);
+    if (cv_.wait_for(lock, std::chrono::duration<double>(after), [&] { return done_; })) return;
+    const long k0 = tick_.load(std::memory_order_relaxed);
+    const auto w0 = clock::now();
+    do {
+      const long end = s_.planned_end_tick();
+      const long k = tick_.load(std::memory_order_relaxed);
+      const double wall = std::chrono::duration<double>(clock::now() - w0).count();
+      const double pace = wall > 0 ? (k - k0) / wall : 0;   // ticks per wall second
+      char line[200];
+      const long left = std::max(0L, end - k);
+      int n = std::snprintf(line, sizeof line, "\r\033[K  tick %ld of %ld planned (%.0f %%), segment %d, %.1f s of motion left", k,
+                            end, end > 0 ? 100.0 * k / end : 0.0, seg_.load(std::memory_order_relaxed), left * T_);
+      if (pace > 0 && n > 0 && n < static_cast<int>(sizeof line))
+        std::snprintf(line + n, sizeof line - n, ", about %.0f s to go", left / pace);
+      err_ << line << std::flush;
+      shown_ = true;
+    } while (!cv_.wait_for(lock, std::chrono::milliseconds(500), [&] { return done_; }));
+  }
+  const Session& s_;
+  double T_;
+  const std::atomic<long>& tick_;
+  const std::atomic<int>& seg_;
+  std::ostream& err_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool done_ = false, shown_ = false;
+  std::thread thread_;
+};
+
 }  // namespace
 
 int upsrun(const Options& o, Streams io) {
@@ -99,13 +164,53 @@ int upsrun(const Options& o, Streams io) {
 
     if (o.script.empty()) {   // the interactive session
       Drivers drivers = make_drivers(o.driver, *robot, inputs, o.loopback);
+      // On a terminal a typed motion takes the time it takes; a pipe runs in virtual time.
+      const bool realtime = o.realtime || (io.interactive && !o.virtual_time);
+      std::ofstream json_file;
+      if (!o.plan_json_path.empty()) {
+        json_file.open(o.plan_json_path, std::ios::binary | std::ios::trunc);
+        if (!json_file) throw Failure(Exit::Io, "cannot write the plan '" + o.plan_json_path + "'");
+      }
+      std::unique_ptr<TraceWriter> trace;
+      if (!o.trace_path.empty()) trace = std::make_unique<TraceWriter>(*robot, o.trace_path, realtime);
       SignalGuard guard;
       Session::Config cfg;
-      cfg.realtime = o.realtime;
+      cfg.realtime = realtime;
       cfg.time_scale = o.time_scale;
       cfg.signal = &SignalGuard::signal();
       Session s(*robot, drivers, cfg, io.out);
-      return s.repl(io.in, io.out, io.err, io.interactive);
+      if (trace) {
+        s.on_tick([&trace](const rt::Command& c, const kin::Vec& m) { trace->row(c, m); });
+        s.check_outputs([&]() -> std::string {
+          return trace->failed() ? "writing the trace '" + trace->path() + "' failed" : std::string();
+        });
+      }
+      Session::ReplOptions ro;
+      ro.interactive = io.interactive;
+      if (io.interactive) {
+        const char* driver = o.driver.c_str();
+        std::ostringstream b;
+        b << "ups " << UPS_SESSION_VERSION << " — " << robot->info().name << " ("
+          << (o.robot_file.empty() ? "built-in" : o.robot_file) << "), driver " << driver << ", "
+          << (realtime ? "real time" : "virtual time (a typed motion ends at once)");
+        if (realtime && o.time_scale != 1) b << " x" << o.time_scale;
+        if (realtime) b << " (a typed motion takes its time; --virtual-time ends it at once)";
+        b << "\n:help for help, :quit or Ctrl-D to leave\n";
+        ro.banner = b.str();
+        if (const char* h = std::getenv("UPS_HISTORY")) ro.history = h;
+        else if (const char* home = std::getenv("HOME")) ro.history = std::string(home) + "/.ups_history";
+      }
+      int rc = s.repl(io.in, io.out, io.err, ro);
+      if (trace && !trace->close() && rc == 0) {
+        io.err << "upsrun: error: writing the trace '" << o.trace_path << "' failed\n";
+        rc = code(Exit::Io);
+      }
+      if (!o.plan_json_path.empty()) {
+        plan_json(*robot, s.controller().report(), json_file);
+        json_file.close();
+        if (!json_file) throw Failure(Exit::Io, "writing the plan '" + o.plan_json_path + "' failed");
+      }
+      return rc;
     }
 
     // Every driver carries 32 inputs and 32 outputs (the servo-board protocol's; the emulated
@@ -156,13 +261,21 @@ int upsrun(const Options& o, Streams io) {
       cfg.trace_commands = &io.out;
     }
     Session session(*robot, real, cfg, prints);
-    if (trace) session.on_tick([&trace](const rt::Command& c, const kin::Vec& m) { trace->row(c, m); });
+    std::atomic<long> tick_now{0};
+    std::atomic<int> segment_now{0};
+    session.on_tick([&](const rt::Command& c, const kin::Vec& m) {
+      if (trace) trace->row(c, m);
+      tick_now.store(c.tick, std::memory_order_relaxed);
+      segment_now.store(c.segment, std::memory_order_relaxed);
+    });
     session.check_outputs([&]() -> std::string {
       if (trace && trace->failed()) return "writing the trace '" + trace->path() + "' failed";
       if (checked.failed()) return "writing the program's output failed";
       return {};
     });
+    Progress progress(o.progress && !o.check, session, tick_now, segment_now, io.err);
     Outcome out = session.run(*compiled.program);
+    progress.end();
     if (trace && !trace->close() && out.exit == Exit::Ok) {
       out.exit = Exit::Io;
       out.message += "upsrun: error: writing the trace '" + o.trace_path + "' failed\n";

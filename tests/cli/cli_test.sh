@@ -254,7 +254,7 @@ piped_repl)
   printf 'move @3 30\nprint here[3]\n' | "$UPSRUN" --driver ideal >"$T/out" 2>"$T/err"; [ $? -eq 0 ] || fail "$(cat "$T/err")"
   [ "$(cat "$T/out")" = 30 ] || fail "$(cat "$T/out")" ;;
 needs_script)
-  for opt in --check --disasm "--trace $T/t.csv" "--plan-json -" "--stop-after 5"; do
+  for opt in --check --disasm "--plan-json -" "--stop-after 5"; do
     expect_rc 64 "$UPSRUN" $opt
     grep -q "needs a program" "$T/err" || fail "$opt: $(cat "$T/err")"
   done
@@ -280,6 +280,122 @@ idle_wait)
   expect_rc 0 timeout 20 "$UPSRUN" --plan-json - "$T/w.ups"
   start2=$(sed -n 's/.*"index":2,"line":3,"command":"move","start_tick":\([0-9]*\).*/\1/p' "$T/out")
   [ -n "$start2" ] && [ "$start2" -ge 3125000 ] || fail "second move at '$start2': $(cat "$T/out")" ;;
+version)
+  expect_rc 0 "$UPSRUN" --version
+  grep -qE '^upsrun \(ups\) [0-9]+\.[0-9]+\.[0-9]+$' "$T/out" || fail "$(cat "$T/out")"
+  dir=$(dirname "$UPSRUN")
+  for p in upscal upsboard; do
+    expect_rc 0 "$dir/$p" --version
+    grep -qE "^$p \(ups\) [0-9.]+$" "$T/out" || fail "$p: $(cat "$T/out")"
+  done ;;
+help)
+  # The synopsis names every option the parser takes, and shows --input as repeatable.
+  expect_rc 0 "$UPSRUN" --help
+  grep -q '^Usage: upsrun ' "$T/out" || fail "$(head -3 "$T/out")"
+  grep -qF -- '[--input N=on|off@T]...' "$T/out" || fail "--input not shown repeatable"
+  for opt in $(grep -oE -- '^ +--[a-z-]+' "$T/out" | tr -d ' '); do
+    sed -n '/^Usage:/,/^$/p' "$T/out" | grep -qF -- "$opt" || fail "$opt is not in the synopsis"
+  done
+  for opt in --serve --plot --version --virtual-time --robot --driver --input --trace --plan-json --check; do
+    grep -qF -- "$opt" "$T/out" || fail "$opt missing from --help"
+  done ;;
+input_repeat)
+  # One event per --input, repeated; an event without its --input is told how to write it.
+  printf 'wait input 3 on\nwait input 4 on\nprint "both"\n' >"$T/p.ups"
+  expect_rc 0 "$UPSRUN" --input 3=on@1 --input 4=on@2 "$T/p.ups"
+  grep -q '^both$' "$T/out" || fail "$(cat "$T/out" "$T/err")"
+  expect_rc 64 "$UPSRUN" --input 3=on@1 4=on@2 "$T/p.ups"
+  grep -qF -- "give each one its own --input (--input 4=on@2)" "$T/err" || fail "$(cat "$T/err")" ;;
+plot_svg)
+  command -v gnuplot >/dev/null || fail "gnuplot is missing (scripts/setup.sh installs gnuplot-nox)"
+  expect_rc 0 "$UPSRUN" --plot "$T/l1.svg" "$SRC/examples/listing1-continuous.ups"
+  grep -q "1 actuator panel and the TCP path" "$T/out" || fail "$(cat "$T/out")"
+  python3 - "$T/l1.svg" <<'PY' || fail "not the expected SVG"
+import sys, xml.etree.ElementTree as ET
+root = ET.parse(sys.argv[1]).getroot()          # well-formed XML
+assert root.tag.endswith('svg'), root.tag
+text = ' '.join(t for t in root.itertext())
+for want in ('q3 position (in)', 'q3 velocity (in/s)', 'q3 acceleration', 'TCP path', '245 ticks'):
+    assert want in text, want
+paths = [e for e in root.iter() if e.tag.endswith('path')]
+assert len(paths) >= 4, len(paths)
+PY
+  ;;
+plot_png)
+  command -v gnuplot >/dev/null || fail "gnuplot is missing (scripts/setup.sh installs gnuplot-nox)"
+  expect_rc 0 "$UPSRUN" --plot "$T/l2.png" --driver ideal "$SRC/examples/listing2.ups"
+  grep -q "6 actuator panels and the TCP path" "$T/out" || fail "$(cat "$T/out")"
+  python3 - "$T/l2.png" <<'PY' || fail "not a PNG of the expected size"
+import struct, sys, zlib
+b = open(sys.argv[1], 'rb').read()
+assert b[:8] == b'\x89PNG\r\n\x1a\n'
+w, h = struct.unpack('>II', b[16:24])
+assert (w, h) == (1240, 1520), (w, h)            # two columns, four rows of panels
+idat = b''.join(b[i + 8:i + 8 + struct.unpack('>I', b[i:i + 4])[0]] for i in range(8, len(b))
+                if b[i + 4:i + 8] == b'IDAT')
+raw = zlib.decompress(idat)
+assert len(set(raw[::97])) > 20                   # drawn, not blank
+PY
+  expect_rc 64 "$UPSRUN" --plot "$T/x.pdf" "$SRC/examples/listing1.ups"
+  expect_rc 64 "$UPSRUN" --plot "$T/x.svg" ;;
+repl_commands)
+  printf 'x = 2\n:where\nmove @3 10\n:where\n:robot\n:help\n:load %s\nprint y\n:nope\nquit\nprint "never"\n' "$T/lib.ups" >"$T/in"
+  printf 'y = x * 3\n' >"$T/lib.ups"
+  "$UPSRUN" --driver ideal --trace "$T/s.csv" --plan-json "$T/s.json" <"$T/in" >"$T/out" 2>"$T/err"; rc=$?
+  [ $rc -eq 65 ] || fail "exit $rc (the unknown :nope is an error): $(cat "$T/err")"
+  grep -q '^  actuator(0, 0, 4.6, 0, 0, 0, 0, 90, 9.8, 9.8)$' "$T/out" || fail "where: $(cat "$T/out")"
+  grep -q '^  actuator(0, 0, 10, 0, 0, 0, 0, 90, 9.8, 9.8)$' "$T/out" || fail "where after the move: $(cat "$T/out")"
+  grep -q '^  joint(' "$T/out" && grep -q '^  trans(rxyz(' "$T/out" || fail "three spaces: $(cat "$T/out")"
+  grep -q '^  q3  \[4, 73.6\] in' "$T/out" || fail "robot: $(cat "$T/out")"
+  grep -q ':load FILE' "$T/out" || fail "help: $(cat "$T/out")"
+  grep -q '^6$' "$T/out" || fail ":load: $(cat "$T/out")"
+  grep -q never "$T/out" && fail "quit did not leave"
+  grep -q "unknown command ':nope'" "$T/err" || fail "$(cat "$T/err")"
+  grep -q '"total_ticks":' "$T/s.json" || fail "plan: $(cat "$T/s.json")"
+  [ "$(tail -1 "$T/s.csv" | cut -d, -f5)" = 10 ] || fail "trace: $(tail -1 "$T/s.csv")" ;;
+repl_pty)
+  # Through a pseudo-terminal: the banner, Tab completion, the result after a motion, the
+  # history saved; real time by default on a terminal.
+  command -v script >/dev/null || fail "needs script(1) (util-linux)"
+  export UPS_HISTORY="$T/history"
+  { printf 'accel\t 0.5\n'; printf 'move @3 5\n'; printf ':where\n'; printf ':quit\n'; } >"$T/in"
+  script -qec "$UPSRUN --driver ideal --time-scale 20 --realtime" /dev/null <"$T/in" >"$T/out" 2>&1 || fail "exit $?: $(cat "$T/out")"
+  tr -d '\r' <"$T/out" >"$T/screen"
+  grep -q '^ups [0-9.]* — UPSarm (built-in), driver ideal, real time' "$T/screen" || fail "banner: $(cat "$T/screen")"
+  grep -q 'ups> ' "$T/screen" || fail "prompt: $(cat "$T/screen")"
+  grep -qE '  moved: 1 segment, [0-9]+ ticks .*; at actuator\(0, 0, 5, ' "$T/screen" || fail "result: $(cat "$T/screen")"
+  grep -q 'error' "$T/screen" && fail "an error (Tab did not complete 'accel'?): $(cat "$T/screen")"
+  grep -q '^acceleration' "$T/history" && grep -q '^move' "$T/history" || fail "history: $(cat "$T/history" 2>&1)"
+  { printf ':quit\n'; } >"$T/in2"
+  script -qec "$UPSRUN --virtual-time" /dev/null <"$T/in2" >"$T/out2" 2>&1
+  grep -q 'virtual time' "$T/out2" || fail "virtual-time banner: $(cat "$T/out2")" ;;
+progress)
+  # On a terminal a long run shows a line of progress (here from the start: UPS_PROGRESS_AFTER),
+  # cleared before the table; not on a pipe. The run lasts its real time, 1.6 s / 2.
+  command -v script >/dev/null || fail "needs script(1) (util-linux)"
+  printf 'move @3 30\nmove @3 10\n' >"$T/p.ups"
+  UPS_PROGRESS_AFTER=0 script -qec "$UPSRUN --driver ideal --realtime --time-scale 2 $T/p.ups" /dev/null </dev/null >"$T/out" 2>&1 || fail "exit $?"
+  grep -aq 'tick [0-9]* of [0-9]* planned' "$T/out" || fail "no progress: $(cat -A "$T/out")"
+  grep -aq "$(printf '\r\033\[K')" "$T/out" || fail "not cleared"
+  grep -aq '^total ' "$T/out" || fail "no table: $(cat "$T/out")"
+  UPS_PROGRESS_AFTER=0 "$UPSRUN" --driver ideal --realtime --time-scale 2 "$T/p.ups" >"$T/out" 2>"$T/err" || fail "exit $?"
+  [ -s "$T/err" ] && fail "progress on a pipe: $(cat "$T/err")"
+  UPS_PROGRESS_AFTER=0 script -qec "$UPSRUN --no-progress --driver ideal --realtime --time-scale 2 $T/p.ups" /dev/null </dev/null >"$T/out" 2>&1
+  grep -aq 'planned' "$T/out" && fail "--no-progress: $(cat "$T/out")"
+  true ;;
+completion)
+  # The bash completion offers what the programs take.
+  out=$(bash -c 'source "$1/apps/completion/ups.bash"; COMP_WORDS=(upsrun --se); COMP_CWORD=1; _ups_complete; echo "${COMPREPLY[*]}"' _ "$SRC")
+  [ "$out" = "--serve" ] || fail "upsrun --se: '$out'"
+  out=$(bash -c 'source "$1/apps/completion/ups.bash"; COMP_WORDS=(upsrun --driver e); COMP_CWORD=2; _ups_complete; echo "${COMPREPLY[*]}"' _ "$SRC")
+  [ "$out" = "emulator" ] || fail "--driver e: '$out'"
+  out=$(bash -c 'source "$1/apps/completion/ups.bash"; COMP_WORDS=(upscal --al); COMP_CWORD=1; _ups_complete; echo "${COMPREPLY[*]}"' _ "$SRC")
+  [ "$out" = "--algorithm" ] || fail "upscal --al: '$out'"
+  # every option of upsrun's --help is offered
+  "$UPSRUN" --help >"$T/help"
+  for opt in $(grep -oE -- '^ +--[a-z-]+' "$T/help" | tr -d ' '); do
+    grep -q -- "$opt" "$SRC/apps/completion/ups.bash" || fail "$opt is not completed"
+  done ;;
 *) fail "unknown case" ;;
 esac
 echo "ok $CASE"

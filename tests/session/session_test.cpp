@@ -360,3 +360,35 @@ TEST(Session, AFeedHoldAndResumeGoOnAsPlannedAndNoRampBreaksALimit) {
   ASSERT_GT(spline, 0u);
   EXPECT_GE(same, spline) << "only the last " << same << " set points are the planned ones";
 }
+
+// The cell view's runs: one session, many programs; each starts where the last left the arm,
+// and a stop ends its run, not the session.
+TEST(SessionRunKept, EachRunStartsWhereTheLastLeftTheArm) {
+  auto robot = kin::default_robot();
+  session::Drivers d = session::make_drivers("ideal", *robot, {}, false);
+  std::ostringstream prints;
+  session::Session s(*robot, d, {}, prints);
+  bool stop_once = false;
+  long stop_at = 0;
+  s.on_tick([&](const rt::Command& c, const kin::Vec&) {
+    if (stop_once && c.tick == stop_at) s.controller().request_stop(rt::StopReason::Operator, "pendant");
+  });
+  auto run = [&](const std::string& text) {
+    auto c = lang::compile_source(text, "p", *robot);
+    EXPECT_TRUE(c.program);
+    return s.run_kept(*c.program);
+  };
+  EXPECT_EQ(run("move @3 30\n").exit, session::Exit::Ok);
+  EXPECT_NEAR(s.controller().commanded()[2], 30, 1e-12);
+  stop_once = true;
+  stop_at = s.controller().now() + 20;
+  const auto stopped = run("move @3 70\nprint \"never\"\n");
+  EXPECT_EQ(stopped.exit, session::Exit::Interrupt);
+  ASSERT_TRUE(stopped.stop);
+  const double rest = s.controller().commanded()[2];
+  EXPECT_GT(rest, 30);
+  EXPECT_LT(rest, 70);
+  stop_once = false;
+  EXPECT_EQ(run("move @3 10\nprint here[3]\n").exit, session::Exit::Ok);
+  EXPECT_EQ(prints.str(), "10\n");
+}

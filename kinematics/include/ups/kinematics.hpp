@@ -181,6 +181,22 @@ struct KinResult {
 class Data;
 class Robot;
 
+/// The arm drawn at φ, for views (the cell view's 3-D arm; not used by any computation of a
+/// motion): the world pose of the base and of each link frame of the chain, the TCP, and the
+/// rods of the parallel mechanisms — the UPSarm's slider-crank screw F–P of joint 3 (Fig. 4)
+/// and its wrist's two extensible links R1–R6 and L1–L6 (Fig. 5), whose lengths are q3, q9
+/// and q10. Allocates; not for the real-time path.
+struct Skeleton {
+  std::vector<Pose> frames;     // frames[0]: the base (T_b^w); frames[i]: link frame i (i = 1..n)
+  std::vector<bool> prismatic;  // per joint (frame i + 1): slides rather than turns
+  Pose tcp = Pose::Identity();
+  struct Rod {
+    std::string name;
+    Eigen::Vector3d a = Eigen::Vector3d::Zero(), b = Eigen::Vector3d::Zero();   // ends, world frame
+  };
+  std::vector<Rod> rods;
+};
+
 /// Options of the inverse map.
 struct InverseOptions {
   LoadingMode loading = LoadingMode::Front;
@@ -251,6 +267,8 @@ class Robot {
   /// loading mode (UPSarm: joint 7, index 6), or -1 when the model has no such redundancy.
   /// The planner interpolates it along Cartesian paths.
   virtual int loading_joint() const { return -1; }
+  /// The arm drawn at φ (Skeleton). By default only the base and the TCP.
+  virtual Skeleton skeleton(const Vec& phi) const;
 
   /// Limit checks; return the first offending axis (0-based) or -1.
   int actuator_out_of_limits(const Vec& q, double tol = 1e-9) const;

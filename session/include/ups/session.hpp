@@ -167,12 +167,29 @@ class Session {
 
   /// Runs the whole program, and brings the arm to rest however it ends.
   Outcome run(const lang::Program& program);
+  /// The same, but the clock keeps running and a stop is forgotten once the arm is at rest
+  /// (rt::Controller::settle, clear_stop), so the next call starts where the arm came to
+  /// rest: the cell view runs many programs and jogs on one session. After a fault that
+  /// allowed no controlled stop the arm takes nothing more, and every later run says so.
+  Outcome run_kept(const lang::Program& program);
   /// The interactive session on this robot and driver: statements run as they are complete;
   /// returns the exit code (0, or 65/70 when a statement failed and the input is not a terminal).
   int repl(std::istream& in, std::ostream& out, std::ostream& err, bool interactive);
+  /// How the interactive session looks on a terminal.
+  struct ReplOptions {
+    bool interactive = false;   // a terminal: libedit (editing, Tab completion), prompts, a result after each motion
+    std::string banner;         // printed first on a terminal
+    std::string history;        // the file the history is read from and saved to ("": none)
+  };
+  /// The same with its looks. Besides statements it takes `:help`, `:quit` (also `quit`,
+  /// `exit`), `:where` (the arm in the three spaces), `:load FILE` (its lines, as if typed),
+  /// `:robot` (the robot's axes and limits).
+  int repl(std::istream& in, std::ostream& out, std::ostream& err, const ReplOptions& opt);
 
   rt::Controller& controller();
   const kin::Robot& robot() const { return robot_; }
+  /// The tick at which the motion submitted so far ends (lock-free: for a progress line).
+  long planned_end_tick() const { return planned_end_.load(std::memory_order_relaxed); }
 
  private:
   class Machine;
@@ -185,7 +202,9 @@ class Session {
   std::function<void(const rt::Command&, const kin::Vec&)> tick_;
   std::function<std::string()> check_outputs_;
   void install_tick();
+  Outcome run_program(const lang::Program& program, bool keep);
   std::atomic<bool> output_failed_{false};
+  std::atomic<long> planned_end_{0};
   mutable std::mutex failure_mu_;
   std::string output_failure_;
   std::string output_failure() const;
@@ -209,6 +228,11 @@ struct Options {
   bool check = false;
   std::optional<double> check_horizon;
   bool disasm = false, describe = false;
+  /// The interactive session on a terminal runs in real time unless this is set.
+  bool virtual_time = false;
+  /// A line of progress on standard error for a run longer than two seconds (upsrun sets it
+  /// when standard error is a terminal).
+  bool progress = false;
   std::string script;                     // "-": standard input; empty: the interactive session
 };
 
