@@ -11,7 +11,7 @@ _ups_complete() {
   case $prog in
     upsrun)
       opts="--robot --driver --input --loopback --realtime --time-scale --stop-after --trace --plan-json --check
-            --check-horizon --disasm --describe-robot --no-progress --virtual-time --serve --positions --plot
+            --check-horizon --memory-limit --disasm --describe-robot --no-progress --virtual-time --serve --positions --plot
             --version --help"
       case $prev in
         --robot) COMPREPLY=($(compgen -f -X '!*.toml' -- "$cur") $(compgen -d -- "$cur")); return ;;
@@ -19,7 +19,7 @@ _ups_complete() {
         --trace|--positions) COMPREPLY=($(compgen -f -- "$cur")); return ;;
         --plan-json) COMPREPLY=($(compgen -W "-" -- "$cur") $(compgen -f -- "$cur")); return ;;
         --plot) COMPREPLY=($(compgen -f -X '!*.@(svg|png)' -- "$cur") $(compgen -d -- "$cur")); return ;;
-        --input|--time-scale|--stop-after|--check-horizon|--serve) return ;;
+        --input|--time-scale|--stop-after|--check-horizon|--memory-limit|--serve) return ;;
       esac ;;
     upscal)
       opts="-o --output --algorithm --check --version --help"

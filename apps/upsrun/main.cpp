@@ -15,8 +15,8 @@ namespace {
 const char* kSynopsis =
     "Usage: upsrun [--robot FILE] [--driver emulator|ideal|net:HOST:PORT] [--input N=on|off@T]...\n"
     "              [--loopback] [--realtime [--time-scale X]] [--stop-after SECONDS] [--trace PATH]\n"
-    "              [--plan-json PATH|-] [--check [--check-horizon SECONDS]] [--disasm] [--describe-robot]\n"
-    "              [--no-progress] [SCRIPT | -]\n"
+    "              [--plan-json PATH|-] [--check [--check-horizon SECONDS]] [--memory-limit MIB] [--disasm]\n"
+    "              [--describe-robot] [--no-progress] [SCRIPT | -]\n"
     "       upsrun [--robot FILE] [--driver ...] [--input N=on|off@T]... [--virtual-time] [--trace PATH]\n"
     "              [--plan-json PATH]                         (no SCRIPT: the interactive session)\n"
     "       upsrun --serve [HOST:]PORT [--robot FILE] [--driver ...] [--input N=on|off@T]... [--loopback]\n"
@@ -78,6 +78,10 @@ int main(int argc, char** argv) {
                                      "with --check: stop checking once the planned motion reaches SECONDS (default 3600)")
                           ->check(CLI::Range(1e-3, 1e7))
                           ->needs(check);
+  app.add_option("--memory-limit", o.memory_limit_mib,
+                 "MiB the program's values (strings, positions) may take at once; 0: no limit")
+      ->capture_default_str()
+      ->check(CLI::Range(std::size_t{0}, std::size_t{1} << 20));
   app.add_flag("--disasm", o.disasm, "print the bytecode listing and run nothing");
   app.add_flag("--describe-robot", o.describe, "print the loaded robot as JSON");
   app.add_flag("--virtual-time", o.virtual_time,

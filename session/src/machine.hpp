@@ -2,6 +2,8 @@
 // checks around every call), shared by the run (session.cpp) and the REPL (repl.cpp).
 #pragma once
 
+#include <atomic>
+#include <cstdint>
 #include <mutex>
 
 #include "ups/session.hpp"
@@ -22,6 +24,9 @@ class Session::Machine : public lang::Machine {
  public:
   Machine(Session& s, rt::Controller& c) : s_(s), c_(c) {}
   bool horizon_reached = false;
+  /// Moves on whenever the program gets somewhere: a motion that moves the arm (the planned
+  /// end moves on) or time passing (lang::VmLimits::progress).
+  std::atomic<std::uint64_t> progress{0};
 
   void motion(const plan::MotionCommand& cmd) override {
     call(cmd.loc, [&] { c_.submit(cmd); });
@@ -65,6 +70,13 @@ class Session::Machine : public lang::Machine {
       }
     }
     if (s_.output_failed_) throw lang::Interrupted(machine_diagnostic(loc, s_.output_failure()));
+    struct Progress {   // after the call, however it ends
+      Machine& m;
+      ~Progress() {
+        const auto p = static_cast<std::uint64_t>(m.c_.now()) + static_cast<std::uint64_t>(m.c_.end_tick());
+        if (p != m.progress.load(std::memory_order_relaxed)) m.progress.store(p, std::memory_order_relaxed);
+      }
+    } progress_after{*this};
     try {
       return f();
     } catch (const rt::Stopped& e) {

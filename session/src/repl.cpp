@@ -137,7 +137,11 @@ int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, const 
   copt.io_count = drivers_.driver->count();
   out.setf(std::ios::unitbuf);
   lang::Repl repl(robot_, *machine_, out, copt);
-  repl.vm().set_limits({0, &ctl_->interrupt_flag()});
+  repl.vm().set_limits(vm_limits());
+  if (auto refused = estop_at_start()) {
+    err << refused->message;
+    return code(refused->exit);
+  }
   const bool own_signals = cfg_.signal == &SignalGuard::signal();
   if (own_signals) SignalGuard::set_interrupt(&ctl_->interrupt_flag());
   bool compile_errors = false, runtime_errors = false, terminated = false;

@@ -72,6 +72,30 @@ Session::Session(const kin::Robot& robot, Drivers& drivers, Config cfg, std::ost
 
 Session::~Session() = default;
 
+// What bounds the program's VM: the steps without progress, the memory, the stop's flag.
+lang::VmLimits Session::vm_limits() const {
+  lang::VmLimits limits;
+  limits.max_steps = cfg_.max_steps;
+  limits.interrupt = &ctl_->interrupt_flag();
+  limits.progress = &machine_->progress;
+  limits.max_memory = cfg_.max_memory;
+  return limits;
+}
+
+// A run does not start while the emergency-stop input is active: it would be stopped at its
+// first tick, after whatever the program did before its first motion (outputs, prints).
+std::optional<Outcome> Session::estop_at_start() {
+  const auto& safety = robot_.info().safety;
+  if (safety.estop_input <= 0) return std::nullopt;
+  drivers_.driver->advance(0);   // emulated inputs due at the start
+  if (drivers_.driver->input(safety.estop_input) != safety.estop_active) return std::nullopt;
+  Outcome out;
+  out.exit = Exit::Software;
+  out.message = "upsrun: error: the emergency-stop input " + std::to_string(safety.estop_input) + " is " +
+                (safety.estop_active ? "on" : "off") + " (active): the run does not start until it is released\n";
+  return out;
+}
+
 rt::Controller& Session::controller() { return *ctl_; }
 
 void Session::on_tick(std::function<void(const rt::Command&, const kin::Vec&)> f) {
@@ -124,8 +148,12 @@ Outcome Session::run_program(const lang::Program& program, bool keep) {
     traced = std::make_unique<lang::TraceMachine>(robot_, machine_.get(), *cfg_.trace_commands);
     m = traced.get();
   }
+  // A kept session's clock may be running: the driver is the clock thread's then, and the
+  // controller's own check of the emergency-stop input stops a run at its first tick.
+  if (!keep)
+    if (auto refused = estop_at_start()) return *refused;
   lang::Vm vm(robot_, *m, prints_);
-  vm.set_limits({cfg_.max_steps, &ctl_->interrupt_flag()});
+  vm.set_limits(vm_limits());
   vm.set_io_count(drivers_.driver->count());
   if (cfg_.signal == &SignalGuard::signal()) SignalGuard::set_interrupt(&ctl_->interrupt_flag());
   std::optional<lang::Diagnostic> error;
