@@ -178,7 +178,7 @@ int upsrun(const Options& o, Streams io) {
       cfg.realtime = realtime;
       cfg.time_scale = o.time_scale;
       cfg.signal = &SignalGuard::signal();
-      if (!o.realtime) cfg.max_steps = Options::kMaxIdleSteps;
+      if (!realtime) cfg.max_steps = Options::kMaxIdleSteps;
       cfg.max_memory = o.memory_limit_mib * 1024 * 1024;
       Session s(*robot, drivers, cfg, io.out);
       if (trace) {

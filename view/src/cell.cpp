@@ -72,6 +72,7 @@ Cell::Cell(const kin::Robot& robot, session::Drivers& drivers, Config cfg, const
   sc.realtime = true;   // a served run runs in real time, so a person can watch it
   sc.time_scale = cfg_.time_scale;
   sc.signal = signal;
+  sc.max_memory = cfg_.memory_limit_mib * 1024 * 1024;
   session_ = std::make_unique<session::Session>(robot_, drivers_, sc, *prints_stream_);
   // The clock thread: copy the set point into the ring, nothing else (no lock, no allocation).
   session_->on_tick([this](const rt::Command& c, const kin::Vec& m) {

@@ -98,6 +98,7 @@ class Cell {
     double time_scale = 1.0;
     std::string script;       // the program the page runs ("" : none)
     std::string positions;    // where `teach` writes
+    std::size_t memory_limit_mib = session::Options::kDefaultMemoryMiB;   // the program's values (0: unbounded)
   };
   Cell(const kin::Robot& robot, session::Drivers& drivers, Config cfg, const std::atomic<int>* signal);
   ~Cell();

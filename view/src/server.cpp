@@ -708,6 +708,7 @@ int serve(const ServeOptions& o, session::Streams io) {
     cfg.time_scale = o.run.time_scale;
     cfg.script = o.run.script;
     cfg.positions = o.positions;
+    cfg.memory_limit_mib = o.run.memory_limit_mib;
     if (cfg.positions.empty())
       cfg.positions = o.run.script.empty() ? "taught.ups" : (fs::path(o.run.script).parent_path() / "taught.ups").string();
     session::SignalGuard guard;
