@@ -96,6 +96,7 @@ int plot(const std::string& file, const session::Options& o, session::Streams io
     }
     if (!compiled.program) {
       for (const auto& d : compiled.errors) io.err << lang::format(d);
+      io.err << lang::format_more_errors(compiled);
       return session::code(session::Exit::Data);
     }
     // The output must be writable before anything runs.
@@ -108,6 +109,8 @@ int plot(const std::string& file, const session::Options& o, session::Streams io
     session::Session::Config cfg;
     cfg.stop_after = o.stop_after;
     cfg.signal = &session::SignalGuard::signal();
+    cfg.max_steps = session::Options::kMaxIdleSteps;   // every run ends, as upsrun's do
+    cfg.max_memory = o.memory_limit_mib * 1024 * 1024;
     std::ostringstream prints;
     session::Session s(*robot, drivers, cfg, prints);
     const int n = robot->num_actuators();
