@@ -4,7 +4,7 @@ if(TARGET upsrun)
                robot_file_same_as_builtin inputs realtime workspace bad_workspace generic_robot_line plan_json_stdout_with_prints
                net_driver not_a_file upscal endless_stop_after sigint_realtime sigterm killed_board
                timescale_trace unwritable piped_repl needs_script stdin_program check_bounds idle_wait
-               version help input_repeat plot_svg plot_png repl_commands repl_pty completion progress
+               version help input_repeat plot_svg plot_png repl_commands repl_pty completion progress serve_usage
                run_bounds many_errors robot_refused)
     add_test(NAME cli.${case}
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:upsrun> ${PROJECT_SOURCE_DIR} ${case})

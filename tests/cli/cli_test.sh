@@ -383,6 +383,17 @@ progress)
   UPS_PROGRESS_AFTER=0 script -qec "$UPSRUN --no-progress --driver ideal --realtime --time-scale 2 $T/p.ups" /dev/null </dev/null >"$T/out" 2>&1
   grep -aq 'planned' "$T/out" && fail "--no-progress: $(cat "$T/out")"
   true ;;
+serve_usage)
+  # --serve's address and options are checked before anything is served.
+  expect_rc 64 "$UPSRUN" --serve 99999 "$SRC/examples/listing1.ups"
+  grep -q -- "--serve 99999: expected \[HOST:\]PORT" "$T/err" || fail "$(cat "$T/err")"
+  expect_rc 64 "$UPSRUN" --serve 8080 --check "$SRC/examples/listing1.ups"
+  expect_rc 64 "$UPSRUN" --serve 8080 --plot "$T/x.svg" "$SRC/examples/listing1.ups"
+  expect_rc 64 "$UPSRUN" --serve 127.0.0.1:0 --trace "$T/t.csv" "$SRC/examples/listing1.ups"
+  expect_rc 74 "$UPSRUN" --serve 127.0.0.1:0 "$T/nope.ups"
+  printf 'move @3\n' >"$T/bad.ups"
+  expect_rc 65 "$UPSRUN" --serve 127.0.0.1:0 "$T/bad.ups"
+  grep -qE "^$T/bad.ups:1:[0-9]+: error: " "$T/err" || fail "$(cat "$T/err")" ;;
 completion)
   # The bash completion offers what the programs take.
   out=$(bash -c 'source "$1/apps/completion/ups.bash"; COMP_WORDS=(upsrun --se); COMP_CWORD=1; _ups_complete; echo "${COMPREPLY[*]}"' _ "$SRC")
