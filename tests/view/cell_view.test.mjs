@@ -11,7 +11,7 @@ import { UPSRUN, SRC, GUARD, serve, api, post, until, browser, open } from './ha
 const tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'ups-view-test-'));
 const listing1 = path.join(tmp, 'listing1.ups');
 fs.copyFileSync(path.join(SRC, 'examples/listing1.ups'), listing1);
-const SCALE = '4';   // the clock 4 times faster than the wall clock: the same set points, sooner
+const SCALE = '6';   // the clock 6 times faster than the wall clock: the same set points, sooner
 
 // The final set point of an uninterrupted run, from upsrun --trace (virtual time, same program).
 function finalPose(script) {
@@ -26,14 +26,22 @@ const status = (base) => api(base, 'api/status');
 const state = (base) => api(base, 'api/state');
 const idleAfter = (base, run) => until(() => status(base), (s) => !s.busy && s.run >= run, `run ${run} to end`);
 
-let srv, chrome;
-const pages = [];   // closed after each test, whatever happened in it
+let srv, chrome, main;   // the server, the browser, and one page most tests share
+const pages = [];   // pages of a test of their own, closed after it whatever happened
 before(async () => {
   srv = await serve(['--time-scale', SCALE, listing1]);
   chrome = await browser();
+  main = await open(chrome.b, `${srv.base}?token=${srv.token}`);
 });
+// The shared page, its errors counted from the start of the test that uses it.
+function shared() {
+  main.errors.length = 0;
+  return main;
+}
 afterEach(async () => {
   for (const p of pages.splice(0)) if (!p.isClosed()) await p.close();
+  // the shared page takes the pendant back (a page of its own may have held it)
+  if (main) await main.page.evaluate(() => window.ups.command('take', { force: true }));
   // no run of one test may reach into the next
   await post(srv.base, { cmd: 'stop', client: 'cleanup' });
   await until(() => status(srv.base), (s) => !s.busy, 'the cell at rest');
@@ -83,8 +91,7 @@ test('without the token nothing moves; a second pendant cannot jog while the fir
 });
 
 test('the page loads without errors, draws the arm, and the picture changes when the arm moves', async () => {
-  const { page, errors } = await open(chrome.b, `${srv.base}?token=${srv.token}`);
-  pages.push(page);
+  const { page, errors } = shared();
   const shot0 = await page.$eval('#scene canvas', (c) => c.toDataURL());
   const blank = await page.evaluate(() => {   // the canvas is not one colour: something is drawn
     const c = document.querySelector('#scene canvas');
@@ -110,12 +117,15 @@ test('the page loads without errors, draws the arm, and the picture changes when
   const shot1 = await page.$eval('#scene canvas', (c) => c.toDataURL());
   assert.notEqual(shot1, shot0, 'the picture changed');
   assert.deepEqual(errors, []);
-  await page.close();
 });
 
 test('a continuous jog moves the arm until released, and stops within limits', async () => {
   const { page, errors } = await open(chrome.b, `${srv.base}?token=${srv.token}`);
   pages.push(page);
+  // The shared page holds the pendant: this one takes it over, explicitly, and both pages show it.
+  const took = await page.evaluate(() => window.ups.command('take', { force: true }));
+  assert.equal(took.ok, true, JSON.stringify(took));
+  await main.page.waitForFunction(() => /pendant: ws/.test(document.querySelector('#holder').textContent), { timeout: GUARD });
   await page.click('input[name=jogmode][value=continuous]');
   const q0 = (await state(srv.base)).q[2];
   const run0 = (await status(srv.base)).run;
@@ -152,8 +162,7 @@ test('a continuous jog moves the arm until released, and stops within limits', a
 });
 
 test('a program started from the page ends at its target; its plots show its segments', async () => {
-  const { page, errors } = await open(chrome.b, `${srv.base}?token=${srv.token}`);
-  pages.push(page);
+  const { page, errors } = shared();
   const run0 = (await status(srv.base)).run;
   await page.click('#run');
   await until(() => status(srv.base), (s) => s.busy && s.job === 'run', 'the run to start');
@@ -170,12 +179,10 @@ test('a program started from the page ends at its target; its plots show its seg
   const plotted = await page.evaluate(() => window.ups.plots().map((u) => u.data[0].length));
   assert.ok(plotted.every((n) => n > 100), `every plot has the run's ticks: ${plotted}`);
   assert.deepEqual(errors, []);
-  await page.close();
 });
 
 test('pause and resume through the page give the final pose of an uninterrupted run', async () => {
-  const { page, errors } = await open(chrome.b, `${srv.base}?token=${srv.token}`);
-  pages.push(page);
+  const { page, errors } = shared();
   const want = finalPose(listing1);
   // Back to the start of listing 1 is not needed: it moves to absolute targets.
   const run0 = (await status(srv.base)).run;
@@ -189,7 +196,6 @@ test('pause and resume through the page give the final pose of an uninterrupted 
   assert.equal(st.exit, 0, st.outcome);
   near((await state(srv.base)).q, want, 1e-9, 'final pose after a pause');
   assert.deepEqual(errors, []);
-  await page.close();
 });
 
 test('teach writes the position under its name into a file the program can include', async () => {
@@ -211,8 +217,7 @@ test('teach writes the position under its name into a file the program can inclu
 });
 
 test('replay of the finished run: the slider shows a recorded tick', async () => {
-  const { page, errors } = await open(chrome.b, `${srv.base}?token=${srv.token}`);
-  pages.push(page);
+  const { page, errors } = shared();
   await page.waitForFunction(() => window.ups.replayRows > 0, { timeout: GUARD });
   await page.$eval('#replay-slider', (e) => { e.value = '5'; e.dispatchEvent(new Event('input')); });
   await page.waitForFunction(() => !window.ups.live && window.ups.state && /tick/.test(document.querySelector('#replay-at').textContent), { timeout: GUARD });
@@ -232,5 +237,4 @@ test('replay of the finished run: the slider shows a recorded tick', async () =>
   const shown = await page.evaluate(() => window.ups.state.q);
   near(shown, row.slice(2, 12), 1e-9, 'the replayed row');
   assert.deepEqual(errors, []);
-  await page.close();
 });
