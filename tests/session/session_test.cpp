@@ -382,7 +382,7 @@ TEST(SessionRunKept, EachRunStartsWhereTheLastLeftTheArm) {
   EXPECT_NEAR(s.controller().commanded()[2], 30, 1e-12);
   stop_once = true;
   stop_at = s.controller().now() + 20;
-  const auto stopped = run("move @3 70\nprint \"never\"\n");
+  const auto stopped = run("move @3 70\nsync\nprint \"never\"\n");
   EXPECT_EQ(stopped.exit, session::Exit::Interrupt);
   ASSERT_TRUE(stopped.stop);
   const double rest = s.controller().commanded()[2];

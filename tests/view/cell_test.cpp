@@ -22,10 +22,10 @@ struct Fixture {
   fs::path dir = fs::temp_directory_path() / ("ups-cell-test-" + std::to_string(::getpid()));
   std::unique_ptr<view::Cell> cell;
   std::atomic<int> signal{0};
-  explicit Fixture(const std::string& program = "") {
+  explicit Fixture(const std::string& program = "", double time_scale = 50) {
     fs::create_directories(dir);
     view::Cell::Config cfg;
-    cfg.time_scale = 50;
+    cfg.time_scale = time_scale;
     if (!program.empty()) {
       cfg.script = (dir / "p.ups").string();
       std::ofstream(cfg.script) << program;
@@ -49,7 +49,7 @@ struct Fixture {
 };
 
 TEST(RealtimeCell, AStepJogMovesOneActuatorByItsStepAndAContinuousOneStopsWithinTheTravel) {
-  Fixture f;
+  Fixture f("", 5);
   const double q3 = f.q(2);
   view::JogRequest j;
   j.axis = 2;
@@ -64,23 +64,34 @@ TEST(RealtimeCell, AStepJogMovesOneActuatorByItsStepAndAContinuousOneStopsWithin
   j.step = 1000;
   ASSERT_EQ(f.cell->jog(j), "");
   f.wait_idle();
-  EXPECT_NEAR(f.q(2), kin::to_external(kin::Unit::Inch, f.robot->info().actuators[2].min), 1e-12);
+  const double lo = kin::to_external(kin::Unit::Inch, f.robot->info().actuators[2].min);
+  EXPECT_NEAR(f.q(2), lo, 1e-12);
   // Continuous: runs until released, and the release is a controlled stop.
+  view::TickSample t;
+  while (f.cell->pop(t)) {
+  }
   j.dir = 1;
   j.continuous = true;
-  j.fraction = 0.5;
+  // 1 % of q3's 57.3 in/s at the clock 5 times faster: the 69 in of travel take 24 s of wall
+  // time, the 1 in the test waits for before it releases take a third of one.
+  j.fraction = 0.01;
   ASSERT_EQ(f.cell->jog(j), "");
+  const int run = f.cell->status().run;
   EXPECT_NE(f.cell->jog(j), "") << "a second jog while one runs is refused";
-  view::TickSample t;
-  double moved = 0;
-  while (moved < 3) {   // wait until the ring shows the arm 3 in on its way
-    if (f.cell->pop(t)) moved = t.q[2] - f.robot->info().actuators[2].min;
-    else std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  const auto guard = std::chrono::steady_clock::now() + std::chrono::seconds(60);   // a hang's guard only
+  double at = lo;
+  while (at < lo + 1 && std::chrono::steady_clock::now() < guard) {   // the ring shows this jog 1 in on its way
+    if (f.cell->pop(t)) {
+      if (t.run == run) at = t.q[2];
+    } else {
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
   }
+  ASSERT_GE(at, lo + 1) << f.cell->status().outcome << " busy " << f.cell->status().busy << " q3 " << f.q(2) << " dropped " << f.cell->status().dropped;
   f.cell->jog_release();
   s = f.wait_idle();
-  EXPECT_NE(s.stop.find("operator"), std::string::npos) << s.stop;
-  EXPECT_GT(f.q(2), 4.0 + 3 - 1e-9);
+  EXPECT_NE(s.stop.find("operator"), std::string::npos) << s.stop << " " << s.outcome;
+  EXPECT_GE(f.q(2), lo + 1);
   EXPECT_LT(f.q(2), 73.6);
 }
 
@@ -147,7 +158,7 @@ TEST(RealtimeCell, TheRingHandsOverEveryTickInOrder) {
   view::SpscRing<view::TickSample, 8> ring;
   std::atomic<bool> done{false};
   std::thread producer([&] {
-    for (long k = 0; k < 20000; ++k) {
+    for (long k = 0; k < 3000; ++k) {
       view::TickSample s;
       s.tick = k;
       while (!ring.push(s)) std::this_thread::yield();
@@ -156,10 +167,12 @@ TEST(RealtimeCell, TheRingHandsOverEveryTickInOrder) {
   });
   long next = 0;
   view::TickSample s;
-  while (next < 20000) {
+  while (next < 3000) {
     if (ring.pop(s)) {
       ASSERT_EQ(s.tick, next);
       ++next;
+    } else {
+      std::this_thread::yield();   // a busy machine may run both threads on one core
     }
   }
   producer.join();

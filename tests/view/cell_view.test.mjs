@@ -74,7 +74,9 @@ test('without the token nothing moves; a second pendant cannot jog while the fir
   }
   const wrong = await post(srv.base, { cmd: 'jog', token: 'f'.repeat(32), client: 'intruder', axis: 2, dir: 1, step: 1 });
   assert.equal(wrong.status, 403);
-  assert.equal((await post(srv.base, { cmd: 'take', token: srv.token, client: 'first' })).ok, true);
+  // 'first' takes the pendant over from the shared page (explicitly: force).
+  const first = await post(srv.base, { cmd: 'take', token: srv.token, client: 'first', force: true });
+  assert.equal(first.ok, true, JSON.stringify(first));
   const second = await post(srv.base, { cmd: 'jog', token: srv.token, client: 'second', space: 'actuator', axis: 2, dir: 1, step: 1 });
   assert.equal(second.status, 409, JSON.stringify(second));
   assert.match(second.error, /held by first/);
@@ -127,21 +129,24 @@ test('a continuous jog moves the arm until released, and stops within limits', a
   assert.equal(took.ok, true, JSON.stringify(took));
   await main.page.waitForFunction(() => /pendant: ws/.test(document.querySelector('#holder').textContent), { timeout: GUARD });
   await page.click('input[name=jogmode][value=continuous]');
+  // At 1 % of the speed (q3: 57.3 in/s, the clock 6 times faster) the travel up takes 17 s of
+  // wall time, the inch the test waits for before it releases a quarter of one.
+  await page.$eval('#fraction', (e) => { e.value = '1'; });
   const q0 = (await state(srv.base)).q[2];
   const run0 = (await status(srv.base)).run;
-  const btn = await page.$('.jog-2-minus');
+  const btn = await page.$('.jog-2-plus');
   const box = await btn.boundingBox();
   await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
   await page.mouse.down();
-  await until(() => state(srv.base), (s) => s.q[2] < q0 - 1, 'the jog to move q3 down');
+  await until(() => state(srv.base), (s) => s.q[2] > q0 + 1, 'the jog to move q3 up');
   await page.mouse.up();
   await idleAfter(srv.base, run0 + 1);
   const st = await status(srv.base);
   assert.match(st.stop, /operator/, `released = a controlled stop: ${JSON.stringify(st)}`);
-  const s = await state(srv.base);
+  // the server shows the run's last set point once it has read it from the clock's ring
+  const s = await until(() => state(srv.base), (x) => x.qd.every((v) => v === 0), 'the arm at rest');
   const robot = await api(srv.base, 'api/robot');
-  assert.ok(s.q[2] < q0 - 1 && s.q[2] >= robot.actuators[2].min, `q3 ${s.q[2]}`);
-  assert.ok(s.qd.every((v) => v === 0), 'at rest');
+  assert.ok(s.q[2] > q0 + 1 && s.q[2] <= robot.actuators[2].max, `q3 ${s.q[2]}`);
   assert.deepEqual(errors, []);
   // The page goes away in the middle of a continuous jog: the jog stops.
   await page.click('input[name=space][value=joint]');
@@ -156,8 +161,7 @@ test('a continuous jog moves the arm until released, and stops within limits', a
   await page.close();
   await idleAfter(srv.base, run1 + 1);
   assert.match((await status(srv.base)).stop, /operator/);
-  const s2 = await state(srv.base);
-  assert.ok(s2.qd.every((v) => v === 0), 'at rest after the page closed');
+  const s2 = await until(() => state(srv.base), (x) => x.qd.every((v) => v === 0), 'the arm at rest after the page closed');
   assert.ok(s2.phi[2] <= robot.joints[2].max, 'within the joint limit');
 });
 
@@ -219,18 +223,17 @@ test('teach writes the position under its name into a file the program can inclu
 test('replay of the finished run: the slider shows a recorded tick', async () => {
   const { page, errors } = shared();
   await page.waitForFunction(() => window.ups.replayRows > 0, { timeout: GUARD });
-  await page.$eval('#replay-slider', (e) => { e.value = '5'; e.dispatchEvent(new Event('input')); });
-  await page.waitForFunction(() => !window.ups.live && window.ups.state && /tick/.test(document.querySelector('#replay-at').textContent), { timeout: GUARD });
   const trace = await api(srv.base, 'api/trace');
-  const s = await page.evaluate(() => window.ups.state);
-  assert.equal(s.tick, trace.rows[5][0]);
+  await page.$eval('#replay-slider', (e) => { e.value = '5'; e.dispatchEvent(new Event('input')); });
+  await page.waitForFunction((t) => !window.ups.live && window.ups.state && window.ups.state.tick === t
+    && /^tick /.test(document.querySelector('#replay-at').textContent), { timeout: GUARD }, trace.rows[5][0]);
   // A trace file of upsrun --trace, replayed on the page: row 100 shows that row's set point.
   const csv = path.join(tmp, 'replay.csv');
   execFileSync(UPSRUN, ['--driver', 'ideal', '--trace', csv, listing1], { stdio: 'ignore' });
   const rows = fs.readFileSync(csv, 'utf8').trim().split('\n');
   const input = await page.$('#replay-file');
   await input.uploadFile(csv);
-  await page.waitForFunction((n) => document.querySelector('#replay-at').textContent.includes(`${n} ticks`), { timeout: GUARD }, rows.length - 1);
+  await page.waitForFunction((n) => window.ups.replaySource === 'replay.csv' && window.ups.replayRows === n, { timeout: GUARD }, rows.length - 1);
   await page.$eval('#replay-slider', (e) => { e.value = '100'; e.dispatchEvent(new Event('input')); });
   const row = rows[101].split(',').map(Number);
   await page.waitForFunction((t) => window.ups.state.tick === t, { timeout: GUARD }, row[0]);

@@ -396,6 +396,7 @@ async function loadReplay() {
   sl.disabled = $('replay-play').disabled = replayRows.length === 0;
   $('replay-at').textContent = replayRows.length ? `run #${t.run}: ${replayRows.length} ticks` : 'no finished run';
   view.replayRows = replayRows.length;
+  view.replaySource = replayRows.length ? `run #${t.run}` : null;
 }
 async function replayTo(i) {
   const row = replayRows[i];
@@ -436,6 +437,8 @@ $('replay-file').addEventListener('change', async (e) => {
   sl.max = Math.max(0, replayRows.length - 1);
   sl.disabled = $('replay-play').disabled = replayRows.length === 0;
   $('replay-at').textContent = `${f.name}: ${replayRows.length} ticks`;
+  view.replayRows = replayRows.length;
+  view.replaySource = f.name;   // what the slider replays (tests wait on it)
   replayTo(0);
 });
 $('replay-play').addEventListener('click', () => {

@@ -189,6 +189,36 @@ std::string Cell::jog_program(const JogRequest& j) const {
     const double now = kin::to_external(a.unit, q[j.axis]);
     double target = j.continuous ? (dir > 0 ? hi : lo) : now + dir * j.step;
     target = std::clamp(target, lo, hi);
+    // The end of the travel may lie beyond what the rest of the arm allows (the UPSarm's
+    // q3 = 73.6 in is joint 3 at 96.4 deg, beyond its 96): the farthest target whose joints
+    // and pose are within the limits, by bisection from where the arm stands. The planner
+    // still checks every set point of the move.
+    kin::Vec phi_now;
+    const bool known = static_cast<bool>(robot_.direct(q, phi_now));
+    auto allowed = [&](double v) {
+      kin::Vec qq = q, phi;
+      qq[j.axis] = kin::to_internal(a.unit, v);
+      if (!known || !robot_.direct(qq, phi) || robot_.joint_out_of_limits(phi) >= 0) return false;
+      // the joints this move changes a little inside their limits (1e-6 rad or in), so the
+      // planner's checks at its ticks pass at the target too
+      for (int i = 0; i < robot_.num_joints(); ++i) {
+        const auto& jt = info.joints[i];
+        if (std::abs(phi[i] - phi_now[i]) > 1e-12 && (phi[i] < jt.min + 1e-6 || phi[i] > jt.max - 1e-6)) return false;
+      }
+      const Eigen::Vector3d p = robot_.forward(phi).translation();
+      if (info.workspace && !info.workspace->contains(p)) return false;
+      for (const auto& b : info.obstacles)
+        if (b.contains(p)) return false;
+      return true;
+    };
+    if (!allowed(target) && allowed(now)) {
+      double in = now, out = target;
+      for (int k = 0; k < 60; ++k) {
+        const double mid = 0.5 * (in + out);
+        (allowed(mid) ? in : out) = mid;
+      }
+      target = in;
+    }
     p << "move @" << j.axis + 1 << " " << num(target) << "\n";
     return p.str();
   }

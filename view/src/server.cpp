@@ -354,8 +354,10 @@ class Server {
   int get(lws* wsi, Conn& k) {
     const std::string& u = k.uri;
     if (u == "/api/robot") return respond(wsi, k, 200, "application/json", robot_json_);
-    if (u == "/api/state") return respond(wsi, k, 200, "application/json", last_state_);
-    if (u == "/api/status") return respond(wsi, k, 200, "application/json", status_json().dump());
+    // The state and the status as of one look at the cell (pump: the status first, then every
+    // tick the ring holds): a status that says the run has ended comes with its last set point.
+    if (u == "/api/state") return pump(), respond(wsi, k, 200, "application/json", last_state_);
+    if (u == "/api/status") return pump(), respond(wsi, k, 200, "application/json", last_status_);
     if (u == "/api/view") return respond(wsi, k, 200, "application/json", view_json().dump());
     if (u == "/api/program") {
       json j{{"script", cell_.config().script}, {"text", cell_.program_text()}, {"positions", cell_.config().positions}};
@@ -460,8 +462,8 @@ class Server {
   }
 
   // ---- state ----
-  json status_json() const {
-    const CellStatus s = cell_.status();
+  json status_json() const { return status_json(cell_.status()); }
+  json status_json(const CellStatus& s) const {
     return json{{"type", "status"}, {"busy", s.busy},     {"job", s.job},       {"run", s.run},
                 {"paused", s.paused}, {"faulted", s.faulted}, {"outcome", s.outcome}, {"exit", s.exit},
                 {"stop", s.stop},     {"holder", holder_},  {"output", s.output}, {"dropped", s.dropped},
@@ -617,7 +619,7 @@ class Server {
       last_state_ = state_json(s, st.busy);
       broadcast(last_state_);
     }
-    const std::string sj = status_json().dump();
+    const std::string sj = status_json(st).dump();
     if (sj != last_status_) {
       last_status_ = sj;
       if (!any && !st.busy) idle_state(), broadcast(last_state_);
