@@ -102,9 +102,15 @@ int main(int argc, char** argv) {
     }
   }
   if (auto code = ups::apps::parse_or_exit(app, argc, argv)) return *code;
+  // One exit-code table for every ups program.
+  using E = ups::session::Exit;
+  using A = ups::apps::Exit;
+  static_assert(int(E::Ok) == int(A::Ok) && int(E::Incomplete) == int(A::Incomplete) && int(E::Usage) == int(A::Usage) &&
+                int(E::Data) == int(A::Data) && int(E::Software) == int(A::Software) && int(E::Io) == int(A::Io) &&
+                int(E::Interrupt) == int(A::Interrupt) && int(E::Terminate) == int(A::Terminate));
   if (scale_opt->count() && !realtime->count() && !serve_opt->count()) {
     std::cerr << "upsrun: error: --time-scale needs --realtime or --serve\n";
-    return 64;
+    return int(E::Usage);
   }
   if (stop->count()) o.stop_after = stop_after;
   if (horizon_opt->count()) o.check_horizon = horizon;

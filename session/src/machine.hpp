@@ -4,7 +4,9 @@
 
 #include <atomic>
 #include <cstdint>
+#include <memory>
 #include <mutex>
+#include <string>
 
 #include "ups/session.hpp"
 
@@ -19,11 +21,23 @@ inline lang::Diagnostic machine_diagnostic(const plan::SourceLoc& loc, const std
   return d;
 }
 
+inline plan::SourceLoc machine_location(const lang::Diagnostic& d) {
+  plan::SourceLoc loc;
+  loc.file = std::make_shared<const std::string>(d.file);
+  loc.line = d.line;
+  loc.column = d.column;
+  return loc;
+}
+
 /// The VM's view of the arm: the controller, with the run's checks around every call.
 class Session::Machine : public lang::Machine {
  public:
   Machine(Session& s, rt::Controller& c) : s_(s), c_(c) {}
   bool horizon_reached = false;
+  /// Why the machine last interrupted the program (lang::Interrupted carries no reason): the
+  /// run's outcome is decided from this and the controller's typed stop, not from the exception.
+  enum class Interruption { None, Stop, Horizon, Output };
+  Interruption interruption = Interruption::None;
   /// Moves on whenever the program gets somewhere: a motion that moves the arm (the planned
   /// end moves on) or time passing (lang::VmLimits::progress).
   std::atomic<std::uint64_t> progress{0};
@@ -33,6 +47,7 @@ class Session::Machine : public lang::Machine {
     s_.planned_end_.store(c_.end_tick(), std::memory_order_relaxed);
     if (s_.cfg_.horizon && c_.end_tick() * c_.tick_seconds() >= *s_.cfg_.horizon) {
       horizon_reached = true;
+      interruption = Interruption::Horizon;
       throw lang::Interrupted(machine_diagnostic(cmd.loc, "the check's horizon"));
     }
   }
@@ -66,10 +81,14 @@ class Session::Machine : public lang::Machine {
         s_.output_failed_ = true;
         std::lock_guard<std::mutex> lock(s_.failure_mu_);
         s_.output_failure_ = why;
-        c_.request_stop(rt::StopReason::Fault, why);
+        c_.request_stop(rt::StopReason::Output, why);
       }
     }
-    if (s_.output_failed_) throw lang::Interrupted(machine_diagnostic(loc, s_.output_failure()));
+    if (s_.output_failed_) {
+      interruption = Interruption::Output;
+      throw lang::Interrupted(machine_diagnostic(loc, s_.output_failure()));
+    }
+    c_.at(loc);
     struct Progress {   // after the call, however it ends
       Machine& m;
       ~Progress() {
@@ -80,13 +99,14 @@ class Session::Machine : public lang::Machine {
     try {
       return f();
     } catch (const rt::Stopped& e) {
+      interruption = Interruption::Stop;
       throw lang::Interrupted(machine_diagnostic(loc, e.what()));
     } catch (const plan::PlanError&) {
       throw;
     } catch (const rt::RuntimeFault& e) {
-      throw plan::PlanError(e.loc.line > 0 ? e.loc : loc, e.what());
+      throw plan::PlanError(plan::PlanError::Kind::Runtime, e.loc.line > 0 ? e.loc : loc, e.what());
     } catch (const rt::DriverError& e) {
-      throw plan::PlanError(loc, e.what());
+      throw plan::PlanError(plan::PlanError::Kind::Runtime, loc, e.what());
     }
   }
   Session& s_;

@@ -139,13 +139,14 @@ int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, const 
   lang::Repl repl(robot_, *machine_, out, copt);
   repl.vm().set_limits(vm_limits());
   if (auto refused = estop_at_start()) {
-    err << refused->message;
+    err << format(refused->notes, cfg_.program);
     return code(refused->exit);
   }
   const bool own_signals = cfg_.signal == &SignalGuard::signal();
   if (own_signals) SignalGuard::set_interrupt(&ctl_->interrupt_flag());
   bool compile_errors = false, runtime_errors = false, terminated = false;
   const double T = ctl_->tick_seconds();
+  ctl_->start();   // real time: the clock holds the arm from the start of the session
   if (interactive) {
     rl_attempted_completion_function = complete;
     if (!ro.history.empty()) {
@@ -163,23 +164,23 @@ int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, const 
     try {
       stop = ctl_->settle();
     } catch (const std::exception& e) {
-      err << "upsrun: error: " << e.what() << "\n";
+      err << format(Note{Note::Kind::Error, "", e.what()}, cfg_.program);
     }
     if (!stop) return;
     const Outcome o = stopped(*stop, T);
-    err << o.message;
+    err << format(o.notes, cfg_.program);
     if (stop->reason == rt::StopReason::Terminate) terminated = true;
     if (stop->reason != rt::StopReason::Operator && stop->reason != rt::StopReason::Terminate) runtime_errors = true;
     if (own_signals) SignalGuard::clear();
     ctl_->clear_stop();   // after a fault that allowed no stop, the stop stays: no motion more
   };
   // On a terminal, one line after a statement that moved the arm: its ticks and where it ended.
-  auto result = [&](long ticks_before, std::size_t segs_before) {
+  auto result = [&](long ticks_before, long segs_before) {
     if (!interactive) return;
-    const auto segs = ctl_->report();
-    if (segs.size() == segs_before) return;
+    const long segs = ctl_->totals().segments;   // report() keeps only the last ones
+    if (segs == segs_before) return;
     const long ticks = ctl_->now() - ticks_before;
-    out << "  moved: " << segs.size() - segs_before << " segment" << (segs.size() - segs_before == 1 ? "" : "s") << ", "
+    out << "  moved: " << segs - segs_before << " segment" << (segs - segs_before == 1 ? "" : "s") << ", "
         << ticks << " ticks (" << num(ticks * T) << " s); at " << actuator_text(robot_, ctl_->commanded()) << "\n";
   };
   auto report = [&](const lang::Repl::Result& r) {
@@ -194,13 +195,16 @@ int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, const 
         for (const auto& d : r.diagnostics) err << lang::format(d);
         break;
       case lang::Repl::Result::Interrupted:
+        // Where the statement was when it was stopped: the line a stop of an arm at rest names.
+        if (!r.diagnostics.empty() && r.diagnostics.front().line > 0) ctl_->at(machine_location(r.diagnostics.front()));
+        break;
       case lang::Repl::Result::Ran: break;
     }
     settle();
   };
   auto feed = [&](const std::string& line) {
     const long t0 = ctl_->now();
-    const std::size_t s0 = ctl_->report().size();
+    const long s0 = ctl_->totals().segments;
     learn(line);
     const auto r = repl.feed(line);
     report(r);
@@ -245,7 +249,7 @@ int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, const 
     else if (cmd == ":load") {
       std::ifstream f(arg);
       if (arg.empty() || !f) {
-        err << "upsrun: error: :load: cannot open '" << arg << "'\n";
+        err << format(Note{Note::Kind::Error, "", ":load: cannot open '" + arg + "'"}, cfg_.program);
         runtime_errors = true;
       } else {
         std::string l;
@@ -253,7 +257,7 @@ int Session::repl(std::istream& in, std::ostream& out, std::ostream& err, const 
         if (repl.continuing()) report(repl.finish());
       }
     } else {
-      err << "upsrun: error: unknown command '" << cmd << "' (:help lists them)\n";
+      err << format(Note{Note::Kind::Error, "", "unknown command '" + cmd + "' (:help lists them)"}, cfg_.program);
       compile_errors = true;
     }
     return true;

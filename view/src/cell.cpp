@@ -74,6 +74,7 @@ Cell::Cell(const kin::Robot& robot, session::Drivers& drivers, Config cfg, const
   sc.signal = signal;
   sc.max_memory = cfg_.memory_limit_mib * 1024 * 1024;
   session_ = std::make_unique<session::Session>(robot_, drivers_, sc, *prints_stream_);
+  rest_q_ = session_->controller().commanded();   // before the worker: this thread plans until then
   // The clock thread: copy the set point into the ring, nothing else (no lock, no allocation).
   session_->on_tick([this](const rt::Command& c, const kin::Vec& m) {
     TickSample s;
@@ -81,6 +82,7 @@ Cell::Cell(const kin::Robot& robot, session::Drivers& drivers, Config cfg, const
     s.segment = c.segment;
     s.blending = c.blending;
     s.run = run_.load(std::memory_order_relaxed);
+    s.line = session_->state().line;   // the core's snapshot: lock-free (it is this thread's own)
     s.n = static_cast<int>(c.q.size());
     for (int i = 0; i < s.n; ++i) {
       s.q[i] = c.q[i];
@@ -100,12 +102,12 @@ void Cell::shutdown() {
     std::lock_guard<std::mutex> lock(mu_);
     if (quit_ && !worker_.joinable()) return;
     quit_ = true;
-    if (busy_) session_->controller().request_stop(rt::StopReason::Operator, "the cell view ended");
+    if (busy_) session_->stop("the cell view ended");
   }
   cv_.notify_all();
   if (worker_.joinable()) worker_.join();
-  session_->controller().resume();   // a held arm must not keep finish() waiting
-  session_->controller().finish();
+  session_->resume();   // a held arm must not keep finish() waiting
+  session_->controller().finish();   // the worker has ended: this thread is the planning task now
 }
 
 void Cell::worker() {
@@ -116,6 +118,7 @@ void Cell::worker() {
     auto job = std::move(job_);
     job_ = nullptr;
     lock.unlock();
+    const long segs_before = session_->controller().totals().segments;
     session::Outcome out;
     try {
       out = job();
@@ -126,7 +129,22 @@ void Cell::worker() {
       out.exit = session::Exit::Software;
       out.message = std::string("internal error: ") + e.what() + "\n";
     }
+    // Still the planning thread: where the arm rests and what the run planned, for the server.
+    kin::Vec rest;
+    std::vector<rt::SegmentReport> segs;
+    try {
+      rest = session_->controller().commanded();
+      for (auto& r : session_->controller().report())
+        if (r.index > segs_before) segs.push_back(std::move(r));
+    } catch (const std::exception&) {
+      rest = rest_q_;
+    }
     lock.lock();
+    // A stop asked for after the run had ended (the window before busy_ falls) would stop the
+    // next run at its first tick: clear it, under the lock that stop() takes.
+    if (session_->controller().interrupt_flag() && !session_->controller().faulted()) session_->controller().clear_stop();
+    rest_q_ = std::move(rest);
+    segs_ = std::move(segs);
     busy_ = false;
     exit_ = session::code(out.exit);
     outcome_ = out.message.empty() ? "ended" : out.message;
@@ -145,16 +163,16 @@ std::string Cell::submit(const std::string& kind, std::function<session::Outcome
   std::lock_guard<std::mutex> lock(mu_);
   if (quit_) return "the cell view is ending";
   if (busy_) return "busy: a " + job_kind_ + " is in progress (stop it first)";
-  if (session_->controller().faulted()) return "the driver has faulted and takes no set point more";
-  // A stop or a hold asked for while nothing ran has nothing to act on: the new run starts clean.
-  session_->controller().clear_stop();
-  session_->controller().resume();
+  if (session_->state().mode == rt::MotionMode::Dead) return "the driver has faulted and takes no set point more";
+  // A hold asked for while nothing ran has nothing to act on: the new run starts clean (a stop
+  // at rest is never asked for: stop() acts on a run in progress only, and the worker clears
+  // what came after a run's end).
+  session_->resume();
   busy_ = true;
   job_kind_ = kind;
   outcome_.clear();
   stop_.clear();
   run_.fetch_add(1);
-  seg_base_ = session_->controller().report().size();
   job_ = std::move(job);
   cv_.notify_all();
   return {};
@@ -178,7 +196,7 @@ std::string Cell::run_program() {
 
 std::string Cell::jog_program(const JogRequest& j) const {
   const auto& info = robot_.info();
-  const kin::Vec q = session_->controller().commanded();
+  const kin::Vec q = commanded();   // at rest (jog() refuses while a run is in progress)
   std::ostringstream p;
   p << "speed " << num(j.fraction) << "\n";
   const double dir = j.dir < 0 ? -1.0 : 1.0;
@@ -289,7 +307,9 @@ std::string Cell::jog(const JogRequest& j) {
 
 void Cell::jog_release() {
   std::lock_guard<std::mutex> lock(mu_);
-  if (busy_ && job_kind_ == "jog") session_->controller().request_stop(rt::StopReason::Operator, "jog released");
+  if (!busy_ || job_kind_ != "jog") return;
+  session_->stop("jog released");
+  session_->resume();   // released in a hold: the arm is at rest already, the stop ends the jog
 }
 
 // A stop acts on the run in progress; at rest there is nothing to stop (and a request left
@@ -297,12 +317,11 @@ void Cell::jog_release() {
 void Cell::stop() {
   std::lock_guard<std::mutex> lock(mu_);
   if (!busy_) return;
-  auto& c = session_->controller();
-  c.request_stop(rt::StopReason::Operator, "stop from the cell view");
-  c.resume();   // a held arm is at rest already; the stop ends the hold
+  session_->stop("cell view");
+  session_->resume();   // a held arm is at rest already; the stop ends the hold
 }
-void Cell::pause() { session_->controller().pause(); }
-void Cell::resume() { session_->controller().resume(); }
+void Cell::pause() { session_->pause(); }
+void Cell::resume() { session_->resume(); }
 
 std::string Cell::teach(const std::string& name) {
   if (cfg_.positions.empty()) return "teach: no positions file";
@@ -314,7 +333,7 @@ std::string Cell::teach(const std::string& name) {
   if (name.empty() || name.size() > 64 || !lang::compile_source(name + " = 1\n", "<teach>", robot_).program ||
       name.find_first_of(" \t#=\n") != std::string::npos)
     return "teach: '" + name + "' is not a name the language can assign";
-  const kin::Vec q = session_->controller().commanded();
+  const kin::Vec q = commanded();
   std::string line = name + " = actuator(";
   for (int i = 0; i < robot_.num_actuators(); ++i) {
     if (i) line += ", ";
@@ -360,19 +379,25 @@ CellStatus Cell::status() const {
     s.outcome = outcome_;
     s.exit = exit_;
     s.stop = stop_;
-    s.first_segment = seg_base_;
   }
   s.run = run_.load();
-  s.paused = session_->controller().paused();
-  s.faulted = session_->controller().faulted();
+  const rt::MotionState m = session_->state();
+  s.paused = m.paused;
+  s.faulted = m.mode == rt::MotionMode::Dead;
   s.output = prints_->get();
   s.dropped = ring_.dropped();
   return s;
 }
 
-kin::Vec Cell::commanded() const { return session_->controller().commanded(); }
+kin::Vec Cell::commanded() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return rest_q_;
+}
 
-std::vector<rt::SegmentReport> Cell::segments() const { return session_->controller().report(); }
+std::vector<rt::SegmentReport> Cell::segments() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return segs_;
+}
 
 std::string Cell::program_text() const {
   if (cfg_.script.empty()) return {};

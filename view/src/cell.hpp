@@ -2,6 +2,13 @@
 // time, that runs the program and the pendant's jogs one at a time on a worker thread (the
 // planning task), and hands every set point from the clock thread to the server through a
 // lock-free ring. No HTTP, no JSON here: server.cpp is the only file that sees the wire.
+//
+// Threads. The worker is the session's planning thread: it alone calls the controller's
+// planning calls (run_kept, commanded, report, clear_stop), and after each run it keeps what
+// the server may ask for (where the arm rests, the run's segments) under the cell's lock. The
+// server's thread and the clock thread touch the run only through the session's interface
+// beside the run (Session::state, pause, resume, stop: no lock, no wait); the clock thread's
+// on_tick copies the set point into the ring and nothing else.
 #pragma once
 
 #include <array>
@@ -26,6 +33,7 @@ struct TickSample {
   int segment = 0;      // 1-based segment of the run it belongs to, 0 at rest
   bool blending = false;
   int run = 0;          // which run (program or jog) it belongs to, counted from 1
+  int line = 0;         // the program line of the motion in progress (the core's snapshot)
   int n = 0;            // actuators
   double q[kin::kMaxAxes], qd[kin::kMaxAxes], qdd[kin::kMaxAxes], m[kin::kMaxAxes];
 };
@@ -89,7 +97,6 @@ struct CellStatus {
   std::string stop;            // the stop's reason and program line, when it was stopped
   std::string output;          // the program's prints so far (the last 64 KiB)
   long dropped = 0;            // ticks the ring dropped (the server fell behind)
-  std::size_t first_segment = 0;   // the run's segments: Controller::report() from this entry on
 };
 
 class Cell {
@@ -119,8 +126,10 @@ class Cell {
   std::string teach(const std::string& name);
 
   CellStatus status() const;
-  /// Where the arm is commanded to be (at rest: where it stands).
+  /// Where the arm stands at rest: where the last run left it (while a run is in progress,
+  /// where it started; its set points come through pop()).
   kin::Vec commanded() const;
+  /// The segments of the last run that has ended (of the last 1000 the controller keeps).
   std::vector<rt::SegmentReport> segments() const;
   const Config& config() const { return cfg_; }
   const kin::Robot& robot() const { return robot_; }
@@ -151,7 +160,8 @@ class Cell {
   bool busy_ = false, quit_ = false;
   std::string outcome_, stop_;
   int exit_ = 0;
-  std::size_t seg_base_ = 0;
+  kin::Vec rest_q_;                        // where the last run left the arm
+  std::vector<rt::SegmentReport> segs_;    // the last run's segments
   std::thread worker_;
 };
 

@@ -466,8 +466,7 @@ class Server {
   json status_json(const CellStatus& s) const {
     return json{{"type", "status"}, {"busy", s.busy},     {"job", s.job},       {"run", s.run},
                 {"paused", s.paused}, {"faulted", s.faulted}, {"outcome", s.outcome}, {"exit", s.exit},
-                {"stop", s.stop},     {"holder", holder_},  {"output", s.output}, {"dropped", s.dropped},
-                {"first_segment", s.first_segment}};
+                {"stop", s.stop},     {"holder", holder_},  {"output", s.output}, {"dropped", s.dropped}};
   }
 
   json view_json() const {
@@ -482,11 +481,8 @@ class Server {
   }
 
   json segments_json() const {
-    const auto segs = cell_.segments();
-    const std::size_t first = cell_.status().first_segment;
     json a = json::array();
-    for (std::size_t i = first; i < segs.size(); ++i) {
-      const auto& s = segs[i];
+    for (const auto& s : cell_.segments()) {
       a.push_back({{"index", s.index}, {"line", s.line}, {"command", s.command}, {"start_tick", s.start_tick},
                    {"accel_ticks", s.accel_ticks}, {"slew_ticks", s.slew_ticks}, {"decel_ticks", s.decel_ticks},
                    {"blend_ticks", s.blend_ticks}, {"end_tick", s.end_tick}});
@@ -511,7 +507,7 @@ class Server {
       jqdd.push_back(ext(acts[i], s.qdd[i]));
     }
     json j{{"type", "state"}, {"tick", s.tick}, {"run", s.run}, {"segment", s.segment}, {"blending", s.blending},
-           {"line", live ? line_of(s.segment) : 0}, {"running", running}, {"q", jq}, {"m", jm}, {"qd", jqd}, {"qdd", jqdd}};
+           {"line", live ? s.line : 0}, {"running", running}, {"q", jq}, {"m", jm}, {"qd", jqd}, {"qdd", jqdd}};
     kin::Vec phi;
     if (r.direct(q, phi, live && have_seed_ ? &seed_ : nullptr)) {
       if (live) seed_ = phi, have_seed_ = true;
@@ -567,27 +563,12 @@ class Server {
     j[rods] = rd;
   }
 
-  int line_of(int segment) {
-    if (segment <= 0) return last_line_;
-    auto find = [&] {
-      for (auto it = seg_cache_.rbegin(); it != seg_cache_.rend(); ++it)
-        if (it->index == segment) return it->line;
-      return -1;
-    };
-    int line = find();
-    if (line < 0) {
-      seg_cache_ = cell_.segments();
-      line = find();
-    }
-    if (line >= 0) last_line_ = line;
-    return std::max(line, 0);
-  }
-
   void idle_state() {
     TickSample s;
     const kin::Vec q = cell_.commanded();
     s.n = static_cast<int>(q.size());
     s.tick = last_tick_;
+    s.line = last_line_;
     for (int i = 0; i < s.n; ++i) s.q[i] = s.m[i] = q[i], s.qd[i] = s.qdd[i] = 0;
     last_state_ = state_json(s, false);
   }
@@ -612,10 +593,10 @@ class Server {
       if (s.run != trace_run_) {
         trace_run_ = s.run;
         trace_.clear();
-        seg_cache_.clear();
       }
       if (trace_.size() < 400000) trace_.push_back(s);
       last_tick_ = s.tick;
+      last_line_ = s.line;
       last_state_ = state_json(s, st.busy);
       broadcast(last_state_);
     }
@@ -677,7 +658,6 @@ class Server {
   bool have_seed_ = false, have_mseed_ = false;
   long last_tick_ = 0;
   int last_line_ = 0;
-  std::vector<rt::SegmentReport> seg_cache_;
   int trace_run_ = 0;
   std::vector<TickSample> trace_;
 };
