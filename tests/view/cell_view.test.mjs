@@ -27,7 +27,6 @@ const state = (base) => api(base, 'api/state');
 const idleAfter = (base, run) => until(() => status(base), (s) => !s.busy && s.run >= run, `run ${run} to end`);
 
 let srv, chrome, main;   // the server, the browser, and one page most tests share
-const pages = [];   // pages of a test of their own, closed after it whatever happened
 before(async () => {
   srv = await serve(['--time-scale', SCALE, listing1]);
   chrome = await browser();
@@ -39,7 +38,6 @@ function shared() {
   return main;
 }
 afterEach(async () => {
-  for (const p of pages.splice(0)) if (!p.isClosed()) await p.close();
   // the shared page takes the pendant back (a page of its own may have held it)
   if (main) await main.page.evaluate(() => window.ups.command('take', { force: true }));
   // no run of one test may reach into the next
@@ -77,6 +75,7 @@ test('without the token nothing moves; a second pendant cannot jog while the fir
   // 'first' takes the pendant over from the shared page (explicitly: force).
   const first = await post(srv.base, { cmd: 'take', token: srv.token, client: 'first', force: true });
   assert.equal(first.ok, true, JSON.stringify(first));
+  await main.page.waitForFunction(() => /pendant: first/.test(document.querySelector('#holder').textContent), { timeout: GUARD });
   const second = await post(srv.base, { cmd: 'jog', token: srv.token, client: 'second', space: 'actuator', axis: 2, dir: 1, step: 1 });
   assert.equal(second.status, 409, JSON.stringify(second));
   assert.match(second.error, /held by first/);
@@ -119,50 +118,6 @@ test('the page loads without errors, draws the arm, and the picture changes when
   const shot1 = await page.$eval('#scene canvas', (c) => c.toDataURL());
   assert.notEqual(shot1, shot0, 'the picture changed');
   assert.deepEqual(errors, []);
-});
-
-test('a continuous jog moves the arm until released, and stops within limits', async () => {
-  const { page, errors } = await open(chrome.b, `${srv.base}?token=${srv.token}`);
-  pages.push(page);
-  // The shared page holds the pendant: this one takes it over, explicitly, and both pages show it.
-  const took = await page.evaluate(() => window.ups.command('take', { force: true }));
-  assert.equal(took.ok, true, JSON.stringify(took));
-  await main.page.waitForFunction(() => /pendant: ws/.test(document.querySelector('#holder').textContent), { timeout: GUARD });
-  await page.click('input[name=jogmode][value=continuous]');
-  // At 1 % of the speed (q3: 57.3 in/s, the clock 6 times faster) the travel up takes 17 s of
-  // wall time, the inch the test waits for before it releases a quarter of one.
-  await page.$eval('#fraction', (e) => { e.value = '1'; });
-  const q0 = (await state(srv.base)).q[2];
-  const run0 = (await status(srv.base)).run;
-  const btn = await page.$('.jog-2-plus');
-  const box = await btn.boundingBox();
-  await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
-  await page.mouse.down();
-  await until(() => state(srv.base), (s) => s.q[2] > q0 + 1, 'the jog to move q3 up');
-  await page.mouse.up();
-  await idleAfter(srv.base, run0 + 1);
-  const st = await status(srv.base);
-  assert.match(st.stop, /operator/, `released = a controlled stop: ${JSON.stringify(st)}`);
-  // the server shows the run's last set point once it has read it from the clock's ring
-  const s = await until(() => state(srv.base), (x) => x.qd.every((v) => v === 0), 'the arm at rest');
-  const robot = await api(srv.base, 'api/robot');
-  assert.ok(s.q[2] > q0 + 1 && s.q[2] <= robot.actuators[2].max, `q3 ${s.q[2]}`);
-  assert.deepEqual(errors, []);
-  // The page goes away in the middle of a continuous jog: the jog stops.
-  await page.click('input[name=space][value=joint]');
-  const run1 = (await status(srv.base)).run;
-  const b2 = await page.$('.jog-2-plus');
-  const bx = await b2.boundingBox();
-  await page.mouse.move(bx.x + bx.width / 2, bx.y + bx.height / 2);
-  await page.mouse.down();
-  await until(() => status(srv.base), (x) => x.busy && x.run === run1 + 1, 'the second jog to start');
-  const phi0 = (await state(srv.base)).phi[2];
-  await until(() => state(srv.base), (x) => x.phi[2] > phi0 + 0.5, 'the joint jog to move');
-  await page.close();
-  await idleAfter(srv.base, run1 + 1);
-  assert.match((await status(srv.base)).stop, /operator/);
-  const s2 = await until(() => state(srv.base), (x) => x.qd.every((v) => v === 0), 'the arm at rest after the page closed');
-  assert.ok(s2.phi[2] <= robot.joints[2].max, 'within the joint limit');
 });
 
 test('a program started from the page ends at its target; its plots show its segments', async () => {
@@ -240,4 +195,47 @@ test('replay of the finished run: the slider shows a recorded tick', async () =>
   const shown = await page.evaluate(() => window.ups.state.q);
   near(shown, row.slice(2, 12), 1e-9, 'the replayed row');
   assert.deepEqual(errors, []);
+});
+
+test('a continuous jog moves the arm until released, and stops within limits', async () => {
+  // The last test: it closes the shared page in the middle of a jog (a page load is most of
+  // a browser test's cost, so no test opens a page of its own).
+  const { page, errors } = shared();
+  await page.click('input[name=jogmode][value=continuous]');
+  // Listing 1 left q3 near the top of its travel. At 1 % of the speed (q3: 57.3 in/s, the clock
+  // 6 times faster) the travel down takes 20 s of wall time, the inch the test waits for
+  // before it releases a third of one.
+  await page.$eval('#fraction', (e) => { e.value = '1'; });
+  const q0 = (await state(srv.base)).q[2];
+  const run0 = (await status(srv.base)).run;
+  const btn = await page.$('.jog-2-minus');
+  const box = await btn.boundingBox();
+  await page.mouse.move(box.x + box.width / 2, box.y + box.height / 2);
+  await page.mouse.down();
+  await until(() => state(srv.base), (s) => s.q[2] < q0 - 1, 'the jog to move q3 down');
+  await page.mouse.up();
+  await idleAfter(srv.base, run0 + 1);
+  const st = await status(srv.base);
+  assert.match(st.stop, /operator/, `released = a controlled stop: ${JSON.stringify(st)}`);
+  // the server shows the run's last set point once it has read it from the clock's ring
+  const s = await until(() => state(srv.base), (x) => x.qd.every((v) => v === 0), 'the arm at rest');
+  const robot = await api(srv.base, 'api/robot');
+  assert.ok(s.q[2] < q0 - 1 && s.q[2] >= robot.actuators[2].min, `q3 ${s.q[2]}`);
+  assert.deepEqual(errors, []);
+  // The page goes away in the middle of a continuous jog: the jog stops.
+  await page.click('input[name=space][value=joint]');
+  const run1 = (await status(srv.base)).run;
+  const b2 = await page.$('.jog-2-minus');
+  const bx = await b2.boundingBox();
+  await page.mouse.move(bx.x + bx.width / 2, bx.y + bx.height / 2);
+  await page.mouse.down();
+  await until(() => status(srv.base), (x) => x.busy && x.run === run1 + 1, 'the second jog to start');
+  const phi0 = (await state(srv.base)).phi[2];
+  await until(() => state(srv.base), (x) => x.phi[2] < phi0 - 0.5, 'the joint jog to move');
+  main = null;   // afterEach: no page to take the pendant back
+  await page.close();
+  await idleAfter(srv.base, run1 + 1);
+  assert.match((await status(srv.base)).stop, /operator/);
+  const s2 = await until(() => state(srv.base), (x) => x.qd.every((v) => v === 0), 'the arm at rest after the page closed');
+  assert.ok(s2.phi[2] >= robot.joints[2].min, 'within the joint limit');
 });
