@@ -49,7 +49,7 @@ struct Fixture {
 };
 
 TEST(RealtimeCell, AStepJogMovesOneActuatorByItsStepAndAContinuousOneStopsWithinTheTravel) {
-  Fixture f("", 5);
+  Fixture f("", 10);
   const double q3 = f.q(2);
   view::JogRequest j;
   j.axis = 2;
@@ -72,8 +72,8 @@ TEST(RealtimeCell, AStepJogMovesOneActuatorByItsStepAndAContinuousOneStopsWithin
   }
   j.dir = 1;
   j.continuous = true;
-  // 1 % of q3's 57.3 in/s at the clock 5 times faster: the 69 in of travel take 24 s of wall
-  // time, the 1 in the test waits for before it releases take a third of one.
+  // 1 % of q3's 57.3 in/s at the clock 10 times faster: the 69 in of travel take 12 s of wall
+  // time, the 1 in the test waits for before it releases a fifth of one.
   j.fraction = 0.01;
   ASSERT_EQ(f.cell->jog(j), "");
   const int run = f.cell->status().run;
