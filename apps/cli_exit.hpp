@@ -1,7 +1,8 @@
-// The command-line parse and the exit codes every ups program uses the same way: --help prints
-// and exits 0, a usage error prints and exits 64 (EX_USAGE), and an error maps to its exit code
-// by its type, never by its text (README, "Exit codes"). upsrun, upscal and upsboard all use
-// exit_code(); session::Exit has the same values (upsrun's main checks it at compile time).
+// The command-line parse and the exit codes every ups program uses the same way: --help and
+// --version print and exit 0, a usage error prints and exits 64 (EX_USAGE), and an error maps to
+// its exit code by its type, never by its text (README, "Exit codes"). upsrun, upscal and
+// upsboard all use exit_code(); session::Exit has the same values (upsrun's main checks it at
+// compile time).
 #pragma once
 
 #include <CLI/CLI.hpp>
@@ -40,6 +41,8 @@ inline std::optional<int> parse_or_exit(CLI::App& app, int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
     app.exit(e);
