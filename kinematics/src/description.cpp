@@ -248,6 +248,73 @@ double fraction(const Fields& f, const char* key, double fallback) {
   return v;
 }
 
+
+// [dynamics]: gravity, the payload, one body per joint, one drive per actuator. Every number
+// finite and in its range; errors name the key.
+DynamicsSpec parse_dynamics(const Fields& top, const RobotInfo& info) {
+  Fields d(top.table("dynamics"), top.file(), "dynamics");
+  d.only({"gravity", "payload_max", "payload_size", "bodies", "drives"});
+  DynamicsSpec spec;
+  auto bad = [](const Fields& f, const char* key, const std::string& expected) {
+    f.fail(key, expected, detail::describe(f.raw().get(key)));
+  };
+  auto in_range = [&](const Fields& f, const char* key, double lo, double hi, const std::string& what) {
+    const double v = f.number(key);
+    if (!(v >= lo && v <= hi)) bad(f, key, what);
+    return v;
+  };
+  auto vec_in = [&](const Fields& f, const char* key, double lo, double hi, const std::string& what) {
+    const Eigen::Vector3d v = f.vec3(key);
+    for (int i = 0; i < 3; ++i)
+      if (!(std::isfinite(v[i]) && v[i] >= lo && v[i] <= hi)) bad(f, key, what);
+    return v;
+  };
+  if (d.has("gravity")) spec.gravity = vec_in(d, "gravity", -1e4, 1e4, "3 numbers in [-10000, 10000] in/s^2");
+  spec.payload_max = d.has("payload_max") ? in_range(d, "payload_max", 0, 1e4, "a mass in [0, 10000] lb") : 0.0;
+  if (d.has("payload_size"))
+    spec.payload_size = vec_in(d, "payload_size", 0, 1e3, "3 lengths in [0, 1000] in");
+  const toml::array& bodies = d.array("bodies");
+  if (bodies.size() != info.joints.size())
+    d.fail("bodies", std::to_string(info.joints.size()) + " [[dynamics.bodies]] tables (one per joint)",
+           std::to_string(bodies.size()));
+  for (std::size_t i = 0; i < bodies.size(); ++i) {
+    Fields f(array_table(d, bodies, i, "bodies"), top.file(), "dynamics.bodies[" + std::to_string(i + 1) + "]");
+    f.only({"name", "mass", "com", "inertia"});
+    BodySpec b;
+    b.name = f.string_or("name", "body " + std::to_string(i + 1));
+    b.mass = in_range(f, "mass", 0, 1e5, "a mass in [0, 100000] lb") / kGravityInches;
+    b.com = f.has("com") ? vec_in(f, "com", -1e4, 1e4, "3 coordinates in [-10000, 10000] in") : Eigen::Vector3d::Zero();
+    if (f.has("inertia")) {
+      const Eigen::Vector3d I = vec_in(f, "inertia", 0, 1e9, "3 principal moments in [0, 1e9] lb*in^2");
+      // Principal moments of a rigid body obey the triangle inequality.
+      for (int k = 0; k < 3; ++k)
+        if (I[k] > I[(k + 1) % 3] + I[(k + 2) % 3] + 1e-9 * I.sum())
+          bad(f, "inertia", "principal moments each at most the sum of the other two");
+      b.inertia = I / kGravityInches;
+    }
+    spec.bodies.push_back(std::move(b));
+  }
+  const toml::array& drives = d.array("drives");
+  if (drives.size() != info.actuators.size())
+    d.fail("drives", std::to_string(info.actuators.size()) + " [[dynamics.drives]] tables (one per actuator)",
+           std::to_string(drives.size()));
+  for (std::size_t i = 0; i < drives.size(); ++i) {
+    Fields f(array_table(d, drives, i, "drives"), top.file(), "dynamics.drives[" + std::to_string(i + 1) + "]");
+    f.only({"rotor", "coulomb", "viscous", "force_limit"});
+    const bool rotary = info.actuators[i].unit == Unit::Degree;
+    DriveSpec dr;
+    dr.force_limit = in_range(f, "force_limit", 1e-6, 1e7, rotary ? "a torque in (0, 1e7] lbf*in" : "a force in (0, 1e7] lbf");
+    dr.rotor = (f.has("rotor") ? in_range(f, "rotor", 0, 1e9, rotary ? "an inertia in [0, 1e9] lb*in^2" : "a mass in [0, 1e9] lb") : 0.0) /
+               kGravityInches;
+    dr.coulomb = f.has("coulomb") ? in_range(f, "coulomb", 0, dr.force_limit, "a friction force in [0, force_limit]") : 0.0;
+    // The file gives viscous friction per in/s or per deg/s; inside, per rad/s.
+    dr.viscous = f.has("viscous") ? in_range(f, "viscous", 0, 1e7, "a viscous coefficient in [0, 1e7]") : 0.0;
+    if (rotary) dr.viscous *= 180.0 / kPi;
+    spec.drives.push_back(dr);
+  }
+  return spec;
+}
+
 }  // namespace
 
 std::unique_ptr<Robot> parse_robot(std::string_view text, const std::string& source) {
@@ -268,7 +335,7 @@ toml::table parse_toml(std::string_view text, const std::string& source) {
 
 std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& source, const Robot* like) {
   Fields top(root, source, "");
-  top.only({"name", "timing", "defaults", "lookahead", "safety", "actuators", "joints", "base", "tool", "workspace", "obstacles", "kinematics"});
+  top.only({"name", "timing", "defaults", "lookahead", "safety", "actuators", "joints", "base", "tool", "workspace", "obstacles", "kinematics", "dynamics"});
   RobotInfo info;
   info.source = source;
   info.name = top.string("name");
@@ -394,6 +461,8 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
       info.obstacles.push_back(parse_box(f, f.string_or("name", "obstacle " + std::to_string(i + 1))));
     }
   }
+
+  if (top.has("dynamics")) info.dynamics = parse_dynamics(top, info);
 
   Fields kin(top.table("kinematics"), source, "kinematics");
   std::string type = kin.string("type");

@@ -46,6 +46,21 @@ KinResult DhRobot::indirect(const Vec& phi, Vec& q) const {
   return {};
 }
 
+std::vector<Robot::ChainRow> DhRobot::chain() const {
+  std::vector<ChainRow> rows;
+  for (const auto& L : links_) rows.push_back({L.alpha, L.a, L.d, L.theta, L.prismatic});
+  return rows;
+}
+
+KinResult DhRobot::direct_rates(const Vec& q, const Vec&, const Vec&, Matrix& J, Vec& jdot_qd) const {
+  const int n = num_joints();
+  if (q.size() != n) return {KinStatus::InvalidInput, 0, -1, "wrong number of actuator values"};
+  J = Matrix::Zero(n, n);
+  for (int i = 0; i < n; ++i) J(i, i) = 1.0 / scale_[i];
+  jdot_qd = Vec::Zero(n);
+  return {};
+}
+
 Pose DhRobot::forward(const Vec& phi) const {
   return chain_forward(links_.data(), num_joints(), phi, info_.base, info_.tool);
 }

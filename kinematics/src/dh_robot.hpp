@@ -21,6 +21,9 @@ class DhRobot final : public Robot {
   Pose forward(const Vec& phi) const override;
   KinResult inverse(const Pose& T, const InverseOptions& opt, Vec& phi) const override;
   void jacobian(const Vec& phi, Jacobian& J) const override;
+  std::vector<ChainRow> chain() const override;
+  /// q = scale·φ + offset: J = diag(1/scale), J̇q̇ = 0.
+  KinResult direct_rates(const Vec& q, const Vec& phi, const Vec& qd, Matrix& J, Vec& jdot_qd) const override;
 
   const std::vector<DhLink>& links() const { return links_; }
   const NumericIk& ik() const { return *ik_; }

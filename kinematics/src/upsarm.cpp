@@ -432,6 +432,95 @@ KinResult UpsArm::indirect(const Vec& phi, Vec& q) const {
   return {};
 }
 
+std::vector<Robot::ChainRow> UpsArm::chain() const {
+  std::vector<ChainRow> rows;
+  for (const auto& L : links_) rows.push_back({L.alpha, L.a, L.d, L.theta, L.prismatic});
+  return rows;
+}
+
+namespace {
+// A point carried through a product of rotations while the angles move at constant rates:
+// value y, first and second time derivatives. For y = Rz(θ)·x with rate θ̇ (K = [e_z]×, which
+// commutes with Rz): ẏ = θ̇ K y + Rz ẋ, ÿ = θ̇ K ẏ + θ̇ K (Rz ẋ) + Rz ẍ.
+struct Moving {
+  Eigen::Vector3d y, yd, ydd;
+};
+inline Eigen::Vector3d kz(const Eigen::Vector3d& v) { return {-v.y(), v.x(), 0.0}; }
+inline Moving rz_moving(double c, double s, double rate, const Moving& x) {
+  Moving o;
+  o.y = rz(c, s, x.y);
+  const Eigen::Vector3d rxd = rz(c, s, x.yd);
+  o.yd = rate * kz(o.y) + rxd;
+  o.ydd = rate * kz(o.yd) + rate * kz(rxd) + rz(c, s, x.ydd);
+  return o;
+}
+inline Moving rx90_moving(const Moving& x) { return {rx90(x.y), rx90(x.yd), rx90(x.ydd)}; }
+}  // namespace
+
+KinResult UpsArm::direct_rates(const Vec& q, const Vec& phi, const Vec& qd, Matrix& J, Vec& a) const {
+  if (q.size() != 10 || phi.size() != 10 || qd.size() != 10)
+    return {KinStatus::InvalidInput, 0, -1, "expected 10 actuator and joint values"};
+  J = Matrix::Zero(10, 10);
+  a = Vec::Zero(10);
+  // Shoulder (Eqs. 3–4): φ1 = q2, φ2 = atan(d / l1), d = q1 − q2.
+  const double d = q[0] - q[1], dd = qd[0] - qd[1], den = g_.l1 * g_.l1 + d * d;
+  J(0, 1) = 1;
+  J(1, 0) = g_.l1 / den;
+  J(1, 1) = -g_.l1 / den;
+  a[1] = -2 * g_.l1 * d * dd * dd / (den * den);
+  // Slider-crank (Eqs. 5–6): cos β = (|F|² + |P0|² − q3²) / (2|F||P0|), so
+  // ∂φ3/∂q3 = q3 / (|F||P0| sin β) — the factor of Eq. 48 — and its derivative along q3.
+  const double fp = f_len_ * p_len_;
+  const double cb = (f_len_ * f_len_ + p_len_ * p_len_ - q[2] * q[2]) / (2 * fp);
+  const double sb = std::sqrt(std::max(0.0, 1 - cb * cb));
+  if (!(sb > 1e-12)) return {KinStatus::Singular, 0, 2, "the slider-crank is at a dead centre"};
+  const double j3 = q[2] / (fp * sb);
+  J(2, 2) = j3;
+  a[2] = (1 - q[2] * cb * j3 / sb) / (fp * sb) * qd[2] * qd[2];
+  for (int i = 3; i < 8; ++i) J(i, i) = 1;   // Eq. 2
+  // Wrist: (q9, q10) = G(φ8, φ9, φ10) in closed form (Eqs. 12–16), q8 = φ8. B = ∂(q8, q9,
+  // q10)/∂(φ8, φ9, φ10) from the derivatives of the hinge points, J_w = B⁻¹; and
+  // J̇q̇ = −B⁻¹·(φ̇ᵀ ∇²G φ̇), the second derivative of G along φ̇ = J_w q̇.
+  const double c8 = std::sin(phi[7]), s8 = -std::cos(phi[7]);
+  const double c9 = std::cos(phi[8]), s9 = std::sin(phi[8]), c10 = std::cos(phi[9]), s10 = std::sin(phi[9]);
+  auto place = [&](const Eigen::Vector3d& p, const double* rate) {
+    Moving m{p, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
+    m = rz_moving(c10, s10, rate[2], m);
+    m = rx90_moving(m);
+    m = rz_moving(c9, s9, rate[1], m);
+    m = rx90_moving(m);
+    return rz_moving(c8, s8, rate[0], m);
+  };
+  Eigen::Matrix3d B = Eigen::Matrix3d::Zero();
+  B(0, 0) = 1;
+  const Eigen::Vector3d* hinge1[2] = {&g_.r1, &g_.l1w};
+  const Eigen::Vector3d* hinge6[2] = {&g_.r6, &g_.l6};
+  for (int k = 0; k < 3; ++k) {
+    double rate[3] = {0, 0, 0};
+    rate[k] = 1;
+    for (int l = 0; l < 2; ++l) {
+      const Moving P = place(*hinge6[l], rate);
+      const Eigen::Vector3d D = *hinge1[l] - P.y;
+      B(1 + l, k) = -D.dot(P.yd) / D.norm();
+    }
+  }
+  const double detB = B.determinant();
+  if (!(std::abs(detB) > 1e-12)) return {KinStatus::Singular, 0, 8, "the wrist's link lengths do not determine its joints"};
+  const Eigen::Matrix3d Jw = B.inverse();
+  J.block<3, 3>(7, 7) = Jw;
+  const Eigen::Vector3d phid_w = Jw * Eigen::Vector3d(qd[7], qd[8], qd[9]);
+  const double rate[3] = {phid_w[0], phid_w[1], phid_w[2]};
+  Eigen::Vector3d s2(0, 0, 0);
+  for (int l = 0; l < 2; ++l) {
+    const Moving P = place(*hinge6[l], rate);
+    const Eigen::Vector3d D = *hinge1[l] - P.y;
+    const double len = D.norm(), lend = -D.dot(P.yd) / len;
+    s2[1 + l] = (P.yd.squaredNorm() - D.dot(P.ydd) - lend * lend) / len;
+  }
+  a.segment<3>(7) = -Jw * s2;
+  return {};
+}
+
 Pose UpsArm::forward(const Vec& phi) const {
   return chain_forward(links_.data(), 10, phi, info_.base, info_.tool, !info_.tool.linear().isIdentity(0));
 }

@@ -42,6 +42,10 @@ class UpsArm final : public Robot {
   KinResult inverse(const Pose& T, const InverseOptions& opt, Vec& phi) const override;
   void jacobian(const Vec& phi, Jacobian& J) const override;
   int loading_joint() const override { return 6; }
+  std::vector<ChainRow> chain() const override;
+  /// Closed forms: the shoulder (Eqs. 3–4), the slider-crank (∂φ3/∂q3 = q3 / (|F||P0| sin β),
+  /// from Eqs. 5–6) and the wrist by implicit differentiation of Eqs. 12–16.
+  KinResult direct_rates(const Vec& q, const Vec& phi, const Vec& qd, Matrix& J, Vec& jdot_qd) const override;
 
   const UpsArmGeometry& geometry() const { return g_; }
 

@@ -45,6 +45,8 @@ using Vec = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxAxes, 
 using Jacobian = Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::ColMajor, 6, kMaxAxes>;
 /// A pose of the TCP (or any frame): rotation and translation, inches.
 using Pose = Eigen::Isometry3d;
+/// A square matrix over the axes (inertia, ∂φ/∂q), inline storage.
+using Matrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kMaxAxes, kMaxAxes>;
 
 inline constexpr double kPi = 3.14159265358979323846;
 inline constexpr double deg2rad(double d) { return d * kPi / 180.0; }
@@ -116,6 +118,43 @@ struct Box {
   }
 };
 
+/// Standard gravity in the project's units: 9.80665 m/s² = 386.0886 in/s². A mass of m lb
+/// is m / kGravityInches internally (lbf·s²/in), so that mass × in/s² is a force in lbf.
+inline constexpr double kGravityInches = 386.08858267716535;
+
+/// One rigid body of the effective chain ([[dynamics.bodies]]): body i is moved by joint i and
+/// fixed in frame i of the modified D-H chain (Table 1). Internal units: mass in lbf·s²/in,
+/// centre of mass in inches (frame i), principal moments of inertia about the centre of mass
+/// along frame i's axes in lbf·in·s².
+struct BodySpec {
+  std::string name;
+  double mass = 0;
+  Eigen::Vector3d com = Eigen::Vector3d::Zero();
+  Eigen::Vector3d inertia = Eigen::Vector3d::Zero();
+};
+
+/// The drive of one actuator ([[dynamics.drives]]), internal units (lbf and in, or lbf·in and
+/// rad): the inertia of motor, gearing and screw reflected to the actuator (per in/s² or per
+/// rad/s²), Coulomb friction C (the law C·atan(q̇)·2/π of Cheng Eq. 47), viscous friction V
+/// (force per unit of q̇), and the force at the DAC's full scale (±32767 counts).
+struct DriveSpec {
+  double rotor = 0;
+  double coulomb = 0;
+  double viscous = 0;
+  double force_limit = 0;
+};
+
+/// The rigid-body model of a robot ([dynamics]): gravity in the world frame (in/s²), the
+/// bodies of the effective chain, the drives, and the package the arm may carry — a point
+/// mass at the TCP with the inertia of a uniform box of `payload_size` (tool-frame axes).
+struct DynamicsSpec {
+  Eigen::Vector3d gravity{0, 0, -kGravityInches};
+  double payload_max = 0;                                  // lb
+  Eigen::Vector3d payload_size = Eigen::Vector3d::Zero();  // in
+  std::vector<BodySpec> bodies;                            // one per joint
+  std::vector<DriveSpec> drives;                           // one per actuator
+};
+
 /// What every robot description has, whatever its kinematics.
 struct RobotInfo {
   std::string name;
@@ -132,6 +171,8 @@ struct RobotInfo {
   /// enter ([[obstacles]]). The planner checks every planned motion against them.
   std::optional<Box> workspace;
   std::vector<Box> obstacles;
+  /// The rigid-body model ([dynamics]); absent when the description has none.
+  std::optional<DynamicsSpec> dynamics;
 };
 
 /// The three spaces a position can be written in.
@@ -251,6 +292,20 @@ class Robot {
   /// loading mode (UPSarm: joint 7, index 6), or -1 when the model has no such redundancy.
   /// The planner interpolates it along Cartesian paths.
   virtual int loading_joint() const { return -1; }
+
+  /// One row of the effective chain in modified D-H (Craig): α_{i−1}, a_{i−1} (in), d_i (in),
+  /// θ_i (offset), prismatic or revolute. The dynamics walk it (kin::Dynamics).
+  struct ChainRow {
+    double alpha = 0, a = 0, d = 0, theta = 0;
+    bool prismatic = false;
+  };
+  /// The effective chain, one row per joint; empty when the model has none.
+  virtual std::vector<ChainRow> chain() const { return {}; }
+  /// The rates of the direct map at q (φ = direct(q)): J = ∂φ/∂q and the velocity-product
+  /// term a = J̇·q̇, so that φ̇ = J·q̇ and φ̈ = J·q̈ + a. The virtual work of the actuators'
+  /// forces F equals that of the joints' torques τ when F = Jᵀ·τ (Cheng Eq. 48 for joint 3).
+  /// By default: central differences of direct (models override with closed forms).
+  virtual KinResult direct_rates(const Vec& q, const Vec& phi, const Vec& qd, Matrix& J, Vec& jdot_qd) const;
 
   /// Limit checks; return the first offending axis (0-based) or -1.
   int actuator_out_of_limits(const Vec& q, double tol = 1e-9) const;
@@ -374,6 +429,88 @@ CalibrationProblem load_calibration_problem(const std::string& facts_path);
 CalibrationResult calibrate(const CalibrationProblem& problem);
 /// Residuals of facts for a given robot (no fitting).
 std::vector<FactResidual> evaluate_facts(const Robot& robot, const std::vector<CalibrationFact>& facts);
+
+
+// ---- Dynamics (kinematics/src/dynamics.cpp) -------------------------------------------------
+
+/// The rigid-body dynamics of a robot's effective chain and their image in actuator space.
+/// The law (Cheng Eq. 47 without its friction terms, which belong to the drives):
+///
+///     τ = M(φ)·φ̈ + c(φ, φ̇) + g(φ)                          joint space, by recursive Newton–Euler
+///     F = Jᵀ·τ(φ, J·q̇, J·q̈ + J̇·q̇) + R·q̈                    actuator space, by virtual work
+///
+/// with J = ∂φ/∂q the direct map's Jacobian (Robot::direct_rates; F₃ = T₃·∂φ₃/∂q₃ is Eq. 48,
+/// the shoulder's two slides and the wrist's two links are the same principle through their
+/// own rows of J), R the drives' reflected rotor inertias (diagonal). The actuator-space
+/// inertia is M_q = Jᵀ·M·J + R and the bias b_q = Jᵀ·τ(φ, J·q̇, J̇·q̇), so F = M_q·q̈ + b_q.
+///
+/// Newton–Euler (Craig §6.5, here in the base frame for modified D-H): outward, for i = 1..n,
+/// with z_i, O_i the axis and origin of frame i, r_i = O_i − O_{i−1}, ω₀ = α₀ = 0 and
+/// a₀ = −g (gravity as an acceleration of the base):
+///     revolute:  ω_i = ω_{i−1} + φ̇_i z_i,  α_i = α_{i−1} + φ̈_i z_i + ω_{i−1} × φ̇_i z_i,
+///                a_i = a_{i−1} + α_{i−1} × r_i + ω_{i−1} × (ω_{i−1} × r_i)
+///     prismatic: ω_i = ω_{i−1}, α_i = α_{i−1},
+///                a_i = a_{i−1} + α_{i−1} × r_i + ω_{i−1} × (ω_{i−1} × r_i) + 2 ω_{i−1} × φ̇_i z_i + φ̈_i z_i
+///     a_ci = a_i + α_i × p_i + ω_i × (ω_i × p_i)   (p_i = c_i − O_i, c_i the centre of mass)
+///     F_i = m_i a_ci,  N_i = I_i α_i + ω_i × I_i ω_i
+/// inward, for i = n..1: f_i = F_i + f_{i+1}, n_i = N_i + n_{i+1} + p_i × F_i + r_{i+1} × f_{i+1},
+///     τ_i = z_i · n_i (revolute) or z_i · f_i (prismatic).
+/// The inertia matrix by the composite-rigid-body method (Walker–Orin): bodies i..n as one
+/// body of mass M_i, centre C_i and inertia I_Ci; a unit φ̈_j moves bodies j..n with the force
+/// f = M_j z_j × (C_j − O_j), moment I_Cj z_j about C_j (revolute) or f = M_j z_j (prismatic),
+/// and M_ij (i ≤ j) is that wrench's component on joint i's axis. Gravity likewise:
+/// g_i = −z_i · M_i g (prismatic), −z_i · ((C_i − O_i) × M_i g) (revolute).
+///
+/// The payload (lb, up to the description's payload_max) is added to the last body as a point
+/// mass at the TCP with a uniform box's inertia. Every call is a pure function of its
+/// arguments; nothing allocates.
+class Dynamics {
+ public:
+  /// The robot must have a [dynamics] table and a chain (DescriptionError otherwise). It must
+  /// outlive the Dynamics.
+  explicit Dynamics(const Robot& robot);
+  const Robot& robot() const { return *robot_; }
+  const DynamicsSpec& spec() const { return spec_; }
+
+  /// τ = M(φ)φ̈ + c(φ, φ̇) + g(φ) (g left out when `with_gravity` is false).
+  void joint_torques(const Vec& phi, const Vec& phid, const Vec& phidd, double payload_lb, Vec& tau,
+                     bool with_gravity = true) const;
+  /// g(φ): the joint torques that hold the arm still.
+  void joint_gravity(const Vec& phi, double payload_lb, Vec& g) const;
+  /// M(φ), composite rigid bodies.
+  void joint_inertia(const Vec& phi, double payload_lb, Matrix& M) const;
+  /// Energies, for checks: kinetic ½Σ(m v_c² + ωᵀIω) with the bodies' velocities taken by
+  /// central differences of their poses (independent of the recursion), potential −Σ m g·c.
+  double kinetic_energy(const Vec& phi, const Vec& phid, double payload_lb) const;
+  double potential_energy(const Vec& phi, double payload_lb) const;
+  /// The principal inertia of body i alone about its joint's axis (revolute) or its mass
+  /// (prismatic): what Cheng §5 keeps for joint 3 ("only the inertia of the crank").
+  double own_inertia(int joint) const;
+
+  /// Actuator space at (q, q̇): M_q = JᵀMJ + R, b_q = Jᵀτ(φ, Jq̇, J̇q̇) (gravity and velocity
+  /// terms), g_q = Jᵀg(φ), and J itself. `phi_seed`: joints near q (speeds the direct map).
+  struct ActuatorModel {
+    Vec phi;
+    Matrix J;     // ∂φ/∂q
+    Matrix M;     // M_q
+    Vec bias;     // b_q
+    Vec gravity;  // g_q
+    Matrix Mphi;  // M(φ)
+    Vec gphi;     // g(φ)
+  };
+  KinResult actuator_model(const Vec& q, const Vec& qd, double payload_lb, const Vec* phi_seed,
+                           ActuatorModel& out) const;
+  /// F = M_q q̈ + b_q: the actuator forces of a motion (no friction).
+  KinResult actuator_forces(const Vec& q, const Vec& qd, const Vec& qdd, double payload_lb, Vec& F,
+                            const Vec* phi_seed = nullptr) const;
+
+ private:
+  struct Frames;
+  void frames(const Vec& phi, double payload_lb, Frames& f) const;
+  const Robot* robot_;
+  DynamicsSpec spec_;
+  std::vector<Robot::ChainRow> chain_;
+};
 
 /// Load a robot description (TOML). Throws DescriptionError.
 std::unique_ptr<Robot> load_robot_file(const std::string& path);
