@@ -89,6 +89,10 @@ void Dynamics::joint_torques(const Vec& phi, const Vec& phid, const Vec& phidd, 
                              bool with_gravity) const {
   Frames f;
   frames(phi, payload_lb, f);
+  torques(f, phid, phidd, with_gravity, tau);
+}
+
+void Dynamics::torques(const Frames& f, const Vec& phid, const Vec& phidd, bool with_gravity, Vec& tau) const {
   const int n = f.n;
   std::array<V3, kMaxAxes> F, N;
   V3 w = V3::Zero(), al = V3::Zero(), a = with_gravity ? V3(-spec_.gravity) : V3::Zero();
@@ -139,29 +143,21 @@ void composite(const Frames& f, std::array<double, kMaxAxes>& Mc, std::array<V3,
 }
 }  // namespace
 
-void Dynamics::joint_gravity(const Vec& phi, double payload_lb, Vec& g) const {
-  Frames f;
-  frames(phi, payload_lb, f);
-  std::array<double, kMaxAxes> Mc;
-  std::array<V3, kMaxAxes> Cc;
-  std::array<M3, kMaxAxes> Ic;
-  composite(f, Mc, Cc, Ic);
-  g.resize(f.n);
-  for (int i = 0; i < f.n; ++i) {
-    const V3 force = Mc[i] * spec_.gravity;
-    g[i] = chain_[i].prismatic ? -f.z[i].dot(force) : -f.z[i].dot((Cc[i] - f.O[i]).cross(force));
-  }
-}
-
-void Dynamics::joint_inertia(const Vec& phi, double payload_lb, Matrix& M) const {
-  Frames f;
-  frames(phi, payload_lb, f);
+void Dynamics::inertia_and_gravity(const Frames& f, Matrix* M, Vec* g) const {
   std::array<double, kMaxAxes> Mc;
   std::array<V3, kMaxAxes> Cc;
   std::array<M3, kMaxAxes> Ic;
   composite(f, Mc, Cc, Ic);
   const int n = f.n;
-  M.resize(n, n);
+  if (g) {
+    g->resize(n);
+    for (int i = 0; i < n; ++i) {
+      const V3 force = Mc[i] * spec_.gravity;
+      (*g)[i] = chain_[i].prismatic ? -f.z[i].dot(force) : -f.z[i].dot((Cc[i] - f.O[i]).cross(force));
+    }
+  }
+  if (!M) return;
+  M->resize(n, n);
   for (int j = 0; j < n; ++j) {
     V3 force, moment;   // the wrench of a unit φ̈_j on bodies j..n; moment about C_j
     if (chain_[j].prismatic) {
@@ -173,10 +169,22 @@ void Dynamics::joint_inertia(const Vec& phi, double payload_lb, Matrix& M) const
     }
     for (int i = 0; i <= j; ++i) {
       const double v = chain_[i].prismatic ? f.z[i].dot(force) : f.z[i].dot(moment + (Cc[j] - f.O[i]).cross(force));
-      M(i, j) = v;
-      M(j, i) = v;
+      (*M)(i, j) = v;
+      (*M)(j, i) = v;
     }
   }
+}
+
+void Dynamics::joint_gravity(const Vec& phi, double payload_lb, Vec& g) const {
+  Frames f;
+  frames(phi, payload_lb, f);
+  inertia_and_gravity(f, nullptr, &g);
+}
+
+void Dynamics::joint_inertia(const Vec& phi, double payload_lb, Matrix& M) const {
+  Frames f;
+  frames(phi, payload_lb, f);
+  inertia_and_gravity(f, &M, nullptr);
 }
 
 double Dynamics::potential_energy(const Vec& phi, double payload_lb) const {
@@ -213,6 +221,23 @@ double Dynamics::own_inertia(int j) const {
   return b.inertia.z() + b.mass * (b.com.x() * b.com.x() + b.com.y() * b.com.y());
 }
 
+namespace {
+// Jᵀ·A·J for a J with few entries per column (the direct map's: at most 3), skipping zeros.
+void sandwich(const Matrix& J, const Matrix& A, Matrix& out) {
+  const int nj = static_cast<int>(J.rows()), na = static_cast<int>(J.cols());
+  Matrix AJ(nj, na);
+  AJ.setZero();
+  for (int b = 0; b < na; ++b)
+    for (int j = 0; j < nj; ++j)
+      if (const double v = J(j, b); v != 0) AJ.col(b) += v * A.col(j);
+  out.resize(na, na);
+  out.setZero();
+  for (int a = 0; a < na; ++a)
+    for (int i = 0; i < nj; ++i)
+      if (const double v = J(i, a); v != 0) out.row(a) += v * AJ.row(i);
+}
+}  // namespace
+
 KinResult Dynamics::actuator_model(const Vec& q, const Vec& qd, double payload_lb, const Vec* phi_seed,
                                    ActuatorModel& out) const {
   const int na = robot_->num_actuators();
@@ -221,12 +246,14 @@ KinResult Dynamics::actuator_model(const Vec& q, const Vec& qd, double payload_l
   Vec a;
   r = robot_->direct_rates(q, out.phi, qd, out.J, a);
   if (!r) return r;
-  joint_inertia(out.phi, payload_lb, out.Mphi);
-  joint_gravity(out.phi, payload_lb, out.gphi);
+  // One walk of the chain for the inertia, gravity and the velocity terms.
+  Frames f;
+  frames(out.phi, payload_lb, f);
+  inertia_and_gravity(f, &out.Mphi, &out.gphi);
   const Vec phid = out.J * qd;
   Vec tau;
-  joint_torques(out.phi, phid, a, payload_lb, tau);
-  out.M.noalias() = out.J.transpose() * out.Mphi * out.J;
+  torques(f, phid, a, true, tau);
+  sandwich(out.J, out.Mphi, out.M);
   for (int i = 0; i < na; ++i) out.M(i, i) += spec_.drives[i].rotor;
   out.bias.noalias() = out.J.transpose() * tau;
   out.gravity.noalias() = out.J.transpose() * out.gphi;

@@ -91,8 +91,11 @@ TEST(DirectRates, TheSliderCranksFactorOfEq48VariesNineFoldOverTheStroke) {
     ASSERT_TRUE(robot().direct(q, phi));
     ASSERT_TRUE(robot().direct_rates(q, phi, Vec::Zero(10), J, a));
     EXPECT_NEAR(J(2, 2), expect, 5e-5) << "q3 = " << q3;
-    for (int i = 0; i < 10; ++i)
-      if (i != 2) EXPECT_EQ(J(i, 2), 0.0) << "only phi3 depends on q3";
+    for (int i = 0; i < 10; ++i) {
+      if (i != 2) {
+        EXPECT_EQ(J(i, 2), 0.0) << "only phi3 depends on q3";
+      }
+    }
   }
 }
 
@@ -270,12 +273,12 @@ TEST(Dynamics, TheDescriptionsNumbersAreCheckedAndNamed) {
             std::string::npos);
   EXPECT_NE(error_of("payload_max = 70.0", "payload_max = 1e9").find("dynamics.payload_max: expected a mass in [0, 10000] lb"),
             std::string::npos);
-  EXPECT_NE(error_of("rotor = 38600.0\ncoulomb = 150.0", "rotor = 38600.0\ncoulomb = 1e6")
+  EXPECT_NE(error_of("rotor = 58000.0\ncoulomb = 150.0", "rotor = 58000.0\ncoulomb = 1e6")
                 .find("dynamics.drives[3].coulomb: expected a friction force in [0, force_limit]"),
             std::string::npos);
-  EXPECT_NE(error_of("force_limit = 10000.0", "force_limit = 0.0").find("dynamics.drives[3].force_limit: expected a force"),
+  EXPECT_NE(error_of("force_limit = 60000.0", "force_limit = 0.0").find("dynamics.drives[3].force_limit: expected a force"),
             std::string::npos);
-  EXPECT_NE(error_of("viscous = 5.0\nforce_limit = 10000.0", "viscous = 5.0\nforce_limit = 10000.0\nstiction = 1")
+  EXPECT_NE(error_of("viscous = 5.0\nforce_limit = 60000.0", "viscous = 5.0\nforce_limit = 60000.0\nstiction = 1")
                 .find("dynamics.drives[3].stiction: unknown key"),
             std::string::npos);
   EXPECT_NE(error_of("gravity = [0.0, 0.0, -386.0886]", "gravity = [0.0, inf, -386.0886]").find("dynamics.gravity: expected"),

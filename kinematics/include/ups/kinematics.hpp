@@ -507,6 +507,8 @@ class Dynamics {
  private:
   struct Frames;
   void frames(const Vec& phi, double payload_lb, Frames& f) const;
+  void torques(const Frames& f, const Vec& phid, const Vec& phidd, bool with_gravity, Vec& tau) const;
+  void inertia_and_gravity(const Frames& f, Matrix* M, Vec* g) const;
   const Robot* robot_;
   DynamicsSpec spec_;
   std::vector<Robot::ChainRow> chain_;
