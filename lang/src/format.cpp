@@ -255,6 +255,7 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
   if (m.continuous) text += " cp";
   if (m.quintic_blend) text += " c2";
   if (m.loading == kin::LoadingMode::Top) text += " top";
+  if (m.payload != 0) text += " payload " + format_number(m.payload);
 
   if (inner_)
     inner_->motion(cmd);

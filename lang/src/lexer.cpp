@@ -28,7 +28,7 @@ constexpr Keyword kKeywords[] = {
     {"disable", Tok::Disable}, {"move", Tok::Move},   {"moves", Tok::Moves},
     {"movec", Tok::Movec},   {"movesp", Tok::Movesp}, {"wait", Tok::Wait},
     {"sync", Tok::Sync},     {"set", Tok::Set},       {"include", Tok::Include},
-    {"global", Tok::Global}, {"loading", Tok::Loading},
+    {"global", Tok::Global}, {"loading", Tok::Loading}, {"payload", Tok::Payload},
 };
 
 bool is_ident_start(char c) { return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || c == '_'; }

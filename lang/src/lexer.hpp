@@ -13,7 +13,7 @@ enum class Tok {
   // keywords (lowercase)
   And, Or, Not, If, Then, Elif, Else, End, While, Do, For, Def, Return, Print, True, False,
   Speed, Acceleration, Deceleration, Enable, Disable, Move, Moves, Movec, Movesp, Wait, Sync,
-  Set, Include, Global, Loading,
+  Set, Include, Global, Loading, Payload,
 };
 
 struct Token {

@@ -435,6 +435,7 @@ class Parser {
       case Tok::Speed: modal_statement(Op::SPEED, "speed"); break;
       case Tok::Acceleration: modal_statement(Op::ACCEL, "acceleration"); break;
       case Tok::Deceleration: modal_statement(Op::DECEL, "deceleration"); break;
+      case Tok::Payload: payload_statement(); break;
       case Tok::Enable: mode_statement(true); break;
       case Tok::Disable: mode_statement(false); break;
       case Tok::Loading: loading_statement(); break;
@@ -488,6 +489,23 @@ class Parser {
     s.a = e.id;
     s.at = loc_of(at);
     end_statement((std::string("'") + word + "' and its value").c_str());
+    add_stmt(s);
+  }
+
+  // payload_stmt = 'payload' expr   (lb; the robot's payload_max is checked when it runs)
+  void payload_statement() {
+    const Token at = cur_;
+    if (at_statement_end()) fail_expected("a mass in lb after 'payload'");
+    Ex e = expression();
+    if (e.constant && !(e.value >= 0))
+      report(at, "payload must be a mass in lb from 0, found " + format_number(e.value));
+    else if (e.kind != Ex::Unknown && e.kind != Ex::Num)
+      report(at, std::string("expected a number after 'payload', found ") + kind_name(e.kind));
+    ast::Stmt s = stmt(ast::St::Modal);
+    s.op = Op::PAYLOAD;
+    s.a = e.id;
+    s.at = loc_of(at);
+    end_statement("'payload' and its value");
     add_stmt(s);
   }
 

@@ -270,6 +270,11 @@ struct Vm::Impl {
     if (a.tag != Tag::Num) fail(std::string(word) + " must be a number, found " + describe(a));
     fail(std::string(word) + " must be a fraction of the maximum in (0, 1], found " + format_number(a.n));
   }
+  UPS_COLD void fail_payload(const Value& a, double max) {
+    if (a.tag != Tag::Num) fail("payload must be a number, found " + describe(a));
+    if (!robot.info().dynamics) fail("payload: the robot description has no [dynamics] model to carry a payload in");
+    fail("payload must be a mass in [0, " + format_number(max) + "] lb (the robot's payload_max), found " + format_number(a.n));
+  }
   UPS_COLD void fail_numbers(const char* what, const Value& a) { fail(std::string(what) + describe(a)); }
   UPS_COLD void fail_stack(long got, long expected) {
     fail("internal error: the stack holds " + std::to_string(got) + " values above the locals here, the compiler "
@@ -1137,6 +1142,14 @@ L_HERE:
   MODAL(L_SPEED, speed, "speed")
   MODAL(L_ACCEL, acceleration, "acceleration")
   MODAL(L_DECEL, deceleration, "deceleration")
+L_PAYLOAD : {
+  const Value& a = sp[-1];
+  const double max = robot.info().dynamics ? robot.info().dynamics->payload_max : 0.0;
+  if (a.tag != Tag::Num || !(a.n >= 0 && a.n <= max)) FAIL(fail_payload(a, max));
+  modal.payload = a.n;
+  --sp;
+  DISPATCH();
+}
 L_MODE : {
   const unsigned m = READ8();
   const bool on = m & 1;

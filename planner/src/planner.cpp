@@ -246,6 +246,7 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
   seg.q0 = from;
   seg.continuous = m.continuous;
   seg.quintic_blend = m.quintic_blend;
+  seg.payload = m.payload;
   if (cmd.kind == MotionKind::PointToPoint) {
     seg.q1 = resolve_target(robot, data, cmd, from);
     // A target that the maps' round trip puts within kSnap of where the arm stands (`move #6 0`

@@ -111,6 +111,7 @@ H = here
 speed 0.5
 acceleration 0.5
 deceleration 0.5
+payload 0
 enable continuouspath
 loading top
 loading front
@@ -241,6 +242,53 @@ TEST(LangBuiltins, EveryModeIsAcceptedAppliedAndListedByName) {
 // Uses only the public API, so it also runs against a compiler without builtins.def: there
 // (a second copy of the mode names in the disassembler) `enable quinticblend` was listed as
 // a bare `MODE 7`.
+// `payload LB` is modal: each motion carries the payload in force when it was queued; a value
+// beyond the robot's [dynamics] payload_max, or any on a robot without [dynamics], is a
+// runtime error at its line; a negative constant a compile error at its line.
+TEST(LangBuiltins, PayloadIsModalAndCheckedAgainstTheRobotsPayloadMax) {
+  auto upsarm = kin::default_robot();
+  ASSERT_TRUE(upsarm->info().dynamics);
+  auto r = lang::compile_source("move @1 1\npayload 70\nmove @1 2\nmove @1 3\npayload 0\nmove @1 4\n", "p.ups", *upsarm);
+  ASSERT_TRUE(r.program) << errors_of(r);
+  {
+    RecordingMachine m;
+    std::ostringstream out;
+    lang::Vm vm(*upsarm, m, out);
+    vm.run(*r.program);
+    ASSERT_EQ(m.motions.size(), 4u);
+    EXPECT_EQ(m.motions[0].modal.payload, 0);
+    EXPECT_EQ(m.motions[1].modal.payload, 70);
+    EXPECT_EQ(m.motions[2].modal.payload, 70);
+    EXPECT_EQ(m.motions[3].modal.payload, 0);
+  }
+  auto run_error = [](const kin::Robot& robot, const char* src) -> lang::Diagnostic {
+    auto p = lang::compile_source(src, "e.ups", robot);
+    EXPECT_TRUE(p.program) << errors_of(p);
+    if (!p.program) return {};
+    RecordingMachine m;
+    std::ostringstream out;
+    lang::Vm vm(robot, m, out);
+    try {
+      vm.run(*p.program);
+    } catch (const lang::RuntimeError& e) {
+      return e.diag;
+    }
+    ADD_FAILURE() << "ran: " << src;
+    return {};
+  };
+  const auto beyond = run_error(*upsarm, "x = 71\npayload x\n");
+  EXPECT_EQ(beyond.message, "payload must be a mass in [0, 70] lb (the robot's payload_max), found 71");
+  EXPECT_EQ(beyond.line, 2);
+  TestRobot generic;   // no [dynamics]
+  const auto none = run_error(generic, "payload 5\n");
+  EXPECT_NE(none.message.find("no [dynamics]"), std::string::npos) << none.message;
+  EXPECT_EQ(none.line, 1);
+  auto bad = lang::compile_source("x = 1\npayload -1\n", "b.ups", *upsarm);
+  EXPECT_FALSE(bad.program);
+  EXPECT_NE(errors_of(bad).find("b.ups:2:"), std::string::npos) << errors_of(bad);
+  EXPECT_NE(errors_of(bad).find("payload must be a mass in lb"), std::string::npos) << errors_of(bad);
+}
+
 TEST(LangBuiltins, ListingNamesEveryModeAndLoadingMode) {
   TestRobot robot;
   for (const char* mode : {"sinusoidalaccel", "sinusoidaldecel", "continuouspath", "quinticblend"}) {

@@ -70,6 +70,7 @@ struct Modal {
   bool continuous = false;                                      // enable continuouspath
   bool quintic_blend = false;   // enable quinticblend: C2 transitions instead of the paper's cubic
   kin::LoadingMode loading = kin::LoadingMode::Front;
+  double payload = 0;   // `payload LB`: the package the arm carries (lb), for the feedforward only
   static Modal defaults(const kin::RobotInfo& r) {
     Modal m;
     m.speed = r.defaults.speed;
@@ -161,6 +162,7 @@ struct Segment {
   bool continuous = false;   // asked to blend into the next segment (modal continuouspath)
   bool quintic_blend = false;   // ... with a quintic (C2) rather than a cubic
   bool blended_in = false;   // the previous segment blends into this one
+  double payload = 0;        // the modal payload (lb) in force during it: the feedforward's
   BlendPiece blend_out;      // transition into the next segment (ticks 0: stops at its end)
   /// Cartesian paths: the actuator curve q(s), s in [0, 1], sampled at plan time (null for
   /// point-to-point, where q(s) = q0 + (q1 − q0)·s).
