@@ -41,7 +41,7 @@ int main(int argc, char** argv) {
   if (auto code = ups::apps::parse_or_exit(app, argc, argv)) return *code;
   try {
     auto robot = robot_file.empty() ? ups::kin::default_robot() : ups::kin::load_robot_file(robot_file);
-    ups::rt::ServoBoard board(robot->info(), port, takeover);
+    ups::rt::ServoBoard board(*robot, port, takeover);   // the robot's rigid-body plant ([dynamics])
     board.servo().io().set_loopback(loopback);
     board.on_event([](const std::string& line) { std::cerr << "upsboard: " << line << std::endl; });
     std::cout << "upsboard: " << robot->info().name << " on 127.0.0.1:" << board.port() << std::endl;

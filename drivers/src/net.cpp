@@ -138,17 +138,6 @@ Decoded decode(const unsigned char* p, std::size_t n, Answer& a) {
 
 namespace {
 
-std::int32_t to_counts(const kin::ActuatorSpec& a, double q) {
-  const double c = std::round(q * counts_per_internal(a));
-  // Set points are within travel (the planner checks); clamp all the same rather than wrap.
-  return static_cast<std::int32_t>(std::clamp(c, -2147483647.0, 2147483647.0));
-}
-
-std::int16_t to_dac(double f, double limit) {
-  if (!(limit > 0) || !std::isfinite(f)) return 0;
-  return static_cast<std::int16_t>(std::lround(std::clamp(f / limit, -1.0, 1.0) * 32767.0));
-}
-
 sockaddr_in loopback_or(const std::string& host, int port) {
   sockaddr_in a{};
   a.sin_family = AF_INET;
@@ -316,7 +305,13 @@ void NetDriver::exchange(long tick, const Vec& q, const Vec* ff, bool start) {
 // ---- ServoBoard ----
 
 ServoBoard::ServoBoard(const kin::RobotInfo& info, int port, double takeover_seconds)
-    : info_(info), servo_(info), takeover_(takeover_seconds) {
+    : ServoBoard(info, nullptr, port, takeover_seconds) {}
+
+ServoBoard::ServoBoard(const kin::Robot& robot, int port, double takeover_seconds)
+    : ServoBoard(robot.info(), &robot, port, takeover_seconds) {}
+
+ServoBoard::ServoBoard(const kin::RobotInfo& info, const kin::Robot* robot, int port, double takeover_seconds)
+    : info_(info), servo_(robot ? ServoEmulator(*robot) : ServoEmulator(info)), takeover_(takeover_seconds) {
   fd_ = socket(AF_INET, SOCK_DGRAM, 0);
   if (fd_ < 0) throw DriverError("board: cannot open a UDP socket: " + std::string(std::strerror(errno)));
   sockaddr_in a = loopback_or("127.0.0.1", port);
@@ -386,16 +381,8 @@ void ServoBoard::serve(double idle_seconds) {
       servo_.start(q);   // re-seat the servos there (a new session clears a trip)
       for (int k = 0; k < 32; ++k) servo_.set_output(k + 1, r.outputs >> k & 1u);   // I/O n is bit n − 1
     } else if (!was_tripped && !(r.flags & wire::kStart)) {
-      Command c;
-      c.tick = r.tick;
-      c.q = Vec::Zero(n);
-      c.feedforward = Vec::Zero(n);
-      for (int i = 0; i < n; ++i) {
-        c.q[i] = r.target[i] / counts_per_internal(acts[i]);
-        c.feedforward[i] = r.feedforward[i] / 32767.0 * servo_.model()[i].force_limit;
-      }
       for (int k = 0; k < 32; ++k) servo_.set_output(k + 1, r.outputs >> k & 1u);   // I/O n is bit n − 1
-      servo_.send(c);
+      servo_.send_counts(r.tick, r.target.data(), r.feedforward.data());   // counts and DAC values as sent
       for (int s = 0; s < samples; ++s) servo_.clock(dt);   // one trajectory cycle
     }
     // (Tripped: no set point is followed, no output driven, no cycle run.)

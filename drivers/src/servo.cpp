@@ -1,5 +1,5 @@
-// The feedforward model and the cycle-accurate servo emulator. The laws are stated in
-// ups/runtime.hpp, above the declarations.
+// The feedforward models and the servo emulator. The laws are stated in ups/drivers.hpp,
+// above the declarations.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -12,9 +12,35 @@ namespace ups::rt {
 namespace {
 constexpr double kPi = kin::kPi;
 double coulomb_term(double C, double qd) { return C * std::atan(qd) * 2 / kPi; }
-// Static friction of the emulated plant, as a fraction of its Coulomb level C.
-constexpr double kStiction = 0.1;
+// Round to the nearest integer, ties to even, for |x| < 2^51 (encoder counts, DAC values):
+// two additions, exact in IEEE double, the same bits on every machine, and no libm call in
+// the servo sample. Not finite stays not finite.
+inline double round_even(double x) {
+  constexpr double k = 6755399441055744.0;   // 1.5 · 2^52
+  return (x + k) - k;
+}
+double counts_per(const kin::ActuatorSpec& a) {
+  return a.unit == kin::Unit::Degree ? a.counts_per_unit * 180.0 / kPi : a.counts_per_unit;
+}
 }  // namespace
+
+// ---- quantisation: the board protocol's, one code path -----------------------------------
+
+std::int32_t to_counts(const kin::ActuatorSpec& a, double q) {
+  const double c = std::round(q * counts_per(a));
+  // Set points are within travel (the planner checks); clamp all the same rather than wrap.
+  if (!(c == c)) return 0;
+  return static_cast<std::int32_t>(std::clamp(c, -2147483647.0, 2147483647.0));
+}
+
+std::int16_t to_dac(double f, double limit) {
+  if (!(limit > 0) || !std::isfinite(f)) return 0;
+  return static_cast<std::int16_t>(std::lround(std::clamp(f / limit, -1.0, 1.0) * 32767.0));
+}
+
+double from_dac(std::int16_t dac, double limit) { return limit > 0 ? dac / 32767.0 * limit : 0.0; }
+
+// ---- feedforward -----------------------------------------------------------------------------
 
 Vec feedforward(const std::vector<AxisDynamics>& model, const Vec& qd, const Vec& qdd) {
   Vec f = Vec::Zero(qd.size());
@@ -39,81 +65,276 @@ std::vector<AxisDynamics> default_dynamics(const kin::RobotInfo& info) {
   return d;
 }
 
+std::vector<AxisDynamics> default_dynamics(const kin::Robot& robot) {
+  const auto& info = robot.info();
+  if (!info.dynamics) return default_dynamics(info);
+  const kin::Dynamics dyn(robot);
+  kin::Dynamics::ActuatorModel m;
+  const Vec home = robot.home();
+  if (!dyn.actuator_model(home, Vec::Zero(home.size()), 0, nullptr, m))
+    throw DriverError(info.source + ": dynamics: the direct map fails at home");
+  std::vector<AxisDynamics> d(info.actuators.size());
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    const auto& dr = info.dynamics->drives[i];
+    d[i].inertia = m.M(i, i);
+    d[i].gravity = m.gravity[i];
+    d[i].coulomb = dr.coulomb;
+    d[i].viscous = dr.viscous;
+    d[i].force_limit = dr.force_limit;
+  }
+  return d;
+}
+
+std::string_view feedforward_mode_name(FeedforwardMode m) {
+  switch (m) {
+    case FeedforwardMode::Off: return "off";
+    case FeedforwardMode::Paper: return "paper";
+    case FeedforwardMode::Full: return "full";
+  }
+  return "?";
+}
+
+std::optional<FeedforwardMode> parse_feedforward_mode(std::string_view s) {
+  if (s == "off") return FeedforwardMode::Off;
+  if (s == "paper") return FeedforwardMode::Paper;
+  if (s == "full") return FeedforwardMode::Full;
+  return std::nullopt;
+}
+
+Feedforward::Feedforward(const kin::Robot& robot, FeedforwardMode mode)
+    : robot_(robot), mode_(mode), axes_(default_dynamics(robot)) {
+  if (robot.info().dynamics) dyn_.emplace(robot);
+}
+
+void Feedforward::compute(const Vec& q, const Vec& qd, const Vec& qdd, double payload_lb, Vec& f) const {
+  const int n = static_cast<int>(q.size());
+  f = Vec::Zero(n);
+  if (mode_ == FeedforwardMode::Off) return;
+  if (!dyn_) {
+    f = feedforward(axes_, qd, qdd);
+    return;
+  }
+  if (mode_ == FeedforwardMode::Full) {
+    if (!dyn_->actuator_forces(q, qd, qdd, payload_lb, f)) f = Vec::Zero(n);   // (the set points are checked: not seen)
+  } else {
+    // §5: principal inertia and gravity of joints 1–6; joint 3's crank alone (Eq. 48).
+    kin::Dynamics::ActuatorModel m;
+    if (!dyn_->actuator_model(q, Vec::Zero(n), payload_lb, nullptr, m)) return;
+    Vec g6 = m.gphi;
+    for (int j = 6; j < g6.size(); ++j) g6[j] = 0;
+    const Vec grav = m.J.transpose() * g6;
+    for (int i = 0; i < std::min(n, 6); ++i) {
+      double inertia = m.M(i, i);
+      if (i == 2) {
+        const double j3 = m.J(2, 2);
+        inertia = dyn_->own_inertia(2) * j3 * j3 + dyn_->spec().drives[2].rotor;
+      }
+      f[i] = inertia * qdd[i] + grav[i];
+    }
+  }
+  for (int i = 0; i < n; ++i) f[i] += coulomb_term(axes_[i].coulomb, qd[i]);
+}
+
+// ---- the servo emulator -----------------------------------------------------------------------
+
 ServoEmulator::ServoEmulator(const kin::RobotInfo& info) : ServoEmulator(info, default_dynamics(info)) {}
 
-ServoEmulator::ServoEmulator(const kin::RobotInfo& info, std::vector<AxisDynamics> model)
-    : info_(info), model_(std::move(model)) {
-  const int n = static_cast<int>(info.actuators.size());
-  cycle_ = info.timing.tick_ms / 1000.0;
-  servo_dt_ = info.timing.servo_ms / 1000.0;
-  plant_ = model_;
-  axes_.resize(n);
+ServoEmulator::ServoEmulator(const kin::RobotInfo& info, std::vector<AxisDynamics> model) : info_(info) {
+  init(std::move(model));
+}
+
+ServoEmulator::ServoEmulator(const kin::Robot& robot, Options opt)
+    : ServoEmulator(robot, default_dynamics(robot), std::move(opt)) {}
+
+ServoEmulator::ServoEmulator(const kin::Robot& robot, std::vector<AxisDynamics> model, Options opt)
+    : info_(robot.info()), robot_(&robot), opt_(std::move(opt)) {
+  if (robot.info().dynamics) dyn_.emplace(robot);
+  init(std::move(model));
+}
+
+void ServoEmulator::init(std::vector<AxisDynamics> model) {
+  model_ = std::move(model);
+  n_ = static_cast<int>(info_.actuators.size());
+  servo_dt_ = info_.timing.servo_ms / 1000.0;
+  per_cycle_ = std::max(1, static_cast<int>(std::lround(info_.timing.tick_ms / info_.timing.servo_ms)));
+  const int n = n_;
+  Axes& a = ax_;
+  for (Vec* v : {&a.cpi, &a.icpi, &a.kp, &a.ki, &a.kd, &a.dac_force, &a.coulomb, &a.stiction, &a.viscous, &a.q, &a.qd,
+                 &a.integral, &a.prev_e, &a.u, &a.c_prev, &a.c_from, &a.c_to, &a.r1, &a.r2, &a.d_from, &a.d_to, &a.y, &a.r})
+    *v = Vec::Zero(n);
+  const double T = servo_dt_;
+  const double wn = 2 * kPi * 8.0;
   for (int i = 0; i < n; ++i) {
-    const auto& a = info.actuators[i];
-    plant_[i].inertia = 1.1 * model_[i].inertia;                              // 10 % heavier than modelled
-    plant_[i].viscous = 0.02 * model_[i].force_limit / std::max(a.vmax, 1e-9);  // 2 % of F at vmax
-    Axis& ax = axes_[i];
-    // Encoder counts per internal unit: the file gives counts per inch or per degree.
-    ax.counts_per_internal = a.unit == kin::Unit::Degree ? a.counts_per_unit * 180.0 / kPi : a.counts_per_unit;
-    const double wn = 2 * kPi * 8.0, m = model_[i].inertia;
-    // PID in counts: u [force] = K·e [counts]; gains on the physical error divided by counts.
-    const double k = 1.0 / ax.counts_per_internal;
-    ax.kp = m * wn * wn * k;              // with kd: s² + 2ζωn s + ωn², ζ = 1
-    ax.kd = 2.0 * m * wn * k;
-    ax.ki = ax.kp * wn / 4.0;
+    const auto& act = info_.actuators[i];
+    const AxisDynamics& m = model_[i];
+    a.cpi[i] = counts_per(act);
+    a.icpi[i] = 1.0 / a.cpi[i];
+    const double F = m.force_limit > 0 ? m.force_limit : 1.0;
+    a.dac_force[i] = F / 32767.0;
+    // (s² + 2ωs + ω²)(s + ω/4) for the loop m s³ + Kd s² + Kp s + Ki; in DAC counts per count.
+    const double to_dac_per_count = 32767.0 / (F * a.cpi[i]);
+    a.kp[i] = 1.5 * m.inertia * wn * wn * to_dac_per_count;
+    a.ki[i] = 0.25 * m.inertia * wn * wn * wn * T * to_dac_per_count;
+    a.kd[i] = 2.25 * m.inertia * wn / T * to_dac_per_count;
+    if (dyn_) {
+      a.coulomb[i] = opt_.coulomb_scale * m.coulomb;
+      a.viscous[i] = m.viscous;
+    } else {
+      a.coulomb[i] = m.coulomb;
+      a.viscous[i] = 0.02 * m.force_limit / std::max(act.vmax, 1e-9);   // 2 % of F at vmax
+    }
+    // Break-away friction at least the Coulomb level (an axis that breaks away moves with the
+    // drive, never against it).
+    a.stiction[i] = std::max(dyn_ ? opt_.stiction_scale : 1.0, 1.0) * a.coulomb[i];
   }
-  max_err_ = Vec::Zero(n);
-  last_sp_ = Vec::Zero(n);
+  stats_.max_error = stats_.max_error_counts = stats_.sum_sq_error = Vec::Zero(n);
+  stats_.saturated = Vec::Zero(n);
+  minv_ = kin::Matrix::Zero(n, n);
+  bias_ = Vec::Zero(n);
+  q_model_ = Vec::Zero(n);
+}
+
+void ServoEmulator::gains(int i, double& kp, double& ki, double& kd) const {
+  kp = ax_.kp[i];
+  ki = ax_.ki[i];
+  kd = ax_.kd[i];
 }
 
 void ServoEmulator::start(const Vec& q) {
-  for (std::size_t i = 0; i < axes_.size(); ++i) {
-    Axis& ax = axes_[i];
-    ax.q = q[i];
-    ax.qd = 0;
-    ax.integral = 0;
-    ax.prev_err = 0;
-    ax.r_from = ax.r_to = q[i] * ax.counts_per_internal;
-    ax.y = std::round(ax.r_to);
-    // Hold the arm against gravity from the first sample.
-    ax.ff_from = ax.ff_to = model_[i].gravity;
+  Axes& a = ax_;
+  for (int i = 0; i < n_; ++i) {
+    a.q[i] = q[i];
+    a.qd[i] = 0;
+    a.integral[i] = 0;
+    a.prev_e[i] = 0;
+    a.c_prev[i] = a.c_from[i] = a.c_to[i] = to_counts(info_.actuators[i], q[i]);
+    a.r1[i] = a.r2[i] = 0;
+    a.y[i] = a.r[i] = a.c_to[i];
   }
-  last_sp_ = q;
-  phase_ = 0;
+  have_model_ = false;
+  update_model();
+  // Hold the arm against gravity from the first sample: the feedforward of rest.
+  for (int i = 0; i < n_; ++i) {
+    a.d_from[i] = a.d_to[i] = to_dac(bias_[i], model_[i].force_limit);
+    a.u[i] = a.d_to[i];
+  }
+  k_ = 0;
+  have_cycle_start_ = false;
   fault_.clear();   // a new session
   fault_axis_ = -1;
 }
 
 void ServoEmulator::send(const Command& c) {
-  if (!fault_.empty()) return;   // tripped: set points are not followed
-  for (std::size_t i = 0; i < axes_.size(); ++i) {
-    Axis& ax = axes_[i];
-    ax.r_from = ax.r_to;
-    ax.r_to = c.q[i] * ax.counts_per_internal;
-    ax.ff_from = ax.ff_to;
-    ax.ff_to = c.feedforward.size() == static_cast<int>(axes_.size()) ? c.feedforward[i] : 0.0;
+  std::int32_t target[kin::kMaxAxes];
+  std::int16_t ff[kin::kMaxAxes];
+  const bool with_ff = c.feedforward.size() == n_;
+  for (int i = 0; i < n_; ++i) {
+    target[i] = to_counts(info_.actuators[i], c.q[i]);
+    ff[i] = with_ff ? to_dac(c.feedforward[i], model_[i].force_limit) : std::int16_t{0};
   }
-  last_sp_ = c.q;
-  tick_ = c.tick;
-  phase_ = 0;
-  cycle_start_ = axes_;
+  send_counts(c.tick, target, ff);
 }
 
-// Settled: the cycle that just ran had the same set point (and feedforward) at both ends and
-// brought every axis back to the state it started from, bit for bit: the next cycle on the
-// same set point is the same computation on the same numbers, so it changes nothing either.
-bool ServoEmulator::settled() const {
-  if (!fault_.empty() || cycle_start_.size() != axes_.size()) return false;
-  for (std::size_t i = 0; i < axes_.size(); ++i) {
-    const Axis &a = axes_[i], &b = cycle_start_[i];
-    if (a.r_from != a.r_to || a.ff_from != a.ff_to) return false;
-    if (a.q != b.q || a.qd != b.qd || a.integral != b.integral || a.prev_err != b.prev_err || a.u != b.u) return false;
+void ServoEmulator::send_counts(long tick, const std::int32_t* target, const std::int16_t* ff) {
+  if (!fault_.empty()) return;   // tripped: set points are not followed
+  Axes& a = ax_;
+  for (int i = 0; i < n_; ++i) {
+    a.c_prev[i] = a.c_from[i];
+    a.c_from[i] = a.c_to[i];
+    a.c_to[i] = target[i];
+    // The parabola through the last three targets: r(τ) = c₁ + τ·r1 + τ²·r2.
+    a.r1[i] = 0.5 * (a.c_to[i] - a.c_prev[i]);
+    a.r2[i] = 0.5 * (a.c_to[i] + a.c_prev[i]) - a.c_from[i];
+    a.d_from[i] = a.d_to[i];
+    a.d_to[i] = ff[i];
   }
+  tick_ = tick;
+  k_ = 0;
+  cycle_start_ = ax_;
+  have_cycle_start_ = true;
+  // The plant's configuration-dependent inertia and bias, once per trajectory cycle.
+  update_model();
+}
+
+namespace {
+// M⁻¹ of a symmetric positive definite matrix by Cholesky, M = L·Lᵀ, M⁻¹ = L⁻ᵀ·L⁻¹: plain
+// loops for the 10 × 10 of the arm (Eigen's blocked solver is built for larger ones).
+bool invert_spd(const kin::Matrix& M, kin::Matrix& inv) {
+  const int n = static_cast<int>(M.rows());
+  double L[kin::kMaxAxes][kin::kMaxAxes] = {}, Li[kin::kMaxAxes][kin::kMaxAxes] = {};
+  for (int j = 0; j < n; ++j) {
+    double d = M(j, j);
+    for (int k = 0; k < j; ++k) d -= L[j][k] * L[j][k];
+    if (!(d > 0)) return false;
+    L[j][j] = std::sqrt(d);
+    for (int i = j + 1; i < n; ++i) {
+      double s = M(i, j);
+      for (int k = 0; k < j; ++k) s -= L[i][k] * L[j][k];
+      L[i][j] = s / L[j][j];
+    }
+  }
+  for (int j = 0; j < n; ++j) {   // L⁻¹, lower triangular, column by column
+    Li[j][j] = 1 / L[j][j];
+    for (int i = j + 1; i < n; ++i) {
+      double s = 0;
+      for (int k = j; k < i; ++k) s -= L[i][k] * Li[k][j];
+      Li[i][j] = s / L[i][i];
+    }
+  }
+  inv.resize(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j <= i; ++j) {
+      double s = 0;
+      for (int k = i; k < n; ++k) s += Li[k][i] * Li[k][j];
+      inv(i, j) = inv(j, i) = s;
+    }
   return true;
+}
+}  // namespace
+
+// The plant's model at its present state. At rest on the configuration of the last update
+// nothing is recomputed, so that a servo at rest is at an exact fixed point.
+void ServoEmulator::update_model() {
+  if (!dyn_) {
+    if (have_model_) return;
+    for (int i = 0; i < n_; ++i) {
+      minv_(i, i) = 1.0 / (1.1 * model_[i].inertia);   // 10 % heavier than modelled
+      bias_[i] = model_[i].gravity;
+    }
+    have_model_ = true;
+    return;
+  }
+  if (have_model_ && ax_.qd.isZero(0) && ax_.q == q_model_) return;
+  const Vec* seed = have_model_ ? &phi_seed_ : nullptr;
+  if (!dyn_->actuator_model(ax_.q, ax_.qd, opt_.package_lb, seed, am_)) {
+    if (!have_model_) throw DriverError("servo emulator: the direct map fails at the arm's position");
+    return;   // (keeps the last model: a configuration the planner would not send)
+  }
+  phi_seed_ = am_.phi;
+  if (!invert_spd(am_.M, minv_)) {
+    if (!have_model_) throw DriverError("servo emulator: the arm's inertia is not positive definite");
+    return;
+  }
+  bias_ = am_.bias;
+  q_model_ = ax_.q;
+  have_model_ = true;
+}
+
+bool ServoEmulator::settled() const {
+  if (!fault_.empty() || !have_cycle_start_) return false;
+  const Axes &a = ax_, &b = cycle_start_;
+  return a.c_prev == a.c_from && a.c_from == a.c_to && a.d_from == a.d_to && a.q == b.q && a.qd == b.qd && a.integral == b.integral &&
+         a.prev_e == b.prev_e && a.u == b.u;
 }
 
 void ServoEmulator::skip(long cycles) {
-  samples_ += cycles * std::max(1L, std::lround(cycle_ / servo_dt_));
+  const long s = cycles * per_cycle_;
+  samples_ += s;
+  stats_.samples += s;
+  for (int i = 0; i < n_; ++i) {
+    const double e = (ax_.r[i] - ax_.y[i]) / ax_.cpi[i];
+    stats_.sum_sq_error[i] += e * e * static_cast<double>(s);
+  }
 }
 
 void ServoEmulator::clock(double dt) {
@@ -121,97 +342,172 @@ void ServoEmulator::clock(double dt) {
   due_ += dt;
   while (due_ > servo_dt_ * (1 - 1e-9)) {
     due_ -= servo_dt_;
-    sample(servo_dt_);
+    sample();
   }
 }
 
-void ServoEmulator::sample(double dt) {
+ServoStats ServoEmulator::stats() const {
+  ServoStats s = stats_;
+  s.max_error = Vec(n_);
+  for (int i = 0; i < n_; ++i) s.max_error[i] = s.max_error_counts[i] / ax_.cpi[i];
+  return s;
+}
+
+// One servo sample of every axis. Written as straight loops over the axes without branches
+// (selects instead), so that the compiler keeps them in vector registers: the emulator's
+// budget is a fifth of a microsecond per sample for all ten axes.
+void ServoEmulator::sample() {
   if (!fault_.empty()) {   // tripped: amplifiers off, the brakes hold every axis
     ++samples_;
+    ++stats_.samples;
     return;
   }
-  // The sample happens at the start of this servo period; the plant then runs to its end.
-  const double f = std::min(phase_ / cycle_, 1.0);
-  phase_ += dt;
-  constexpr int kSub = 8;
-  const double h = dt / kSub;
-  for (std::size_t i = 0; i < axes_.size(); ++i) {
-    Axis& ax = axes_[i];
-    const AxisDynamics& p = plant_[i];
-    // The servo sample: read the encoder, compute the law, hold u for the sample.
-    const double r = ax.r_from + (ax.r_to - ax.r_from) * f;
-    const double ff = ax.ff_from + (ax.ff_to - ax.ff_from) * f;
-    const double y = std::round(ax.q * ax.counts_per_internal);
-    ax.y = y;
-    const double e = r - y;
-    const double deriv = (e - ax.prev_err) / dt;
-    double u = ax.kp * e + ax.ki * (ax.integral + e * dt) + ax.kd * deriv + ff;
-    const double F = model_[i].force_limit;
-    if (F > 0 && std::abs(u) > F) {
-      u = std::clamp(u, -F, F);   // saturated: do not integrate (anti-windup)
-    } else {
-      ax.integral += e * dt;
-    }
-    ax.prev_err = e;
-    ax.u = u;
-    // The plant over the sample.
-    for (int s = 0; s < kSub; ++s) {
-      const double drive = u - p.gravity;
-      if (ax.qd == 0 && std::abs(drive) <= kStiction * p.coulomb) continue;   // stuck: static friction holds it
-      const double acc = (drive - coulomb_term(p.coulomb, ax.qd) - p.viscous * ax.qd) / p.inertia;
-      const double qd = ax.qd + acc * h;
-      ax.qd = ax.qd != 0 && (qd > 0) != (ax.qd > 0) ? 0.0 : qd;   // it comes to rest rather than reverse in a sub-step
-      ax.q += ax.qd * h;
-    }
-  }
-  ++samples_;
-  for (std::size_t i = 0; i < axes_.size() && fault_.empty(); ++i) {
-    const Axis& ax = axes_[i];
-    const double err_counts = std::abs(ax.r_from + (ax.r_to - ax.r_from) * std::min(phase_ / cycle_, 1.0) -
-                                       ax.q * ax.counts_per_internal);
-    if (!std::isfinite(ax.q) || !std::isfinite(ax.qd) || !(err_counts <= kFollowingErrorCounts)) trip(i, err_counts);
-  }
-  // Following error against the set point in force at the end of the cycle.
-  if (phase_ >= cycle_ - 1e-12)
-    for (std::size_t i = 0; i < axes_.size(); ++i)
-      max_err_[i] = std::max(max_err_[i], std::abs(last_sp_[i] - axes_[i].q));
+  if (opt_.update_every_sample && k_ > 0) update_model();
+  // The UPSarm's ten axes with the count known to the compiler (its loops unrolled into
+  // vector operations); any other count the same code with a run-time bound.
+  if (n_ == 10) sample_axes<10>();
+  else sample_axes<0>();
 }
 
-void ServoEmulator::trip(std::size_t axis, double err_counts) {
-  const auto& a = info_.actuators[axis];
-  const double per_internal = axes_[axis].counts_per_internal;
+template <int N>
+void ServoEmulator::sample_axes() {
+  Axes& a = ax_;
+  const int n = N > 0 ? N : n_;
+  const double T = servo_dt_, half_T2 = 0.5 * T * T;
+  const double f = static_cast<double>(std::min(k_, per_cycle_)) / per_cycle_;
+  double w[kin::kMaxAxes], stuck[kin::kMaxAxes];
+  double* __restrict q = a.q.data();
+  double* __restrict qd = a.qd.data();
+  double* __restrict integ = a.integral.data();
+  double* __restrict prev = a.prev_e.data();
+  double* __restrict uo = a.u.data();
+  double* __restrict yo = a.y.data();
+  double* __restrict ro = a.r.data();
+  double* __restrict emax = stats_.max_error_counts.data();
+  double* __restrict esq = stats_.sum_sq_error.data();
+  double* __restrict sat = stats_.saturated.data();
+  const double *cpi = a.cpi.data(), *c1 = a.c_from.data(), *r1 = a.r1.data(), *r2 = a.r2.data(),
+               *d0 = a.d_from.data(), *d1 = a.d_to.data(), *kp = a.kp.data(), *ki = a.ki.data(), *kd = a.kd.data(),
+               *dac = a.dac_force.data(), *bias = bias_.data(), *coul = a.coulomb.data(), *stic = a.stiction.data(),
+               *visc = a.viscous.data(), *icpi = a.icpi.data();
+  for (int i = 0; i < n; ++i) {
+    // The servo sample: read the encoder, compute the law, hold the DAC value for the sample.
+    const double y = round_even(q[i] * cpi[i]);
+    const double r = round_even(c1[i] + f * (r1[i] + f * r2[i]));
+    const double e = r - y;
+    yo[i] = y;
+    ro[i] = r;
+    const double ff = d0[i] + (d1[i] - d0[i]) * f;
+    const double in = integ[i] + e;
+    const double raw = round_even(kp[i] * e + ki[i] * in + kd[i] * (e - prev[i]) + ff);
+    // Saturated at ±32767: clamp(x) = (|x + L| − |x − L|)/2, exact for whole numbers (and
+    // no branch).
+    const double u = 0.5 * (std::abs(raw + 32767.0) - std::abs(raw - 32767.0));
+    const bool saturated = u != raw;   // the integral holds (anti-windup)
+    integ[i] += saturated ? 0.0 : e;
+    sat[i] += saturated ? 1.0 : 0.0;
+    prev[i] = e;
+    uo[i] = u;
+    // Following error at this sample, the board's view: reference against encoder.
+    const double ae = std::abs(e);
+    emax[i] = 0.5 * (emax[i] + ae + std::abs(emax[i] - ae));   // max, exact for whole counts
+    const double ei = e * icpi[i];
+    esq[i] += ei * ei;
+  }
+  for (int i = 0; i < n; ++i) {
+    // The plant's net force: the drive against bias and friction. At rest, static friction
+    // holds an axis while |drive| ≤ its break-away level; moving, Coulomb and viscous.
+    const double drive = uo[i] * dac[i] - bias[i];
+    const double v = qd[i];
+    const bool rest = v == 0;
+    const bool held = rest & (drive <= stic[i]) & (drive >= -stic[i]);
+    const double ci = coul[i], vi = visc[i];   // (loaded whatever the branch: no conditional load)
+    const double fric = rest ? (drive < 0 ? -ci : ci) : (v < 0 ? -ci : ci) + vi * v;
+    w[i] = held ? 0.0 : drive - fric;
+    stuck[i] = held ? 1.0 : 0.0;
+  }
+  // a = M_q⁻¹ w, and the exact step of the double integrator under the held force.
+  double acc[kin::kMaxAxes];
+  for (int i = 0; i < n; ++i) acc[i] = 0;
+  for (int j = 0; j < n; ++j) {
+    const double wj = w[j];
+    const double* col = &minv_(0, j);
+    for (int i = 0; i < n; ++i) acc[i] += col[i] * wj;
+  }
+  for (int i = 0; i < n; ++i) {
+    const double v = qd[i], ai = acc[i];
+    const double v1 = v + T * ai;
+    // Friction stops a moving axis within the sample: at rest where its velocity reaches zero.
+    const bool stops = (v != 0) & ((v1 > 0) != (v > 0));
+    const double dq = stops ? -0.5 * v * v / ai : T * v + half_T2 * ai;
+    const bool held = stuck[i] != 0;   // held by static friction (its coupling force too)
+    q[i] += held ? 0.0 : dq;
+    qd[i] = held | stops ? 0.0 : v1;
+  }
+  ++samples_;
+  ++stats_.samples;
+  ++k_;
+  if (opt_.on_sample) {
+    Vec cmd(n), m(n), u(n);
+    for (int i = 0; i < n; ++i) {
+      cmd[i] = a.r[i] / a.cpi[i];
+      m[i] = a.y[i] / a.cpi[i];
+      u[i] = a.u[i] * a.dac_force[i];
+    }
+    opt_.on_sample((samples_ - 1) * servo_dt_, cmd, m, u);
+  }
+  // The board's error limit, and a state that is no longer a number (NaN compares false).
+  bool beyond = false;
+  for (int i = 0; i < n; ++i) beyond |= !(std::abs(ro[i] - yo[i]) <= kFollowingErrorCounts);
+  if (beyond) {
+    for (int i = 0; i < n; ++i)
+      if (!(std::abs(a.r[i] - a.y[i]) <= kFollowingErrorCounts)) {
+        trip(i, std::abs(a.r[i] - a.y[i]));
+        return;
+      }
+  }
+  double sum = 0;
+  for (int i = 0; i < n; ++i) sum += q[i] * 0 + qd[i] * 0;   // NaN or ±inf in any state makes it NaN
+  if (!(sum == 0))
+    for (int i = 0; i < n; ++i)
+      if (!std::isfinite(q[i]) || !std::isfinite(qd[i])) {
+        trip(i, std::numeric_limits<double>::infinity());
+        return;
+      }
+}
+
+void ServoEmulator::trip(int axis, double err_counts) {
+  const auto& act = info_.actuators[axis];
+  const double per_internal = ax_.cpi[axis];
   const double err = std::isfinite(err_counts) ? err_counts : std::numeric_limits<double>::infinity();
   std::ostringstream o;
   o.precision(4);
-  o << "servo fault: actuator " << axis + 1 << " (" << a.name << ") following error " << err << " counts ("
-    << kin::to_external(a.unit, err / per_internal) << (a.unit == kin::Unit::Degree ? " deg" : " in") << ") exceeds "
-    << kFollowingErrorCounts << " counts (" << kin::to_external(a.unit, kFollowingErrorCounts / per_internal)
-    << (a.unit == kin::Unit::Degree ? " deg" : " in") << ") at tick " << tick_ << ", after " << samples_
+  o << "servo fault: actuator " << axis + 1 << " (" << act.name << ") following error " << err << " counts ("
+    << kin::to_external(act.unit, err / per_internal) << (act.unit == kin::Unit::Degree ? " deg" : " in") << ") exceeds "
+    << kFollowingErrorCounts << " counts (" << kin::to_external(act.unit, kFollowingErrorCounts / per_internal)
+    << (act.unit == kin::Unit::Degree ? " deg" : " in") << ") at tick " << tick_ << ", after " << samples_
     << " servo samples; amplifiers off, brakes on";
   fault_ = o.str();
-  fault_axis_ = static_cast<int>(axis);
+  fault_axis_ = axis;
   // The amplifiers are off and the brakes hold each axis where it stopped (a state that is
   // no longer finite is held at the last finite position the encoder read).
-  for (Axis& ax : axes_) {
-    if (!std::isfinite(ax.q)) ax.q = ax.y / ax.counts_per_internal;
-    ax.qd = 0;
-    ax.u = 0;
+  for (int i = 0; i < n_; ++i) {
+    if (!std::isfinite(ax_.q[i])) ax_.q[i] = ax_.y[i] / ax_.cpi[i];
+    ax_.qd[i] = 0;
+    ax_.u[i] = 0;
   }
   io_.outputs_off();
 }
 
 Vec ServoEmulator::measured() const {
-  Vec m(static_cast<int>(axes_.size()));
-  for (std::size_t i = 0; i < axes_.size(); ++i)
-    m[i] = std::round(axes_[i].q * axes_[i].counts_per_internal) / axes_[i].counts_per_internal;
+  Vec m(n_);
+  for (int i = 0; i < n_; ++i) m[i] = std::round(ax_.q[i] * ax_.cpi[i]) / ax_.cpi[i];
   return m;
 }
 
-}  // namespace ups::rt
-
-namespace ups::rt {
 std::optional<DriverFault> ServoEmulator::fault() const {
   if (fault_.empty()) return std::nullopt;
   return DriverFault(DriverFault::Kind::BoardTripped, tick_, fault_axis_, fault_);
 }
+
 }  // namespace ups::rt

@@ -61,6 +61,20 @@ void Controller::sample(double tau, Command& c) const {
   c.blending = sp.blending;
 }
 
+// The feedforward of a set point: the rigid-body model's with the payload of the segment it
+// comes from (the package stays declared after its segment, at rest, until another says
+// otherwise), or the decoupled model's.
+void Controller::add_feedforward(Command& c) {
+  if (!opt_.feedforward) {
+    c.feedforward = feedforward(opt_.dynamics, c.qd, c.qdd);
+    return;
+  }
+  if (c.segment > 0)
+    for (const auto& s : timeline_.segments())
+      if (s.index == c.segment) payload_ = s.payload;
+  opt_.feedforward->compute(c.q, c.qd, c.qdd, payload_, c.feedforward);
+}
+
 int Controller::pending_segments() const {
   int n = 0;
   for (const auto& s : timeline_.segments())
@@ -255,7 +269,7 @@ Command Controller::next_setpoint() {
     } else {
       tau_ += 1;
       probe_ = p;
-      c.feedforward = feedforward(opt_.dynamics, c.qd, c.qdd);
+      add_feedforward(c);
       return c;
     }
   }
@@ -283,7 +297,7 @@ Command Controller::next_setpoint() {
       limits_.check(c.q, c.qd, c.qdd, probe_);
       break;
   }
-  c.feedforward = feedforward(opt_.dynamics, c.qd, c.qdd);
+  add_feedforward(c);
   return c;
 }
 

@@ -59,8 +59,17 @@ void configure(rt::EmulatedIo& io, const std::vector<InputEvent>& inputs, bool l
 }  // namespace
 
 Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std::vector<InputEvent>& inputs,
-                     bool loopback) {
+                     bool loopback, const DriverOptions& options) {
   Drivers d;
+  if (!(options.package_lb >= 0 && options.package_lb <= 1e4))
+    throw Failure(Exit::Usage, "--package: expected a mass in [0, 10000] lb");
+  if (options.package_lb > 0 && spec != "emulator")
+    throw Failure(Exit::Usage, "--package is what the emulated plant carries: it needs --driver emulator");
+  try {
+    d.feedforward = std::make_shared<const rt::Feedforward>(robot, options.feedforward);
+  } catch (const std::exception& e) {
+    throw Failure(Exit::Data, e.what());
+  }
   if (spec.rfind("net:", 0) == 0) {
     const std::string where = spec.substr(4);
     const auto colon = where.rfind(':');
@@ -74,7 +83,7 @@ Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std
     if (!inputs.empty() || loopback)
       throw Failure(Exit::Usage, "--input and --loopback emulate inputs; a board has its own (--driver " + spec + ")");
     try {
-      d.dynamics = rt::default_dynamics(robot.info());
+      d.dynamics = rt::default_dynamics(robot);
       d.driver = std::make_unique<rt::NetDriver>(robot.info(), d.dynamics, where.substr(0, colon), port);
       d.driver->start(robot.home());   // is the board there? An I/O error before anything runs.
     } catch (const rt::DriverError& e) {
@@ -84,13 +93,21 @@ Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std
     return d;
   }
   if (spec == "ideal") {
+    d.feedforward.reset();
     auto ideal = std::make_unique<rt::IdealDriver>(robot.num_actuators());
     configure(ideal->io(), inputs, loopback);
     d.driver = std::move(ideal);
     return d;
   }
   if (spec == "emulator") {
-    auto servo = std::make_unique<rt::ServoEmulator>(robot.info());
+    rt::ServoOptions so;
+    so.package_lb = options.package_lb;
+    std::unique_ptr<rt::ServoEmulator> servo;
+    try {
+      servo = std::make_unique<rt::ServoEmulator>(robot, so);
+    } catch (const std::exception& e) {
+      throw Failure(Exit::Data, e.what());
+    }
     configure(servo->io(), inputs, loopback);
     d.dynamics = servo->model();
     d.emulator = servo.get();

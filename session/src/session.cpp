@@ -132,6 +132,7 @@ Session::Session(const kin::Robot& robot, Drivers& drivers, Config cfg, std::ost
     : robot_(robot), drivers_(drivers), cfg_(std::move(cfg)), prints_(prints) {
   rt::Controller::Options opt;
   opt.dynamics = drivers_.dynamics;
+  opt.feedforward = drivers_.feedforward;
   opt.realtime = cfg_.realtime;
   opt.time_scale = cfg_.time_scale;
   opt.stop_after = cfg_.stop_after;

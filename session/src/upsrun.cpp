@@ -34,7 +34,8 @@ lang::CompileResult compile(const std::string& script, std::istream& in, const k
 // Options that only mean something with a program.
 void needs_script(const Options& o) {
   const char* which = o.check ? "--check" : !o.trace_path.empty() ? "--trace" : !o.plan_json_path.empty() ? "--plan-json"
-                    : o.disasm ? "--disasm" : o.stop_after ? "--stop-after" : o.check_horizon ? "--check-horizon" : nullptr;
+                    : o.disasm ? "--disasm" : o.stop_after ? "--stop-after" : o.check_horizon ? "--check-horizon"
+                    : !o.servo_report_path.empty() ? "--servo-report" : !o.servo_trace_path.empty() ? "--servo-trace" : nullptr;
   if (which) throw Failure(Exit::Usage, std::string(which) + " needs a program (SCRIPT, or - for standard input)");
 }
 
@@ -88,6 +89,17 @@ int upsrun(const Options& o, Streams io) {
     if (!(o.time_scale > 0 && o.time_scale <= 1000)) throw Failure(Exit::Usage, "--time-scale: expected a number in (0, 1000]");
     if (o.realtime && o.check) throw Failure(Exit::Usage, "--check moves nothing: it cannot run in --realtime");
 
+    const auto ff_mode = rt::parse_feedforward_mode(o.feedforward);
+    if (!ff_mode) throw Failure(Exit::Usage, "--feedforward " + o.feedforward + ": expected off, paper or full");
+    const bool servo_outputs = !o.servo_report_path.empty() || !o.servo_trace_path.empty();
+    if (servo_outputs && o.driver != "emulator")
+      throw Failure(Exit::Usage, std::string(o.servo_report_path.empty() ? "--servo-trace" : "--servo-report") +
+                                     " reports the servo emulator: it needs --driver emulator");
+    if (!o.servo_trace_path.empty() && o.realtime)
+      throw Failure(Exit::Usage, "--servo-trace writes every servo sample: it runs in virtual time, not with --realtime");
+    DriverOptions dopt;
+    dopt.feedforward = *ff_mode;
+    dopt.package_lb = o.package;
     std::unique_ptr<kin::Robot> robot = load_robot(o.robot_file);
     if (o.describe) {
       describe_robot(*robot, io.out);
@@ -98,7 +110,7 @@ int upsrun(const Options& o, Streams io) {
     for (const auto& spec : o.inputs) inputs.push_back(parse_input_event(spec));
 
     if (o.script.empty()) {   // the interactive session
-      Drivers drivers = make_drivers(o.driver, *robot, inputs, o.loopback);
+      Drivers drivers = make_drivers(o.driver, *robot, inputs, o.loopback, dopt);
       SignalGuard guard;
       Session::Config cfg;
       cfg.realtime = o.realtime;
@@ -126,7 +138,8 @@ int upsrun(const Options& o, Streams io) {
     // Check mode moves nothing: an ideal driver with the same emulated inputs stands in for
     // the real one; a board's inputs cannot be known, so each awaited one is assumed to come.
     const bool board = o.driver.rfind("net:", 0) == 0;
-    Drivers real = make_drivers(o.check ? "ideal" : o.driver, *robot, inputs, o.loopback);
+    if (o.check) dopt.package_lb = 0;
+    Drivers real = make_drivers(o.check ? "ideal" : o.driver, *robot, inputs, o.loopback, dopt);
     if (o.check && board) real.external_inputs = true;
 
     // Outputs are opened before anything moves.
@@ -138,6 +151,18 @@ int upsrun(const Options& o, Streams io) {
     }
     std::unique_ptr<TraceWriter> trace;
     if (!o.trace_path.empty() && !o.check) trace = std::make_unique<TraceWriter>(*robot, o.trace_path, o.realtime);
+    std::ofstream servo_report_file;
+    if (!o.servo_report_path.empty() && !o.check) {
+      servo_report_file.open(o.servo_report_path, std::ios::binary | std::ios::trunc);
+      if (!servo_report_file) throw Failure(Exit::Io, "cannot write the servo report '" + o.servo_report_path + "'");
+    }
+    std::unique_ptr<ServoTraceWriter> servo_trace;
+    if (!o.servo_trace_path.empty() && !o.check && real.emulator) {
+      servo_trace = std::make_unique<ServoTraceWriter>(*robot, o.servo_trace_path);
+      real.emulator->on_sample([w = servo_trace.get()](double t, const kin::Vec& c, const kin::Vec& m, const kin::Vec& u) {
+        w->row(t, c, m, u);
+      });
+    }
 
     // With the plan as JSON on standard output, the program's prints go to standard error.
     CheckedBuf checked((json_stdout ? io.err : io.out).rdbuf());
@@ -159,6 +184,7 @@ int upsrun(const Options& o, Streams io) {
     if (trace) session.on_tick([&trace](const rt::Command& c, const kin::Vec& m) { trace->row(c, m); });
     session.check_outputs([&]() -> std::string {
       if (trace && trace->failed()) return "writing the trace '" + trace->path() + "' failed";
+      if (servo_trace && servo_trace->failed()) return "writing the servo trace '" + servo_trace->path() + "' failed";
       if (checked.failed()) return "writing the program's output failed";
       return {};
     });
@@ -166,6 +192,23 @@ int upsrun(const Options& o, Streams io) {
     if (trace && !trace->close() && out.exit == Exit::Ok) {
       out.exit = Exit::Io;
       out.message += "upsrun: error: writing the trace '" + o.trace_path + "' failed\n";
+    }
+    if (servo_trace && !servo_trace->close() && out.exit == Exit::Ok) {
+      out.exit = Exit::Io;
+      out.message += "upsrun: error: writing the servo trace '" + o.servo_trace_path + "' failed\n";
+    }
+    if (servo_report_file.is_open() && real.emulator) {
+      // Written however the run ended: a trip or a fault is what it reports.
+      std::vector<std::string> faults;
+      if (auto f = real.emulator->fault()) faults.push_back(f->what());
+      if (out.stop && out.stop->fault && (faults.empty() || faults.front() != out.stop->fault->what()))
+        faults.push_back(out.stop->fault->what());
+      servo_report(*real.emulator, *robot, o.feedforward, faults, servo_report_file);
+      servo_report_file.close();
+      if (!servo_report_file && out.exit == Exit::Ok) {
+        out.exit = Exit::Io;
+        out.message += "upsrun: error: writing the servo report '" + o.servo_report_path + "' failed\n";
+      }
     }
     prints.flush();
     if (checked.failed() && out.exit == Exit::Ok) {

@@ -3,7 +3,7 @@ if(TARGET upsrun)
                usage missing_script compile_error limit_before_motion bad_robot missing_robot
                robot_file_same_as_builtin inputs realtime workspace bad_workspace generic_robot_line plan_json_stdout_with_prints
                net_driver not_a_file upscal endless_stop_after sigint_realtime sigterm killed_board
-               timescale_trace unwritable piped_repl needs_script stdin_program check_bounds idle_wait)
+               timescale_trace unwritable piped_repl needs_script stdin_program check_bounds idle_wait servo_report)
     add_test(NAME cli.${case}
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:upsrun> ${PROJECT_SOURCE_DIR} ${case})
   endforeach()

@@ -59,6 +59,27 @@ describe)
   grep -q '"lookahead":{"segments":4,"seconds":10.0}' "$T/out" || fail "lookahead: $(cat "$T/out")"
   grep -q '"workspace":{"name":"workspace","min":\[-20.0,-51.0,-24.0\],"max":\[150.0,51.0,86.0\]}' "$T/out" || fail "workspace: $(cat "$T/out")"
   if command -v python3 >/dev/null; then python3 -m json.tool "$T/out" >/dev/null || fail "not JSON"; fi ;;
+servo_report)
+  # The emulated servos' report: the feedforward as named, every axis, no fault; Listing 2 with
+  # the full feedforward follows better than without any; the options' misuse is a usage error.
+  for m in off full; do
+    expect_rc 0 "$UPSRUN" --feedforward $m --package 20 --servo-report "$T/$m.json" "$SRC/examples/listing2.ups"
+    grep -q '"feedforward": *"'$m'"' "$T/$m.json" || fail "$m: $(cat "$T/$m.json")"
+  done
+  if command -v python3 >/dev/null; then
+    python3 - "$T/off.json" "$T/full.json" <<'PY' || fail "off $(cat "$T/off.json") full $(cat "$T/full.json")"
+import json, sys
+off, full = (json.load(open(p)) for p in sys.argv[1:3])
+for d, m in ((off, "off"), (full, "full")):
+    assert d["feedforward"] == m and d["faults"] == [] and d["package_lb"] == 20 and len(d["axes"]) == 10, d
+worst = lambda d: max(a["max_following_error_counts"] for a in d["axes"])
+assert worst(full) * 3 <= worst(off), (worst(full), worst(off))
+PY
+  fi
+  expect_rc 64 "$UPSRUN" --feedforward most "$SRC/examples/listing2.ups"
+  grep -q 'expected off, paper or full' "$T/err" || fail "$(cat "$T/err")"
+  expect_rc 64 "$UPSRUN" --driver ideal --package 20 "$SRC/examples/listing2.ups"
+  expect_rc 64 "$UPSRUN" --driver ideal --servo-report "$T/x.json" "$SRC/examples/listing2.ups" ;;
 check)
   expect_rc 0 "$UPSRUN" --check "$SRC/examples/listing1.ups"
   grep -q '^total 269 ticks' "$T/out" || fail "$(cat "$T/out")" ;;

@@ -233,44 +233,147 @@ class IdealDriver : public Driver {
   EmulatedIo io_;
 };
 
-/// The simplified dynamics of one actuator (Cheng §5, Eq. 47 reduced as the paper does):
-/// principal inertia, gravity, Coulomb friction C·atan(q̇)·2/π, and — in the emulated plant
-/// only — viscous friction, which the feedforward ignores. Force units are arbitrary but
-/// consistent (force per unit of actuator acceleration = `inertia`).
+/// One actuator's decoupled model, the fallback for a robot description without [dynamics]:
+/// inertia, a constant gravity load, Coulomb friction C·atan(q̇)·2/π (Cheng Eq. 47), viscous
+/// friction (plant only) and the force at the DAC's full scale. With [dynamics] the same
+/// fields carry the drive's numbers (inertia: the actuator-space principal inertia at home,
+/// gravity: its gravity load there) for the DAC scaling and the gains; the feedforward and the
+/// emulated plant then use the configuration-dependent model (rt::Feedforward).
 struct AxisDynamics {
   double inertia = 1.0;    // reflected to the actuator (per in/s² or per rad/s²)
   double gravity = 0.0;    // constant load the actuator holds
   double coulomb = 0.0;    // C of C·atan(q̇)·2/π
   double viscous = 0.0;    // V of V·q̇ (plant only: the feedforward leaves it out, §5)
-  double force_limit = 0;  // actuator saturation (0: none)
+  double force_limit = 0;  // actuator saturation, the DAC's full scale (0: none)
 };
 
-/// The feedforward the trajectory task sends with each set point (§5): for every actuator
-/// f = M·q̈ + g + C·atan(q̇)·2/π. Coriolis, centrifugal and viscous terms are left out, as in
-/// the paper.
+/// The decoupled feedforward of the fallback model: f = M·q̈ + g + C·atan(q̇)·2/π per actuator.
 Vec feedforward(const std::vector<AxisDynamics>& model, const Vec& qd, const Vec& qdd);
 
-/// Default dynamics for a robot description: unit inertia, a force limit of 3× what the
-/// axis's maximum acceleration needs, gravity on the vertical slides and the crank (q1–q3),
-/// Coulomb friction of 5 % of the force limit.
+/// Per-actuator numbers for a robot description. With [dynamics]: the drives' force limits,
+/// Coulomb and viscous friction, and the principal inertia and gravity load at home (empty
+/// arm). Without: unit inertia, a force limit of 3× what the axis's maximum acceleration
+/// needs, gravity on q1–q3 of a quarter of it, Coulomb friction of 5 % of it.
 std::vector<AxisDynamics> default_dynamics(const kin::RobotInfo& info);
+std::vector<AxisDynamics> default_dynamics(const kin::Robot& robot);
 
-/// The servo boards, emulated cycle by cycle. Each axis runs, at every servo sample T_s
-/// (1 ms), the PID-with-feedforward law of the Galil boards (§5, §6):
+/// Quantisation as the board protocol sends it: an actuator value as encoder counts,
+/// round(q · counts per internal unit) clamped to the 32-bit range; a force as a 16-bit DAC
+/// value, round(f / limit · 32767) clamped to ±32767 (0 when the limit is not positive or f is
+/// not finite); and back. The servo emulator and the board driver both use these.
+std::int32_t to_counts(const kin::ActuatorSpec& a, double q);
+std::int16_t to_dac(double f, double limit);
+double from_dac(std::int16_t dac, double limit);
+
+/// Which feedforward the trajectory task sends (`upsrun --feedforward`).
+enum class FeedforwardMode {
+  Off,     // none
+  Paper,   // Cheng §5: principal inertia and gravity of joints 1–6, Coulomb friction
+  Full,    // the whole rigid-body model: M(q)q̈, Coriolis and centrifugal, g(q), Coulomb
+};
+std::string_view feedforward_mode_name(FeedforwardMode m);   // "off", "paper", "full"
+std::optional<FeedforwardMode> parse_feedforward_mode(std::string_view s);
+
+/// The feedforward the trajectory task sends with each set point (Cheng §5, Eqs. 47–48), in
+/// actuator force units (lbf, lbf·in), from the robot's rigid-body model (kin::Dynamics) at the
+/// set point's (q, q̇, q̈) and the program's declared payload:
 ///
-///     r(t)  = set point interpolated linearly over the trajectory cycle from the previous
-///             set point to the new one (contour mode), in encoder counts; the feedforward
-///             f_ff is interpolated the same way, so it stays in phase with r
-///     e_k   = r_k − y_k                           (y: quantised encoder reading, counts)
-///     u_k   = Kp·e_k + Ki·T_s·Σe + Kd·(e_k − e_{k−1})/T_s + f_ff          (clamped to ±F)
+///   full:   f = M_q(q)·q̈ + b_q(q, q̇) + C·atan(q̇)·2/π, with M_q = JᵀM(φ)J + R and
+///           b_q = Jᵀ·(c(φ, φ̇) + g(φ) + M(φ)·J̇q̇) (kin::Dynamics: Newton–Euler, virtual work)
+///   paper:  for actuators 1–6 only the principal inertia M_q,ii·q̈_i and the gravity of joints
+///           1–6 mapped by virtual work, (Jᵀ·[g_1..g_6, 0..0])_i; for joint 3 only the crank's
+///           own inertia I₃ (Cheng: "only the inertia of the crank ... is considered"), so
+///           f₃ = (I₃·φ̈₃ + g₃)·∂φ₃/∂q₃ with φ̈₃ = ∂φ₃/∂q₃·q̈₃ (Eq. 48); Coulomb friction on
+///           every actuator; Coriolis, centrifugal and viscous terms left out, as in §5
+///   off:    f = 0
 ///
-/// u is held for the sample (zero-order hold) and drives the plant
-///     m·q̈ = u − g − C·atan(q̇)·2/π − V·q̇
-/// integrated with 8 semi-implicit Euler sub-steps per sample. The integrator is clamped
-/// while the output saturates (anti-windup). Gains are set by pole placement for the model
-/// inertia: a critically damped pair at ωn = 2π·8 Hz and an integral pole at ωn/4.
-/// The plant's inertia is 10 % above the model's, and it has viscous friction the
-/// feedforward does not know: tracking is good, not perfect, as on a real arm.
+/// Without [dynamics] (generic robots) paper and full are the decoupled fallback
+/// (rt::feedforward). Pure and allocation-free: the trajectory task calls it every tick.
+class Feedforward {
+ public:
+  Feedforward(const kin::Robot& robot, FeedforwardMode mode);
+  FeedforwardMode mode() const { return mode_; }
+  /// f for the set point (q, q̇, q̈) with `payload_lb` declared.
+  void compute(const Vec& q, const Vec& qd, const Vec& qdd, double payload_lb, Vec& f) const;
+  Vec operator()(const Vec& q, const Vec& qd, const Vec& qdd, double payload_lb = 0) const {
+    Vec f;
+    compute(q, qd, qdd, payload_lb, f);
+    return f;
+  }
+  /// The per-actuator numbers (force limits: the DAC's full scale).
+  const std::vector<AxisDynamics>& axes() const { return axes_; }
+
+ private:
+  const kin::Robot& robot_;
+  FeedforwardMode mode_;
+  std::optional<kin::Dynamics> dyn_;
+  std::vector<AxisDynamics> axes_;
+};
+
+/// What the emulated servos did since start(): per actuator, the following error at every
+/// servo sample (the board's reference against its encoder, in the axis's internal unit and
+/// in counts), its RMS, and how many samples the output was saturated.
+struct ServoStats {
+  Vec max_error, max_error_counts, sum_sq_error;
+  Vec saturated;   // samples
+  long samples = 0;
+};
+
+/// What the emulated plant is, beyond the robot's model (ServoEmulator).
+struct ServoOptions {
+  double package_lb = 0;             // what the plant carries at the TCP (lb)
+  double coulomb_scale = 1.25;       // the plant's Coulomb friction / the model's
+  double stiction_scale = 1.5;       // break-away level / the plant's Coulomb friction
+  bool update_every_sample = false;  // the inertia and bias every sample (reference mode)
+  /// Called after every servo sample with the time (s), and per axis the reference, the
+  /// measured position (internal units) and the output (force units). Null: none.
+  std::function<void(double t, const Vec& cmd, const Vec& measured, const Vec& u)> on_sample;
+};
+
+/// The servo boards, emulated sample by sample as the hardware is (Cheng §5, §6).
+///
+/// Input, as the board protocol carries it: each trajectory cycle a target in encoder counts
+/// and a feedforward in DAC counts per axis (to_counts, to_dac: the same code as the wire).
+/// Each axis runs, at every servo sample T_s (1 ms), the PID law of the Galil boards on counts:
+///
+///     r_k   = round(c₁ + τ(c₂ − c₀)/2 + τ²(c₂ − 2c₁ + c₀)/2),  τ = k/N
+///                                                        the target interpolated over the
+///                                                        cycle's N = T_t/T_s samples by the
+///                                                        parabola through the last three
+///                                                        targets c₀, c₁, c₂ (second-order
+///                                                        contour mode), k = 0..N−1, whole counts
+///     y_k   = round(q_k · counts per unit)              the encoder
+///     e_k   = r_k − y_k
+///     u_k   = sat(round(Kp·e_k + Ki·Σe + Kd·(e_k − e_{k−1}) + d_prev + (d_new − d_prev)·k/N))
+///
+/// in DAC counts (d: the feedforward's, interpolated linearly), saturating at ±32767 (the
+/// integral then holds: anti-windup); the DAC's u·F/32767 is held over the sample (zero-order
+/// hold). Why a parabola: a linear interpolation of the targets is the trajectory's chord,
+/// which lies q̈·T_t²/8 from it (3.4 mils at Listing 1's 26.5 in/s²) — a reference the
+/// acceleration feedforward, which drives the arm along the curve, would be fought over;
+/// the parabola through three targets is within q⃛·T_t³ of the curve, and exact at them.
+///
+/// Gains, per axis, are placed for the axis's principal inertia m at home with the arm empty
+/// (AxisDynamics::inertia), for the continuous loop m·s³ + K_d s² + K_p s + K_i:
+///     (s² + 2ω s + ω²)(s + ω/4),  ω = 2π·8 Hz:  K_d = 2.25 m ω, K_p = 1.5 m ω², K_i = 0.25 m ω³
+/// — a critically damped pair at 8 Hz and a real integral pole at 2 Hz; in counts and DAC
+/// counts, K·32767/(F·c) with c the counts per unit, F the force limit, and T_s folded into
+/// Ki and Kd. The loop's step response (with the zeros of the PID: 18 % overshoot) and ramp
+/// response are tested against these poles.
+///
+/// The plant is the rigid-body model of the robot (kin::Dynamics) in actuator space, coupled:
+///     M_q(q)·q̈ = u − b_q(q, q̇) − f(q̇),
+/// with the package the plant carries (Options::package_lb, which the program need not have
+/// declared) and friction the feedforward does not know: Coulomb C·sign(q̇) at
+/// Options::coulomb_scale times the model's C, static friction (an axis at rest stays at rest
+/// while |u_i − b_i| ≤ Options::stiction_scale·C), viscous V·q̇. Per sample the force is held
+/// and the rigid body integrated exactly for it (zero-order hold of a double integrator:
+/// q̇' = q̇ + T·a, q' = q + T·q̇ + T²/2·a, a = M_q⁻¹·w); friction is evaluated at the sample's
+/// start, an axis whose velocity would reverse comes to rest where its velocity reaches zero.
+/// M_q⁻¹ and b_q (gravity, Coriolis, centrifugal, J̇q̇) are evaluated once per trajectory cycle
+/// at its start (Options::update_every_sample: every sample, the reference against which that
+/// is measured, docs/performance.md). Without [dynamics] the plant is the decoupled fallback
+/// model with 10 % more inertia and 2 % of F of viscous friction at vmax.
 ///
 /// A trip (an axis's error beyond `kFollowingErrorCounts`, or a state that is not finite)
 /// is what a servo board does on its error limit: from that sample on the amplifiers are off
@@ -279,13 +382,22 @@ std::vector<AxisDynamics> default_dynamics(const kin::RobotInfo& info);
 /// session — clears it.
 class ServoEmulator : public Driver {
  public:
+  using Options = ServoOptions;
+  /// The decoupled fallback plant (no rigid-body model).
   explicit ServoEmulator(const kin::RobotInfo& info);
   ServoEmulator(const kin::RobotInfo& info, std::vector<AxisDynamics> model);
+  /// The robot's rigid-body plant when its description has [dynamics] (else the fallback).
+  /// The robot must outlive the emulator.
+  explicit ServoEmulator(const kin::Robot& robot, Options opt = {});
+  ServoEmulator(const kin::Robot& robot, std::vector<AxisDynamics> model, Options opt = {});
   std::string name() const override { return "servo emulator"; }
   /// The arm stands at q: re-seat the servos there, and clear a trip.
   void start(const Vec& q) override;
+  /// Quantises the set point and the feedforward (to_counts, to_dac) and sends them.
   /// Ignored once tripped.
   void send(const Command& c) override;
+  /// What the board receives: targets in encoder counts and feedforward in DAC counts.
+  void send_counts(long tick, const std::int32_t* target, const std::int16_t* feedforward);
   void clock(double dt_seconds) override;
   Vec measured() const override;
   int count() const override { return io_.count(); }
@@ -309,34 +421,54 @@ class ServoEmulator : public Driver {
   static constexpr double kFollowingErrorCounts = 1000;
 
   const std::vector<AxisDynamics>& model() const { return model_; }
-  /// Largest |set point − measured| seen per axis since start (internal units).
-  const Vec& max_following_error() const { return max_err_; }
+  const Options& options() const { return opt_; }
+  void set_package(double lb) { opt_.package_lb = lb; have_model_ = false; }
+  /// Called after every servo sample (Options::on_sample).
+  void on_sample(std::function<void(double, const Vec&, const Vec&, const Vec&)> f) { opt_.on_sample = std::move(f); }
+  /// Largest |reference − encoder| seen per axis since start, at every servo sample
+  /// (internal units).
+  Vec max_following_error() const { return stats().max_error; }
+  ServoStats stats() const;
   /// Servo samples run since start.
   long samples() const { return samples_; }
+  /// The gains in DAC counts per encoder count (per count·sample for Ki, per count/sample
+  /// for Kd), for tests.
+  void gains(int axis, double& kp, double& ki, double& kd) const;
 
  private:
-  struct Axis {
-    double counts_per_internal = 1;   // encoder counts per inch or per radian
-    double kp = 0, ki = 0, kd = 0;
-    double q = 0, qd = 0;             // plant state
-    double integral = 0, prev_err = 0;
-    double r_from = 0, r_to = 0;      // set point interpolation over the cycle
-    double ff_from = 0, ff_to = 0;   // feedforward, interpolated like the set point
-    double u = 0;
-    double y = 0;                     // the last encoder reading (counts)
-  };
+  void init(std::vector<AxisDynamics> model);
+  void update_model();
+  void sample();
+  template <int N>
+  void sample_axes();
+  void trip(int axis, double err_counts);
   const kin::RobotInfo& info_;
-  std::vector<AxisDynamics> model_, plant_;
-  std::vector<Axis> axes_;
-  EmulatedIo io_;
-  void sample(double dt);
-  void trip(std::size_t axis, double err_counts);
-  std::vector<Axis> cycle_start_;   // the axes as the current trajectory cycle began
-  double cycle_ = 0.032, phase_ = 0;
-  double servo_dt_ = 0.001, due_ = 0;   // T_s, and the time since the last sample
+  const kin::Robot* robot_ = nullptr;
+  std::optional<kin::Dynamics> dyn_;
+  Options opt_;
+  std::vector<AxisDynamics> model_;
+  int n_ = 0;
+  int per_cycle_ = 32;                 // N = T_t / T_s
+  int k_ = 0;                          // the sample within the cycle
+  double servo_dt_ = 0.001, due_ = 0;  // T_s, and the time since the last sample
+  // Per axis (structure of arrays).
+  struct Axes {
+    Vec cpi, icpi, kp, ki, kd, dac_force;                  // counts/unit and its inverse, gains, F/32767
+    Vec coulomb, stiction, viscous;                        // the plant's friction
+    Vec q, qd, integral, prev_e, u;                        // state (u: DAC counts)
+    Vec c_prev, c_from, c_to, d_from, d_to;                // targets (counts), feedforward (DAC)
+    Vec r1, r2;                                            // the cycle's parabola (counts)
+    Vec y, r;                                              // last encoder reading, reference
+  } ax_, cycle_start_;
+  bool have_cycle_start_ = false;
+  // The plant's configuration-dependent model, at q_model_.
+  kin::Matrix minv_;
+  Vec bias_, q_model_, phi_seed_;
+  bool have_model_ = false;
+  kin::Dynamics::ActuatorModel am_;
   long samples_ = 0;
-  Vec max_err_;
-  Vec last_sp_;
+  ServoStats stats_;
+  EmulatedIo io_;
   std::string fault_;
   int fault_axis_ = -1;
   long tick_ = 0;   // of the set point in force
@@ -486,6 +618,8 @@ class ServoBoard {
   static constexpr double kTakeoverSeconds = 2.0;
   /// Binds 127.0.0.1:port (0: any free port; port() tells which).
   ServoBoard(const kin::RobotInfo& info, int port = 0, double takeover_seconds = kTakeoverSeconds);
+  /// The same with the robot's rigid-body plant (its [dynamics]); the robot must outlive it.
+  ServoBoard(const kin::Robot& robot, int port = 0, double takeover_seconds = kTakeoverSeconds);
   ~ServoBoard();
   ServoBoard(const ServoBoard&) = delete;
   ServoBoard& operator=(const ServoBoard&) = delete;
@@ -516,6 +650,7 @@ class ServoBoard {
   ServoEmulator& servo() { return servo_; }
 
  private:
+  ServoBoard(const kin::RobotInfo& info, const kin::Robot* robot, int port, double takeover_seconds);
   struct Counters {
     std::atomic<long> executed{0}, retransmitted{0}, out_of_session{0}, out_of_order{0}, refused{0}, sessions{0},
         ended{0}, malformed{0}, other_version{0};

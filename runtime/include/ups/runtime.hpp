@@ -148,6 +148,9 @@ class Controller {
     std::optional<kin::Lookahead> lookahead;
     /// The model the trajectory task computes feedforward from (empty: none is sent).
     std::vector<AxisDynamics> dynamics;
+    /// The rigid-body feedforward (rt::Feedforward: off, paper or full), with the payload of
+    /// the segment in force; when set it replaces `dynamics`.
+    std::shared_ptr<const Feedforward> feedforward;
     /// Run the clock and trajectory task on a thread, in real time.
     bool realtime = false;
     /// Real time only: the clock runs this many times faster than the wall clock (tests).
@@ -249,6 +252,7 @@ class Controller {
   void record(const plan::Segment& s);
   plan::SourceLoc loc_now() const;
   void sample(double tau, Command& c) const;
+  void add_feedforward(Command& c);
   double ramp_step(double rho, const Vec& qd, const Vec& qdd, bool down) const;
   void scaled_at(double rho, double tau, Command& c) const;
   bool trim_plan(double& rho_a, long& target) const;
@@ -301,6 +305,7 @@ class Controller {
   Command last_;                             // the last set point sent
   plan::Limits::Probe probe_;                // the walk of the checks along the set points sent
   Command pending_;                          // the set point of the cycle in progress
+  double payload_ = 0;                       // the payload of the last segment set points came from (lb)
   std::optional<StopReport> stop_;
   std::atomic<int> stop_asked_{0};           // request_stop: its reason + 1, polled every tick
   std::atomic<int> hold_asked_{0};           // 1 pause, 2 resume, polled every tick

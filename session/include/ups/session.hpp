@@ -59,14 +59,20 @@ InputEvent parse_input_event(const std::string& spec);
 struct Drivers {
   std::unique_ptr<rt::Driver> driver;
   std::vector<rt::AxisDynamics> dynamics;       // empty: no feedforward
-  const rt::ServoEmulator* emulator = nullptr;  // the emulator, when it is one (its report)
+  std::shared_ptr<const rt::Feedforward> feedforward;   // the rigid-body feedforward (replaces dynamics)
+  rt::ServoEmulator* emulator = nullptr;        // the emulator, when it is one (its report)
   bool external_inputs = false;                 // a real board: inputs cannot be known ahead
+};
+/// The feedforward and the emulated plant (`--feedforward`, `--package`).
+struct DriverOptions {
+  rt::FeedforwardMode feedforward = rt::FeedforwardMode::Full;
+  double package_lb = 0;   // the emulator's plant carries it (the program may declare it or not)
 };
 /// "emulator" (the cycle-accurate servo emulator, default), "ideal" (follows every set point
 /// exactly) or "net:HOST:PORT" (a servo board over UDP; an absent board is Failure(Io)).
 /// Emulated inputs follow `inputs`; with `loopback` each output drives the input of its number.
 Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std::vector<InputEvent>& inputs,
-                     bool loopback);
+                     bool loopback, const DriverOptions& options = {});
 
 // ---- writers --------------------------------------------------------------------------------
 
@@ -79,6 +85,32 @@ void plan_json(const kin::Robot& robot, const std::vector<rt::SegmentReport>& se
 void segment_table(const kin::Robot& robot, const std::vector<rt::SegmentReport>& segments, std::ostream& out);
 /// The emulated servos' largest following error.
 void servo_summary(const rt::ServoEmulator& servo, const kin::Robot& robot, std::ostream& out);
+/// `--servo-report`: {"servo_hz", "feedforward", "package_lb", "axes": [{"name",
+/// "max_following_error", "rms_following_error", "max_following_error_counts",
+/// "saturated_ms"}], "faults": [...]}, errors in the axis's unit (in or deg).
+void servo_report(const rt::ServoEmulator& servo, const kin::Robot& robot, std::string_view feedforward,
+                  const std::vector<std::string>& faults, std::ostream& out);
+/// `--servo-trace`: one CSV row per servo sample, `t` (s), then per axis qN_cmd (the board's
+/// reference), qN (its encoder), uN (the DAC's output, lbf or lbf·in); inches and degrees.
+/// Virtual time only (rows come from the servo loop). The file is created by the constructor
+/// (Failure(Io) when it cannot be); a failed write is remembered.
+class ServoTraceWriter {
+ public:
+  ServoTraceWriter(const kin::Robot& robot, const std::string& path);
+  ~ServoTraceWriter();
+  ServoTraceWriter(const ServoTraceWriter&) = delete;
+  ServoTraceWriter& operator=(const ServoTraceWriter&) = delete;
+  void row(double t, const kin::Vec& cmd, const kin::Vec& measured, const kin::Vec& u);
+  bool close();
+  bool failed() const { return failed_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::string path_;
+  bool failed_ = false;
+};
 
 /// The trace: a CSV row per trajectory tick (set point, velocity, acceleration, measured
 /// position, the set point's TCP), in external units; the file is created by the constructor
@@ -206,6 +238,9 @@ struct Options {
   double time_scale = 1.0;
   std::optional<double> stop_after;
   std::string trace_path, plan_json_path;
+  std::string feedforward = "full";       // off, paper or full
+  double package = 0;                     // lb: what the emulated plant carries
+  std::string servo_report_path, servo_trace_path;
   bool check = false;
   std::optional<double> check_horizon;
   bool disasm = false, describe = false;
