@@ -3,7 +3,7 @@
 //   upsrun [--robot FILE] [--driver emulator|ideal|net:HOST:PORT] [--input N=on@T ...]
 //          [--loopback] [--realtime [--time-scale X]] [--stop-after SECONDS]
 //          [--trace PATH] [--plan-json PATH|-] [--check [--check-horizon SECONDS]]
-//          [--disasm] [--describe-robot] [SCRIPT | -]
+//          [--memory-limit MIB] [--disasm] [--describe-robot] [SCRIPT | -]
 //
 // Options and one call: everything a run does is ups::session::upsrun (session/).
 #include <CLI/CLI.hpp>
@@ -47,10 +47,20 @@ int main(int argc, char** argv) {
                                      "with --check: stop checking once the planned motion reaches SECONDS (default 3600)")
                           ->check(CLI::Range(1e-3, 1e7))
                           ->needs(check);
+  app.add_option("--memory-limit", o.memory_limit_mib,
+                 "MiB the program's values (strings, positions) may take at once; 0: no limit")
+      ->capture_default_str()
+      ->check(CLI::Range(std::size_t{0}, std::size_t{1} << 20));
   app.add_flag("--disasm", o.disasm, "print the bytecode listing and run nothing");
   app.add_flag("--describe-robot", o.describe, "print the loaded robot as JSON");
   app.add_option("SCRIPT", o.script, "program to run (- reads it from standard input); without it, an interactive session");
   if (auto code = ups::apps::parse_or_exit(app, argc, argv)) return *code;
+  // One exit-code table for every ups program.
+  using E = ups::session::Exit;
+  using A = ups::apps::Exit;
+  static_assert(int(E::Ok) == int(A::Ok) && int(E::Incomplete) == int(A::Incomplete) && int(E::Usage) == int(A::Usage) &&
+                int(E::Data) == int(A::Data) && int(E::Software) == int(A::Software) && int(E::Io) == int(A::Io) &&
+                int(E::Interrupt) == int(A::Interrupt) && int(E::Terminate) == int(A::Terminate));
   if (stop->count()) o.stop_after = stop_after;
   if (horizon_opt->count()) o.check_horizon = horizon;
   return ups::session::upsrun(o, {std::cin, std::cout, std::cerr, isatty(0) != 0});

@@ -24,19 +24,7 @@ double counts_per(const kin::ActuatorSpec& a) {
 }
 }  // namespace
 
-// ---- quantisation: the board protocol's, one code path -----------------------------------
-
-std::int32_t to_counts(const kin::ActuatorSpec& a, double q) {
-  const double c = std::round(q * counts_per(a));
-  // Set points are within travel (the planner checks); clamp all the same rather than wrap.
-  if (!(c == c)) return 0;
-  return static_cast<std::int32_t>(std::clamp(c, -2147483647.0, 2147483647.0));
-}
-
-std::int16_t to_dac(double f, double limit) {
-  if (!(limit > 0) || !std::isfinite(f)) return 0;
-  return static_cast<std::int16_t>(std::lround(std::clamp(f / limit, -1.0, 1.0) * 32767.0));
-}
+// ---- quantisation: the board protocol's (to_counts and to_dac are wire.cpp's) -------------
 
 double from_dac(std::int16_t dac, double limit) { return limit > 0 ? dac / 32767.0 * limit : 0.0; }
 
@@ -499,8 +487,9 @@ void ServoEmulator::trip(int axis, double err_counts) {
   io_.outputs_off();
 }
 
-Vec ServoEmulator::measured() const {
-  Vec m(n_);
+const Vec& ServoEmulator::measured() const {
+  Vec& m = measured_;
+  m.resize(n_);
   for (int i = 0; i < n_; ++i) m[i] = std::round(ax_.q[i] * ax_.cpi[i]) / ax_.cpi[i];
   return m;
 }

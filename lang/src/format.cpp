@@ -254,6 +254,10 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
           profile_word(m.accel_profile) + " decel " + format_number(m.deceleration) + " " + profile_word(m.decel_profile);
   if (m.continuous) text += " cp";
   if (m.quintic_blend) text += " c2";
+  if (m.time_optimal) text += " topt";
+  if (m.linear_speed > 0) text += " tcp " + format_number(m.linear_speed) + " in/s";
+  if (m.angular_speed > 0) text += " tcp " + format_number(kin::rad2deg(m.angular_speed)) + " deg/s";
+  if (std::isfinite(m.blend_zone)) text += " zone " + format_number(m.blend_zone) + " in";
   if (m.loading == kin::LoadingMode::Top) text += " top";
   if (m.payload != 0) text += " payload " + format_number(m.payload);
 
@@ -292,6 +296,12 @@ kin::Vec TraceMachine::here(const SourceLoc& loc) {
   kin::Vec q = inner_ ? inner_->here(loc) : planner_->end_q();
   out_ << where(loc) << "here " << format_position(robot_, kin::Position::actuator(q)) << '\n';
   return q;
+}
+
+std::string format_more_errors(const CompileResult& r) {
+  if (r.more_errors <= 0) return {};
+  return "and " + std::to_string(r.more_errors) + " more error" + (r.more_errors == 1 ? "" : "s") +
+         " (the first " + std::to_string(CompileResult::kMaxErrors) + " are shown)\n";
 }
 
 }  // namespace ups::lang

@@ -13,7 +13,9 @@ enum class Tok {
   // keywords (lowercase)
   And, Or, Not, If, Then, Elif, Else, End, While, Do, For, Def, Return, Print, True, False,
   Speed, Acceleration, Deceleration, Enable, Disable, Move, Moves, Movec, Movesp, Wait, Sync,
-  Set, Include, Global, Loading, Payload,
+  Set, Include, Global, Loading,
+  Linearspeed, Angularspeed, Blendzone,   // tool speeds and blend zones (in/s, deg/s, in)
+  Payload,                                // the package the arm carries (lb)
 };
 
 struct Token {

@@ -6,6 +6,7 @@
 
 #include "path.hpp"
 #include "text.hpp"
+#include "topp.hpp"
 #include "ups/planner.hpp"
 
 namespace ups::plan {
@@ -63,7 +64,24 @@ void BlendPiece::eval(double tau, Vec& q, Vec& qd, Vec& qdd) const {
 // ---- Segment ----
 void Segment::eval(double t, Vec& q, Vec& qd, Vec& qdd, bool left) const {
   double s, sd, sdd;
-  law.eval(t, s, sd, sdd, left);
+  if (optimal && !optimal->axes.empty()) {   // time-optimal point-to-point: a law per actuator
+    const int n = static_cast<int>(q0.size());
+    q.resize(n);
+    qd.resize(n);
+    qdd.resize(n);
+    for (int i = 0; i < n; ++i) {
+      optimal->axes[i].eval(t, s, sd, sdd, left);
+      const double d = q1[i] - q0[i];
+      qd[i] = d * sd;
+      qdd[i] = d * sdd;
+      q[i] = s >= 1.0 ? q1[i] : std::clamp(q0[i] + d * s, std::min(q0[i], q1[i]), std::max(q0[i], q1[i]));
+    }
+    return;
+  }
+  if (optimal)
+    optimal->eval(t, s, sd, sdd, left);
+  else
+    law.eval(t, s, sd, sdd, left);
   s = std::clamp(s, 0.0, 1.0);
   if (path) {
     path->eval(s, sd, sdd, q, qd, qdd);
@@ -99,37 +117,37 @@ Vec resolve_target(const kin::Robot& robot, kin::Data& data, const MotionCommand
   Vec q(robot.num_actuators());
   auto checked = [&](Vec v) {   // snapped onto a limit within kSnap of it, exactly inside
     const int i = limits.snap_actuators(v);
-    if (i >= 0) throw PlanError(cmd.loc, text::beyond_limit("actuator", i, info.actuators[i], v[i]));
+    if (i >= 0) throw PlanError(PlanError::Kind::Target, cmd.loc, text::beyond_limit("actuator", i, info.actuators[i], v[i]));
     return v;
   };
   if (cmd.single) {
     const SingleAxis& a = *cmd.single;
     if (a.space == kin::Space::Actuator) {
       if (a.index < 0 || a.index >= robot.num_actuators())
-        throw PlanError(cmd.loc, "actuator " + std::to_string(a.index + 1) + " does not exist (the robot has " +
+        throw PlanError(PlanError::Kind::Target, cmd.loc, "actuator " + std::to_string(a.index + 1) + " does not exist (the robot has " +
                                      std::to_string(robot.num_actuators()) + ")");
       q = from;
       q[a.index] = a.value;
       return checked(q);
     }
     if (a.index < 0 || a.index >= robot.num_joints())
-      throw PlanError(cmd.loc, "joint " + std::to_string(a.index + 1) + " does not exist (the robot has " +
+      throw PlanError(PlanError::Kind::Target, cmd.loc, "joint " + std::to_string(a.index + 1) + " does not exist (the robot has " +
                                    std::to_string(robot.num_joints()) + ")");
     Vec phi(robot.num_joints());
     kin::KinResult r = robot.direct(from, phi);
     if (!r)
-      throw PlanError(cmd.loc, "cannot find the joint values of the current position (" +
+      throw PlanError(PlanError::Kind::Target, cmd.loc, "cannot find the joint values of the current position (" +
                                    std::string(kin::status_name(r.status)) + ")");
     phi[a.index] = a.value;
     const auto& j = info.joints[a.index];
     if (phi[a.index] < j.min && phi[a.index] >= j.min - Limits::kSnap) phi[a.index] = j.min;
     if (phi[a.index] > j.max && phi[a.index] <= j.max + Limits::kSnap) phi[a.index] = j.max;
-    if (!(phi[a.index] >= j.min && phi[a.index] <= j.max)) throw PlanError(cmd.loc, text::beyond_limit("joint", a.index, j, a.value));
+    if (!(phi[a.index] >= j.min && phi[a.index] <= j.max)) throw PlanError(PlanError::Kind::Target, cmd.loc, text::beyond_limit("joint", a.index, j, a.value));
     r = robot.indirect(phi, q);
-    if (!r) throw PlanError(cmd.loc, "cannot convert joint values to actuator values (" + std::string(kin::status_name(r.status)) + ")");
+    if (!r) throw PlanError(PlanError::Kind::Target, cmd.loc, "cannot convert joint values to actuator values (" + std::string(kin::status_name(r.status)) + ")");
     return checked(q);
   }
-  if (cmd.points.empty()) throw PlanError(cmd.loc, "motion without a target");
+  if (cmd.points.empty()) throw PlanError(PlanError::Kind::Command, cmd.loc, "motion without a target");
   kin::KinResult r = robot.to_actuator(cmd.points.back(), from, opt, q);
   if (r.status == kin::KinStatus::ConfigurationChange && cmd.points.back().space == kin::Space::Cartesian) {
     // A point-to-point move may change configuration (e.g. the loading mode): solve without
@@ -141,7 +159,7 @@ Vec resolve_target(const kin::Robot& robot, kin::Data& data, const MotionCommand
   if (!r) {
     std::string what = std::string(kin::status_name(r.status));
     if (!r.detail.empty()) what += ": " + std::string(r.detail);
-    throw PlanError(cmd.loc, "target " + std::string(kin::space_name(cmd.points.back().space)) +
+    throw PlanError(PlanError::Kind::Target, cmd.loc, "target " + std::string(kin::space_name(cmd.points.back().space)) +
                                  " position cannot be reached (" + what + ")");
   }
   return checked(q);
@@ -173,12 +191,22 @@ TimeLaw time_law(const kin::Robot& robot, const SourceLoc& loc, const Modal& m, 
     o << "the motion would take " << (ta + ts + td) / 3600.0
       << " hours (accel " << ta << " s, slew " << ts << " s, decel " << td
       << " s); a phase may last at most an hour — is the speed, acceleration or deceleration meant to be so small?";
-    throw PlanError(loc, o.str());
+    throw PlanError(PlanError::Kind::Command, loc, o.str());
   }
   law.accel_ticks = ceil_ticks(ta, tick);
   law.slew_ticks = ceil_ticks(ts, tick);
   law.decel_ticks = ceil_ticks(td, tick);
   return law;
+}
+
+// The tool-speed limits under the paper's law: the TCP moves at most `rate`·ṡ along the path
+// (rate = the largest |dp/ds| or |dθ/ds| of the path), and ṡ is at most the slew rate
+// 1/(T_t·(Na/2 + Ns + Nd/2)); lengthen the slew until rate·ṡ_peak ≤ the limit.
+void limit_tool_speed(TimeLaw& law, double rate, double limit) {
+  if (!(limit > 0) || !(rate > 0) || law.total_ticks() == 0) return;
+  const double need = rate / (limit * law.tick) - (law.accel_ticks + law.decel_ticks) / 2.0;   // slew ticks
+  const int ns = ceil_ticks(need * law.tick, law.tick);
+  if (ns > law.slew_ticks) law.slew_ticks = ns;
 }
 
 // How far a path segment's set points are from the programmed limits: the largest
@@ -217,11 +245,58 @@ void check_ticks(const Segment& seg, const Limits& limits) {
     seg.eval(k * seg.law.tick, q, qd, qdd);
     if (auto v = limits.check(q, qd, qdd, probe)) {
       const int pct = n ? static_cast<int>(std::lround(100.0 * k / n)) : 100;
-      throw PlanError(seg.loc, std::string(motion_word(seg.kind)) + ": " + limits.describe(*v) + " at " +
+      throw PlanError(PlanError::Kind::Limit, seg.loc, std::string(motion_word(seg.kind)) + ": " + limits.describe(*v) + " at " +
                                    std::to_string(pct) + " % of the motion (tick " + std::to_string(k) + " of " +
-                                   std::to_string(n) + ")");
+                                   std::to_string(n) + ")",
+                      std::make_shared<const Violation>(*v));
     }
   }
+}
+
+// The phases a time-optimal Cartesian profile shows: it speeds up until its first interval
+// that does not (accel), slows down from the last that does not (decel); the blend rule of
+// Timeline::attach uses them as it uses the paper's.
+TimeLaw optimal_phases(const ToppSolution& sol, int ticks, const Modal& m, double tick) {
+  TimeLaw law;
+  law.tick = tick;
+  law.accel_profile = m.accel_profile;
+  law.decel_profile = m.decel_profile;
+  const int M = static_cast<int>(sol.u.size());
+  const double f = ticks * tick / sol.duration;
+  int ja = 0;
+  while (ja < M && sol.u[ja] > 0) ++ja;
+  int jd = M;
+  while (jd > 0 && sol.u[jd - 1] < 0) --jd;
+  const int na = std::clamp(static_cast<int>(std::ceil(sol.t[ja] * f / tick - 1e-9)), 0, ticks);
+  const int nd = std::clamp(ticks - static_cast<int>(std::floor(sol.t[jd] * f / tick + 1e-9)), 0, ticks - na);
+  law.accel_ticks = na;
+  law.decel_ticks = nd;
+  law.slew_ticks = ticks - na - nd;
+  return law;
+}
+
+// `enable timeoptimal` on a Cartesian path: reachability analysis on the path's grid
+// (topp.hpp), stretched onto whole ticks. False when no profile was found (the caller keeps
+// the paper's law).
+bool time_optimal_path(Segment& seg, const Limits& programmed, const Modal& m) {
+  const PathTable& table = *seg.path;
+  const double tick = programmed.tick_seconds();
+  const int nodes = static_cast<int>(table.q.size()) - 1;
+  const int refine = nodes <= 512 ? 4 : nodes <= 1024 ? 2 : 1;
+  for (double margin : {1 - 1e-9, 1 - 1e-6, 0.999}) {
+    ToppProblem pb;
+    const ToppSolution sol = topp_path(table, programmed, m.linear_speed, m.angular_speed, refine, margin, pb);
+    if (!sol.ok || !(sol.duration > 0)) return false;
+    const int ticks = std::max(1, ceil_ticks(sol.duration, tick));
+    if (ticks * tick > kMaxPhaseSeconds) return false;
+    seg.optimal = topp_timing(sol, pb, ticks, tick);
+    seg.law = optimal_phases(sol, ticks, m, tick);
+    bool within = true;
+    path_usage(seg, programmed, within);
+    if (within) return true;
+  }
+  seg.optimal.reset();
+  return false;
 }
 
 }  // namespace
@@ -234,9 +309,9 @@ Segment plan(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from)
 Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd, const Vec& from) {
   const Modal& m = cmd.modal;
   for (double f : {m.speed, m.acceleration, m.deceleration})
-    if (!(f > 0 && f <= 1)) throw PlanError(cmd.loc, "speed, acceleration and deceleration must be in (0, 1]");
+    if (!(f > 0 && f <= 1)) throw PlanError(PlanError::Kind::Command, cmd.loc, "speed, acceleration and deceleration must be in (0, 1]");
   if (from.size() != robot.num_actuators() || !from.allFinite())
-    throw PlanError(cmd.loc, "the start position has " + std::to_string(from.size()) + " finite values; the robot has " +
+    throw PlanError(PlanError::Kind::Command, cmd.loc, "the start position has " + std::to_string(from.size()) + " finite values; the robot has " +
                                  std::to_string(robot.num_actuators()) + " actuators");
   const Limits absolute(robot);
   const Limits programmed = absolute.scaled(m);
@@ -247,6 +322,7 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
   seg.continuous = m.continuous;
   seg.quintic_blend = m.quintic_blend;
   seg.payload = m.payload;
+  bool checked = false;   // every tick already checked (a time-optimal move's)
   if (cmd.kind == MotionKind::PointToPoint) {
     seg.q1 = resolve_target(robot, data, cmd, from);
     // A target that the maps' round trip puts within kSnap of where the arm stands (`move #6 0`
@@ -257,27 +333,67 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
     Vec phi(robot.num_joints());
     kin::KinResult r = robot.direct(seg.q1, phi);
     if (!r)
-      throw PlanError(cmd.loc, "the target's actuator values correspond to no configuration of the arm (" +
+      throw PlanError(PlanError::Kind::Target, cmd.loc, "the target's actuator values correspond to no configuration of the arm (" +
                                    std::string(kin::status_name(r.status)) + (r.detail.empty() ? "" : ": " + std::string(r.detail)) + ")");
     const int j = robot.joint_out_of_limits(phi, Limits::kJointTolerance);
-    if (j >= 0) throw PlanError(cmd.loc, text::beyond_limit("joint", j, robot.info().joints[j], phi[j]));
+    if (j >= 0) throw PlanError(PlanError::Kind::Target, cmd.loc, text::beyond_limit("joint", j, robot.info().joints[j], phi[j]));
     seg.law = time_law(robot, cmd.loc, m, seg.q1 - seg.q0);
+    if (m.time_optimal && seg.law.total_ticks() > 0) {   // synchronized time-optimal (sync.cpp)
+      auto timing = std::make_shared<OptimalTiming>();
+      const int ticks = sync_laws(seg.q1 - seg.q0, programmed, m.accel_profile, m.decel_profile, timing->axes);
+      if (ticks > 0) {
+        // The phases the blend rule sees: the longest ramp of any actuator, in whole ticks.
+        TimeLaw law = seg.law;
+        double ta = 0, td = 0;
+        for (const AxisLaw& a : timing->axes) {
+          ta = std::max(ta, a.accel);
+          td = std::max(td, a.decel);
+        }
+        law.accel_ticks = std::min(ceil_ticks(ta, law.tick), ticks);
+        law.decel_ticks = std::min(ceil_ticks(td, law.tick), ticks - law.accel_ticks);
+        law.slew_ticks = ticks - law.accel_ticks - law.decel_ticks;
+        Segment fast = seg;
+        fast.law = law;
+        fast.optimal = std::move(timing);
+        // The actuators no longer move in proportion: a tick that fails (a joint limit or the
+        // workspace off the paper's straight line in actuator space) keeps the paper's law.
+        try {
+          check_ticks(fast, programmed);
+          seg = std::move(fast);
+          checked = true;
+        } catch (const PlanError&) {
+        }
+      }
+    }
   } else {
     auto table = plan_cartesian(robot, data, cmd, from, absolute);
     seg.q1 = table->end();
     Vec rate = table->max_rate();
+    const double lin_rate = table->max_lin, ang_rate = table->max_ang;
     seg.path = std::move(table);
+    bool optimal = m.time_optimal && time_optimal_path(seg, programmed, m);
+    if (optimal) {   // proven within the limits (topp.hpp); a tick that fails anyway keeps the paper's law
+      try {
+        check_ticks(seg, programmed);
+        checked = true;
+      } catch (const PlanError&) {
+        seg.optimal.reset();
+        optimal = false;
+      }
+    }
     // The law bounds q'·ṡ and q'·s̈ by the largest q' at the nodes; between them, and in the
     // curvature term q''·ṡ², a curved actuator path can ask for more. Measure every tick as
     // Limits will check it (speed, speeding up and slowing down, the velocity step between
     // ticks) and slow the whole segment down until it is within the programmed limits.
-    for (int iter = 0;; ++iter) {
+    for (int iter = 0; !optimal; ++iter) {
       seg.law = time_law(robot, cmd.loc, m, rate);
+      limit_tool_speed(seg.law, lin_rate, m.linear_speed);
+      limit_tool_speed(seg.law, ang_rate, m.angular_speed);
       bool within = true;
       const double over = path_usage(seg, programmed, within);
       if (within) break;
       if (iter == 40)
-        throw PlanError(cmd.loc, std::string(motion_word(cmd.kind)) +
+        throw PlanError(PlanError::Kind::Path, cmd.loc, std::string(motion_word(cmd.kind)) +
                                      ": cannot time the path within the programmed speed and acceleration");
       rate *= std::max(over, 1.0) * 1.01;
     }
@@ -289,8 +405,12 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
   if (seg.law.total_ticks() == 0) {
     seg.q1 = seg.q0;
     seg.path.reset();
+    seg.optimal.reset();
+    checked = false;
   }
-  check_ticks(seg, programmed);
+  if (!checked) check_ticks(seg, programmed);
+  seg.proven = true;
+  seg.blend_zone = m.blend_zone;
   return seg;
 }
 

@@ -83,8 +83,14 @@ Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std
     if (!inputs.empty() || loopback)
       throw Failure(Exit::Usage, "--input and --loopback emulate inputs; a board has its own (--driver " + spec + ")");
     try {
-      d.dynamics = rt::default_dynamics(robot);
-      d.driver = std::make_unique<rt::NetDriver>(robot.info(), d.dynamics, where.substr(0, colon), port);
+      // The board's own model is the decoupled one (ServoBoard's emulated servos, and the
+      // feedforward check it makes on every set point): the feedforward it is sent is that
+      // model's, scaled to its DAC, and none with --feedforward off.
+      d.feedforward.reset();
+      const auto model = rt::default_dynamics(robot.info());
+      if (options.feedforward != rt::FeedforwardMode::Off) d.dynamics = model;
+      d.driver = std::make_unique<rt::NetDriver>(robot.info(), model, where.substr(0, colon), port, 200,
+                                                 options.time_scale);
       d.driver->start(robot.home());   // is the board there? An I/O error before anything runs.
     } catch (const rt::DriverError& e) {
       throw Failure(Exit::Io, e.what());

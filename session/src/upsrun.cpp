@@ -88,6 +88,17 @@ int upsrun(const Options& o, Streams io) {
       throw Failure(Exit::Usage, "--stop-after: expected a number of seconds in [0, 1e9]");
     if (!(o.time_scale > 0 && o.time_scale <= 1000)) throw Failure(Exit::Usage, "--time-scale: expected a number in (0, 1000]");
     if (o.realtime && o.check) throw Failure(Exit::Usage, "--check moves nothing: it cannot run in --realtime");
+    // An option the mode would ignore is a usage error, never silently dropped.
+    if (o.check && !o.trace_path.empty()) throw Failure(Exit::Usage, "--check moves nothing: it has no trace (--trace)");
+    if (o.disasm && !o.trace_path.empty()) throw Failure(Exit::Usage, "--disasm runs nothing: it has no trace (--trace)");
+    if (o.describe && !o.script.empty())
+      throw Failure(Exit::Usage, "--describe-robot prints the robot and runs nothing: give it no program");
+    // A board runs on the clock: its set points go out one trajectory period apart, never
+    // faster, so a run on one is a real-time run (--check moves nothing and sends nothing).
+    if (o.driver.rfind("net:", 0) == 0 && !o.realtime && !o.check)
+      throw Failure(Exit::Usage, "--driver " + o.driver +
+                                     " runs the arm on the clock: add --realtime (and the board's --time-scale, if any, "
+                                     "as --time-scale)");
 
     const auto ff_mode = rt::parse_feedforward_mode(o.feedforward);
     if (!ff_mode) throw Failure(Exit::Usage, "--feedforward " + o.feedforward + ": expected off, paper or full");
@@ -100,6 +111,7 @@ int upsrun(const Options& o, Streams io) {
     DriverOptions dopt;
     dopt.feedforward = *ff_mode;
     dopt.package_lb = o.package;
+    dopt.time_scale = o.time_scale;
     std::unique_ptr<kin::Robot> robot = load_robot(o.robot_file);
     if (o.describe) {
       describe_robot(*robot, io.out);
@@ -116,6 +128,8 @@ int upsrun(const Options& o, Streams io) {
       cfg.realtime = o.realtime;
       cfg.time_scale = o.time_scale;
       cfg.signal = &SignalGuard::signal();
+      if (!o.realtime) cfg.max_steps = Options::kMaxIdleSteps;
+      cfg.max_memory = o.memory_limit_mib * 1024 * 1024;
       Session s(*robot, drivers, cfg, io.out);
       return s.repl(io.in, io.out, io.err, io.interactive);
     }
@@ -127,6 +141,7 @@ int upsrun(const Options& o, Streams io) {
     lang::CompileResult compiled = compile(o.script, io.in, *robot, copt);
     if (!compiled.program) {
       for (const auto& d : compiled.errors) io.err << lang::format(d);
+      io.err << lang::format_more_errors(compiled);
       return code(Exit::Data);
     }
     if (o.disasm) {
@@ -150,7 +165,8 @@ int upsrun(const Options& o, Streams io) {
       if (!json_file) throw Failure(Exit::Io, "cannot write the plan '" + o.plan_json_path + "'");
     }
     std::unique_ptr<TraceWriter> trace;
-    if (!o.trace_path.empty() && !o.check) trace = std::make_unique<TraceWriter>(*robot, o.trace_path, o.realtime);
+    if (!o.trace_path.empty())
+      trace = std::make_unique<TraceWriter>(*robot, o.trace_path, o.realtime, TraceWriter::ring_rows(*robot, o.time_scale));
     std::ofstream servo_report_file;
     if (!o.servo_report_path.empty() && !o.check) {
       servo_report_file.open(o.servo_report_path, std::ios::binary | std::ios::trunc);
@@ -175,8 +191,9 @@ int upsrun(const Options& o, Streams io) {
     cfg.stop_after = o.stop_after;
     cfg.check = o.check;
     cfg.signal = &SignalGuard::signal();
+    if (!o.realtime) cfg.max_steps = Options::kMaxIdleSteps;
+    cfg.max_memory = o.memory_limit_mib * 1024 * 1024;
     if (o.check) {
-      cfg.max_steps = 100'000'000;
       cfg.horizon = o.check_horizon.value_or(3600.0);
       cfg.trace_commands = &io.out;
     }
@@ -188,10 +205,12 @@ int upsrun(const Options& o, Streams io) {
       if (checked.failed()) return "writing the program's output failed";
       return {};
     });
+    // The clock thread's check: two lock-free flags.
+    session.outputs_failed([&] { return (trace && trace->failed()) || checked.failed(); });
     Outcome out = session.run(*compiled.program);
-    if (trace && !trace->close() && out.exit == Exit::Ok) {
+    if (trace && !trace->close() && (out.exit == Exit::Ok || out.exit == Exit::Incomplete)) {
       out.exit = Exit::Io;
-      out.message += "upsrun: error: writing the trace '" + o.trace_path + "' failed\n";
+      out.notes.push_back({Note::Kind::Error, "", "writing the trace '" + o.trace_path + "' failed"});
     }
     if (servo_trace && !servo_trace->close() && out.exit == Exit::Ok) {
       out.exit = Exit::Io;
@@ -211,18 +230,18 @@ int upsrun(const Options& o, Streams io) {
       }
     }
     prints.flush();
-    if (checked.failed() && out.exit == Exit::Ok) {
+    if (checked.failed() && (out.exit == Exit::Ok || out.exit == Exit::Incomplete)) {
       out.exit = Exit::Io;
-      out.message += "upsrun: error: writing the program's output failed\n";
+      out.notes.push_back({Note::Kind::Error, "", "writing the program's output failed"});
     }
-    io.err << out.message;
+    io.err << format(out.notes, "upsrun");
     io.err.flush();
-    if (out.exit != Exit::Ok) return code(out.exit);
+    if (out.exit != Exit::Ok && out.exit != Exit::Incomplete) return code(out.exit);
 
-    const auto segments = session.controller().report();
+    const RunSummary ran = summary(session.controller());
     if (!o.plan_json_path.empty()) {
       std::ostream& js = json_stdout ? io.out : json_file;
-      plan_json(*robot, segments, js);
+      plan_json(*robot, ran, js);
       Out{js, json_stdout ? "standard output" : "the plan"}.check();
       if (!json_stdout) {
         json_file.close();
@@ -230,7 +249,7 @@ int upsrun(const Options& o, Streams io) {
       }
     }
     if (!json_stdout) {
-      segment_table(*robot, segments, io.out);
+      segment_table(*robot, ran, io.out);
       if (o.realtime) {
         const auto st = session.controller().timing();
         std::ostringstream line;
@@ -242,7 +261,7 @@ int upsrun(const Options& o, Streams io) {
       if (real.emulator) servo_summary(*real.emulator, *robot, io.out);
       Out{io.out, "standard output"}.check();
     }
-    return code(Exit::Ok);
+    return code(out.exit);
   } catch (const Failure& f) {
     io.err << "upsrun: error: " << f.what() << "\n";
     return code(f.exit);

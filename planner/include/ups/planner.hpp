@@ -37,10 +37,20 @@
 // segment is shifted so its slew begins where the transition ends, which shortens the total
 // by min(Nd₁, Na₂) per blend (Listing 1: 269 → 245 ticks). A transition is made only if every
 // tick it covers, and the change of velocity across both of its joins, is within the
-// absolute limits (Limits, unscaled); otherwise the segments stop and go.
+// absolute limits (Limits, unscaled); otherwise the segments stop and go. With a blend zone
+// (`blendzone X`) the transition starts only within X of the corner and every tick of it stays
+// within X (docs/planner.md).
+//
+// `enable timeoptimal` (off by default) replaces the law above by the fastest the programmed
+// limits allow: a Cartesian path's s(t) by reachability analysis (Pham & Pham 2018), every
+// limit proven between the ticks (planner/src/topp.hpp); a point-to-point move synchronized at
+// the largest of the actuators' least times rounded up to ticks, each actuator with its own
+// profile of the chosen shape (planner/src/sync.cpp). `linearspeed` and `angularspeed` bound
+// the TCP on Cartesian paths under either law. Every tick is checked with Limits either way.
 #pragma once
 
 #include <deque>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -69,6 +79,15 @@ struct Modal {
   Profile decel_profile = Profile::Sinusoidal;
   bool continuous = false;                                      // enable continuouspath
   bool quintic_blend = false;   // enable quinticblend: C2 transitions instead of the paper's cubic
+  /// enable timeoptimal: the fastest motion the programmed limits allow (planner/src/topp.hpp,
+  /// planner/src/sync.cpp) instead of the paper's law (off by default).
+  bool time_optimal = false;
+  /// linearspeed / angularspeed: the TCP's speed along a Cartesian path, in/s and rad/s
+  /// internally (the language: in/s, deg/s); 0 = no tool-speed limit (the default).
+  double linear_speed = 0, angular_speed = 0;
+  /// blendzone: how far (in) a blended path may leave the programmed corner at the end of
+  /// this motion; infinity = no bound (the paper's transition, the default).
+  double blend_zone = std::numeric_limits<double>::infinity();
   kin::LoadingMode loading = kin::LoadingMode::Front;
   double payload = 0;   // `payload LB`: the package the arm carries (lb), for the feedforward only
   static Modal defaults(const kin::RobotInfo& r) {
@@ -104,11 +123,27 @@ struct MotionCommand {
   Modal modal;
 };
 
-/// An error found while planning: a limit, an unreachable pose, a configuration change.
+struct Violation;
+
+/// An error found while planning: a limit, an unreachable pose, a configuration change. Typed:
+/// its kind, and for a limit the Violation itself (which limit, axis, value, bound); what()
+/// is its wording.
 class PlanError : public std::runtime_error {
  public:
+  enum class Kind {
+    Command,    // the command itself: no target, fractions out of range, a motion too slow to time
+    Target,     // the target: beyond an actuator's or a joint's travel, no such axis, no configuration
+    Path,       // a Cartesian path: unreachable, singular, a configuration change, beyond a travel
+    Limit,      // a set point of the motion would break a limit (violation says which)
+    Timeline,   // planned from another position than where the timeline ends
+    Runtime,    // the machine, at run time: an input that never comes, a driver (the session's)
+  };
   PlanError(SourceLoc loc, const std::string& msg) : std::runtime_error(msg), loc(std::move(loc)) {}
+  PlanError(Kind kind, SourceLoc loc, const std::string& msg, std::shared_ptr<const Violation> v = {})
+      : std::runtime_error(msg), loc(std::move(loc)), kind(kind), violation(std::move(v)) {}
   SourceLoc loc;
+  Kind kind = Kind::Command;
+  std::shared_ptr<const Violation> violation;   // Kind::Limit: the set point's violation
 };
 
 /// The normalised time law s(t) of one segment: 0 → 1 over Na + Ns + Nd ticks.
@@ -150,6 +185,9 @@ struct BlendPiece {
 
 /// The actuator curve of a Cartesian path (defined in the planner's sources).
 struct PathTable;
+/// The timing of a time-optimal segment (`enable timeoptimal`; defined in the planner's
+/// sources): s(t) of a Cartesian path, or one law per actuator of a point-to-point move.
+struct OptimalTiming;
 
 /// A planned segment: a curve in actuator space with its phase ticks in the open.
 struct Segment {
@@ -163,7 +201,19 @@ struct Segment {
   bool quintic_blend = false;   // ... with a quintic (C2) rather than a cubic
   bool blended_in = false;   // the previous segment blends into this one
   double payload = 0;        // the modal payload (lb) in force during it: the feedforward's
+  /// When blended in: the tick (from start_tick) at which its own set points begin, where
+  /// the transition ends (the start of its slew for the paper's transition; earlier inside
+  /// its acceleration with a blend zone).
+  int blend_in_at = 0;
   BlendPiece blend_out;      // transition into the next segment (ticks 0: stops at its end)
+  double blend_zone = std::numeric_limits<double>::infinity();   // modal blendzone, inches
+  /// Every set point of the segment, ticks 0..N, was checked by plan() against the
+  /// programmed limits (always true of a segment plan() returns). A controller may trust
+  /// these ticks and check only the set points it makes itself (ramps, trims, stops), and
+  /// the transitions, which Timeline::attach checks against the absolute limits.
+  bool proven = false;
+  /// enable timeoptimal: the segment's timing (null under the paper's law, where `law` is it).
+  std::shared_ptr<const OptimalTiming> optimal;
   /// Cartesian paths: the actuator curve q(s), s in [0, 1], sampled at plan time (null for
   /// point-to-point, where q(s) = q0 + (q1 − q0)·s).
   std::shared_ptr<const PathTable> path;
@@ -382,6 +432,8 @@ class Timeline {
 
  private:
   bool blend_within_limits(const BlendPiece& b, const Segment& next) const;
+  bool zone_window(const Segment& prev, const Segment& next, int& from, int& to) const;
+  bool blend_within_zone(const BlendPiece& b, const Segment& prev) const;
 
   Limits limits_;
   double tick_;
