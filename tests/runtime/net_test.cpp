@@ -440,8 +440,11 @@ TEST(ServoBoard, ATripHoldsTheOutputsOffAndIgnoresSetPointsUntilANewSession) {
   EXPECT_EQ(a.status, 0);
   EXPECT_EQ(a.measured, home);
   EXPECT_EQ(a.outputs, out3);
+  // A step of 600 counts (0.3 in): the emulated plant has true Coulomb and static friction,
+  // here 5 % of a force limit that this board's hundredfold acceleration limit raised
+  // hundredfold, so a step has to be one the servo breaks away on within one cycle.
   auto near = home;
-  near[2] += 100;
+  near[2] += 600;
   auto follow = request(43, 2, near, false, out3);
   const auto& q3 = s.board.servo().model()[2];
   follow.feedforward[2] = rt::to_dac(q3.gravity, q3.force_limit);   // it holds q3 against gravity, as a controller does
