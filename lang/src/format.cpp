@@ -264,6 +264,7 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
   if (m.angular_speed > 0) text += " tcp " + format_number(kin::rad2deg(m.angular_speed)) + " deg/s";
   if (std::isfinite(m.blend_zone)) text += " zone " + format_number(m.blend_zone) + " in";
   if (m.loading == kin::LoadingMode::Top) text += " top";
+  if (m.payload != 0) text += " payload " + format_number(m.payload);
 
   if (inner_)
     inner_->motion(cmd);

@@ -30,6 +30,7 @@ constexpr Keyword kKeywords[] = {
     {"sync", Tok::Sync},     {"set", Tok::Set},       {"include", Tok::Include},
     {"global", Tok::Global}, {"loading", Tok::Loading}, {"carriage", Tok::Carriage},
     {"linearspeed", Tok::Linearspeed}, {"angularspeed", Tok::Angularspeed}, {"blendzone", Tok::Blendzone},
+    {"payload", Tok::Payload},
 };
 
 bool is_ident_start(char c) { return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || c == '_'; }

@@ -15,6 +15,7 @@ enum class Tok {
   Speed, Acceleration, Deceleration, Enable, Disable, Move, Moves, Movec, Movesp, Wait, Sync,
   Set, Include, Global, Loading, Carriage,
   Linearspeed, Angularspeed, Blendzone,   // tool speeds and blend zones (in/s, deg/s, in)
+  Payload,                                // the package the arm carries (lb)
 };
 
 struct Token {

@@ -307,6 +307,11 @@ struct Vm::Impl {
     if (a.tag != Tag::Num) fail(std::string(word) + " must be a number, found " + describe(a));
     fail(std::string(word) + " must be a fraction of the maximum in (0, 1], found " + format_number(a.n));
   }
+  UPS_COLD void fail_payload(const Value& a, double max) {
+    if (a.tag != Tag::Num) fail("payload must be a number, found " + describe(a));
+    if (!robot.info().dynamics) fail("payload: the robot description has no [dynamics] model to carry a payload in");
+    fail("payload must be a mass in [0, " + format_number(max) + "] lb (the robot's payload_max), found " + format_number(a.n));
+  }
   UPS_COLD void fail_tool(unsigned m, const Value& a) {
     const char* word = m == 0 ? "linearspeed" : m == 1 ? "angularspeed" : "blendzone";
     if (a.tag != Tag::Num) fail(std::string(word) + " must be a number, found " + describe(a));
@@ -1225,6 +1230,14 @@ L_HERE:
   MODAL(L_SPEED, speed, "speed")
   MODAL(L_ACCEL, acceleration, "acceleration")
   MODAL(L_DECEL, deceleration, "deceleration")
+L_PAYLOAD : {
+  const Value& a = sp[-1];
+  const double max = robot.info().dynamics ? robot.info().dynamics->payload_max : 0.0;
+  if (a.tag != Tag::Num || !(a.n >= 0 && a.n <= max)) FAIL(fail_payload(a, max));
+  modal.payload = a.n;
+  --sp;
+  DISPATCH();
+}
 L_TOOL : {
   const unsigned m = READ8();
   const Value& a = sp[-1];

@@ -359,6 +359,7 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& give
   seg.continuous = m.continuous;
   seg.quintic_blend = m.quintic_blend;
   seg.cartesian_blend = m.cartesian_blend;
+  seg.payload = m.payload;
   bool checked = false;   // every tick already checked (a time-optimal move's)
   if (cmd.kind == MotionKind::PointToPoint) {
     seg.q1 = resolve_target(robot, data, cmd, from);

@@ -100,6 +100,7 @@ struct Modal {
   /// this motion; infinity = no bound (the paper's transition, the default).
   double blend_zone = std::numeric_limits<double>::infinity();
   kin::LoadingMode loading = kin::LoadingMode::Front;
+  double payload = 0;   // `payload LB`: the package the arm carries (lb), for the feedforward only
   static Modal defaults(const kin::RobotInfo& r) {
     Modal m;
     m.speed = r.defaults.speed;
@@ -215,6 +216,7 @@ struct Segment {
   bool quintic_blend = false;   // ... with a quintic (C2) rather than a cubic
   bool cartesian_blend = false;   // ... in Cartesian space, when both are paths (cartesianblend)
   bool blended_in = false;   // the previous segment blends into this one
+  double payload = 0;        // the modal payload (lb) in force during it: the feedforward's
   /// When blended in: the tick (from start_tick) at which its own set points begin, where
   /// the transition ends (the start of its slew for the paper's transition; earlier inside
   /// its acceleration with a blend zone).

@@ -225,6 +225,10 @@ class Controller {
     std::optional<kin::Lookahead> lookahead;
     /// The model the trajectory task computes feedforward from (empty: none is sent).
     std::vector<AxisDynamics> dynamics;
+    /// The rigid-body feedforward (rt::Feedforward: off, paper or full) with the payload of
+    /// the segment each set point comes from; when set it replaces `dynamics`. The core calls
+    /// it on the clock's path: it allocates nothing (its workspace is fixed-size).
+    std::shared_ptr<const Feedforward> feedforward;
     /// Run the clock and trajectory task on a thread, in real time.
     bool realtime = false;
     /// Real time only: the clock runs this many times faster than the wall clock (tests).
