@@ -46,8 +46,29 @@ KinResult DhRobot::indirect(const Vec& phi, Vec& q) const {
   return {};
 }
 
+std::vector<Robot::ChainRow> DhRobot::chain() const {
+  std::vector<ChainRow> rows;
+  for (const auto& L : links_) rows.push_back({L.alpha, L.a, L.d, L.theta, L.prismatic});
+  return rows;
+}
+
+KinResult DhRobot::direct_rates(const Vec& q, const Vec&, const Vec&, Matrix& J, Vec& jdot_qd) const {
+  const int n = num_joints();
+  if (q.size() != n) return {KinStatus::InvalidInput, 0, -1, "wrong number of actuator values"};
+  J = Matrix::Zero(n, n);
+  for (int i = 0; i < n; ++i) J(i, i) = 1.0 / scale_[i];
+  jdot_qd = Vec::Zero(n);
+  return {};
+}
+
 Pose DhRobot::forward(const Vec& phi) const {
   return chain_forward(links_.data(), num_joints(), phi, info_.base, info_.tool);
+}
+
+Skeleton DhRobot::skeleton(const Vec& phi) const {
+  Skeleton s;
+  chain_skeleton(links_.data(), num_joints(), phi, info_.base, info_.tool, s);
+  return s;
 }
 
 void DhRobot::jacobian(const Vec& phi, Jacobian& J) const {
@@ -58,6 +79,7 @@ KinResult DhRobot::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) c
   if (!T.matrix().allFinite()) return {KinStatus::InvalidInput, 0, -1, "pose is not finite"};
   if (opt.data && &opt.data->robot() != this)
     return {KinStatus::InvalidInput, 0, -1, "the Data was made for another robot"};
+  if (opt.wrist) return {KinStatus::InvalidInput, 0, -1, "this model cannot solve with a given wrist"};
   return ik_->solve(T, opt.seed, opt.data, phi);
 }
 

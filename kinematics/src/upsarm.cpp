@@ -46,7 +46,7 @@
 // FORWARD (φ → T), §3.2: T = T_b^w · Π T_{i-1}^i(φ_i) · T_t^10                (Eq. 22)
 //   with the modified D-H rows of Table 1 (chain.hpp); T_b^w and T_t^10 come from the
 //   description's [base] and [tool] (Eqs. 23–24 would give the paper's world frame, but the
-//   paper's example poses are in the base frame, PAPER-NOTES).
+//   paper's example poses are in the base frame, docs/robot-description.md).
 //
 // INVERSE (T → φ), §3.3, closed form under the paper's redundancy rules:
 //   T_10^b = (T_b^w)⁻¹ T (T_t^10)⁻¹; P = its translation, the wrist centre     (Eq. 25–26)
@@ -62,7 +62,7 @@
 //   S = √(k² + P_y² − a7² c7²) − d8                                          (Eq. 36)
 //   φ_i = S φ_i,max / (φ4,max + φ5,max + φ6,max), i = 4, 5, 6                 (Eq. 37)
 //   R_10^7 = (R_7^b)ᵀ R_10^b                                                   (Eq. 38)
-//   and, from Table 1 (Eq. 39 is misprinted, PAPER-NOTES):
+//   and, from Table 1 (Eq. 39 is misprinted, docs/kinematics.md):
 //     R_10^7 = [[c8c9c10+s8s10, −c8c9s10+s8c10, c8s9],
 //               [s8c9c10−c8s10, −s8c9s10−c8c10, s8s9],
 //               [s9c10,          −s9s10,         −c9 ]]
@@ -70,6 +70,19 @@
 //   (Eqs. 40–42 in atan2 form). s9 → 0 is the wrist singularity: reported, never solved.
 //   The result is checked against the joint limits (OutOfLimits) and, when a seed is
 //   given, against the seed's configuration (loading mode of φ7, sign of φ9).
+//
+// INVERSE WITH A GIVEN WRIST (InverseOptions::wrist, combined Cartesian-joint motion, §4.2):
+//   Eqs. 27–36 are written for a general point r = (r_x, r_y, r_z) of frame 7, of which the
+//   wrist centre P_10^7 = (a7, 0, d8) above is one case. With φ8, φ9, φ10 given, the TCP is
+//     r = P_10^7 + R_10^7(φ8, φ9, φ10)·t,  t the tool's translation in frame 10,
+//   and P is the TCP in the base frame, P = ((T_b^w)⁻¹ T).translation (the tool not removed).
+//   With a_y = r_x s7 + r_y c7, a_x = r_x c7 − r_y s7 the same solution reads
+//     φ1 = clamp(P_z − a_y, φ1min, φ1max), φ2 = 0 when unclamped             (Eqs. 31–32)
+//     φ2 = atan2(−h, P_x) + asin(a_y / √(P_x² + h²)), h = P_z − φ1, otherwise  (Eq. 30)
+//     φ3 = atan2(P_y, k) + acos(a_x / √(k² + P_y²))                            (Eq. 35)
+//     S  = √(k² + P_y² − a_x²) − r_z                                           (Eq. 36)
+//   and Eq. 37; T's orientation is not used (the wrist and the arm determine it). Eq. 33
+//   (opt.path) reads as above, with this P_z.
 //
 // JACOBIAN: geometric, of the TCP over the effective joints (chain.hpp).
 #include "upsarm.hpp"
@@ -432,8 +445,120 @@ KinResult UpsArm::indirect(const Vec& phi, Vec& q) const {
   return {};
 }
 
+std::vector<Robot::ChainRow> UpsArm::chain() const {
+  std::vector<ChainRow> rows;
+  for (const auto& L : links_) rows.push_back({L.alpha, L.a, L.d, L.theta, L.prismatic});
+  return rows;
+}
+
+namespace {
+// A point carried through a product of rotations while the angles move at constant rates:
+// value y, first and second time derivatives. For y = Rz(θ)·x with rate θ̇ (K = [e_z]×, which
+// commutes with Rz): ẏ = θ̇ K y + Rz ẋ, ÿ = θ̇ K ẏ + θ̇ K (Rz ẋ) + Rz ẍ.
+struct Moving {
+  Eigen::Vector3d y, yd, ydd;
+};
+inline Eigen::Vector3d kz(const Eigen::Vector3d& v) { return {-v.y(), v.x(), 0.0}; }
+inline Moving rz_moving(double c, double s, double rate, const Moving& x) {
+  Moving o;
+  o.y = rz(c, s, x.y);
+  const Eigen::Vector3d rxd = rz(c, s, x.yd);
+  o.yd = rate * kz(o.y) + rxd;
+  o.ydd = rate * kz(o.yd) + rate * kz(rxd) + rz(c, s, x.ydd);
+  return o;
+}
+inline Moving rx90_moving(const Moving& x) { return {rx90(x.y), rx90(x.yd), rx90(x.ydd)}; }
+}  // namespace
+
+KinResult UpsArm::direct_rates(const Vec& q, const Vec& phi, const Vec& qd, Matrix& J, Vec& a) const {
+  if (q.size() != 10 || phi.size() != 10 || qd.size() != 10)
+    return {KinStatus::InvalidInput, 0, -1, "expected 10 actuator and joint values"};
+  J = Matrix::Zero(10, 10);
+  a = Vec::Zero(10);
+  // Shoulder (Eqs. 3–4): φ1 = q2, φ2 = atan(d / l1), d = q1 − q2.
+  const double d = q[0] - q[1], dd = qd[0] - qd[1], den = g_.l1 * g_.l1 + d * d;
+  J(0, 1) = 1;
+  J(1, 0) = g_.l1 / den;
+  J(1, 1) = -g_.l1 / den;
+  a[1] = -2 * g_.l1 * d * dd * dd / (den * den);
+  // Slider-crank (Eqs. 5–6): cos β = (|F|² + |P0|² − q3²) / (2|F||P0|), so
+  // ∂φ3/∂q3 = q3 / (|F||P0| sin β) — the factor of Eq. 48 — and its derivative along q3.
+  const double fp = f_len_ * p_len_;
+  const double cb = (f_len_ * f_len_ + p_len_ * p_len_ - q[2] * q[2]) / (2 * fp);
+  const double sb = std::sqrt(std::max(0.0, 1 - cb * cb));
+  if (!(sb > 1e-12)) return {KinStatus::Singular, 0, 2, "the slider-crank is at a dead centre"};
+  const double j3 = q[2] / (fp * sb);
+  J(2, 2) = j3;
+  a[2] = (1 - q[2] * cb * j3 / sb) / (fp * sb) * qd[2] * qd[2];
+  for (int i = 3; i < 8; ++i) J(i, i) = 1;   // Eq. 2
+  // Wrist: (q9, q10) = G(φ8, φ9, φ10) in closed form (Eqs. 12–16), q8 = φ8. B = ∂(q8, q9,
+  // q10)/∂(φ8, φ9, φ10) from the derivatives of the hinge points, J_w = B⁻¹; and
+  // J̇q̇ = −B⁻¹·(φ̇ᵀ ∇²G φ̇), the second derivative of G along φ̇ = J_w q̇.
+  const double c8 = std::sin(phi[7]), s8 = -std::cos(phi[7]);
+  const double c9 = std::cos(phi[8]), s9 = std::sin(phi[8]), c10 = std::cos(phi[9]), s10 = std::sin(phi[9]);
+  auto place = [&](const Eigen::Vector3d& p, const double* rate) {
+    Moving m{p, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
+    m = rz_moving(c10, s10, rate[2], m);
+    m = rx90_moving(m);
+    m = rz_moving(c9, s9, rate[1], m);
+    m = rx90_moving(m);
+    return rz_moving(c8, s8, rate[0], m);
+  };
+  Eigen::Matrix3d B = Eigen::Matrix3d::Zero();
+  B(0, 0) = 1;
+  const Eigen::Vector3d* hinge1[2] = {&g_.r1, &g_.l1w};
+  const Eigen::Vector3d* hinge6[2] = {&g_.r6, &g_.l6};
+  for (int k = 0; k < 3; ++k) {
+    double rate[3] = {0, 0, 0};
+    rate[k] = 1;
+    for (int l = 0; l < 2; ++l) {
+      const Moving P = place(*hinge6[l], rate);
+      const Eigen::Vector3d D = *hinge1[l] - P.y;
+      B(1 + l, k) = -D.dot(P.yd) / D.norm();
+    }
+  }
+  const double detB = B.determinant();
+  if (!(std::abs(detB) > 1e-12)) return {KinStatus::Singular, 0, 8, "the wrist's link lengths do not determine its joints"};
+  const Eigen::Matrix3d Jw = B.inverse();
+  J.block<3, 3>(7, 7) = Jw;
+  const Eigen::Vector3d phid_w = Jw * Eigen::Vector3d(qd[7], qd[8], qd[9]);
+  const double rate[3] = {phid_w[0], phid_w[1], phid_w[2]};
+  Eigen::Vector3d s2(0, 0, 0);
+  for (int l = 0; l < 2; ++l) {
+    const Moving P = place(*hinge6[l], rate);
+    const Eigen::Vector3d D = *hinge1[l] - P.y;
+    const double len = D.norm(), lend = -D.dot(P.yd) / len;
+    s2[1 + l] = (P.yd.squaredNorm() - D.dot(P.ydd) - lend * lend) / len;
+  }
+  a.segment<3>(7) = -Jw * s2;
+  return {};
+}
+
 Pose UpsArm::forward(const Vec& phi) const {
   return chain_forward(links_.data(), 10, phi, info_.base, info_.tool, !info_.tool.linear().isIdentity(0));
+}
+
+// The drawing: the chain's frames, and the rods whose lengths are the actuators q3, q9, q10.
+// Joint 3's screw runs from the pivot F, fixed in the 3b frame (frame 3 before its rotation
+// φ3), to the pin P on body 3 (P0 in frame 3; Eqs. 45–46). The wrist's links run from R1, L1
+// on body 7, given in the 8b frame (frame 8 = 8b · Rz(φ8 − 90°), Eq. 14), to R6, L6 on body
+// 10, given in frame 10 (Eqs. 12–16).
+Skeleton UpsArm::skeleton(const Vec& phi) const {
+  Skeleton s;
+  chain_skeleton(links_.data(), 10, phi, info_.base, info_.tool, s, !info_.tool.linear().isIdentity(0));
+  const Pose& F3 = s.frames[3];
+  const Pose& F8 = s.frames[8];
+  const Pose& F10 = s.frames[10];
+  const Eigen::Matrix3d undo3 = Eigen::AngleAxisd(-phi[2], Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Matrix3d to8b = Eigen::AngleAxisd(kHalfPi - phi[7], Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  auto in = [](const Pose& F, const Eigen::Matrix3d& R, const Eigen::Vector3d& v) {
+    return Eigen::Vector3d(F.translation() + F.linear() * (R * v));
+  };
+  const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+  s.rods.push_back({"q3", in(F3, undo3, {g_.f.x(), g_.f.y(), 0}), in(F3, I, {g_.p0.x(), g_.p0.y(), 0})});
+  s.rods.push_back({"q9", in(F8, to8b, g_.r1), in(F10, I, g_.r6)});
+  s.rods.push_back({"q10", in(F8, to8b, g_.l1w), in(F10, I, g_.l6)});
+  return s;
 }
 
 void UpsArm::jacobian(const Vec& phi, Jacobian& J) const {
@@ -446,8 +571,21 @@ KinResult UpsArm::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) co
     return {KinStatus::InvalidInput, 0, -1, "the Data was made for another robot"};
   const JointSpec* J = info_.joints.data();
   Pose Tb = info_.base.inverse(Eigen::Isometry) * T * info_.tool.inverse(Eigen::Isometry);  // Eq. 25
-  const Eigen::Vector3d P = Tb.translation();
+  Eigen::Vector3d P = Tb.translation();
   Vec out(10);
+  // The point of frame 7 that Eqs. 27–36 place at P: the wrist centre, or with a given wrist
+  // the TCP (r = P_10^7 + R_10^7·t, P the TCP in the base frame).
+  Eigen::Vector3d r(g_.a7, 0.0, g_.d8);
+  if (opt.wrist) {
+    const Eigen::Vector3d& w = *opt.wrist;
+    if (!w.allFinite()) return {KinStatus::InvalidInput, 0, 7, "the given wrist joints are not finite"};
+    Eigen::Matrix3d Rw = Eigen::Matrix3d::Identity();
+    Eigen::Vector3d pw = Eigen::Vector3d::Zero();
+    for (int i = 7; i < 10; ++i) apply_link(links_[i], w[i - 7], Rw, pw);
+    r = pw + Rw * info_.tool.translation();
+    P = (info_.base.inverse(Eigen::Isometry) * T).translation();
+    for (int i = 7; i < 10; ++i) out[i] = w[i - 7];
+  }
   double phi7 = opt.loading == LoadingMode::Front ? 0.0 : kPi;
   double c7 = opt.loading == LoadingMode::Front ? 1.0 : -1.0, s7 = 0.0;
   if (opt.phi7) {
@@ -458,6 +596,8 @@ KinResult UpsArm::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) co
       return {KinStatus::InvalidInput, 0, 6, "phi7 disagrees with the loading mode"};
   }
   out[6] = phi7;
+  const double ay = r.x() * s7 + r.y() * c7;   // a7·s7 for the wrist centre
+  const double ax = r.x() * c7 - r.y() * s7;   // a7·c7 for the wrist centre
 
   // Joints 1 and 2 (Eqs. 31–34).
   double phi1;
@@ -467,16 +607,16 @@ KinResult UpsArm::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) co
     phi1 = std::abs(dz) > 1e-12 ? c.phi1_begin + (c.phi1_end - c.phi1_begin) / dz * (P.z() - c.pz_begin)  // Eq. 33
                                 : c.phi1_begin;
   } else {
-    phi1 = std::clamp(P.z() - g_.a7 * s7, J[0].min, J[0].max);  // Eq. 31 (s7 = 0 in the paper)
+    phi1 = std::clamp(P.z() - ay, J[0].min, J[0].max);  // Eq. 31 (s7 = 0 and r_y = 0 in the paper)
   }
   double h = P.z() - phi1;
   double rho2 = std::hypot(P.x(), h);
   double phi2;
-  if (!opt.path && std::abs(h - g_.a7 * s7) < 1e-12) {
+  if (!opt.path && std::abs(h - ay) < 1e-12) {
     phi2 = 0.0;  // joint 2 locked (Eq. 32)
   } else {
     if (!(rho2 > 1e-9)) return {KinStatus::Singular, 0, 1, "wrist centre on the joint 2 axis"};
-    double sa = std::clamp(g_.a7 * s7 / rho2, -1.0, 1.0);
+    double sa = std::clamp(ay / rho2, -1.0, 1.0);
     phi2 = std::atan2(-h, P.x()) + std::asin(sa);  // Eq. 34
     if (phi2 > kHalfPi) phi2 -= kPi;
     if (phi2 < -kHalfPi) phi2 += kPi;
@@ -488,18 +628,43 @@ KinResult UpsArm::inverse(const Pose& T, const InverseOptions& opt, Vec& phi) co
   double c2 = std::cos(phi2), s2 = std::sin(phi2);
   double k = P.x() * c2 - P.z() * s2 - g_.a2 + phi1 * s2;
   double rho = std::hypot(k, P.y());
-  double ax = g_.a7 * c7;
-  if (!(rho > std::abs(ax) + 1e-12)) return {KinStatus::Unreachable, 0, 2, "wrist centre too close to the joint 3 axis"};
-  double phi3 = std::atan2(P.y(), k) + std::acos(ax / rho);
-  while (phi3 > kPi) phi3 -= 2 * kPi;
-  while (phi3 <= -kPi) phi3 += 2 * kPi;
+  if (!(rho > std::abs(ax) + 1e-12))
+    return {KinStatus::Unreachable, 0, 2, opt.wrist ? "TCP too close to the joint 3 axis" : "wrist centre too close to the joint 3 axis"};
+  auto wrap = [](double a) {
+    while (a > kPi) a -= 2 * kPi;
+    while (a <= -kPi) a += 2 * kPi;
+    return a;
+  };
+  double phi3 = wrap(std::atan2(P.y(), k) + std::acos(ax / rho));
+  double S = std::sqrt(rho * rho - ax * ax) - r.z();  // Eq. 36
+  if (opt.wrist) {
+    // Eq. 35's other root, φ3 = atan2(P_y, k) − acos(a_x/ρ), has S = −√(ρ² − a_x²) − r_z: for
+    // the wrist centre (r_z = d8 > 0) never a telescope length, but for a TCP behind the wrist
+    // (r_z < 0) it can be one. Take the root nearer the seed's φ3 when both are lengths, the
+    // first without a seed, the second when only it is one.
+    const double phi3b = wrap(std::atan2(P.y(), k) - std::acos(ax / rho));
+    const double Sb = -std::sqrt(rho * rho - ax * ax) - r.z();
+    auto fits = [&](double s) { return s >= -1e-9 && s <= sum_tele_max_ + 1e-9; };
+    bool second = fits(Sb) && !fits(S);
+    if (fits(Sb) && fits(S) && opt.seed && opt.seed->size() == 10)
+      second = std::abs(wrap(phi3b - (*opt.seed)[2])) < std::abs(wrap(phi3 - (*opt.seed)[2]));
+    if (second) phi3 = phi3b, S = Sb;
+  }
   out[2] = phi3;
-  double S = std::sqrt(rho * rho - ax * ax) - g_.d8;  // Eq. 36
   if (S < -1e-9 || S > sum_tele_max_ + 1e-9)
-    return {KinStatus::OutOfLimits, 0, S < 0 ? 3 : 5, "telescope cannot reach the wrist centre"};
+    return {KinStatus::OutOfLimits, 0, S < 0 ? 3 : 5,
+            opt.wrist ? "telescope cannot reach the TCP with the given wrist" : "telescope cannot reach the wrist centre"};
   for (int i = 3; i < 6; ++i) out[i] = S * J[i].max / sum_tele_max_;  // Eq. 37
 
-  // The wrist (Eqs. 38–42, R_10^7 derived from Table 1).
+  // The wrist (Eqs. 38–42, R_10^7 derived from Table 1), unless it was given.
+  if (opt.wrist) {
+    phi = out;
+    const int bad = joint_out_of_limits(out);
+    if (bad >= 0) return {KinStatus::OutOfLimits, 0, bad, "joint limit"};
+    if (opt.seed && opt.seed->size() == 10 && (std::cos((*opt.seed)[6]) < 0) != (opt.loading == LoadingMode::Top))
+      return {KinStatus::ConfigurationChange, 0, 6, "solution is in another configuration than the seed"};
+    return {};
+  }
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
   Eigen::Vector3d p = Eigen::Vector3d::Zero();
   for (int i = 0; i < 7; ++i) apply_link(links_[i], out[i], R, p);

@@ -362,7 +362,9 @@ TraceMachine::TraceMachine(const kin::Robot& robot, Machine* inner, std::ostream
 void TraceMachine::motion(const plan::MotionCommand& cmd) {
   const auto& info = robot_.info();
   std::string text(plan::motion_word(cmd.kind));
-  if (cmd.single) {
+  if (cmd.kind == plan::MotionKind::Carriage) {
+    text += " " + format_number(cmd.carriage);
+  } else if (cmd.single) {
     const auto& s = *cmd.single;
     const bool joint = s.space == kin::Space::Joint;
     const kin::Unit u = joint ? info.joints[s.index].unit : info.actuators[s.index].unit;
@@ -376,12 +378,16 @@ void TraceMachine::motion(const plan::MotionCommand& cmd) {
           profile_word(m.accel_profile) + " decel " + format_number(m.deceleration) + " " + profile_word(m.decel_profile);
   if (m.continuous) text += " cp";
   if (m.quintic_blend) text += " c2";
+  if (m.cartesian_joint) text += " cj";
+  if (m.cartesian_blend) text += " cb";
+  if (m.world_frame) text += " world";
   if (m.time_optimal) text += " topt";
   if (m.linear_speed > 0) text += " tcp " + format_number(m.linear_speed) + " in/s";
   if (m.angular_speed > 0) text += " tcp " + format_number(kin::rad2deg(m.angular_speed)) + " deg/s";
   if (std::isfinite(m.blend_zone)) text += " zone " + format_number(m.blend_zone) + " in";
   if (m.loading == kin::LoadingMode::Top) text += " top";
   if (m.tool) text += " tool " + format_position(robot_, kin::Position::trans(*m.tool));
+  if (m.payload != 0) text += " payload " + format_number(m.payload);
 
   if (inner_)
     inner_->motion(cmd);

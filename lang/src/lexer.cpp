@@ -30,8 +30,9 @@ constexpr Keyword kKeywords[] = {
     {"movec", Tok::Movec},   {"movesp", Tok::Movesp}, {"wait", Tok::Wait},
     {"sync", Tok::Sync},     {"set", Tok::Set},       {"include", Tok::Include},
     {"global", Tok::Global}, {"loading", Tok::Loading}, {"frame", Tok::Frame},
-    {"tool", Tok::Tool},     {"pulse", Tok::Pulse},
+    {"tool", Tok::Tool},     {"pulse", Tok::Pulse}, {"carriage", Tok::Carriage},
     {"linearspeed", Tok::Linearspeed}, {"angularspeed", Tok::Angularspeed}, {"blendzone", Tok::Blendzone},
+    {"payload", Tok::Payload},
 };
 constexpr std::size_t kNumKeywords = sizeof kKeywords / sizeof kKeywords[0];
 

@@ -513,12 +513,14 @@ class Parser {
       case Tok::Speed: modal_statement(Op::SPEED, "speed"); break;
       case Tok::Acceleration: modal_statement(Op::ACCEL, "acceleration"); break;
       case Tok::Deceleration: modal_statement(Op::DECEL, "deceleration"); break;
+      case Tok::Payload: payload_statement(); break;
       case Tok::Linearspeed: tool_statement(0, "linearspeed", "in/s"); break;
       case Tok::Angularspeed: tool_statement(1, "angularspeed", "deg/s"); break;
       case Tok::Blendzone: tool_statement(2, "blendzone", "in"); break;
       case Tok::Enable: mode_statement(true); break;
       case Tok::Disable: mode_statement(false); break;
       case Tok::Loading: loading_statement(); break;
+      case Tok::Carriage: carriage_statement(); break;
       case Tok::Move: move_statement(); break;
       case Tok::Moves: motion_statement(plan::MotionKind::Line, "moves", 1, 1); break;
       case Tok::Movec: motion_statement(plan::MotionKind::Arc, "movec", 2, 2); break;
@@ -572,6 +574,23 @@ class Parser {
     s.a = e.id;
     s.at = loc_of(at);
     end_statement((std::string("'") + word + "' and its value").c_str());
+    add_stmt(s);
+  }
+
+  // payload_stmt = 'payload' expr   (lb; the robot's payload_max is checked when it runs)
+  void payload_statement() {
+    const Token at = cur_;
+    if (at_statement_end()) fail_expected("a mass in lb after 'payload'");
+    Ex e = expression();
+    if (e.constant && !(e.value >= 0))
+      report(at, "payload must be a mass in lb from 0, found " + format_number(e.value));
+    else if (e.kind != Ex::Unknown && e.kind != Ex::Num)
+      report(at, std::string("expected a number after 'payload', found ") + kind_name(e.kind));
+    ast::Stmt s = stmt(ast::St::Modal);
+    s.op = Op::PAYLOAD;
+    s.a = e.id;
+    s.at = loc_of(at);
+    end_statement("'payload' and its value");
     add_stmt(s);
   }
 
@@ -638,6 +657,18 @@ class Parser {
     ast::Stmt s = stmt(ast::St::Loading);
     s.m = static_cast<std::uint8_t>(m);
     end_statement("the loading mode");
+    add_stmt(s);
+  }
+
+  // carriage_stmt = 'carriage' expr                  the carriage (Eq. 23's b_z) to expr inches
+  void carriage_statement() {
+    const Token kw = prev_;
+    if (at_statement_end()) fail_expected("the carriage's target (inches) after 'carriage'");
+    Ex e = expression();
+    ast::Stmt s = stmt(ast::St::Carriage);
+    s.a = e.id;
+    s.at = loc_of(kw);
+    end_statement("the carriage's target");
     add_stmt(s);
   }
 

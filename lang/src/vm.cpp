@@ -392,6 +392,11 @@ struct Vm::Impl {
     if (a.tag != Tag::Num) fail(std::string(word) + " must be a number, found " + describe(a));
     fail(std::string(word) + " must be a fraction of the maximum in (0, 1], found " + format_number(a.n));
   }
+  UPS_COLD void fail_payload(const Value& a, double max) {
+    if (a.tag != Tag::Num) fail("payload must be a number, found " + describe(a));
+    if (!robot.info().dynamics) fail("payload: the robot description has no [dynamics] model to carry a payload in");
+    fail("payload must be a mass in [0, " + format_number(max) + "] lb (the robot's payload_max), found " + format_number(a.n));
+  }
   UPS_COLD void fail_tool(unsigned m, const Value& a) {
     const char* word = m == 0 ? "linearspeed" : m == 1 ? "angularspeed" : "blendzone";
     if (a.tag != Tag::Num) fail(std::string(word) + " must be a number, found " + describe(a));
@@ -963,6 +968,18 @@ struct Vm::Impl {
     cmd.modal = modal;
     cmd.single = plan::SingleAxis{joint ? kin::Space::Joint : kin::Space::Actuator, i, internal};
     sp -= 2;
+    machine_call([&] { machine.motion(cmd); });
+    return sp;
+  }
+  UPS_HEAVY Value* op_carriage(Value* sp) {
+    const double v = number(sp[-1], "the carriage's target");
+    if (!std::isfinite(v)) fail("the carriage's target " + short_number(v) + " in is too large");
+    plan::MotionCommand cmd;
+    cmd.loc = here_loc();
+    cmd.kind = plan::MotionKind::Carriage;
+    cmd.modal = modal;
+    cmd.carriage = v;
+    --sp;
     machine_call([&] { machine.motion(cmd); });
     return sp;
   }
@@ -2067,6 +2084,14 @@ L_HERE:
   MODAL(L_SPEED, speed, "speed")
   MODAL(L_ACCEL, acceleration, "acceleration")
   MODAL(L_DECEL, deceleration, "deceleration")
+L_PAYLOAD : {
+  const Value& a = sp[-1];
+  const double max = robot.info().dynamics ? robot.info().dynamics->payload_max : 0.0;
+  if (a.tag != Tag::Num || !(a.n >= 0 && a.n <= max)) FAIL(fail_payload(a, max));
+  modal.payload = a.n;
+  --sp;
+  DISPATCH();
+}
 L_TOOL_LIMIT : {
   const unsigned m = READ8();
   const Value& a = sp[-1];
@@ -2121,6 +2146,9 @@ L_MOVE_AXIS : {
 }
 L_WAIT:
   HEAVY(sp = op_wait(sp));
+  DISPATCH();
+L_CARRIAGE:
+  HEAVY(sp = op_carriage(sp));
   DISPATCH();
 L_SYNC:
   HEAVY(op_sync());

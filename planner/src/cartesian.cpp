@@ -36,6 +36,7 @@ Matrix3d two_rotation(const Matrix3d& R0, const Matrix3d& R1, double s) {
 }
 
 void PathTable::eval(double s, double sd, double sdd, Vec& qq, Vec& qd, Vec& qdd) const {
+  if (!node_s.empty()) return eval_nonuniform(s, sd, sdd, qq, qd, qdd);   // cartesian_joint.cpp
   const int n = static_cast<int>(q.size()) - 1;
   s = std::clamp(s, 0.0, 1.0);
   const double x = s * n;   // exact at s = 0 and s = 1: the curve starts and ends on its nodes exactly
@@ -57,12 +58,7 @@ void PathTable::eval(double s, double sd, double sdd, Vec& qq, Vec& qd, Vec& qdd
 
 namespace {
 
-struct Geometry {
-  virtual ~Geometry() = default;
-  virtual kin::Pose at(double s) const = 0;
-  double length = 0;     // inches, for the node count
-  double turn = 0;       // radians of orientation change, likewise
-};
+using Geometry = PathGeometry;
 
 kin::Pose make_pose(const Matrix3d& R, const Vector3d& p) {
   kin::Pose T = kin::Pose::Identity();
@@ -196,8 +192,7 @@ std::vector<Vec> hull_tangents(const std::vector<Vec>& Q) {
   return m;
 }
 
-std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
-                                                const Vec& from, const Limits& limits) {
+std::unique_ptr<const PathGeometry> path_geometry(const kin::Robot& robot, const MotionCommand& cmd, const kin::Pose& start) {
   const SourceLoc& loc = cmd.loc;
   const std::string word(motion_word(cmd.kind));
   // With a `tool` (Modal::tool) the path is one of its TCP, D = tool_offset: the geometry is
@@ -205,39 +200,54 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
   // pose·D) and each of its poses G is solved as the description's TCP at G·D⁻¹.
   const std::optional<kin::Pose> tcp = tool_offset(robot, cmd.modal);
   const kin::Pose D = tcp ? *tcp : kin::Pose::Identity();
-  const kin::Pose D_inv = D.inverse(Eigen::Isometry);
   auto pose_of = [&](const kin::Position& p, const char* what) {
     kin::Pose T;
     kin::KinResult r = robot.to_pose(p, T);
     if (!r) throw PlanError(PlanError::Kind::Path, loc, word + ": cannot find the pose of the " + what + " (" + std::string(kin::status_name(r.status)) + ")");
     return p.space == kin::Space::Cartesian ? T : kin::Pose(T * D);
   };
-  Vec phi0(robot.num_joints());
-  {
-    kin::KinResult r = robot.direct(from, phi0);
-    if (!r) throw PlanError(PlanError::Kind::Path, loc, word + ": cannot find the joint values of the start (" + std::string(kin::status_name(r.status)) + ")");
-  }
-  const kin::Pose start = robot.forward(phi0) * D;
+  // `start` is the description's TCP where the arm stands (forward(φ)); the path's is start·D.
+  const kin::Pose start_tool = start * D;
   if (cmd.points.empty()) throw PlanError(PlanError::Kind::Path, loc, word + " needs a target");
   std::unique_ptr<Geometry> g;
   switch (cmd.kind) {
     case MotionKind::Line:
-      g = std::make_unique<Line>(start, pose_of(cmd.points.back(), "target"));
+      g = std::make_unique<Line>(start_tool, pose_of(cmd.points.back(), "target"));
       break;
     case MotionKind::Arc:
       if (cmd.points.size() != 2) throw PlanError(PlanError::Kind::Path, loc, "movec needs a via point and an end point");
-      g = std::make_unique<Arc>(start, pose_of(cmd.points[0], "via point").translation(),
+      g = std::make_unique<Arc>(start_tool, pose_of(cmd.points[0], "via point").translation(),
                                 pose_of(cmd.points[1], "end point"), loc);
       break;
     case MotionKind::Spline: {
-      std::vector<kin::Pose> knots{start};
+      std::vector<kin::Pose> knots{start_tool};
       for (std::size_t i = 0; i < cmd.points.size(); ++i) knots.push_back(pose_of(cmd.points[i], "spline point"));
       g = std::make_unique<Spline>(std::move(knots), loc);
       break;
     }
     case MotionKind::PointToPoint:
-      throw PlanError(PlanError::Kind::Path, loc, "internal: point-to-point motion is not a Cartesian path");
+    case MotionKind::Carriage:
+      throw PlanError(PlanError::Kind::Path, loc, "internal: " + word + " is not a Cartesian path");
   }
+  return g;
+}
+
+std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
+                                                const Vec& from, const Limits& limits) {
+  const SourceLoc& loc = cmd.loc;
+  const std::string word(motion_word(cmd.kind));
+  Vec phi0(robot.num_joints());
+  {
+    kin::KinResult r = robot.direct(from, phi0);
+    if (!r) throw PlanError(PlanError::Kind::Path, loc, word + ": cannot find the joint values of the start (" + std::string(kin::status_name(r.status)) + ")");
+  }
+  const kin::Pose start = robot.forward(phi0);
+  if (cmd.points.empty()) throw PlanError(PlanError::Kind::Path, loc, word + " needs a target");
+  const std::unique_ptr<const Geometry> g = path_geometry(robot, cmd, start);
+  // With a `tool` the geometry is of its TCP (D = tool_offset); each of its poses G is solved
+  // as the description's TCP at G·D⁻¹.
+  const std::optional<kin::Pose> tcp = tool_offset(robot, cmd.modal);
+  const kin::Pose D_inv = tcp ? kin::Pose(tcp->inverse(Eigen::Isometry)) : kin::Pose::Identity();
 
   kin::InverseOptions opt;
   opt.loading = cmd.modal.loading;
@@ -281,7 +291,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
   auto pz = [&](const kin::Pose& T) {
     return (robot.info().base.inverse(Eigen::Isometry) * T * robot.info().tool.inverse(Eigen::Isometry)).translation().z();
   };
-  opt.path = kin::InverseOptions::PathContext{phi0[0], phi_end[0], pz(start * D_inv), pz(end)};
+  opt.path = kin::InverseOptions::PathContext{phi0[0], phi_end[0], pz(start), pz(end)};
 
   const int nodes = std::clamp(static_cast<int>(std::ceil(std::max(g->length / 0.25, g->turn / kin::deg2rad(0.5)))), 32, 4096) + 1;
   auto table = std::make_shared<PathTable>();

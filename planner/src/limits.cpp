@@ -220,8 +220,10 @@ std::optional<Violation> Limits::check(const Vec& q, const Vec& qd, const Vec& q
   // interpolate each cycle linearly in actuator space; over the ≤ 1 in a tick covers the TCP's
   // path is all but straight), so a thin wall between two ticks is met too.
   if (!info.workspace && info.obstacles.empty()) return std::nullopt;
-  const Eigen::Vector3d p = tcp_ ? Eigen::Vector3d((robot_->forward(phi) * *tcp_).translation())
-                                 : Eigen::Vector3d(robot_->forward(phi).translation());
+  // The TCP (a run-time tool's, forward(φ)·D) in the world: raised by the carriage, Tz(c).
+  const Eigen::Vector3d p = (tcp_ ? Eigen::Vector3d((robot_->forward(phi) * *tcp_).translation())
+                                  : Eigen::Vector3d(robot_->forward(phi).translation())) +
+                            Eigen::Vector3d(0, 0, probe.carriage);
   const Eigen::Vector3d from = probe.has_tcp ? probe.tcp : p;
   probe.tcp = p;
   probe.has_tcp = true;

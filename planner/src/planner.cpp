@@ -4,6 +4,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "carriage.hpp"
+#include "cartesian_joint.hpp"
 #include "path.hpp"
 #include "text.hpp"
 #include "topp.hpp"
@@ -51,6 +53,10 @@ void BlendPiece::fit(double T, const Vec& p0, const Vec& v0, const Vec& a0, cons
 
 void BlendPiece::eval(double tau, Vec& q, Vec& qd, Vec& qdd) const {
   tau = std::clamp(tau, 0.0, duration);
+  if (table) {   // a Cartesian transition (cartesian_blend.cpp): s = τ/T
+    table->eval(tau / duration, 1 / duration, 0, q, qd, qdd);
+    return;
+  }
   q = c[order];
   qd = order * c[order];
   qdd = (order * (order - 1)) * c[order];
@@ -62,6 +68,20 @@ void BlendPiece::eval(double tau, Vec& q, Vec& qd, Vec& qdd) const {
 }
 
 // ---- Segment ----
+void Segment::carriage_at(double t, double& c, double& cd, double& cdd) const {
+  if (kind != MotionKind::Carriage || c1 == c0) {
+    c = c0;
+    cd = cdd = 0;
+    return;
+  }
+  double s, sd, sdd;
+  law.eval(t, s, sd, sdd);
+  s = std::clamp(s, 0.0, 1.0);
+  c = s == 1.0 ? c1 : std::clamp(c0 + (c1 - c0) * s, std::min(c0, c1), std::max(c0, c1));
+  cd = (c1 - c0) * sd;
+  cdd = (c1 - c0) * sdd;
+}
+
 void Segment::eval(double t, Vec& q, Vec& qd, Vec& qdd, bool left) const {
   double s, sd, sdd;
   if (optimal && !optimal->axes.empty()) {   // time-optimal point-to-point: a law per actuator
@@ -221,6 +241,8 @@ void limit_tool_speed(TimeLaw& law, double rate, double limit) {
 // than a tick (0.25 in or 0.5° apart) and its curvature term q''·ṡ² changes from node to node,
 // so a curve whose ticks keep the limits can ask for more between them (15 % more was seen on
 // the PUMA 560's wrist).
+}  // namespace
+
 constexpr int kSubTicks = 4;
 double path_usage(const Segment& seg, const Limits& limits, bool& within) {
   double worst = 0;
@@ -239,12 +261,15 @@ double path_usage(const Segment& seg, const Limits& limits, bool& within) {
   return worst;
 }
 
+namespace {
+
 // Every set point the segment would send, ticks 0..N, against `limits`; the arm is at rest
 // before tick 0. A violation is a PlanError at the command's line: what, and how far in.
 void check_ticks(const Segment& seg, const Limits& limits) {
   const int n = seg.law.total_ticks();
   Vec q, qd, qdd;
   Limits::Probe probe = Limits::Probe::after(Vec::Zero(seg.q0.size()));
+  probe.carriage = seg.c0;   // the arm moves while the carriage is at rest
   for (int k = 0; k <= n; ++k) {
     seg.eval(k * seg.law.tick, q, qd, qdd);
     if (auto v = limits.check(q, qd, qdd, probe)) {
@@ -311,6 +336,17 @@ Segment plan(const kin::Robot& robot, const MotionCommand& cmd, const Vec& from)
 }
 
 Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd, const Vec& from) {
+  return plan(robot, data, cmd, from, carriage_home(robot));
+}
+
+Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& given, const Vec& from, double carriage) {
+  if (given.kind == MotionKind::Carriage) return plan_carriage(robot, given, from, carriage);
+  // World-frame targets (enable worldframe) into the frame the kinematics works in, with the
+  // carriage where it is when this segment starts (carriage.cpp).
+  MotionCommand local;
+  const bool world = given.modal.world_frame;
+  if (world) local = in_carriage_frame(given, carriage);
+  const MotionCommand& cmd = world ? local : given;
   const Modal& m = cmd.modal;
   for (double f : {m.speed, m.acceleration, m.deceleration})
     if (!(f > 0 && f <= 1)) throw PlanError(PlanError::Kind::Command, cmd.loc, "speed, acceleration and deceleration must be in (0, 1]");
@@ -323,8 +359,11 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
   seg.loc = cmd.loc;
   seg.kind = cmd.kind;
   seg.q0 = from;
+  seg.c0 = seg.c1 = carriage;   // at rest while the arm moves; check_ticks puts the TCP in the world with it
   seg.continuous = m.continuous;
   seg.quintic_blend = m.quintic_blend;
+  seg.cartesian_blend = m.cartesian_blend;
+  seg.payload = m.payload;
   bool checked = false;   // every tick already checked (a time-optimal move's)
   if (cmd.kind == MotionKind::PointToPoint) {
     seg.q1 = resolve_target(robot, data, cmd, from);
@@ -369,12 +408,16 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
       }
     }
   } else {
-    auto table = plan_cartesian(robot, data, cmd, from, absolute);
+    auto table = m.cartesian_joint ? plan_cartesian_joint(robot, data, cmd, from, absolute)
+                                   : plan_cartesian(robot, data, cmd, from, absolute);
     seg.q1 = table->end();
     Vec rate = table->max_rate();
     const double lin_rate = table->max_lin, ang_rate = table->max_ang;
     seg.path = std::move(table);
-    bool optimal = m.time_optimal && time_optimal_path(seg, programmed, m);
+    // A combined Cartesian-joint path keeps the paper's law under timeoptimal: its nodes are
+    // placed at the ticks of that law (cartesian_joint.hpp), which a time-optimal profile,
+    // proven on the table before the nodes move, would not carry over to.
+    bool optimal = m.time_optimal && !m.cartesian_joint && time_optimal_path(seg, programmed, m);
     if (optimal) {   // proven within the limits (topp.hpp); a tick that fails anyway keeps the paper's law
       try {
         check_ticks(seg, programmed);
@@ -400,6 +443,8 @@ Segment plan(const kin::Robot& robot, kin::Data& data, const MotionCommand& cmd,
                                      ": cannot time the path within the programmed speed and acceleration");
       rate *= std::max(over, 1.0) * 1.01;
     }
+    // Combined Cartesian-joint paths then put a node at every tick: exact set points.
+    if (m.cartesian_joint && seg.law.total_ticks() > 0) place_nodes_at_ticks(robot, data, cmd, from, absolute, programmed, seg);
   }
   // A segment of no ticks is no motion (every distance is below what the time law times,
   // 1e-12): it ends exactly where it starts, not on a target that differs from the start by

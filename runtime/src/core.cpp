@@ -33,6 +33,7 @@ Controller::Core::Core(const kin::Robot& robot, MotionDriver& motion, IoPort& io
       motion_(motion),
       io_(io),
       dynamics_(opt.dynamics),
+      ff_(opt.feedforward),
       realtime_(opt.realtime),
       stop_after_(opt.stop_after),
       operator_stop_(opt.operator_stop),
@@ -49,6 +50,7 @@ Controller::Core::Core(const kin::Robot& robot, MotionDriver& motion, IoPort& io
   pending_ = last_;
   measured_ = robot.home();
   probe_ = plan::Limits::Probe::after(Vec::Zero(n));   // at rest before the first set point
+  probe_.carriage = plan::carriage_home(robot);          // the workspace in the world frame (no carriage move is run)
   stop_.rest_q = robot.home();
   for (auto& e : stop_.event) {
     e.fault.q = Vec::Zero(n);
@@ -152,13 +154,14 @@ void Controller::Core::accept() {
     if (s->blended_in && count_ > 0) {
       plan::Segment& prev = seg(count_ - 1);
       if (prev.index == p.prev_index && prev.start_tick == p.prev_start && prev.blended_in == p.prev_blended_in &&
-          prev.blend_out.ticks == 0 && now_tick <= prev.slew_end_tick()) {
+          prev.blend_out.ticks == 0 && now_tick <= p.prev_blend.start_tick) {
         prev.blend_out = p.prev_blend;
         blended = true;
       }
     }
     if (!blended) {
       s->blended_in = false;
+      s->blend_in_at = 0;
       s->blend_out = plan::BlendPiece{};
       s->start_tick = std::max({s->start_tick, now_tick, end_tick()});
     }
@@ -327,6 +330,24 @@ void Controller::Core::coast(Command& c, bool begin) {
   if (c.qd.isZero(0)) halt_due_ = true;
 }
 
+// The feedforward of a set point (Cheng §5, Eqs. 47–48): the rigid-body model's with the
+// payload of the segment it comes from (a package stays declared after its segment, at rest,
+// until another segment says otherwise), or the decoupled model's. A walk of the ring and
+// fixed-size arithmetic: nothing allocates.
+void Controller::Core::add_feedforward(Command& c) {
+  if (!ff_) {
+    c.feedforward = feedforward(dynamics_, c.qd, c.qdd);
+    return;
+  }
+  if (c.segment > 0)
+    for (std::size_t i = 0; i < count_; ++i)
+      if (seg(i).index == c.segment) {
+        payload_ = seg(i).payload;
+        break;
+      }
+  ff_->compute(c.q, c.qd, c.qdd, payload_, c.feedforward);
+}
+
 // The set point of the next tick, by mode. Every one is checked with plan::Limits (the
 // absolute limits) against the set points sent before it, so nothing outside a limit is
 // ever sent: the planned ones were checked when planned, and pass again; one that does not
@@ -357,7 +378,7 @@ Command Controller::Core::next_setpoint() {
     } else {
       tau_ += 1;
       probe_ = p;
-      c.feedforward = feedforward(dynamics_, c.qd, c.qdd);
+      add_feedforward(c);
       return c;
     }
   }
@@ -385,7 +406,7 @@ Command Controller::Core::next_setpoint() {
       limits_.check(c.q, c.qd, c.qdd, probe_);
       break;
   }
-  c.feedforward = feedforward(dynamics_, c.qd, c.qdd);
+  add_feedforward(c);
   return c;
 }
 

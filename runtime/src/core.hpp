@@ -160,6 +160,7 @@ class Controller::Core {
   bool scaled_setpoint(Command& c);
   void coast(Command& c, bool begin);
   bool check_following(const Vec& m);
+  void add_feedforward(Command& c);
   long end_tick() const;
   plan::Segment& seg(std::size_t i) const { return *ring_[(head_ + i) % ring_.size()]; }
 
@@ -167,6 +168,8 @@ class Controller::Core {
   MotionDriver& motion_;
   IoPort& io_;
   std::vector<AxisDynamics> dynamics_;
+  std::shared_ptr<const Feedforward> ff_;    // the rigid-body feedforward (null: dynamics_'s)
+  double payload_ = 0;                       // lb: the payload of the segment set points last came from
   bool realtime_;
   std::optional<double> stop_after_;
   const std::atomic<int>* operator_stop_;

@@ -12,7 +12,9 @@
 
 namespace ups::rt::detail {
 
-inline long own_begin(const plan::Segment& s) { return s.blended_in ? s.slew_begin_tick() : s.start_tick; }
+// Blended in: its own set points begin where the transition ends (blend_in_at ticks after its
+// start: the start of its slew for the paper's transition, earlier with a blend zone).
+inline long own_begin(const plan::Segment& s) { return s.blended_in ? s.start_tick + s.blend_in_at : s.start_tick; }
 
 /// `at(i)` gives the i-th segment (0 ≤ i < n), in time order; `end_q` is where the sequence
 /// ends (its rest position when empty). Fills q, q̇, q̈, the segment and the blending flag of c.
@@ -35,7 +37,7 @@ void sample_segments(std::size_t n, At at, const kin::Vec& end_q, double tick, d
     return;
   }
   const plan::Segment& s = at(lo - 1);
-  const long own_end = s.blend_out.ticks > 0 ? s.slew_end_tick() : s.end_tick();
+  const long own_end = s.blend_out.ticks > 0 ? s.blend_out.start_tick : s.end_tick();
   if (t < static_cast<double>(own_end)) {
     s.eval((t - static_cast<double>(s.start_tick)) * tick, c.q, c.qd, c.qdd);
     c.segment = s.index;

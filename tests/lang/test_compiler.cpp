@@ -114,8 +114,10 @@ H = here
 speed 0.5
 acceleration 0.5
 deceleration 0.5
+payload 0
 linearspeed 10
 enable continuouspath
+carriage 10
 loading top
 loading front
 move P
@@ -214,7 +216,7 @@ TEST(LangBytecode, EveryOpcodeIsEmittedDecodedByItsOperandsAndListedByName) {
   EXPECT_EQ(out.str(),
             "1\n2\n1\n30 45 1 2 2\n6 -2.9737219870233216\n1\n5\n3\n4\n9\n5\n3\n4\n0\n5 [1, 5, 3, 4] 3 1.5x 2.00|   ab 3\n"
             "ababab\ntrans(rxyz(0, 0, 0), vect(61, 2, 13)) trans(rxyz(0, 0, 90), vect(60, 0, 11))\nfalse true true\n");
-  EXPECT_EQ(m.calls, (std::vector<std::string>{"here", "motion", "motion", "dwell 0", "sync", "out 1 on", "in 1 on", "out 2 on",
+  EXPECT_EQ(m.calls, (std::vector<std::string>{"here", "motion", "motion", "motion", "dwell 0", "sync", "out 1 on", "in 1 on", "out 2 on",
                                                "dwell 0.5", "out 2 off", "in 3 on timeout 1", "in 3 on timeout 1", "input 1",
                                                "output 2"}));
 }
@@ -263,6 +265,9 @@ TEST(LangBuiltins, EveryModeIsAcceptedAppliedAndListedByName) {
                            [](const plan::Modal& m) { return m.decel_profile == plan::Profile::Square; }}},
       {"continuouspath", {[](const plan::Modal& m) { return m.continuous; }, [](const plan::Modal& m) { return !m.continuous; }}},
       {"quinticblend", {[](const plan::Modal& m) { return m.quintic_blend; }, [](const plan::Modal& m) { return !m.quintic_blend; }}},
+      {"cartesianjoint", {[](const plan::Modal& m) { return m.cartesian_joint; }, [](const plan::Modal& m) { return !m.cartesian_joint; }}},
+      {"cartesianblend", {[](const plan::Modal& m) { return m.cartesian_blend; }, [](const plan::Modal& m) { return !m.cartesian_blend; }}},
+      {"worldframe", {[](const plan::Modal& m) { return m.world_frame; }, [](const plan::Modal& m) { return !m.world_frame; }}},
       {"timeoptimal", {[](const plan::Modal& m) { return m.time_optimal; }, [](const plan::Modal& m) { return !m.time_optimal; }}},
   };
   std::set<std::string> table;
@@ -286,6 +291,53 @@ TEST(LangBuiltins, EveryModeIsAcceptedAppliedAndListedByName) {
 // Uses only the public API, so it also runs against a compiler without builtins.def: there
 // (a second copy of the mode names in the disassembler) `enable quinticblend` was listed as
 // a bare `MODE 7`.
+// `payload LB` is modal: each motion carries the payload in force when it was queued; a value
+// beyond the robot's [dynamics] payload_max, or any on a robot without [dynamics], is a
+// runtime error at its line; a negative constant a compile error at its line.
+TEST(LangBuiltins, PayloadIsModalAndCheckedAgainstTheRobotsPayloadMax) {
+  auto upsarm = kin::default_robot();
+  ASSERT_TRUE(upsarm->info().dynamics);
+  auto r = lang::compile_source("move @1 1\npayload 70\nmove @1 2\nmove @1 3\npayload 0\nmove @1 4\n", "p.ups", *upsarm);
+  ASSERT_TRUE(r.program) << errors_of(r);
+  {
+    RecordingMachine m;
+    std::ostringstream out;
+    lang::Vm vm(*upsarm, m, out);
+    vm.run(*r.program);
+    ASSERT_EQ(m.motions.size(), 4u);
+    EXPECT_EQ(m.motions[0].modal.payload, 0);
+    EXPECT_EQ(m.motions[1].modal.payload, 70);
+    EXPECT_EQ(m.motions[2].modal.payload, 70);
+    EXPECT_EQ(m.motions[3].modal.payload, 0);
+  }
+  auto run_error = [](const kin::Robot& robot, const char* src) -> lang::Diagnostic {
+    auto p = lang::compile_source(src, "e.ups", robot);
+    EXPECT_TRUE(p.program) << errors_of(p);
+    if (!p.program) return {};
+    RecordingMachine m;
+    std::ostringstream out;
+    lang::Vm vm(robot, m, out);
+    try {
+      vm.run(*p.program);
+    } catch (const lang::RuntimeError& e) {
+      return e.diag;
+    }
+    ADD_FAILURE() << "ran: " << src;
+    return {};
+  };
+  const auto beyond = run_error(*upsarm, "x = 71\npayload x\n");
+  EXPECT_EQ(beyond.message, "payload must be a mass in [0, 70] lb (the robot's payload_max), found 71");
+  EXPECT_EQ(beyond.line, 2);
+  TestRobot generic;   // no [dynamics]
+  const auto none = run_error(generic, "payload 5\n");
+  EXPECT_NE(none.message.find("no [dynamics]"), std::string::npos) << none.message;
+  EXPECT_EQ(none.line, 1);
+  auto bad = lang::compile_source("x = 1\npayload -1\n", "b.ups", *upsarm);
+  EXPECT_FALSE(bad.program);
+  EXPECT_NE(errors_of(bad).find("b.ups:2:"), std::string::npos) << errors_of(bad);
+  EXPECT_NE(errors_of(bad).find("payload must be a mass in lb"), std::string::npos) << errors_of(bad);
+}
+
 // linearspeed (in/s), angularspeed (deg/s, radians in the command) and blendzone (in) are
 // modal: they stay until changed; negative values are errors at their line.
 TEST(LangBuiltins, ToolSpeedsAndBlendZonesAreModal) {
@@ -311,9 +363,13 @@ TEST(LangBuiltins, ToolSpeedsAndBlendZonesAreModal) {
   EXPECT_NE(errors_of(bad).find("blendzone"), std::string::npos) << errors_of(bad);
 }
 
+// Uses only the public API, so it also runs against a compiler without builtins.def: there
+// (a second copy of the mode names in the disassembler) `enable quinticblend` was listed as
+// a bare `MODE 7`.
 TEST(LangBuiltins, ListingNamesEveryModeAndLoadingMode) {
   TestRobot robot;
-  for (const char* mode : {"sinusoidalaccel", "sinusoidaldecel", "continuouspath", "quinticblend"}) {
+  for (const char* mode : {"sinusoidalaccel", "sinusoidaldecel", "continuouspath", "quinticblend", "cartesianjoint",
+                           "cartesianblend", "worldframe", "timeoptimal"}) {
     for (const char* word : {"enable", "disable"}) {
       const std::string stmt = std::string(word) + " " + mode;
       auto r = lang::compile_source(stmt + "\n", "m.ups", robot);
