@@ -718,6 +718,11 @@ void Controller::clock_thread() {
     if (core_->period(dt) && core_->finishing_.load() && core_->settled())
       stop_clock_ = true;   // no set point after the last
   }
+  // The clock has ended (stop_clock_ is set): one more publication wakes whoever waits for a
+  // next cycle, which will not come; they find stop_clock_ set. Without it a planning thread
+  // that read the state just before the settling cycle and checked stop_clock_ just before it
+  // was set would wait for ever.
+  core_->publish();
 }
 
 }  // namespace ups::rt
