@@ -10,6 +10,18 @@ foreach(src ${UPS_BENCHES})
     target_include_directories(${name} PRIVATE ${orocos_kdl_INCLUDE_DIRS})
     target_compile_definitions(${name} PRIVATE UPS_HAVE_KDL=1)
   endif()
+  if(name STREQUAL "bench_lang")
+    # Lua 5.4 in the same binary (Debian's liblua5.4-dev), to compare like with like.
+    find_path(UPS_LUA54_INCLUDE lua5.4/lua.hpp)
+    find_library(UPS_LUA54_LIBRARY NAMES lua5.4)
+    if(UPS_LUA54_INCLUDE AND UPS_LUA54_LIBRARY)
+      target_include_directories(${name} PRIVATE ${UPS_LUA54_INCLUDE})
+      target_link_libraries(${name} PRIVATE ${UPS_LUA54_LIBRARY})
+      target_compile_definitions(${name} PRIVATE UPS_HAVE_LUA=1)
+    else()
+      message(WARNING "bench_lang: liblua5.4-dev not found; the Lua benchmarks are left out")
+    endif()
+  endif()
 endforeach()
 
 # bench_cycle times the planner's internals (planner/src) and, side by side, the peers built

@@ -234,6 +234,7 @@ class Codegen {
   /// chain of binary operators, and/or and indexing is walked by a loop: only right operands
   /// recurse, and their depth is bounded by the parser's nesting limit.
   void expr(Id id) {
+    if (add_chain(id)) return;
     const std::size_t base = spine_.size();
     Id x = id;
     while (chains_left(t_->exprs[static_cast<std::size_t>(x)].kind)) {
@@ -256,11 +257,81 @@ class Codegen {
         x = kNone;
       }
     }
+    // local OP expression (`s + i * 2`): the right operand first, then one instruction that
+    // reads the local itself as the left operand. Nothing an expression does can change a
+    // procedure's local, so only the time of the read moves, not its value.
+    if (x != kNone && spine_.size() > base && leftmost.kind == ast::Ex::Local) {
+      const ast::Expr& e = t_->exprs[static_cast<std::size_t>(spine_.back())];
+      const Op fused = e.kind == ast::Ex::Binary ? local_with_operand(e.op) : Op::HALT;
+      if (fused != Op::HALT) {
+        expr(e.b);
+        locate(e.loc);
+        const int at = emit(fused, {leftmost.index});
+        fn_->operand_lines.push_back({static_cast<std::uint32_t>(at), static_cast<std::uint16_t>(leftmost.loc.file),
+                                      leftmost.loc.line, leftmost.loc.col});
+        spine_.pop_back();
+        x = kNone;
+      }
+    }
     if (x != kNone) leaf(x);
     while (spine_.size() > base) {
       const Id y = spine_.back();
       spine_.pop_back();
       rest_of_chain(t_->exprs[static_cast<std::size_t>(y)]);
+    }
+  }
+
+  /// A chain of 3 to 255 `+` with no number literal among its operands (`a + b + a`, most
+  /// likely strings being joined): every operand, then one ADDN, which joins strings with one
+  /// allocation (Lua's OP_CONCAT does the same for `a .. b .. a`). Its value is that of the
+  /// left-to-right chain of ADDs (numbers add until a string joins in).
+  bool add_chain(Id id) {
+    const ast::Expr* e = &t_->exprs[static_cast<std::size_t>(id)];
+    if (e->kind != ast::Ex::Binary || e->op != Op::ADD) return false;
+    const std::size_t base = chain_.size();
+    Id x = id;
+    while (true) {
+      const ast::Expr& n = t_->exprs[static_cast<std::size_t>(x)];
+      if (n.kind != ast::Ex::Binary || n.op != Op::ADD) break;
+      chain_.push_back(n.b);
+      x = n.a;
+      if (chain_.size() - base > 254) break;
+    }
+    chain_.push_back(x);
+    const std::size_t count = chain_.size() - base;
+    bool ok = count >= 3 && count <= 255 && t_->exprs[static_cast<std::size_t>(x)].kind != ast::Ex::Binary;
+    for (std::size_t i = base; ok && i < chain_.size(); ++i)
+      if (t_->exprs[static_cast<std::size_t>(chain_[i])].kind == ast::Ex::Number) ok = false;
+    if (!ok) {
+      chain_.resize(base);
+      return false;
+    }
+    const ast::Loc at = e->loc;
+    for (std::size_t i = chain_.size(); i-- > base;) expr(chain_[i]);   // leftmost first
+    chain_.resize(base);
+    locate(at);
+    emit(Op::ADDN, {static_cast<int>(count)});
+    return true;
+  }
+
+  /// The storing form of a binary operator with a constant right operand, or HALT.
+  static Op with_constant_stored(Op op) {
+    switch (op) {
+      case Op::ADD: return Op::ADD_KS;
+      case Op::SUB: return Op::SUB_KS;
+      case Op::MUL: return Op::MUL_KS;
+      case Op::DIV: return Op::DIV_KS;
+      default: return Op::HALT;
+    }
+  }
+  /// The fused form of a binary operator with a local left operand and any right one, or HALT.
+  static Op local_with_operand(Op op) {
+    switch (op) {
+      case Op::ADD: return Op::ADD_LX;
+      case Op::SUB: return Op::SUB_LX;
+      case Op::MUL: return Op::MUL_LX;
+      case Op::DIV: return Op::DIV_LX;
+      default: return Op::HALT;
     }
   }
 
@@ -272,6 +343,8 @@ class Codegen {
       case Op::SUB: return Op::SUB_LK;
       case Op::MUL: return Op::MUL_LK;
       case Op::DIV: return Op::DIV_LK;
+      case Op::MOD: return Op::MOD_LK;
+      case Op::IDIV: return Op::IDIV_LK;
       case Op::LT: return Op::LT_LK;
       case Op::LE: return Op::LE_LK;
       case Op::GT: return Op::GT_LK;
@@ -283,7 +356,7 @@ class Codegen {
   /// (a literal 0 divisor stays a division, for its error).
   bool constant_right(const ast::Expr& e) const {
     const ast::Expr& r = t_->exprs[static_cast<std::size_t>(e.b)];
-    return r.kind == ast::Ex::Number && !(e.op == Op::DIV && r.number == 0);
+    return r.kind == ast::Ex::Number && !((e.op == Op::DIV || e.op == Op::MOD || e.op == Op::IDIV) && r.number == 0);
   }
 
   /// The fused form of a binary operator with a constant right operand, or HALT for none.
@@ -293,6 +366,8 @@ class Codegen {
       case Op::SUB: return Op::SUB_K;
       case Op::MUL: return Op::MUL_K;
       case Op::DIV: return Op::DIV_K;
+      case Op::MOD: return Op::MOD_K;
+      case Op::IDIV: return Op::IDIV_K;
       case Op::LT: return Op::LT_K;
       case Op::LE: return Op::LE_K;
       case Op::GT: return Op::GT_K;
@@ -378,9 +453,21 @@ class Codegen {
           case Op::ACTUATOR:
           case Op::JOINT:
           case Op::MIN:
-          case Op::MAX: emit(e.op, {e.args.count}); return;
+          case Op::MAX:
+          case Op::FORMAT: emit(e.op, {e.args.count}); return;
           default: emit(e.op); return;
         }
+      case ast::Ex::List:
+        args(e.args);
+        locate(e.loc);
+        emit(Op::LIST, {e.args.count});
+        return;
+      case ast::Ex::WaitInput:
+        expr(e.a);
+        expr(e.b);
+        locate(e.loc);
+        emit(Op::WAIT_INPUT_T, {e.m});
+        return;
       case ast::Ex::Invalid:   // only in a program with errors: never run
         args(e.args);
         locate(e.loc);
@@ -421,11 +508,23 @@ class Codegen {
         expr(s.a);
         if (!faults_.keep_statement_call_values) emit(Op::POP);   // its value is not used
         break;
-      case ast::St::Assign:
+      case ast::St::Assign: {
+        // local = a OP constant: the operator stores the result itself (ADD_KS, ...).
+        const ast::Expr& e = t_->exprs[static_cast<std::size_t>(s.a)];
+        const Op stored = s.local && e.kind == ast::Ex::Binary && constant_right(e) ? with_constant_stored(e.op) : Op::HALT;
+        if (stored != Op::HALT) {
+          expr(e.a);
+          const ast::Expr& r = t_->exprs[static_cast<std::size_t>(e.b)];
+          const int k = number_constant(r.number, r.loc);
+          locate(e.loc);
+          emit(stored, {k, s.index});
+          break;
+        }
         expr(s.a);
         locate(s.at);
         emit(s.local ? Op::SET_LOCAL : Op::SET_GLOBAL, {s.index});
         break;
+      }
       case ast::St::Print:
         args(s.args);
         emit(Op::PRINT, {s.args.count});
@@ -433,7 +532,7 @@ class Codegen {
       case ast::St::Modal:
         expr(s.a);
         locate(s.at);
-        if (s.op == Op::TOOL)
+        if (s.op == Op::TOOL_LIMIT)
           emit(s.op, {s.m});
         else
           emit(s.op);
@@ -489,6 +588,50 @@ class Codegen {
         break;
       }
       case ast::St::For: for_statement(s); break;
+      case ast::St::ForIn: for_in_statement(s); break;
+      case ast::St::SetIndex:
+        expr(s.a);
+        expr(s.b);
+        locate(s.at);
+        emit(s.local ? Op::SET_INDEX_L : Op::SET_INDEX_G, {s.index});
+        break;
+      case ast::St::Append:
+        expr(s.a);
+        locate(s.at);
+        emit(s.local ? Op::APPEND_L : Op::APPEND_G, {s.index});
+        break;
+      case ast::St::Frame:
+        if (s.a == kNone) {
+          emit(Op::FRAME_BASE);
+          break;
+        }
+        expr(s.a);
+        if (s.b != kNone) {   // frame NAME = P: assign, then read it back as the frame
+          locate(s.at2);
+          emit(s.local ? Op::SET_LOCAL : Op::SET_GLOBAL, {s.index});
+          emit(s.local ? Op::GET_LOCAL : Op::GET_GLOBAL, {s.index});
+        }
+        locate(s.at);
+        emit(Op::FRAME);
+        break;
+      case ast::St::Tool:
+        expr(s.a);
+        locate(s.at);
+        emit(Op::TOOL);
+        break;
+      case ast::St::Pulse:
+        expr(s.a);
+        expr(s.b);
+        locate(s.at);
+        emit(Op::PULSE);
+        break;
+      case ast::St::WaitInputT:
+        expr(s.a);
+        expr(s.b);
+        locate(s.at);
+        emit(Op::WAIT_INPUT_T, {s.m});
+        emit(Op::POP);
+        break;
       case ast::St::Dead: {
         const int skip = emit(Op::JUMP, {0xffff});
         block(s.body, s.loc);
@@ -546,6 +689,25 @@ class Codegen {
     emit(Op::POPN, {2});
   }
 
+  // for v in L: push L; FOR_IN_PREP checks it and pushes the counter; FOR_ITER steps the
+  // counter and jumps past the loop at the list's end, else sets v to the item; the body;
+  // LOOP back to FOR_ITER; POPN 2 drops the list and the counter. The loop holds its own
+  // reference to the list: a change of the variable in the body does not change the items
+  // the loop goes through.
+  void for_in_statement(const ast::Stmt& s) {
+    expr(s.a);
+    locate(s.at2);
+    emit(Op::FOR_IN_PREP);
+    const int top = pc();
+    locate(s.at);
+    const int iter = emit(s.local ? Op::FOR_ITER_L : Op::FOR_ITER_G, {s.index, 0xffff});
+    block(s.body, s.loc);
+    locate(s.at2);
+    emit(Op::LOOP, {back_to(top, 0)});
+    patch_here(iter, 1);
+    emit(Op::POPN, {2});
+  }
+
   const Unit& unit_;
   Reporter& rep_;
   const CodegenFaults& faults_;
@@ -560,6 +722,7 @@ class Codegen {
   std::unordered_map<std::string, int> str_consts_;
   std::vector<Boundary> boundaries_;
   std::vector<Id> spine_;
+  std::vector<Id> chain_;   // operands of `+` chains (add_chain), a stack of runs
 };
 
 }  // namespace

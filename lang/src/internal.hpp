@@ -2,7 +2,10 @@
 #pragma once
 
 #include <cstdint>
+#include <cstdlib>
+#include <cstring>
 #include <memory>
+#include <new>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -74,7 +77,7 @@ const char* loading_name(Loading l);
 
 // ---- values ---------------------------------------------------------------------------
 
-enum class Tag : std::uint8_t { Undef, Nil, Num, Bool, Str, Pos };
+enum class Tag : std::uint8_t { Undef, Nil, Num, Bool, Str, Pos, List };
 
 /// The bytes a Vm's values hold on the heap (VmLimits::max_memory): every object a running
 /// program makes is charged to its Vm's account when made and credited back when freed.
@@ -91,14 +94,39 @@ struct Obj {
     if (account) account->used -= bytes;
   }
 };
+/// A string: its bytes follow the object in the same allocation (one malloc per string, as
+/// Lua's TString), made by StrObj::make and freed by `delete` through Obj's virtual
+/// destructor and this class's operator delete. A running program makes its strings through
+/// the Vm (Vm::Impl::make_str), which charges them to its MemoryAccount.
 struct StrObj final : Obj {
-  explicit StrObj(std::string v) : s(std::move(v)) {}
-  std::string s;
+  std::size_t size = 0;
+  /// A string of n bytes, not yet written (chars() is where they go; a '\0' follows them).
+  static StrObj* make(std::size_t n) {
+    void* mem = ::operator new(sizeof(StrObj) + n + 1);
+    auto* o = new (mem) StrObj();
+    o->size = n;
+    o->chars()[n] = '\0';
+    return o;
+  }
+  static StrObj* make(std::string_view s) {
+    StrObj* o = make(s.size());
+    if (!s.empty()) std::memcpy(o->chars(), s.data(), s.size());
+    return o;
+  }
+  char* chars() { return reinterpret_cast<char*>(this + 1); }
+  const char* chars() const { return reinterpret_cast<const char*>(this + 1); }
+  std::string_view view() const { return {chars(), size}; }
+  static void operator delete(void* p) { ::operator delete(p); }
+
+ private:
+  StrObj() = default;
 };
 struct PosObj final : Obj {
   explicit PosObj(kin::Position v) : p(std::move(v)) {}
   kin::Position p;
 };
+
+struct ListObj;
 
 /// A small tagged value. Numbers and booleans live inline; strings and positions are
 /// immutable, reference-counted objects (copying a value never copies them).
@@ -115,8 +143,9 @@ struct Value {
   static Value boolean(bool x) { Value v; v.tag = Tag::Bool; v.n = 0; v.b = x; return v; }
   static Value nil() { Value v; v.tag = Tag::Nil; return v; }
   static Value obj(Tag t, const Obj* p) { Value v; v.tag = t; v.o = p; ++p->rc; return v; }
-  static Value str(std::string s) { return obj(Tag::Str, new StrObj(std::move(s))); }
+  static Value str(std::string_view s) { return obj(Tag::Str, StrObj::make(s)); }
   static Value pos(kin::Position p) { return obj(Tag::Pos, new PosObj(std::move(p))); }
+  static inline Value list(ListObj* l);
 
   Value(const Value& v) : tag(v.tag), bits(v.bits) {
     if (heap()) ++o->rc;
@@ -153,8 +182,9 @@ struct Value {
     b = x;
   }
   bool heap() const { return tag >= Tag::Str; }
-  const std::string& as_str() const { return static_cast<const StrObj*>(o)->s; }
+  std::string_view as_str() const { return static_cast<const StrObj*>(o)->view(); }
   const kin::Position& as_pos() const { return static_cast<const PosObj*>(o)->p; }
+  inline const ListObj& as_list() const;
 
   /// Drop a reference (the caller then overwrites or forgets the tag).
   void release() {
@@ -162,10 +192,86 @@ struct Value {
   }
 };
 
+/// A list: values, 1-based in the language. Lists are values, as numbers and positions are:
+/// copying one copies a reference, and a change (L[i] = v, append) copies the items first
+/// when anyone else holds them (copy on write), so no list can ever contain itself and
+/// reference counting frees every list. Nesting is bounded (kMaxListDepth), so destroying,
+/// printing and comparing a list recurse at most that deep.
+/// The items of a list: a growable array of Values that grows with realloc (a Value holds no
+/// pointer into itself, so moving its bytes moves it), so a large list grows in place or by
+/// remapping its pages instead of copying them into fresh ones — std::vector's growth cost
+/// twice Lua's (page faults and copies) in bench_lang's ListAppendSum.
+class ValueArray {
+ public:
+  ValueArray() = default;
+  ValueArray(const ValueArray&) = delete;
+  ValueArray& operator=(const ValueArray&) = delete;
+  ~ValueArray() {
+    for (std::size_t i = 0; i < n_; ++i) p_[i].~Value();
+    std::free(p_);
+  }
+  std::size_t size() const { return n_; }
+  std::size_t capacity() const { return cap_; }
+  bool empty() const { return n_ == 0; }
+  Value& operator[](std::size_t i) { return p_[i]; }
+  const Value& operator[](std::size_t i) const { return p_[i]; }
+  Value* begin() { return p_; }
+  Value* end() { return p_ + n_; }
+  const Value* begin() const { return p_; }
+  const Value* end() const { return p_ + n_; }
+  void reserve(std::size_t n) {
+    if (n <= cap_) return;
+    void* q = std::realloc(static_cast<void*>(p_), n * sizeof(Value));
+    if (!q) throw std::bad_alloc();
+    p_ = static_cast<Value*>(q);
+    cap_ = n;
+  }
+  /// A new last item, without a value (Undef).
+  Value& emplace_back() {
+    if (n_ == cap_) reserve(cap_ < 4 ? 4 : cap_ * 2);
+    return *new (static_cast<void*>(p_ + n_++)) Value();
+  }
+  void push_back(Value v) { emplace_back() = std::move(v); }
+  /// n items without a value.
+  void resize_empty(std::size_t n) {
+    reserve(n);
+    while (n_ < n) new (static_cast<void*>(p_ + n_++)) Value();
+  }
+  /// Copies of [from, to) at the end (each holds one more reference).
+  void append(const Value* from, const Value* to) {
+    reserve(n_ + static_cast<std::size_t>(to - from));
+    for (; from != to; ++from) new (static_cast<void*>(p_ + n_++)) Value(*from);
+  }
+
+ private:
+  Value* p_ = nullptr;
+  std::size_t n_ = 0, cap_ = 0;
+};
+
+struct ListObj final : Obj {
+  ValueArray items;
+  int depth = 1;   // 1 + the deepest list among the items (an upper bound after changes)
+};
+inline constexpr int kMaxListDepth = 64;
+inline constexpr std::size_t kMaxListItems = 1u << 20;   // 1,048,576 values in one list
+Value Value::list(ListObj* l) { return obj(Tag::List, l); }
+const ListObj& Value::as_list() const { return *static_cast<const ListObj*>(o); }
+
 /// "a number", "an actuator position", ... for messages.
 std::string describe(const Value& v);
-/// Shortest form with at most 6 decimals: 0.25, 3.333333, 45, -0 -> 0.
+/// Shortest form with at most 6 decimals: 0.25, 3.333333, 45, -0 -> 0 (positions, traces).
 std::string format_number(double x);
+/// The shortest form that reads back to exactly x (print, str, string + number): digits as
+/// few as round-trip needs, fixed notation for 1e-7 <= |x| < 1e21 and exponent notation
+/// outside it (1e-8, 1.5e+21), as JavaScript writes numbers; -0 -> 0.
+std::string format_shortest(double x);
+/// A value as print and str() write it (numbers by format_shortest, lists as [a, b]).
+void append_text(const kin::Robot& robot, const Value& v, std::string& out, bool quote_strings = false);
+/// append_text within a bound: false as soon as `out` would hold more than max_size bytes
+/// (it then holds a prefix of the text, and `reached` how long the text is at least), so that
+/// the text of a list holding one long string many times is refused before it is made.
+bool append_text_within(const kin::Robot& robot, const Value& v, std::string& out, std::size_t max_size,
+                        std::size_t& reached);
 /// A position in the language's syntax (external units), so it can be pasted back.
 std::string format_position(const kin::Robot& robot, const kin::Position& p);
 std::string format_value(const kin::Robot& robot, const Value& v);

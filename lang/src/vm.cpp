@@ -30,8 +30,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <deque>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <unordered_map>
 
@@ -41,7 +43,7 @@ namespace ups::lang {
 
 namespace {
 
-constexpr int kMaxFrames = 2000;
+constexpr int kMaxFrames = 2001;                 // the top level and 2000 nested calls
 constexpr std::size_t kInitialSlots = 1024;      // 16 KiB
 constexpr std::size_t kMaxSlots = 1u << 18;      // 4 MiB
 
@@ -92,6 +94,13 @@ bool values_equal(const Value& a, const Value& b) {
       if (p.space == kin::Space::Cartesian) return p.pose.matrix() == q.pose.matrix();
       return p.values.size() == q.values.size() && p.values == q.values;
     }
+    case Tag::List: {   // item by item; nesting is bounded (kMaxListDepth)
+      const auto &x = a.as_list().items, &y = b.as_list().items;
+      if (x.size() != y.size()) return false;
+      for (std::size_t i = 0; i < x.size(); ++i)
+        if (!values_equal(x[i], y[i])) return false;
+      return true;
+    }
     default: return true;
   }
 }
@@ -103,6 +112,16 @@ std::string short_number(double x) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.6g", x);
   return buf;
+}
+
+/// Lua 5.4's float modulo (luai_nummod): fmod (a - trunc(a/b)*b, exact), then the divisor
+/// added when the remainder is not 0 and its sign differs from the divisor's, so the result
+/// is a - floor(a/b)*b with the sign of the divisor. (The signs are compared, not m * b < 0,
+/// which underflows to -0 for tiny operands: the differential oracle found it.)
+inline double floored_mod(double a, double b) {
+  double m = std::fmod(a, b);
+  if ((m > 0) ? b < 0 : (m < 0 && b > 0)) m += b;
+  return m;
 }
 
 bool finite_position(const kin::Position& p) {
@@ -121,6 +140,7 @@ struct Vm::Impl {
   Machine& machine;
   std::ostream& out;
   plan::Modal modal;
+  std::optional<kin::Pose> user_frame;   // `frame F`: later Cartesian positions are given in F
   int io_count = 0;
   // Declared before every member that holds values, so it outlives them (they credit it).
   MemoryAccount memory;
@@ -174,10 +194,64 @@ struct Vm::Impl {
       fail_memory(bytes);
   }
   /// A string value made by the program (charged to its memory and its steps).
-  Value new_str(std::string s) {
-    const std::size_t bytes = sizeof(StrObj) + s.capacity();
+  /// A string of n bytes made by the program, to be written (chars()): charged to its memory
+  /// and, for a long one, to its steps (a long copy counts as what it costs).
+  StrObj* make_str(std::size_t n) {
+    const std::size_t bytes = sizeof(StrObj) + n + 1;
+    reserve_memory(bytes);   // nothing is made beyond the budget
+    charge_steps(static_cast<long>(n / VmLimits::kBytesPerStep));
+    return const_cast<StrObj*>(account(StrObj::make(n), bytes));
+  }
+  Value new_str(std::string_view s) {
+    StrObj* o = make_str(s.size());
+    Value v = Value::obj(Tag::Str, o);   // owns o from here on, whatever fails
+    copy_polled(o->chars(), s.data(), s.size());
+    return v;
+  }
+  /// A list made by the program, with room for `capacity` items (charged to its memory).
+  Value new_list(std::size_t capacity) {
+    check_list_size(capacity);
+    const std::size_t bytes = sizeof(ListObj) + capacity * sizeof(Value);
     reserve_memory(bytes);
-    return Value::obj(Tag::Str, account(new StrObj(std::move(s)), bytes));
+    auto* l = new ListObj;
+    Value v = Value::list(l);
+    l->items.reserve(capacity);
+    account(l, bytes);
+    return v;
+  }
+  ListObj& list_of(Value& v) { return *const_cast<ListObj*>(&v.as_list()); }
+  /// Room for `capacity` items in a list the program made (the growth charged to its memory).
+  void grow_list(ListObj& l, std::size_t capacity) {
+    if (capacity <= l.items.capacity()) return;
+    check_list_size(capacity);
+    const std::size_t extra = (capacity - l.items.capacity()) * sizeof(Value);
+    reserve_memory(extra);
+    l.items.reserve(capacity);
+    l.bytes += extra;
+    if (l.account) l.account->used += extra;
+  }
+  /// Copies `n` bytes in pieces, polling the interrupt between them, so that a stop waits
+  /// for no copy longer than kCopyPiece bytes (a millisecond, or tens of them where the
+  /// machine faults its pages in slowly), however long the strings the memory budget allows.
+  void copy_polled(char* to, const char* from, std::size_t n) {
+    constexpr std::size_t kCopyPiece = std::size_t{1} << 20;
+    for (std::size_t at = 0; at < n; at += kCopyPiece) {
+      if (at > 0 && limits.interrupt && limits.interrupt->load(std::memory_order_relaxed)) step_check();
+      std::memcpy(to + at, from + at, std::min(kCopyPiece, n - at));
+    }
+  }
+  /// The text of v (as str() writes it) at the end of s, refused as soon as s would hold more
+  /// than the memory budget has left: the text is a value too, and a list may hold one long
+  /// string many times over (its text far beyond the budget, and made before it is charged).
+  void text_into(const Value& v, std::string& s) {
+    if (limits.max_memory == 0) {
+      append_text(robot, v, s);
+      return;
+    }
+    const std::size_t left = limits.max_memory - std::min(limits.max_memory, memory.used + sizeof(StrObj) + 1);
+    std::size_t reached = 0;
+    if (!append_text_within(robot, v, s, left, reached)) [[unlikely]]
+      fail_memory_text(reached);
   }
   Value new_pos(kin::Position p) {
     reserve_memory(sizeof(PosObj));
@@ -221,11 +295,17 @@ struct Vm::Impl {
     if (frame_count > 0) {
       d.source_line = text_of(*frames[frame_count - 1].fn, loc);
     }
-    const int shown = 20;
+    // Innermost first; of a deep stack the 10 innermost and the 10 outermost calls (the last
+    // one names the top-level line that started it all), the ones between counted.
+    constexpr int kEnds = 10;
+    const int calls = frame_count - 1;
     for (int i = frame_count - 1; i >= 1; --i) {
-      if (frame_count - 1 - i == shown) {
-        d.call_stack.push_back("... " + std::to_string(i) + " more calls");
-        break;
+      const int from_top = frame_count - 1 - i;   // 0: innermost
+      if (calls > 2 * kEnds + 1 && from_top == kEnds) {
+        const int skipped = calls - 2 * kEnds;
+        d.call_stack.push_back("... " + std::to_string(skipped) + " more calls ...");
+        i -= skipped - 1;
+        continue;
       }
       const SourceLoc call = loc_of(frames[i - 1], frames[i - 1].ip);
       d.call_stack.push_back("in " + frames[i].fn->name + " called at " + call.file_name() + ":" + std::to_string(call.line));
@@ -251,6 +331,11 @@ struct Vm::Impl {
     fail("out of memory: a value of " + mib(bytes) + " would take the program's values beyond " +
          mib(limits.max_memory) + " (" + mib(memory.used) + " in use; the limit is --memory-limit)");
   }
+  UPS_COLD void fail_memory_text(std::size_t bytes) {
+    auto mib = [](std::size_t b) { return short_number(static_cast<double>(b) / (1024.0 * 1024.0)) + " MiB"; };
+    fail("out of memory: a text of at least " + mib(bytes) + " would take the program's values beyond " +
+         mib(limits.max_memory) + " (" + mib(memory.used) + " in use; the limit is --memory-limit)");
+  }
   UPS_COLD void fail_operands(const char* op, const Value& a, const Value& b) {
     fail(std::string("operands of '") + op + "' must be numbers, found " + what_of(a, b));
   }
@@ -258,7 +343,7 @@ struct Vm::Impl {
     fail(std::string("operands of '") + op + "' must be numbers, found " + describe(a) + " and a number");
   }
   UPS_COLD void fail_add(const Value& a, const Value& b) {
-    fail("operands of '+' must be two numbers or two strings, found " + what_of(a, b));
+    fail("operands of '+' must be two numbers, a string and any value, or two lists, found " + what_of(a, b));
   }
   UPS_COLD void fail_overflow(const char* op, double a, double b) {
     fail("arithmetic overflow: " + short_number(a) + " " + op + " " + short_number(b) +
@@ -298,7 +383,7 @@ struct Vm::Impl {
     fail("procedure '" + f->name + "' takes " + std::to_string(f->arity) + " arguments, found " + std::to_string(argc));
   }
   UPS_COLD void fail_frames() {
-    fail("too many nested procedure calls (more than " + std::to_string(kMaxFrames) + "): runaway recursion?");
+    fail("too many nested procedure calls (more than " + std::to_string(kMaxFrames - 1) + "): runaway recursion?");
   }
   UPS_COLD void fail_no_value(std::uint32_t slot) {
     fail("procedure '" + proc_names[slot] + "' returned no value (it ended without 'return VALUE')");
@@ -307,12 +392,26 @@ struct Vm::Impl {
     if (a.tag != Tag::Num) fail(std::string(word) + " must be a number, found " + describe(a));
     fail(std::string(word) + " must be a fraction of the maximum in (0, 1], found " + format_number(a.n));
   }
+  UPS_COLD void fail_payload(const Value& a, double max) {
+    if (a.tag != Tag::Num) fail("payload must be a number, found " + describe(a));
+    if (!robot.info().dynamics) fail("payload: the robot description has no [dynamics] model to carry a payload in");
+    fail("payload must be a mass in [0, " + format_number(max) + "] lb (the robot's payload_max), found " + format_number(a.n));
+  }
   UPS_COLD void fail_tool(unsigned m, const Value& a) {
     const char* word = m == 0 ? "linearspeed" : m == 1 ? "angularspeed" : "blendzone";
     if (a.tag != Tag::Num) fail(std::string(word) + " must be a number, found " + describe(a));
     fail(std::string(word) + " must be 0 or more, found " + format_number(a.n));
   }
   UPS_COLD void fail_numbers(const char* what, const Value& a) { fail(std::string(what) + describe(a)); }
+  UPS_COLD void fail_clamp(double lo, double hi) {
+    fail("clamp(x, lo, hi) needs lo <= hi, found " + format_shortest(lo) + " and " + format_shortest(hi));
+  }
+  UPS_COLD void fail_pow(double a, double b, double r) {
+    if (std::isnan(r))
+      fail("arithmetic error: " + short_number(a) + " ^ " + short_number(b) +
+           " is not a real number (a negative number to a fractional power)");
+    fail("arithmetic overflow: " + short_number(a) + " ^ " + short_number(b) + " is beyond the largest number (about 1.8e308)");
+  }
   UPS_COLD void fail_stack(long got, long expected) {
     fail("internal error: the stack holds " + std::to_string(got) + " values above the locals here, the compiler "
          "recorded " + std::to_string(expected) + " (the program is stopped before it can go wrong)");
@@ -320,6 +419,7 @@ struct Vm::Impl {
 #undef UPS_COLD
 
   // ---- helpers --------------------------------------------------------------------
+  [[gnu::noinline]] void frame_reset() { user_frame.reset(); }
   double number(const Value& v, const char* what) {
     if (v.tag != Tag::Num) fail(std::string(what) + " must be a number, found " + describe(v));
     return v.n;
@@ -356,13 +456,23 @@ struct Vm::Impl {
     kin::KinResult r;
     kin::Position out;
     out.space = to;
+    // A pose of the program is of the tool's TCP (`tool`), given in the frame (`frame`):
+    // the robot's maps are of the description's TCP in the base frame.
+    const std::optional<kin::Pose> tcp = plan::tool_offset(robot, modal);
     if (to == kin::Space::Cartesian) {
       r = robot.to_pose(p, out.pose);
+      if (tcp) out.pose = out.pose * *tcp;
+      if (user_frame) out.pose = user_frame->inverse(Eigen::Isometry) * out.pose;
     } else {
       const kin::Vec from = conversion_seed();
       out.values.resize(to == kin::Space::Actuator ? robot.num_actuators() : robot.num_joints());
-      r = to == kin::Space::Actuator ? robot.to_actuator(p, from, inverse_options(), out.values)
-                                     : robot.to_joint(p, from, inverse_options(), out.values);
+      kin::Position in = p;
+      if (in.space == kin::Space::Cartesian) {
+        if (user_frame) in.pose = *user_frame * in.pose;
+        if (tcp) in.pose = in.pose * tcp->inverse(Eigen::Isometry);
+      }
+      r = to == kin::Space::Actuator ? robot.to_actuator(in, from, inverse_options(), out.values)
+                                     : robot.to_joint(in, from, inverse_options(), out.values);
     }
     if (!r) conversion_failed(p, std::string(kin::space_name(to)).c_str(), r);
     if (!finite_position(out))
@@ -403,34 +513,324 @@ struct Vm::Impl {
   // ---- heavy handlers: called from the loop, return the new stack top -------------------
   // Never inlined: the loop stays small and keeps its own state in registers.
 #define UPS_HEAVY [[gnu::noinline]]
-  UPS_HEAVY Value* op_concat(Value* sp) {
-    const std::string &a = sp[-2].as_str(), &b = sp[-1].as_str();
-    const std::size_t n = a.size() + b.size();
-    reserve_memory(sizeof(StrObj) + n);   // nothing is made beyond the budget
-    charge_steps(static_cast<long>(n / VmLimits::kBytesPerStep));   // a long copy counts as what it costs
-    std::string joined;
-    joined.reserve(n);
-    append_polled(joined, a);
-    append_polled(joined, b);
-    put(sp[-2], new_str(std::move(joined)));
+  // a + b when they are not two numbers: a string on either side joins the other's text
+  // (str()), two lists join into one; anything else is an error.
+  UPS_HEAVY Value* op_add(Value* sp) {
+    Value& a = sp[-2];
+    const Value& b = sp[-1];
+    if (a.tag == Tag::Str && b.tag == Tag::Str) {   // two strings: one allocation
+      const std::string_view x = a.as_str(), y = b.as_str();
+      StrObj* o = make_str(x.size() + y.size());
+      Value joined = Value::obj(Tag::Str, o);
+      copy_polled(o->chars(), x.data(), x.size());
+      copy_polled(o->chars() + x.size(), y.data(), y.size());
+      put(a, std::move(joined));
+    } else if (a.tag == Tag::Str || b.tag == Tag::Str) {
+      std::string s;
+      text_into(a, s);
+      text_into(b, s);
+      put(a, new_str(s));
+    } else if (a.tag == Tag::List && b.tag == Tag::List) {
+      join_lists(a, b);
+    } else {
+      fail_add(a, b);
+    }
     drop(--sp);
     return sp;
   }
-  /// Appends `from` to `to` in pieces, polling the interrupt between them, so that a stop
-  /// waits for no copy longer than kCopyPiece bytes (a millisecond, or tens of them where the
-  /// machine faults its pages in slowly), however long the strings the memory budget allows.
-  void append_polled(std::string& to, const std::string& from) {
-    constexpr std::size_t kCopyPiece = std::size_t{1} << 20;
-    for (std::size_t at = 0; at < from.size(); at += kCopyPiece) {
-      if (at > 0 && limits.interrupt && limits.interrupt->load(std::memory_order_relaxed)) step_check();
-      to.append(from, at, kCopyPiece);
+  /// a + constant number k, a not a number.
+  UPS_HEAVY void op_add_k(Value& a, double k) {
+    if (a.tag != Tag::Str) fail_operand_k("+", a);
+    std::string s(a.as_str());
+    s += format_shortest(k);
+    put(a, new_str(s));
+  }
+  /// v1 + ... + vn, left to right, as a chain of ADDs would give it; once a string is in,
+  /// the text of everything after it is joined in one buffer.
+  UPS_HEAVY Value* op_addn(Value* sp, int n) {
+    Value* v = sp - n;
+    Value& acc = v[0];
+    for (int i = 1; i < n; ++i) {
+      Value& b = v[i];
+      if (acc.tag == Tag::Num && b.tag == Tag::Num) {
+        const double r = acc.n + b.n;
+        if (!std::isfinite(r)) fail_overflow("+", acc.n, b.n);
+        acc.n = r;
+        continue;
+      }
+      if (acc.tag == Tag::Str || b.tag == Tag::Str) {
+        if (acc.tag == Tag::Str) {   // strings only, the common case: one allocation, no copy
+          std::size_t total = acc.as_str().size();
+          int j = i;
+          for (; j < n && v[j].tag == Tag::Str; ++j) total += v[j].as_str().size();
+          if (j == n) {
+            StrObj* o = make_str(total);
+            Value joined = Value::obj(Tag::Str, o);
+            char* at = o->chars();
+            for (int q = 0; q < n; ++q) {   // (acc is a string only from the start: i is 1)
+              const std::string_view piece = v[q].as_str();
+              copy_polled(at, piece.data(), piece.size());
+              at += piece.size();
+            }
+            put(acc, std::move(joined));
+            break;
+          }
+        }
+        std::size_t size = acc.tag == Tag::Str ? acc.as_str().size() : 24;
+        for (int j = i; j < n; ++j) size += v[j].tag == Tag::Str ? v[j].as_str().size() : 24;
+        std::string s;
+        s.reserve(size);
+        text_into(acc, s);
+        for (int j = i; j < n; ++j) text_into(v[j], s);
+        put(acc, new_str(s));
+        break;
+      }
+      if (acc.tag == Tag::List && b.tag == Tag::List) {
+        join_lists(acc, b);
+        continue;
+      }
+      fail_add(acc, b);
     }
+    drop_range(v + 1, sp);
+    return v + 1;
+  }
+  void join_lists(Value& a, const Value& b) {
+    const auto &x = a.as_list(), &y = b.as_list();
+    Value made = new_list(x.items.size() + y.items.size());
+    ListObj* l = &list_of(made);
+    l->items.append(x.items.begin(), x.items.end());
+    l->items.append(y.items.begin(), y.items.end());
+    l->depth = std::max(x.depth, y.depth);
+    put(a, std::move(made));
+  }
+  /// a OP constant into a local when a is not a number: a string + number joins, else the
+  /// operator's error.
+  UPS_HEAVY Value* op_ks(Value* sp, double kv, Value& dst, const char* word) {
+    if (word[0] != '+') fail_operand_k(word, sp[-1]);
+    op_add_k(sp[-1], kv);
+    put(dst, std::move(sp[-1]));
+    drop(--sp);
+    return sp;
+  }
+  /// local OP top when they are not two numbers: the local goes below the top, then the
+  /// operator's own slow path (strings and lists for +, poses for *, else the error).
+  UPS_HEAVY Value* op_lx(Value* sp, const Value& local, Op op) {
+    sp->tag = sp[-1].tag;   // the top moves up one slot (a bitwise move)
+    sp->bits = sp[-1].bits;
+    sp[-1].tag = Tag::Undef;
+    push_copy(--sp, local);   // sp[-1] := local, sp back one above the moved top
+    ++sp;
+    switch (op) {
+      case Op::ADD: return op_add(sp);
+      case Op::MUL: return op_mul(sp);
+      default: fail_operands(op == Op::SUB ? "-" : "/", sp[-2], sp[-1]);
+    }
+  }
+  UPS_HEAVY Value* op_mul(Value* sp) {
+    Value& a = sp[-2];
+    const Value& b = sp[-1];
+    if (a.tag == Tag::Pos && b.tag == Tag::Pos && a.as_pos().space == kin::Space::Cartesian &&
+        b.as_pos().space == kin::Space::Cartesian) {
+      const kin::Pose T = a.as_pos().pose * b.as_pos().pose;
+      put(a, new_pos(kin::Position::trans(T)));
+      drop(--sp);
+      return sp;
+    }
+    if (a.tag == Tag::Pos || b.tag == Tag::Pos)
+      fail("'*' of positions composes two trans positions (A * B), found " + what_of(a, b) +
+           " (convert with trans(P) first)");
+    fail_operands("*", a, b);
+  }
+  void check_list_size(std::size_t n) {
+    if (n > kMaxListItems) [[unlikely]]
+      fail_list_size(n);
+  }
+  UPS_HEAVY [[noreturn]] [[gnu::cold]] void fail_list_size(std::size_t n) {
+    fail("a list of " + std::to_string(n) + " values: lists hold at most " + std::to_string(kMaxListItems) + " values");
+  }
+  static int depth_of(const Value& v) { return v.tag == Tag::List ? v.as_list().depth : 0; }
+  UPS_HEAVY Value* op_list(Value* sp, int n) {
+    Value made = new_list(static_cast<std::size_t>(n));   // owns the list from here on, whatever fails
+    ListObj* l = &list_of(made);
+    l->items.resize_empty(static_cast<std::size_t>(n));
+    int depth = 0;
+    for (int i = 0; i < n; ++i) depth = std::max(depth, depth_of(sp[i - n]));
+    if (depth + 1 > kMaxListDepth)
+      fail("lists nested more than " + std::to_string(kMaxListDepth) + " deep");
+    l->depth = depth + 1;
+    for (int i = 0; i < n; ++i) {   // a bitwise move off the stack
+      Value& from = sp[i - n];
+      l->items[static_cast<std::size_t>(i)].tag = from.tag;
+      l->items[static_cast<std::size_t>(i)].bits = from.bits;
+      from.tag = Tag::Undef;
+    }
+    sp -= n;
+    sp->tag = made.tag;
+    sp->bits = made.bits;
+    made.tag = Tag::Undef;
+    return sp + 1;
+  }
+  /// The list in variable `var`, ready to be changed: its own copy when anyone else holds it.
+  ListObj& own_list(Value& var, const std::string& name, const char* what) {
+    if (var.tag == Tag::Undef) fail_unset(name);
+    if (var.tag == Tag::Pos)
+      fail(std::string(what) + ": positions cannot be changed in place: build a new one (e.g. P = actuator(...))");
+    if (var.tag != Tag::List) fail(std::string(what) + " needs a list, found " + describe(var) + " in '" + name + "'");
+    if (var.o->rc > 1) {   // copy on write
+      Value copy = new_list(var.as_list().items.size());
+      ListObj* l = &list_of(copy);
+      l->items.append(var.as_list().items.begin(), var.as_list().items.end());
+      l->depth = var.as_list().depth;
+      put(var, std::move(copy));
+    }
+    return *const_cast<ListObj*>(&var.as_list());
+  }
+  UPS_HEAVY Value* op_set_index(Value* sp, Value& var, const std::string& name) {
+    ListObj& l = own_list(var, name, "NAME[i] = v");
+    const int n = static_cast<int>(l.items.size());
+    const int i = whole(sp[-2], "index", 1, std::max(n, 1),
+                        "the list '" + name + "' has " + std::to_string(n) + (n == 1 ? " value" : " values") +
+                            (n ? " (1 to " + std::to_string(n) + ")" : "") + "; append adds one") - 1;
+    if (i >= n) fail("index 1 is out of range: the list '" + name + "' is empty; append adds a value");
+    const int depth = depth_of(sp[-1]) + 1;
+    if (depth > kMaxListDepth) fail("lists nested more than " + std::to_string(kMaxListDepth) + " deep");
+    l.depth = std::max(l.depth, depth);
+    l.items[static_cast<std::size_t>(i)] = std::move(sp[-1]);
+    drop_range(sp - 2, sp);
+    return sp - 2;
+  }
+  UPS_HEAVY Value* op_append(Value* sp, Value& var, const std::string& name) {
+    ListObj& l = own_list(var, name, "append");
+    check_list_size(l.items.size() + 1);
+    if (l.items.size() == l.items.capacity())   // room for twice as many, charged to the program
+      grow_list(l, std::min(kMaxListItems, std::max<std::size_t>(4, 2 * l.items.capacity())));
+    const int depth = depth_of(sp[-1]) + 1;
+    if (depth > kMaxListDepth) fail("lists nested more than " + std::to_string(kMaxListDepth) + " deep");
+    l.depth = std::max(l.depth, depth);
+    l.items.push_back(std::move(sp[-1]));
+    drop(sp - 1);
+    return sp - 1;
+  }
+  UPS_HEAVY void op_len(Value& a) {
+    double n;
+    if (a.tag == Tag::List) n = static_cast<double>(a.as_list().items.size());
+    else if (a.tag == Tag::Str) n = static_cast<double>(a.as_str().size());
+    else fail("len() needs a list or a string, found " + describe(a));
+    put(a, Value::num(n));
+  }
+  UPS_HEAVY void op_str(Value& a) {
+    if (a.tag == Tag::Str) return;
+    std::string s;
+    text_into(a, s);
+    put(a, new_str(s));
+  }
+  UPS_HEAVY Value* op_format(Value* sp, int n);
+  UPS_HEAVY void fail_for_in(const Value& v) { fail("'for ... in' goes through a list, found " + describe(v)); }
+  const kin::Pose& pose(const Value& v, const char* what) {
+    if (v.tag != Tag::Pos || v.as_pos().space != kin::Space::Cartesian)
+      fail(std::string(what) + " needs a trans position, found " + describe(v) +
+           (v.tag == Tag::Pos ? " (convert it with trans(P))" : ""));
+    return v.as_pos().pose;
+  }
+  UPS_HEAVY void op_inv(Value& a) { put(a, new_pos(kin::Position::trans(pose(a, "inv()").inverse(Eigen::Isometry)))); }
+  double coordinate(const Value& v, const char* what) {
+    if (v.tag != Tag::Num) fail(std::string(what) + " needs numbers, found " + describe(v));
+    return v.n;
+  }
+  UPS_HEAVY Value* op_offset(Value* sp, bool tool) {
+    const int n = tool ? 7 : 4;
+    Value* a = sp - n;
+    const char* what = tool ? "reltool(P, vect(dx, dy, dz), rxyz(a, b, c))" : "offset(P, vect(dx, dy, dz))";
+    kin::Pose T = pose(a[0], tool ? "reltool()" : "offset()");
+    const Eigen::Vector3d d(coordinate(a[1], what), coordinate(a[2], what), coordinate(a[3], what));
+    if (!tool) {
+      T.translation() += d;   // in the base frame (of the frame the pose is given in)
+    } else {
+      double r[3];
+      for (int i = 0; i < 3; ++i) {
+        r[i] = kin::deg2rad(coordinate(a[4 + i], what));
+        if (!std::isfinite(r[i])) fail(std::string(what) + ": an angle that overflows when converted to radians");
+      }
+      kin::Pose M = kin::Pose::Identity();   // in the pose's own frame: moved by d, then turned
+      M.linear() = kin::rxyz(r[0], r[1], r[2]);
+      M.translation() = d;
+      T = T * M;
+    }
+    if (!T.matrix().allFinite()) fail(std::string(what) + ": the result is not a finite position");
+    Value made = new_pos(kin::Position::trans(T));
+    drop_range(a, sp);
+    a[0] = std::move(made);
+    return a + 1;
+  }
+  UPS_HEAVY Value* op_frame(Value* sp, bool tool) {
+    const kin::Pose& T = pose(sp[-1], tool ? "tool" : "frame");
+    if (!T.matrix().allFinite()) fail(std::string(tool ? "tool" : "frame") + ": a pose that is not finite");
+    if (tool) modal.tool = T;
+    else user_frame = T;
+    drop(sp - 1);
+    return sp - 1;
+  }
+  UPS_HEAVY Value* op_io_value(Value* sp, bool input) {
+    const char* what = input ? "input" : "output";
+    const int hi = io_count > 0 ? io_count : 1 << 30;
+    const int n = whole(sp[-1], input ? "input number" : "output number", 1, hi, io_hint(what));
+    const SourceLoc loc = here_loc();
+    const bool on = input ? machine_call([&] { return machine.input(n, loc); })
+                          : machine_call([&] { return machine.output(n, loc); });
+    sp[-1].set_bool(on);
+    return sp;
+  }
+  UPS_HEAVY Value* op_wait_input_t(Value* sp, unsigned m) {
+    const int hi = io_count > 0 ? io_count : 1 << 30;
+    const int n = whole(sp[-2], "input number", 1, hi, io_hint("input"));
+    const double t = number(sp[-1], "the timeout");
+    if (!(t >= 0)) fail("a timeout of 0 seconds or more, found " + format_number(t));
+    const bool on = m & 1;
+    const SourceLoc loc = here_loc();
+    const bool came = machine_call([&] { return machine.wait_input_for(n, on, t, loc); });
+    if (!came && (m & 2))
+      fail("input " + std::to_string(n) + " did not turn " + (on ? "on" : "off") + " within " + format_shortest(t) +
+           " s (wait input ... timeout)");
+    drop(sp - 1);
+    sp[-2].set_bool(came);
+    return sp - 1;
+  }
+  UPS_HEAVY Value* op_pulse(Value* sp) {
+    const int hi = io_count > 0 ? io_count : 1 << 30;
+    const int n = whole(sp[-2], "output number", 1, hi, io_hint("output"));
+    const double t = number(sp[-1], "the pulse's length");
+    if (!(t >= 0)) fail("a pulse of 0 seconds or more, found " + format_number(t));
+    const SourceLoc loc = here_loc();
+    machine_call([&] { machine.pulse_output(n, t, loc); });
+    sp -= 2;
+    return sp;
+  }
+  /// a == b for two lists, item by item, its work counted as steps (16 items a step), so that
+  /// comparing lists that share their items (64 levels of [a, a] hold 2^64 items) ends at the
+  /// step budget or a stop, at its line, as a loop would.
+  bool lists_equal(const Value& a, const Value& b, std::size_t& work) {
+    const auto &x = a.as_list().items, &y = b.as_list().items;
+    if (x.size() != y.size()) return false;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      if ((++work & 4095) == 0) charge_steps(256);
+      const Value &p = x[i], &q = y[i];
+      if (p.tag == Tag::List && q.tag == Tag::List) {
+        if (!lists_equal(p, q, work)) return false;   // nesting is bounded (kMaxListDepth)
+      } else if (!values_equal(p, q)) {
+        return false;
+      }
+    }
+    return true;
+  }
+  UPS_HEAVY bool op_lists_equal(const Value& a, const Value& b) {
+    std::size_t work = 0;
+    return lists_equal(a, b, work);
   }
   UPS_HEAVY Value* op_print(Value* sp, int n) {
     std::string line;
     for (int i = 0; i < n; ++i) {
       if (i) line += ' ';
-      line += format_value(robot, sp[i - n]);
+      text_into(sp[i - n], line);
     }
     line += '\n';
     out << line;
@@ -474,6 +874,19 @@ struct Vm::Impl {
   }
   UPS_HEAVY void op_convert(Value& top, kin::Space to) { put(top, new_pos(convert(top, to))); }
   UPS_HEAVY Value* op_index(Value* sp) {
+    if (sp[-2].tag == Tag::List) {
+      const auto& items = sp[-2].as_list().items;
+      const int n = static_cast<int>(items.size());
+      if (n == 0 && sp[-1].tag == Tag::Num) fail("index " + format_shortest(sp[-1].n) + " is out of range: the list is empty");
+      const int i = whole(sp[-1], "index", 1, n, "the list has " + std::to_string(n) + (n == 1 ? " value" : " values") +
+                                                    " (1 to " + std::to_string(n) + ")") - 1;
+      Value item = items[static_cast<std::size_t>(i)];
+      put(sp[-2], std::move(item));
+      drop(--sp);
+      return sp;
+    }
+    if (sp[-2].tag != Tag::Pos)
+      fail("[i] needs a list or a position, found " + describe(sp[-2]));
     const kin::Position& p = position(sp[-2], "P[i]");
     const int n = p.space == kin::Space::Cartesian ? 6 : static_cast<int>(p.values.size());
     const std::string hint = describe(sp[-2]) + " has components 1 to " + std::to_string(n);
@@ -529,7 +942,9 @@ struct Vm::Impl {
     const std::string word = "'" + std::string(plan::motion_word(kind)) + "'";
     for (int i = 0; i < n; ++i) {
       cmd.points.push_back(position(sp[i - n], word.c_str()));
-      if (!finite_position(cmd.points.back())) fail(word + ": a target that is not a finite number");
+      kin::Position& p = cmd.points.back();
+      if (user_frame && p.space == kin::Space::Cartesian) p.pose = *user_frame * p.pose;   // given in the frame
+      if (!finite_position(p)) fail(word + ": a target that is not a finite number");
     }
     drop_range(sp - n, sp);
     sp -= n;
@@ -593,6 +1008,110 @@ struct Vm::Impl {
   }
 #undef UPS_HEAVY
 };
+
+// format(f, v1, ...): the conversions of C's printf that Lua 5.4's string.format takes, with
+// its rules, each checked before anything is formatted: %d %i (a whole number; flags -+0 and
+// space), %o %x %X (a whole number; flags -#0), %e %E %f %F %g %G (flags -+ #0), %s (any
+// value as str() writes it; flag -), %% — a width and a precision of at most two digits each.
+// Anything else, a value of the wrong kind, or a count of values other than the format's, is
+// an error at the call: snprintf only ever sees a format it can take.
+Value* Vm::Impl::op_format(Value* sp, int n) {
+  Value* a = sp - n;
+  if (a[0].tag != Tag::Str) fail("format() needs a format string first, found " + describe(a[0]));
+  const std::string f(a[0].as_str());
+  auto quoted = [&] { return "\"" + (f.size() > 40 ? f.substr(0, 40) + "..." : f) + "\""; };
+  std::string out;
+  int next = 1;
+  char buf[512];
+  for (std::size_t i = 0; i < f.size(); ++i) {
+    if (f[i] != '%') {
+      out += f[i];
+      continue;
+    }
+    const std::size_t start = i++;
+    if (i < f.size() && f[i] == '%') {
+      out += '%';
+      continue;
+    }
+    std::size_t j = i;
+    while (j < f.size() && std::strchr("-+ #0", f[j]) && f[j] != '\0') ++j;
+    const std::string flags = f.substr(i, j - i);
+    auto two_digits = [&](std::size_t& k) {
+      const std::size_t from = k;
+      while (k < f.size() && k - from < 3 && f[k] >= '0' && f[k] <= '9') ++k;
+      return k - from;
+    };
+    const std::size_t width = (j < f.size() && f[j] != '0') ? two_digits(j) : 0;
+    bool has_precision = false;
+    std::size_t precision = 0, precision_digits = 0;
+    if (j < f.size() && f[j] == '.') {
+      ++j;
+      has_precision = true;
+      const std::size_t from = j;
+      precision_digits = two_digits(j);
+      if (precision_digits > 0 && precision_digits <= 2) precision = static_cast<std::size_t>(std::stoi(f.substr(from, precision_digits)));
+    }
+    const std::string spec = f.substr(start, j + 1 - start);
+    if (j >= f.size()) fail("format(): the conversion '" + f.substr(start) + "' in " + quoted() + " has no letter");
+    const char conv = f[j];
+    const char* allowed = nullptr;
+    bool integer = false, floating = false;
+    switch (conv) {
+      case 'd': case 'i': allowed = "-+0 "; integer = true; break;
+      case 'o': case 'x': case 'X': allowed = "-#0"; integer = true; break;
+      case 'e': case 'E': case 'f': case 'F': case 'g': case 'G': allowed = "-+ #0"; floating = true; break;
+      case 's': allowed = "-"; break;
+      default: break;
+    }
+    bool ok = allowed && width <= 2 && precision_digits <= 2;
+    for (char c : flags) ok = ok && std::strchr(allowed, c);
+    if (!ok)
+      fail("format(): '" + spec + "' in " + quoted() +
+           " is not a conversion format() takes (%d %i %o %x %X %e %E %f %F %g %G %s %%, flags -+ #0, width and "
+           "precision of at most 2 digits)");
+    if (next >= n)
+      fail("format(): " + quoted() + " needs a value for '" + spec + "', found " + std::to_string(n - 1) +
+           (n - 1 == 1 ? " value" : " values"));
+    const Value& v = a[next++];
+    std::string c_spec = spec;
+    int len = 0;
+    if (integer) {
+      if (v.tag != Tag::Num) fail("format(): '" + spec + "' needs a number, found " + describe(v));
+      if (v.n != std::floor(v.n) || !(v.n >= -9223372036854775808.0 && v.n < 9223372036854775808.0))
+        fail("format(): '" + spec + "' needs a whole number, found " + format_shortest(v.n));
+      c_spec.insert(c_spec.size() - 1, "ll");
+      len = std::snprintf(buf, sizeof buf, c_spec.c_str(), static_cast<long long>(v.n));
+    } else if (floating) {
+      if (v.tag != Tag::Num) fail("format(): '" + spec + "' needs a number, found " + describe(v));
+      len = std::snprintf(buf, sizeof buf, c_spec.c_str(), v.n);
+    } else {
+      // %s by hand (a text may hold any byte): the precision cuts it, the width pads it
+      std::string text;
+      text_into(v, text);
+      if (has_precision && text.size() > precision) text.resize(precision);
+      const std::size_t w = width ? static_cast<std::size_t>(std::stoi(spec.substr(1 + flags.size(), width))) : 0;
+      if (text.size() < w) {
+        if (flags.find('-') != std::string::npos) text.append(w - text.size(), ' ');
+        else text.insert(0, w - text.size(), ' ');
+      }
+      out += text;
+      reserve_memory(out.size());
+      i = j;
+      continue;
+    }
+    if (len < 0 || static_cast<std::size_t>(len) >= sizeof buf) fail("format(): '" + spec + "' gives more than 511 characters");
+    out.append(buf, static_cast<std::size_t>(len));
+    reserve_memory(out.size());
+    i = j;
+  }
+  if (next < n)
+    fail("format(): " + quoted() + " has " + std::to_string(next - 1) + (next - 1 == 1 ? " conversion" : " conversions") +
+         ", found " + std::to_string(n - 1) + (n - 1 == 1 ? " value" : " values"));
+  Value made = new_str(out);
+  drop_range(a, sp);
+  a[0] = std::move(made);
+  return a + 1;
+}
 
 const LineEntry* Function::find_line(std::size_t pc) const {
   if (lines.empty()) return nullptr;
@@ -860,14 +1379,70 @@ L_ADD : {
     --sp;
     DISPATCH();
   }
-  if (a.tag == Tag::Str && b.tag == Tag::Str) {
-    HEAVY(sp = op_concat(sp));
-    DISPATCH();
-  }
-  FAIL(fail_add(a, b));
+  HEAVY(sp = op_add(sp));   // strings, lists, or an error
+  DISPATCH();
+}
+L_ADDN : {
+  const int n = READ8();
+  HEAVY(sp = op_addn(sp, n));
+  DISPATCH();
 }
   ARITH(L_SUB, -, "-")
-  ARITH(L_MUL, *, "*")
+L_MUL : {
+  Value& a = sp[-2];
+  const Value& b = sp[-1];
+  if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
+    const double r = a.n * b.n;
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("*", a.n, b.n));
+    a.n = r;
+    --sp;
+    DISPATCH();
+  }
+  HEAVY(sp = op_mul(sp));   // poses, or an error
+  DISPATCH();
+}
+// a % b (floored) and a // b, as Lua 5.4 computes them on floats; b = 0 is an error.
+L_MOD : {
+  Value& a = sp[-2];
+  const Value& b = sp[-1];
+  if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
+    if (b.n == 0) [[unlikely]]
+      FAIL(fail_text("modulo by zero"));
+    a.n = floored_mod(a.n, b.n);
+    --sp;
+    DISPATCH();
+  }
+  FAIL(fail_operands("%", a, b));
+}
+L_IDIV : {
+  Value& a = sp[-2];
+  const Value& b = sp[-1];
+  if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
+    if (b.n == 0) [[unlikely]]
+      FAIL(fail_text("division by zero"));
+    const double r = std::floor(a.n / b.n);
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("//", a.n, b.n));
+    a.n = r;
+    --sp;
+    DISPATCH();
+  }
+  FAIL(fail_operands("//", a, b));
+}
+L_POW : {
+  Value& a = sp[-2];
+  const Value& b = sp[-1];
+  if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
+    const double r = std::pow(a.n, b.n);
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_pow(a.n, b.n, r));
+    a.n = r;
+    --sp;
+    DISPATCH();
+  }
+  FAIL(fail_operands("^", a, b));
+}
 L_DIV : {
   Value& a = sp[-2];
   const Value& b = sp[-1];
@@ -882,6 +1457,43 @@ L_DIV : {
   }
   FAIL(fail_operands("/", a, b));
 }
+// local OP top: the local is read in place as the left operand.
+#define ARITH_LX(label, op, word, code)                              \
+  label : {                                                          \
+    const Value& v = base[READ16()];                                 \
+    Value& b = sp[-1];                                               \
+    if (v.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {         \
+      const double r = v.n op b.n;                                   \
+      if (!std::isfinite(r)) [[unlikely]]                            \
+        FAIL(fail_overflow(word, v.n, b.n));                         \
+      b.n = r;                                                       \
+      DISPATCH();                                                    \
+    }                                                                \
+    if (v.tag == Tag::Undef) [[unlikely]]                            \
+      FAIL(fail_local_operand(word, &v, base, ip - 3));              \
+    HEAVY(sp = op_lx(sp, v, code));                                  \
+    DISPATCH();                                                      \
+  }
+  ARITH_LX(L_ADD_LX, +, "+", Op::ADD)
+  ARITH_LX(L_SUB_LX, -, "-", Op::SUB)
+  ARITH_LX(L_MUL_LX, *, "*", Op::MUL)
+L_DIV_LX : {
+  const Value& v = base[READ16()];
+  Value& b = sp[-1];
+  if (v.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
+    if (b.n == 0) FAIL(fail_text("division by zero"));
+    const double r = v.n / b.n;
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("/", v.n, b.n));
+    b.n = r;
+    DISPATCH();
+  }
+  if (v.tag == Tag::Undef) [[unlikely]]
+    FAIL(fail_local_operand("/", &v, base, ip - 3));
+  HEAVY(sp = op_lx(sp, v, Op::DIV));
+  DISPATCH();
+}
+#undef ARITH_LX
 L_NEG : {
   Value& a = sp[-1];
   if (a.tag != Tag::Num) FAIL(fail_unary("operand of unary '-' must be a number, found ", a));
@@ -889,13 +1501,21 @@ L_NEG : {
   DISPATCH();
 }
 L_EQ : {
-  const bool r = values_equal(sp[-2], sp[-1]);
+  bool r;
+  if (sp[-2].tag == Tag::List && sp[-1].tag == Tag::List) [[unlikely]]
+    HEAVY(r = op_lists_equal(sp[-2], sp[-1]));
+  else
+    r = values_equal(sp[-2], sp[-1]);
   sp[-2].set_bool(r);
   drop(--sp);
   DISPATCH();
 }
 L_NE : {
-  const bool r = !values_equal(sp[-2], sp[-1]);
+  bool r;
+  if (sp[-2].tag == Tag::List && sp[-1].tag == Tag::List) [[unlikely]]
+    HEAVY(r = !op_lists_equal(sp[-2], sp[-1]));
+  else
+    r = !values_equal(sp[-2], sp[-1]);
   sp[-2].set_bool(r);
   drop(--sp);
   DISPATCH();
@@ -913,10 +1533,68 @@ L_NE : {
     }                                            \
     FAIL(fail_operand_k(word, a));               \
   }
-  ARITH_K(L_ADD_K, +, "+")
+L_ADD_K : {
+  Value& a = sp[-1];
+  const double kv = k[READ16()].n;
+  if (a.tag == Tag::Num) [[likely]] {
+    const double r = a.n + kv;
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("+", a.n, kv));
+    a.n = r;
+    DISPATCH();
+  }
+  HEAVY(op_add_k(a, kv));   // a string, or an error
+  DISPATCH();
+}
+// a OP constant into local l: the sum is stored, not pushed.
+#define ARITH_KS(label, op, word)                \
+  label : {                                      \
+    Value& a = sp[-1];                           \
+    const double kv = k[READ16()].n;             \
+    Value& dst = base[READ16()];                 \
+    if (a.tag == Tag::Num) [[likely]] {          \
+      const double r = a.n op kv;                \
+      if (!std::isfinite(r)) [[unlikely]]        \
+        FAIL(fail_overflow(word, a.n, kv));      \
+      if (dst.heap()) [[unlikely]]               \
+        dst.release();                           \
+      dst.tag = Tag::Num;                        \
+      dst.n = r;                                 \
+      --sp;                                      \
+      DISPATCH();                                \
+    }                                            \
+    HEAVY(sp = op_ks(sp, kv, dst, word));        \
+    DISPATCH();                                  \
+  }
+  ARITH_KS(L_ADD_KS, +, "+")
+  ARITH_KS(L_SUB_KS, -, "-")
+  ARITH_KS(L_MUL_KS, *, "*")
+  ARITH_KS(L_DIV_KS, /, "/")
+#undef ARITH_KS
   ARITH_K(L_SUB_K, -, "-")
   ARITH_K(L_MUL_K, *, "*")
   ARITH_K(L_DIV_K, /, "/")
+L_MOD_K : {
+  Value& a = sp[-1];
+  const double kv = k[READ16()].n;
+  if (a.tag == Tag::Num) [[likely]] {
+    a.n = floored_mod(a.n, kv);
+    DISPATCH();
+  }
+  FAIL(fail_operand_k("%", a));
+}
+L_IDIV_K : {
+  Value& a = sp[-1];
+  const double kv = k[READ16()].n;
+  if (a.tag == Tag::Num) [[likely]] {
+    const double r = std::floor(a.n / kv);
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("//", a.n, kv));
+    a.n = r;
+    DISPATCH();
+  }
+  FAIL(fail_operand_k("//", a));
+}
 #define COMPARE_K(label, op, word)               \
   label : {                                      \
     Value& a = sp[-1];                           \
@@ -950,10 +1628,53 @@ L_NE : {
     }                                            \
     FAIL(fail_local_operand(word, &v, base, ip - 5)); \
   }
-  ARITH_LK(L_ADD_LK, +, "+")
+L_ADD_LK : {
+  const Value& v = base[READ16()];
+  const double kv = k[READ16()].n;
+  if (v.tag == Tag::Num) [[likely]] {
+    const double r = v.n + kv;
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("+", v.n, kv));
+    sp->tag = Tag::Num;
+    sp->n = r;
+    ++sp;
+    DISPATCH();
+  }
+  if (v.tag == Tag::Str) {   // a string joins the number's text
+    push_copy(sp, v);
+    HEAVY(op_add_k(sp[-1], kv));
+    DISPATCH();
+  }
+  FAIL(fail_local_operand("+", &v, base, ip - 5));
+}
   ARITH_LK(L_SUB_LK, -, "-")
   ARITH_LK(L_MUL_LK, *, "*")
   ARITH_LK(L_DIV_LK, /, "/")
+L_MOD_LK : {
+  const Value& v = base[READ16()];
+  const double kv = k[READ16()].n;
+  if (v.tag == Tag::Num) [[likely]] {
+    sp->tag = Tag::Num;
+    sp->n = floored_mod(v.n, kv);
+    ++sp;
+    DISPATCH();
+  }
+  FAIL(fail_local_operand("%", &v, base, ip - 5));
+}
+L_IDIV_LK : {
+  const Value& v = base[READ16()];
+  const double kv = k[READ16()].n;
+  if (v.tag == Tag::Num) [[likely]] {
+    const double r = std::floor(v.n / kv);
+    if (!std::isfinite(r)) [[unlikely]]
+      FAIL(fail_overflow("//", v.n, kv));
+    sp->tag = Tag::Num;
+    sp->n = r;
+    ++sp;
+    DISPATCH();
+  }
+  FAIL(fail_local_operand("//", &v, base, ip - 5));
+}
 #define COMPARE_LK(label, op, word)              \
   label : {                                      \
     const Value& v = base[READ16()];             \
@@ -1075,6 +1796,33 @@ L_FOR_TEST_G : {
   FOR_NEXT(L_FOR_NEXT_L, base[READ16()])
   FOR_NEXT(L_FOR_NEXT_G, G[gmap[READ16()]])
 
+L_FOR_IN_PREP:
+  if (sp[-1].tag != Tag::List) [[unlikely]]
+    FAIL(fail_for_in(sp[-1]));
+  (sp++)->set_num(0);
+  DISPATCH();
+// The hidden counter counts the items done; past the last, the loop ends.
+#define FOR_ITER(label, var)                                          \
+  label : {                                                           \
+    Value& v = var;                                                   \
+    const unsigned off = READ16();                                    \
+    const auto& items = sp[-2].as_list().items;                       \
+    const double i = sp[-1].n;                                        \
+    if (i >= static_cast<double>(items.size())) {                     \
+      ip += off;                                                      \
+      DISPATCH();                                                     \
+    }                                                                 \
+    sp[-1].n = i + 1;                                                 \
+    const Value& item = items[static_cast<std::size_t>(i)];          \
+    if (item.heap()) ++item.o->rc;                                    \
+    if (v.heap()) v.release();                                        \
+    v.tag = item.tag;                                                 \
+    v.bits = item.bits;                                               \
+    DISPATCH();                                                       \
+  }
+  FOR_ITER(L_FOR_ITER_L, base[READ16()])
+  FOR_ITER(L_FOR_ITER_G, G[gmap[READ16()]])
+
 L_CALL : {
   STEP();
   const unsigned p = READ16();
@@ -1179,8 +1927,119 @@ L_TO_JOINT:
 L_TO_TRANS:
   HEAVY(op_convert(sp[-1], kin::Space::Cartesian));
   DISPATCH();
-L_INDEX:
+L_INDEX : {
+  // A list's item at a whole index within it: inline (the item's reference moves into the
+  // list's slot before the list's own reference is dropped). Everything else, errors too,
+  // is op_index's.
+  Value& a = sp[-2];
+  const Value& b = sp[-1];
+  if (a.tag == Tag::List && b.tag == Tag::Num) [[likely]] {
+    const auto& items = static_cast<const ListObj*>(a.o)->items;
+    const double x = b.n;
+    if (x >= 1 && x <= static_cast<double>(items.size())) {
+      const auto i = static_cast<std::size_t>(x);
+      if (static_cast<double>(i) == x) {
+        const Value& item = items[i - 1];
+        const Tag tag = item.tag;
+        const std::uint64_t bits = item.bits;
+        if (item.heap()) ++item.o->rc;
+        a.release();
+        a.tag = tag;
+        a.bits = bits;
+        --sp;
+        DISPATCH();
+      }
+    }
+  }
   HEAVY(sp = op_index(sp));
+  DISPATCH();
+}
+L_LIST : {
+  const int n = READ8();
+  HEAVY(sp = op_list(sp, n));
+  DISPATCH();
+}
+L_SET_INDEX_L : {
+  const unsigned l = READ16();
+  HEAVY(sp = op_set_index(sp, base[l], frame->fn->local_names[l]));
+  DISPATCH();
+}
+L_SET_INDEX_G : {
+  const std::uint32_t g = gmap[READ16()];
+  HEAVY(sp = op_set_index(sp, G[g], global_names[g]));
+  DISPATCH();
+}
+// append: inline when the variable holds a list no one else holds and the value is not a
+// list (its depth needs no check); the value's reference moves into the list.
+#define APPEND_FAST(var)                                                                   \
+  if (var.tag == Tag::List && var.o->rc == 1 && sp[-1].tag != Tag::List) [[likely]] {     \
+    auto& items = const_cast<ListObj*>(static_cast<const ListObj*>(var.o))->items;         \
+    if (items.size() < items.capacity()) [[likely]] { /* growth: op_append checks it */    \
+      --sp;                                                                                \
+      Value& dst = items.emplace_back();                                                   \
+      dst.tag = sp->tag;                                                                   \
+      dst.bits = sp->bits;                                                                 \
+      sp->tag = Tag::Undef;                                                                \
+      DISPATCH();                                                                          \
+    }                                                                                      \
+  }
+L_APPEND_L : {
+  const unsigned l = READ16();
+  Value& var = base[l];
+  APPEND_FAST(var)
+  HEAVY(sp = op_append(sp, var, frame->fn->local_names[l]));
+  DISPATCH();
+}
+L_APPEND_G : {
+  const std::uint32_t g = gmap[READ16()];
+  Value& var = G[g];
+  APPEND_FAST(var)
+  HEAVY(sp = op_append(sp, var, global_names[g]));
+  DISPATCH();
+}
+#undef APPEND_FAST
+L_LEN : {
+  Value& a = sp[-1];
+  if (a.tag == Tag::Str || a.tag == Tag::List) [[likely]] {
+    const double n = a.tag == Tag::Str ? static_cast<double>(a.as_str().size())
+                                       : static_cast<double>(a.as_list().items.size());
+    a.release();
+    a.tag = Tag::Num;
+    a.n = n;
+    DISPATCH();
+  }
+  HEAVY(op_len(a));   // an error
+  DISPATCH();
+}
+L_STR:
+  HEAVY(op_str(sp[-1]));
+  DISPATCH();
+L_FORMAT : {
+  const int n = READ8();
+  HEAVY(sp = op_format(sp, n));
+  DISPATCH();
+}
+L_CLAMP : {
+  Value& x = sp[-3];
+  const Value& lo = sp[-2];
+  const Value& hi = sp[-1];
+  if (x.tag != Tag::Num || lo.tag != Tag::Num || hi.tag != Tag::Num) [[unlikely]]
+    FAIL(fail_numbers("clamp() needs three numbers, found ",
+                      x.tag != Tag::Num ? x : lo.tag != Tag::Num ? lo : hi));
+  if (lo.n > hi.n) [[unlikely]]
+    FAIL(fail_clamp(lo.n, hi.n));
+  x.n = x.n < lo.n ? lo.n : x.n > hi.n ? hi.n : x.n;
+  sp -= 2;
+  DISPATCH();
+}
+L_INV:
+  HEAVY(op_inv(sp[-1]));
+  DISPATCH();
+L_OFFSET:
+  HEAVY(sp = op_offset(sp, false));
+  DISPATCH();
+L_RELTOOL:
+  HEAVY(sp = op_offset(sp, true));
   DISPATCH();
 L_MATH1 : {
   const unsigned m = READ8();
@@ -1225,7 +2084,15 @@ L_HERE:
   MODAL(L_SPEED, speed, "speed")
   MODAL(L_ACCEL, acceleration, "acceleration")
   MODAL(L_DECEL, deceleration, "deceleration")
-L_TOOL : {
+L_PAYLOAD : {
+  const Value& a = sp[-1];
+  const double max = robot.info().dynamics ? robot.info().dynamics->payload_max : 0.0;
+  if (a.tag != Tag::Num || !(a.n >= 0 && a.n <= max)) FAIL(fail_payload(a, max));
+  modal.payload = a.n;
+  --sp;
+  DISPATCH();
+}
+L_TOOL_LIMIT : {
   const unsigned m = READ8();
   const Value& a = sp[-1];
   if (a.tag != Tag::Num || !(a.n >= 0)) FAIL(fail_tool(m, a));
@@ -1257,6 +2124,15 @@ L_LOADING : {
   if (m < sizeof kModes / sizeof kModes[0]) modal.loading = kModes[m];
   DISPATCH();
 }
+L_FRAME:
+  HEAVY(sp = op_frame(sp, false));
+  DISPATCH();
+L_FRAME_BASE:
+  frame_reset();
+  DISPATCH();
+L_TOOL:
+  HEAVY(sp = op_frame(sp, true));
+  DISPATCH();
 L_MOVE : {
   const auto kind = static_cast<plan::MotionKind>(READ8());
   const int n = READ8();
@@ -1287,6 +2163,20 @@ L_WAIT_INPUT : {
   HEAVY(sp = op_io(sp, false, on));
   DISPATCH();
 }
+L_WAIT_INPUT_T : {
+  const unsigned m = READ8();
+  HEAVY(sp = op_wait_input_t(sp, m));
+  DISPATCH();
+}
+L_PULSE:
+  HEAVY(sp = op_pulse(sp));
+  DISPATCH();
+L_INPUT:
+  HEAVY(sp = op_io_value(sp, true));
+  DISPATCH();
+L_OUTPUT:
+  HEAVY(sp = op_io_value(sp, false));
+  DISPATCH();
 
 #undef READ8
 #undef READ16
@@ -1305,6 +2195,7 @@ L_WAIT_INPUT : {
 #undef MODAL
 #undef FOR_IN
 #undef FOR_NEXT
+#undef FOR_ITER
 }
 
 #if defined(__GNUC__)

@@ -195,25 +195,32 @@ std::vector<Vec> hull_tangents(const std::vector<Vec>& Q) {
 std::unique_ptr<const PathGeometry> path_geometry(const kin::Robot& robot, const MotionCommand& cmd, const kin::Pose& start) {
   const SourceLoc& loc = cmd.loc;
   const std::string word(motion_word(cmd.kind));
+  // With a `tool` (Modal::tool) the path is one of its TCP, D = tool_offset: the geometry is
+  // built from the tool's TCP poses (forward(φ)·D where the arm stands, a taught target's
+  // pose·D) and each of its poses G is solved as the description's TCP at G·D⁻¹.
+  const std::optional<kin::Pose> tcp = tool_offset(robot, cmd.modal);
+  const kin::Pose D = tcp ? *tcp : kin::Pose::Identity();
   auto pose_of = [&](const kin::Position& p, const char* what) {
     kin::Pose T;
     kin::KinResult r = robot.to_pose(p, T);
     if (!r) throw PlanError(PlanError::Kind::Path, loc, word + ": cannot find the pose of the " + what + " (" + std::string(kin::status_name(r.status)) + ")");
-    return T;
+    return p.space == kin::Space::Cartesian ? T : kin::Pose(T * D);
   };
+  // `start` is the description's TCP where the arm stands (forward(φ)); the path's is start·D.
+  const kin::Pose start_tool = start * D;
   if (cmd.points.empty()) throw PlanError(PlanError::Kind::Path, loc, word + " needs a target");
   std::unique_ptr<Geometry> g;
   switch (cmd.kind) {
     case MotionKind::Line:
-      g = std::make_unique<Line>(start, pose_of(cmd.points.back(), "target"));
+      g = std::make_unique<Line>(start_tool, pose_of(cmd.points.back(), "target"));
       break;
     case MotionKind::Arc:
       if (cmd.points.size() != 2) throw PlanError(PlanError::Kind::Path, loc, "movec needs a via point and an end point");
-      g = std::make_unique<Arc>(start, pose_of(cmd.points[0], "via point").translation(),
+      g = std::make_unique<Arc>(start_tool, pose_of(cmd.points[0], "via point").translation(),
                                 pose_of(cmd.points[1], "end point"), loc);
       break;
     case MotionKind::Spline: {
-      std::vector<kin::Pose> knots{start};
+      std::vector<kin::Pose> knots{start_tool};
       for (std::size_t i = 0; i < cmd.points.size(); ++i) knots.push_back(pose_of(cmd.points[i], "spline point"));
       g = std::make_unique<Spline>(std::move(knots), loc);
       break;
@@ -237,6 +244,10 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
   const kin::Pose start = robot.forward(phi0);
   if (cmd.points.empty()) throw PlanError(PlanError::Kind::Path, loc, word + " needs a target");
   const std::unique_ptr<const Geometry> g = path_geometry(robot, cmd, start);
+  // With a `tool` the geometry is of its TCP (D = tool_offset); each of its poses G is solved
+  // as the description's TCP at G·D⁻¹.
+  const std::optional<kin::Pose> tcp = tool_offset(robot, cmd.modal);
+  const kin::Pose D_inv = tcp ? kin::Pose(tcp->inverse(Eigen::Isometry)) : kin::Pose::Identity();
 
   kin::InverseOptions opt;
   opt.loading = cmd.modal.loading;
@@ -265,7 +276,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
     opt.phi7 = roll1;
   }
   // Plan-phase solution at the end (Eq. 31-32), then Eq. 33 along the path.
-  const kin::Pose end = g->at(1.0);
+  const kin::Pose end = g->at(1.0) * D_inv;   // the description's TCP there
   Vec phi_end(robot.num_joints());
   {
     opt.seed = &phi0;
@@ -292,7 +303,7 @@ std::shared_ptr<const PathTable> plan_cartesian(const kin::Robot& robot, kin::Da
     Vec sol(robot.num_joints());
     opt.seed = &phi;
     if (has_roll) opt.phi7 = roll0 + s * (roll1 - roll0);
-    kin::KinResult r = robot.inverse(g->at(s), opt, sol);
+    kin::KinResult r = robot.inverse(tcp ? kin::Pose(g->at(s) * D_inv) : g->at(s), opt, sol);
     if (!r) {
       std::string why(kin::status_name(r.status));
       if (!r.detail.empty()) why += ": " + std::string(r.detail);

@@ -146,6 +146,10 @@ std::shared_ptr<const PathTable> plan_cartesian_joint(const kin::Robot& robot, k
     throw PlanError(PlanError::Kind::Path, loc, std::string(motion_word(cmd.kind)) +
                              ": enable cartesianjoint needs a robot whose inverse kinematics places the TCP with a given "
                              "wrist (the UPSarm's); this robot's cannot");
+  if (cmd.modal.tool)
+    throw PlanError(PlanError::Kind::Path, loc, word + ": a path with a run-time `tool` is not supported with "
+                                                   "enable cartesianjoint (the combined solution places the description's "
+                                                   "TCP); disable cartesianjoint or leave the tool to the description");
   Vec phi0(robot.num_joints());
   {
     kin::KinResult r = robot.direct(from, phi0);

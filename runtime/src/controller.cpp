@@ -398,6 +398,49 @@ void Controller::wait_input(int n, bool on, const plan::SourceLoc& loc) {
                                 ": nothing will ever change that input (no emulated input event is scheduled)");
 }
 
+bool Controller::wait_input(int n, bool on, double timeout, const plan::SourceLoc& loc) {
+  IoPort& io = io_;
+  if (io.count() > 0 && (n < 1 || n > io.count()))
+    throw RuntimeFault(loc, "input " + std::to_string(n) + " is beyond the driver's inputs 1 to " + std::to_string(io.count()));
+  if (!(timeout >= 0 && timeout <= 1e9))
+    throw RuntimeFault(loc, "a timeout from 0 to 1e9 seconds, found " + std::to_string(timeout));
+  sync(loc);
+  if (opt_.assume_inputs) return true;
+  if (opt_.realtime && n > 64)
+    throw RuntimeFault(loc, "input " + std::to_string(n) + ": real time carries inputs 1 to 64");
+  const long until = core_->state().tick + static_cast<long>(std::ceil(timeout / tick_ - 1e-9));
+  // Real time: the core's snapshot, waited for cycle by cycle (the clock never waits for this
+  // thread). Virtual time: the port itself, and idle time passes in one step up to the next
+  // scheduled input change (Core::idle_skip stops there) or the deadline.
+  bool came = false;
+  auto done = [&](const MotionState& s) {
+    const bool value = opt_.realtime ? ((s.inputs >> (n - 1)) & 1u) != 0 : io.input(n);
+    came = value == on;
+    return came || s.tick >= until;
+  };
+  wait_until(done, loc, [&] { return until; });
+  return came;
+}
+
+bool Controller::input(int n, const plan::SourceLoc& loc) {
+  if (io_.count() > 0 && (n < 1 || n > io_.count()))
+    throw RuntimeFault(loc, "input " + std::to_string(n) + " is beyond the driver's inputs 1 to " + std::to_string(io_.count()));
+  sync(loc);
+  if (opt_.assume_inputs) return false;
+  if (!opt_.realtime) return io_.input(n);
+  if (n > 64) throw RuntimeFault(loc, "input " + std::to_string(n) + ": real time carries inputs 1 to 64");
+  return ((core_->state().inputs >> (n - 1)) & 1u) != 0;
+}
+
+bool Controller::output(int n, const plan::SourceLoc& loc) const {
+  if (io_.count() > 0 && (n < 1 || n > io_.count()))
+    throw RuntimeFault(loc, "output " + std::to_string(n) + " is beyond the driver's outputs 1 to " + std::to_string(io_.count()));
+  if (!opt_.realtime) return io_.output(n);
+  if (n > 64) throw RuntimeFault(loc, "output " + std::to_string(n) + ": real time carries outputs 1 to 64");
+  // set_output returns once the core has applied it: the snapshot that says so holds it.
+  return ((core_->state().outputs >> (n - 1)) & 1u) != 0;
+}
+
 Vec Controller::commanded() {
   drain();
   return mirror_->end_q;
@@ -675,6 +718,11 @@ void Controller::clock_thread() {
     if (core_->period(dt) && core_->finishing_.load() && core_->settled())
       stop_clock_ = true;   // no set point after the last
   }
+  // The clock has ended (stop_clock_ is set): one more publication wakes whoever waits for a
+  // next cycle, which will not come; they find stop_clock_ set. Without it a planning thread
+  // that read the state just before the settling cycle and checked stop_clock_ just before it
+  // was set would wait for ever.
+  core_->publish();
 }
 
 }  // namespace ups::rt

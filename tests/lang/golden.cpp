@@ -16,12 +16,14 @@
 //   # expect error [FILE:]L:C: MSG     a compile error (the program does not run; exit 65)
 //   # expect runtime error [FILE:]L: MSG  the runtime error that stops the program (exit 70)
 //   # expect stack: in F called at FILE:LINE   the runtime error's call stack, innermost first
+//                                      (or `... N more calls ...` where a deep one is cut)
 //   # expect stderr: TEXT              (REPL files) a diagnostic's first line, verbatim
 //   # expect plan: TEXT                a line of upsrun's plan table (segment rows, total),
 //                                      verbatim; checked by the --cli run only
 // Directives: `# robot: upsarm` runs FILE against kin::default_robot() instead of the test
 // robot (tests/lang/test_robot.hpp); `# io: N` compiles and runs FILE for a driver that
-// carries N inputs and N outputs (CompileOptions::io_count, Vm::set_io_count).
+// carries N inputs and N outputs (CompileOptions::io_count, Vm::set_io_count); `# memory-limit:
+// MIB` runs FILE with that memory budget (VmLimits::max_memory, upsrun's --memory-limit).
 // Every output line must be expected and every expectation met; exit code must match.
 #include <sys/wait.h>
 
@@ -65,7 +67,14 @@ int io_count_of(const std::string& text) {
   return std::regex_search(text, m, kIo) ? std::stoi(m[2].str()) : 0;
 }
 
-Outcome run_file(const std::string& path, const kin::Robot& robot, int io_count) {
+/// The `# memory-limit: MIB` directive's bytes, or 0 (no limit).
+std::size_t memory_limit_of(const std::string& text) {
+  static const std::regex kLimit(R"((^|\n)# memory-limit: (\d+))");
+  std::smatch m;
+  return std::regex_search(text, m, kLimit) ? std::stoul(m[2].str()) << 20 : 0;
+}
+
+Outcome run_file(const std::string& path, const kin::Robot& robot, int io_count, std::size_t memory_limit) {
   Outcome o;
   std::ostringstream out, err;
   lang::CompileOptions opt;
@@ -78,6 +87,9 @@ Outcome run_file(const std::string& path, const kin::Robot& robot, int io_count)
     lang::TraceMachine trace(robot, nullptr, out);
     lang::Vm vm(robot, trace, out);
     vm.set_io_count(io_count);
+    lang::VmLimits limits;
+    limits.max_memory = memory_limit;
+    vm.set_limits(limits);
     try {
       vm.run(*r.program);
     } catch (const lang::RuntimeError& e) {
@@ -146,7 +158,7 @@ int check(const std::string& path, bool repl, const std::string& cli = "") {
   auto robot = make_robot(text);
   const Outcome o = !cli.empty() ? run_cli(cli, path)
                     : repl         ? run_repl_file(path, *robot)
-                                   : run_file(path, *robot, io_count_of(text));
+                                   : run_file(path, *robot, io_count_of(text), memory_limit_of(text));
 
   static const std::regex kPrint(R"(# expect: ?(.*)$)");
   static const std::regex kMotion(R"(# expect motion: (.*)$)");
@@ -198,6 +210,8 @@ int check(const std::string& path, bool repl, const std::string& cli = "") {
       else got_err.push_back(basename_of(m[1].str()) + ":" + m[2].str() + ":" + m[3].str() + ": error: " + m[4].str());
     } else if (std::regex_match(l, m, kCall)) {
       got_stack.push_back("in " + m[1].str() + " called at " + basename_of(m[2].str()) + ":" + m[3].str());
+    } else if (l.rfind("  ... ", 0) == 0) {   // the count of the calls a deep stack leaves out
+      got_stack.push_back(l.substr(2));
     } else if (l.rfind("  ", 0) != 0 && !l.empty() && cli.empty()) {
       got_err.push_back(l);   // anything else on stderr is unexpected (and reported)
     }
@@ -244,7 +258,7 @@ int main(int argc, char** argv) {
     std::stringstream ss;
     ss << f.rdbuf();
     auto robot = make_robot(ss.str());
-    const Outcome o = run_file(argv[2], *robot, io_count_of(ss.str()));
+    const Outcome o = run_file(argv[2], *robot, io_count_of(ss.str()), memory_limit_of(ss.str()));
     std::cout << o.out;
     std::cerr << o.err;
     return o.code;

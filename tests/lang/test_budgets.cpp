@@ -135,6 +135,66 @@ TEST(LangBudget, FreedValuesGiveTheirMemoryBack) {
   EXPECT_THROW(vm.run(*q.program), lang::RuntimeError);
 }
 
+TEST(LangBudget, ListsAreChargedAsTheyGrowAndGiveTheirMemoryBack) {
+  lang::VmLimits limits;
+  limits.max_memory = std::size_t{1} << 20;   // 1 MiB: 65,536 items of 16 bytes
+  // A list grown by append: its room doubles, each growth charged, until the budget.
+  auto d = error_of("L = []\nfor i = 1 to 100000 do\n  append(L, i)\nend\n", limits);
+  EXPECT_EQ(d.line, 3);
+  EXPECT_NE(d.message.find("out of memory"), std::string::npos) << d.message;
+  // A list joined to itself, a copy on write: the same.
+  d = error_of("L = [1, 2, 3, 4]\nfor i = 1 to 20 do\n  L = L + L\nend\n", limits);
+  EXPECT_EQ(d.line, 3);
+  EXPECT_NE(d.message.find("out of memory"), std::string::npos) << d.message;
+  // Copies on write of a shared list: the list (32,768 items of room) and two copies of its
+  // 30,000 items are beyond 1 MiB; the second copy is refused.
+  d = error_of("L = []\nfor i = 1 to 30000 do append(L, i) end\nA = L\nB = L\nA[1] = 0\nB[1] = 0\n", limits);
+  EXPECT_EQ(d.line, 6) << d.message;
+  // Lists made and dropped 1,000 times (16 MB in all) within the budget.
+  TestRobot robot;
+  RecordingMachine m;
+  std::ostringstream out;
+  lang::Vm vm(robot, m, out);
+  vm.set_limits(limits);
+  auto p = compile_ok("for k = 1 to 1000 do\n  L = []\n  for i = 1 to 1000 do append(L, i) end\nend\nprint len(L)\n", robot);
+  ASSERT_TRUE(p);
+  vm.run(*p);
+  EXPECT_EQ(out.str(), "1000\n");
+}
+
+TEST(LangBudget, TheTextOfAValueIsRefusedBeforeItIsMade) {
+  lang::VmLimits limits;
+  limits.max_memory = std::size_t{1} << 20;   // 1 MiB
+  // A list holding one 256 KiB string 1000 times: 48 KB as a list, 256 MB as a text. print,
+  // str, string + list and format's %s each refuse it at the line.
+  const std::string make = "s = \"0123456789abcdef\"\nfor i = 1 to 14 do s = s + s end\nL = []\nfor i = 1 to 1000 do append(L, s) end\n";
+  for (const char* use : {"print L\n", "t = str(L)\n", "t = \"x\" + L\n", "t = format(\"%s\", L)\n"}) {
+    auto d = error_of(make + use, limits);
+    EXPECT_EQ(d.line, 5) << use;
+    EXPECT_NE(d.message.find("out of memory: a text of at least"), std::string::npos) << d.message;
+  }
+}
+
+TEST(LangBudget, ComparingListsThatShareTheirItemsCountsItsWork) {
+  // 40 levels of [a, a]: 80 lists in memory, 2^40 items to compare; the step budget ends the
+  // comparison at its line.
+  lang::VmLimits limits;
+  limits.max_steps = 100000;
+  const auto d = error_of("a = []\nb = []\nfor i = 1 to 40 do\n  a = [a, a]\n  b = [b, b]\nend\nprint a == b\n", limits);
+  EXPECT_EQ(d.line, 7);
+  EXPECT_NE(d.message.find("steps (loop iterations and procedure calls) without ending"), std::string::npos) << d.message;
+  // Lists that differ, or are the same, compare as before.
+  TestRobot robot;
+  RecordingMachine m;
+  std::ostringstream out;
+  lang::Vm vm(robot, m, out);
+  vm.set_limits(limits);
+  auto p = compile_ok("a = [1, [2, 3]]\nprint a == [1, [2, 3]], a != [1, [2, 4]], a == [1, 2], [] == []\n", robot);
+  ASSERT_TRUE(p);
+  vm.run(*p);
+  EXPECT_EQ(out.str(), "true true false true\n");
+}
+
 TEST(LangBudget, AStopReachesALongCopyBeforeItEnds) {
   // The interrupt is set before the copy starts: the statement is interrupted at its line,
   // whatever the budget allows (a copy is polled every MiB, a loop every 256 steps).

@@ -9,6 +9,8 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cmath>
+#include <memory>
 #include <cstdio>
 #include <optional>
 #include <string>
@@ -115,7 +117,8 @@ class Counted : public rt::Driver {
 // `lost` (a board's run): set when the link was lost instead (the machine's load, at 4 ms of
 // wall time per cycle), which the caller runs again.
 void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt::AxisDynamics>& dynamics, Counts& n,
-                 double time_scale = 50, bool* lost = nullptr) {
+                 double time_scale = 50, std::shared_ptr<const rt::Feedforward> feedforward = nullptr,
+                 bool* lost = nullptr) {
   Counted driver(real);
   char path[] = "/tmp/ups_core_trace_XXXXXX";
   const int fd = mkstemp(path);
@@ -127,6 +130,7 @@ void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt
     opt.realtime = true;
     opt.time_scale = time_scale;
     opt.dynamics = dynamics;
+    opt.feedforward = std::move(feedforward);
     rt::Controller ctl(robot, driver, opt);
     long paused_at = -1;
     bool stopped = false;
@@ -192,6 +196,44 @@ TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheServoEmulator) 
   EXPECT_EQ(n.frees.load(), 0) << "frees on the clock thread (" << n.driver_frees.load() << " in the driver)";
 }
 
+// The rigid-body plant (the configuration-dependent model the emulator updates every cycle)
+// and the configuration-dependent feedforward (Eqs. 47–48, computed on the clock's path for
+// every set point, with the payload the segments carry): neither allocates.
+TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheRigidBodyPlantAndFeedforward) {
+  auto robot = kin::default_robot();
+  ASSERT_TRUE(robot->info().dynamics) << "the UPSarm's description has [dynamics]";
+  rt::ServoEmulator servo(*robot);
+  Counts n;
+  run_counted(*robot, servo, servo.model(), n, 50, std::make_shared<const rt::Feedforward>(*robot, rt::FeedforwardMode::Full));
+  EXPECT_GT(n.ticks.load(), 200);
+  EXPECT_EQ(n.allocs.load(), 0) << "allocations on the clock thread (" << n.driver_allocs.load() << " in the driver)";
+  EXPECT_EQ(n.frees.load(), 0) << "frees on the clock thread (" << n.driver_frees.load() << " in the driver)";
+}
+
+// Each mode's compute on its own, counted on this thread: the paper's (its own actuator model)
+// and the full model's, with and without a payload, at rest and moving.
+TEST(RealtimeAlloc, TheFeedforwardOfEveryModeNeitherAllocatesNorFrees) {
+  auto robot = kin::default_robot();
+  const int na = robot->num_actuators();
+  for (auto mode : {rt::FeedforwardMode::Off, rt::FeedforwardMode::Paper, rt::FeedforwardMode::Full}) {
+    const rt::Feedforward ff(*robot, mode);
+    kin::Vec f = kin::Vec::Zero(na), qd = kin::Vec::Constant(na, 0.1), qdd = kin::Vec::Constant(na, -0.5);
+    const kin::Vec q = robot->home();
+    const long a = alloc_test::allocs(), b = alloc_test::frees();
+    double sum = 0;
+    for (double payload : {0.0, 20.0}) {
+      ff.compute(q, qd, qdd, payload, f);
+      sum += f.sum();
+      ff.compute(q, kin::Vec::Zero(na), kin::Vec::Zero(na), payload, f);
+      sum += f.sum();
+    }
+    EXPECT_EQ(alloc_test::allocs() - a, 0) << rt::feedforward_mode_name(mode);
+    EXPECT_EQ(alloc_test::frees() - b, 0) << rt::feedforward_mode_name(mode);
+    if (mode == rt::FeedforwardMode::Off) EXPECT_EQ(sum, 0.0);
+    else EXPECT_TRUE(std::isfinite(sum) && sum != 0.0) << rt::feedforward_mode_name(mode);
+  }
+}
+
 constexpr double kBoardScale = 8.0;   // the net tests' time scale: a round trip fits a period
 
 TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheBoardDriver) {
@@ -210,7 +252,7 @@ TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheBoardDriver) {
       rt::NetDriver net(robot->info(), model, "127.0.0.1", board.port(), 200, kBoardScale);
       net.start(robot->home());   // before the clock, as upsrun does
       Counts n;
-      run_counted(*robot, net, model, n, kBoardScale, attempt < 8 ? &lost : nullptr);
+      run_counted(*robot, net, model, n, kBoardScale, nullptr, attempt < 8 ? &lost : nullptr);
       if (lost) {
         board.stop();
         serving.join();
@@ -262,6 +304,7 @@ TEST(RealtimePark, TheClockKeepsItsTicksWhileThePlanningThreadIsParked) {
     std::atomic<long> parked_at{-1};
     std::atomic<bool> release{false};
     std::atomic<int> parks{0};
+    long held = 0;   // ticks of the feed hold before any parking (the clock thread's)
     rt::Controller::Options opt;
     opt.realtime = true;
     opt.time_scale = 100;
@@ -278,7 +321,10 @@ TEST(RealtimePark, TheClockKeepsItsTicksWhileThePlanningThreadIsParked) {
         release = true;
         release.notify_all();
       }
-      if (release.load() && ctl.paused()) ctl.resume();
+      // Resumed once the parking is over; or, when the hold came before the planning thread
+      // got to its point (the Freeing point needs a segment the core is done with, and the
+      // hold may come inside the first), after 100 ticks of it, so that it gets there.
+      if (ctl.paused() && (release.load() || (parked_at.load() < 0 && ++held > 100))) ctl.resume();
     });
     plan::Modal m = plan::Modal::defaults(robot->info());
     m.speed = 0.5;

@@ -100,6 +100,11 @@ struct Modal {
   /// this motion; infinity = no bound (the paper's transition, the default).
   double blend_zone = std::numeric_limits<double>::infinity();
   kin::LoadingMode loading = kin::LoadingMode::Front;
+  /// `tool T` (the language): the TCP in the flange frame for this motion, in place of the
+  /// robot description's [tool] (kin::RobotInfo::tool). Cartesian targets, Cartesian paths and
+  /// the workspace and obstacle checks are then of this TCP. Empty: the description's.
+  std::optional<kin::Pose> tool;
+  double payload = 0;   // `payload LB`: the package the arm carries (lb), for the feedforward only
   static Modal defaults(const kin::RobotInfo& r) {
     Modal m;
     m.speed = r.defaults.speed;
@@ -215,6 +220,7 @@ struct Segment {
   bool quintic_blend = false;   // ... with a quintic (C2) rather than a cubic
   bool cartesian_blend = false;   // ... in Cartesian space, when both are paths (cartesianblend)
   bool blended_in = false;   // the previous segment blends into this one
+  double payload = 0;        // the modal payload (lb) in force during it: the feedforward's
   /// When blended in: the tick (from start_tick) at which its own set points begin, where
   /// the transition ends (the start of its slew for the paper's transition; earlier inside
   /// its acceleration with a blend zone).
@@ -328,7 +334,11 @@ class Limits {
   /// The same limits with V, A, D scaled by the programmed fractions (positions, joints and
   /// the workspace unchanged). Throws std::invalid_argument unless each is in (0, 1].
   Limits scaled(double speed, double acceleration, double deceleration) const;
-  Limits scaled(const Modal& m) const { return scaled(m.speed, m.acceleration, m.deceleration); }
+  Limits scaled(const Modal& m) const;
+  /// The same limits for the TCP `offset` (the TCP in the frame of the description's TCP,
+  /// tool_offset): the workspace and obstacle checks are of that point. nullopt: the
+  /// description's TCP.
+  Limits with_tcp(const std::optional<kin::Pose>& offset) const;
 
   /// The state of one walk along consecutive set points: the previous set point's velocity
   /// (for the velocity step) and position (for the position step; a walk that starts
@@ -396,7 +406,13 @@ class Limits {
   bool scaled_ = false;
   double fv_ = 1, fa_ = 1, fd_ = 1;
   Vec v_, a_, d_;
+  std::optional<kin::Pose> tcp_;   // with_tcp
 };
+
+/// The TCP of Modal::tool in the frame of the robot description's TCP, D = T_tool⁻¹·T, so
+/// the pose of the tool's TCP is forward(φ)·D and a target pose P of it is the description's
+/// TCP at P·D⁻¹. nullopt when the modal has no tool.
+std::optional<kin::Pose> tool_offset(const kin::Robot& robot, const Modal& m);
 
 // ---- Planning --------------------------------------------------------------------------
 

@@ -143,6 +143,7 @@ struct MotionState {
   long clears = 0;          // stops cleared (clear_stop) so far
   long outputs_applied = 0; // set_output requests carried out so far
   std::uint64_t inputs = 0; // real time: inputs 1 to 64 (bit n − 1), as the I/O port read them
+  std::uint64_t outputs = 0;   // real time: outputs 1 to 64 (bit n − 1), as the port holds them
   bool has_next_event = false;   // a scheduled input change is due ...
   double next_event = 0;         // ... at this time (seconds from the start)
 };
@@ -225,6 +226,10 @@ class Controller {
     std::optional<kin::Lookahead> lookahead;
     /// The model the trajectory task computes feedforward from (empty: none is sent).
     std::vector<AxisDynamics> dynamics;
+    /// The rigid-body feedforward (rt::Feedforward: off, paper or full) with the payload of
+    /// the segment each set point comes from; when set it replaces `dynamics`. The core calls
+    /// it on the clock's path: it allocates nothing (its workspace is fixed-size).
+    std::shared_ptr<const Feedforward> feedforward;
     /// Run the clock and trajectory task on a thread, in real time.
     bool realtime = false;
     /// Real time only: the clock runs this many times faster than the wall clock (tests).
@@ -276,6 +281,13 @@ class Controller {
   void dwell(double seconds, const plan::SourceLoc& loc = {});
   void set_output(int n, bool on, const plan::SourceLoc& loc);
   void wait_input(int n, bool on, const plan::SourceLoc& loc);
+  /// The same for at most `timeout` seconds: whether the input came (false: the time was up,
+  /// also when nothing will ever change the input). With Options::assume_inputs: true at once.
+  bool wait_input(int n, bool on, double timeout, const plan::SourceLoc& loc);
+  /// Input n, read after the arm has stopped (assume_inputs: false, as nothing is known).
+  bool input(int n, const plan::SourceLoc& loc);
+  /// Output n as last set.
+  bool output(int n, const plan::SourceLoc& loc) const;
   /// The commanded position after everything submitted (waits for the arm, as `here` does).
   Vec here(const plan::SourceLoc& loc = {});
   /// The same without waiting: where the submitted motion will end.

@@ -61,16 +61,23 @@ InputEvent parse_input_event(const std::string& spec);
 struct Drivers {
   std::unique_ptr<rt::Driver> driver;
   std::vector<rt::AxisDynamics> dynamics;       // empty: no feedforward
-  const rt::ServoEmulator* emulator = nullptr;  // the emulator, when it is one (its report)
+  std::shared_ptr<const rt::Feedforward> feedforward;   // the rigid-body feedforward (replaces dynamics)
+  rt::ServoEmulator* emulator = nullptr;        // the emulator, when it is one (its report)
   bool external_inputs = false;                 // a real board: inputs cannot be known ahead
+};
+/// The feedforward and the emulated plant (`--feedforward`, `--package`).
+struct DriverOptions {
+  rt::FeedforwardMode feedforward = rt::FeedforwardMode::Full;
+  double package_lb = 0;   // the emulator's plant carries it (the program may declare it or not)
+  double time_scale = 1.0; // a board's requests carry T_t / time_scale of wall time
 };
 /// "emulator" (the cycle-accurate servo emulator, default), "ideal" (follows every set point
 /// exactly) or "net:HOST:PORT" (a servo board over UDP; an absent board is Failure(Io)).
 /// Emulated inputs follow `inputs`; with `loopback` each output drives the input of its number.
 /// A board runs on the clock: its requests carry the trajectory period T_t / `time_scale` of
-/// wall time, which must be the board's (`upsboard --time-scale`).
+/// wall time, which must be the board's (`upsboard --time-scale`): `options.time_scale`.
 Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std::vector<InputEvent>& inputs,
-                     bool loopback, double time_scale = 1.0);
+                     bool loopback, const DriverOptions& options = {});
 
 // ---- writers --------------------------------------------------------------------------------
 
@@ -96,6 +103,32 @@ void segment_table(const kin::Robot& robot, const std::vector<rt::SegmentReport>
 void segment_table(const kin::Robot& robot, const RunSummary& run, std::ostream& out);
 /// The emulated servos' largest following error.
 void servo_summary(const rt::ServoEmulator& servo, const kin::Robot& robot, std::ostream& out);
+/// `--servo-report`: {"servo_hz", "feedforward", "package_lb", "axes": [{"name",
+/// "max_following_error", "rms_following_error", "max_following_error_counts",
+/// "saturated_ms"}], "faults": [...]}, errors in the axis's unit (in or deg).
+void servo_report(const rt::ServoEmulator& servo, const kin::Robot& robot, std::string_view feedforward,
+                  const std::vector<std::string>& faults, std::ostream& out);
+/// `--servo-trace`: one CSV row per servo sample, `t` (s), then per axis qN_cmd (the board's
+/// reference), qN (its encoder), uN (the DAC's output, lbf or lbf·in); inches and degrees.
+/// Virtual time only (rows come from the servo loop). The file is created by the constructor
+/// (Failure(Io) when it cannot be); a failed write is remembered.
+class ServoTraceWriter {
+ public:
+  ServoTraceWriter(const kin::Robot& robot, const std::string& path);
+  ~ServoTraceWriter();
+  ServoTraceWriter(const ServoTraceWriter&) = delete;
+  ServoTraceWriter& operator=(const ServoTraceWriter&) = delete;
+  void row(double t, const kin::Vec& cmd, const kin::Vec& measured, const kin::Vec& u);
+  bool close();
+  bool failed() const { return failed_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::string path_;
+  bool failed_ = false;
+};
 
 /// The trace: a CSV row per trajectory tick (set point, velocity, acceleration, measured
 /// position, the set point's TCP), in external units; the file is created by the constructor
@@ -225,12 +258,29 @@ class Session {
 
   /// Runs the whole program, and brings the arm to rest however it ends.
   Outcome run(const lang::Program& program);
+  /// The same, but the clock keeps running and a stop is forgotten once the arm is at rest
+  /// (rt::Controller::settle, clear_stop), so the next call starts where the arm came to
+  /// rest: the cell view runs many programs and jogs on one session. After a fault that
+  /// allowed no controlled stop the arm takes nothing more, and every later run says so.
+  Outcome run_kept(const lang::Program& program);
   /// The interactive session on this robot and driver: statements run as they are complete;
   /// returns the exit code (0, or 65/70 when a statement failed and the input is not a terminal).
   int repl(std::istream& in, std::ostream& out, std::ostream& err, bool interactive);
+  /// How the interactive session looks on a terminal.
+  struct ReplOptions {
+    bool interactive = false;   // a terminal: libedit (editing, Tab completion), prompts, a result after each motion
+    std::string banner;         // printed first on a terminal
+    std::string history;        // the file the history is read from and saved to ("": none)
+  };
+  /// The same with its looks. Besides statements it takes `:help`, `:quit` (also `quit`,
+  /// `exit`), `:where` (the arm in the three spaces), `:load FILE` (its lines, as if typed),
+  /// `:robot` (the robot's axes and limits).
+  int repl(std::istream& in, std::ostream& out, std::ostream& err, const ReplOptions& opt);
 
   rt::Controller& controller();
   const kin::Robot& robot() const { return robot_; }
+  /// The tick at which the motion submitted so far ends (lock-free: for a progress line).
+  long planned_end_tick() const { return planned_end_.load(std::memory_order_relaxed); }
 
   // ---- for an interface beside the run (a cell view, a pendant): any thread, no lock ----
   /// The motion core's state as last published (tick, τ, mode, end tick, stop, line).
@@ -255,7 +305,9 @@ class Session {
   std::function<std::string()> check_outputs_;
   std::function<bool()> outputs_failed_;
   void install_tick();
+  Outcome run_program(const lang::Program& program, bool keep);
   std::atomic<bool> output_failed_{false};
+  std::atomic<long> planned_end_{0};
   mutable std::mutex failure_mu_;
   std::string output_failure_;
   std::string output_failure() const;
@@ -280,9 +332,17 @@ struct Options {
   double time_scale = 1.0;
   std::optional<double> stop_after;
   std::string trace_path, plan_json_path;
+  std::string feedforward = "full";       // off, paper or full
+  double package = 0;                     // lb: what the emulated plant carries
+  std::string servo_report_path, servo_trace_path;
   bool check = false;
   std::optional<double> check_horizon;
   bool disasm = false, describe = false;
+  /// The interactive session on a terminal runs in real time unless this is set.
+  bool virtual_time = false;
+  /// A line of progress on standard error for a run longer than two seconds (upsrun sets it
+  /// when standard error is a terminal).
+  bool progress = false;
   std::size_t memory_limit_mib = kDefaultMemoryMiB;   // 0: unbounded
   std::string script;                     // "-": standard input; empty: the interactive session
 };
