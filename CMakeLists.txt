@@ -23,6 +23,7 @@ target_compile_options(ups_warnings INTERFACE -Wall -Wextra -Wpedantic)
 
 enable_testing()
 include(GoogleTest)
+include(cmake/pch.cmake)
 
 find_package(Threads REQUIRED)
 
@@ -48,3 +49,6 @@ endif()
 # The fuzz targets' entry points, replayed on their seeds and regressions by every tree's
 # suite; with UPS_FUZZ also the libFuzzer programs.
 add_subdirectory(fuzz)
+
+# Precompiled headers for every target made above (cmake/pch.cmake).
+ups_apply_pch()

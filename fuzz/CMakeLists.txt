@@ -3,7 +3,7 @@
 # targets/<name>.cpp, built two ways:
 #   * always: fuzz_replay_<name>, the entry point behind replay_main.cpp; the normal suite
 #     feeds it its seed corpus and every input in regressions/<name>/ (one CTest each);
-#   * with UPS_FUZZ (the `fuzz` preset, clang): fuzz_<name>, the libFuzzer program.
+#   * with UPS_FUZZ (the `asan` preset, clang): fuzz_<name>, the libFuzzer program.
 set(UPS_FUZZ_TARGETS compile run robot)
 set(UPS_FUZZ_LIBS_compile ups_lang ups_kinematics)
 set(UPS_FUZZ_LIBS_run ups_lang ups_planner ups_kinematics)
@@ -50,5 +50,5 @@ foreach(t ${UPS_FUZZ_TARGETS})
   endif()
 endforeach()
 if(UPS_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
-  message(FATAL_ERROR "UPS_FUZZ needs clang (libFuzzer): configure with the `fuzz` preset")
+  message(FATAL_ERROR "UPS_FUZZ needs clang (libFuzzer): configure with the `asan` preset")
 endif()

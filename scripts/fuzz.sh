@@ -1,15 +1,15 @@
 #!/usr/bin/env bash
-# Runs the libFuzzer targets of build-fuzz/ (the `fuzz` preset), each for SECONDS.
+# Runs the libFuzzer targets of build-asan/ (the `asan` preset: clang, ASan + UBSan), each for SECONDS.
 #
 #   scripts/fuzz.sh [--time SECONDS] [--no-build] [TARGET...] [-- LIBFUZZER_ARGS...]
 #
 # TARGET is compile, run or robot (default: all three). Each run starts from the seed corpus
-# (build-fuzz/fuzz/seeds/TARGET, written at build time from examples/ and the golden corpus)
-# and the corpus earlier runs grew (build-fuzz/fuzz/corpus/TARGET), with the target's
+# (build-asan/fuzz/seeds/TARGET, written at build time from examples/ and the golden corpus)
+# and the corpus earlier runs grew (build-asan/fuzz/corpus/TARGET), with the target's
 # dictionary (fuzz/dict/). Limits: 10 s per input, 2048 MB resident, 1024 MB per malloc,
 # inputs up to 4 KiB (programs) or 16 KiB (robot descriptions). A finding (crash, sanitizer
 # report, uncaught exception, FUZZ_CHECK, timeout, out of memory) is written to
-# build-fuzz/fuzz/artifacts/TARGET/ and makes this script fail; docs/reliability.md says how
+# build-asan/fuzz/artifacts/TARGET/ and makes this script fail; docs/reliability.md says how
 # to turn it into a regression input.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,14 +29,14 @@ done
 [ ${#targets[@]} -eq 0 ] && targets=(compile run robot)
 ./scripts/setup.sh
 if [ $build -eq 1 ]; then
-  if [ ! -f build-fuzz/build.ninja ]; then
+  if [ ! -f build-asan/build.ninja ]; then
     launcher=()
     command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
-    cmake --preset fuzz "${launcher[@]}" >/dev/null
+    cmake --preset asan "${launcher[@]}" >/dev/null
   fi
-  cmake --build --preset fuzz -- --quiet
+  cmake --build --preset asan --target "${targets[@]/#/fuzz_}" -- --quiet
 fi
-root=$PWD/build-fuzz/fuzz
+root=$PWD/build-asan/fuzz
 status=0
 for t in "${targets[@]}"; do
   dict=$PWD/fuzz/dict/ups.dict; max_len=4096

@@ -2,14 +2,16 @@
 # The sanitizer and fuzzing half of CI (docs/reliability.md): after ./scripts/test.sh,
 # .ci/run calls this. Steps, each in its own build tree next to build/:
 #
-#   asan  build-asan/  AddressSanitizer + UndefinedBehaviorSanitizer, no recovery (any report
-#                      fails the test): the whole suite (ctest --preset asan)
+#   asan  build-asan/  clang, AddressSanitizer + UndefinedBehaviorSanitizer, no recovery (any
+#                      report fails the test): builds the whole suite and the libFuzzer
+#                      programs, runs the suite (ctest --preset asan)
 #   tsan  build-tsan/  ThreadSanitizer: the real-time tests, i.e. every test whose GoogleTest
 #                      suite name starts with "Realtime" (ctest --preset tsan). The tree
 #                      builds the binaries that hold them (the tsan build preset's targets:
 #                      runtime_tests, session_tests); when build/ has a Realtime test the tree does not, this
 #                      step fails and names it, so a new one cannot be left out unnoticed.
-#   fuzz  build-fuzz/  clang + libFuzzer: each fuzz target for UPS_FUZZ_SECONDS (default 10)
+#   fuzz  build-asan/  libFuzzer: each fuzz target for UPS_FUZZ_SECONDS (default 10), built by
+#                      the asan step (or here, when it did not run)
 #
 #   scripts/sanitize.sh [asan] [tsan] [fuzz]      (default: all three, in that order)
 #
@@ -57,8 +59,8 @@ for step in "${steps[@]}"; do
       fi
       ;;
     fuzz)
-      configure fuzz
-      timed "fuzz: build" cmake --build --preset fuzz -- --quiet &&
+      configure asan
+      timed "fuzz: build" cmake --build --preset asan --target fuzz_compile fuzz_run fuzz_robot -- --quiet &&
         timed "fuzz: ${UPS_FUZZ_SECONDS:-10} s per target" ./scripts/fuzz.sh --no-build --time "${UPS_FUZZ_SECONDS:-10}" || true
       ;;
     *) echo "sanitize.sh: unknown step '$step' (asan, tsan, fuzz)" >&2; exit 64 ;;

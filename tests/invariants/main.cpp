@@ -8,6 +8,8 @@
 #include <CLI/CLI.hpp>
 
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <iostream>
 #include <sstream>
 
@@ -85,7 +87,14 @@ int main(int argc, char** argv) {
   if (quick) {
     // Fixed seeds: about 4,000 motion statements on the UPSarm, 3,000 on the PUMA 560 and
     // 1,000 on the UPSarm with an obstacle.
-    const std::vector<Job> all{{"upsarm", 1, 200}, {"puma", 1, 150}, {"upsarm-stack", 1, 50}};
+    // UPS_TEST_SCALE (0 < s <= 1, set by the sanitizer trees' test presets, whose builds run
+    // several times slower) runs the first s of each range: the same programs, fewer of them.
+    std::vector<Job> all{{"upsarm", 1, 200}, {"puma", 1, 150}, {"upsarm-stack", 1, 50}};
+    if (const char* env = std::getenv("UPS_TEST_SCALE")) {
+      const double scale = std::atof(env);
+      if (scale > 0 && scale < 1)
+        for (Job& j : all) j.last = std::max(j.first, static_cast<long>(std::ceil(j.last * scale)));
+    }
     for (const Job& j : all)
       if (!robot_opt->count() || j.robot == robot_name) jobs.push_back(j);
     if (jobs.empty()) {
