@@ -38,6 +38,7 @@ if(UPS_TESTS)
   enable_testing()
   include(GoogleTest)
 endif()
+include(cmake/pch.cmake)
 
 find_package(Threads REQUIRED)
 
@@ -69,3 +70,6 @@ endif()
 
 # cmake --install, and the package find_package(ups) finds (cmake/install.cmake).
 include(cmake/install.cmake)
+
+# Precompiled headers for every target made above (cmake/pch.cmake).
+ups_apply_pch()
