@@ -1,6 +1,8 @@
 add_executable(runtime_tests listing1_test.cpp trace_test.cpp servo_test.cpp listing2_test.cpp realtime_test.cpp net_test.cpp net_faults_test.cpp
                              stop_test.cpp)
 target_link_libraries(runtime_tests PRIVATE ups_runtime GTest::gtest_main ups_warnings)
-# The real-time tests take the lock the busy-process determinism tests take (tests/session).
-gtest_discover_tests(runtime_tests DISCOVERY_TIMEOUT 30 TEST_FILTER "-Realtime*")
-gtest_discover_tests(runtime_tests DISCOVERY_TIMEOUT 30 TEST_FILTER "Realtime*" PROPERTIES RESOURCE_LOCK ups_realtime)
+# The real-time tests, and the tests that run a board on the clock (wall-clock periods of a
+# few ms), take the lock the busy-process determinism tests take (tests/session): one at a time.
+gtest_discover_tests(runtime_tests DISCOVERY_TIMEOUT 30 TEST_FILTER "-Realtime*:NetDriver*:ServoBoard*:WireFaults*")
+gtest_discover_tests(runtime_tests DISCOVERY_TIMEOUT 30 TEST_FILTER "Realtime*:NetDriver*:ServoBoard*:WireFaults*"
+                     PROPERTIES RESOURCE_LOCK ups_realtime TIMEOUT 300)
