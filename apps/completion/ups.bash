@@ -12,14 +12,15 @@ _ups_complete() {
     upsrun)
       opts="--robot --driver --input --loopback --realtime --time-scale --stop-after --trace --plan-json --check
             --check-horizon --memory-limit --disasm --describe-robot --no-progress --virtual-time --serve --positions --plot
-            --version --help"
+            --feedforward --package --servo-report --servo-trace --version --help"
       case $prev in
         --robot) COMPREPLY=($(compgen -f -X '!*.toml' -- "$cur") $(compgen -d -- "$cur")); return ;;
         --driver) COMPREPLY=($(compgen -W "emulator ideal net:127.0.0.1:" -- "$cur")); return ;;
-        --trace|--positions) COMPREPLY=($(compgen -f -- "$cur")); return ;;
+        --trace|--positions|--servo-report|--servo-trace) COMPREPLY=($(compgen -f -- "$cur")); return ;;
+        --feedforward) COMPREPLY=($(compgen -W "off paper full" -- "$cur")); return ;;
         --plan-json) COMPREPLY=($(compgen -W "-" -- "$cur") $(compgen -f -- "$cur")); return ;;
         --plot) COMPREPLY=($(compgen -f -X '!*.@(svg|png)' -- "$cur") $(compgen -d -- "$cur")); return ;;
-        --input|--time-scale|--stop-after|--check-horizon|--memory-limit|--serve) return ;;
+        --input|--time-scale|--stop-after|--check-horizon|--memory-limit|--serve|--package) return ;;
       esac ;;
     upscal)
       opts="-o --output --algorithm --check --version --help"

@@ -16,6 +16,7 @@ const char* kSynopsis =
     "Usage: upsrun [--robot FILE] [--driver emulator|ideal|net:HOST:PORT] [--input N=on|off@T]...\n"
     "              [--loopback] [--realtime [--time-scale X]] [--stop-after SECONDS] [--trace PATH]\n"
     "              [--plan-json PATH|-] [--check [--check-horizon SECONDS]] [--memory-limit MIB] [--disasm]\n"
+    "              [--feedforward off|paper|full] [--package LB] [--servo-report PATH] [--servo-trace PATH]\n"
     "              [--describe-robot] [--no-progress] [SCRIPT | -]\n"
     "       upsrun [--robot FILE] [--driver ...] [--input N=on|off@T]... [--virtual-time] [--trace PATH]\n"
     "              [--plan-json PATH]                         (no SCRIPT: the interactive session)\n"
