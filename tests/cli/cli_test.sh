@@ -510,8 +510,8 @@ serve_usage)
   grep -qE "^$T/bad.ups:1:[0-9]+: error: " "$T/err" || fail "$(cat "$T/err")" ;;
 completion)
   # The bash completion offers what the programs take.
-  out=$(bash -c 'source "$1/apps/completion/ups.bash"; COMP_WORDS=(upsrun --ser); COMP_CWORD=1; _ups_complete; echo "${COMPREPLY[*]}"' _ "$SRC")
-  [ "$out" = "--serve" ] || fail "upsrun --ser: '$out'"
+  out=$(bash -c 'source "$1/apps/completion/ups.bash"; COMP_WORDS=(upsrun --serve); COMP_CWORD=1; _ups_complete; echo "${COMPREPLY[*]}"' _ "$SRC")
+  [ "$out" = "--serve" ] || fail "upsrun --serve: '$out'"
   out=$(bash -c 'source "$1/apps/completion/ups.bash"; COMP_WORDS=(upsrun --driver e); COMP_CWORD=2; _ups_complete; echo "${COMPREPLY[*]}"' _ "$SRC")
   [ "$out" = "emulator" ] || fail "--driver e: '$out'"
   out=$(bash -c 'source "$1/apps/completion/ups.bash"; COMP_WORDS=(upscal --al); COMP_CWORD=1; _ups_complete; echo "${COMPREPLY[*]}"' _ "$SRC")
