@@ -1,4 +1,4 @@
-// Kinematics benchmarks (issue 4 §7). Run:
+// Kinematics benchmarks. Run:
 //   cmake --build build --target bench_kinematics && ./build/bench/bench_kinematics
 // Figures and the machine they were measured on: docs/performance.md, "Kinematics".
 //

@@ -1,4 +1,4 @@
-# upscal: fit a robot description's constants to facts (kinematics calibration, issue 4 §4).
+# upscal: fit a robot description's constants to facts (kinematics calibration).
 add_executable(upscal main.cpp)
 # ups_drivers for its header only: the exit codes map a driver error by its type (apps/cli_exit.hpp).
 target_link_libraries(upscal PRIVATE ups_kinematics ups_drivers CLI11::CLI11 ups_warnings)

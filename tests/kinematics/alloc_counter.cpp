@@ -1,4 +1,4 @@
-// A counting global operator new for the no-allocation tests (issue 4 §1): every heap
+// A counting global operator new for the no-allocation tests: every heap
 // allocation made by this thread increments alloc_count().
 #include <cstdlib>
 #include <new>

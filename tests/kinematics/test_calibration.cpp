@@ -1,4 +1,4 @@
-// Calibration (issue 4 §4): the shipped constants are reproduced by fitting the facts file.
+// Calibration: the shipped constants are reproduced by fitting the facts file.
 #include <gtest/gtest.h>
 
 #include "common.hpp"

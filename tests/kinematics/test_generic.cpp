@@ -1,4 +1,4 @@
-// The generic modified-D-H robot and its numeric inverse (issue 4 §5).
+// The generic modified-D-H robot and its numeric inverse.
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -1,4 +1,4 @@
-// The hot paths allocate nothing (issue 4 §1): counted by the global operator new of
+// The hot paths allocate nothing: counted by the global operator new of
 // alloc_counter.cpp.
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-// Round trips over thousands of random configurations inside the limits (issue 4 §6).
+// Round trips over thousands of random configurations inside the limits.
 #include <gtest/gtest.h>
 
 #include "common.hpp"

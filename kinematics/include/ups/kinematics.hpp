@@ -412,7 +412,7 @@ class DescriptionFileError : public DescriptionError {
   using DescriptionError::DescriptionError;
 };
 
-// ---- Calibration (issue 4 §4; kinematics/src/calibration.cpp) -----------------------------
+// ---- Calibration (kinematics/src/calibration.cpp) -----------------------------
 //
 // Fits chosen constants of a description to facts — pairs of a position in one space and its
 // expected value in another — by bounded least squares with NLopt (LD_SLSQP with central-
