@@ -90,7 +90,7 @@ std::optional<FeedforwardMode> parse_feedforward_mode(std::string_view s) {
 }
 
 Feedforward::Feedforward(const kin::Robot& robot, FeedforwardMode mode)
-    : robot_(robot), mode_(mode), axes_(default_dynamics(robot)) {
+    : mode_(mode), axes_(default_dynamics(robot)) {
   if (robot.info().dynamics) dyn_.emplace(robot);
 }
 
@@ -135,7 +135,7 @@ ServoEmulator::ServoEmulator(const kin::Robot& robot, Options opt)
     : ServoEmulator(robot, default_dynamics(robot), std::move(opt)) {}
 
 ServoEmulator::ServoEmulator(const kin::Robot& robot, std::vector<AxisDynamics> model, Options opt)
-    : info_(robot.info()), robot_(&robot), opt_(std::move(opt)) {
+    : info_(robot.info()), opt_(std::move(opt)) {
   if (robot.info().dynamics) dyn_.emplace(robot);
   init(std::move(model));
 }
@@ -430,7 +430,7 @@ void ServoEmulator::sample_axes() {
     const double dq = stops ? -0.5 * v * v / ai : T * v + half_T2 * ai;
     const bool held = stuck[i] != 0;   // held by static friction (its coupling force too)
     q[i] += held ? 0.0 : dq;
-    qd[i] = held | stops ? 0.0 : v1;
+    qd[i] = (held || stops) ? 0.0 : v1;
   }
   ++samples_;
   ++stats_.samples;

@@ -644,7 +644,7 @@ class Server {
  private:
   Cell& cell_;
   std::string host_, page_;
-  std::ostream& log_;
+  [[maybe_unused]] std::ostream& log_;   // where the server's own notes would go (none yet)
   std::string token_;
   lws_protocols protocols_[2];
   lws_context* ctx_ = nullptr;

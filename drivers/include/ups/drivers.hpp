@@ -313,7 +313,6 @@ class Feedforward {
   const std::vector<AxisDynamics>& axes() const { return axes_; }
 
  private:
-  const kin::Robot& robot_;
   FeedforwardMode mode_;
   std::optional<kin::Dynamics> dyn_;
   std::vector<AxisDynamics> axes_;
@@ -452,7 +451,6 @@ class ServoEmulator : public Driver {
   void sample_axes();
   void trip(int axis, double err_counts);
   const kin::RobotInfo& info_;
-  const kin::Robot* robot_ = nullptr;
   std::optional<kin::Dynamics> dyn_;
   Options opt_;
   std::vector<AxisDynamics> model_;
