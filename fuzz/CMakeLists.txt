@@ -49,6 +49,16 @@ foreach(t ${UPS_FUZZ_TARGETS})
     add_dependencies(fuzz_${t} fuzz_seeds)
   endif()
 endforeach()
+if(UPS_FUZZ)
+  # libFuzzer's coverage instrumentation (the edges and comparisons that guide it) where the
+  # fuzzers look for trouble: the language (lexer, parser, compiler, VM) and the robot
+  # description's loader. Not on the numeric code (kinematics, planner), where instrumenting
+  # every comparison made the sanitizer tree's suite twice as slow; the sanitizers stay on
+  # everywhere.
+  target_compile_options(ups_lang PRIVATE -fsanitize=fuzzer-no-link)
+  set_property(SOURCE ${PROJECT_SOURCE_DIR}/kinematics/src/description.cpp TARGET_DIRECTORY ups_kinematics
+               APPEND PROPERTY COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
+endif()
 if(UPS_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "UPS_FUZZ needs clang (libFuzzer): configure with the `asan` preset")
 endif()

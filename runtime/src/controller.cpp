@@ -459,7 +459,7 @@ void Controller::request_stop(StopReason reason, std::string_view message) {
   int none = 0;
   if (ask_state_.compare_exchange_strong(none, 1)) {
     const std::size_t n = std::min(message.size(), sizeof ask_message_ - 8);
-    std::memcpy(ask_message_, message.data(), n);
+    if (n > 0) std::memcpy(ask_message_, message.data(), n);   // (an empty view may have no data)
     ask_message_[n] = '\0';
     ask_state_.store(2, std::memory_order_release);
   }

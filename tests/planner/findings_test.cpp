@@ -9,6 +9,7 @@
 #include <random>
 
 #include "oracle.hpp"
+#include "test_scale.hpp"
 #include "programs.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/planner.hpp"
@@ -85,7 +86,7 @@ SearchResult search(const kin::Robot& robot, const test::ProgramMix& mix, unsign
                     const test::Oracle::Checks& checks, bool programmed, double slack = 0,
                     const std::function<bool(const plan::MotionCommand&, int)>& keep = nullptr) {
   SearchResult res;
-  for (unsigned seed = 1; seed <= programs; ++seed) {
+  for (unsigned seed = 1, last = test::scaled(programs); seed <= last; ++seed) {
     test::ProgramGenerator gen(robot, seed, mix);
     plan::Planner p(robot, robot.home());
     test::Oracle oracle(robot, tick_of(robot));
@@ -145,7 +146,7 @@ TEST(Findings, BlendsNextToCartesianPathsStayInsideTheTravel) {
   mix.extreme = 0.5;
   test::Oracle::Checks positions{true, false, false, false, false, false};
   const SearchResult r = search(upsarm(), mix, 1500, 6, positions, false);
-  EXPECT_GT(r.blends, 1000);
+  EXPECT_GT(r.blends, test::share(1000));
   EXPECT_TRUE(r.violations.empty()) << r.violations.size() << " of " << r.programs << " programs; the largest:" << worst_few(r);
 }
 
@@ -158,7 +159,7 @@ TEST(Findings, PointToPointBlendsStayWithinTheSpeedLimitAtEveryTick) {
   const int ax = 6;
   std::vector<std::string> bad;
   int edges = 0;
-  for (unsigned seed = 1; seed <= 200; ++seed) {
+  for (unsigned seed = 1, last = test::scaled(200); seed <= last; ++seed) {
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> U(0, 1);
     plan::Modal m1 = plan::Modal::defaults(robot.info()), m2 = m1;
@@ -202,7 +203,7 @@ TEST(Findings, PointToPointBlendsStayWithinTheSpeedLimitAtEveryTick) {
       }
     }
   }
-  EXPECT_GT(edges, 50);
+  EXPECT_GT(edges, test::share(50));
   EXPECT_TRUE(bad.empty()) << bad.size() << " of " << edges << ":" << first_few(bad);
 }
 
@@ -218,7 +219,7 @@ TEST(Findings, LinesKeepTheChangeOfVelocityBetweenTicksWithinTheLimits) {
   mix.p2p = 0, mix.single = 0, mix.line = 1, mix.arc = 0, mix.spline = 0;
   test::Oracle::Checks dynamics{false, true, true, true, false, false};
   const SearchResult r = search(upsarm(), mix, 1200, 4, dynamics, false);
-  EXPECT_GT(r.accepted, 2000);
+  EXPECT_GT(r.accepted, test::share(2000));
   EXPECT_TRUE(r.violations.empty()) << r.violations.size() << " of " << r.programs << " programs:" << first_few(r.violations);
 }
 
@@ -232,7 +233,7 @@ TEST(Findings, PointToPointBlendsKeepTheJointLimits) {
   mix.p2p = 1, mix.single = 0.3, mix.line = 0, mix.arc = 0, mix.spline = 0;
   test::Oracle::Checks joints{false, false, false, false, false, true};
   const SearchResult r = search(upsarm(), mix, 150, 4, joints, false);
-  EXPECT_GT(r.blends, 100);
+  EXPECT_GT(r.blends, test::share(100));
   EXPECT_TRUE(r.violations.empty()) << r.violations.size() << " of " << r.programs << " programs:" << first_few(r.violations);
 }
 

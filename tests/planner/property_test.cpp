@@ -14,6 +14,7 @@
 
 #include "oracle.hpp"
 #include "programs.hpp"
+#include "test_scale.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/planner.hpp"
 
@@ -195,14 +196,14 @@ TEST(Property, RandomProgramsOnTheUpsArm) {
   mix.trans_target = 0.5;
   mix.retracted = 0.2;
   Totals t;
-  for (unsigned seed = 1; seed <= 700; ++seed) run_program(*robot, seed, 6, mix, robot->home(), t);
+  for (unsigned seed = 1, last = test::scaled(700); seed <= last; ++seed) run_program(*robot, seed, 6, mix, robot->home(), t);
   std::cout << "UPSarm: " << t.segments << " segments (" << t.cartesian << " Cartesian, " << t.blends << " blended, "
             << t.quintic << " quintic), " << t.refused << " refused, " << t.ticks << " ticks\n";
   EXPECT_TRUE(t.failures.empty()) << t.report();
-  EXPECT_GT(t.segments, 1400);
-  EXPECT_GT(t.cartesian, 450);
-  EXPECT_GT(t.blends, 350);
-  EXPECT_GT(t.quintic, 80);
+  EXPECT_GT(t.segments, test::share(1400));
+  EXPECT_GT(t.cartesian, test::share(450));
+  EXPECT_GT(t.blends, test::share(350));
+  EXPECT_GT(t.quintic, test::share(80));
 }
 
 TEST(Property, RandomLinesAroundListing2sF) {
@@ -216,12 +217,12 @@ TEST(Property, RandomLinesAroundListing2sF) {
   mix.p2p = 0.1, mix.single = 0.05, mix.line = 0.45, mix.arc = 0.2, mix.spline = 0.2;
   mix.trans_target = 1;
   Totals t;
-  for (unsigned seed = 1; seed <= 200; ++seed) run_program(*robot, 1000 + seed, 5, mix, q, t);
+  for (unsigned seed = 1, last = test::scaled(200); seed <= last; ++seed) run_program(*robot, 1000 + seed, 5, mix, q, t);
   std::cout << "UPSarm from F: " << t.segments << " segments (" << t.cartesian << " Cartesian, " << t.blends
             << " blended), " << t.refused << " refused, " << t.ticks << " ticks\n";
   EXPECT_TRUE(t.failures.empty()) << t.report();
-  EXPECT_GT(t.cartesian, 300);
-  EXPECT_GT(t.blends, 100);
+  EXPECT_GT(t.cartesian, test::share(300));
+  EXPECT_GT(t.blends, test::share(100));
 }
 
 TEST(Property, RandomTimeOptimalProgramsAroundListing2sF) {
@@ -238,12 +239,12 @@ TEST(Property, RandomTimeOptimalProgramsAroundListing2sF) {
   mix.time_optimal = 0.8, mix.tool_speed = 0.3, mix.zone = 0.3;
   Totals t;
   const unsigned seeds = std::getenv("UPS_PROPERTY_LONG") ? 30000 : 25;
-  for (unsigned seed = 1; seed <= seeds; ++seed) run_program(*robot, 5000 + seed, 5, mix, q, t);
+  for (unsigned seed = 1, last = test::scaled(seeds); seed <= last; ++seed) run_program(*robot, 5000 + seed, 5, mix, q, t);
   std::cout << "UPSarm from F, timeoptimal: " << t.segments << " segments (" << t.cartesian << " Cartesian, " << t.blends
             << " blended), " << t.refused << " refused, " << t.ticks << " ticks\n";
   EXPECT_TRUE(t.failures.empty()) << t.report();
-  EXPECT_GT(t.cartesian, seeds);
-  EXPECT_GT(t.blends, seeds / 4);
+  EXPECT_GT(t.cartesian, test::share(seeds));
+  EXPECT_GT(t.blends, test::share(seeds / 4));
 }
 
 TEST(Property, RandomProgramsOnAPuma560) {
@@ -255,10 +256,10 @@ TEST(Property, RandomProgramsOnAPuma560) {
   mix.reach = 6;
   Totals t;
   kin::Vec start = robot->home();
-  for (unsigned seed = 1; seed <= 200; ++seed) run_program(*robot, seed, 6, mix, start, t);
+  for (unsigned seed = 1, last = test::scaled(200); seed <= last; ++seed) run_program(*robot, seed, 6, mix, start, t);
   std::cout << "PUMA 560: " << t.segments << " segments (" << t.cartesian << " Cartesian, " << t.blends << " blended), "
             << t.refused << " refused, " << t.ticks << " ticks\n";
   EXPECT_TRUE(t.failures.empty()) << t.report();
-  EXPECT_GT(t.segments, 300);
-  EXPECT_GT(t.cartesian, 50);
+  EXPECT_GT(t.segments, test::share(300));
+  EXPECT_GT(t.cartesian, test::share(50));
 }

@@ -64,9 +64,11 @@ Outcome run(std::optional<Proxy::Fate> fate) {
       opt.dynamics = model;
       opt.realtime = true;
       opt.time_scale = kNetScale;
-      rt::Controller ctl(*robot, net, opt);
+      // What the clock thread's on_tick writes outlives the controller (its clock runs until
+      // the controller is gone).
       bool moving = false;
       std::optional<kin::Vec> seated;
+      rt::Controller ctl(*robot, net, opt);
       ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) {
         if (!seated) seated = c.q;
         if (!moving && (c.segment == 0 || c.q == *seated)) {   // (the first segment's tick 0 is at the seat)

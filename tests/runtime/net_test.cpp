@@ -86,10 +86,12 @@ Outcome run(const kin::Robot& robot, rt::Driver& d, const std::vector<rt::AxisDy
     opt.time_scale = scale;
     d.start(robot.home());   // before the clock, as upsrun does (the controller's own start then changes nothing)
   }
-  rt::Controller ctl(robot, d, opt);
+  // What the clock thread's on_tick writes outlives the controller (its clock runs until the
+  // controller is gone).
   Outcome o;
   bool moving = false;
   std::optional<kin::Vec> seated;
+  rt::Controller ctl(robot, d, opt);
   ctl.on_tick([&](const rt::Command& c, const kin::Vec& m) {
     if (each_tick) each_tick(c.tick);
     if (!seated) seated = c.q;
