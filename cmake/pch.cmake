@@ -55,6 +55,11 @@ function(ups_apply_pch)
     if(t MATCHES "^ups_pch_")
       continue()
     endif()
+    # With UPS_FUZZ these two carry libFuzzer's coverage instrumentation (fuzz/CMakeLists.txt),
+    # which a PCH built without it cannot serve.
+    if(UPS_FUZZ AND t MATCHES "^(ups_lang|ups_kinematics)$")
+      continue()
+    endif()
     get_target_property(type ${t} TYPE)
     if(NOT type MATCHES "^(EXECUTABLE|STATIC_LIBRARY|SHARED_LIBRARY|MODULE_LIBRARY|OBJECT_LIBRARY)$")
       continue()

@@ -55,6 +55,8 @@ if(UPS_FUZZ)
   # description's loader. Not on the numeric code (kinematics, planner), where instrumenting
   # every comparison made the sanitizer tree's suite twice as slow; the sanitizers stay on
   # everywhere.
+  # (The two libraries are compiled without the precompiled headers, which are built without
+  # the instrumentation: clang refuses a PCH made with other sanitizer options; cmake/pch.cmake.)
   target_compile_options(ups_lang PRIVATE -fsanitize=fuzzer-no-link)
   set_property(SOURCE ${PROJECT_SOURCE_DIR}/kinematics/src/description.cpp TARGET_DIRECTORY ups_kinematics
                APPEND PROPERTY COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
