@@ -36,6 +36,7 @@
 #include <cmath>
 
 #include "topp.hpp"
+#include "ramp.hpp"
 
 namespace ups::plan {
 
@@ -109,16 +110,7 @@ void AxisLaw::eval(double t, double& s, double& sd, double& sdd, bool left) cons
     return;
   }
   auto ramp = [V](Profile p, double L, double tau, double& x, double& v, double& a) {
-    if (p == Profile::Square) {
-      a = V / L;
-      v = a * tau;
-      x = a * tau * tau / 2;
-    } else {
-      const double w = kPi / L;
-      a = (kPi / 2) * (V / L) * std::sin(w * tau);
-      v = V * (1 - std::cos(w * tau)) / 2;
-      x = V * (tau - std::sin(w * tau) / w) / 2;
-    }
+    detail::ramp_shape(p, V, L, tau, x, v, a);
   };
   const double Te = accel + slew;
   if (accel > 0 && (left ? t <= accel : t < accel)) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "ramp.hpp"
 #include "ups/planner.hpp"
 
 namespace ups::plan {
@@ -62,16 +63,7 @@ void TimeLaw::eval(double t, double& s, double& sd, double& sdd, bool left) cons
   }
   // Shape of a ramp from rest to V over length L at time τ: distance, speed, acceleration.
   auto ramp = [V](Profile p, double L, double tau, double& x, double& v, double& a) {
-    if (p == Profile::Square) {
-      a = V / L;
-      v = a * tau;
-      x = a * tau * tau / 2;
-    } else {
-      const double w = kPi / L;
-      a = (kPi / 2) * (V / L) * std::sin(w * tau);
-      v = V * (1 - std::cos(w * tau)) / 2;
-      x = V * (tau - std::sin(w * tau) / w) / 2;
-    }
+    detail::ramp_shape(p, V, L, tau, x, v, a);
   };
   if (left ? t <= Ta : t < Ta) {
     ramp(accel_profile, Ta, t, s, sd, sdd);
