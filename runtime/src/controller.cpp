@@ -205,11 +205,13 @@ void Controller::drain() {
     if (a.dropped) continue;   // after a stop: the report says it was not run
     if (m && (m->start_tick != a.start_tick || m->blended_in != a.blended_in)) {
       // The core started it otherwise than proposed (real time: it came after its blend's start).
-      if (m->blended_in && !a.blended_in)
+      if (m->blended_in && !a.blended_in) {
+        if (missed_blends_++ == 0) first_missed_blend_ = m->loc;
         if (plan::Segment* prev = mirror_->find(a.index - 1)) {
           prev->blend_out = plan::BlendPiece{};
           if (Records::Entry* pe = records_->find(a.index - 1)) pe->r.blend_ticks = 0;
         }
+      }
       m->start_tick = a.start_tick;
       m->blended_in = a.blended_in;
       if (!a.blended_in) m->blend_in_at = 0;
@@ -669,6 +671,8 @@ Controller::TimingStats Controller::timing() const {
   t.max_lateness_us = core_->max_lateness_us_.load();
   t.late_periods = core_->late_periods_.load();
   t.realtime_priority = core_->fifo_.load();
+  t.missed_blends = missed_blends_;
+  t.first_missed_blend = first_missed_blend_;
   return t;
 }
 

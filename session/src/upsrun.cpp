@@ -362,6 +362,19 @@ int upsrun(const Options& o, Streams io) {
         if (!json_file) throw Failure(Exit::Io, "writing the plan '" + o.plan_json_path + "' failed");
       }
     }
+    if (o.realtime) {
+      // A continuous path the program asked for but the clock could not wait for: said, as
+      // KRL says "approximation not possible", with the line of the first segment it hit.
+      const auto st = session.controller().timing();
+      if (st.missed_blends > 0) {
+        const plan::SourceLoc& l = st.first_missed_blend;
+        io.err << l.file_name() << ":" << l.line << ":" << l.column
+               << ": warning: not blended with the motion before: it was planned after its blend's start (the planning "
+                  "task fell behind the clock), so the arm came to rest between them";
+        if (st.missed_blends > 1) io.err << "; " << st.missed_blends << " such segments in all";
+        io.err << "\n";
+      }
+    }
     if (!json_stdout) {
       segment_table(*robot, ran, io.out);
       if (o.realtime) {

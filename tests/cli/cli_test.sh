@@ -152,10 +152,22 @@ inputs)
   expect_rc 64 "$UPSRUN" --input 33=on@1 "$T/io.ups"
   grep -q "the driver's inputs are 1 to 32" "$T/err" || fail "$(cat "$T/err")" ;;
 realtime)
-  # The same plan in real time (the clock 16x faster than the wall clock, so 0.5 s).
-  # The clock runs from the start: the plan starts at the tick the program reached its first
-  # motion, and lasts 245 ticks, blended.
-  expect_rc 0 "$UPSRUN" --realtime --time-scale 16 --plan-json "$T/plan.json" "$SRC/examples/listing1-continuous.ups"
+  # The same plan in real time (the clock 4x faster than the wall clock, so 2 s). The clock
+  # runs from the start: the plan starts at the tick the program reached its first motion,
+  # and lasts 245 ticks, blended. A planning thread starved for the first segment's 113 ticks
+  # (a loaded machine) makes the core start the second at rest instead: that must be said
+  # (a warning with the line) and the run is tried again, up to three times in all.
+  for attempt in 1 2 3; do
+    expect_rc 0 "$UPSRUN" --realtime --time-scale 4 --plan-json "$T/plan.json" "$SRC/examples/listing1-continuous.ups"
+    if grep -q '"index":1,[^}]*"blend_ticks":0' "$T/plan.json"; then
+      grep -q "listing1-continuous.ups:10:1: warning: not blended with the motion before" "$T/err" ||
+        fail "a blend was missed without a warning: $(cat "$T/plan.json") $(cat "$T/err")"
+      [ $attempt -lt 3 ] || fail "never blended: $(cat "$T/plan.json")"
+      continue
+    fi
+    grep -q "warning" "$T/err" && fail "a warning on a blended run: $(cat "$T/err")"
+    break
+  done
   start1=$(sed -n 's/.*"index":1,"line":5,"command":"move","start_tick":\([0-9]*\).*/\1/p' "$T/plan.json")
   total=$(sed -n 's/.*"total_ticks":\([0-9]*\).*/\1/p' "$T/plan.json")
   [ -n "$start1" ] && [ -n "$total" ] && [ $((total - start1)) -eq 245 ] || fail "$(cat "$T/plan.json")"

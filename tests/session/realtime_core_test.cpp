@@ -341,3 +341,48 @@ TEST(RealtimePark, TheClockKeepsItsTicksWhileThePlanningThreadIsParked) {
     EXPECT_GT(st.clock_periods, 0);
   }
 }
+
+// A continuous path the planning thread could not keep up with: the second segment is handed
+// over (parked at Planned) only after the first has come to rest, past its blend's start. The
+// core starts it at rest instead, the report says no blend, the run counts it and names its
+// line, and the arm still ends on the target.
+TEST(RealtimePark, ASegmentHandedOverAfterItsBlendsStartIsStartedAtRestAndCounted) {
+  using P = rt::Controller::PlanningPoint;
+  auto robot = kin::default_robot();
+  rt::IdealDriver d(robot->num_actuators());
+  std::atomic<long> ticks{0};
+  std::atomic<long> release_at{-1};   // the tick after which the parked thread goes on
+  std::atomic<bool> release{false};
+  std::atomic<int> planned{0};
+  rt::Controller::Options opt;
+  opt.realtime = true;
+  opt.time_scale = 100;
+  opt.planning_hook = [&](P p) {
+    if (p != P::Planned || planned.fetch_add(1) != 1) return;   // the second segment
+    while (!release.load()) release.wait(false);
+  };
+  rt::Controller ctl(*robot, d, opt);
+  ctl.on_tick([&](const rt::Command&, const kin::Vec&) {
+    const long k = ticks.fetch_add(1) + 1;
+    const long at = release_at.load();
+    if (at >= 0 && k >= at && !release.load()) {
+      release = true;
+      release.notify_all();
+    }
+  });
+  plan::Modal m = plan::Modal::defaults(robot->info());
+  m.continuous = true;
+  ctl.submit(single(2, 40, m, 1));
+  release_at = ctl.end_tick() + 5;   // the first has ended: its blend window is long gone
+  ctl.submit(single(2, 20, m, 2));
+  ctl.sync();
+  EXPECT_FALSE(ctl.finish());
+  EXPECT_EQ(ctl.here()[2], 20.0);
+  const auto st = ctl.timing();
+  EXPECT_EQ(st.missed_blends, 1);
+  EXPECT_EQ(st.first_missed_blend.line, 2);
+  const auto r = ctl.report();
+  ASSERT_EQ(r.size(), 2u);
+  EXPECT_EQ(r[0].blend_ticks, 0);
+  EXPECT_GE(r[1].start_tick, r[0].end_tick);
+}

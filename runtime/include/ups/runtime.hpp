@@ -253,6 +253,11 @@ class Controller {
     double max_lateness_us = 0;   // of a clock wake-up past its deadline (wall-clock µs)
     long late_periods = 0;        // wake-ups later than one whole clock period
     bool realtime_priority = false;   // SCHED_FIFO was granted
+    /// Segments the program asked to blend (continuous path) that the core started at rest
+    /// instead: they were handed over after their blend's first tick had passed (the planning
+    /// task fell behind the clock). The first of them, for the warning.
+    long missed_blends = 0;
+    plan::SourceLoc first_missed_blend;
   };
   /// What the run holds in memory, and the most it held (a run's memory is bounded).
   struct MemoryStats {
@@ -377,6 +382,8 @@ class Controller {
   std::atomic<bool> stop_clock_{false};
   long halts_seen_ = 0;
   long pushed_ = 0, returned_ = 0, in_flight_peak_ = 0;
+  long missed_blends_ = 0;          // blends the core could not make (drain)
+  plan::SourceLoc first_missed_blend_;
   char ask_message_[128] = {};
   std::atomic<int> ask_state_{0};     // 0 none, 1 being written, 2 written
   std::function<void(const Command&, const Vec&)> on_tick_;
