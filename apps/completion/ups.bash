@@ -29,10 +29,11 @@ _ups_complete() {
         -o|--output) COMPREPLY=($(compgen -f -- "$cur")); return ;;
       esac ;;
     upsboard)
-      opts="--robot --port --idle --takeover --loopback --version --help"
+      opts="--robot --package --servo-report --port --idle --takeover --loopback --time-scale --watchdog --version --help"
       case $prev in
         --robot) COMPREPLY=($(compgen -f -X '!*.toml' -- "$cur") $(compgen -d -- "$cur")); return ;;
-        --port|--idle|--takeover) return ;;
+        --servo-report) COMPREPLY=($(compgen -f -- "$cur")); return ;;
+        --port|--idle|--takeover|--package|--time-scale|--watchdog) return ;;
       esac ;;
   esac
   if [[ $cur == -* ]]; then

@@ -1,10 +1,14 @@
 // upsboard — an emulated servo board on loopback UDP, for `upsrun --driver net:127.0.0.1:PORT`.
 //
-//   upsboard [--robot FILE] [--port N] [--idle SECONDS] [--takeover SECONDS] [--loopback]
-//            [--time-scale X] [--watchdog PERIODS]
+//   upsboard [--robot FILE] [--package LB] [--servo-report PATH] [--port N] [--idle SECONDS]
+//            [--takeover SECONDS] [--loopback] [--time-scale X] [--watchdog PERIODS]
 //
 // Serves the servo-board protocol (docs/driver-protocol.md, version 3) with the cycle-accurate
-// servo emulator behind it. It prints the port it listens on, then answers until it has been
+// servo emulator behind it: the robot's own rigid-body plant when its description has
+// [dynamics] (the shipped UPSarm's does), carrying --package LB that no controller is told
+// of, else the decoupled fallback — the same plant and code as upsrun's --driver emulator.
+// --servo-report PATH writes, when it stops, how closely its servos followed (upsrun
+// --servo-report's format). It prints the port it listens on, then answers until it has been
 // idle for --idle seconds (default 10; 0 = forever) or is interrupted. Its trajectory period
 // is T_t / --time-scale of wall time (the controller's --time-scale must be the same); it
 // refuses set points that break an axis's limits or come faster than that period, and brings
@@ -14,8 +18,14 @@
 // happen; at the end (also when interrupted), what it did with every datagram.
 #include <CLI/CLI.hpp>
 
+#include <charconv>
+#include <cmath>
 #include <csignal>
+#include <cstdio>
+#include <fstream>
 #include <iostream>
+#include <string>
+#include <vector>
 
 #include "../cli_exit.hpp"
 #include "ups/kinematics.hpp"
@@ -25,6 +35,53 @@ namespace {
 ups::rt::ServoBoard* g_board = nullptr;   // for the signal handler: stop() stores an atomic flag
 extern "C" void on_signal(int) {
   if (g_board) g_board->stop();
+}
+
+std::string json_string(const std::string& s) {
+  std::string o = "\"";
+  for (const char c : s) {
+    if (c == '"' || c == '\\') {
+      o += '\\';
+      o += c;
+    } else if (static_cast<unsigned char>(c) < 0x20) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\u%04x", c);
+      o += buf;
+    } else {
+      o += c;
+    }
+  }
+  return o + "\"";
+}
+
+std::string json_number(double v) {
+  if (!std::isfinite(v)) return "null";
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);   // shortest form that reads back exactly
+  return std::string(buf, r.ptr);
+}
+
+/// upsrun --servo-report's format, from the board's servos: per axis the largest and RMS
+/// following error (the axis's unit and counts) and the time saturated, over every servo
+/// sample the board ran.
+void servo_report(const ups::rt::ServoEmulator& servo, const ups::kin::RobotInfo& info, double package_lb,
+                  std::ostream& out) {
+  const ups::rt::ServoStats st = servo.stats();
+  out << "{\n  \"servo_hz\": " << json_number(1000.0 / info.timing.servo_ms) << ",\n  \"source\": \"upsboard\",\n"
+      << "  \"package_lb\": " << json_number(package_lb) << ",\n  \"samples\": " << st.samples << ",\n  \"axes\": [";
+  for (std::size_t i = 0; i < info.actuators.size(); ++i) {
+    const auto& a = info.actuators[i];
+    const int k = static_cast<int>(i);
+    const double rms = st.samples > 0 ? std::sqrt(st.sum_sq_error[k] / static_cast<double>(st.samples)) : 0.0;
+    out << (i ? ",\n" : "\n") << "    {\"name\": " << json_string(a.name) << ", \"unit\": \"" << ups::kin::unit_name(a.unit)
+        << "\", \"max_following_error\": " << json_number(ups::kin::to_external(a.unit, st.max_error[k]))
+        << ", \"rms_following_error\": " << json_number(ups::kin::to_external(a.unit, rms))
+        << ", \"max_following_error_counts\": " << json_number(st.max_error_counts[k])
+        << ", \"saturated_ms\": " << json_number(st.saturated[k] * info.timing.servo_ms) << "}";
+  }
+  out << "\n  ],\n  \"faults\": [";
+  if (auto f = servo.fault()) out << json_string(f->what());
+  out << "]\n}\n";
 }
 }  // namespace
 
@@ -38,7 +95,14 @@ int main(int argc, char** argv) {
   bool loopback = false;
   double time_scale = 1;
   int watchdog = ups::rt::ServoBoard::kWatchdogPeriods;
+  double package = 0;
+  std::string report_path;
   app.add_option("--robot", robot_file, "robot description (TOML); default: the built-in UPSarm");
+  app.add_option("--package", package,
+                 "the emulated plant carries a package of LB at the TCP that the controller is not told of")
+      ->check(CLI::Range(0.0, 1e4));
+  app.add_option("--servo-report", report_path,
+                 "when it stops, write how closely the servos followed (JSON, upsrun --servo-report's format)");
   app.add_option("--port", port, "UDP port on 127.0.0.1 (0: any free one)")->check(CLI::Range(0, 65535));
   app.add_option("--idle", idle, "stop after this many seconds without a request (0: never)")->check(CLI::Range(0.0, 1e6));
   app.add_option("--takeover", takeover,
@@ -59,10 +123,22 @@ int main(int argc, char** argv) {
     bopt.takeover_seconds = takeover;
     bopt.time_scale = time_scale;
     bopt.watchdog_periods = watchdog;
-    ups::rt::ServoBoard board(robot->info(), bopt);
+    bopt.package_lb = package;
+    std::ofstream report;
+    if (!report_path.empty()) {   // opened before anything is served: a path that cannot be written is an error now
+      report.open(report_path, std::ios::binary | std::ios::trunc);
+      if (!report) {
+        std::cerr << "upsboard: error: cannot write the servo report '" << report_path << "'\n";
+        return static_cast<int>(ups::apps::Exit::Io);
+      }
+    }
+    ups::rt::ServoBoard board(*robot, bopt);
     board.servo().io().set_loopback(loopback);
     board.on_event([](const std::string& line) { std::cerr << "upsboard: " << line << std::endl; });
     std::cout << "upsboard: " << robot->info().name << " on 127.0.0.1:" << board.port() << std::endl;
+    std::cerr << "upsboard: the servos run the " << (robot->info().dynamics ? "rigid-body plant" : "decoupled fallback plant");
+    if (package > 0) std::cerr << " carrying an undeclared package of " << package << " lb";
+    std::cerr << std::endl;
     // Interrupted or terminated: stop serving, and still give the report.
     g_board = &board;
     std::signal(SIGINT, on_signal);
@@ -77,6 +153,14 @@ int main(int argc, char** argv) {
               << " corrupt (CRC-32C), " << st.other_version << " of another protocol version" << std::endl;
     std::cout << "upsboard: " << st.set_points_refused << " set points refused; " << st.watchdog_stops
               << " lost links; " << st.own_cycles << " cycles of the board's own stops" << std::endl;
+    if (report.is_open()) {
+      servo_report(board.servo(), robot->info(), package, report);
+      report.close();
+      if (!report) {
+        std::cerr << "upsboard: error: writing the servo report '" << report_path << "' failed\n";
+        return static_cast<int>(ups::apps::Exit::Io);
+      }
+    }
   } catch (const std::exception& e) {
     std::cerr << "upsboard: error: " << e.what() << "\n";
     return ups::apps::exit_code(e);   // by the error's type: a socket 74, a bad description 65

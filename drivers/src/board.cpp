@@ -22,7 +22,30 @@ namespace ups::rt {
 ServoBoard::ServoBoard(const kin::RobotInfo& info, int port, double takeover_seconds)
     : ServoBoard(info, Options{port, takeover_seconds, 1.0, kWatchdogPeriods}) {}
 
-ServoBoard::ServoBoard(const kin::RobotInfo& info, const Options& opt) : info_(info), servo_(info), opt_(opt) {
+ServoBoard::ServoBoard(const kin::RobotInfo& info, const Options& opt)
+    : info_(info), servo_(info), ff_bound_(info, servo_.model()), opt_(opt) {
+  open();
+}
+
+namespace {
+ServoOptions plant(const ServoBoard::Options& opt) {
+  if (!(opt.package_lb >= 0) || !std::isfinite(opt.package_lb))
+    throw DriverError("board: a package must be a mass of 0 lb or more");
+  ServoOptions so;
+  so.package_lb = opt.package_lb;
+  return so;
+}
+}  // namespace
+
+ServoBoard::ServoBoard(const kin::Robot& robot, const Options& opt)
+    : info_(robot.info()), servo_(robot, plant(opt)), ff_bound_(robot), opt_(opt) {
+  if (robot.info().dynamics) own_ff_.emplace(robot, FeedforwardMode::Full);
+  open();
+}
+
+void ServoBoard::open() {
+  const Options& opt = opt_;
+  const kin::RobotInfo& info = info_;
   if (!(opt.time_scale > 0) || !std::isfinite(opt.time_scale))
     throw DriverError("board: a time scale must be a positive number");
   if (opt.watchdog_periods < 1) throw DriverError("board: the watchdog needs at least one period");
@@ -73,7 +96,7 @@ struct AxisLimits {
   double step = 0;               // |t(k) − t(k−1)|
   double velocity = 0;           // |v(k)|, counts/s
   double accel = 0;              // |t(k) − 2t(k−1) + t(k−2)|
-  double ff_centre = 0, ff_half = 0;   // |f − centre| ≤ half (DAC counts); half < 0: no check
+  double force = 0;              // the force at the DAC's full scale (the feedforward: FeedforwardBound)
   double dmax_step = 0;          // the own stop's change of velocity per cycle, counts/s
 };
 
@@ -95,7 +118,7 @@ void ServoBoard::serve(double idle_seconds) {
   std::vector<AxisLimits> lim(n);
   for (int i = 0; i < n; ++i) {
     const auto& a = acts[i];
-    const auto& m = servo_.model()[i];
+    const auto& m = ff_bound_.axes()[i];
     AxisLimits& L = lim[i];
     L.c = counts_per_internal(a);
     L.lo = std::floor(a.min * L.c) - 1;
@@ -104,12 +127,7 @@ void ServoBoard::serve(double idle_seconds) {
     L.velocity = kLimitMargin * a.vmax * L.c + 2;
     const double amax = std::max(a.amax, a.dmax);
     L.accel = kLimitMargin * amax * Tt * Tt * L.c + 2;
-    if (m.force_limit > 0) {
-      L.ff_centre = m.gravity / m.force_limit * 32767.0;
-      L.ff_half = kLimitMargin * (m.inertia * amax + m.coulomb) / m.force_limit * 32767.0 + 2;
-    } else {
-      L.ff_half = -1;
-    }
+    L.force = m.force_limit;
     L.dmax_step = a.dmax * L.c * Tt;
   }
   auto log = [&](const std::string& line) {
@@ -139,23 +157,23 @@ void ServoBoard::serve(double idle_seconds) {
   int settle_left = 0;
   double next_ramp = 0;
   std::vector<std::int32_t> cycle_target(n, 0);   // the targets of the cycle in force
+  std::vector<std::int16_t> cycle_ff(n, 0);        // and its feedforward (DAC counts)
+  long cycle_tick = 0;
+  Vec at_q = Vec::Zero(n), at_qd = Vec::Zero(n), at_qdd = Vec::Zero(n), own_f = Vec::Zero(n);   // the own stop's set point
 
   wire::Request r;
   r.target.reserve(wire::kMaxAxes);
   r.feedforward.reserve(wire::kMaxAxes);
   wire::Answer ans;
   ans.measured.reserve(wire::kMaxAxes);
-  Command cmd;
-  cmd.q = Vec::Zero(n);
-  cmd.qd = Vec::Zero(n);
-  cmd.qdd = Vec::Zero(n);
-  cmd.feedforward = Vec::Zero(n);
 
   auto reply = [&](const unsigned char* bytes, std::size_t len, const sockaddr_in& to) {
     sendto(fd_, bytes, len, 0, reinterpret_cast<const sockaddr*>(&to), sizeof to);
   };
+  // One trajectory cycle of the servos on the cycle's targets and feedforward, as the wire
+  // carried them: the in-process emulator's own entry point.
   auto run_cycle = [&](bool mine) {
-    servo_.send(cmd);
+    servo_.send_counts(cycle_tick, cycle_target.data(), cycle_ff.data());
     for (int s = 0; s < samples; ++s) {
       servo_.clock(dt);
       if (sample_) sample_(cycle_target, servo_.measured(), mine);
@@ -223,11 +241,19 @@ void ServoBoard::serve(double idle_seconds) {
       ramp_v[i] = vn;
       v1[i] = static_cast<std::int32_t>(std::lround(vn));
       cycle_target[i] = static_cast<std::int32_t>(std::lround(x));
-      const auto& m = servo_.model()[i];
-      const double vi = vn / lim[i].c, ai = (vn - v0) / Tt / lim[i].c;   // internal units
-      cmd.q[i] = cycle_target[i] / lim[i].c;
-      cmd.feedforward[i] = m.inertia * ai + m.gravity + m.coulomb * std::atan(vi) * 2 / kin::kPi;
+      at_q[i] = cycle_target[i] / lim[i].c;   // internal units
+      at_qd[i] = vn / lim[i].c;
+      at_qdd[i] = (vn - v0) / Tt / lim[i].c;
     }
+    // The board's own feedforward: its model's, with no payload (it is not told one).
+    if (own_ff_) {
+      own_ff_->compute(at_q, at_qd, at_qdd, 0.0, own_f);
+    } else {
+      const auto& model = servo_.model();
+      for (int i = 0; i < n; ++i)
+        own_f[i] = model[i].inertia * at_qdd[i] + model[i].gravity + model[i].coulomb * std::atan(at_qd[i]) * 2 / kin::kPi;
+    }
+    for (int i = 0; i < n; ++i) cycle_ff[i] = to_dac(own_f[i], lim[i].force);
     if (!moved) --settle_left;
     std::copy(t1.begin(), t1.end(), t2.begin());
     std::copy(cycle_target.begin(), cycle_target.end(), t1.begin());
@@ -240,6 +266,11 @@ void ServoBoard::serve(double idle_seconds) {
   };
   // The checks of a set point: the reason it fails and the axis (from 1), or None.
   auto check = [&](const wire::Request& q, std::uint16_t& axis) {
+    for (int i = 0; i < n; ++i) {   // the feedforward's law at the set point (FeedforwardBound)
+      at_q[i] = q.target[i] / lim[i].c;
+      at_qd[i] = q.velocity[i] / lim[i].c;
+    }
+    const int ff_axis = ff_bound_.check(at_q, at_qd, q.feedforward.data());
     for (int i = 0; i < n; ++i) {
       const AxisLimits& L = lim[i];
       const double t = q.target[i], a = t1[i], b = t2[i];
@@ -248,7 +279,7 @@ void ServoBoard::serve(double idle_seconds) {
       if (std::abs(t - a) > L.step) return wire::Reason::Step;
       if (std::abs(static_cast<double>(q.velocity[i])) > L.velocity) return wire::Reason::Velocity;
       if (std::abs(t - 2 * a + b) > L.accel) return wire::Reason::Acceleration;
-      if (L.ff_half >= 0 && std::abs(q.feedforward[i] - L.ff_centre) > L.ff_half) return wire::Reason::Feedforward;
+      if (i == ff_axis) return wire::Reason::Feedforward;
     }
     axis = 0;
     return wire::Reason::None;
@@ -267,6 +298,7 @@ void ServoBoard::serve(double idle_seconds) {
       at[i] = q.target[i] / lim[i].c;
       t1[i] = t2[i] = cycle_target[i] = q.target[i];
       v1[i] = 0;
+      cycle_ff[i] = 0;
     }
     servo_.start(at);   // (a new session clears a trip)
     for (int k = 0; k < 32; ++k) servo_.set_output(k + 1, q.outputs >> k & 1u);   // I/O n is bit n − 1
@@ -326,11 +358,10 @@ void ServoBoard::serve(double idle_seconds) {
         status = own_answer_status();
       } else {
         for (int i = 0; i < n; ++i) {
-          cmd.q[i] = q.target[i] / lim[i].c;
-          cmd.feedforward[i] = q.feedforward[i] / 32767.0 * servo_.model()[i].force_limit;
           cycle_target[i] = q.target[i];
+          cycle_ff[i] = q.feedforward[i];
         }
-        cmd.tick = q.tick;
+        cycle_tick = static_cast<long>(q.tick);
         for (int k = 0; k < 32; ++k) servo_.set_output(k + 1, q.outputs >> k & 1u);   // I/O n is bit n − 1
         std::copy(t1.begin(), t1.end(), t2.begin());
         std::copy(q.target.begin(), q.target.end(), t1.begin());

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <mutex>
+#include <optional>
 
 #include "net_helpers.hpp"
 #include "ups/kinematics.hpp"
@@ -137,12 +138,18 @@ struct Refusal {
 
 /// A session at home on a board (time scale 32: 1 ms periods), `lead` legal set points one
 /// period apart, then `bad`; what the board answered and what its servos did.
+/// With `plant`, the board runs that robot's own plant (rigid-body) and feedforward check;
+/// without, the decoupled fallback of the default robot's RobotInfo.
 Refusal refuse(const std::vector<std::vector<std::int32_t>>& lead, std::vector<std::int32_t> bad,
-               std::vector<std::int16_t> ff = {}, std::vector<std::int32_t> velocity = {}, bool paced = true) {
+               std::vector<std::int16_t> ff = {}, std::vector<std::int32_t> velocity = {}, bool paced = true,
+               const kin::Robot* plant = nullptr) {
   auto robot = kin::default_robot();
   const auto& info = robot->info();
   const std::uint32_t per = test::period_us(info, 32);
-  Recorded rec(info, 32, 100000);
+  std::optional<Recorded> made;
+  if (plant) made.emplace(*plant, 32, 100000);
+  else made.emplace(info, 32, 100000);
+  Recorded& rec = *made;
   Udp u;
   const std::uint64_t nonce = 99;
   std::uint32_t seq = 1;
@@ -244,6 +251,59 @@ TEST(ServoBoard, AFeedforwardBeyondTheAxisDynamicsIsRefused) {
   ff[2] = 8192;
   ff[4] = -32767;               // q5 pushed with its whole force: no set point needs it
   expect_refused(refuse({home}, home, ff), rt::wire::Reason::Feedforward, 5);
+}
+
+TEST(ServoBoard, AFeedforwardBeyondTheRigidBodyModelAtTheSetPointIsRefused) {
+  // A board with the UPSarm's own plant checks the feedforward against its rigid-body model
+  // at the set point (FeedforwardBound): at home, at rest, every axis at the top of its
+  // bound is followed; one DAC count more on one axis is refused, reason 4, that axis.
+  auto robot = kin::default_robot();
+  const auto& info = robot->info();
+  const int n = robot->num_actuators();
+  const rt::FeedforwardBound bound(*robot);
+  ASSERT_TRUE(bound.rigid_body());
+  auto home = counts_of(info, robot->home());
+  kin::Vec q(n), lo, hi;
+  for (int i = 0; i < n; ++i) q[i] = home[static_cast<std::size_t>(i)] / rt::counts_per_internal(info.actuators[static_cast<std::size_t>(i)]);
+  ASSERT_TRUE(bound.bounds(q, kin::Vec::Zero(n), lo, hi));
+  int axis = -1;   // the axis whose bound is furthest inside the DAC's range
+  for (int i = 0; i < n; ++i)
+    if (axis < 0 || hi[i] < hi[axis]) axis = i;
+  ASSERT_LT(hi[axis], 32000.0);
+  std::vector<std::int16_t> top(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) top[static_cast<std::size_t>(i)] = static_cast<std::int16_t>(std::floor(hi[i]));
+
+  Recorded rec(*robot, 32, 100000);
+  Udp u;
+  const std::uint32_t per = test::period_us(info, 32);
+  ASSERT_EQ(exchange(u, rec.board.port(), request(7, 1, home, true, 0, per)).status, 0);
+  auto r = request(7, 2, home, false, 0, per);
+  r.feedforward = top;
+  std::this_thread::sleep_for(std::chrono::microseconds(per + 100));
+  EXPECT_EQ(exchange(u, rec.board.port(), r).status, 0);   // at its bound: followed
+  r = request(7, 3, home, false, 0, per);
+  r.feedforward = top;
+  ++r.feedforward[static_cast<std::size_t>(axis)];
+  std::this_thread::sleep_for(std::chrono::microseconds(per + 100));
+  const auto a = exchange(u, rec.board.port(), r);
+  EXPECT_TRUE(a.status & rt::wire::kSetPointRefused) << a.status;
+  EXPECT_EQ(a.reason, rt::wire::Reason::Feedforward);
+  EXPECT_EQ(a.axis, axis + 1);
+  rec.wait_for("at rest");
+  rec.join();
+  EXPECT_EQ(rec.board.stats().set_points_refused, 1);
+  // The servos ran the one set point they followed, then only the board's own stop.
+  ASSERT_GE(rec.samples.size(), 32u);
+  for (std::size_t k = 0; k < rec.samples.size(); ++k) EXPECT_EQ(rec.samples[k].own, k >= 32) << k;
+}
+
+TEST(ServoBoard, AFeedforwardOutsideTheDacsRangeIsRefusedByTheRigidBodyBoard) {
+  // −32768: no controller sends it (to_dac clamps to ±32767).
+  auto robot = kin::default_robot();
+  auto home = counts_of(robot->info(), robot->home());
+  std::vector<std::int16_t> ff(home.size(), 0);
+  ff[6] = -32768;
+  expect_refused(refuse({home}, home, ff, {}, true, robot.get()), rt::wire::Reason::Feedforward, 7);
 }
 
 TEST(ServoBoard, SetPointsFasterThanItsPeriodAreRefused) {

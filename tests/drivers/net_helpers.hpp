@@ -130,6 +130,9 @@ struct Served {
           board.servo().io().set_loopback(loopback);   // on the board's thread, before it serves
           board.serve();
         }) {}
+  /// A board with the robot's own plant (rigid-body with [dynamics]).
+  Served(const kin::Robot& robot, const rt::ServoBoard::Options& opt)
+      : board(robot, opt), thread([this] { board.serve(); }) {}
   ~Served() { join(); }
   void join() {
     board.stop();
@@ -148,6 +151,14 @@ struct Recorded {
   };
   explicit Recorded(const kin::RobotInfo& info, double scale = 1.0, int watchdog = 1000, bool loopback = false)
       : board(info, rt::ServoBoard::Options{0, rt::ServoBoard::kTakeoverSeconds, scale, watchdog}) {
+    begin(loopback);
+  }
+  /// A board with the robot's own plant (rigid-body with [dynamics]) carrying `package_lb`.
+  Recorded(const kin::Robot& robot, double scale, int watchdog, double package_lb = 0, bool loopback = false)
+      : board(robot, rt::ServoBoard::Options{0, rt::ServoBoard::kTakeoverSeconds, scale, watchdog, package_lb}) {
+    begin(loopback);
+  }
+  void begin(bool loopback) {
     board.servo().io().set_loopback(loopback);
     samples.reserve(1 << 15);   // never a reallocation on the board's thread in the middle of a cycle
     board.on_sample([this](const std::vector<std::int32_t>& t, const kin::Vec& m, bool own) {
@@ -228,6 +239,25 @@ inline void clocked_cycle(rt::MotionDriver& d, const rt::Command& c, const kin::
     next += step;
     std::this_thread::sleep_until(next);
     d.clock(dt);
+  }
+}
+
+/// One trajectory cycle of a board driver the test clocks itself, as fast as the board
+/// answers and no faster than its period: the set point goes out at `next` (which then moves
+/// on by a wall period, or to now when the test is late: never a burst), and the cycle's
+/// clock periods, an eighth of it each and an eighth of the wall period apart, run until the
+/// answer is in (or the cycle ends without one: the driver's lost link).
+inline void answered_cycle(rt::NetDriver& d, const rt::Command& c, const kin::RobotInfo& info, double time_scale,
+                           std::chrono::steady_clock::time_point& next) {
+  using namespace std::chrono;
+  const double Tt = info.timing.tick_ms / 1000.0;
+  const auto period = duration_cast<steady_clock::duration>(duration<double>(Tt / time_scale));
+  std::this_thread::sleep_until(next);
+  next = std::max(next + period, steady_clock::now());
+  d.send(c);
+  for (int k = 0; k < 8 && !d.answered() && !d.fault(); ++k) {
+    std::this_thread::sleep_for(period / 8);
+    d.clock(Tt / 8);
   }
 }
 

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -727,8 +728,74 @@ class NetDriver : public Driver {
   unsigned char rx_[wire::kMaxDatagram + 16] = {};
 };
 
+/// The feedforward a board accepts with a set point (reason 4 of the protocol when it does
+/// not): what the axis can be asked at that set point by any of the trajectory task's modes
+/// (rt::Feedforward: off, paper, full), with margin for the quantisation. DAC counts f_i, the
+/// force limit F_i (the DAC's full scale), ā_j = max(amax_j, dmax_j), C_i the drive's Coulomb
+/// friction:
+///
+///   always          −32767 ≤ f_i ≤ 32767   (−32768 is outside the DAC's range: no controller
+///                                           makes it, to_dac clamps to ±32767)
+///   rigid-body      at the set point's q = target/c and q̇ = velocity/c, for the payloads
+///   model           P ∈ {0, P_max} (the description's payload_max: a program may declare any
+///   ([dynamics])    payload in between, and the board is not told which), with M_q(q; P),
+///                   b_q(q, q̇; P) (kin::Dynamics: M_q = JᵀMJ + R, b_q the gravity, Coriolis,
+///                   centrifugal and J̇q̇ terms) and γ(q; P) = Jᵀ·[g_1..g_6, 0..0] (the paper's
+///                   gravity of joints 1–6, Cheng §5):
+///                     full's range   b_i ± Σ_j |M_q,ij|·ā_j           (every |q̈_j| ≤ ā_j)
+///                     paper's range  γ_i ± M_q,ii·ā_i  (actuators 1–6; the crank's own inertia
+///                                    of Eq. 48 is less than M_q,33)
+///                   [l_i, u_i] the hull of both ranges at both payloads and of 0 (off, and
+///                   the wrist's paper feedforward, which is friction alone); centre
+///                   z_i = (l_i + u_i)/2, half-width h_i = (u_i − l_i)/2, and
+///                     |f_i·F_i/32767 − z_i| ≤ 1.25·(h_i + C_i) + 2·F_i/32767
+///                   (25 % over the model, as every check of the board allows; Coulomb
+///                   friction C·atan(q̇)·2/π is at most C; 2 DAC counts of quantisation).
+///                   The hull's ends are exact: M_q and b_q are affine in P (the payload is a
+///                   point mass and a box's inertia, both ∝ P), so b_i + Σ_j |M_q,ij|·ā_j is
+///                   convex in P and its largest value is at P = 0 or P_max (and the least
+///                   of b_i − Σ_j |M_q,ij|·ā_j likewise). A set point whose configuration the
+///                   model cannot evaluate (the direct map fails) is refused.
+///   decoupled       (no [dynamics]: AxisDynamics M_i, g_i, C_i, F_i, as before)
+///   fallback          |f_i·F_i/32767 − g_i| ≤ 1.25·(M_i·ā_i + C_i) + 2·F_i/32767
+///
+/// Not thread-safe (a workspace of its own): one per board.
+class FeedforwardBound {
+ public:
+  /// The rigid-body law when the description has [dynamics], the decoupled one otherwise,
+  /// with default_dynamics(robot)'s force limits. The robot must outlive the bound.
+  explicit FeedforwardBound(const kin::Robot& robot);
+  /// The decoupled law for `model`.
+  FeedforwardBound(const kin::RobotInfo& info, std::vector<AxisDynamics> model);
+  FeedforwardBound(FeedforwardBound&&) noexcept;
+  ~FeedforwardBound();
+  /// The DAC counts [lo_i, hi_i] accepted on each axis at the set point (q, q̇), internal
+  /// units (lo > hi: nothing is). False when the model cannot be evaluated there.
+  bool bounds(const Vec& q, const Vec& qd, Vec& lo, Vec& hi) const;
+  /// The first axis (from 0) whose feedforward f (DAC counts) is outside its bounds at the
+  /// set point, or −1; every axis when the model cannot be evaluated (0).
+  int check(const Vec& q, const Vec& qd, const std::int16_t* f) const;
+  bool rigid_body() const;
+  const std::vector<AxisDynamics>& axes() const { return axes_; }
+  static constexpr double kMargin = 1.25;
+  static constexpr double kQuantisationDac = 2;
+
+ private:
+  struct Work;
+  const kin::RobotInfo& info_;
+  std::vector<AxisDynamics> axes_;
+  std::unique_ptr<Work> work_;
+};
+
 /// An emulated servo board on the other side of the protocol: a ServoEmulator behind a UDP
 /// socket on the loopback interface, for tests and for `upsboard`.
+///
+/// Its servos are the in-process emulator's own code: built from a kin::Robot, the robot's
+/// rigid-body plant when its description has [dynamics] (carrying Options::package_lb, a
+/// package the controller need not know), else the decoupled fallback; built from a
+/// RobotInfo, the fallback. Each executed request's targets (counts) and feedforward (DAC
+/// counts) go to ServoEmulator::send_counts as the wire carried them, so a run through the
+/// board and the same set points on an in-process ServoEmulator are the same servo cycles.
 ///
 /// Its servos run cycle by cycle: each executed request's set point runs for one trajectory
 /// cycle of servo samples, then the board answers. It also keeps a wall clock of its own,
@@ -753,9 +820,12 @@ class NetDriver : public Driver {
 ///     |t_i(k) − t_i(k−1)| ≤ 1.25·vmax_i·T_t·c_i + 2                           (step)
 ///     |v_i(k)| ≤ 1.25·vmax_i·c_i + 2                                          (velocity, counts/s)
 ///     |t_i(k) − 2t_i(k−1) + t_i(k−2)| ≤ 1.25·max(amax_i, dmax_i)·T_t²·c_i + 2  (acceleration)
-///     |f_i(k)·F_i/32767 − g_i| ≤ 1.25·(M_i·max(amax_i, dmax_i) + C_i) + 2·F_i/32767  (feedforward)
+///     f_i(k) within FeedforwardBound's law at (t(k), v(k))                    (feedforward)
 ///
-/// and that it conforms to the pacing law (NetDriver's, with tolerance kBurstPeriods·T). A
+/// — with the rigid-body model (a board built from a kin::Robot whose description has
+/// [dynamics]) the feedforward any of the trajectory task's modes can ask at that set point,
+/// at any payload up to payload_max, with 25 % margin; with the decoupled fallback
+/// |f_i(k)·F_i/32767 − g_i| ≤ 1.25·(M_i·max(amax_i, dmax_i) + C_i) + 2·F_i/32767 — and that it conforms to the pacing law (NetDriver's, with tolerance kBurstPeriods·T). A
 /// set point that fails is not executed: the board answers it with kSetPointRefused, the
 /// reason and the axis, and brings the axes to rest itself (below).
 ///
@@ -792,10 +862,15 @@ class ServoBoard {
     double takeover_seconds = kTakeoverSeconds;
     double time_scale = 1.0;                       // the board's period is T_t / time_scale
     int watchdog_periods = kWatchdogPeriods;
+    double package_lb = 0;                         // what the rigid-body plant carries (lb)
   };
-  /// Binds 127.0.0.1:port (0: any free port; port() tells which).
+  /// Binds 127.0.0.1:port (0: any free port; port() tells which). The decoupled fallback
+  /// plant and feedforward check.
   ServoBoard(const kin::RobotInfo& info, int port = 0, double takeover_seconds = kTakeoverSeconds);
   ServoBoard(const kin::RobotInfo& info, const Options& opt);
+  /// The robot's own plant and feedforward check: rigid-body with [dynamics], else the
+  /// fallback (as ServoEmulator(robot)). The robot must outlive the board.
+  ServoBoard(const kin::Robot& robot, const Options& opt);
   ~ServoBoard();
   ServoBoard(const ServoBoard&) = delete;
   ServoBoard& operator=(const ServoBoard&) = delete;
@@ -843,8 +918,11 @@ class ServoBoard {
     std::atomic<long> executed{0}, retransmitted{0}, out_of_session{0}, out_of_order{0}, refused{0}, sessions{0},
         ended{0}, malformed{0}, corrupt{0}, other_version{0}, set_points_refused{0}, watchdog_stops{0}, own_cycles{0};
   };
+  void open();
   const kin::RobotInfo& info_;
   ServoEmulator servo_;
+  FeedforwardBound ff_bound_;
+  std::optional<Feedforward> own_ff_;   // the own stop's feedforward, rigid-body (payload 0)
   Options opt_;
   int fd_ = -1, port_ = 0;
   std::uint32_t period_us_ = 0;
