@@ -83,12 +83,11 @@ Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std
     if (!inputs.empty() || loopback)
       throw Failure(Exit::Usage, "--input and --loopback emulate inputs; a board has its own (--driver " + spec + ")");
     try {
-      // The board's own model is the decoupled one (ServoBoard's emulated servos, and the
-      // feedforward check it makes on every set point): the feedforward it is sent is that
-      // model's, scaled to its DAC, and none with --feedforward off.
-      d.feedforward.reset();
-      const auto model = rt::default_dynamics(robot.info());
-      if (options.feedforward != rt::FeedforwardMode::Off) d.dynamics = model;
+      // The board runs the robot's own plant and checks the feedforward against the same
+      // model (ServoBoard from a kin::Robot, upsboard --robot): it is sent the trajectory
+      // task's feedforward (rt::Feedforward, as the emulator is), scaled to the drives' DAC.
+      const auto model = rt::default_dynamics(robot);
+      d.dynamics = model;
       d.driver = std::make_unique<rt::NetDriver>(robot.info(), model, where.substr(0, colon), port, 200,
                                                  options.time_scale);
       d.driver->start(robot.home());   // is the board there? An I/O error before anything runs.

@@ -336,19 +336,24 @@ killed_controller)
 board_refuses)
   # A board whose q3 may accelerate at 5 in/s² only: the controller's set points (28.65 in/s²)
   # break its limit; it refuses the first such set point rather than execute it, brings the
-  # arm to rest itself, and the run ends with the fault, exit 70.
+  # arm to rest itself, and the run ends with the fault, exit 70. Without feedforward the
+  # targets' change of step gives it away; with it (the default, full), the feedforward that
+  # accelerates q3 beyond what the board's model allows comes first.
   UPSBOARD="$(dirname "$UPSRUN")/upsboard"
   sed 's/^amax = 57.3/amax = 5.0/; s/^dmax = 57.3/dmax = 5.0/' "$SRC/examples/robots/upsarm.toml" >"$T/slow.toml"
   "$UPSBOARD" --idle 10 --time-scale 8 --robot "$T/slow.toml" >"$T/board.log" 2>&1 &
   board=$!
   for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log" | head -1)
-  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --feedforward off --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -qE "listing1.ups:(5|10): error: .*refused the set point at tick [0-9]+: actuator 3 \(q3\).* a change of step beyond its acceleration limit" "$T/err" ||
     { kill $board; fail "$(cat "$T/err")"; }
   grep -q "the board brings the arm to rest itself within its deceleration limits" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
+  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  grep -qE "listing1.ups:(5|10): error: .*refused the set point at tick [0-9]+: actuator 3 \(q3\).* a feedforward beyond its dynamics" "$T/err" ||
+    { kill $board; fail "$(cat "$T/err")"; }
   kill -INT $board; wait $board
-  grep -q "1 set points refused" "$T/board.log" || fail "$(cat "$T/board.log")" ;;
+  grep -q "2 set points refused" "$T/board.log" || fail "$(cat "$T/board.log")" ;;
 timescale_trace)
   # The clock thread writes the trace while the run ends: never a crash, always whole.
   for i in $(seq 10); do
