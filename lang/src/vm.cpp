@@ -29,6 +29,7 @@
 // every instruction's depth is checked against the verifier's (Function::depth_at).
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <deque>
@@ -118,7 +119,20 @@ std::string short_number(double x) {
 /// added when the remainder is not 0 and its sign differs from the divisor's, so the result
 /// is a - floor(a/b)*b with the sign of the divisor. (The signs are compared, not m * b < 0,
 /// which underflows to -0 for tiny operands: the differential oracle found it.)
+///
+/// Integral operands below 2^53 (the common case: counters, indices) take the integer
+/// remainder instead, which is the same number: both are exact, and a zero remainder keeps
+/// fmod's sign, the dividend's. (libm's fmod was half of the time of a loop of `%`.)
 inline double floored_mod(double a, double b) {
+  if (std::fabs(a) < 0x1p53 && std::fabs(b) < 0x1p53) {
+    const auto ia = static_cast<std::int64_t>(a), ib = static_cast<std::int64_t>(b);
+    if (static_cast<double>(ia) == a && static_cast<double>(ib) == b && ib != 0) [[likely]] {
+      std::int64_t r = ia % ib;
+      if (r == 0) return std::copysign(0.0, a);
+      if ((r < 0) != (ib < 0)) r += ib;
+      return static_cast<double>(r);
+    }
+  }
   double m = std::fmod(a, b);
   if ((m > 0) ? b < 0 : (m < 0 && b > 0)) m += b;
   return m;
@@ -1384,6 +1398,19 @@ L_ADD : {
 }
 L_ADDN : {
   const int n = READ8();
+  {
+    // Numbers only (a sum of terms): summed here. The operands are finite, so a partial sum
+    // that overflows stays infinite to the end; then op_addn sums again and names the step.
+    Value* v = sp - n;
+    double r = -0.0;   // the additive identity of IEEE 754 (0.0 would turn a sum of -0s into +0)
+    int i = 0;
+    for (; i < n && v[i].tag == Tag::Num; ++i) r += v[i].n;
+    if (i == n && std::isfinite(r)) [[likely]] {
+      v[0].n = r;
+      sp = v + 1;   // numbers hold nothing to drop
+      DISPATCH();
+    }
+  }
   HEAVY(sp = op_addn(sp, n));
   DISPATCH();
 }
