@@ -337,8 +337,10 @@ TEST(LangProperty, PrintedPositionsParseBackToTheSameValue) {
   std::uniform_real_distribution<double> u(-1, 1);
   for (int i = 0; i < 50; ++i) {
     char buf[256];
-    std::snprintf(buf, sizeof buf, "P = trans(rxyz(%.3f, %.3f, %.3f), vect(%.3f, %.3f, %.3f))\nprint P\n", 80 * u(rng),
-                  80 * u(rng), 170 * u(rng), 100 * u(rng), 100 * u(rng), 100 * u(rng));
+    double v[6];   // drawn in order (a call's arguments are evaluated in no specified order)
+    for (int j = 0; j < 6; ++j) v[j] = (j < 2 ? 80 : j == 2 ? 170 : 100) * u(rng);
+    std::snprintf(buf, sizeof buf, "P = trans(rxyz(%.3f, %.3f, %.3f), vect(%.3f, %.3f, %.3f))\nprint P\n", v[0], v[1], v[2],
+                  v[3], v[4], v[5]);
     const std::string first = run(buf);
     const std::string again = run("P = " + first + "print P\n");
     EXPECT_EQ(first, again) << buf;

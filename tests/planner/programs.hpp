@@ -37,6 +37,12 @@ class ProgramGenerator {
       : robot_(robot), rng_(seed), mix_(mix) {}
 
   double u() { return U_(rng_); }
+  /// A point of [-1, 1]^3, its coordinates drawn in order (the order in which a constructor's
+  /// arguments are evaluated is unspecified: g++ and clang++ differ, and so did the programs).
+  Eigen::Vector3d unit_cube() {
+    const double x = 2 * u() - 1, y = 2 * u() - 1, z = 2 * u() - 1;
+    return {x, y, z};
+  }
 
   plan::Modal modal() {
     plan::Modal m = plan::Modal::defaults(robot_.info());
@@ -102,8 +108,8 @@ class ProgramGenerator {
     T = robot_.forward(phi);
     auto offset = [&](double scale) {
       kin::Pose P = T;
-      P.translation() += scale * mix_.reach * Eigen::Vector3d(2 * u() - 1, 2 * u() - 1, 2 * u() - 1);
-      const Eigen::Vector3d axis = Eigen::Vector3d(2 * u() - 1, 2 * u() - 1, 2 * u() - 1).normalized();
+      P.translation() += scale * mix_.reach * unit_cube();
+      const Eigen::Vector3d axis = unit_cube().normalized();
       P.linear() = Eigen::AngleAxisd(kin::deg2rad(10) * scale * (2 * u() - 1), axis).toRotationMatrix() * T.linear();
       return kin::Position::trans(P);
     };

@@ -241,7 +241,7 @@ TEST(TimeOptimal, EveryTickWithinTheLimitsAndSomeLimitNearlyFullyUsed) {
   double lowest = 1;
   kin::Vec here = L.F;
   int refused = 0;
-  long counted = 0, skipped = 0, skipped_used = 0, below = 0;
+  long counted = 0, excused = 0, below = 0;
   for (int trial = 0; trial < 40; ++trial) {
     plan::MotionCommand c = gen.next(here, trial + 1);
     c.modal.time_optimal = true;
@@ -265,22 +265,22 @@ TEST(TimeOptimal, EveryTickWithinTheLimitsAndSomeLimitNearlyFullyUsed) {
       const int n = seg.law.total_ticks();
       const auto& o = *seg.optimal;
       for (int k = 1; k < n; ++k) {
-        // A tick inside an interval where the profile switches between arcs of the optimum is
-        // not counted (the discrete profile takes an interval to switch; the continuous one
-        // switches at once).
+        ++counted;
+        const double u = unstretched_usage(seg, lim, k * 0.032);
+        if (u >= 0.97) continue;
+        // A tick below 97 % is excused inside an interval where the profile switches between
+        // arcs of the optimum (the discrete profile takes an interval to switch; the continuous
+        // one switches at once).
         bool near_switch = false;
         for (std::size_t j = 0; j < o.switching.size() && !near_switch; ++j)
           near_switch = o.switching[j] && o.t[j] <= k * 0.032 && o.t[j + 1] >= k * 0.032;
-        ++counted;
-        const double u = unstretched_usage(seg, lim, k * 0.032);
         if (near_switch) {
-          ++skipped;
-          if (u >= 0.97) ++skipped_used;
+          ++excused;
           continue;
         }
         lowest = std::min(lowest, u);
         EXPECT_GE(u, 0.85) << "tick " << k << " of " << n << ", trial " << trial;
-        if (u < 0.97) ++below;
+        ++below;
       }
     }
     here = seg.q1;
@@ -288,11 +288,10 @@ TEST(TimeOptimal, EveryTickWithinTheLimitsAndSomeLimitNearlyFullyUsed) {
   EXPECT_GE(paths, 8);
   // Near a point where an actuator reverses on a sharply bent actuator curve (q'_i = 0, |q''_i|
   // large: TOPP's "dynamic singularity") the discrete profile keeps a few ticks below 97 %.
-  EXPECT_LE(skipped, counted / 5);
-  EXPECT_LE(below, (counted - skipped) / 100);
-  std::cout << paths << " time-optimal paths (" << refused << " commands refused), " << skipped << " of " << counted
-            << " ticks inside a switch (" << skipped_used << " of them at 97 % of a limit all the same); of the others " << below << " use less than 97 % of every limit, the least "
-            << lowest << "\n";
+  EXPECT_LE(excused, counted / 20);
+  EXPECT_LE(below, counted / 100);
+  std::cout << paths << " time-optimal paths (" << refused << " commands refused), " << counted << " ticks: " << excused
+            << " below 97 % of every limit inside a switch, " << below << " elsewhere (the least " << lowest << ")\n";
 }
 
 // linearspeed holds the TCP's speed on a line to 1 %, under the paper's law and time-optimal.

@@ -161,7 +161,8 @@ TEST(Trace, RandomStraightLinesRespectEveryLimit) {
     l.modal.deceleration = 0.05 + 0.95 * U(rng);
     l.modal.continuous = U(rng) < 0.5;
     kin::Pose P = T;
-    P.translation() += Eigen::Vector3d(16 * U(rng) - 8, 16 * U(rng) - 8, 16 * U(rng));
+    const double dx = 16 * U(rng) - 8, dy = 16 * U(rng) - 8, dz = 16 * U(rng);   // drawn in order
+    P.translation() += Eigen::Vector3d(dx, dy, dz);
     l.points = {kin::Position::trans(P)};
     try {
       r.submit(l);
