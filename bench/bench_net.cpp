@@ -95,6 +95,33 @@ void BM_FollowingErrorMonitor10(benchmark::State& st) {
 }
 BENCHMARK(BM_FollowingErrorMonitor10);
 
+// The board's check of one set point's feedforward, 10 axes (rt::FeedforwardBound): the
+// rigid-body model at the set point for the empty arm and payload_max (two actuator models),
+// against the decoupled fallback's constant band.
+void BM_FeedforwardBoundRigidBody10(benchmark::State& st) {
+  auto robot = kin::default_robot();
+  const rt::FeedforwardBound bound(*robot);
+  const int n = robot->num_actuators();
+  kin::Vec q = robot->home(), qd = kin::Vec::Constant(n, 0.1);
+  std::vector<std::int16_t> f(static_cast<std::size_t>(n), 0);
+  long k = 0;
+  for (auto _ : st) {
+    q[2] = robot->home()[2] + 1e-3 * static_cast<double>(k++ & 255);   // a new set point each time
+    benchmark::DoNotOptimize(bound.check(q, qd, f.data()));
+  }
+}
+BENCHMARK(BM_FeedforwardBoundRigidBody10);
+
+void BM_FeedforwardBoundFallback10(benchmark::State& st) {
+  auto robot = kin::default_robot();
+  const rt::FeedforwardBound bound(robot->info(), rt::default_dynamics(robot->info()));
+  const int n = robot->num_actuators();
+  kin::Vec q = robot->home(), qd = kin::Vec::Zero(n);
+  std::vector<std::int16_t> f(static_cast<std::size_t>(n), 0);
+  for (auto _ : st) benchmark::DoNotOptimize(bound.check(q, qd, f.data()));
+}
+BENCHMARK(BM_FeedforwardBoundFallback10);
+
 // One trajectory cycle through the protocol, as the clock makes it (the board and the driver
 // at time scale 32, a 1 ms period, so that a cycle's wall time is its first clock period):
 // NetDriver::send to a ServoBoard on another thread, which runs 32 servo samples of the

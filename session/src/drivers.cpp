@@ -64,7 +64,9 @@ Drivers make_drivers(const std::string& spec, const kin::Robot& robot, const std
   if (!(options.package_lb >= 0 && options.package_lb <= 1e4))
     throw Failure(Exit::Usage, "--package: expected a mass in [0, 10000] lb");
   if (options.package_lb > 0 && spec != "emulator")
-    throw Failure(Exit::Usage, "--package is what the emulated plant carries: it needs --driver emulator");
+    throw Failure(Exit::Usage,
+                  "--package is what the emulated plant carries: it needs --driver emulator (a board's plant carries "
+                  "upsboard --package)");
   try {
     d.feedforward = std::make_shared<const rt::Feedforward>(robot, options.feedforward);
   } catch (const std::exception& e) {

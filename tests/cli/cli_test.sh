@@ -98,6 +98,42 @@ PY
   grep -q 'expected off, paper or full' "$T/err" || fail "$(cat "$T/err")"
   expect_rc 64 "$UPSRUN" --driver ideal --package 20 "$SRC/examples/listing2.ups"
   expect_rc 64 "$UPSRUN" --driver ideal --servo-report "$T/x.json" "$SRC/examples/listing2.ups" ;;
+board_servo_report)
+  # The emulated board's servos are the emulator's, with the package the controller is not
+  # told of: a short motion through upsboard --package 70 agrees with upsrun's own emulator
+  # on every axis's largest following error (within 2 counts: on the clock the servos, seated
+  # at the start's counts, settle at rest for as long as the machine takes to begin the
+  # motion), and the board writes upsrun's report format.
+  UPSBOARD="$(dirname "$UPSRUN")/upsboard"
+  printf 'move @3 52\n' >"$T/short.ups"
+  expect_rc 0 "$UPSRUN" --package 70 --servo-report "$T/local.json" "$T/short.ups"
+  # A link the loaded machine lost (4 ms periods) is a safe outcome, not this case's subject:
+  # the run is tried again, three times at most.
+  for attempt in 1 2 3; do
+    "$UPSBOARD" --idle 10 --time-scale 8 --package 70 --servo-report "$T/board.json" >"$T/board.log" 2>&1 &
+    board=$!
+    for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
+    port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log" | head -1)
+    grep -q "the servos run the rigid-body plant carrying an undeclared package of 70 lb" "$T/board.log" ||
+      { kill $board; fail "$(cat "$T/board.log")"; }
+    "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/short.ups" >"$T/out" 2>"$T/err"; rc=$?
+    kill -INT $board; wait $board
+    [ $rc -eq 70 ] && [ $attempt -lt 3 ] && grep -qE "no answer from the board|stopped the arm on a lost link" "$T/err" && continue
+    [ $rc -eq 0 ] || fail "exit $rc: $(cat "$T/err")"
+    break
+  done
+  grep -q "0 set points refused" "$T/board.log" || fail "$(cat "$T/board.log")"
+  if command -v python3 >/dev/null; then
+    python3 - "$T/local.json" "$T/board.json" <<'PY' || fail "local $(cat "$T/local.json") board $(cat "$T/board.json")"
+import json, sys
+local, board = (json.load(open(p)) for p in sys.argv[1:3])
+assert board["faults"] == [] and board["package_lb"] == 70 and len(board["axes"]) == 10 and board["servo_hz"] == 1000, board
+for a, b in zip(local["axes"], board["axes"]):
+    assert a["name"] == b["name"] and abs(a["max_following_error_counts"] - b["max_following_error_counts"]) <= 2, (a, b)
+PY
+  fi
+  # A report that cannot be written: an I/O error before anything is served.
+  expect_rc 74 "$UPSBOARD" --idle 1 --servo-report "$T/no/such/dir/r.json" ;;
 check)
   expect_rc 0 "$UPSRUN" --check "$SRC/examples/listing1.ups"
   grep -q '^total 269 ticks' "$T/out" || fail "$(cat "$T/out")"

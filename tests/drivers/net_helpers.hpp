@@ -245,19 +245,21 @@ inline void clocked_cycle(rt::MotionDriver& d, const rt::Command& c, const kin::
 /// One trajectory cycle of a board driver the test clocks itself, as fast as the board
 /// answers and no faster than its period: the set point goes out at `next` (which then moves
 /// on by a wall period, or to now when the test is late: never a burst), and the cycle's
-/// clock periods, an eighth of it each and an eighth of the wall period apart, run until the
-/// answer is in (or the cycle ends without one: the driver's lost link).
+/// clock periods run, an eighth of the wall period apart, until the answer is in — or the
+/// cycle's T_t/T_c periods end without one (the driver's lost link), four wall periods or more
+/// after the send: the test's clock runs slower than the board's, never faster.
 inline void answered_cycle(rt::NetDriver& d, const rt::Command& c, const kin::RobotInfo& info, double time_scale,
                            std::chrono::steady_clock::time_point& next) {
   using namespace std::chrono;
-  const double Tt = info.timing.tick_ms / 1000.0;
+  const double Tt = info.timing.tick_ms / 1000.0, Tc = info.timing.clock_ms / 1000.0;
+  const int clocks = static_cast<int>(std::lround(Tt / Tc));
   const auto period = duration_cast<steady_clock::duration>(duration<double>(Tt / time_scale));
   std::this_thread::sleep_until(next);
   next = std::max(next + period, steady_clock::now());
   d.send(c);
-  for (int k = 0; k < 8 && !d.answered() && !d.fault(); ++k) {
+  for (int k = 0; k < clocks && !d.answered() && !d.fault(); ++k) {
     std::this_thread::sleep_for(period / 8);
-    d.clock(Tt / 8);
+    d.clock(Tc);
   }
 }
 
