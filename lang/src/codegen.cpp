@@ -58,6 +58,12 @@ class Codegen {
     num_consts_.clear();
     str_consts_.clear();
     boundaries_.clear();
+    // Which locals surely hold a value (local OP expression fuses only on those): a
+    // procedure's parameters from its start; the top level's locals never (a REPL line runs
+    // after another one's error, and its names are complete only at the end).
+    track_ = !af.is_main;
+    set_.assign(track_ ? af.local_names.size() : 0, 0);
+    for (int i = 0; i < af.arity && i < static_cast<int>(set_.size()); ++i) set_[static_cast<std::size_t>(i)] = 1;
     cur_ = af.is_main ? ast::Loc{af.def_file, 0, 0, 1} : af.start;
     where_ = af.is_main ? ast::Loc{af.def_file, 1, 1, 1} : af.start;
   }
@@ -259,8 +265,10 @@ class Codegen {
     }
     // local OP expression (`s + i * 2`): the right operand first, then one instruction that
     // reads the local itself as the left operand. Nothing an expression does can change a
-    // procedure's local, so only the time of the read moves, not its value.
-    if (x != kNone && spine_.size() > base && leftmost.kind == ast::Ex::Local) {
+    // procedure's local, so only the time of the read moves, not its value; and only for a
+    // local that surely has a value, or its error ("used before it has a value") would come
+    // after whatever the right operand prints, moves or fails with (the oracle found it).
+    if (x != kNone && spine_.size() > base && leftmost.kind == ast::Ex::Local && surely_set(leftmost.index)) {
       const ast::Expr& e = t_->exprs[static_cast<std::size_t>(spine_.back())];
       const Op fused = e.kind == ast::Ex::Binary ? local_with_operand(e.op) : Op::HALT;
       if (fused != Op::HALT) {
@@ -491,7 +499,9 @@ class Codegen {
   // ---- statements -----------------------------------------------------------------------
   void block(ast::List body, const ast::Loc& where) {
     const int before = depth_;
+    const std::vector<char> set_before = set_;   // what a block assigns is known inside it only
     for (int i = 0; i < body.count; ++i) statement(t_->at(body, i));
+    set_ = set_before;
     if (depth_ != before) {
       internal_error(where, "a block leaves " + values(depth_ - before) + " on the VM stack");
       depth_ = before;
@@ -518,11 +528,13 @@ class Codegen {
           const int k = number_constant(r.number, r.loc);
           locate(e.loc);
           emit(stored, {k, s.index});
+          if (s.local) mark_set(s.index);
           break;
         }
         expr(s.a);
         locate(s.at);
         emit(s.local ? Op::SET_LOCAL : Op::SET_GLOBAL, {s.index});
+        if (s.local) mark_set(s.index);
         break;
       }
       case ast::St::Print:
@@ -682,7 +694,10 @@ class Codegen {
     emit(Op::FOR_PREP);
     const int test = emit(s.local ? Op::FOR_TEST_L : Op::FOR_TEST_G, {s.index, 0xffff});
     const int body = pc();
+    const std::vector<char> set_before = set_;
+    if (s.local) mark_set(s.index);   // the loop variable, in the body
     block(s.body, s.loc);
+    set_ = set_before;
     locate(s.at2);
     emit(s.local ? Op::FOR_NEXT_L : Op::FOR_NEXT_G, {s.index, back_to(body, 2)});
     patch_here(test, 1);
@@ -701,11 +716,21 @@ class Codegen {
     const int top = pc();
     locate(s.at);
     const int iter = emit(s.local ? Op::FOR_ITER_L : Op::FOR_ITER_G, {s.index, 0xffff});
+    const std::vector<char> set_before = set_;
+    if (s.local) mark_set(s.index);
     block(s.body, s.loc);
+    set_ = set_before;
     locate(s.at2);
     emit(Op::LOOP, {back_to(top, 0)});
     patch_here(iter, 1);
     emit(Op::POPN, {2});
+  }
+
+  void mark_set(int slot) {
+    if (track_ && slot >= 0 && static_cast<std::size_t>(slot) < set_.size()) set_[static_cast<std::size_t>(slot)] = 1;
+  }
+  bool surely_set(int slot) const {
+    return track_ && slot >= 0 && static_cast<std::size_t>(slot) < set_.size() && set_[static_cast<std::size_t>(slot)];
   }
 
   const Unit& unit_;
@@ -716,6 +741,8 @@ class Codegen {
   Function* fn_ = nullptr;
   ast::Loc where_;   // where an error about the whole function is reported
   int depth_ = 0, max_ = 0;
+  bool track_ = false;       // a procedure: set_ says which locals surely have a value
+  std::vector<char> set_;    // per local slot (the scope being generated)
   bool broken_ = false;   // an error was reported in this function: skip the verifier
   ast::Loc cur_;
   std::unordered_map<std::uint64_t, int> num_consts_;
