@@ -1461,7 +1461,9 @@ L_POW : {
   Value& a = sp[-2];
   const Value& b = sp[-1];
   if (a.tag == Tag::Num && b.tag == Tag::Num) [[likely]] {
-    const double r = std::pow(a.n, b.n);
+    // x ^ 2 is x·x, as Lua 5.4 computes it (luai_numpow): libm's pow is within an ulp, not
+    // correctly rounded, and 96.03 ^ 2 would print 9221.760900000001 against x·x's 9221.7609.
+    const double r = b.n == 2 ? a.n * a.n : std::pow(a.n, b.n);
     if (!std::isfinite(r)) [[unlikely]]
       FAIL(fail_pow(a.n, b.n, r));
     a.n = r;
