@@ -56,7 +56,7 @@ class Controller::Core {
     long at = 0;             // the trajectory tick when it was seen
     int axis = -1;
     bool monitor = false;    // found by the following-error monitor: worded from q, m
-    char text[240] = {};
+    char text[512] = {};     // the longest driver message (a refused set point, worded) is ~330 chars
     long cmd_tick = 0;
     Vec q, m;
   };

@@ -239,8 +239,12 @@ net_driver)
   # Without --realtime: a usage error, before anything is sent.
   expect_rc 64 "$UPSRUN" --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -q "runs the arm on the clock: add --realtime" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
+  # The plan starts at the tick the program reached its first motion (the clock runs from the
+  # start): 269 ticks from there.
   expect_rc 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
-  grep -q '"total_ticks":269' "$T/out" || { kill $board; fail "$(cat "$T/out")"; }
+  start1=$(sed -n 's/.*"index":1,"line":[0-9]*,"command":"move","start_tick":\([0-9]*\).*/\1/p' "$T/out")
+  total=$(sed -n 's/.*"total_ticks":\([0-9]*\).*/\1/p' "$T/out")
+  [ -n "$start1" ] && [ -n "$total" ] && [ $((total - start1)) -eq 269 ] || { kill $board; fail "$(cat "$T/out")"; }
   # Another time scale than the board's: refused at the start (an I/O error before anything moves).
   expect_rc 74 "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -q "runs a trajectory period of 4.000 ms of wall time, this controller 8.000 ms" "$T/err" ||
@@ -388,6 +392,8 @@ board_refuses)
   expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -qE "listing1.ups:(5|10): error: .*refused the set point at tick [0-9]+: actuator 3 \(q3\).* a feedforward beyond its dynamics" "$T/err" ||
     { kill $board; fail "$(cat "$T/err")"; }
+  # The whole message, not cut at a buffer's end.
+  grep -q "the board brings the arm to rest itself within its deceleration limits" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
   kill -INT $board; wait $board
   grep -q "2 set points refused" "$T/board.log" || fail "$(cat "$T/board.log")" ;;
 timescale_trace)
