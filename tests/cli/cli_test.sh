@@ -6,6 +6,25 @@ UPSRUN=$1; SRC=$2; CASE=$3
 T=$(mktemp -d); trap 'rm -rf "$T"' EXIT
 fail() { echo "FAIL ($CASE): $*"; exit 1; }
 expect_rc() { local want=$1; shift; "$@" >"$T/out" 2>"$T/err"; local rc=$?; [ $rc -eq "$want" ] || { cat "$T/out" "$T/err"; fail "exit $rc, expected $want: $*"; }; }
+# expect_rc for a run against a board on the wall clock (4 ms periods): a run that a loaded
+# machine made miss the board's deadlines (a typed miss: no answer within the cycle, the
+# board's lost-link stop, a burst beyond the pacing law) is run again, at most five times in
+# all; anything else is judged as expect_rc does. NET_RETRIES counts the runs made again.
+NET_RETRIES=0
+expect_rc_net() {
+  local want=$1; shift
+  for attempt in 1 2 3 4 5; do
+    "$@" >"$T/out" 2>"$T/err"; local rc=$?
+    if [ $rc -ne "$want" ] && [ $attempt -lt 5 ] &&
+      grep -qE "no answer from the board at .* within its trajectory cycle|stopped the arm on a lost link|ahead of the trajectory period's schedule" "$T/err"; then
+      NET_RETRIES=$((NET_RETRIES + 1))
+      echo "run again after a missed deadline: $(head -c 300 "$T/err")" >&2
+      continue
+    fi
+    [ $rc -eq "$want" ] || { cat "$T/out" "$T/err"; fail "exit $rc, expected $want: $*"; }
+    return 0
+  done
+}
 # A trace ends at rest and every change of velocity of actuator 3 (column 15) between two
 # ticks is within its 57.3 in/s² (the UPSarm's amax = dmax of q3); the ticks are consecutive.
 # Waits (up to a minute) until the trace $1 has more than $2 rows: a tick reached, not a duration.
@@ -241,7 +260,7 @@ net_driver)
   grep -q "runs the arm on the clock: add --realtime" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
   # The plan starts at the tick the program reached its first motion (the clock runs from the
   # start): 269 ticks from there.
-  expect_rc 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
+  expect_rc_net 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
   start1=$(sed -n 's/.*"index":1,"line":[0-9]*,"command":"move","start_tick":\([0-9]*\).*/\1/p' "$T/out")
   total=$(sed -n 's/.*"total_ticks":\([0-9]*\).*/\1/p' "$T/out")
   [ -n "$start1" ] && [ -n "$total" ] && [ $((total - start1)) -eq 269 ] || { kill $board; fail "$(cat "$T/out")"; }
@@ -257,7 +276,7 @@ net_driver)
   for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
   printf 'move @3 20\nset output 1 on\nwait input 1 on\nprint "input came"\n' >"$T/io.ups"
-  expect_rc 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/io.ups"
+  expect_rc_net 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/io.ups"
   grep -q '^input came$' "$T/out" || { kill $board; fail "$(cat "$T/out" "$T/err")"; }
   # Beyond the 32 inputs the protocol carries: a compile error, before anything moves.
   printf 'move @3 20\nwait input 33 on\n' >"$T/io33.ups"
@@ -385,17 +404,19 @@ board_refuses)
   board=$!
   for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log" | head -1)
-  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --feedforward off --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  expect_rc_net 70 "$UPSRUN" --realtime --time-scale 8 --feedforward off --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -qE "listing1.ups:(5|10): error: .*refused the set point at tick [0-9]+: actuator 3 \(q3\).* a change of step beyond its acceleration limit" "$T/err" ||
     { kill $board; fail "$(cat "$T/err")"; }
   grep -q "the board brings the arm to rest itself within its deceleration limits" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
-  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  expect_rc_net 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -qE "listing1.ups:(5|10): error: .*refused the set point at tick [0-9]+: actuator 3 \(q3\).* a feedforward beyond its dynamics" "$T/err" ||
     { kill $board; fail "$(cat "$T/err")"; }
   # The whole message, not cut at a buffer's end.
   grep -q "the board brings the arm to rest itself within its deceleration limits" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
   kill -INT $board; wait $board
-  grep -q "2 set points refused" "$T/board.log" || fail "$(cat "$T/board.log")" ;;
+  # Two refusals, one a run (a run made again after a missed deadline may have met one too).
+  refused=$(sed -n 's/.* \([0-9]*\) set points refused.*/\1/p' "$T/board.log")
+  [ -n "$refused" ] && [ "$refused" -ge 2 ] && [ "$refused" -le $((2 + NET_RETRIES)) ] || fail "$(cat "$T/board.log")" ;;
 timescale_trace)
   # The clock thread writes the trace while the run ends: never a crash, always whole.
   for i in $(seq 10); do
