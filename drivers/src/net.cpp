@@ -74,8 +74,8 @@ void NetDriver::set_output(int n, bool on) {
   else outputs_ &= ~(1u << (n - 1));
 }
 
-void NetDriver::fail(DriverFault f) {
-  if (!fault_) fault_ = std::move(f);
+void NetDriver::fail(const DriverFault& f) {
+  if (!fault_) fault_ = f;
   awaiting_ = false;
 }
 
@@ -86,9 +86,12 @@ void NetDriver::transmit() {
   // which the next one (or the cycle's end) takes care of.
   if (::send(fd_, tx_, tx_len_, MSG_DONTWAIT) < 0 && errno != ECONNREFUSED && errno != EAGAIN &&
       errno != EWOULDBLOCK && errno != ENOBUFS)
-    fail(DriverFault(DriverFault::Kind::LinkLost, tick_, -1,
-                     "driver: sending to the board at " + where_ + " failed " + at_tick(tick_) + ": " +
-                         std::strerror(errno)));
+  {
+    const int err = errno;
+    FaultText t;
+    at_tick(t << "driver: sending to the board at " << where_ << " failed ", tick_) << ": " << std::strerror(err);
+    fail(DriverFault(DriverFault::Kind::LinkLost, tick_, -1, t));
+  }
 }
 
 void NetDriver::receive_all() {
@@ -117,20 +120,20 @@ bool NetDriver::take(std::size_t len) {
     ++corrupt_in_cycle_;
     return drop();
   }
-  auto board = [&] { return "driver: the board at " + where_; };
+  FaultText t;   // the clock thread's: worded without allocating
+  auto board = [&]() -> FaultText& { return t << "driver: the board at " << where_; };
   // Another version can only be told at the session's first start: later, a datagram
   // without this request's nonce and seq is never believed.
   const bool first = starting_ && seq_ == 1;
   if (d == wire::Decoded::Version1 && first) {
-    fail(DriverFault(Kind::Protocol, tick_, -1,
-                     board() + " speaks protocol version 1 (no sessions); this controller speaks version " +
-                         std::to_string(wire::kVersion) + ": update the board"));
+    board() << " speaks protocol version 1 (no sessions); this controller speaks version " << wire::kVersion
+            << ": update the board";
+    fail(DriverFault(Kind::Protocol, tick_, -1, t));
     return true;
   }
   if (d == wire::Decoded::OtherVersion && first) {
-    fail(DriverFault(Kind::Protocol, tick_, -1,
-                     board() + " speaks protocol version " + std::to_string(ans_.version) +
-                         "; this controller speaks version " + std::to_string(wire::kVersion)));
+    board() << " speaks protocol version " << ans_.version << "; this controller speaks version " << wire::kVersion;
+    fail(DriverFault(Kind::Protocol, tick_, -1, t));
     return true;
   }
   if (d != wire::Decoded::Ok || ans_.nonce != nonce_) return drop();   // stray, or not this session's
@@ -152,18 +155,18 @@ bool NetDriver::take(std::size_t len) {
   const std::uint16_t s = ans_.status;
   const int axis = ans_.axis >= 1 && ans_.axis <= n ? ans_.axis - 1 : -1;
   if (s & wire::kBadVersion) {
-    fail(DriverFault(Kind::Protocol, tick, -1,
-                     board() + " does not speak protocol version " + std::to_string(wire::kVersion)));
+    board() << " does not speak protocol version " << wire::kVersion;
+    fail(DriverFault(Kind::Protocol, tick, -1, t));
     return true;
   }
   if (s & wire::kRefused) {
-    fail(DriverFault(Kind::Refused, tick, -1,
-                     ans_.reason == wire::Reason::Busy
-                         ? board() + " refused the session: it is still bringing the axes to rest after the last "
-                                     "one; start again when they are at rest"
-                         : board() + " refused the session: it is in another controller's session (a new one may "
-                                     "start once that one ends, or has had no request for the board's takeover "
-                                     "time: upsboard --takeover, 2 s by default)"));
+    board() << (ans_.reason == wire::Reason::Busy
+                    ? " refused the session: it is still bringing the axes to rest after the last one; start again "
+                      "when they are at rest"
+                    : " refused the session: it is in another controller's session (a new one may start once that "
+                      "one ends, or has had no request for the board's takeover time: upsboard --takeover, 2 s by "
+                      "default)");
+    fail(DriverFault(Kind::Refused, tick, -1, t));
     return true;
   }
   if (s & wire::kBadRequest) {
@@ -178,76 +181,71 @@ bool NetDriver::take(std::size_t len) {
                     acts[axis].name.c_str());
     else
       std::snprintf(buf, sizeof buf, " cannot follow the request: it has %zu axes, the robot %d", ans_.measured.size(), n);
-    fail(DriverFault(Kind::Protocol, tick, axis, board() + buf));
+    board() << buf;
+    fail(DriverFault(Kind::Protocol, tick, axis, t));
     return true;
   }
   if (static_cast<int>(ans_.measured.size()) != n) {
-    fail(DriverFault(Kind::Protocol, tick, -1,
-                     board() + " answers for " + std::to_string(ans_.measured.size()) + " axes, the robot has " +
-                         std::to_string(n)));
+    board() << " answers for " << ans_.measured.size() << " axes, the robot has " << n;
+    fail(DriverFault(Kind::Protocol, tick, -1, t));
     return true;
   }
   if (ans_.period_us != period_us_) {
-    fail(DriverFault(Kind::Protocol, tick, -1,
-                     board() + " answers with a trajectory period of " + std::to_string(ans_.period_us) +
-                         " us, this controller's is " + std::to_string(period_us_) + " us"));
+    board() << " answers with a trajectory period of " << ans_.period_us << " us, this controller's is " << period_us_
+            << " us";
+    fail(DriverFault(Kind::Protocol, tick, -1, t));
     return true;
   }
   inputs_ = ans_.inputs;
   board_outputs_ = ans_.outputs;
-  auto where_axis = [&](int i) {
-    return "actuator " + std::to_string(i + 1) + " (" + acts[i].name + ") measured " +
-           describe_counts(acts[i], ans_.measured[i] / counts_per_internal(acts[i]));
-  };
+  auto target = [&](int i) { return req_.target[i] / counts_per_internal(acts[i]); };
   if (s & wire::kTripped) {
-    std::string which;
-    if (axis >= 0)
-      which = ": " + where_axis(axis) + ", commanded " +
-              describe_counts(acts[axis], req_.target[axis] / counts_per_internal(acts[axis]));
-    fail(DriverFault(Kind::BoardTripped, tick, axis,
-                     board() + " reports a servo trip " + at_tick(tick) + which +
-                         "; its amplifiers are off and the brakes hold the arm until a new session"));
+    at_tick(board() << " reports a servo trip ", tick);
+    if (axis >= 0) {
+      t << ": actuator " << axis + 1 << " (" << acts[axis].name << ") measured ";
+      describe_counts(t, acts[axis], ans_.measured[axis] / counts_per_internal(acts[axis])) << ", commanded ";
+      describe_counts(t, acts[axis], target(axis));
+    }
+    t << "; its amplifiers are off and the brakes hold the arm until a new session";
+    fail(DriverFault(Kind::BoardTripped, tick, axis, t));
     return true;
   }
   if (s & wire::kLinkLostStop) {
-    fail(DriverFault(Kind::LostLinkStop, tick, -1,
-                     board() + " stopped the arm on a lost link before tick " + std::to_string(tick) +
-                         ": it had no valid request for " + std::to_string(ServoBoard::kWatchdogPeriods) +
-                         " trajectory periods and brought every axis to rest itself within its deceleration "
-                         "limits"));
+    board() << " stopped the arm on a lost link before tick " << tick << ": it had no valid request for "
+            << ServoBoard::kWatchdogPeriods
+            << " trajectory periods and brought every axis to rest itself within its deceleration limits";
+    fail(DriverFault(Kind::LostLinkStop, tick, -1, t));
     return true;
   }
   if (s & wire::kSetPointRefused) {
-    std::string which;
-    if (axis >= 0)
-      which = ": actuator " + std::to_string(axis + 1) + " (" + acts[axis].name + "), target " +
-              describe_counts(acts[axis], req_.target[axis] / counts_per_internal(acts[axis])) + " feedforward " +
-              std::to_string(req_.feedforward[axis]) + " DAC counts,";
-    fail(DriverFault(Kind::SetPointRefused, tick, axis,
-                     board() + " refused the set point " + at_tick(tick) + which + " " +
-                         std::string(wire::reason_name(ans_.reason)) +
-                         "; it did not execute it and brings the axes to rest itself within their deceleration "
-                         "limits"));
+    at_tick(board() << " refused the set point ", tick);
+    if (axis >= 0) {
+      t << ": actuator " << axis + 1 << " (" << acts[axis].name << "), target ";
+      describe_counts(t, acts[axis], target(axis)) << " feedforward " << int{req_.feedforward[axis]} << " DAC counts,";
+    }
+    t << " " << wire::reason_name(ans_.reason)
+      << "; it did not execute it and brings the axes to rest itself within their deceleration limits";
+    fail(DriverFault(Kind::SetPointRefused, tick, axis, t));
     return true;
   }
   constexpr std::uint16_t known = wire::kTripped | wire::kRefused | wire::kBadRequest | wire::kBadVersion |
                                   wire::kSetPointRefused | wire::kLinkLostStop | wire::kStopping;
   if ((s & ~known) || (s & wire::kStopping)) {   // stopping without a cause, or bits it does not know
-    fail(DriverFault(Kind::Implausible, tick, -1,
-                     board() + ": implausible answer " + at_tick(tick) + ": status " + std::to_string(s) +
-                         " is no state a board of this version reports for a set point it executed"));
+    at_tick(board() << ": implausible answer ", tick) << ": status " << unsigned{s}
+                                                      << " is no state a board of this version reports for a set point it executed";
+    fail(DriverFault(Kind::Implausible, tick, -1, t));
     return true;
   }
   if (ans_.outputs != asked) {
-    fail(DriverFault(Kind::Implausible, tick, -1,
-                     board() + ": implausible answer " + at_tick(tick) + ": it drives the outputs " +
-                         std::to_string(ans_.outputs) + " (bit k: output k + 1), the controller asked for " +
-                         std::to_string(asked)));
+    at_tick(board() << ": implausible answer ", tick) << ": it drives the outputs " << ans_.outputs
+                                                      << " (bit k: output k + 1), the controller asked for " << asked;
+    fail(DriverFault(Kind::Implausible, tick, -1, t));
     return true;
   }
   if (starting_) plausible_.reset();
   if (auto f = plausible_.check(tick, ans_.measured)) {
-    fail(DriverFault(f->kind, f->tick, f->axis, board() + ": " + f->what()));
+    board() << ": " << f->what();
+    fail(DriverFault(f->kind, f->tick, f->axis, t));
     return true;
   }
   if (!late || awaiting_)   // the newest answer the driver has
@@ -311,13 +309,13 @@ void NetDriver::start(const Vec& q) {
   paced_ = false;   // the pacing law starts again with the first set point
   if (awaiting_) {
     awaiting_ = false;
-    std::string msg = "driver: no answer from the board at " + where_ + " to 3 requests (" +
-                      std::to_string(start_timeout_ms_) + " ms each) at the start";
-    if (dropped_in_cycle_ > 0)
-      msg += "; " + std::to_string(dropped_in_cycle_) + " datagrams that were not the answer were dropped";
-    if (corrupt_in_cycle_ > 0) msg += " (" + std::to_string(corrupt_in_cycle_) + " failed their CRC-32C)";
-    if (seq_ == 1) msg += " (is a board of protocol version " + std::to_string(wire::kVersion) + " listening there?)";
-    fail(DriverFault(Kind::LinkLost, -1, -1, msg));
+    FaultText t;
+    t << "driver: no answer from the board at " << where_ << " to 3 requests (" << start_timeout_ms_
+      << " ms each) at the start";
+    if (dropped_in_cycle_ > 0) t << "; " << dropped_in_cycle_ << " datagrams that were not the answer were dropped";
+    if (corrupt_in_cycle_ > 0) t << " (" << corrupt_in_cycle_ << " failed their CRC-32C)";
+    if (seq_ == 1) t << " (is a board of protocol version " << wire::kVersion << " listening there?)";
+    fail(DriverFault(Kind::LinkLost, -1, -1, t));
   }
   if (fault_) throw *fault_;
   seated_ = true;
@@ -330,26 +328,27 @@ void NetDriver::send(const Command& c) {
   const auto& acts = info_.actuators;
   const int n = static_cast<int>(acts.size());
   if (nonce_ == 0) {
-    fail(DriverFault(Kind::Protocol, c.tick, -1,
-                     "driver: the board at " + where_ + ": a set point " + at_tick(c.tick) + " before the session's start"));
+    FaultText t;
+    at_tick(t << "driver: the board at " << where_ << ": a set point ", c.tick) << " before the session's start";
+    fail(DriverFault(Kind::Protocol, c.tick, -1, t));
     return;
   }
   if (awaiting_) {   // the cycle before did not run its clock periods to the end
-    fail(DriverFault(Kind::LinkLost, tick_, -1,
-                     "driver: no answer from the board at " + where_ + " to the set point " + at_tick(tick_) +
-                         " before the next one was due"));
+    FaultText t;
+    at_tick(t << "driver: no answer from the board at " << where_ << " to the set point ", tick_)
+        << " before the next one was due";
+    fail(DriverFault(Kind::LinkLost, tick_, -1, t));
     return;
   }
   // The pacing law (virtual scheduling): never more than kBurstPeriods periods ahead.
   const double now = udp::now();
   if (paced_ && now < tat_ - kBurstPeriods * period_wall_) {
-    char buf[240];
-    std::snprintf(buf, sizeof buf,
-                  "driver: the set point of tick %ld would go to the board at %s %.3f ms ahead of the trajectory "
-                  "period's schedule (%.3f ms a period, %d periods' tolerance): the controller's clock runs "
-                  "faster than its period; not sent",
-                  c.tick, where_.c_str(), (tat_ - now) * 1000.0, period_wall_ * 1000.0, kBurstPeriods);
-    fail(DriverFault(Kind::Pacing, c.tick, -1, buf));
+    FaultText t;
+    t.format("driver: the set point of tick %ld would go to the board at %s %.3f ms ahead of the trajectory "
+             "period's schedule (%.3f ms a period, %d periods' tolerance): the controller's clock runs "
+             "faster than its period; not sent",
+             c.tick, where_.c_str(), (tat_ - now) * 1000.0, period_wall_ * 1000.0, kBurstPeriods);
+    fail(DriverFault(Kind::Pacing, c.tick, -1, t));
     return;
   }
   tat_ = (paced_ ? std::max(now, tat_) : now) + period_wall_;
@@ -399,16 +398,13 @@ void NetDriver::clock(double dt) {
       ++late_cycles_;
       return;
     }
-    char buf[320];
-    std::snprintf(buf, sizeof buf,
-                  "driver: no answer from the board at %s to the set point at tick %ld within its trajectory cycle "
-                  "(%d transmissions in %.0f ms; %.3f ms of wall time passed)",
-                  where_.c_str(), tick_, transmissions_, cycle_ * 1000.0, wall * 1000.0);
-    std::string msg = buf;
-    if (dropped_in_cycle_ > 0)
-      msg += "; " + std::to_string(dropped_in_cycle_) + " datagrams that were not the answer were dropped";
-    if (corrupt_in_cycle_ > 0) msg += " (" + std::to_string(corrupt_in_cycle_) + " failed their CRC-32C)";
-    fail(DriverFault(DriverFault::Kind::LinkLost, tick_, -1, msg));
+    FaultText t;
+    t.format("driver: no answer from the board at %s to the set point at tick %ld within its trajectory cycle "
+             "(%d transmissions in %.0f ms; %.3f ms of wall time passed)",
+             where_.c_str(), tick_, transmissions_, cycle_ * 1000.0, wall * 1000.0);
+    if (dropped_in_cycle_ > 0) t << "; " << dropped_in_cycle_ << " datagrams that were not the answer were dropped";
+    if (corrupt_in_cycle_ > 0) t << " (" << corrupt_in_cycle_ << " failed their CRC-32C)";
+    fail(DriverFault(DriverFault::Kind::LinkLost, tick_, -1, t));
     return;
   }
   if (since_tx_ >= cycle_ / kTransmissions * (1 - 1e-9) && transmissions_ < kTransmissions) {

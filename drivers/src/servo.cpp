@@ -468,14 +468,12 @@ void ServoEmulator::trip(int axis, double err_counts) {
   const auto& act = info_.actuators[axis];
   const double per_internal = ax_.cpi[axis];
   const double err = std::isfinite(err_counts) ? err_counts : std::numeric_limits<double>::infinity();
-  std::ostringstream o;
-  o.precision(4);
-  o << "servo fault: actuator " << axis + 1 << " (" << act.name << ") following error " << err << " counts ("
-    << kin::to_external(act.unit, err / per_internal) << (act.unit == kin::Unit::Degree ? " deg" : " in") << ") exceeds "
-    << kFollowingErrorCounts << " counts (" << kin::to_external(act.unit, kFollowingErrorCounts / per_internal)
-    << (act.unit == kin::Unit::Degree ? " deg" : " in") << ") at tick " << tick_ << ", after " << samples_
-    << " servo samples; amplifiers off, brakes on";
-  fault_ = o.str();
+  const char* unit = act.unit == kin::Unit::Degree ? " deg" : " in";
+  fault_.clear();
+  fault_ << "servo fault: actuator " << axis + 1 << " (" << act.name << ") following error ";
+  fault_.format("%.4g counts (%.4g%s) exceeds %.4g counts (%.4g%s)", err, kin::to_external(act.unit, err / per_internal), unit,
+                kFollowingErrorCounts, kin::to_external(act.unit, kFollowingErrorCounts / per_internal), unit);
+  fault_ << " at tick " << tick_ << ", after " << samples_ << " servo samples; amplifiers off, brakes on";
   fault_axis_ = axis;
   // The amplifiers are off and the brakes hold each axis where it stopped (a state that is
   // no longer finite is held at the last finite position the encoder read).

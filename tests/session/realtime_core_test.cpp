@@ -167,8 +167,14 @@ void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt
     }
     const auto rep = ctl.finish();
     ASSERT_TRUE(rep);
-    if (lost && rep->fault &&
-        (rep->fault->kind == rt::DriverFault::Kind::LinkLost || rep->fault->kind == rt::DriverFault::Kind::LostLinkStop)) {
+    // A lost link, as the first stop or during the operator's stop (then the report's fault is
+    // the stop's second event, and only its message says so).
+    const bool link_lost =
+        (rep->fault &&
+         (rep->fault->kind == rt::DriverFault::Kind::LinkLost || rep->fault->kind == rt::DriverFault::Kind::LostLinkStop)) ||
+        rep->message.find("no answer from the board") != std::string::npos ||
+        rep->message.find("stopped the arm on a lost link") != std::string::npos;
+    if (lost && link_lost) {
       *lost = true;
       EXPECT_FALSE(rep->controlled) << rep->message;
       EXPECT_TRUE(trace.close());
@@ -385,4 +391,40 @@ TEST(RealtimePark, ASegmentHandedOverAfterItsBlendsStartIsStartedAtRestAndCounte
   ASSERT_EQ(r.size(), 2u);
   EXPECT_EQ(r[0].blend_ticks, 0);
   EXPECT_GE(r[1].start_tick, r[0].end_tick);
+}
+
+// A fault is worded where it is found, on the clock thread: the following-error monitor's, the
+// plausibility check's and a DriverFault kept and copied allocate nothing (the text lives in
+// the object); a text beyond the capacity is cut and marked, never overrun.
+TEST(RealtimeAlloc, AFaultIsWordedAndKeptWithoutAllocating) {
+  auto robot = kin::default_robot();
+  const rt::FollowingErrorMonitor monitor(robot->info());
+  rt::PlausibilityCheck plausible(robot->info());
+  rt::Command c;
+  c.tick = 17;
+  c.q = robot->home();
+  kin::Vec measured = c.q;
+  measured[2] += 1.0;   // an inch off on q3
+  std::vector<std::int32_t> counts(robot->num_actuators(), 0);
+  for (int i = 0; i < robot->num_actuators(); ++i) counts[i] = rt::to_counts(robot->info().actuators[i], c.q[i]);
+  counts[4] = rt::PlausibilityCheck::kSentinel;   // q5's encoder: an overflow
+  std::optional<rt::DriverFault> kept;
+  const long a = alloc_test::allocs(), f = alloc_test::frees();
+  auto fe = monitor.check(c, measured);
+  auto im = plausible.check(17, counts);
+  if (fe) kept = *fe;
+  const long allocs = alloc_test::allocs() - a, frees = alloc_test::frees() - f;
+  EXPECT_EQ(allocs, 0);
+  EXPECT_EQ(frees, 0);
+  ASSERT_TRUE(fe && im && kept);
+  EXPECT_EQ(fe->kind, rt::DriverFault::Kind::FollowingError);
+  EXPECT_EQ(fe->axis, 2);
+  EXPECT_NE(std::string(kept->what()).find("following error at tick 17: actuator 3 (q3) commanded"), std::string::npos)
+      << kept->what();
+  EXPECT_NE(std::string(im->what()).find("an encoder overflow or sentinel value"), std::string::npos) << im->what();
+  const std::string longer(2000, 'x');
+  const rt::DriverFault cut(rt::DriverFault::Kind::Protocol, 1, -1, longer);
+  const std::string text = cut.what();
+  EXPECT_EQ(text.size(), rt::DriverError::kCapacity - 1);
+  EXPECT_EQ(text.substr(text.size() - 3), "...");
 }

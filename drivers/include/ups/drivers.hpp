@@ -24,10 +24,47 @@ namespace ups::rt {
 using kin::Vec;
 
 /// An error of a driver's set-up, not of the arm: an address that is not one, a socket that
-/// cannot be opened, an I/O number beyond what the driver carries.
-class DriverError : public std::runtime_error {
+/// cannot be opened, an I/O number beyond what the driver carries. Its text lives in the
+/// object (up to kCapacity − 1 chars; longer is cut, marked "..."), so that making, copying
+/// and keeping one — a DriverFault on the clock thread — never allocates.
+class DriverError : public std::exception {
  public:
-  using std::runtime_error::runtime_error;
+  static constexpr std::size_t kCapacity = 512;
+  explicit DriverError(std::string_view msg) noexcept;
+  explicit DriverError(const char* msg) noexcept : DriverError(std::string_view(msg)) {}
+  const char* what() const noexcept override { return text_; }
+
+ private:
+  char text_[kCapacity];
+};
+
+/// A message written into a fixed buffer of DriverError's capacity, for the fault paths of the
+/// clock thread (no allocation): `FaultText t; t << "at tick " << tick << ...`. Past the
+/// capacity the text is cut and ends in "...".
+class FaultText {
+ public:
+  FaultText& operator<<(std::string_view s) noexcept;
+  FaultText& operator<<(const char* s) noexcept { return *this << std::string_view(s); }
+  FaultText& operator<<(char c) noexcept { return *this << std::string_view(&c, 1); }
+  FaultText& operator<<(long long v) noexcept;
+  FaultText& operator<<(unsigned long long v) noexcept;
+  FaultText& operator<<(long v) noexcept { return *this << static_cast<long long>(v); }
+  FaultText& operator<<(int v) noexcept { return *this << static_cast<long long>(v); }
+  FaultText& operator<<(unsigned long v) noexcept { return *this << static_cast<unsigned long long>(v); }
+  FaultText& operator<<(unsigned v) noexcept { return *this << static_cast<unsigned long long>(v); }
+  /// printf-style, appended.
+  FaultText& format(const char* fmt, ...) noexcept __attribute__((format(printf, 2, 3)));
+  std::string_view view() const noexcept { return {buf_, len_}; }
+  operator std::string_view() const noexcept { return view(); }
+  bool empty() const noexcept { return len_ == 0; }
+  void clear() noexcept {
+    len_ = 0;
+    buf_[0] = '\0';
+  }
+
+ private:
+  char buf_[DriverError::kCapacity] = {};
+  std::size_t len_ = 0;
 };
 
 /// What goes to a driver at each trajectory tick.
@@ -58,7 +95,7 @@ class DriverFault : public DriverError {
     LostLinkStop,     // the board's watchdog found the link lost and brought the axes to rest itself
     Pacing,           // the driver would have sent set points faster than the trajectory period
   };
-  DriverFault(Kind kind, long tick, int axis, const std::string& msg)
+  DriverFault(Kind kind, long tick, int axis, std::string_view msg) noexcept
       : DriverError(msg), kind(kind), tick(tick), axis(axis) {}
   Kind kind;
   long tick;   // trajectory tick (−1: at the start, before the first)
@@ -129,6 +166,10 @@ class PlausibilityCheck {
 double counts_per_internal(const kin::ActuatorSpec& a);
 /// "12345 counts (6.1725 in)": a value of the axis (internal units) as counts and in its unit.
 std::string describe_counts(const kin::ActuatorSpec& a, double internal);
+/// The same, appended to a FaultText (no allocation).
+FaultText& describe_counts(FaultText& t, const kin::ActuatorSpec& a, double internal);
+/// "at tick N", or "at the start" for a tick below 0.
+FaultText& at_tick(FaultText& t, long tick);
 
 
 /// The motion half of the boundary to the hardware: set points out, encoder positions back
@@ -478,7 +519,7 @@ class ServoEmulator : public Driver {
   ServoStats stats_;
   EmulatedIo io_;
   mutable Vec measured_;   // what measured() last returned
-  std::string fault_;
+  FaultText fault_;   // the trip's wording (made on the clock thread: no allocation)
   int fault_axis_ = -1;
   long tick_ = 0;   // of the set point in force
 };
@@ -687,7 +728,7 @@ class NetDriver : public Driver {
   void receive_all();
   // Takes one datagram; true when it was the answer to the current request (or a fault).
   bool take(std::size_t len);
-  void fail(DriverFault f);
+  void fail(const DriverFault& f);
   const kin::RobotInfo& info_;
   std::vector<AxisDynamics> model_;
   std::string where_;
