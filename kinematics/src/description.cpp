@@ -488,7 +488,7 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
 
   if (top.has("carriage")) {   // Eq. 23's b_z as an axis: inches, along the world's z
     Fields c(top.table("carriage"), source, "carriage");
-    c.only({"min", "max", "vmax", "amax", "dmax", "home"});
+    c.only({"min", "max", "vmax", "amax", "dmax", "home", "mass", "counts_per_unit", "following_error"});
     CarriageSpec k;
     k.min = c.number("min");
     k.max = c.number("max");
@@ -500,6 +500,17 @@ std::unique_ptr<Robot> build_robot(const toml::table& root, const std::string& s
       if (!(c.number(key) > 0)) c.fail(key, "a positive number", detail::describe(c.raw().get(key)));
     k.home = c.number_or("home", std::clamp(0.0, k.min, k.max));
     if (k.home < k.min || k.home > k.max) c.fail("home", "a value within [min, max]", detail::describe(c.raw().get("home")));
+    // The drive (the servo emulator's plant, the feedforward, the following-error check).
+    k.mass = c.number_or("mass", k.mass);
+    if (!(k.mass > 0 && k.mass <= 1e6)) c.fail("mass", "a positive number of lb up to 1e6", detail::describe(c.raw().get("mass")));
+    k.counts_per_unit = c.number_or("counts_per_unit", k.counts_per_unit);
+    if (!(k.counts_per_unit > 0) ||
+        (std::max(std::abs(k.min), std::abs(k.max)) + 1) * k.counts_per_unit > 2147483647.0 - 65535.0 || k.counts_per_unit < 1e-3)
+      c.fail("counts_per_unit", "a positive count per in that keeps the travel within 32-bit counts",
+             detail::describe(c.raw().get("counts_per_unit")));
+    k.following_error = c.number_or("following_error", 1000.0 / k.counts_per_unit);
+    if (!(k.following_error > 0 && k.following_error <= k.max - k.min))
+      c.fail("following_error", "a positive number of in up to the travel", detail::describe(c.raw().get("following_error")));
     info.carriage = k;
   }
   info.base = parse_transform(top, "base");

@@ -144,6 +144,48 @@ std::optional<Violation> Limits::check_position(const Vec& q) const {
   return std::nullopt;
 }
 
+std::optional<Violation> Limits::check_carriage(double c, double cd, double cdd, Probe& probe) const {
+  const long index = probe.count;
+  const auto& spec = robot_->info().carriage;
+  std::optional<Violation> out;
+  auto fail = [&](Violation::Kind k, double value, double limit) {
+    Violation v;
+    v.kind = k;
+    v.axis = -1;
+    v.carriage = true;
+    v.value = value;
+    v.limit = limit;
+    v.index = index;
+    out = v;
+  };
+  const bool has_prev = probe.has_carriage;
+  if (!spec) {
+    if (!(c == 0 && cd == 0 && cdd == 0)) fail(Violation::Kind::Position, c, 0);
+  } else if (!(c >= spec->min && c <= spec->max)) {   // travel, exactly
+    fail(Violation::Kind::Position, c, c < spec->min ? spec->min : spec->max);
+  } else {
+    const double V = spec->vmax * fv_, A = spec->amax * fa_, D = spec->dmax * fd_;
+    const AxisUse u = axis_use(V, A, D, tick_, cd, cdd, has_prev, has_prev ? probe.carriage_v_prev : 0.0);
+    const double lim = 1 + kRelativeTolerance;
+    if (!(u.rv <= lim))
+      fail(Violation::Kind::Velocity, std::abs(cd), V);
+    else if (!(u.ra <= lim))
+      fail(u.slowing ? Violation::Kind::Deceleration : Violation::Kind::Acceleration, std::abs(cdd), u.slowing ? D : A);
+    else if (!(u.rs <= lim))
+      fail(Violation::Kind::VelocityStep, u.step_value, u.step_limit);
+    else if (has_prev) {
+      const double M = std::max(A, D);
+      const StepUse p = position_step(M, tick_, probe.carriage_prev, c, probe.carriage_v_prev, cd);
+      if (!p.within) fail(Violation::Kind::PositionStep, p.implied, M);
+    }
+  }
+  probe.has_carriage = true;
+  probe.carriage_prev = c;
+  probe.carriage_v_prev = cd;
+  probe.carriage = c;
+  return out;
+}
+
 std::optional<Violation> Limits::check(const Vec& q, const Vec& qd, const Vec& qdd, Probe& probe) const {
   const long index = probe.count++;
   const int n = robot_->num_actuators();
@@ -304,6 +346,31 @@ std::string Limits::describe(const Violation& v) const {
     o << '(' << v.tcp.x() << ", " << v.tcp.y() << ", " << v.tcp.z() << ") in";
     return o.str();
   };
+  if (v.carriage) {   // the carriage's axis (check_carriage), inches
+    const auto& c = info.carriage;
+    auto in = [](double x, const char* per) { return num(x) + " in" + per; };
+    switch (v.kind) {
+      case K::Position:
+        return "the carriage would be at " + in(v.value, "") + ", outside " +
+               (c ? "its travel [" + in(c->min, "") + ", " + in(c->max, "") + "]" : std::string("0 in (the robot has no [carriage])"));
+      case K::Velocity:
+        return "the carriage would move at " + in(v.value, "/s") + ", beyond its speed limit of " + in(v.limit, "/s") + programmed(fv_);
+      case K::Acceleration:
+      case K::Deceleration: {
+        const bool dec = v.kind == K::Deceleration;
+        return std::string("the carriage would ") + (dec ? "slow down at " : "speed up at ") + in(v.value, "/s²") + ", beyond its " +
+               (dec ? "deceleration" : "acceleration") + " limit of " + in(v.limit, "/s²") + programmed(dec ? fd_ : fa_);
+      }
+      case K::VelocityStep:
+        return "the carriage's velocity would change between two ticks at " + in(v.value, "/s²") + ", beyond the " +
+               in(v.limit, "/s²") + " its acceleration and deceleration limits allow";
+      case K::PositionStep:
+        return "the carriage's position would change between two ticks as only an acceleration of " + in(v.value, "/s²") +
+               " could make it (beyond the " + in(v.limit, "/s²") + " of its larger acceleration or deceleration limit)";
+      default: break;
+    }
+    return "the carriage would break a limit";
+  }
   switch (v.kind) {
     case K::Position: {
       const auto& a = info.actuators[v.axis];

@@ -126,6 +126,11 @@ struct CarriageSpec {
   double min = 0, max = 0;           // travel
   double vmax = 0, amax = 0, dmax = 0;
   double home = 0;                   // where it is when the program starts
+  /// What its drive lifts, the carriage and the arm on it (lb; the key `mass`, default 2000,
+  /// chosen): the servo emulator's plant and the feedforward's m·(c̈ + g).
+  double mass = 2000;
+  double counts_per_unit = 2000;     // encoder counts per inch (default: the arm's slides')
+  double following_error = 0.5;      // in (default 1000 counts)
 };
 
 /// Standard gravity in the project's units: 9.80665 m/s² = 386.0886 in/s². A mass of m lb

@@ -320,6 +320,9 @@ struct Violation {
   long index = 0;            // which set point of the probe's walk (0: the first checked)
   Eigen::Vector3d tcp = Eigen::Vector3d::Zero();   // Workspace, Obstacle
   kin::KinStatus status = kin::KinStatus::Ok;      // Kinematics
+  /// The carriage's axis broke it (Limits::check_carriage; axis −1): Position to
+  /// PositionStep, in inches.
+  bool carriage = false;
 };
 
 class Limits {
@@ -357,6 +360,9 @@ class Limits {
     /// The carriage's position during the walk: the workspace and the obstacles are in the
     /// world frame, the TCP of forward() rides with the carriage (its z is raised by this).
     double carriage = 0;
+    /// The carriage's previous set point (check_carriage): its velocity and position.
+    bool has_carriage = false;
+    double carriage_prev = 0, carriage_v_prev = 0;
     /// A walk that continues from a set point with velocity qd that was already checked.
     static Probe after(const Vec& qd) {
       Probe p;
@@ -369,6 +375,14 @@ class Limits {
   /// Check one set point, the next of the probe's walk (and advance the probe, whatever
   /// the outcome). Empty when every limit holds.
   std::optional<Violation> check(const Vec& q, const Vec& qd, const Vec& qdd, Probe& probe) const;
+  /// The carriage's set point (c, ċ, c̈; in, in/s, in/s²), the next of the probe's walk, by
+  /// the rules above for one more axis with the [carriage]'s travel, vmax, amax and dmax (times
+  /// the programmed fractions for a `scaled` Limits): travel exactly, speed, acceleration and
+  /// deceleration, the velocity step and the position step since the probe's previous carriage
+  /// set point. It sets probe.carriage = c, so that the arm's check() of the same set point
+  /// puts its TCP in the world with the carriage there. Without a [carriage] the carriage
+  /// stands at 0: anything else is a Position violation. Allocates nothing.
+  std::optional<Violation> check_carriage(double c, double cd, double cdd, Probe& probe) const;
   /// Only the actuator travel, exactly (a target, a rest position).
   std::optional<Violation> check_position(const Vec& q) const;
 
