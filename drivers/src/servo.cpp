@@ -177,9 +177,107 @@ void ServoEmulator::init(std::vector<AxisDynamics> model) {
   }
   stats_.max_error = stats_.max_error_counts = stats_.sum_sq_error = Vec::Zero(n);
   stats_.saturated = Vec::Zero(n);
+  // The carriage: one more axis of the same law with its own chosen numbers (the header).
+  if (const auto& spec = info_.carriage) {
+    CarriageAxis& c = car_;
+    c.present = true;
+    c.cpi = spec->counts_per_unit;
+    c.mass = spec->mass / kin::kGravityInches;   // lbf·s²/in
+    c.weight = spec->mass;                       // lbf
+    c.force = 2 * (c.weight + c.mass * std::max(spec->amax, spec->dmax));
+    c.dac_force = c.force / 32767.0;
+    c.coulomb = 0.02 * c.weight;
+    c.stiction = 1.5 * c.coulomb;
+    const double to_dac_per_count = 32767.0 / (c.force * c.cpi);
+    c.kp = 1.5 * c.mass * wn * wn * to_dac_per_count;
+    c.ki = 0.25 * c.mass * wn * wn * wn * T * to_dac_per_count;
+    c.kd = 2.25 * c.mass * wn / T * to_dac_per_count;
+    start_carriage(spec->home);
+  }
   minv_ = kin::Matrix::Zero(n, n);
   bias_ = Vec::Zero(n);
   q_model_ = Vec::Zero(n);
+}
+
+void ServoEmulator::carriage_gains(double& kp, double& ki, double& kd, double& force_limit) const {
+  kp = car_.kp;
+  ki = car_.ki;
+  kd = car_.kd;
+  force_limit = car_.force;
+}
+
+namespace {
+double carriage_counts(double cpi, double c) {
+  const double x = std::round(c * cpi);
+  return std::isfinite(x) ? std::clamp(x, -2147483647.0, 2147483647.0) : 0.0;
+}
+}  // namespace
+
+// The carriage stands at c, held against its weight from the first sample.
+void ServoEmulator::start_carriage(double c) {
+  CarriageAxis& a = car_;
+  if (!a.present) return;
+  a.q = c;
+  a.qd = a.integral = a.prev_e = 0;
+  a.c_prev = a.c_from = a.c_to = a.y = a.r = carriage_counts(a.cpi, c);
+  a.r1 = a.r2 = 0;
+  a.d_from = a.d_to = a.u = to_dac(a.weight, a.force);
+  a.idle = false;
+  car_start_ = car_;
+}
+
+double ServoEmulator::measured_carriage() const { return car_.present ? std::round(car_.q * car_.cpi) / car_.cpi : 0.0; }
+
+// One servo sample of the carriage: the law of the arm's axes (sample_axes), on one axis.
+void ServoEmulator::sample_carriage() {
+  CarriageAxis& a = car_;
+  if (a.idle) return;   // an exact fixed point (a carriage at rest on a constant target): nothing would change
+  const double q0 = a.q, qd0 = a.qd, i0 = a.integral, e0 = a.prev_e, u0 = a.u, y0 = a.y, r0 = a.r;
+  const double T = servo_dt_;
+  const double f = static_cast<double>(std::min(k_ - 1, per_cycle_)) / per_cycle_;   // k_ was advanced by the arm's sample
+  const double y = round_even(a.q * a.cpi);
+  const double r = round_even(a.c_from + f * (a.r1 + f * a.r2));
+  const double e = r - y;
+  a.y = y;
+  a.r = r;
+  const double ff = a.d_from + (a.d_to - a.d_from) * f;
+  const double raw = round_even(a.kp * e + a.ki * (a.integral + e) + a.kd * (e - a.prev_e) + ff);
+  const double u = std::clamp(raw, -32767.0, 32767.0);
+  if (u == raw) a.integral += e;   // anti-windup: the integral holds while saturated
+  a.prev_e = e;
+  a.u = u;
+  a.max_error_counts = std::max(a.max_error_counts, std::abs(e));
+  const double drive = u * a.dac_force - a.weight;
+  const double v = a.qd;
+  if (v == 0 && std::abs(drive) <= a.stiction) {   // held by static friction
+    a.idle = a.r1 == 0 && a.r2 == 0 && a.d_from == a.d_to && a.q == q0 && a.qd == qd0 && a.integral == i0 && a.prev_e == e0 &&
+             a.u == u0 && a.y == y0 && a.r == r0;
+    return;
+  }
+  const double fric = v == 0 ? (drive < 0 ? -a.coulomb : a.coulomb) : (v < 0 ? -a.coulomb : a.coulomb);
+  const double acc = (drive - fric) / a.mass;
+  const double v1 = v + T * acc;
+  const bool stops = v != 0 && ((v1 > 0) != (v > 0));
+  a.q += stops ? -0.5 * v * v / acc : T * v + 0.5 * T * T * acc;
+  a.qd = stops ? 0.0 : v1;
+  if (!(std::abs(r - y) <= kFollowingErrorCounts) || !std::isfinite(a.q) || !std::isfinite(a.qd)) {
+    std::ostringstream o;
+    o.precision(4);
+    const double err = std::abs(r - y);
+    o << "servo fault: the carriage's following error " << err << " counts (" << err / a.cpi << " in) exceeds "
+      << kFollowingErrorCounts << " counts (" << kFollowingErrorCounts / a.cpi << " in) at tick " << tick_ << ", after "
+      << samples_ << " servo samples; amplifiers off, brakes on";
+    fault_ = o.str();
+    fault_axis_ = n_;
+    if (!std::isfinite(a.q)) a.q = a.y / a.cpi;
+    a.qd = 0;
+    a.u = 0;
+    for (int i = 0; i < n_; ++i) {
+      ax_.qd[i] = 0;
+      ax_.u[i] = 0;
+    }
+    io_.outputs_off();
+  }
 }
 
 void ServoEmulator::gains(int i, double& kp, double& ki, double& kd) const {
@@ -221,6 +319,18 @@ void ServoEmulator::send(const Command& c) {
     ff[i] = with_ff ? to_dac(c.feedforward[i], model_[i].force_limit) : std::int16_t{0};
   }
   send_counts(c.tick, target, ff);
+  if (car_.present && fault_.empty()) {   // the carriage's target and feedforward, as the arm's
+    CarriageAxis& a = car_;
+    a.c_prev = a.c_from;
+    a.c_from = a.c_to;
+    a.c_to = carriage_counts(a.cpi, c.carriage);
+    a.r1 = 0.5 * (a.c_to - a.c_prev);
+    a.r2 = 0.5 * (a.c_to + a.c_prev) - a.c_from;
+    a.d_from = a.d_to;
+    a.d_to = to_dac(c.carriage_ff, a.force);
+    a.idle = false;
+    car_start_ = car_;
+  }
 }
 
 void ServoEmulator::send_counts(long tick, const std::int32_t* target, const std::int16_t* ff) {
@@ -308,11 +418,20 @@ void ServoEmulator::update_model() {
   have_model_ = true;
 }
 
+// The carriage's part of settled(): its targets constant and its state as the cycle found it
+// (whether its samples found a fixed point, `idle`, is not its state).
+bool ServoEmulator::carriage_settled() const {
+  CarriageAxis now = car_;
+  now.idle = car_start_.idle;
+  return now.c_prev == now.c_from && now.c_from == now.c_to && now.d_from == now.d_to && now == car_start_;
+}
+
 bool ServoEmulator::settled() const {
   if (!fault_.empty() || !have_cycle_start_) return false;
   const Axes &a = ax_, &b = cycle_start_;
   return a.c_prev == a.c_from && a.c_from == a.c_to && a.d_from == a.d_to && a.q == b.q && a.qd == b.qd && a.integral == b.integral &&
-         a.prev_e == b.prev_e && a.u == b.u;
+         a.prev_e == b.prev_e && a.u == b.u &&
+         (!car_.present || carriage_settled());
 }
 
 void ServoEmulator::skip(long cycles) {
@@ -336,6 +455,7 @@ void ServoEmulator::clock(double dt) {
 
 ServoStats ServoEmulator::stats() const {
   ServoStats s = stats_;
+  s.carriage_max_error = car_.present ? car_.max_error_counts / car_.cpi : 0.0;
   s.max_error = Vec(n_);
   for (int i = 0; i < n_; ++i) s.max_error[i] = s.max_error_counts[i] / ax_.cpi[i];
   return s;
@@ -355,6 +475,7 @@ void ServoEmulator::sample() {
   // vector operations); any other count the same code with a run-time bound.
   if (n_ == 10) sample_axes<10>();
   else sample_axes<0>();
+  if (car_.present && fault_.empty()) sample_carriage();
 }
 
 template <int N>

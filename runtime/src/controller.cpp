@@ -71,14 +71,14 @@ struct Controller::Mirror {
   double tick;
   std::deque<plan::Segment> segs;
   Vec end_q;
-  double end_carriage;   // the carriage stays at its home: submit() refuses a carriage move
+  double end_carriage;   // where the carriage is when the timeline ends
   long rest_tick = 0;
   int next_index = 1;
 
   long end_tick() const { return std::max(rest_tick, segs.empty() ? 0L : segs.back().end_tick()); }
   void sample(double t, Command& c) const {
-    detail::sample_segments(segs.size(), [this](std::size_t i) -> const plan::Segment& { return segs[i]; }, end_q, tick,
-                            t, c);
+    detail::sample_segments(segs.size(), [this](std::size_t i) -> const plan::Segment& { return segs[i]; }, end_q,
+                            end_carriage, tick, t, c);
   }
   // What plan::blend_into reads: the mirror's set point at a tick.
   struct View final : plan::TimelineView {
@@ -93,7 +93,9 @@ struct Controller::Mirror {
       sp.qdd = c.qdd;
       sp.segment = c.segment;
       sp.blending = c.blending;
-      sp.carriage = m.end_carriage;
+      sp.carriage = c.carriage;
+      sp.carriage_v = c.carriage_v;
+      sp.carriage_a = c.carriage_a;
       return sp;
     }
     const Mirror& m;
@@ -127,9 +129,10 @@ struct Controller::Mirror {
   void forget_upto(int index) {
     while (!segs.empty() && segs.front().index <= index) segs.pop_front();
   }
-  void rest_at(const Vec& q, long tick_at) {
+  void rest_at(const Vec& q, double c, long tick_at) {
     segs.clear();
     end_q = q;
+    end_carriage = c;
     rest_tick = tick_at;
   }
 };
@@ -172,7 +175,9 @@ Controller::Controller(const kin::Robot& robot, MotionDriver& motion, IoPort& io
       tick_(robot.info().timing.tick_ms / 1000.0),
       mirror_(std::make_unique<Mirror>(robot)),
       records_(std::make_unique<Records>(opt_.report_segments)),
-      kin_data_(robot) {
+      kin_data_(robot),
+      carriage_axis_(motion.carries_carriage()),
+      driver_name_(motion.name()) {
   const int capacity = 2 * std::max(1, lookahead_.segments) + 8;
   core_ = std::make_unique<Core>(robot, motion, io, opt_, capacity, on_tick_, stopping_);
 }
@@ -239,7 +244,7 @@ void Controller::drain() {
 
 void Controller::resync_after_halt(const MotionState& s) {
   halts_seen_ = s.halts;
-  mirror_->rest_at(core_->stop_.rest_q, core_->stop_.rest_timeline.load(std::memory_order_relaxed));
+  mirror_->rest_at(core_->stop_.rest_q, core_->stop_.rest_c, core_->stop_.rest_timeline.load(std::memory_order_relaxed));
 }
 
 void Controller::throw_stopped() const { throw Stopped(word_stop()); }
@@ -286,12 +291,12 @@ void Controller::submit(const plan::MotionCommand& cmd) {
     return pending < lookahead_.segments && (mirror_->end_tick() - std::max(s.tau, 0.0)) * tick_ <= lookahead_.seconds &&
            pushed_ - returned_ < capacity;
   };
-  // The carriage (Eq. 23's b_z, `carriage Z`) is planned and checked by the planner, but no
-  // driver carries its axis yet and the stop ramps here do not include it (a stop with the arm
-  // at rest would end a carriage move at once, beyond its deceleration limit): refused.
-  if (cmd.kind == plan::MotionKind::Carriage)
-    throw plan::PlanError(plan::PlanError::Kind::Command, cmd.loc, "carriage: this controller cannot move the carriage yet (no driver carries its axis, and its stop "
-                                   "ramps do not include it)");
+  // The carriage (Eq. 23's b_z, `carriage Z`) moves only on a driver that carries its axis
+  // (the ideal driver, the servo emulator); on another (the board protocol has no carriage
+  // axis) the move is refused at its line before anything moves.
+  if (cmd.kind == plan::MotionKind::Carriage && !carriage_axis_ && robot_.info().carriage)
+    throw plan::PlanError(plan::PlanError::Kind::Command, cmd.loc, "carriage: the driver (" + driver_name_ + ") does not carry the carriage's axis; "
+                                   "run carriage moves on the emulator or the ideal driver");
   wait_until(room, cmd.loc);
   // Plan on this thread: only it attaches, so the mirror still ends at `from` when the
   // segment is attached, unless a stop ended it at rest meanwhile (then Stopped).

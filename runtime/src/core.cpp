@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <csignal>
+#include <cstdio>
 #include <cstring>
 
 #include "track.hpp"
@@ -47,11 +48,21 @@ Controller::Core::Core(const kin::Robot& robot, MotionDriver& motion, IoPort& io
   const int n = robot.num_actuators();
   for (const auto& a : robot.info().actuators) following_.push_back(a.following_error);
   last_ = Command{0, robot.home(), Vec::Zero(n), Vec::Zero(n), Vec::Zero(n)};
+  end_c_ = plan::carriage_home(robot);
+  last_.carriage = end_c_;
   pending_ = last_;
   measured_ = robot.home();
   probe_ = plan::Limits::Probe::after(Vec::Zero(n));   // at rest before the first set point
-  probe_.carriage = plan::carriage_home(robot);          // the workspace in the world frame (no carriage move is run)
+  probe_.carriage = end_c_;                              // the workspace in the world frame
+  probe_.has_carriage = true;                            // the carriage at rest at its home
+  probe_.carriage_prev = end_c_;
   stop_.rest_q = robot.home();
+  stop_.rest_c = end_c_;
+  carriage_axis_ = motion.carries_carriage();
+  if (const auto& spec = robot.info().carriage) {
+    carriage_weight_ = spec->mass;                       // lb of mass weigh as many lbf
+    carriage_mass_ = spec->mass / kin::kGravityInches;
+  }
   for (auto& e : stop_.event) {
     e.fault.q = Vec::Zero(n);
     e.fault.m = Vec::Zero(n);
@@ -79,12 +90,13 @@ long Controller::Core::end_tick() const { return std::max(rest_tick_, count_ ? s
 
 void Controller::Core::sample(double tau, Command& c) const {
   if (!std::isfinite(tau)) throw std::invalid_argument("the timeline time is not finite");
-  detail::sample_segments(count_, [this](std::size_t i) -> const plan::Segment& { return seg(i); }, end_q_, tick_, tau, c);
+  detail::sample_segments(count_, [this](std::size_t i) -> const plan::Segment& { return seg(i); }, end_q_, end_c_, tick_, tau,
+                          c);
 }
 
 bool Controller::Core::at_rest() const {
   return mode_ == MotionMode::Halted || mode_ == MotionMode::Hold ||
-         (have_last_ && tau_ >= end_tick() && last_.qd.isZero(0));
+         (have_last_ && tau_ >= end_tick() && last_.qd.isZero(0) && last_.carriage_v == 0);
 }
 
 void Controller::Core::loc_now(int& segment, int& line) const {
@@ -168,6 +180,7 @@ void Controller::Core::accept() {
     ring_[(head_ + count_) % ring_.size()] = s;
     ++count_;
     end_q_ = s->q1;
+    end_c_ = s->c1;
     ack.start_tick = s->start_tick;
     ack.blended_in = s->blended_in;
     if (!acks_.push(ack)) internal_errors_.fetch_add(1);
@@ -176,8 +189,9 @@ void Controller::Core::accept() {
 
 // How far the rate ρ may move in one tick: as far as every actuator's deceleration (down) or
 // acceleration (up) limit allows, less the part the path's own acceleration Q̈·ρ² takes.
-double Controller::Core::ramp_step(double rho, const Vec& qd, const Vec& qdd, bool down) const {
+double Controller::Core::ramp_step(double rho, const Command& at, bool down) const {
   const auto& acts = robot_.info().actuators;
+  const Vec &qd = at.qd, &qdd = at.qdd;
   double step = down ? rho : 1 - rho;
   for (int i = 0; i < qd.size(); ++i) {
     const double v = std::abs(qd[i]);
@@ -185,7 +199,21 @@ double Controller::Core::ramp_step(double rho, const Vec& qd, const Vec& qdd, bo
     const double lim = 0.98 * (down ? acts[i].dmax : acts[i].amax) - std::abs(qdd[i]) * rho * rho;
     step = std::min(step, std::max(0.0, lim) * tick_ / v);
   }
+  // The carriage is one more axis of the ramp (its own dmax and amax): a stop in the middle of
+  // a carriage move, the arm at rest, slows the carriage down within its deceleration limit.
+  if (const auto& spec = robot_.info().carriage; spec && std::abs(at.carriage_v) >= 1e-12) {
+    const double lim = 0.98 * (down ? spec->dmax : spec->amax) - std::abs(at.carriage_a) * rho * rho;
+    step = std::min(step, std::max(0.0, lim) * tick_ / std::abs(at.carriage_v));
+  }
   return step;
+}
+
+// Every set point the core makes: the carriage's (its travel, speed, acceleration, steps), then
+// the arm's with its TCP in the world at the carriage's position; the first violation.
+std::optional<plan::Violation> Controller::Core::check(const Command& c, plan::Limits::Probe& p) const {
+  const auto vc = limits_.check_carriage(c.carriage, c.carriage_v, c.carriage_a, p);
+  const auto va = limits_.check(c.q, c.qd, c.qdd, p);
+  return vc ? vc : va;
 }
 
 // The set point at timeline time τ' = τ + (ρ + ρ')/2 with rate ρ' (see ups/runtime.hpp).
@@ -197,6 +225,9 @@ void Controller::Core::scaled_at(double rho, double tau, Command& c) const {
   c.blending = at.blending;
   c.qd = at.qd * rho;
   c.qdd = at.qdd * (rho * rho) + at.qd * ((rho - rho_) / tick_);
+  c.carriage = at.carriage;
+  c.carriage_v = at.carriage_v * rho;
+  c.carriage_a = at.carriage_a * (rho * rho) + at.carriage_v * ((rho - rho_) / tick_);
 }
 
 // The trim's plan from (τ, ρ): one tick to ρ_a, then kTrimTicks ticks of a linear ramp to 1,
@@ -234,7 +265,7 @@ bool Controller::Core::scaled_setpoint(Command& c) {
   double trim_first = 0;
   if (mode_ == M::Ramp || mode_ == M::Resume || (mode_ == M::Trim && trim_left_ == 0 && rho_ > kTrimRate)) {
     const bool down = mode_ != M::Resume;
-    double step = ramp_step(rho_, here.qd, here.qdd, down);
+    double step = ramp_step(rho_, here, down);
     const double floor_rate = mode_ == M::Trim ? kTrimRate : 0.0;
     for (int k = 0; k <= 12; ++k, step /= 2)
       candidates[count++] = down ? std::max(floor_rate, rho_ - step) : std::min(kTrimRate, rho_ + step);
@@ -261,9 +292,12 @@ bool Controller::Core::scaled_setpoint(Command& c) {
     const bool lands = planned && trim_left_ == 1;
     if (lands && std::abs(tau - static_cast<double>(trim_target_)) <= 1e-7) tau = static_cast<double>(trim_target_);
     scaled_at(rho, tau, c);
-    if (mode_ == M::Ramp && rho == 0) c.qd = Vec::Zero(n);   // exactly at rest on the path
+    if (mode_ == M::Ramp && rho == 0) {   // exactly at rest on the path
+      c.qd = Vec::Zero(n);
+      c.carriage_v = 0;
+    }
     plan::Limits::Probe p = probe_;
-    if (limits_.check(c.q, c.qd, c.qdd, p)) continue;
+    if (check(c, p)) continue;
     probe_ = p;
     tau_ = tau;
     rho_ = rho;
@@ -302,20 +336,27 @@ void Controller::Core::coast(Command& c, bool begin) {
       c.q = last_.q;
       c.qd = Vec::Zero(n);
       c.qdd = Vec::Zero(n);
+      c.carriage = last_.carriage;
+      c.carriage_v = c.carriage_a = 0;
       return;
     }
     mode_ = MotionMode::Coast;
   }
   const Vec& v0 = last_.qd;
+  const double cv0 = last_.carriage_v;
   double ts = 0;
   for (int i = 0; i < n; ++i) ts = std::max(ts, std::abs(v0[i]) / acts[i].dmax);
+  if (const auto& spec = robot_.info().carriage) ts = std::max(ts, std::abs(cv0) / spec->dmax);   // the carriage too
   c.qdd = ts <= tick_ ? Vec(-v0 / tick_) : Vec(-v0 / ts);
   c.qd = ts <= tick_ ? Vec(Vec::Zero(n)) : Vec(v0 + c.qdd * tick_);
   c.q = last_.q + (v0 + c.qd) * (tick_ / 2);
+  c.carriage_a = ts <= tick_ ? -cv0 / tick_ : -cv0 / ts;
+  c.carriage_v = ts <= tick_ ? 0.0 : cv0 + c.carriage_a * tick_;
+  c.carriage = last_.carriage + (cv0 + c.carriage_v) * (tick_ / 2);
   c.segment = last_.segment;
   c.blending = false;
   plan::Limits::Probe p = probe_;
-  if (const auto v = limits_.check(c.q, c.qd, c.qdd, p)) {
+  if (const auto v = check(c, p)) {
     StopEvent ev;
     ev.kind = StopEvent::Kind::TangentBlocked;
     ev.tick = now_;
@@ -327,7 +368,7 @@ void Controller::Core::coast(Command& c, bool begin) {
     return;
   }
   probe_ = p;
-  if (c.qd.isZero(0)) halt_due_ = true;
+  if (c.qd.isZero(0) && c.carriage_v == 0) halt_due_ = true;
 }
 
 // The feedforward of a set point (Cheng §5, Eqs. 47–48): the rigid-body model's with the
@@ -335,6 +376,10 @@ void Controller::Core::coast(Command& c, bool begin) {
 // until another segment says otherwise), or the decoupled model's. A walk of the ring and
 // fixed-size arithmetic: nothing allocates.
 void Controller::Core::add_feedforward(Command& c) {
+  // The carriage's drive lifts its mass (the carriage and the arm): f = m·(c̈ + g) — when a
+  // feedforward is sent at all.
+  const bool any = ff_ ? ff_->mode() != FeedforwardMode::Off : !dynamics_.empty();
+  c.carriage_ff = any ? carriage_weight_ + carriage_mass_ * c.carriage_a : 0.0;
   if (!ff_) {
     c.feedforward = feedforward(dynamics_, c.qd, c.qdd);
     return;
@@ -360,7 +405,8 @@ Command Controller::Core::next_setpoint() {
   c.tick = now_;
   // Resumed, and at rest beyond the timeline's end: nothing moves, so the run goes on as
   // planned from the next whole tick.
-  if ((mode_ == M::Resume || mode_ == M::Trim) && tau_ >= static_cast<double>(end_tick()) && last_.qd.isZero(0)) {
+  if ((mode_ == M::Resume || mode_ == M::Trim) && tau_ >= static_cast<double>(end_tick()) && last_.qd.isZero(0) &&
+      last_.carriage_v == 0) {
     tau_ = std::ceil(tau_ - 1e-9);
     rho_ = 1;
     trim_left_ = 0;
@@ -369,7 +415,7 @@ Command Controller::Core::next_setpoint() {
   if (mode_ == M::Run) {
     sample(tau_ + 1, c);
     plan::Limits::Probe p = probe_;
-    if (const auto v = limits_.check(c.q, c.qd, c.qdd, p)) {
+    if (const auto v = check(c, p)) {
       StopEvent ev;
       ev.kind = StopEvent::Kind::Limit;
       ev.tick = now_;
@@ -396,14 +442,17 @@ Command Controller::Core::next_setpoint() {
       sample(tau_, c);
       c.qd = Vec::Zero(n);
       c.qdd = Vec::Zero(n);
-      limits_.check(c.q, c.qd, c.qdd, probe_);
+      c.carriage_v = c.carriage_a = 0;
+      check(c, probe_);
       break;
     case M::Halted:
     case M::Dead:
       c.q = last_.q;
       c.qd = Vec::Zero(n);
       c.qdd = Vec::Zero(n);
-      limits_.check(c.q, c.qd, c.qdd, probe_);
+      c.carriage = last_.carriage;
+      c.carriage_v = c.carriage_a = 0;
+      check(c, probe_);
       break;
   }
   add_feedforward(c);
@@ -506,10 +555,12 @@ void Controller::Core::halt() {
   head_ = 0;
   count_ = 0;
   end_q_ = last_.q;
+  end_c_ = last_.carriage;
   rest_tick_ = static_cast<long>(std::ceil(tau_ - 1e-9));
   rho_ = 1;
   last_.qd = Vec::Zero(n);
   last_.qdd = Vec::Zero(n);
+  last_.carriage_v = last_.carriage_a = 0;
   halt_due_ = false;
   halted_ = true;
   if (mode_ != MotionMode::Dead) mode_ = MotionMode::Halted;
@@ -517,6 +568,7 @@ void Controller::Core::halt() {
     stop_.rest_tick.store(have_last_ ? last_.tick : now_, std::memory_order_relaxed);
     stop_.rest_timeline.store(rest_tick_, std::memory_order_relaxed);
     stop_.rest_q = last_.q;
+    stop_.rest_c = last_.carriage;
   }
   ++halts_;
 }
@@ -598,6 +650,24 @@ bool Controller::Core::check_following(const Vec& m) {
       break;
     }
   }
+  if (axis == -2 && carriage_axis_) {   // the carriage, by the same law with its own limit
+    const auto& spec = robot_.info().carriage;
+    const double limit = spec ? spec->following_error : 0.0;
+    const double c = pending_.carriage, mc = pending_.carriage_measured;
+    if (!(std::isfinite(mc) && std::abs(c - mc) <= limit)) {
+      FaultRecord r;
+      r.kind = DriverFault::Kind::FollowingError;
+      r.tick = pending_.tick;
+      r.at = now_;
+      r.axis = robot_.num_actuators();   // the carriage: the axis after the actuators
+      std::snprintf(r.text, sizeof r.text,
+                    "following error: the carriage measured at %.4f in, %.4f in from its command %.4f in, beyond its "
+                    "following_error of %.4f in (tick %ld)",
+                    mc, std::abs(c - mc), c, limit, pending_.tick);
+      on_fault(r, true);
+      return true;
+    }
+  }
   if (axis == -2) return false;
   FaultRecord r;
   r.kind = axis < 0 ? DriverFault::Kind::Implausible : DriverFault::Kind::FollowingError;
@@ -623,6 +693,7 @@ void Controller::Core::tick_send() {
   try {
     if (!started_) {
       started_ = true;
+      motion_.start_carriage(last_.carriage);
       motion_.start(last_.q);
     }
     pending_ = next_setpoint();
@@ -637,6 +708,7 @@ void Controller::Core::tick_send() {
 void Controller::Core::tick_finish() {
   if (mode_ == MotionMode::Dead) return;
   measured_ = motion_.measured();
+  pending_.carriage_measured = carriage_axis_ ? motion_.measured_carriage() : pending_.carriage;
   if (auto f = motion_.fault()) {
     on_driver_fault(*f);
   } else {

@@ -84,6 +84,7 @@ class Controller::Core {
     std::atomic<int> events{0};
     StopEvent event[kMaxEvents];
     Vec rest_q;                            // written before the snapshot that counts the halt
+    double rest_c = 0;                     // ... and where the carriage rests
   };
 
   Core(const kin::Robot& robot, MotionDriver& motion, IoPort& io, const Options& opt, int capacity,
@@ -154,7 +155,8 @@ class Controller::Core {
   void give_back(plan::Segment* s);
   bool at_rest() const;
   void loc_now(int& segment, int& line) const;
-  double ramp_step(double rho, const Vec& qd, const Vec& qdd, bool down) const;
+  double ramp_step(double rho, const Command& at, bool down) const;
+  std::optional<plan::Violation> check(const Command& c, plan::Limits::Probe& p) const;
   void scaled_at(double rho, double tau, Command& c) const;
   bool trim_plan(double& rho_a, long& target) const;
   bool scaled_setpoint(Command& c);
@@ -184,7 +186,10 @@ class Controller::Core {
   std::vector<plan::Segment*> ring_;
   std::size_t head_ = 0, count_ = 0;
   Vec end_q_;
+  double end_c_ = 0;                         // where the carriage is when the timeline ends
   long rest_tick_ = 0;
+  bool carriage_axis_ = false;               // the driver carries the carriage (its following error is checked)
+  double carriage_weight_ = 0, carriage_mass_ = 0;   // lbf and lbf·s²/in: the carriage's feedforward
 
   long now_ = 0;                             // trajectory ticks sent
   double tau_ = -1;                          // timeline time (ticks) of the last set point made

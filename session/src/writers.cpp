@@ -68,6 +68,10 @@ void describe_robot(const kin::Robot& r, std::ostream& out) {
     for (const auto& b : info.obstacles) obs.push_back(box_json(b));
     j["obstacles"] = obs;
   }
+  if (const auto& c = info.carriage)   // the moving carriage (Eq. 23's b_z), inches and lb
+    j["carriage"] = {{"min", c->min},   {"max", c->max},   {"vmax", c->vmax},
+                     {"amax", c->amax}, {"dmax", c->dmax}, {"home", c->home},
+                     {"mass", c->mass}, {"counts_per_unit", c->counts_per_unit}, {"following_error", c->following_error}};
   out << j.dump() << '\n';
 }
 
@@ -198,12 +202,14 @@ struct TraceWriter::Impl {
   bool seeded = false;
   std::string line;
   // Real time: rows are copied into a preallocated ring on the clock thread (single producer)
-  // and written by the writer's thread (single consumer): tick, then q, q̇, q̈, measured.
+  // and written by the writer's thread (single consumer): tick, then q, q̇, q̈, measured, and the
+  // carriage's set point and measured position.
   bool threaded = false;
   int axes = 0;
   std::size_t capacity = 0;
   std::vector<long> ticks;
-  std::vector<double> values;   // capacity × 4·axes
+  std::vector<double> values;   // capacity × (4·axes + 2)
+  bool carriage = false;        // the robot has a [carriage]: its columns c, mc
   alignas(64) std::atomic<std::size_t> head{0};   // next row to write out (the writer's thread)
   alignas(64) std::atomic<std::size_t> tail{0};   // next free row (the clock thread)
   std::atomic<unsigned> posted{0};
@@ -211,13 +217,15 @@ struct TraceWriter::Impl {
   std::thread thread;
 
   Impl(const kin::Robot& r, bool t, int rows)
-      : robot(r), tick(r.info().timing.tick_ms / 1000.0), threaded(t), axes(r.num_actuators()) {
+      : robot(r), tick(r.info().timing.tick_ms / 1000.0), threaded(t), axes(r.num_actuators()),
+        carriage(r.info().carriage.has_value()) {
     if (threaded) {
       capacity = static_cast<std::size_t>(std::max(2, rows));
       ticks.resize(capacity);
-      values.resize(capacity * 4 * static_cast<std::size_t>(axes));
+      values.resize(capacity * stride());
     }
   }
+  std::size_t stride() const { return 4 * static_cast<std::size_t>(axes) + 2; }
 
   // The clock thread: false when the ring is full (the row is not written: a failed write).
   bool push(const rt::Command& c, const kin::Vec& m) {
@@ -225,9 +233,11 @@ struct TraceWriter::Impl {
     const std::size_t next = t + 1 == capacity ? 0 : t + 1;
     if (next == head.load(std::memory_order_acquire)) return false;
     ticks[t] = c.tick;
-    double* v = &values[t * 4 * static_cast<std::size_t>(axes)];
+    double* v = &values[t * stride()];
     for (const kin::Vec* x : {&c.q, &c.qd, &c.qdd, &m})
       for (int i = 0; i < axes; ++i) *v++ = i < x->size() ? (*x)[i] : 0.0;
+    *v++ = c.carriage;
+    *v++ = c.carriage_measured;
     tail.store(next, std::memory_order_release);
     posted.fetch_add(1, std::memory_order_release);
     posted.notify_one();
@@ -239,11 +249,13 @@ struct TraceWriter::Impl {
     const std::size_t h = head.load(std::memory_order_relaxed);
     if (h == tail.load(std::memory_order_acquire)) return false;
     c.tick = ticks[h];
-    const double* v = &values[h * 4 * static_cast<std::size_t>(axes)];
+    const double* v = &values[h * stride()];
     for (kin::Vec* x : {&c.q, &c.qd, &c.qdd, &m}) {
       x->resize(axes);
       for (int i = 0; i < axes; ++i) (*x)[i] = *v++;
     }
+    c.carriage = *v++;
+    c.carriage_measured = *v++;
     head.store(h + 1 == capacity ? 0 : h + 1, std::memory_order_release);
     return true;
   }
@@ -253,7 +265,9 @@ struct TraceWriter::Impl {
     for (const char* p : {"q", "qd", "qdd"})
       for (int i = 1; i <= robot.num_actuators(); ++i) line += std::string(",") + p + std::to_string(i);
     for (int i = 1; i <= robot.num_actuators(); ++i) line += ",m" + std::to_string(i);
-    line += ",x,y,z,rx,ry,rz\n";   // the set point's TCP: vect (in) and rxyz (deg)
+    line += ",x,y,z,rx,ry,rz";   // the set point's TCP in the base frame: vect (in) and rxyz (deg)
+    if (carriage) line += ",c,mc";   // the carriage: set point and measured (in); the world's z is z + c + [base]'s
+    line += '\n';
     file << line;
     return static_cast<bool>(file);
   }
@@ -282,6 +296,12 @@ struct TraceWriter::Impl {
       }
     } else {
       line += ",,,,,,";
+    }
+    if (carriage) {
+      line += ',';
+      put_number(line, c.carriage);
+      line += ',';
+      put_number(line, c.carriage_measured);
     }
     line += '\n';
     file << line;

@@ -99,6 +99,9 @@ class Counted : public rt::Driver {
   void advance(double s) override { count([&] { d_.advance(s); }); }
   std::optional<double> next_event() const override { return d_.next_event(); }
   bool external() const override { return d_.external(); }
+  bool carries_carriage() const override { return d_.carries_carriage(); }
+  void start_carriage(double c) override { count([&] { d_.start_carriage(c); }); }
+  double measured_carriage() const override { return d_.measured_carriage(); }
 
  private:
   template <class F>
@@ -116,9 +119,11 @@ class Counted : public rt::Driver {
 // thread at every tick: what it allocated and freed from its first tick to its last.
 // `lost` (a board's run): set when the link was lost instead (the machine's load, at 4 ms of
 // wall time per cycle), which the caller runs again.
+// `cmds` (empty: program()) with the feed hold in segment `hold_in` and the stop in `stop_in`.
 void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt::AxisDynamics>& dynamics, Counts& n,
                  double time_scale = 50, std::shared_ptr<const rt::Feedforward> feedforward = nullptr,
-                 bool* lost = nullptr) {
+                 bool* lost = nullptr, std::vector<plan::MotionCommand> cmds = {}, int hold_in = 4, int stop_in = 5) {
+  if (cmds.empty()) cmds = program(robot);
   Counted driver(real);
   char path[] = "/tmp/ups_core_trace_XXXXXX";
   const int fd = mkstemp(path);
@@ -144,12 +149,12 @@ void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt
         n.driver_first_frees = driver.frees;
         return;
       }
-      if (c.segment == 4 && paused_at < 0) {
+      if (c.segment == hold_in && paused_at < 0) {
         paused_at = k;
         ctl.pause();
       }
       if (paused_at > 0 && k == paused_at + 40) ctl.resume();
-      if (c.segment == 5 && !stopped) {
+      if (c.segment == stop_in && !stopped) {
         stopped = true;
         ctl.request_stop(rt::StopReason::Operator, "pendant");
       }
@@ -158,7 +163,7 @@ void run_counted(const kin::Robot& robot, rt::Driver& real, const std::vector<rt
       n.driver_allocs = driver.allocs - n.driver_first_allocs;
       n.driver_frees = driver.frees - n.driver_first_frees;
     });
-    for (const auto& c : program(robot)) {
+    for (const auto& c : cmds) {
       try {
         ctl.submit(c);
       } catch (const rt::Stopped&) {
@@ -279,6 +284,32 @@ TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheBoardDriver) {
     serving.join();
     break;
   }
+}
+
+// The carriage's axis on the clock: a carriage move with a feed hold in it (the ramp down, the
+// hold, the ramp up and the trim with the carriage in the rate), then a stop in the middle of
+// a second one, on the servo emulator's carriage plant and a trace with the carriage's columns.
+TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithACarriageMove) {
+  auto robot = kin::default_robot();
+  ASSERT_TRUE(robot->info().carriage);
+  rt::ServoEmulator servo(*robot);
+  plan::Modal m = plan::Modal::defaults(robot->info());
+  m.speed = m.acceleration = m.deceleration = 1;   // 2 in/s, 2 in/s²: short moves
+  auto carriage = [&](double z, int line) {
+    plan::MotionCommand c;
+    c.kind = plan::MotionKind::Carriage;
+    c.carriage = z;
+    c.modal = m;
+    c.loc = {std::make_shared<const std::string>("core.ups"), line, 1};
+    return c;
+  };
+  std::vector<plan::MotionCommand> cmds = {single(2, 40, m, 1), carriage(3, 2), carriage(0.5, 3)};
+  Counts n;
+  run_counted(*robot, servo, servo.model(), n, 50, std::make_shared<const rt::Feedforward>(*robot, rt::FeedforwardMode::Full),
+              nullptr, cmds, 2, 3);
+  EXPECT_GT(n.ticks.load(), 100);
+  EXPECT_EQ(n.allocs.load(), 0) << "allocations on the clock thread (" << n.driver_allocs.load() << " in the driver)";
+  EXPECT_EQ(n.frees.load(), 0) << "frees on the clock thread (" << n.driver_frees.load() << " in the driver)";
 }
 
 TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheIdealDriver) {

@@ -36,6 +36,16 @@ struct Command {
   Vec feedforward;    // feedforward force/torque per actuator (zero where none is modelled)
   int segment = 0;    // the segment it belongs to (1-based, in program order; 0: at rest)
   bool blending = false;   // in the transition out of that segment
+  /// The carriage (Eq. 23's b_z, `carriage Z`): its set point (in, in/s, in/s²) and its
+  /// feedforward (lbf), in every command of a robot with a [carriage] (it stands still while
+  /// the arm moves). A driver that carries its axis (MotionDriver::carries_carriage) follows
+  /// it; the others are never sent a command that moves it.
+  double carriage = 0, carriage_v = 0, carriage_a = 0;
+  double carriage_ff = 0;
+  /// Where the driver's encoder read the carriage at the end of the command's cycle (in): set
+  /// by the controller in what it hands to Controller::on_tick (the set point itself when the
+  /// driver does not carry the carriage, which then never moves); a driver ignores it.
+  double carriage_measured = 0;
 };
 
 /// A fault of a driver or of what it reported, typed so that the controller can tell what it
@@ -156,6 +166,14 @@ class MotionDriver {
   /// Virtual time: `cycles` trajectory cycles pass on the current set point of a settled
   /// driver (counters only; the state does not change).
   virtual void skip(long cycles) { (void)cycles; }
+  /// The carriage's axis (Command::carriage, Eq. 23's b_z): whether this driver carries it.
+  /// The controller runs no carriage move on a driver that does not (an error at the
+  /// command's line, before anything moves).
+  virtual bool carries_carriage() const { return false; }
+  /// The carriage stands at c (inches); called before start().
+  virtual void start_carriage(double c) { (void)c; }
+  /// The carriage's position as its encoder reads it now (inches; carries_carriage() only).
+  virtual double measured_carriage() const { return 0; }
 };
 
 /// The digital-I/O half. Inputs and outputs are numbered from 1, as in the language.
@@ -219,12 +237,16 @@ class IdealDriver : public Driver {
   std::string name() const override { return "ideal"; }
   void start(const Vec& q) override { q_ = q; }
   void send(const Command& c) override {
-    same_ = c.q == q_;
+    same_ = c.q == q_ && c.carriage == c_;
     q_ = c.q;
+    c_ = c.carriage;
   }
   void clock(double) override {}
   const Vec& measured() const override { return q_; }
   bool settled() const override { return same_; }
+  bool carries_carriage() const override { return true; }
+  void start_carriage(double c) override { c_ = c; }
+  double measured_carriage() const override { return c_; }
   int count() const override { return io_.count(); }
   void set_output(int n, bool on) override { io_.set_output(n, on); }
   bool output(int n) const override { return io_.output(n); }
@@ -237,6 +259,7 @@ class IdealDriver : public Driver {
 
  private:
   Vec q_;
+  double c_ = 0;
   bool same_ = false;
   EmulatedIo io_;
 };
@@ -325,6 +348,7 @@ struct ServoStats {
   Vec max_error, max_error_counts, sum_sq_error;
   Vec saturated;   // samples
   long samples = 0;
+  double carriage_max_error = 0;   // the carriage's largest following error (in; 0 without one)
 };
 
 /// What the emulated plant is, beyond the robot's model (ServoEmulator).
@@ -383,6 +407,16 @@ struct ServoOptions {
 /// is measured, docs/performance.md). Without [dynamics] the plant is the decoupled fallback
 /// model with 10 % more inertia and 2 % of F of viscous friction at vmax.
 ///
+/// The carriage (a robot with [carriage]) is one more axis of the same law, outside the arm's
+/// coupled model (it carries the whole arm up and down; the arm's motion, at rest during a
+/// carriage move, does not load it): its encoder at [carriage] counts_per_unit, the same
+/// parabolic interpolation and PID on counts with the gains placed for its mass m ([carriage]
+/// mass: the carriage and the arm), the feedforward Command::carriage_ff in DAC counts of its
+/// force limit F, and the plant
+///     m·c̈ = u − m·g − C·sign(ċ)     (at rest held while |u − m·g| ≤ 1.5·C),
+/// with its own chosen numbers: F = 2·(m·g + m·max(amax, dmax)) — twice what holding it and its
+/// largest acceleration take — and C = 2 % of its weight (the guides). It trips like an actuator.
+///
 /// A trip (an axis's error beyond `kFollowingErrorCounts`, or a state that is not finite)
 /// is what a servo board does on its error limit: from that sample on the amplifiers are off
 /// (u = 0) and the brakes hold every axis where it stopped (q̇ = 0, q held), new set points
@@ -424,6 +458,12 @@ class ServoEmulator : public Driver {
   std::optional<DriverFault> fault() const override;
   bool settled() const override;
   void skip(long cycles) override;
+  /// The carriage's axis, when the robot has a [carriage].
+  bool carries_carriage() const override { return car_.present; }
+  void start_carriage(double c) override;
+  double measured_carriage() const override;
+  /// The carriage's gains (as gains()) and force limit F (lbf), for tests.
+  void carriage_gains(double& kp, double& ki, double& kd, double& force_limit) const;
   /// The axis that tripped (from 0), −1 when none has.
   int fault_axis() const { return fault_axis_; }
   static constexpr double kFollowingErrorCounts = 1000;
@@ -450,6 +490,8 @@ class ServoEmulator : public Driver {
   template <int N>
   void sample_axes();
   void trip(int axis, double err_counts);
+  void sample_carriage();
+  bool carriage_settled() const;
   const kin::RobotInfo& info_;
   std::optional<kin::Dynamics> dyn_;
   Options opt_;
@@ -477,6 +519,16 @@ class ServoEmulator : public Driver {
   ServoStats stats_;
   EmulatedIo io_;
   mutable Vec measured_;   // what measured() last returned
+  // The carriage's axis (the law above the class), in counts and DAC counts like the others.
+  struct CarriageAxis {
+    bool present = false;
+    double cpi = 1, kp = 0, ki = 0, kd = 0, dac_force = 0, force = 0, mass = 0, weight = 0, coulomb = 0, stiction = 0;
+    double q = 0, qd = 0, integral = 0, prev_e = 0, u = 0;
+    double c_prev = 0, c_from = 0, c_to = 0, d_from = 0, d_to = 0, r1 = 0, r2 = 0, y = 0, r = 0;
+    double max_error_counts = 0;
+    bool idle = false;   // the last sample changed nothing and the cycle's inputs are constant: the next changes nothing either
+    bool operator==(const CarriageAxis&) const = default;
+  } car_, car_start_;
   std::string fault_;
   int fault_axis_ = -1;
   long tick_ = 0;   // of the set point in force

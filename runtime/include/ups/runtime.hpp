@@ -151,6 +151,10 @@ struct MotionState {
 /// The controller: the paper's clock, trajectory task and planning queue (§6) over a
 /// MotionDriver and an IoPort, owning the timeline of planned segments.
 ///
+/// The carriage (`carriage Z`) runs on a driver that carries its axis
+/// (MotionDriver::carries_carriage: the ideal driver, the servo emulator); on another, submit
+/// refuses a carriage move with a PlanError at its line before anything moves.
+///
 /// Forward processing and its bound. `submit` plans a command (plan::Planner: every set point
 /// checked against every limit before it is queued) and queues it; it waits first while the
 /// queue holds `lookahead.segments` segments beyond the one moving or its end lies more than
@@ -168,8 +172,12 @@ struct MotionState {
 /// q = Q(τ), q̇ = Q̇(τ)·ρ, q̈ = Q̈(τ)·ρ² + Q̇(τ)·(ρ_{k+1} − ρ_k)/T_t, where Q is the planned
 /// timeline. Each tick lowers ρ by as much as every actuator's deceleration limit allows:
 ///     ρ_{k+1} = max(0, ρ_k − min_i (0.98·d_i − |Q̈_i|·ρ_k²)·T_t / |Q̇_i|),
-/// then checks the set point with plan::Limits (position, velocity, acceleration, the change
-/// of velocity since the last tick, effective joints, workspace) and halves the step until it
+/// i over the actuators and the carriage (Command::carriage: its c = C(τ), ċ = Ċ(τ)·ρ, c̈ as
+/// q̈, and its own dmax), so a stop in the middle of a carriage move, the arm at rest, ramps
+/// the carriage down within its deceleration limit;
+/// then checks the set point with plan::Limits (the carriage's by check_carriage; position,
+/// velocity, acceleration, the change of velocity since the last tick, effective joints,
+/// workspace with the TCP raised by the carriage) and halves the step until it
 /// passes, holding the rate (ρ_{k+1} = ρ_k: the path's own acceleration, scaled by ρ²) when no
 /// step does, then ρ·(1 ∓ f) for f = 0.01, 0.03, 0.1 (a lower rate scales the path's own
 /// acceleration by ρ², a change adds Q̇·Δρ/T_t). The arm thus comes to rest on the path it was
@@ -190,14 +198,15 @@ struct MotionState {
 ///
 /// When no rate along the path gives a set point within the limits, the arm leaves the path
 /// along its tangent, every actuator slowing down in proportion to stop together within dmax
-/// (q̇' = q̇·(1 − T_t/t_s), t_s = max_i |q̇_i|/d_i), and the run ends with a stop (reason Fault)
+/// (q̇' = q̇·(1 − T_t/t_s), t_s = max_i |q̇_i|/d_i, the carriage one more i), and the run ends
+/// with a stop (reason Fault)
 /// whose message says so; a tangent set point that would still break a limit is not sent (the
 /// stop is then uncontrolled). docs/motion-invariants.md gives how often the randomized runs
 /// needed the tangent stop.
 ///
 /// Faults. A DriverFault (thrown by the driver, reported by its fault(), or found by the
 /// controller: a measured position farther from its set point than the actuator's
-/// following_error) ends the run: with a controlled stop when the fault is stoppable, with no
+/// following_error, or the carriage's beyond [carriage] following_error) ends the run: with a controlled stop when the fault is stoppable, with no
 /// further set point otherwise. An exception of any other type in the trajectory task is an
 /// internal error (StopReason::Internal): the arm stops along the tangent of its last set point
 /// (the law above, which needs no timeline), as long as the driver takes set points.
@@ -375,6 +384,8 @@ class Controller {
   std::unique_ptr<Mirror> mirror_;    // the planning side's view of the timeline (planning thread)
   std::unique_ptr<Records> records_;  // the report's ring and totals (planning thread)
   kin::Data kin_data_;                // the planning task's kinematics workspace (its thread only)
+  bool carriage_axis_ = false;        // the driver carries the carriage (MotionDriver::carries_carriage)
+  std::string driver_name_;           // for the refusal of a carriage move on another
   plan::SourceLoc program_loc_;       // where the program last called (planning thread)
   std::atomic<bool> stopping_{false};
   std::thread clock_;

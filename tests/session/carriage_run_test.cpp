@@ -1,0 +1,222 @@
+// The moving carriage run end to end (`carriage Z`, Eq. 23's b_z as an axis the drivers carry):
+// a world pose stays where it is in the trailer through a carriage move on the ideal driver
+// and the servo emulator; a stop in the middle of a carriage move (the run's time in virtual
+// time, SIGINT in real time) ramps the carriage down within its deceleration limit with the
+// program's line; the carriage's limits are refused before anything moves; a driver without
+// the carriage's axis refuses the move at its line.
+#include <gtest/gtest.h>
+
+#include <csignal>
+#include <cmath>
+#include <sstream>
+
+#include "ups/session.hpp"
+
+using namespace ups;
+
+namespace {
+
+struct Ran {
+  session::Outcome outcome;
+  std::vector<rt::Command> ticks;   // carriage_measured filled in by the controller
+  std::vector<kin::Vec> measured;
+};
+
+Ran run(const std::string& text, session::Session::Config cfg, const std::string& driver,
+        std::function<void(const rt::Command&)> each = {}) {
+  static auto robot = kin::default_robot();
+  Ran r;
+  auto compiled = lang::compile_source(text, "p.ups", *robot);
+  for (const auto& d : compiled.errors) ADD_FAILURE() << lang::format(d);
+  if (!compiled.program) return r;
+  session::Drivers d = session::make_drivers(driver, *robot, {}, false);
+  std::ostringstream prints;
+  session::Session s(*robot, d, cfg, prints);
+  s.on_tick([&](const rt::Command& c, const kin::Vec& m) {
+    r.ticks.push_back(c);
+    r.measured.push_back(m);
+    if (each) each(c);
+  });
+  r.outcome = s.run(*compiled.program);
+  return r;
+}
+
+// The TCP in the world: the forward map of the actuator values (the base frame; the UPSarm's
+// [base] is the identity) raised by the carriage, T_b^w(c) = Tz(c)·T_b^w(0).
+Eigen::Vector3d world_tcp(const kin::Robot& robot, const kin::Vec& q, double c) {
+  kin::Pose T;
+  EXPECT_TRUE(robot.to_pose(kin::Position::actuator(q), T));
+  return T.translation() + Eigen::Vector3d(0, 0, c);
+}
+
+// Every carriage set point within its absolute limits, tick to tick: travel, speed, and the
+// change of velocity per tick within amax (speeding up) or dmax (slowing down).
+void expect_carriage_within_limits(const kin::Robot& robot, const std::vector<rt::Command>& ticks) {
+  const auto& c = *robot.info().carriage;
+  const double T = robot.info().timing.tick_ms / 1000.0;
+  for (std::size_t k = 0; k < ticks.size(); ++k) {
+    const rt::Command& t = ticks[k];
+    ASSERT_GE(t.carriage, c.min) << "tick " << t.tick;
+    ASSERT_LE(t.carriage, c.max) << "tick " << t.tick;
+    ASSERT_LE(std::abs(t.carriage_v), c.vmax * (1 + 1e-12)) << "tick " << t.tick;
+    if (k == 0) continue;
+    const rt::Command& p = ticks[k - 1];
+    const double lim = std::abs(t.carriage_v) >= std::abs(p.carriage_v) ? c.amax : c.dmax;
+    ASSERT_LE(std::abs(t.carriage_v - p.carriage_v) / T, lim * (1 + 1e-9)) << "tick " << t.tick;
+  }
+}
+
+const char* kProgram =
+    "W = trans(rxyz(0, 0, 77.6), vect(110, -15.9, 30))\n"
+    "enable worldframe\n"
+    "move W\n"
+    "wait 0.5\n"
+    "carriage 24\n"
+    "move W\n"
+    "wait 0.5\n";
+
+}  // namespace
+
+// "A carriage move keeps every world pose of the program": the TCP reaches the same world
+// point before and after `carriage 24`, the arm reaching it 24 in lower (joint 1, the vertical
+// slide), on the ideal driver (set point = measurement) and on the servo emulator (measured
+// positions, the carriage's encoder included, within a few counts once at rest).
+TEST(CarriageRun, AWorldPoseStaysPutThroughACarriageMoveOnEveryDriver) {
+  auto robot = kin::default_robot();
+  const Eigen::Vector3d W(110, -15.9, 30);
+  for (const char* driver : {"ideal", "emulator"}) {
+    SCOPED_TRACE(driver);
+    Ran r = run(kProgram, {}, driver);
+    ASSERT_EQ(r.outcome.exit, session::Exit::Ok) << r.outcome.message;
+    ASSERT_FALSE(r.ticks.empty());
+    // The last tick before segment 2 (the carriage's; the arm at rest at W after the wait)
+    // and the run's last tick (at rest at W again after the second wait).
+    std::size_t first_end = 0;
+    bool carriage_moved = false, in_carriage = false;
+    for (std::size_t k = 0; k < r.ticks.size(); ++k) {
+      const rt::Command& c = r.ticks[k];
+      in_carriage = in_carriage || c.segment == 2;
+      if (!in_carriage) first_end = k;
+      if (c.segment == 2) {   // the carriage segment: the arm at rest, the carriage moving
+        ASSERT_EQ(c.q, r.ticks[first_end].q) << "tick " << c.tick;
+        ASSERT_EQ(c.qd.cwiseAbs().maxCoeff(), 0.0) << "tick " << c.tick;
+        carriage_moved = carriage_moved || c.carriage_v > 0;
+      }
+    }
+    EXPECT_TRUE(carriage_moved);
+    const rt::Command &before = r.ticks[first_end], &after = r.ticks.back();
+    EXPECT_EQ(before.carriage, 0.0);
+    EXPECT_EQ(after.carriage, 24.0);
+    EXPECT_EQ(after.carriage_v, 0.0);
+    EXPECT_LT((world_tcp(*robot, before.q, before.carriage) - W).norm(), 1e-9);
+    EXPECT_LT((world_tcp(*robot, after.q, after.carriage) - W).norm(), 1e-9);
+    EXPECT_NEAR(after.q[1], before.q[1] - 24, 1e-9);   // the vertical slide, 24 in lower
+    // Where the driver measured them: exact on the ideal driver; on the emulator, at rest,
+    // within its servos' quantisation and static friction (the carriage within 10 counts; the
+    // TCP, through the wrist's levers, within 0.02 in).
+    const bool ideal = std::string(driver) == "ideal";
+    EXPECT_LT((world_tcp(*robot, r.measured[first_end], r.ticks[first_end].carriage_measured) - W).norm(), ideal ? 1e-9 : 0.02);
+    EXPECT_LT((world_tcp(*robot, r.measured.back(), after.carriage_measured) - W).norm(), ideal ? 1e-9 : 0.02);
+    EXPECT_NEAR(r.ticks[first_end].carriage_measured, 0.0, ideal ? 0.0 : 5e-3);
+    EXPECT_NEAR(after.carriage_measured, 24.0, ideal ? 0.0 : 5e-3);
+    expect_carriage_within_limits(*robot, r.ticks);
+  }
+}
+
+// --stop-after in the middle of `carriage 24` (at 10 s the carriage slews at 0.4 in/s): the
+// carriage ramps down within its deceleration limit (2 in/s²: at least 0.4/(2·0.032) = 6.25
+// ticks), not at once, and the message names the line.
+TEST(CarriageRun, AStopInTheMiddleOfACarriageMoveRampsItDownWithinItsDeceleration) {
+  auto robot = kin::default_robot();
+  const double T = robot->info().timing.tick_ms / 1000.0;
+  for (const char* driver : {"ideal", "emulator"}) {
+    SCOPED_TRACE(driver);
+    session::Session::Config cfg;
+    cfg.stop_after = 10;
+    Ran r = run("carriage 24\n", cfg, driver);
+    EXPECT_EQ(r.outcome.exit, session::Exit::Ok) << r.outcome.message;
+    ASSERT_TRUE(r.outcome.stop);
+    EXPECT_EQ(r.outcome.stop->reason, rt::StopReason::StopAfter);
+    EXPECT_TRUE(r.outcome.stop->controlled);
+    EXPECT_NE(r.outcome.message.find("at p.ups:1"), std::string::npos) << r.outcome.message;
+    ASSERT_FALSE(r.ticks.empty());
+    const long stop = r.outcome.stop->tick;
+    int ramp = 0;
+    for (const auto& c : r.ticks)
+      if (c.tick >= stop && c.carriage_v > 0) ++ramp;
+    EXPECT_GE(ramp, 6) << "the carriage stopped within " << ramp << " ticks";
+    const rt::Command& last = r.ticks.back();
+    EXPECT_EQ(last.carriage_v, 0.0);
+    EXPECT_GT(last.carriage, 3.0);   // ~10 s of motion at up to 0.4 in/s
+    EXPECT_LT(last.carriage, 4.5);
+    // The distance of the ramp is about v²/(2·0.98·dmax) = 0.041 in: the stop came within its limit.
+    EXPECT_LE(last.carriage - r.ticks[static_cast<std::size_t>(stop) - 1].carriage, 0.4 * 0.4 / (2 * 0.9) + 0.4 * T);
+    expect_carriage_within_limits(*robot, r.ticks);
+    EXPECT_NEAR(last.carriage_measured, last.carriage, std::string(driver) == "ideal" ? 0.0 : 5e-3);
+  }
+}
+
+// The carriage's travel is refused at plan time, at its line, before anything moves.
+TEST(CarriageRun, ACarriageTargetBeyondItsTravelIsRefusedBeforeAnythingMoves) {
+  Ran r = run("carriage 60\n", {}, "ideal");
+  EXPECT_EQ(r.outcome.exit, session::Exit::Software);
+  EXPECT_NE(r.outcome.message.find("p.ups:1:1: error: target beyond the limit of the carriage: 60 in is outside [0 in, 48 in]"),
+            std::string::npos)
+      << r.outcome.message;
+  for (const auto& c : r.ticks) ASSERT_EQ(c.carriage, 0.0);
+}
+
+namespace {
+// A driver without the carriage's axis (as the UDP board driver is).
+class NoCarriage : public rt::IdealDriver {
+ public:
+  using rt::IdealDriver::IdealDriver;
+  bool carries_carriage() const override { return false; }
+};
+}  // namespace
+
+TEST(CarriageRun, ADriverWithoutTheCarriagesAxisRefusesTheMoveAtItsLine) {
+  auto robot = kin::default_robot();
+  NoCarriage d(robot->num_actuators());
+  rt::Controller ctl(*robot, d);
+  plan::MotionCommand c;
+  c.kind = plan::MotionKind::Carriage;
+  c.carriage = 10;
+  c.modal = plan::Modal::defaults(robot->info());
+  c.loc = {std::make_shared<const std::string>("p.ups"), 7, 1};
+  try {
+    ctl.submit(c);
+    FAIL() << "a carriage move on a driver without its axis was queued";
+  } catch (const plan::PlanError& e) {
+    EXPECT_EQ(e.loc.line, 7);
+    EXPECT_NE(std::string(e.what()).find("does not carry the carriage's axis"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(ctl.end_tick(), 0);
+  ctl.finish();
+}
+
+// SIGINT in a real-time run in the middle of a carriage move: the same ramp, on the clock
+// thread, with the line and exit 130.
+TEST(RealtimeCarriage, ASignalInTheMiddleOfACarriageMoveRampsItDown) {
+  auto robot = kin::default_robot();
+  std::atomic<int> signal{0};
+  session::Session::Config cfg;
+  cfg.realtime = true;
+  cfg.time_scale = 16;
+  cfg.signal = &signal;
+  Ran r = run("carriage 24\n", cfg, "emulator", [&](const rt::Command& c) {
+    if (c.tick == 80) signal = SIGINT;   // in the slew (the acceleration takes 50 ticks)
+  });
+  EXPECT_EQ(r.outcome.exit, session::Exit::Interrupt) << r.outcome.message;
+  ASSERT_TRUE(r.outcome.stop);
+  EXPECT_TRUE(r.outcome.stop->controlled);
+  EXPECT_NE(r.outcome.message.find("stopped by the operator (SIGINT) at p.ups:1"), std::string::npos) << r.outcome.message;
+  ASSERT_FALSE(r.ticks.empty());
+  int ramp = 0;
+  for (const auto& c : r.ticks)
+    if (c.tick > 80 && c.carriage_v > 0) ++ramp;
+  EXPECT_GE(ramp, 6);
+  EXPECT_EQ(r.ticks.back().carriage_v, 0.0);
+  EXPECT_LT(r.ticks.back().carriage, 1.0);
+  expect_carriage_within_limits(*robot, r.ticks);
+}
