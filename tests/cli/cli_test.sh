@@ -69,6 +69,20 @@ trace)
   [ "$(echo "$last" | cut -d, -f15)" = 0 ] || fail "final qd3 not 0: $last"
   first=$(sed -n 2p "$T/trace.csv")
   [ "$(echo "$first" | cut -d, -f5)" = 4.6 ] || fail "starts at home q3 = 4.6: $first" ;;
+carriage)
+  # A carriage move run end to end: the plan's segment says "carriage", the trace has the
+  # carriage's set point and measured position (c, mc) and ends with both at the target; a
+  # world pose before and after it is the same world point (z + c), the arm 2 in lower.
+  printf 'speed 1\nenable worldframe\nmove trans(rxyz(0, 0, 77.6), vect(110, -15.9, 30))\ncarriage 2\nmove trans(rxyz(0, 0, 77.6), vect(110, -15.9, 30))\n' >"$T/c.ups"
+  expect_rc 0 "$UPSRUN" --trace "$T/trace.csv" --plan-json "$T/plan.json" "$T/c.ups"
+  grep -q '{"index":2,"line":4,"command":"carriage",' "$T/plan.json" || fail "plan: $(cat "$T/plan.json")"
+  head -1 "$T/trace.csv" | grep -q ',x,y,z,rx,ry,rz,c,mc$' || fail "header: $(head -1 "$T/trace.csv")"
+  awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
+           { z = $col["z"] + $col["c"]; if ($col["c"] == 0) seen = z   # the last row before the carriage moves
+             last_c = $col["c"]; last_mc = $col["mc"]; last_z = z }
+           END { d = last_z - seen; if (d < 0) d = -d; e = last_mc - 2; if (e < 0) e = -e
+                 if (last_c != 2 || e > 0.005 || d > 1e-6) { print "c " last_c " mc " last_mc " world z " seen " then " last_z; exit 1 } }' \
+    "$T/trace.csv" || fail "trace: $(tail -1 "$T/trace.csv")" ;;
 describe)
   expect_rc 0 "$UPSRUN" --describe-robot
   grep -q '^{"name":"UPSarm","tick_ms":32,"actuators":\[{"name":"q1","unit":"in","min":' "$T/out" || fail "$(cat "$T/out")"
@@ -76,6 +90,7 @@ describe)
   grep -q '"joints":\[{"name":"phi1","unit":"in","min":' "$T/out" || fail "joints: $(cat "$T/out")"
   grep -q '"lookahead":{"segments":4,"seconds":10.0}' "$T/out" || fail "lookahead: $(cat "$T/out")"
   grep -q '"workspace":{"name":"workspace","min":\[-20.0,-51.0,-24.0\],"max":\[150.0,51.0,86.0\]}' "$T/out" || fail "workspace: $(cat "$T/out")"
+  grep -q '"carriage":{"min":0.0,"max":48.0,"vmax":2.0,"amax":2.0,"dmax":2.0,"home":0.0,"mass":2000.0,"counts_per_unit":2000.0,"following_error":0.5}' "$T/out" || fail "carriage: $(cat "$T/out")"
   if command -v python3 >/dev/null; then python3 -m json.tool "$T/out" >/dev/null || fail "not JSON"; fi ;;
 servo_report)
   # The emulated servos' report: the feedforward as named, every axis, no fault; Listing 2 with
@@ -209,6 +224,11 @@ net_driver)
   expect_rc 74 "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -q "runs a trajectory period of 4.000 ms of wall time, this controller 8.000 ms" "$T/err" ||
     { kill $board; fail "$(cat "$T/err")"; }
+  # The board protocol has no carriage axis: a carriage move is refused at its line, nothing moves.
+  printf 'carriage 2\n' >"$T/car.ups"
+  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/car.ups"
+  grep -q "car.ups:1:1: error: carriage: the driver (board at 127.0.0.1:$port) does not carry the carriage's axis" "$T/err" ||
+    { kill $board; fail "carriage on the board: $(cat "$T/out" "$T/err")"; }
   # A program that waits for the board's input: the planning pass cannot know the input and
   # assumes it; the real run gets it from the board (upsboard --loopback: output 1 -> input 1).
   kill $board; wait $board 2>/dev/null
