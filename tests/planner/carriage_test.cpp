@@ -186,3 +186,51 @@ TEST(Carriage, DescriptionKeysAreCheckedByName) {
   EXPECT_NE(error("[carriage]\nmin = 0.0\nmax = 48.0\namax = 2.0\ndmax = 2.0").find("carriage.vmax"), std::string::npos);
   EXPECT_EQ(error("[carriage]\nmin = 0.0\nmax = 48.0\nvmax = 1.0\namax = 2.0\ndmax = 2.0"), "");
 }
+
+// The controller's check of a carriage set point (Limits::check_carriage): the actuator's rules
+// for one more axis with the [carriage]'s limits, each violation worded as the carriage's.
+TEST(Carriage, EveryCarriageSetPointIsCheckedByTheActuatorsRules) {
+  auto robot = kin::default_robot();
+  const plan::Limits limits(*robot);
+  const double T = robot->info().timing.tick_ms / 1000.0;
+  auto walk = [&](double c0, double v0) {
+    plan::Limits::Probe p;
+    p.has_carriage = true;
+    p.carriage_prev = c0;
+    p.carriage_v_prev = v0;
+    return p;
+  };
+  auto kind_of = [&](double c, double v, double a, plan::Limits::Probe p) {
+    const auto viol = limits.check_carriage(c, v, a, p);
+    EXPECT_EQ(p.carriage, c);   // the arm's check of the same set point puts the TCP there
+    if (viol) {
+      EXPECT_TRUE(viol->carriage);
+      EXPECT_NE(limits.describe(*viol).find("the carriage"), std::string::npos) << limits.describe(*viol);
+    }
+    return viol ? static_cast<int>(viol->kind) : -1;
+  };
+  using K = plan::Violation::Kind;
+  // Within: 1 in/s, steady; a step of 2 in/s² · T from it.
+  EXPECT_EQ(kind_of(10 + T, 1, 0, walk(10, 1)), -1);
+  EXPECT_EQ(kind_of(10 + T * (1 + 1 + 2 * T) / 2, 1 + 2 * T, 2, walk(10, 1)), -1);
+  EXPECT_EQ(kind_of(48.5, 0, 0, walk(48.5, 0)), static_cast<int>(K::Position));
+  EXPECT_EQ(kind_of(-1e-12, 0, 0, walk(0, 0)), static_cast<int>(K::Position));
+  EXPECT_EQ(kind_of(10 + 2.1 * T, 2.1, 0, walk(10, 2.1)), static_cast<int>(K::Velocity));
+  EXPECT_EQ(kind_of(10 + T, 1, 2.5, walk(10, 1)), static_cast<int>(K::Acceleration));
+  EXPECT_EQ(kind_of(10 + T, 1, -2.5, walk(10, 1)), static_cast<int>(K::Deceleration));
+  EXPECT_EQ(kind_of(10 + T * 0.45, 0.5, 0, walk(10, 0.4)), static_cast<int>(K::VelocityStep));   // 3.1 in/s² of step
+  EXPECT_EQ(kind_of(10 + T * 0.6, 0, 0, walk(10, 0)), static_cast<int>(K::PositionStep));      // a jump at rest
+  plan::Limits::Probe p = walk(10, 1);
+  const auto v = limits.check_carriage(10 + T, 1.0 + 0.1, 0, p);   // 3.125 in/s² of step
+  ASSERT_TRUE(v);
+  EXPECT_NE(limits.describe(*v).find("the carriage's velocity would change between two ticks"), std::string::npos)
+      << limits.describe(*v);
+  // A robot without a carriage: it stands at 0.
+  test::GantryRobot gantry;
+  const plan::Limits g(gantry);
+  plan::Limits::Probe q;
+  EXPECT_FALSE(g.check_carriage(0, 0, 0, q));
+  const auto off = g.check_carriage(1, 0, 0, q);
+  ASSERT_TRUE(off);
+  EXPECT_NE(g.describe(*off).find("the robot has no [carriage]"), std::string::npos) << g.describe(*off);
+}
