@@ -17,11 +17,12 @@
 // carriage's vmax, amax, dmax times the modal speed, acceleration and deceleration fractions
 // and the modal profiles (Ta = ka·v/a, Td = kd·v/d, Ts = D/v − (Ta + Td)/2, triangular when D is
 // short; each phase rounded up to whole ticks, ceil((t/T_t)·(1 − 1e-12)); c(t) = c0 + (Z − c0)·s(t)),
-// the arm at rest (q0 = q1). Every tick is checked as Limits checks an actuator: travel exactly,
-// speed, acceleration (speeding up) and deceleration (slowing down) to a relative 1e-12, the
-// change of velocity between ticks and the position step between ticks (the rules of
-// ups/planner.hpp); and the arm's TCP, which rises with the carriage, against the workspace
-// and the obstacles (world frame) at every tick. It never blends with its neighbours.
+// the arm at rest (q0 = q1). Every tick is checked by Limits::check_carriage, as Limits checks
+// an actuator: travel exactly, speed, acceleration (speeding up) and deceleration (slowing
+// down) to a relative 1e-12, the change of velocity between ticks and the position step
+// between ticks (the rules of ups/planner.hpp) — the check the controller makes of every
+// carriage set point it sends; and the arm's TCP, which rises with the carriage, against the
+// workspace and the obstacles (world frame) at every tick. It never blends with its neighbours.
 //
 // Frames. A trans() target is by default in the frame the kinematics' forward map gives (the
 // base frame for the shipped UPSarm, whose [base] is the identity), which rides with the
@@ -108,49 +109,28 @@ Segment plan_carriage(const kin::Robot& robot, const MotionCommand& cmd, const V
     seg.c1 = c0;
   }
 
-  // Every tick, as Limits checks an actuator (ups/planner.hpp), the carriage at rest before
-  // tick 0 and after tick N; and the arm's TCP, which rises with it, in the world frame.
-  const Limits arm(robot);
+  // Every tick by Limits::check_carriage — the actuator's rules (ups/planner.hpp) with the
+  // carriage's limits times the modal fractions, the one check the controller makes of every
+  // carriage set point too — the carriage at rest at c0 before tick 0 and after tick N; and the
+  // arm's TCP, which rises with it, in the world frame (the same probe: check_carriage puts
+  // the carriage where the arm's check puts the TCP).
+  const Limits limits = Limits(robot).scaled(m.speed, m.acceleration, m.deceleration);
   Limits::Probe probe = Limits::Probe::after(Vec::Zero(from.size()));
+  probe.has_carriage = true;
+  probe.carriage_prev = c0;
+  probe.carriage_v_prev = 0;
   const Vec zero = Vec::Zero(from.size());
   const int n = seg.law.total_ticks();
-  const double tol = Limits::kRelativeTolerance;
-  double c_prev = c0, v_prev = 0;
   for (int k = 0; k <= n; ++k) {
     double c, v, a;
     seg.carriage_at(k * tick, c, v, a);
-    const int pct = n ? static_cast<int>(std::lround(100.0 * k / n)) : 100;
     auto fail = [&](const std::string& what) {
-      // A limit of the carriage (no Violation: the carriage is not one of Limits' actuators).
+      const int pct = n ? static_cast<int>(std::lround(100.0 * k / n)) : 100;
       throw PlanError(PlanError::Kind::Limit, cmd.loc, "carriage: " + what + " at " + std::to_string(pct) + " % of the motion (tick " + std::to_string(k) +
                                    " of " + std::to_string(n) + ")");
     };
-    std::ostringstream o;
-    o.precision(6);
-    if (c < spec->min || c > spec->max) fail("the carriage would be at " + inches(c) + ", outside its travel");
-    if (std::abs(v) > V * (1 + tol)) o << "the carriage would move at " << std::abs(v) << " in/s, beyond its " << V << " in/s";
-    const bool speeding = v * a >= 0;
-    if (o.tellp() == 0 && std::abs(a) > (speeding ? A : D) * (1 + tol))
-      o << "the carriage would " << (speeding ? "accelerate" : "decelerate") << " at " << std::abs(a) << " in/s², beyond its "
-        << (speeding ? A : D) << " in/s²";
-    if (o.tellp() == 0) {
-      const double dv = std::abs(v) - std::abs(v_prev);
-      const bool through = v * v_prev < 0;
-      if (through ? std::abs(v_prev) / D + std::abs(v) / A > tick * (1 + tol)
-                  : (dv >= 0 ? dv / tick > A * (1 + tol) : -dv / tick > D * (1 + tol)))
-        o << "the carriage's velocity would change between two ticks beyond its acceleration and deceleration limits";
-    }
-    if (o.tellp() == 0 && k > 0) {
-      const double implied = std::abs(c - c_prev - tick * (v_prev + v) / 2);
-      const double bound = std::max(A, D) * tick * tick / 4;
-      if (implied > bound * (1 + tol) + 4e-16 * (std::abs(c) + std::abs(c_prev) + tick * (std::abs(v) + std::abs(v_prev))))
-        o << "the carriage's positions would not be those of a motion within its acceleration limits between two ticks";
-    }
-    if (o.tellp() != 0) fail(o.str());
-    probe.carriage = c;
-    if (auto viol = arm.check(from, zero, zero, probe)) fail(arm.describe(*viol) + " (the TCP rises with the carriage)");
-    c_prev = c;
-    v_prev = v;
+    if (auto viol = limits.check_carriage(c, v, a, probe)) fail(limits.describe(*viol));
+    if (auto viol = limits.check(from, zero, zero, probe)) fail(limits.describe(*viol) + " (the TCP rises with the carriage)");
   }
   seg.proven = true;   // every tick checked above
   return seg;
