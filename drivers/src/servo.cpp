@@ -186,7 +186,7 @@ void ServoEmulator::init(std::vector<AxisDynamics> model) {
     c.weight = spec->mass;                       // lbf
     c.force = 2 * (c.weight + c.mass * std::max(spec->amax, spec->dmax));
     c.dac_force = c.force / 32767.0;
-    c.coulomb = 0.02 * c.weight;
+    c.coulomb = 0.005 * c.weight;
     c.stiction = 1.5 * c.coulomb;
     const double to_dac_per_count = 32767.0 / (c.force * c.cpi);
     c.kp = 1.5 * c.mass * wn * wn * to_dac_per_count;

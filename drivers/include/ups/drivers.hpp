@@ -415,7 +415,7 @@ struct ServoOptions {
 /// force limit F, and the plant
 ///     m·c̈ = u − m·g − C·sign(ċ)     (at rest held while |u − m·g| ≤ 1.5·C),
 /// with its own chosen numbers: F = 2·(m·g + m·max(amax, dmax)) — twice what holding it and its
-/// largest acceleration take — and C = 2 % of its weight (the guides). It trips like an actuator.
+/// largest acceleration take — and C = 0.5 % of its weight (the guides). It trips like an actuator.
 ///
 /// A trip (an axis's error beyond `kFollowingErrorCounts`, or a state that is not finite)
 /// is what a servo board does on its error limit: from that sample on the amplifiers are off
