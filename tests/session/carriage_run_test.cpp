@@ -220,3 +220,57 @@ TEST(RealtimeCarriage, ASignalInTheMiddleOfACarriageMoveRampsItDown) {
   EXPECT_LT(r.ticks.back().carriage, 1.0);
   expect_carriage_within_limits(*robot, r.ticks);
 }
+
+// A stop at every phase of a carriage move (its acceleration, slew, deceleration, the first and
+// the last ticks), and a feed hold with its resume: every carriage set point within its
+// absolute limits, the stop ending at rest, the resumed move ending exactly on its target.
+TEST(CarriageRun, AStopOrAFeedHoldAtAnyTickOfACarriageMoveKeepsItsLimits) {
+  auto robot = kin::default_robot();
+  plan::MotionCommand c;
+  c.kind = plan::MotionKind::Carriage;
+  c.carriage = 4;
+  c.modal = plan::Modal::defaults(robot->info());
+  c.modal.speed = c.modal.acceleration = c.modal.deceleration = 1;   // 2 in/s, 2 in/s²: 50 + 14 + 50 ticks
+  c.loc = {std::make_shared<const std::string>("p.ups"), 2, 1};
+  const long n = [&] {
+    rt::IdealDriver d(robot->num_actuators());
+    rt::Controller ctl(*robot, d);
+    ctl.submit(c);
+    return ctl.end_tick();
+  }();
+  ASSERT_GT(n, 100);
+  for (long at : {1L, 10L, 30L, 49L, 50L, 60L, n / 2, n - 50, n - 30, n - 5, n - 1}) {
+    for (bool hold : {false, true}) {
+      SCOPED_TRACE((hold ? "feed hold at tick " : "stop at tick ") + std::to_string(at));
+      rt::IdealDriver d(robot->num_actuators());
+      rt::Controller ctl(*robot, d);
+      std::vector<rt::Command> ticks;
+      long held_at = -1;
+      ctl.on_tick([&](const rt::Command& cmd, const kin::Vec&) {
+        ticks.push_back(cmd);
+        if (cmd.tick == at) {
+          if (hold) ctl.pause();
+          else ctl.request_stop(rt::StopReason::Operator, "pendant");
+        }
+        if (hold && ctl.paused() && held_at < 0 && cmd.carriage_v == 0) held_at = cmd.tick;
+        if (hold && held_at >= 0 && cmd.tick == held_at + 20) ctl.resume();
+      });
+      ctl.submit(c);
+      const auto rep = ctl.finish();
+      expect_carriage_within_limits(*robot, ticks);
+      ASSERT_FALSE(ticks.empty());
+      EXPECT_EQ(ticks.back().carriage_v, 0.0);
+      if (hold) {
+        EXPECT_GE(held_at, at) << "the feed hold brought the carriage to rest";
+        EXPECT_FALSE(rep) << rep->message;
+        EXPECT_EQ(ticks.back().carriage, 4.0);   // resumed and trimmed onto the planned ticks
+      } else {
+        ASSERT_TRUE(rep);
+        EXPECT_TRUE(rep->controlled);
+        EXPECT_TRUE(rep->moving);
+        EXPECT_EQ(rep->loc.line, 2);
+        EXPECT_LE(ticks.back().carriage, 4.0);
+      }
+    }
+  }
+}
