@@ -113,6 +113,42 @@ PY
   grep -q 'expected off, paper or full' "$T/err" || fail "$(cat "$T/err")"
   expect_rc 64 "$UPSRUN" --driver ideal --package 20 "$SRC/examples/listing2.ups"
   expect_rc 64 "$UPSRUN" --driver ideal --servo-report "$T/x.json" "$SRC/examples/listing2.ups" ;;
+board_servo_report)
+  # The emulated board's servos are the emulator's, with the package the controller is not
+  # told of: a short motion through upsboard --package 70 agrees with upsrun's own emulator
+  # on every axis's largest following error (within 2 counts: on the clock the servos, seated
+  # at the start's counts, settle at rest for as long as the machine takes to begin the
+  # motion), and the board writes upsrun's report format.
+  UPSBOARD="$(dirname "$UPSRUN")/upsboard"
+  printf 'move @3 52\n' >"$T/short.ups"
+  expect_rc 0 "$UPSRUN" --package 70 --servo-report "$T/local.json" "$T/short.ups"
+  # A link the loaded machine lost (4 ms periods) is a safe outcome, not this case's subject:
+  # the run is tried again, three times at most.
+  for attempt in 1 2 3; do
+    "$UPSBOARD" --idle 10 --time-scale 8 --package 70 --servo-report "$T/board.json" >"$T/board.log" 2>&1 &
+    board=$!
+    for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
+    port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log" | head -1)
+    grep -q "the servos run the rigid-body plant carrying an undeclared package of 70 lb" "$T/board.log" ||
+      { kill $board; fail "$(cat "$T/board.log")"; }
+    "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/short.ups" >"$T/out" 2>"$T/err"; rc=$?
+    kill -INT $board; wait $board
+    [ $rc -eq 70 ] && [ $attempt -lt 3 ] && grep -qE "no answer from the board|stopped the arm on a lost link" "$T/err" && continue
+    [ $rc -eq 0 ] || fail "exit $rc: $(cat "$T/err")"
+    break
+  done
+  grep -q "0 set points refused" "$T/board.log" || fail "$(cat "$T/board.log")"
+  if command -v python3 >/dev/null; then
+    python3 - "$T/local.json" "$T/board.json" <<'PY' || fail "local $(cat "$T/local.json") board $(cat "$T/board.json")"
+import json, sys
+local, board = (json.load(open(p)) for p in sys.argv[1:3])
+assert board["faults"] == [] and board["package_lb"] == 70 and len(board["axes"]) == 10 and board["servo_hz"] == 1000, board
+for a, b in zip(local["axes"], board["axes"]):
+    assert a["name"] == b["name"] and abs(a["max_following_error_counts"] - b["max_following_error_counts"]) <= 2, (a, b)
+PY
+  fi
+  # A report that cannot be written: an I/O error before anything is served.
+  expect_rc 74 "$UPSBOARD" --idle 1 --servo-report "$T/no/such/dir/r.json" ;;
 check)
   expect_rc 0 "$UPSRUN" --check "$SRC/examples/listing1.ups"
   grep -q '^total 269 ticks' "$T/out" || fail "$(cat "$T/out")"
@@ -218,8 +254,12 @@ net_driver)
   # Without --realtime: a usage error, before anything is sent.
   expect_rc 64 "$UPSRUN" --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -q "runs the arm on the clock: add --realtime" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
+  # The plan starts at the tick the program reached its first motion (the clock runs from the
+  # start): 269 ticks from there.
   expect_rc 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
-  grep -q '"total_ticks":269' "$T/out" || { kill $board; fail "$(cat "$T/out")"; }
+  start1=$(sed -n 's/.*"index":1,"line":[0-9]*,"command":"move","start_tick":\([0-9]*\).*/\1/p' "$T/out")
+  total=$(sed -n 's/.*"total_ticks":\([0-9]*\).*/\1/p' "$T/out")
+  [ -n "$start1" ] && [ -n "$total" ] && [ $((total - start1)) -eq 269 ] || { kill $board; fail "$(cat "$T/out")"; }
   # Another time scale than the board's: refused at the start (an I/O error before anything moves).
   expect_rc 74 "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -q "runs a trajectory period of 4.000 ms of wall time, this controller 8.000 ms" "$T/err" ||
@@ -356,19 +396,26 @@ killed_controller)
 board_refuses)
   # A board whose q3 may accelerate at 5 in/s² only: the controller's set points (28.65 in/s²)
   # break its limit; it refuses the first such set point rather than execute it, brings the
-  # arm to rest itself, and the run ends with the fault, exit 70.
+  # arm to rest itself, and the run ends with the fault, exit 70. Without feedforward the
+  # targets' change of step gives it away; with it (the default, full), the feedforward that
+  # accelerates q3 beyond what the board's model allows comes first.
   UPSBOARD="$(dirname "$UPSRUN")/upsboard"
   sed 's/^amax = 57.3/amax = 5.0/; s/^dmax = 57.3/dmax = 5.0/' "$SRC/examples/robots/upsarm.toml" >"$T/slow.toml"
   "$UPSBOARD" --idle 10 --time-scale 8 --robot "$T/slow.toml" >"$T/board.log" 2>&1 &
   board=$!
   for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log" | head -1)
-  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --feedforward off --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -qE "listing1.ups:(5|10): error: .*refused the set point at tick [0-9]+: actuator 3 \(q3\).* a change of step beyond its acceleration limit" "$T/err" ||
     { kill $board; fail "$(cat "$T/err")"; }
   grep -q "the board brings the arm to rest itself within its deceleration limits" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
+  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  grep -qE "listing1.ups:(5|10): error: .*refused the set point at tick [0-9]+: actuator 3 \(q3\).* a feedforward beyond its dynamics" "$T/err" ||
+    { kill $board; fail "$(cat "$T/err")"; }
+  # The whole message, not cut at a buffer's end.
+  grep -q "the board brings the arm to rest itself within its deceleration limits" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
   kill -INT $board; wait $board
-  grep -q "1 set points refused" "$T/board.log" || fail "$(cat "$T/board.log")" ;;
+  grep -q "2 set points refused" "$T/board.log" || fail "$(cat "$T/board.log")" ;;
 timescale_trace)
   # The clock thread writes the trace while the run ends: never a crash, always whole.
   for i in $(seq 10); do
