@@ -8,6 +8,7 @@
 //   restarts, then NLopt SLSQP from the same starts, TRAC-IK's solvers one after the other,
 //   bounded by iteration counts); the solver walks this robot's links directly. The
 //   caller's kin::Data holds the SLSQP object and the counters.
+#include <algorithm>
 #include <cmath>
 
 #include "chain.hpp"
@@ -59,6 +60,27 @@ KinResult DhRobot::direct_rates(const Vec& q, const Vec&, const Vec&, Matrix& J,
   for (int i = 0; i < n; ++i) J(i, i) = 1.0 / scale_[i];
   jdot_qd = Vec::Zero(n);
   return {};
+}
+
+// The direct map is affine per axis, φ_i = (q_i − offset_i)/scale_i, and IEEE subtraction and
+// division by a constant are monotone (correctly rounded), so the computed φ of any q in a box
+// lies between the computed φ of the box's ends: the enclosure is exact, no widening.
+bool DhRobot::direct_enclosure(const Vec& qa, const Vec&, const Vec& lo, const Vec& hi, Vec& plo, Vec& phi) const {
+  const int n = num_joints();
+  if (qa.size() != n || lo.size() != n || hi.size() != n || !lo.allFinite() || !hi.allFinite()) return false;
+  plo.resize(n);
+  phi.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const double a = (lo[i] - offset_[i]) / scale_[i], b = (hi[i] - offset_[i]) / scale_[i];
+    plo[i] = std::min(a, b);
+    phi[i] = std::max(a, b);
+  }
+  return true;
+}
+
+bool DhRobot::tcp_rate_bounds(Vec& r) const {
+  chain_rate_bounds(links_.data(), num_joints(), info_.joints, info_.tool, r);
+  return true;
 }
 
 Pose DhRobot::forward(const Vec& phi) const {

@@ -25,6 +25,10 @@ class DhRobot final : public Robot {
   std::vector<ChainRow> chain() const override;
   /// q = scale·φ + offset: J = diag(1/scale), J̇q̇ = 0.
   KinResult direct_rates(const Vec& q, const Vec& phi, const Vec& qd, Matrix& J, Vec& jdot_qd) const override;
+  /// φ = (q − offset)/scale is affine per axis: the enclosure of a box is the box's image.
+  bool direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, const Vec& hi, Vec& phi_lo,
+                        Vec& phi_hi) const override;
+  bool tcp_rate_bounds(Vec& r) const override;
 
   const std::vector<DhLink>& links() const { return links_; }
   const NumericIk& ik() const { return *ik_; }

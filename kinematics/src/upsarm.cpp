@@ -85,6 +85,38 @@
 //   (opt.path) reads as above, with this P_z.
 //
 // JACOBIAN: geometric, of the TCP over the effective joints (chain.hpp).
+//
+// DIRECT ENCLOSURE (direct_enclosure: what a check that skips set points may rely on). For a
+// box B = [lo, hi] of actuator values holding an anchor q_a with φ_a = direct(q_a), every φ =
+// direct(q), q ∈ B, on the branch through φ_a lies in:
+//   φ1 = q2 ∈ [lo2, hi2]; φ4..φ8 = q4..q8 ∈ [lo, hi]                     (Eqs. 2–3: identities)
+//   φ2 ∈ [atan((lo1 − hi2)/l1), atan((hi1 − lo2)/l1)]  (Eq. 4: atan increasing, l1 > 0)
+//   φ3 ∈ [φ3(lo3), φ3(hi3)]      (Eqs. 5–6: cos β falls with q3 > 0 and acos falls: φ3 rises)
+//   widened by 1e-13 for libm's atan and acos (faithful to an ulp, values below 4).
+//   φ9, φ10 by the Newton–Kantorovich theorem (Kantorovich & Akilov; Ortega & Rheinboldt
+//   12.6.2) on F(x) = G(φ8, x) − (q9, q10), x = (φ9, φ10), G = the closed forms of Eqs. 15–16,
+//   in the ∞-norm, at x0 = (φ9, φ10) of φ_a: with β ≥ ‖F'(x0)⁻¹‖, γ a Lipschitz constant of F'
+//   and η ≥ ‖F'(x0)⁻¹ F(x0)‖, h = βγη ≤ 1/2 gives a root within (1 − √(1 − 2h))/(βγ) ≤ 2η of
+//   x0, the only one within 1/(βγ). The constants, for a link from hinge h1 to h6 (R1–R6,
+//   L1–L6) of length g = |v|, v = h1 − M(φ)·h6, M a product of rotations about unit axes:
+//   every first and second partial of M·h6 in φ8, φ9, φ10 has length ≤ |h6| (a rotation's
+//   derivative is K·R, |K y| ≤ |y|), so |∂g| ≤ |h6| and
+//     ∂²g = (v_a·v_b − (v̂·v_a)(v̂·v_b) + v·v_ab)/g = (v_a⊥·v_b⊥)/g + v̂·v_ab  (⊥: across v),
+//     |∂²g| ≤ |h6|(1 + |h6|/g),  and g ≥ ||h1| − |h6|| (the triangle inequality) everywhere,
+//   so H = |h6|(1 + |h6|/||h1| − |h6||) holds for any φ (used for β below); for γ, over the
+//   ball of radius R = 2η about x0 where the root is sought (φ8 within u8), g ≥ g(x0) −
+//   |h6|·(u8 + 2R) (each first partial at most |h6|), a larger lower bound when positive;
+//   F' being 2 × 2 in the ∞-norm, γ = 4·max H over both links. The anchor's own F'(x0) at
+//   φ8 = q8_a gives β0 (its computed inverse, plus 1e-12 of each entry for round-off); over B,
+//   φ8 is within u8 = max(hi8 − q8_a, q8_a − lo8), which changes F' by at most 2·H·u8, so β =
+//   β0/(1 − β0·(2H·u8 + 2e)) (Banach's lemma; e the entries' round-off); and ‖F(x0)‖ ≤ ρ +
+//   max(|h6|·u8 + u9or10), ρ the anchor's residual |G(φ_a) − (q9_a, q10_a)| (plus 1e-13 of its
+//   size), u9, u10 likewise the box's reach from the anchor. False when h > 1/2 (the box is too
+//   large for the anchor: the caller takes a smaller one), the box leaves the slider-crank's
+//   stroke or F'(x0) is singular. The one part not proven here is how far the Newton iteration
+//   of direct() stops from the root: the ball is widened by 1e-9 rad for it (the iteration
+//   agrees with the indirect map to 2.5e-11 rad in the worst of 200,000 configurations,
+//   docs/kinematics.md), so the enclosure holds what direct() returns, not only the root.
 #include "upsarm.hpp"
 
 #include <algorithm>
@@ -752,6 +784,95 @@ std::unique_ptr<Robot> make_upsarm(RobotInfo info, const Fields& kin, const Robo
     }
   }
   return std::make_unique<UpsArm>(std::move(info), g, dynamic_cast<const UpsArm*>(like));
+}
+
+// ---- proven enclosures (DIRECT ENCLOSURE above) -----------------------------------------
+
+bool UpsArm::direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, const Vec& hi, Vec& plo,
+                              Vec& phi) const {
+  if (qa.size() != 10 || phia.size() != 10 || lo.size() != 10 || hi.size() != 10) return false;
+  if (!qa.allFinite() || !phia.allFinite() || !lo.allFinite() || !hi.allFinite()) return false;
+  for (int i = 0; i < 10; ++i)
+    if (!(lo[i] <= qa[i] && qa[i] <= hi[i])) return false;
+  constexpr double w = 1e-13;   // libm's atan and acos, faithful to an ulp
+  plo.resize(10);
+  phi.resize(10);
+  plo[0] = lo[1];
+  phi[0] = hi[1];
+  plo[1] = std::atan((lo[0] - hi[1]) / g_.l1) - w;
+  phi[1] = std::atan((hi[0] - lo[1]) / g_.l1) + w;
+  double a3 = 0, b3 = 0;
+  if (!slider_crank_direct(lo[2], a3) || !slider_crank_direct(hi[2], b3) || !(lo[2] > 0)) return false;
+  plo[2] = a3 - w;
+  phi[2] = b3 + w;
+  for (int i = 3; i < 8; ++i) plo[i] = lo[i], phi[i] = hi[i];
+  // The wrist: Newton–Kantorovich about x0 = (φ9, φ10) of the anchor, at φ8 = q8_a.
+  const double p8 = phia[7], x9 = phia[8], x10 = phia[9];
+  const double c8 = std::sin(p8), s8 = -std::cos(p8);
+  const double c9 = std::cos(x9), s9 = std::sin(x9), c10 = std::cos(x10), s10 = std::sin(x10);
+  const Eigen::Vector3d* hinge1[2] = {&g_.r1, &g_.l1w};
+  const Eigen::Vector3d* hinge6[2] = {&g_.r6, &g_.l6};
+  double W[2][2], H = 0, eW = 0, Fb = 0, len_at[2] = {0, 0}, n6_of[2] = {0, 0}, gap_of[2] = {0, 0};
+  const double u8 = std::max(hi[7] - qa[7], qa[7] - lo[7]);
+  for (int l = 0; l < 2; ++l) {
+    const double n1 = hinge1[l]->norm(), n6 = hinge6[l]->norm(), gap = std::abs(n1 - n6);
+    if (!(gap > 0)) return false;
+    n6_of[l] = n6;
+    gap_of[l] = gap;
+    H = std::max(H, n6 * (1 + n6 / gap));
+    eW = std::max(eW, 1e-12 * n6);
+    for (int b = 0; b < 2; ++b) {
+      double rate[3] = {0, 0, 0};
+      rate[1 + b] = 1;
+      Moving m{*hinge6[l], Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
+      m = rz_moving(c10, s10, rate[2], m);
+      m = rx90_moving(m);
+      m = rz_moving(c9, s9, rate[1], m);
+      m = rx90_moving(m);
+      m = rz_moving(c8, s8, rate[0], m);
+      const Eigen::Vector3d D = *hinge1[l] - m.y;
+      const double len = D.norm();
+      if (!(len > 0)) return false;
+      W[l][b] = -D.dot(m.yd) / len;
+      if (b == 0) {
+        len_at[l] = len;
+        const double r = std::abs(len - qa[8 + l]) + 1e-13 * (1 + len);
+        const double u = std::max(hi[8 + l] - qa[8 + l], qa[8 + l] - lo[8 + l]);
+        Fb = std::max(Fb, r + n6 * u8 + u);
+      }
+    }
+  }
+  const double det = W[0][0] * W[1][1] - W[0][1] * W[1][0];
+  const double dscale = std::abs(W[0][0] * W[1][1]) + std::abs(W[0][1] * W[1][0]);
+  const double dlow = std::abs(det) - 8 * std::numeric_limits<double>::epsilon() * dscale;
+  if (!(dlow > 0)) return false;
+  const double beta0 =
+      std::max(std::abs(W[1][1]) + std::abs(W[0][1]), std::abs(W[1][0]) + std::abs(W[0][0])) * (1 + 1e-12) / dlow;
+  const double shrink = 1 - beta0 * (2 * H * u8 + 2 * eW);
+  if (!(shrink > 0)) return false;
+  const double beta = beta0 / shrink;
+  const double eta = beta * Fb;
+  // γ over the ball of radius R = 2η about x0 (where the root lies, at φ8 within u8): there
+  // the link lengths are at least g_low = len(x0) − |h6|·(u8 + 2R) (each partial at most |h6|).
+  const double R = 2 * eta;
+  double Hl = 0;
+  for (int l = 0; l < 2; ++l) {
+    const double low = std::max(gap_of[l], len_at[l] * (1 - 1e-12) - n6_of[l] * (u8 + 2 * R));
+    Hl = std::max(Hl, n6_of[l] * (1 + n6_of[l] / low));
+  }
+  const double gamma = 4 * Hl;
+  if (!(beta * gamma * eta <= 0.5)) return false;
+  const double r = 2 * eta * (1 + 1e-12) + 1e-9;
+  plo[8] = x9 - r;
+  phi[8] = x9 + r;
+  plo[9] = x10 - r;
+  phi[9] = x10 + r;
+  return true;
+}
+
+bool UpsArm::tcp_rate_bounds(Vec& r) const {
+  chain_rate_bounds(links_.data(), 10, info_.joints, info_.tool, r);
+  return true;
 }
 
 }  // namespace ups::kin::detail

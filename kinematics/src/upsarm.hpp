@@ -48,6 +48,12 @@ class UpsArm final : public Robot {
   /// Closed forms: the shoulder (Eqs. 3–4), the slider-crank (∂φ3/∂q3 = q3 / (|F||P0| sin β),
   /// from Eqs. 5–6) and the wrist by implicit differentiation of Eqs. 12–16.
   KinResult direct_rates(const Vec& q, const Vec& phi, const Vec& qd, Matrix& J, Vec& jdot_qd) const override;
+  /// Proven enclosures of the direct map over a box of actuator values (the law: DIRECT
+  /// ENCLOSURE in upsarm.cpp): exact ranges of the monotone joints 1–8, a Newton–Kantorovich
+  /// ball about the anchor for the wrist's φ9, φ10.
+  bool direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, const Vec& hi, Vec& phi_lo,
+                        Vec& phi_hi) const override;
+  bool tcp_rate_bounds(Vec& r) const override;
 
   const UpsArmGeometry& geometry() const { return g_; }
 

@@ -7,6 +7,7 @@
 #include "carriage.hpp"
 #include "cartesian_joint.hpp"
 #include "path.hpp"
+#include "skip_check.hpp"
 #include "text.hpp"
 #include "topp.hpp"
 #include "ups/planner.hpp"
@@ -264,21 +265,18 @@ double path_usage(const Segment& seg, const Limits& limits, bool& within) {
 namespace {
 
 // Every set point the segment would send, ticks 0..N, against `limits`; the arm is at rest
-// before tick 0. A violation is a PlanError at the command's line: what, and how far in.
+// before tick 0. A violation is a PlanError at the command's line: what, and how far in. The
+// walk evaluates only the ticks it cannot prove by the bounds of skip_check.hpp, and finds
+// the same first violation as evaluating every tick.
 void check_ticks(const Segment& seg, const Limits& limits) {
   const int n = seg.law.total_ticks();
-  Vec q, qd, qdd;
-  Limits::Probe probe = Limits::Probe::after(Vec::Zero(seg.q0.size()));
-  probe.carriage = seg.c0;   // the arm moves while the carriage is at rest
-  for (int k = 0; k <= n; ++k) {
-    seg.eval(k * seg.law.tick, q, qd, qdd);
-    if (auto v = limits.check(q, qd, qdd, probe)) {
-      const int pct = n ? static_cast<int>(std::lround(100.0 * k / n)) : 100;
-      throw PlanError(PlanError::Kind::Limit, seg.loc, std::string(motion_word(seg.kind)) + ": " + limits.describe(*v) + " at " +
-                                   std::to_string(pct) + " % of the motion (tick " + std::to_string(k) + " of " +
-                                   std::to_string(n) + ")",
-                      std::make_shared<const Violation>(*v));
-    }
+  if (auto v = check_ticks_fast(seg, limits)) {
+    const long k = v->index;
+    const int pct = n ? static_cast<int>(std::lround(100.0 * k / n)) : 100;
+    throw PlanError(PlanError::Kind::Limit, seg.loc, std::string(motion_word(seg.kind)) + ": " + limits.describe(*v) + " at " +
+                                 std::to_string(pct) + " % of the motion (tick " + std::to_string(k) + " of " +
+                                 std::to_string(n) + ")",
+                    std::make_shared<const Violation>(*v));
   }
 }
 

@@ -349,6 +349,27 @@ class Robot {
   /// By default: central differences of direct (models override with closed forms).
   virtual KinResult direct_rates(const Vec& q, const Vec& phi, const Vec& qd, Matrix& J, Vec& jdot_qd) const;
 
+  /// Proven bounds of the direct map, for checks that evaluate fewer set points than they
+  /// prove (the planner's, planner/src/skip_check.hpp): for an anchor q_a with φ_a =
+  /// direct(q_a) and a box [lo, hi] of actuator values that holds q_a, an enclosure
+  /// [phi_lo, phi_hi] of direct(q) for every q in the box, on the branch through φ_a (the one a
+  /// walk seeded set point to set point follows). False where the model has no proven bound
+  /// (the default; also when the box leaves where the model's bound holds): the caller then
+  /// evaluates every set point. Each model states its law and proof in its source
+  /// (upsarm.cpp, dh_robot.cpp); docs/kinematics.md.
+  virtual bool direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, const Vec& hi, Vec& phi_lo,
+                                Vec& phi_hi) const {
+    (void)qa, (void)phia, (void)lo, (void)hi, (void)phi_lo, (void)phi_hi;
+    return false;
+  }
+  /// Upper bounds r_j ≥ |∂p/∂φ_j| of the rate of the TCP's position p (forward(φ)) with each
+  /// joint, valid for every φ within the joint limits (a revolute joint: the farthest the TCP
+  /// can be from its axis; a prismatic one: 1). False where the model has none (the default).
+  virtual bool tcp_rate_bounds(Vec& r) const {
+    (void)r;
+    return false;
+  }
+
   /// Limit checks; return the first offending axis (0-based) or -1.
   int actuator_out_of_limits(const Vec& q, double tol = 1e-9) const;
   int joint_out_of_limits(const Vec& phi, double tol = 1e-9) const;

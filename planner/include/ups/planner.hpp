@@ -399,6 +399,9 @@ class Limits {
   const Vec& vmax() const { return v_; }
   const Vec& amax() const { return a_; }
   const Vec& dmax() const { return d_; }
+  /// The TCP the workspace and obstacle checks are of, in the frame of the description's
+  /// (with_tcp); nullopt: the description's own.
+  const std::optional<kin::Pose>& tcp_offset() const { return tcp_; }
 
  private:
   const kin::Robot* robot_;

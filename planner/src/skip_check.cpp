@@ -1,0 +1,183 @@
+// Checks of a point-to-point segment with proven step bounds. The laws, their proofs and
+// where each applies: skip_check.hpp.
+#include "skip_check.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace ups::plan {
+
+namespace {
+
+constexpr double kEps = std::numeric_limits<double>::epsilon();
+
+// The set point at tick k: at rest before tick 0 (the probe of a walk from rest).
+struct Sampler {
+  const Segment& seg;
+  void at(int k, Vec& q, Vec& qd, Vec& qdd) const { seg.eval(k * seg.law.tick, q, qd, qdd); }
+};
+
+// 1. The actuator-space rules at ticks 1..N−1, and the steps into them and into N, from the
+// law's closed forms (skip_check.hpp). True when every rule holds with its margin.
+bool actuators_proven(const Segment& seg, const Limits& limits) {
+  const TimeLaw& law = seg.law;
+  if (law.accel_ticks < 1 || law.decel_ticks < 1) return false;
+  // Travel: the hull of q0 and q1 is inside it only if both ends are.
+  if (limits.check_position(seg.q0) || limits.check_position(seg.q1)) return false;
+  const double T = law.tick, V = law.peak_rate();
+  const double ka = law.accel_profile == Profile::Sinusoidal ? kin::kPi / 2 : 1.0;
+  const double kd = law.decel_profile == Profile::Sinusoidal ? kin::kPi / 2 : 1.0;
+  const double Sa = ka * V / (law.accel_ticks * T), Sd = kd * V / (law.decel_ticks * T);
+  const double lim = 1 + Limits::kRelativeTolerance;
+  const Vec &Vm = limits.vmax(), &Am = limits.amax(), &Dm = limits.dmax();
+  for (int i = 0; i < seg.q0.size(); ++i) {
+    const double D = std::abs(seg.q1[i] - seg.q0[i]);
+    if (D == 0) continue;
+    const double v = D * V, a = D * Sa, d = D * Sd;
+    if (!(v * (1 + 8 * kEps) <= Vm[i] * lim)) return false;
+    if (!(a * (1 + 8 * kEps) <= Am[i] * lim)) return false;
+    if (!(d * (1 + 8 * kEps) <= Dm[i] * lim)) return false;
+    const double step_round = 16 * kEps * v / T;
+    if (!(a + step_round <= Am[i] * lim) || !(d + step_round <= Dm[i] * lim)) return false;
+    const double M = std::max(Am[i], Dm[i]);
+    const double pos_round =
+        64 * kEps * (std::abs(seg.q0[i]) + std::abs(seg.q1[i]) + D + T * v);
+    if (!(std::max(a, d) * T * T / 8 + pos_round <= M * T * T / 4)) return false;
+  }
+  return true;
+}
+
+// The Euclidean distance from p to a box (0 inside).
+double distance_to_box(const Eigen::Vector3d& p, const kin::Box& b) {
+  const Eigen::Vector3d c = p.cwiseMax(b.min).cwiseMin(b.max);
+  return (p - c).norm();
+}
+
+}  // namespace
+
+std::optional<Violation> check_ticks_dense(const Segment& seg, const Limits& limits) {
+  const int n = seg.law.total_ticks();
+  Vec q, qd, qdd;
+  Limits::Probe probe = Limits::Probe::after(Vec::Zero(seg.q0.size()));
+  probe.carriage = seg.c0;   // the arm moves while the carriage is at rest
+  for (int k = 0; k <= n; ++k) {
+    seg.eval(k * seg.law.tick, q, qd, qdd);
+    if (auto v = limits.check(q, qd, qdd, probe)) {
+      v->index = k;
+      return v;
+    }
+  }
+  return std::nullopt;
+}
+
+std::optional<Violation> check_ticks_fast(const Segment& seg, const Limits& limits, SkipStats* stats) {
+  SkipStats local;
+  SkipStats& st = stats ? *stats : local;
+  st.anchors = 0;
+  st.dense = false;
+  st.proven.clear();
+  const kin::Robot& robot = limits.robot();
+  const kin::RobotInfo& info = robot.info();
+  const int n = seg.law.total_ticks();
+  const bool space = info.workspace || !info.obstacles.empty();
+  const int nj = robot.num_joints();
+  Vec rate;   // |∂p/∂φ_j| bounds, with a run-time tool's offset on every revolute joint
+  const bool applies = seg.kind == MotionKind::PointToPoint && !seg.optimal && !seg.path && n >= 2 &&
+                       seg.c0 == seg.c1 && (!space || robot.tcp_rate_bounds(rate)) && actuators_proven(seg, limits);
+  if (!applies) {
+    st.dense = true;
+    return check_ticks_dense(seg, limits);
+  }
+  if (space && limits.tcp_offset()) {   // a run-time tool: its TCP is up to |D| farther from every axis
+    const double tool = limits.tcp_offset()->translation().norm();
+    for (int j = 0; j < nj; ++j) rate[j] += tool;   // (a prismatic joint's 1 needs none: still a bound)
+  }
+  const Sampler S{seg};
+  Vec q, qd, qdd, qa, qm, lo(seg.q0.size()), hi(seg.q0.size()), plo, phi_hi;
+  Limits::Probe probe = Limits::Probe::after(Vec::Zero(seg.q0.size()));
+  probe.carriage = seg.c0;
+  // Anchor 0: the check's own walk from rest.
+  S.at(0, q, qd, qdd);
+  ++st.anchors;
+  if (auto v = limits.check(q, qd, qdd, probe)) {
+    v->index = 0;
+    return v;
+  }
+  if (!probe.seeded || (space && !probe.has_tcp)) {   // no joints or TCP to start from: dense
+    st.dense = true;
+    return check_ticks_dense(seg, limits);
+  }
+  qa = q;
+  Vec phia = probe.phi;
+  Eigen::Vector3d pa = probe.tcp;
+  const auto& joints = info.joints;
+  int k = 0, step = n;
+  while (k < n) {
+    int m = k;   // the last tick proven from anchor k
+    bool enclosed = false;
+    for (int s = std::min(step, n - k); s >= 1; s /= 2) {
+      const int t = k + s;
+      S.at(t, qm, qd, qdd);
+      lo = qa.cwiseMin(qm);
+      hi = qa.cwiseMax(qm);
+      if (!robot.direct_enclosure(qa, phia, lo, hi, plo, phi_hi)) continue;
+      bool ok = plo.size() == nj && phi_hi.size() == nj;
+      for (int j = 0; ok && j < nj; ++j)
+        ok = plo[j] >= joints[j].min - Limits::kJointTolerance && phi_hi[j] <= joints[j].max + Limits::kJointTolerance;
+      if (ok && space) {
+        double rho = 1e-10;
+        for (int j = 0; j < nj; ++j) rho += rate[j] * std::max(phi_hi[j] - phia[j], phia[j] - plo[j]);
+        if (info.workspace) {
+          const kin::Box& w = *info.workspace;
+          for (int c = 0; ok && c < 3; ++c)
+            ok = pa[c] - rho >= w.min[c] - Limits::kSpaceTolerance && pa[c] + rho <= w.max[c] + Limits::kSpaceTolerance;
+        }
+        for (std::size_t b = 0; ok && b < info.obstacles.size(); ++b) ok = distance_to_box(pa, info.obstacles[b]) > rho;
+      }
+      if (!ok) continue;
+      m = t;
+      enclosed = true;
+      break;
+    }
+    const int next = m > k ? m : k + 1;
+    if (m > k) {
+      if (st.keep_intervals) st.proven.emplace_back(k, m);
+      step = 2 * (m - k);
+    } else {
+      step = 1;
+    }
+    // Anchor `next`: the check's own rules, with the previous tick's velocity and position,
+    // seeded by the anchor before; its TCP for the chord only when that is the tick before.
+    S.at(next - 1, q, qd, qdd);
+    probe.has_prev = probe.has_q = true;
+    probe.qd_prev = qd;
+    probe.q_prev = q;
+    probe.has_tcp = next - 1 == k;
+    probe.tcp = pa;
+    probe.phi = phia;
+    probe.seeded = true;
+    probe.count = next;
+    S.at(next, q, qd, qdd);
+    ++st.anchors;
+    if (auto v = limits.check(q, qd, qdd, probe)) {
+      v->index = next;
+      return v;
+    }
+    if (enclosed) {   // the walk stayed on the branch the enclosure was proven for
+      bool inside = true;
+      for (int j = 0; inside && j < nj; ++j) inside = probe.phi[j] >= plo[j] && probe.phi[j] <= phi_hi[j];
+      if (!inside) {
+        st.dense = true;
+        return check_ticks_dense(seg, limits);
+      }
+    }
+    k = next;
+    qa = q;
+    phia = probe.phi;
+    if (space) pa = probe.tcp;
+  }
+  return std::nullopt;
+}
+
+}  // namespace ups::plan
