@@ -103,13 +103,18 @@
 //   derivative is K·R, |K y| ≤ |y|), so |∂g| ≤ |h6| and
 //     ∂²g = (v_a·v_b − (v̂·v_a)(v̂·v_b) + v·v_ab)/g = (v_a⊥·v_b⊥)/g + v̂·v_ab  (⊥: across v),
 //     |∂²g| ≤ |h6|(1 + |h6|/g),  and g ≥ ||h1| − |h6|| (the triangle inequality) everywhere,
-//   so H = |h6|(1 + |h6|/||h1| − |h6||) holds for any φ (used for β below); for γ, over the
-//   ball of radius R = 2η about x0 where the root is sought (φ8 within u8), g ≥ g(x0) −
-//   |h6|·(u8 + 2R) (each first partial at most |h6|), a larger lower bound when positive;
-//   F' being 2 × 2 in the ∞-norm, γ = 4·max H over both links. The anchor's own F'(x0) at
+//   with g ≥ ||h1| − |h6|| (the triangle inequality) everywhere. Sharper per entry: y_10 =
+//   ∂y/∂φ10 is a rotation of K·Rz(φ10)·h6, of length r10 = |h6 across z| = √(h6x² + h6y²), and
+//   so are y_9,10 and y_10,10; y_9, y_99 and y_8, y_8b are at most |h6|. A row of F' (one link)
+//   then moves in φ9, φ10 by at most γ_l·‖Δx‖∞, γ_l = Σ_b Σ_c (|y_b||y_c|/g + |y_bc|) =
+//   (|h6|² + 2|h6|r10 + r10²)/g + |h6| + 3·r10, and in φ8 by H_l·|Δφ8|, H_l = (|h6|/g + 1)(|h6| +
+//   r10). γ = max γ_l over both links, with g over the ball of radius R = 2η about x0 where
+//   the root is sought (φ8 within u8): g ≥ g(x0) − |h6|·(u8 + 2R) (each first partial at most
+//   |h6|), when that exceeds ||h1| − |h6||. The anchor's own F'(x0) at
 //   φ8 = q8_a gives β0 (its computed inverse, plus 1e-12 of each entry for round-off); over B,
-//   φ8 is within u8 = max(hi8 − q8_a, q8_a − lo8), which changes F' by at most 2·H·u8, so β =
-//   β0/(1 − β0·(2H·u8 + 2e)) (Banach's lemma; e the entries' round-off); and ‖F(x0)‖ ≤ ρ +
+//   φ8 is within u8 = max(hi8 − q8_a, q8_a − lo8), which changes F' by at most H·u8 (H = max
+//   H_l with g ≥ ||h1| − |h6||), so β = β0/(1 − β0·(H·u8 + 2e)) (Banach's lemma; e the entries'
+//   round-off); and ‖F(x0)‖ ≤ ρ +
 //   max(|h6|·u8 + u9or10), ρ the anchor's residual |G(φ_a) − (q9_a, q10_a)| (plus 1e-13 of its
 //   size), u9, u10 likewise the box's reach from the anchor. False when h > 1/2 (the box is too
 //   large for the anchor: the caller takes a smaller one), the box leaves the slider-crank's
@@ -812,35 +817,34 @@ bool UpsArm::direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, con
   const double c9 = std::cos(x9), s9 = std::sin(x9), c10 = std::cos(x10), s10 = std::sin(x10);
   const Eigen::Vector3d* hinge1[2] = {&g_.r1, &g_.l1w};
   const Eigen::Vector3d* hinge6[2] = {&g_.r6, &g_.l6};
-  double W[2][2], H = 0, eW = 0, Fb = 0, len_at[2] = {0, 0}, n6_of[2] = {0, 0}, gap_of[2] = {0, 0};
+  double W[2][2], H = 0, eW = 0, Fb = 0, len_at[2] = {0, 0}, n6_of[2] = {0, 0}, gap_of[2] = {0, 0},
+         r10_of[2] = {0, 0};
   const double u8 = std::max(hi[7] - qa[7], qa[7] - lo[7]);
   for (int l = 0; l < 2; ++l) {
     const double n1 = hinge1[l]->norm(), n6 = hinge6[l]->norm(), gap = std::abs(n1 - n6);
     if (!(gap > 0)) return false;
     n6_of[l] = n6;
     gap_of[l] = gap;
-    H = std::max(H, n6 * (1 + n6 / gap));
+    const double r10 = std::hypot(hinge6[l]->x(), hinge6[l]->y());   // |∂y/∂φ10| = |h6 across z|
+    r10_of[l] = r10;
+    H = std::max(H, (n6 / gap + 1) * (n6 + r10));   // Σ_b |∂²g/∂φ8∂φ_b|: a row of F' moved by φ8
     eW = std::max(eW, 1e-12 * n6);
-    for (int b = 0; b < 2; ++b) {
-      double rate[3] = {0, 0, 0};
-      rate[1 + b] = 1;
-      Moving m{*hinge6[l], Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
-      m = rz_moving(c10, s10, rate[2], m);
-      m = rx90_moving(m);
-      m = rz_moving(c9, s9, rate[1], m);
-      m = rx90_moving(m);
-      m = rz_moving(c8, s8, rate[0], m);
-      const Eigen::Vector3d D = *hinge1[l] - m.y;
-      const double len = D.norm();
-      if (!(len > 0)) return false;
-      W[l][b] = -D.dot(m.yd) / len;
-      if (b == 0) {
-        len_at[l] = len;
-        const double r = std::abs(len - qa[8 + l]) + 1e-13 * (1 + len);
-        const double u = std::max(hi[8 + l] - qa[8 + l], qa[8 + l] - lo[8 + l]);
-        Fb = std::max(Fb, r + n6 * u8 + u);
-      }
-    }
+    // M·h6 = Rz(φ8')·Rx90·Rz(φ9)·Rx90·Rz(φ10)·h6 and its partials in φ9 (K after Rz(φ9)) and
+    // φ10 (K after Rz(φ10)), K = [e_z]× (Eqs. 12–13).
+    const Eigen::Vector3d a = rz(c10, s10, *hinge6[l]), a10 = kz(a);
+    const Eigen::Vector3d c = rz(c9, s9, rx90(a));
+    const Eigen::Vector3d y = rz(c8, s8, rx90(c));
+    const Eigen::Vector3d y9 = rz(c8, s8, rx90(kz(c)));
+    const Eigen::Vector3d y10 = rz(c8, s8, rx90(rz(c9, s9, rx90(a10))));
+    const Eigen::Vector3d D = *hinge1[l] - y;
+    const double len = D.norm();
+    if (!(len > 0)) return false;
+    W[l][0] = -D.dot(y9) / len;
+    W[l][1] = -D.dot(y10) / len;
+    len_at[l] = len;
+    const double r = std::abs(len - qa[8 + l]) + 1e-13 * (1 + len);
+    const double u = std::max(hi[8 + l] - qa[8 + l], qa[8 + l] - lo[8 + l]);
+    Fb = std::max(Fb, r + n6 * u8 + u);
   }
   const double det = W[0][0] * W[1][1] - W[0][1] * W[1][0];
   const double dscale = std::abs(W[0][0] * W[1][1]) + std::abs(W[0][1] * W[1][0]);
@@ -848,7 +852,7 @@ bool UpsArm::direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, con
   if (!(dlow > 0)) return false;
   const double beta0 =
       std::max(std::abs(W[1][1]) + std::abs(W[0][1]), std::abs(W[1][0]) + std::abs(W[0][0])) * (1 + 1e-12) / dlow;
-  const double shrink = 1 - beta0 * (2 * H * u8 + 2 * eW);
+  const double shrink = 1 - beta0 * (H * u8 + 2 * eW);
   if (!(shrink > 0)) return false;
   const double beta = beta0 / shrink;
   const double eta = beta * Fb;
@@ -858,9 +862,12 @@ bool UpsArm::direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, con
   double Hl = 0;
   for (int l = 0; l < 2; ++l) {
     const double low = std::max(gap_of[l], len_at[l] * (1 - 1e-12) - n6_of[l] * (u8 + 2 * R));
-    Hl = std::max(Hl, n6_of[l] * (1 + n6_of[l] / low));
+    const double n6 = n6_of[l], r10 = r10_of[l];
+    // Σ over the 2 × 2 second partials in φ9, φ10 of |y_b||y_c|/g + |y_bc|, with |y_9|, |y_99|
+    // ≤ |h6| and |y_10|, |y_9,10|, |y_10,10| ≤ r10: the row's Lipschitz constant in the ∞-norm.
+    Hl = std::max(Hl, (n6 * n6 + 2 * n6 * r10 + r10 * r10) / low + n6 + 3 * r10);
   }
-  const double gamma = 4 * Hl;
+  const double gamma = Hl;
   if (!(beta * gamma * eta <= 0.5)) return false;
   const double r = 2 * eta * (1 + 1e-12) + 1e-9;
   plo[8] = x9 - r;

@@ -75,6 +75,7 @@ std::optional<Violation> check_ticks_fast(const Segment& seg, const Limits& limi
   SkipStats local;
   SkipStats& st = stats ? *stats : local;
   st.anchors = 0;
+  st.tries = 0;
   st.dense = false;
   st.proven.clear();
   const kin::Robot& robot = limits.robot();
@@ -116,8 +117,9 @@ std::optional<Violation> check_ticks_fast(const Segment& seg, const Limits& limi
   while (k < n) {
     int m = k;   // the last tick proven from anchor k
     bool enclosed = false;
-    for (int s = std::min(step, n - k); s >= 1; s /= 2) {
+    for (int s = std::min(step, n - k); s >= 1; s = s > 4 ? s - (s + 3) / 4 : s / 2) {
       const int t = k + s;
+      ++st.tries;
       S.at(t, qm, qd, qdd);
       lo = qa.cwiseMin(qm);
       hi = qa.cwiseMax(qm);
@@ -143,7 +145,7 @@ std::optional<Violation> check_ticks_fast(const Segment& seg, const Limits& limi
     const int next = m > k ? m : k + 1;
     if (m > k) {
       if (st.keep_intervals) st.proven.emplace_back(k, m);
-      step = 2 * (m - k);
+      step = (m - k) + (m - k + 3) / 4;   // a quarter longer: the bounds change slowly along a move
     } else {
       step = 1;
     }

@@ -45,8 +45,9 @@
 //    workspace then holds if the anchor's TCP is at least ρ inside the box grown by the
 //    check's tolerance, and no chord between two ticks of k..m meets an obstacle if the
 //    anchor's TCP is farther than ρ from it (the ball is convex and holds every chord).
-// The walk: from anchor k it tries the ticks up to m = k + step (the step doubling after a
-// proven interval, halving after one that fails), and the next anchor is the last tick m of
+// The walk: from anchor k it tries the ticks up to m = k + step (the step a quarter longer
+// than the last proven interval, a quarter shorter after one that fails, halved below 5
+// ticks; the first try is the whole segment), and the next anchor is the last tick m of
 // the interval it proved; when no tick beyond k can be proven it evaluates k + 1 (the dense
 // step). Each anchor is checked by Limits::check with the previous tick's velocity and
 // position (and its TCP when that was the anchor before), so every rule at every anchor is
@@ -66,6 +67,7 @@ namespace ups::plan {
 /// bounds applied at all, and the intervals [k, m] of ticks it proved.
 struct SkipStats {
   int anchors = 0;
+  int tries = 0;        // intervals tried (enclosures asked for)
   bool dense = false;   // the whole segment was walked tick by tick
   std::vector<std::pair<int, int>> proven;
   bool keep_intervals = false;   // record `proven` (the tests)
