@@ -348,6 +348,53 @@ void Controller::Core::add_feedforward(Command& c) {
   ff_->compute(c.q, c.qd, c.qdd, payload_, c.feedforward);
 }
 
+// Which set points the core trusts (docs/planner.md, "What planning proves"): those of the
+// planned ticks — the timeline at a whole tick, inside a segment that plan() proved
+// (Segment::proven: every tick 0..N against the programmed limits, which are within the
+// absolute ones) or a transition that Timeline::attach checked against the absolute limits.
+// At rest (segment 0) and at any fractional time (ramps, trims, a resume that landed off a
+// tick) the set point is the core's own and is checked whole.
+bool Controller::Core::planned_tick(double tau, const Command& c) const {
+  if (!(tau == std::floor(tau))) return false;
+  if (c.blending) return true;
+  if (c.segment <= 0) return false;
+  for (std::size_t i = 0; i < count_; ++i)
+    if (seg(i).index == c.segment) return seg(i).proven;
+  return false;
+}
+
+// The always-on guard of a trusted set point: the absolute travel, exactly, and the absolute
+// speed, to the relative tolerance of Limits (a few nanoseconds; no kinematics).
+std::optional<plan::Violation> Controller::Core::guard(const Command& c) const {
+  if (auto v = limits_.check_position(c.q)) return v;
+  const Vec& vmax = limits_.vmax();
+  for (int i = 0; i < c.qd.size(); ++i)
+    if (!(std::abs(c.qd[i]) <= vmax[i] * (1 + plan::Limits::kRelativeTolerance))) {
+      plan::Violation v;
+      v.kind = plan::Violation::Kind::Velocity;
+      v.axis = i;
+      v.value = std::abs(c.qd[i]);
+      v.limit = vmax[i];
+      return v;
+    }
+  return std::nullopt;
+}
+
+// After trusted set points the walk's joints and TCP are those of an older one (a trusted
+// tick leaves them unset): take them from the last set point sent, so the direct map is
+// seeded and the obstacle chord drawn from where the arm is. No allocation (Limits::check).
+void Controller::Core::refresh_probe() {
+  if (probe_.seeded || !have_last_ || last_.q.size() != robot_.num_actuators()) return;
+  plan::Limits::Probe p;
+  p.carriage = probe_.carriage;
+  const Vec zero = Vec::Zero(last_.q.size());
+  limits_.check(last_.q, zero, zero, p);
+  probe_.phi = p.phi;
+  probe_.seeded = p.seeded;
+  probe_.tcp = p.tcp;
+  probe_.has_tcp = p.has_tcp;
+}
+
 // The set point of the next tick, by mode. Every one is checked with plan::Limits (the
 // absolute limits) against the set points sent before it, so nothing outside a limit is
 // ever sent: the planned ones were checked when planned, and pass again; one that does not
@@ -368,8 +415,21 @@ Command Controller::Core::next_setpoint() {
   }
   if (mode_ == M::Run) {
     sample(tau_ + 1, c);
+    const bool trusted = planned_tick(tau_ + 1, c);
+    if (!trusted) refresh_probe();
     plan::Limits::Probe p = probe_;
-    if (const auto v = limits_.check(c.q, c.qd, c.qdd, p)) {
+    std::optional<plan::Violation> v;
+    if (trusted) {   // proven when planned: the cheap guard, and the walk's velocity and position go on
+      v = guard(c);
+      p.has_prev = p.has_q = true;
+      p.qd_prev = c.qd;
+      p.q_prev = c.q;
+      p.seeded = p.has_tcp = false;   // joints and TCP: refreshed before the next whole check
+      ++p.count;
+    } else {
+      v = limits_.check(c.q, c.qd, c.qdd, p);
+    }
+    if (v) {
       StopEvent ev;
       ev.kind = StopEvent::Kind::Limit;
       ev.tick = now_;
@@ -382,6 +442,7 @@ Command Controller::Core::next_setpoint() {
       return c;
     }
   }
+  refresh_probe();   // the set points below are the core's own: checked whole
   switch (mode_) {
     case M::Run: break;   // not reached: a Run tick returned above or became a Ramp
     case M::Ramp:

@@ -158,6 +158,12 @@ class Controller::Core {
   void scaled_at(double rho, double tau, Command& c) const;
   bool trim_plan(double& rho_a, long& target) const;
   bool scaled_setpoint(Command& c);
+  /// A set point on the planned ticks (whole timeline time) of a segment plan() proved or a
+  /// transition Timeline::attach checked: trusted, only the absolute travel and speed guarded.
+  bool planned_tick(double tau, const Command& c) const;
+  std::optional<plan::Violation> guard(const Command& c) const;
+  /// Before a whole check after trusted set points: the joints and TCP of the last one sent.
+  void refresh_probe();
   void coast(Command& c, bool begin);
   bool check_following(const Vec& m);
   void add_feedforward(Command& c);
