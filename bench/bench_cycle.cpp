@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "path.hpp"
+#include "skip_check.hpp"
 #include "topp.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/planner.hpp"
@@ -247,6 +248,23 @@ void BM_PlanPointToPoint10(benchmark::State& st) {
   st.counters["ticks"] = plan::plan(*robot, cmd, robot->home()).law.total_ticks();
 }
 BENCHMARK(BM_PlanPointToPoint10)->Arg(0)->Arg(1);
+
+// The checks of the same planned move alone (paper's law), Arg 0: with proven step bounds
+// (planner/src/skip_check.hpp, what plan() runs), Arg 1: every tick through Limits::check.
+void BM_CheckPointToPoint10(benchmark::State& st) {
+  auto robot = kin::default_robot();
+  const auto cmd = move_all(*robot, 0.7, false);
+  const plan::Segment seg = plan::plan(*robot, cmd, robot->home());
+  const plan::Limits lim = plan::Limits(*robot).scaled(cmd.modal);
+  for (auto _ : st)
+    benchmark::DoNotOptimize(st.range(0) == 0 ? plan::check_ticks_fast(seg, lim) : plan::check_ticks_dense(seg, lim));
+  plan::SkipStats stats;
+  plan::check_ticks_fast(seg, lim, &stats);
+  st.counters["ticks"] = seg.law.total_ticks() + 1;
+  st.counters["evaluated"] = st.range(0) == 0 ? stats.anchors : seg.law.total_ticks() + 1;
+  if (st.range(0) == 0) st.counters["tries"] = stats.tries;
+}
+BENCHMARK(BM_CheckPointToPoint10)->Arg(0)->Arg(1);
 
 // The synchronized time-optimal timing alone (sync_laws: Ruckig's two steps on whole ticks),
 // without the checks: what Ruckig computes.
