@@ -116,8 +116,8 @@ std::optional<Violation> check_ticks_fast(const Segment& seg, const Limits& limi
   int k = 0, step = n;
   while (k < n) {
     int m = k;   // the last tick proven from anchor k
-    bool enclosed = false;
-    for (int s = std::min(step, n - k); s >= 1; s = s > 4 ? s - (s + 3) / 4 : s / 2) {
+    bool enclosed = false, first = true;
+    for (int s = std::min(step, n - k); s >= 1; s = s > 4 ? s - (s + 3) / 4 : s / 2, first = false) {
       const int t = k + s;
       ++st.tries;
       S.at(t, qm, qd, qdd);
@@ -145,7 +145,9 @@ std::optional<Violation> check_ticks_fast(const Segment& seg, const Limits& limi
     const int next = m > k ? m : k + 1;
     if (m > k) {
       if (st.keep_intervals) st.proven.emplace_back(k, m);
-      step = (m - k) + (m - k + 3) / 4;   // a quarter longer: the bounds change slowly along a move
+      // A quarter longer after a first try that held, the same length after one that had to
+      // shrink: the bounds change slowly along a move.
+      step = first ? (m - k) + (m - k + 3) / 4 : m - k;
     } else {
       step = 1;
     }

@@ -45,9 +45,9 @@
 //    workspace then holds if the anchor's TCP is at least ρ inside the box grown by the
 //    check's tolerance, and no chord between two ticks of k..m meets an obstacle if the
 //    anchor's TCP is farther than ρ from it (the ball is convex and holds every chord).
-// The walk: from anchor k it tries the ticks up to m = k + step (the step a quarter longer
-// than the last proven interval, a quarter shorter after one that fails, halved below 5
-// ticks; the first try is the whole segment), and the next anchor is the last tick m of
+// The walk: from anchor k it tries the ticks up to m = k + step (the whole segment first;
+// then the last proven interval's length, a quarter longer when its first try held; a quarter
+// shorter after a try that fails, halved below 5 ticks), and the next anchor is the last tick m of
 // the interval it proved; when no tick beyond k can be proven it evaluates k + 1 (the dense
 // step). Each anchor is checked by Limits::check with the previous tick's velocity and
 // position (and its TCP when that was the anchor before), so every rule at every anchor is
