@@ -22,7 +22,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <vector>
 
 #include "ups/kinematics.hpp"
 
@@ -143,21 +142,21 @@ inline Pose chain_jacobian(const DhLink* links, int n, const Vec& q, const Pose&
   return T;
 }
 
-/// Bounds r_i ≥ |∂p/∂q_i| of the tool point p over the joint limits (Robot::tcp_rate_bounds).
-/// A prismatic joint moves p along Z_i at unit rate: r_i = 1. A revolute joint turns p about
-/// the axis (Z_i through O_i, the frame after Rx(α_{i−1}) Tx(a_{i−1})): |∂p/∂q_i| = |Z_i × (p −
-/// O_i)|, and p − O_i = d_i Z_i + Σ_{k>i} (a_{k−1} X'_k + (d_k + [k prismatic] q_k) Z_k) +
-/// R_n t (t the tool's translation; X'_k, Z_k, R_n unit vectors and a rotation), so by the
-/// triangle inequality, d_i Z_i having no part across the axis,
-///     r_i = Σ_{k>i} (|a_{k−1}| + max over the joint limits of |d_k + [prismatic] q_k|) + |t|.
-inline void chain_rate_bounds(const DhLink* links, int n, const std::vector<JointSpec>& joints, const Pose& tool,
-                              Vec& r) {
+/// Bounds r_i ≥ |∂p/∂q_i| of the tool point p for joint values in the box [lo, hi]
+/// (Robot::tcp_rate_bounds). A prismatic joint moves p along Z_i at unit rate: r_i = 1. A
+/// revolute joint turns p about the axis (Z_i through O_i, the frame after Rx(α_{i−1})
+/// Tx(a_{i−1})): |∂p/∂q_i| = |Z_i × (p − O_i)|, and p − O_i = d_i Z_i + Σ_{k>i} (a_{k−1} X'_k +
+/// (d_k + [k prismatic] q_k) Z_k) + R_n t (t the tool's translation; X'_k, Z_k, R_n unit
+/// vectors and a rotation), so by the triangle inequality, d_i Z_i having no part across the
+/// axis,
+///     r_i = Σ_{k>i} (|a_{k−1}| + max over [lo_k, hi_k] of |d_k + [prismatic] q_k|) + |t|.
+inline void chain_rate_bounds(const DhLink* links, int n, const Vec& lo, const Vec& hi, const Pose& tool, Vec& r) {
   r.resize(n);
   double tail = tool.translation().norm();
   for (int i = n - 1; i >= 0; --i) {
     r[i] = links[i].prismatic ? 1.0 : tail;
     const DhLink& L = links[i];
-    const double d = L.prismatic ? std::max(std::abs(L.d + joints[i].min), std::abs(L.d + joints[i].max)) : std::abs(L.d);
+    const double d = L.prismatic ? std::max(std::abs(L.d + lo[i]), std::abs(L.d + hi[i])) : std::abs(L.d);
     tail += std::abs(L.a) + d;
   }
 }

@@ -78,8 +78,9 @@ bool DhRobot::direct_enclosure(const Vec& qa, const Vec&, const Vec& lo, const V
   return true;
 }
 
-bool DhRobot::tcp_rate_bounds(Vec& r) const {
-  chain_rate_bounds(links_.data(), num_joints(), info_.joints, info_.tool, r);
+bool DhRobot::tcp_rate_bounds(const Vec& lo, const Vec& hi, Vec& r) const {
+  if (lo.size() != num_joints() || hi.size() != num_joints()) return false;
+  chain_rate_bounds(links_.data(), num_joints(), lo, hi, info_.tool, r);
   return true;
 }
 

@@ -28,7 +28,7 @@ class DhRobot final : public Robot {
   /// φ = (q − offset)/scale is affine per axis: the enclosure of a box is the box's image.
   bool direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, const Vec& hi, Vec& phi_lo,
                         Vec& phi_hi) const override;
-  bool tcp_rate_bounds(Vec& r) const override;
+  bool tcp_rate_bounds(const Vec& lo, const Vec& hi, Vec& r) const override;
 
   const std::vector<DhLink>& links() const { return links_; }
   const NumericIk& ik() const { return *ik_; }

@@ -122,6 +122,17 @@
 //   of direct() stops from the root: the ball is widened by 1e-9 rad for it (the iteration
 //   agrees with the indirect map to 2.5e-11 rad in the worst of 200,000 configurations,
 //   docs/kinematics.md), so the enclosure holds what direct() returns, not only the root.
+//
+// DIRECT ENCLOSURE ALONG A LINE (direct_enclosure_line: q(s) = q_a + s·d, s ∈ [0, 1], the set
+// points of a point-to-point move under one law between two of its ticks). φ1, φ3..φ8 as over
+// the segment's box; φ2 between its values at the ends (q1 − q2 is linear in s, atan
+// increasing). The wrist by the same theorem on G_s = Y·F_s, Y the computed inverse of F'(x0)
+// at the anchor, which keeps the motion's direction (equal changes of q9 and q10 barely turn
+// the wrist, which a box cannot tell): G_s'(x0) = I + E with ‖E‖ ≤ ‖Y·F'(x0) − I‖ (computed)
+// + ‖Y‖·(H·|d8| + 2e), so β = 1/(1 − ‖E‖); γ = ‖Y‖ times F''s constant above; and, Taylor in φ8
+// at fixed x0 with |∂²g/∂φ8²| ≤ H88 = |h6|(1 + |h6|/||h1| − |h6||),
+//   ‖G_s(x0)‖ ≤ ‖Y·r0‖ + s·‖Y·(∂g/∂φ8·d8 − (d9, d10))‖ + ‖Y‖·(H88·(s·d8)²/2 + round-off),
+// r0 = G(φ_a) − (q9_a, q10_a), largest at s = 1; the rest as above.
 #include "upsarm.hpp"
 
 #include <algorithm>
@@ -877,8 +888,100 @@ bool UpsArm::direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, con
   return true;
 }
 
-bool UpsArm::tcp_rate_bounds(Vec& r) const {
-  chain_rate_bounds(links_.data(), 10, info_.joints, info_.tool, r);
+bool UpsArm::direct_enclosure_line(const Vec& qa, const Vec& phia, const Vec& qb, Vec& plo, Vec& phi) const {
+  if (qa.size() != 10 || phia.size() != 10 || qb.size() != 10) return false;
+  if (!qa.allFinite() || !phia.allFinite() || !qb.allFinite()) return false;
+  constexpr double w = 1e-13;   // libm's atan and acos, faithful to an ulp; the samples' round-off off the line
+  plo.resize(10);
+  phi.resize(10);
+  const Vec lo = qa.cwiseMin(qb), hi = qa.cwiseMax(qb);
+  plo[0] = lo[1];
+  phi[0] = hi[1];
+  // q1 − q2 is linear along the segment: φ2 lies between its values at the ends.
+  const double da = std::atan((qa[0] - qa[1]) / g_.l1), db = std::atan((qb[0] - qb[1]) / g_.l1);
+  plo[1] = std::min(da, db) - w;
+  phi[1] = std::max(da, db) + w;
+  double a3 = 0, b3 = 0;
+  if (!slider_crank_direct(lo[2], a3) || !slider_crank_direct(hi[2], b3) || !(lo[2] > 0)) return false;
+  plo[2] = a3 - w;
+  phi[2] = b3 + w;
+  for (int i = 3; i < 8; ++i) plo[i] = lo[i], phi[i] = hi[i];
+  // The wrist: Kantorovich on G_s(x) = Y·F_s(x), F_s(x) = G(φ8(s), x) − (q9(s), q10(s)), Y the
+  // computed inverse of F'(x0) at the anchor (DIRECT ENCLOSURE ALONG A LINE, above).
+  const double p8 = phia[7], x9 = phia[8], x10 = phia[9];
+  const double c8 = std::sin(p8), s8 = -std::cos(p8);
+  const double c9 = std::cos(x9), s9 = std::sin(x9), c10 = std::cos(x10), s10 = std::sin(x10);
+  const Eigen::Vector3d* hinge1[2] = {&g_.r1, &g_.l1w};
+  const Eigen::Vector3d* hinge6[2] = {&g_.r6, &g_.l6};
+  const double d8 = qb[7] - qa[7], u8 = std::abs(d8);
+  double W[2][2], g8[2], r0[2], len_at[2], n6_of[2], gap_of[2], r10_of[2], H = 0, H88 = 0, eW = 0, round = 0;
+  for (int l = 0; l < 2; ++l) {
+    const double n1 = hinge1[l]->norm(), n6 = hinge6[l]->norm(), gap = std::abs(n1 - n6);
+    if (!(gap > 0)) return false;
+    const double r10 = std::hypot(hinge6[l]->x(), hinge6[l]->y());
+    n6_of[l] = n6, gap_of[l] = gap, r10_of[l] = r10;
+    H = std::max(H, (n6 / gap + 1) * (n6 + r10));
+    H88 = std::max(H88, n6 * n6 / gap + n6);   // |∂²g/∂φ8²| ≤ |y_8|²/g + |y_88|, both ≤ |h6|
+    eW = std::max(eW, 1e-12 * n6);
+    const Eigen::Vector3d a = rz(c10, s10, *hinge6[l]), a10 = kz(a);
+    const Eigen::Vector3d c = rz(c9, s9, rx90(a));
+    const Eigen::Vector3d y = rz(c8, s8, rx90(c));
+    const Eigen::Vector3d y9 = rz(c8, s8, rx90(kz(c)));
+    const Eigen::Vector3d y10 = rz(c8, s8, rx90(rz(c9, s9, rx90(a10))));
+    const Eigen::Vector3d D = *hinge1[l] - y;
+    const double len = D.norm();
+    if (!(len > 0)) return false;
+    W[l][0] = -D.dot(y9) / len;
+    W[l][1] = -D.dot(y10) / len;
+    g8[l] = -D.dot(kz(y)) / len;   // the outermost rotation is about z: ∂y/∂φ8 = K·y
+    len_at[l] = len;
+    r0[l] = len - qa[8 + l];
+    round = std::max(round, 1e-13 * (1 + len) + 1e-12 * n6 * u8);
+  }
+  const double det = W[0][0] * W[1][1] - W[0][1] * W[1][0];
+  if (!(std::abs(det) > 0) || !std::isfinite(det)) return false;
+  const double Y[2][2] = {{W[1][1] / det, -W[0][1] / det}, {-W[1][0] / det, W[0][0] / det}};
+  const double nY = std::max(std::abs(Y[0][0]) + std::abs(Y[0][1]), std::abs(Y[1][0]) + std::abs(Y[1][1]));
+  // ‖Y·W̃ − I‖∞, computed (its round-off is a few ε; 1e-14 added).
+  double E = 0;
+  for (int i = 0; i < 2; ++i) {
+    double row = 0;
+    for (int j = 0; j < 2; ++j) row += std::abs(Y[i][0] * W[0][j] + Y[i][1] * W[1][j] - (i == j ? 1.0 : 0.0));
+    E = std::max(E, row);
+  }
+  E += 1e-14 + nY * (H * u8 + 2 * eW);   // F' moved by φ8 along the segment, and W's round-off
+  if (!(E < 1)) return false;
+  const double beta = 1 / (1 - E);
+  // ‖Y·F_s(x0)‖∞ ≤ ‖Y r0‖ + s‖Y(g8·d8 − d_w)‖ + ‖Y‖(H88·(s·d8)²/2 + round), largest at s = 1.
+  const double dw[2] = {qb[8] - qa[8], qb[9] - qa[9]};
+  double lin[2], res[2];
+  for (int l = 0; l < 2; ++l) lin[l] = g8[l] * d8 - dw[l];
+  double F = 0;
+  for (int i = 0; i < 2; ++i) {
+    res[i] = Y[i][0] * r0[0] + Y[i][1] * r0[1];
+    F = std::max(F, std::abs(res[i]) + std::abs(Y[i][0] * lin[0] + Y[i][1] * lin[1]));
+  }
+  F = F * (1 + 1e-12) + nY * (H88 * d8 * d8 / 2 + round);
+  const double eta = beta * F, R = 2 * eta;
+  double Hl = 0;
+  for (int l = 0; l < 2; ++l) {
+    const double low = std::max(gap_of[l], len_at[l] * (1 - 1e-12) - n6_of[l] * (u8 + 2 * R));
+    const double n6 = n6_of[l], r10 = r10_of[l];
+    Hl = std::max(Hl, (n6 * n6 + 2 * n6 * r10 + r10 * r10) / low + n6 + 3 * r10);
+  }
+  const double gamma = nY * Hl;   // G' = Y·F': its Lipschitz constant in the ∞-norm
+  if (!(beta * gamma * eta <= 0.5)) return false;
+  const double r = 2 * eta * (1 + 1e-12) + 1e-9;
+  plo[8] = x9 - r;
+  phi[8] = x9 + r;
+  plo[9] = x10 - r;
+  phi[9] = x10 + r;
+  return true;
+}
+
+bool UpsArm::tcp_rate_bounds(const Vec& lo, const Vec& hi, Vec& r) const {
+  if (lo.size() != 10 || hi.size() != 10) return false;
+  chain_rate_bounds(links_.data(), 10, lo, hi, info_.tool, r);
   return true;
 }
 

@@ -53,7 +53,10 @@ class UpsArm final : public Robot {
   /// ball about the anchor for the wrist's φ9, φ10.
   bool direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, const Vec& hi, Vec& phi_lo,
                         Vec& phi_hi) const override;
-  bool tcp_rate_bounds(Vec& r) const override;
+  /// Along a straight segment: φ2, φ3 between the ends' values, the wrist by Kantorovich with
+  /// the motion's direction (DIRECT ENCLOSURE ALONG A LINE in upsarm.cpp).
+  bool direct_enclosure_line(const Vec& qa, const Vec& phia, const Vec& qb, Vec& phi_lo, Vec& phi_hi) const override;
+  bool tcp_rate_bounds(const Vec& lo, const Vec& hi, Vec& r) const override;
 
   const UpsArmGeometry& geometry() const { return g_; }
 

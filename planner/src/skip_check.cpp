@@ -83,19 +83,20 @@ std::optional<Violation> check_ticks_fast(const Segment& seg, const Limits& limi
   const int n = seg.law.total_ticks();
   const bool space = info.workspace || !info.obstacles.empty();
   const int nj = robot.num_joints();
-  Vec rate;   // |∂p/∂φ_j| bounds, with a run-time tool's offset on every revolute joint
+  Vec rate, jlo(nj), jhi(nj);   // |∂p/∂φ_j| bounds (over the joint limits here, to see there are some)
+  for (int j = 0; j < nj; ++j) jlo[j] = info.joints[j].min, jhi[j] = info.joints[j].max;
   const bool applies = seg.kind == MotionKind::PointToPoint && !seg.optimal && !seg.path && n >= 2 &&
-                       seg.c0 == seg.c1 && (!space || robot.tcp_rate_bounds(rate)) && actuators_proven(seg, limits);
+                       seg.c0 == seg.c1 && (!space || robot.tcp_rate_bounds(jlo, jhi, rate)) &&
+                       actuators_proven(seg, limits);
   if (!applies) {
     st.dense = true;
     return check_ticks_dense(seg, limits);
   }
-  if (space && limits.tcp_offset()) {   // a run-time tool: its TCP is up to |D| farther from every axis
-    const double tool = limits.tcp_offset()->translation().norm();
-    for (int j = 0; j < nj; ++j) rate[j] += tool;   // (a prismatic joint's 1 needs none: still a bound)
-  }
+  // A run-time tool: its TCP is up to |D| farther from every axis (a prismatic joint's 1 needs
+  // none: still a bound).
+  const double tool = space && limits.tcp_offset() ? limits.tcp_offset()->translation().norm() : 0.0;
   const Sampler S{seg};
-  Vec q, qd, qdd, qa, qm, lo(seg.q0.size()), hi(seg.q0.size()), plo, phi_hi;
+  Vec q, qd, qdd, qa, qm, plo, phi_hi;
   Limits::Probe probe = Limits::Probe::after(Vec::Zero(seg.q0.size()));
   probe.carriage = seg.c0;
   // Anchor 0: the check's own walk from rest.
@@ -121,15 +122,16 @@ std::optional<Violation> check_ticks_fast(const Segment& seg, const Limits& limi
       const int t = k + s;
       ++st.tries;
       S.at(t, qm, qd, qdd);
-      lo = qa.cwiseMin(qm);
-      hi = qa.cwiseMax(qm);
-      if (!robot.direct_enclosure(qa, phia, lo, hi, plo, phi_hi)) continue;
+      // Ticks k..t lie on the straight segment from q(k) to q(t) (q = q0 + (q1 − q0)·s, s
+      // non-decreasing; the hull clamp moves a sample off it by round-off only).
+      if (!robot.direct_enclosure_line(qa, phia, qm, plo, phi_hi)) continue;
       bool ok = plo.size() == nj && phi_hi.size() == nj;
       for (int j = 0; ok && j < nj; ++j)
         ok = plo[j] >= joints[j].min - Limits::kJointTolerance && phi_hi[j] <= joints[j].max + Limits::kJointTolerance;
       if (ok && space) {
         double rho = 1e-10;
-        for (int j = 0; j < nj; ++j) rho += rate[j] * std::max(phi_hi[j] - phia[j], phia[j] - plo[j]);
+        if (!robot.tcp_rate_bounds(plo, phi_hi, rate)) continue;   // over the enclosure: valid there
+        for (int j = 0; j < nj; ++j) rho += (rate[j] + tool) * std::max(phi_hi[j] - phia[j], phia[j] - plo[j]);
         if (info.workspace) {
           const kin::Box& w = *info.workspace;
           for (int c = 0; ok && c < 3; ++c)

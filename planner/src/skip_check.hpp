@@ -31,15 +31,17 @@
 //    taken as proven only with a margin for the round-off of the sampled values: speeds and
 //    accelerations 8ε relative, the velocity step 16ε·D_i·V/T_t, the position step 64ε·(|q0| +
 //    |q1| + D_i + T_t·D_i·V) against the spare a·T²/8 (ε the double's epsilon).
-// 2. The effective joints: over the ticks k..m between two anchors each actuator is monotone
-//    (s is), so q stays in the box B spanned by q(k) and q(m), and direct(q) in the
-//    enclosure [φ_lo, φ_hi] that the kinematics prove for B about the anchor k
-//    (Robot::direct_enclosure: exact ranges of monotone joints, a Newton–Kantorovich ball for
-//    the UPSarm's wrist; upsarm.cpp). Inside [min − tol, max + tol] (the check's own
-//    tolerance), no tick of k..m breaks a joint limit.
-// 3. The TCP: |∂p/∂φ_j| ≤ r_j over the joint limits (tcp_rate_bounds: the reach of the chain
-//    beyond a revolute joint, plus a run-time tool's offset; 1 for a prismatic one), and φ
-//    stays in the enclosure (which is inside the limits, by 2.), so every TCP of k..m is
+// 2. The effective joints: over the ticks k..m between two anchors q stays on the straight
+//    segment from q(k) to q(m) (q = q0 + (q1 − q0)·s with s non-decreasing; the hull clamp moves
+//    a sample off it by round-off only, which the enclosures' widening covers), and direct(q)
+//    in the enclosure [φ_lo, φ_hi] that the kinematics prove for that segment about the
+//    anchor k (Robot::direct_enclosure_line: exact ranges of monotone joints, a
+//    Newton–Kantorovich ball for the UPSarm's wrist; upsarm.cpp). Inside [min − tol, max +
+//    tol] (the check's own tolerance), no tick of k..m breaks a joint limit.
+// 3. The TCP: |∂p/∂φ_j| ≤ r_j for φ in the enclosure (tcp_rate_bounds: the reach of the chain
+//    beyond a revolute joint with the prismatic joints' extents in the enclosure, plus a
+//    run-time tool's offset; 1 for a prismatic one), and φ stays in the enclosure (by 2.),
+//    so every TCP of k..m is
 //    within ρ = Σ_j r_j·max(φ_hi_j − φ_a_j, φ_a_j − φ_lo_j) + 1e-10 of the anchor's (1e-10
 //    in: far above the round-off of the chain's product at the reach of an arm). The
 //    workspace then holds if the anchor's TCP is at least ρ inside the box grown by the

@@ -341,3 +341,43 @@ TEST(SkipCheck, AMoveFarFromEveryLimitNeedsFewEvaluations) {
   std::cout << seg.law.total_ticks() + 1 << " ticks, " << st.anchors << " evaluated\n";
   EXPECT_LT(st.anchors, (seg.law.total_ticks() + 1) / 10);
 }
+
+// The kinematics' enclosures themselves (kin::Robot::direct_enclosure_line and the box's
+// direct_enclosure): on random short segments of the UPSarm from random anchors, every point
+// along the segment, solved by the direct map seeded point to point from the anchor, lies in
+// the enclosure whenever one is given; and one is given often (the bound is not vacuous).
+TEST(SkipCheck, TheEnclosuresHoldWhatTheDirectMapReturns) {
+  auto robot = kin::default_robot();
+  Gen g{*robot, std::mt19937_64(99)};
+  const int n = static_cast<int>(test::scaled(1500));
+  int given_line = 0, given_box = 0, outside = 0;
+  kin::Vec phia, phi, plo, phh, seed;
+  for (int s = 0; s < n; ++s) {
+    const kin::Vec qa = g.configuration();
+    kin::Vec qb = qa;
+    const double f = g.u(0, 0.08);
+    for (int i = 0; i < qb.size(); ++i) {
+      const auto& a = robot->info().actuators[i];
+      qb[i] = std::clamp(qa[i] + g.u(-f, f) * (a.max - a.min), a.min, a.max);
+    }
+    if (!robot->direct(qa, phia)) continue;
+    for (int box = 0; box < 2; ++box) {
+      const bool ok = box ? robot->direct_enclosure(qa, phia, qa.cwiseMin(qb), qa.cwiseMax(qb), plo, phh)
+                          : robot->direct_enclosure_line(qa, phia, qb, plo, phh);
+      if (!ok) continue;
+      ++(box ? given_box : given_line);
+      seed = phia;
+      for (int k = 1; k <= 16; ++k) {
+        const kin::Vec q = qa + (qb - qa) * (k / 16.0);
+        ASSERT_TRUE(robot->direct(q, phi, &seed));
+        seed = phi;
+        for (int j = 0; j < phi.size(); ++j)
+          if (!(phi[j] >= plo[j] && phi[j] <= phh[j])) ++outside;
+      }
+    }
+  }
+  std::cout << given_line << " line and " << given_box << " box enclosures of " << n << " segments\n";
+  EXPECT_EQ(outside, 0);
+  EXPECT_GT(given_line, n / 4);
+  EXPECT_GT(given_box, n / 10);
+}

@@ -362,11 +362,19 @@ class Robot {
     (void)qa, (void)phia, (void)lo, (void)hi, (void)phi_lo, (void)phi_hi;
     return false;
   }
+  /// The same for q on the straight segment q(s) = q_a + s·(q_b − q_a), s ∈ [0, 1] (what a
+  /// point-to-point move under one law covers between two of its set points, Cheng §4.1):
+  /// tighter where the motion's direction matters. By default the enclosure of the box that
+  /// the segment spans.
+  virtual bool direct_enclosure_line(const Vec& qa, const Vec& phia, const Vec& qb, Vec& phi_lo, Vec& phi_hi) const {
+    return direct_enclosure(qa, phia, qa.cwiseMin(qb), qa.cwiseMax(qb), phi_lo, phi_hi);
+  }
   /// Upper bounds r_j ≥ |∂p/∂φ_j| of the rate of the TCP's position p (forward(φ)) with each
-  /// joint, valid for every φ within the joint limits (a revolute joint: the farthest the TCP
-  /// can be from its axis; a prismatic one: 1). False where the model has none (the default).
-  virtual bool tcp_rate_bounds(Vec& r) const {
-    (void)r;
+  /// joint, valid for every φ in the box [phi_lo, phi_hi] (a revolute joint: the farthest the
+  /// TCP can be from its axis there; a prismatic one: 1). False where the model has none (the
+  /// default).
+  virtual bool tcp_rate_bounds(const Vec& phi_lo, const Vec& phi_hi, Vec& r) const {
+    (void)phi_lo, (void)phi_hi, (void)r;
     return false;
   }
 
