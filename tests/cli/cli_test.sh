@@ -6,6 +6,25 @@ UPSRUN=$1; SRC=$2; CASE=$3
 T=$(mktemp -d); trap 'rm -rf "$T"' EXIT
 fail() { echo "FAIL ($CASE): $*"; exit 1; }
 expect_rc() { local want=$1; shift; "$@" >"$T/out" 2>"$T/err"; local rc=$?; [ $rc -eq "$want" ] || { cat "$T/out" "$T/err"; fail "exit $rc, expected $want: $*"; }; }
+# expect_rc for a run against a board on the wall clock (4 ms periods): a run that a loaded
+# machine made miss the board's deadlines (a typed miss: no answer within the cycle, the
+# board's lost-link stop, a burst beyond the pacing law) is run again, at most five times in
+# all; anything else is judged as expect_rc does. NET_RETRIES counts the runs made again.
+NET_RETRIES=0
+expect_rc_net() {
+  local want=$1; shift
+  for attempt in 1 2 3 4 5; do
+    "$@" >"$T/out" 2>"$T/err"; local rc=$?
+    if [ $rc -ne "$want" ] && [ $attempt -lt 5 ] &&
+      grep -qE "no answer from the board at .* within its trajectory cycle|stopped the arm on a lost link|ahead of the trajectory period's schedule" "$T/err"; then
+      NET_RETRIES=$((NET_RETRIES + 1))
+      echo "run again after a missed deadline: $(head -c 300 "$T/err")" >&2
+      continue
+    fi
+    [ $rc -eq "$want" ] || { cat "$T/out" "$T/err"; fail "exit $rc, expected $want: $*"; }
+    return 0
+  done
+}
 # A trace ends at rest and every change of velocity of actuator 3 (column 15) between two
 # ticks is within its 57.3 in/s² (the UPSarm's amax = dmax of q3); the ticks are consecutive.
 # Waits (up to a minute) until the trace $1 has more than $2 rows: a tick reached, not a duration.
@@ -98,6 +117,42 @@ PY
   grep -q 'expected off, paper or full' "$T/err" || fail "$(cat "$T/err")"
   expect_rc 64 "$UPSRUN" --driver ideal --package 20 "$SRC/examples/listing2.ups"
   expect_rc 64 "$UPSRUN" --driver ideal --servo-report "$T/x.json" "$SRC/examples/listing2.ups" ;;
+board_servo_report)
+  # The emulated board's servos are the emulator's, with the package the controller is not
+  # told of: a short motion through upsboard --package 70 agrees with upsrun's own emulator
+  # on every axis's largest following error (within 2 counts: on the clock the servos, seated
+  # at the start's counts, settle at rest for as long as the machine takes to begin the
+  # motion), and the board writes upsrun's report format.
+  UPSBOARD="$(dirname "$UPSRUN")/upsboard"
+  printf 'move @3 52\n' >"$T/short.ups"
+  expect_rc 0 "$UPSRUN" --package 70 --servo-report "$T/local.json" "$T/short.ups"
+  # A link the loaded machine lost (4 ms periods) is a safe outcome, not this case's subject:
+  # the run is tried again, three times at most.
+  for attempt in 1 2 3; do
+    "$UPSBOARD" --idle 10 --time-scale 8 --package 70 --servo-report "$T/board.json" >"$T/board.log" 2>&1 &
+    board=$!
+    for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
+    port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log" | head -1)
+    grep -q "the servos run the rigid-body plant carrying an undeclared package of 70 lb" "$T/board.log" ||
+      { kill $board; fail "$(cat "$T/board.log")"; }
+    "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/short.ups" >"$T/out" 2>"$T/err"; rc=$?
+    kill -INT $board; wait $board
+    [ $rc -eq 70 ] && [ $attempt -lt 3 ] && grep -qE "no answer from the board|stopped the arm on a lost link" "$T/err" && continue
+    [ $rc -eq 0 ] || fail "exit $rc: $(cat "$T/err")"
+    break
+  done
+  grep -q "0 set points refused" "$T/board.log" || fail "$(cat "$T/board.log")"
+  if command -v python3 >/dev/null; then
+    python3 - "$T/local.json" "$T/board.json" <<'PY' || fail "local $(cat "$T/local.json") board $(cat "$T/board.json")"
+import json, sys
+local, board = (json.load(open(p)) for p in sys.argv[1:3])
+assert board["faults"] == [] and board["package_lb"] == 70 and len(board["axes"]) == 10 and board["servo_hz"] == 1000, board
+for a, b in zip(local["axes"], board["axes"]):
+    assert a["name"] == b["name"] and abs(a["max_following_error_counts"] - b["max_following_error_counts"]) <= 2, (a, b)
+PY
+  fi
+  # A report that cannot be written: an I/O error before anything is served.
+  expect_rc 74 "$UPSBOARD" --idle 1 --servo-report "$T/no/such/dir/r.json" ;;
 check)
   expect_rc 0 "$UPSRUN" --check "$SRC/examples/listing1.ups"
   grep -q '^total 269 ticks' "$T/out" || fail "$(cat "$T/out")"
@@ -203,8 +258,12 @@ net_driver)
   # Without --realtime: a usage error, before anything is sent.
   expect_rc 64 "$UPSRUN" --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -q "runs the arm on the clock: add --realtime" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
-  expect_rc 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
-  grep -q '"total_ticks":269' "$T/out" || { kill $board; fail "$(cat "$T/out")"; }
+  # The plan starts at the tick the program reached its first motion (the clock runs from the
+  # start): 269 ticks from there.
+  expect_rc_net 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" --plan-json - "$SRC/examples/listing1.ups"
+  start1=$(sed -n 's/.*"index":1,"line":[0-9]*,"command":"move","start_tick":\([0-9]*\).*/\1/p' "$T/out")
+  total=$(sed -n 's/.*"total_ticks":\([0-9]*\).*/\1/p' "$T/out")
+  [ -n "$start1" ] && [ -n "$total" ] && [ $((total - start1)) -eq 269 ] || { kill $board; fail "$(cat "$T/out")"; }
   # Another time scale than the board's: refused at the start (an I/O error before anything moves).
   expect_rc 74 "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -q "runs a trajectory period of 4.000 ms of wall time, this controller 8.000 ms" "$T/err" ||
@@ -217,7 +276,7 @@ net_driver)
   for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log")
   printf 'move @3 20\nset output 1 on\nwait input 1 on\nprint "input came"\n' >"$T/io.ups"
-  expect_rc 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/io.ups"
+  expect_rc_net 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/io.ups"
   grep -q '^input came$' "$T/out" || { kill $board; fail "$(cat "$T/out" "$T/err")"; }
   # Beyond the 32 inputs the protocol carries: a compile error, before anything moves.
   printf 'move @3 20\nwait input 33 on\n' >"$T/io33.ups"
@@ -336,19 +395,28 @@ killed_controller)
 board_refuses)
   # A board whose q3 may accelerate at 5 in/s² only: the controller's set points (28.65 in/s²)
   # break its limit; it refuses the first such set point rather than execute it, brings the
-  # arm to rest itself, and the run ends with the fault, exit 70.
+  # arm to rest itself, and the run ends with the fault, exit 70. Without feedforward the
+  # targets' change of step gives it away; with it (the default, full), the feedforward that
+  # accelerates q3 beyond what the board's model allows comes first.
   UPSBOARD="$(dirname "$UPSRUN")/upsboard"
   sed 's/^amax = 57.3/amax = 5.0/; s/^dmax = 57.3/dmax = 5.0/' "$SRC/examples/robots/upsarm.toml" >"$T/slow.toml"
   "$UPSBOARD" --idle 10 --time-scale 8 --robot "$T/slow.toml" >"$T/board.log" 2>&1 &
   board=$!
   for _ in $(seq 50); do grep -q "127.0.0.1:" "$T/board.log" && break; sleep 0.1; done
   port=$(sed -n 's/.*127\.0\.0\.1:\([0-9]*\).*/\1/p' "$T/board.log" | head -1)
-  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  expect_rc_net 70 "$UPSRUN" --realtime --time-scale 8 --feedforward off --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -qE "listing1.ups:(5|10): error: .*refused the set point at tick [0-9]+: actuator 3 \(q3\).* a change of step beyond its acceleration limit" "$T/err" ||
     { kill $board; fail "$(cat "$T/err")"; }
   grep -q "the board brings the arm to rest itself within its deceleration limits" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
+  expect_rc_net 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
+  grep -qE "listing1.ups:(5|10): error: .*refused the set point at tick [0-9]+: actuator 3 \(q3\).* a feedforward beyond its dynamics" "$T/err" ||
+    { kill $board; fail "$(cat "$T/err")"; }
+  # The whole message, not cut at a buffer's end.
+  grep -q "the board brings the arm to rest itself within its deceleration limits" "$T/err" || { kill $board; fail "$(cat "$T/err")"; }
   kill -INT $board; wait $board
-  grep -q "1 set points refused" "$T/board.log" || fail "$(cat "$T/board.log")" ;;
+  # Two refusals, one a run (a run made again after a missed deadline may have met one too).
+  refused=$(sed -n 's/.* \([0-9]*\) set points refused.*/\1/p' "$T/board.log")
+  [ -n "$refused" ] && [ "$refused" -ge 2 ] && [ "$refused" -le $((2 + NET_RETRIES)) ] || fail "$(cat "$T/board.log")" ;;
 timescale_trace)
   # The clock thread writes the trace while the run ends: never a crash, always whole.
   for i in $(seq 10); do
