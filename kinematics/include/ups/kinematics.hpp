@@ -354,6 +354,35 @@ class Robot {
   /// By default: central differences of direct (models override with closed forms).
   virtual KinResult direct_rates(const Vec& q, const Vec& phi, const Vec& qd, Matrix& J, Vec& jdot_qd) const;
 
+  /// Proven bounds of the direct map, for checks that evaluate fewer set points than they
+  /// prove (the planner's, planner/src/skip_check.hpp): for an anchor q_a with φ_a =
+  /// direct(q_a) and a box [lo, hi] of actuator values that holds q_a, an enclosure
+  /// [phi_lo, phi_hi] of direct(q) for every q in the box, on the branch through φ_a (the one a
+  /// walk seeded set point to set point follows). False where the model has no proven bound
+  /// (the default; also when the box leaves where the model's bound holds): the caller then
+  /// evaluates every set point. Each model states its law and proof in its source
+  /// (upsarm.cpp, dh_robot.cpp); docs/kinematics.md.
+  virtual bool direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, const Vec& hi, Vec& phi_lo,
+                                Vec& phi_hi) const {
+    (void)qa, (void)phia, (void)lo, (void)hi, (void)phi_lo, (void)phi_hi;
+    return false;
+  }
+  /// The same for q on the straight segment q(s) = q_a + s·(q_b − q_a), s ∈ [0, 1] (what a
+  /// point-to-point move under one law covers between two of its set points, Cheng §4.1):
+  /// tighter where the motion's direction matters. By default the enclosure of the box that
+  /// the segment spans.
+  virtual bool direct_enclosure_line(const Vec& qa, const Vec& phia, const Vec& qb, Vec& phi_lo, Vec& phi_hi) const {
+    return direct_enclosure(qa, phia, qa.cwiseMin(qb), qa.cwiseMax(qb), phi_lo, phi_hi);
+  }
+  /// Upper bounds r_j ≥ |∂p/∂φ_j| of the rate of the TCP's position p (forward(φ)) with each
+  /// joint, valid for every φ in the box [phi_lo, phi_hi] (a revolute joint: the farthest the
+  /// TCP can be from its axis there; a prismatic one: 1). False where the model has none (the
+  /// default).
+  virtual bool tcp_rate_bounds(const Vec& phi_lo, const Vec& phi_hi, Vec& r) const {
+    (void)phi_lo, (void)phi_hi, (void)r;
+    return false;
+  }
+
   /// Limit checks; return the first offending axis (0-based) or -1.
   int actuator_out_of_limits(const Vec& q, double tol = 1e-9) const;
   int joint_out_of_limits(const Vec& phi, double tol = 1e-9) const;
