@@ -461,7 +461,11 @@ Command Controller::Core::next_setpoint() {
   }
   if (mode_ == M::Run) {
     sample(tau_ + 1, c);
-    const bool trusted = planned_tick(tau_ + 1, c);
+    // Trusted: a planned tick of a proven segment (or a checked blend) right after another
+    // planned one. The first planned tick after a set point the core made itself (a trim's
+    // last, a resume's) is checked whole, its steps from that set point too.
+    const bool planned = planned_tick(tau_ + 1, c);
+    const bool trusted = planned && prev_planned_;
     if (!trusted) refresh_probe();
     plan::Limits::Probe p = probe_;
     std::optional<plan::Violation> v;
@@ -485,10 +489,12 @@ Command Controller::Core::next_setpoint() {
     } else {
       tau_ += 1;
       probe_ = p;
+      prev_planned_ = planned;
       add_feedforward(c);
       return c;
     }
   }
+  prev_planned_ = false;
   refresh_probe();   // the set points below are the core's own: checked whole
   switch (mode_) {
     case M::Run: break;   // not reached: a Run tick returned above or became a Ramp

@@ -212,6 +212,7 @@ class Controller::Core {
   bool has_stop_ = false;
   Command last_;                             // the last set point sent
   plan::Limits::Probe probe_;                // the walk of the checks along the set points sent
+  bool prev_planned_ = false;                // the last set point sent was a planned tick (next_setpoint)
   plan::Limits::Probe sent_probe_;           // ... as it was before this cycle's set point
   Command pending_;                          // the set point of the cycle in progress
   Vec measured_;
