@@ -196,7 +196,8 @@ void compare(const kin::Robot& robot, const plan::Segment& seg, const plan::Limi
   // Between the ticks of the proven intervals: joints, workspace, obstacles.
   const auto& info = robot.info();
   kin::Vec q, qd, qdd, phi, seed;
-  for (const auto& [k, m] : st.proven) {
+  for (const auto& interval : st.proven) {
+    const auto k = interval.first, m = interval.second;   // (clang before 16 cannot capture a binding)
     bool seeded = false;
     for (int j = k * between; j <= m * between; ++j) {
       if (j % between == 0) continue;
