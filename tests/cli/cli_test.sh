@@ -8,16 +8,19 @@ fail() { echo "FAIL ($CASE): $*"; exit 1; }
 expect_rc() { local want=$1; shift; "$@" >"$T/out" 2>"$T/err"; local rc=$?; [ $rc -eq "$want" ] || { cat "$T/out" "$T/err"; fail "exit $rc, expected $want: $*"; }; }
 # expect_rc for a run against a board on the wall clock (4 ms periods): a run that a loaded
 # machine made miss the board's deadlines (a typed miss: no answer within the cycle, the
-# board's lost-link stop, a burst beyond the pacing law) is run again, at most five times in
-# all; anything else is judged as expect_rc does. NET_RETRIES counts the runs made again.
+# board's lost-link stop, a burst beyond the pacing law), or that found the board still
+# bringing the arm to rest after the run before, is run again, at most five times in all;
+# anything else is judged as expect_rc does. NET_RETRIES counts the runs made again.
 NET_RETRIES=0
 expect_rc_net() {
   local want=$1; shift
   for attempt in 1 2 3 4 5; do
     "$@" >"$T/out" 2>"$T/err"; local rc=$?
-    if [ $rc -ne "$want" ] && [ $attempt -lt 5 ] &&
-      grep -qE "no answer from the board at .* within its trajectory cycle|stopped the arm on a lost link|ahead of the trajectory period's schedule" "$T/err"; then
+    if [ $attempt -lt 5 ] &&
+      grep -qE "no answer from the board at .* within its trajectory cycle|stopped the arm on a lost link|ahead of the trajectory period's schedule|refused the session: it is still bringing the axes to rest" "$T/err"; then
+      # (the last: the board's own stop after the run before is not over; it takes its time)
       NET_RETRIES=$((NET_RETRIES + 1))
+      sleep 0.5
       echo "run again after a missed deadline: $(head -c 300 "$T/err")" >&2
       continue
     fi

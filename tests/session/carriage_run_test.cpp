@@ -204,8 +204,16 @@ TEST(RealtimeCarriage, ASignalInTheMiddleOfACarriageMoveRampsItDown) {
   cfg.realtime = true;
   cfg.time_scale = 16;
   cfg.signal = &signal;
+  // The clock runs from the start, so the move starts at the tick the program reached it:
+  // the signal comes 80 ticks after its first moving tick, in the slew (the acceleration
+  // takes 50 ticks).
+  long started = -1, signalled = -1;
   Ran r = run("carriage 24\n", cfg, "emulator", [&](const rt::Command& c) {
-    if (c.tick == 80) signal = SIGINT;   // in the slew (the acceleration takes 50 ticks)
+    if (started < 0 && c.carriage_v > 0) started = c.tick;
+    if (started >= 0 && signalled < 0 && c.tick == started + 79) {
+      signalled = c.tick;
+      signal = SIGINT;
+    }
   });
   EXPECT_EQ(r.outcome.exit, session::Exit::Interrupt) << r.outcome.message;
   ASSERT_TRUE(r.outcome.stop);
@@ -213,8 +221,9 @@ TEST(RealtimeCarriage, ASignalInTheMiddleOfACarriageMoveRampsItDown) {
   EXPECT_NE(r.outcome.message.find("stopped by the operator (SIGINT) at p.ups:1"), std::string::npos) << r.outcome.message;
   ASSERT_FALSE(r.ticks.empty());
   int ramp = 0;
+  ASSERT_GE(signalled, 0);
   for (const auto& c : r.ticks)
-    if (c.tick > 80 && c.carriage_v > 0) ++ramp;
+    if (c.tick > signalled && c.carriage_v > 0) ++ramp;
   EXPECT_GE(ramp, 6);
   EXPECT_EQ(r.ticks.back().carriage_v, 0.0);
   EXPECT_LT(r.ticks.back().carriage, 1.0);
