@@ -11,6 +11,7 @@
 #include <random>
 
 #include "listing1.hpp"
+#include "listing2.hpp"
 #include "ups/kinematics.hpp"
 #include "ups/planner.hpp"
 #include "ups/runtime.hpp"
@@ -57,22 +58,7 @@ double listing2_max_error(rt::FeedforwardMode mode, double package, double decla
   opt.feedforward = ff(*robot, mode);
   rt::Controller ctl(*robot, servo, opt);
   if (trace) ctl.on_tick([&](const rt::Command&, const kin::Vec& m) { trace->push_back(m); });
-  kin::Vec E(10), F(10);
-  E << 5.0, 5.0, 64.5, 0.0, 0.0, 0.0, kin::deg2rad(1.2), kin::deg2rad(90.0), 9.8, 9.8;
-  F << 0.0, 0.0, kin::deg2rad(72.3), 9.5, 7.6, 19.1, 0.0, kin::deg2rad(90.0), kin::deg2rad(90.0), kin::deg2rad(95.3);
-  kin::Pose G = kin::Pose::Identity();
-  G.linear() = kin::rxyz(kin::deg2rad(-10), kin::deg2rad(-10), kin::deg2rad(62.6));
-  G.translation() << 125, -2, 10;
-  plan::MotionCommand c;
-  c.modal = plan::Modal::defaults(robot->info());
-  c.modal.payload = declared;
-  c.points = {kin::Position::actuator(E)};
-  ctl.submit(c);
-  c.kind = plan::MotionKind::Line;
-  c.points = {kin::Position::joint(F)};
-  ctl.submit(c);
-  c.points = {kin::Position::trans(G)};
-  ctl.submit(c);
+  for (const auto& c : test::listing2_commands(robot->info(), declared)) ctl.submit(c);
   ctl.sync();
   if (stats) *stats = servo.stats();
   double worst = 0;   // in counts, over every axis
