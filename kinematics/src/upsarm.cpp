@@ -507,6 +507,36 @@ struct Moving {
   Eigen::Vector3d y, yd, ydd;
 };
 inline Eigen::Vector3d kz(const Eigen::Vector3d& v) { return {-v.y(), v.x(), 0.0}; }
+
+/// One wrist link at the anchor (φ8, φ9, φ10 given by their cosines and sines), for both
+/// enclosures: |h1|, |h6|, their gap, |h6 across z| (a bound of |∂y/∂φ10|), the moving hinge
+/// y = M·h6 (Eqs. 12–13), the link D = h1 − y, its length, and the link's row of the wrist's
+/// Jacobian, ∂len/∂(φ9, φ10) = −D·(y9, y10)/len. False when the link has no length or the
+/// hinges are equally far from the centre (no bound of its second partials).
+struct WristLink {
+  double n6 = 0, gap = 0, r10 = 0, len = 0, w9 = 0, w10 = 0;
+  Eigen::Vector3d y, D;
+};
+inline bool wrist_link(const Eigen::Vector3d& h1, const Eigen::Vector3d& h6, double c8, double s8, double c9, double s9,
+                       double c10, double s10, WristLink& k) {
+  k.n6 = h6.norm();
+  k.gap = std::abs(h1.norm() - k.n6);
+  if (!(k.gap > 0)) return false;
+  k.r10 = std::hypot(h6.x(), h6.y());
+  // M·h6 = Rz(φ8')·Rx90·Rz(φ9)·Rx90·Rz(φ10)·h6 and its partials in φ9 (K after Rz(φ9)) and
+  // φ10 (K after Rz(φ10)), K = [e_z]×.
+  const Eigen::Vector3d a = rz(c10, s10, h6), a10 = kz(a);
+  const Eigen::Vector3d c = rz(c9, s9, rx90(a));
+  k.y = rz(c8, s8, rx90(c));
+  const Eigen::Vector3d y9 = rz(c8, s8, rx90(kz(c)));
+  const Eigen::Vector3d y10 = rz(c8, s8, rx90(rz(c9, s9, rx90(a10))));
+  k.D = h1 - k.y;
+  k.len = k.D.norm();
+  if (!(k.len > 0)) return false;
+  k.w9 = -k.D.dot(y9) / k.len;
+  k.w10 = -k.D.dot(y10) / k.len;
+  return true;
+}
 inline Moving rz_moving(double c, double s, double rate, const Moving& x) {
   Moving o;
   o.y = rz(c, s, x.y);
@@ -832,26 +862,16 @@ bool UpsArm::direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, con
          r10_of[2] = {0, 0};
   const double u8 = std::max(hi[7] - qa[7], qa[7] - lo[7]);
   for (int l = 0; l < 2; ++l) {
-    const double n1 = hinge1[l]->norm(), n6 = hinge6[l]->norm(), gap = std::abs(n1 - n6);
-    if (!(gap > 0)) return false;
+    WristLink k;
+    if (!wrist_link(*hinge1[l], *hinge6[l], c8, s8, c9, s9, c10, s10, k)) return false;
+    const double n6 = k.n6, gap = k.gap, r10 = k.r10, len = k.len;
     n6_of[l] = n6;
     gap_of[l] = gap;
-    const double r10 = std::hypot(hinge6[l]->x(), hinge6[l]->y());   // |∂y/∂φ10| = |h6 across z|
-    r10_of[l] = r10;
+    r10_of[l] = r10;   // |∂y/∂φ10| = |h6 across z|
     H = std::max(H, (n6 / gap + 1) * (n6 + r10));   // Σ_b |∂²g/∂φ8∂φ_b|: a row of F' moved by φ8
     eW = std::max(eW, 1e-12 * n6);
-    // M·h6 = Rz(φ8')·Rx90·Rz(φ9)·Rx90·Rz(φ10)·h6 and its partials in φ9 (K after Rz(φ9)) and
-    // φ10 (K after Rz(φ10)), K = [e_z]× (Eqs. 12–13).
-    const Eigen::Vector3d a = rz(c10, s10, *hinge6[l]), a10 = kz(a);
-    const Eigen::Vector3d c = rz(c9, s9, rx90(a));
-    const Eigen::Vector3d y = rz(c8, s8, rx90(c));
-    const Eigen::Vector3d y9 = rz(c8, s8, rx90(kz(c)));
-    const Eigen::Vector3d y10 = rz(c8, s8, rx90(rz(c9, s9, rx90(a10))));
-    const Eigen::Vector3d D = *hinge1[l] - y;
-    const double len = D.norm();
-    if (!(len > 0)) return false;
-    W[l][0] = -D.dot(y9) / len;
-    W[l][1] = -D.dot(y10) / len;
+    W[l][0] = k.w9;
+    W[l][1] = k.w10;
     len_at[l] = len;
     const double r = std::abs(len - qa[8 + l]) + 1e-13 * (1 + len);
     const double u = std::max(hi[8 + l] - qa[8 + l], qa[8 + l] - lo[8 + l]);
@@ -916,24 +936,16 @@ bool UpsArm::direct_enclosure_line(const Vec& qa, const Vec& phia, const Vec& qb
   const double d8 = qb[7] - qa[7], u8 = std::abs(d8);
   double W[2][2], g8[2], r0[2], len_at[2], n6_of[2], gap_of[2], r10_of[2], H = 0, H88 = 0, eW = 0, round = 0;
   for (int l = 0; l < 2; ++l) {
-    const double n1 = hinge1[l]->norm(), n6 = hinge6[l]->norm(), gap = std::abs(n1 - n6);
-    if (!(gap > 0)) return false;
-    const double r10 = std::hypot(hinge6[l]->x(), hinge6[l]->y());
+    WristLink k;
+    if (!wrist_link(*hinge1[l], *hinge6[l], c8, s8, c9, s9, c10, s10, k)) return false;
+    const double n6 = k.n6, gap = k.gap, r10 = k.r10, len = k.len;
     n6_of[l] = n6, gap_of[l] = gap, r10_of[l] = r10;
     H = std::max(H, (n6 / gap + 1) * (n6 + r10));
     H88 = std::max(H88, n6 * n6 / gap + n6);   // |∂²g/∂φ8²| ≤ |y_8|²/g + |y_88|, both ≤ |h6|
     eW = std::max(eW, 1e-12 * n6);
-    const Eigen::Vector3d a = rz(c10, s10, *hinge6[l]), a10 = kz(a);
-    const Eigen::Vector3d c = rz(c9, s9, rx90(a));
-    const Eigen::Vector3d y = rz(c8, s8, rx90(c));
-    const Eigen::Vector3d y9 = rz(c8, s8, rx90(kz(c)));
-    const Eigen::Vector3d y10 = rz(c8, s8, rx90(rz(c9, s9, rx90(a10))));
-    const Eigen::Vector3d D = *hinge1[l] - y;
-    const double len = D.norm();
-    if (!(len > 0)) return false;
-    W[l][0] = -D.dot(y9) / len;
-    W[l][1] = -D.dot(y10) / len;
-    g8[l] = -D.dot(kz(y)) / len;   // the outermost rotation is about z: ∂y/∂φ8 = K·y
+    W[l][0] = k.w9;
+    W[l][1] = k.w10;
+    g8[l] = -k.D.dot(kz(k.y)) / len;   // the outermost rotation is about z: ∂y/∂φ8 = K·y
     len_at[l] = len;
     r0[l] = len - qa[8 + l];
     round = std::max(round, 1e-13 * (1 + len) + 1e-12 * n6 * u8);
