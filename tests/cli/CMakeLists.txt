@@ -10,7 +10,9 @@ if(TARGET upsrun)
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:upsrun> ${PROJECT_SOURCE_DIR} ${case})
   endforeach()
   # The real-time runs share the real-time tests' lock with the busy-process determinism tests.
-  set_tests_properties(cli.realtime cli.sigint_realtime cli.sigterm cli.killed_board cli.timescale_trace cli.realtime_loops
-                       cli.board_servo_report
+  set_tests_properties(cli.realtime cli.sigint_realtime cli.sigterm cli.timescale_trace cli.realtime_loops
                        PROPERTIES RESOURCE_LOCK ups_realtime)
+  # A controller and a board on the clock: alone (tests/runtime/CMakeLists.txt says why).
+  set_tests_properties(cli.net_driver cli.board_refuses cli.board_servo_report cli.killed_board
+                       PROPERTIES RUN_SERIAL TRUE)
 endif()
