@@ -133,6 +133,39 @@
 // at fixed x0 with |∂²g/∂φ8²| ≤ H88 = |h6|(1 + |h6|/||h1| − |h6||),
 //   ‖G_s(x0)‖ ≤ ‖Y·r0‖ + s·‖Y·(∂g/∂φ8·d8 − (d9, d10))‖ + ‖Y‖·(H88·(s·d8)²/2 + round-off),
 // r0 = G(φ_a) − (q9_a, q10_a), largest at s = 1; the rest as above.
+//
+// DIRECT ENCLOSURE BETWEEN TWO ENDS (direct_enclosure_between: q(s) = q_a + s·d, s ∈ [0, 1],
+// with φ_a = direct(q_a) and φ_b = direct(q_b) both evaluated; what lets one proof cover a
+// whole point-to-point move). φ1..φ8 are monotone along the segment (φ1, φ4..φ8 identities,
+// φ2 = atan((q1 − q2)/l1) of a linear argument, φ3 rising with q3), so each lies between its
+// values at the ends and varies by exactly their difference. The wrist, x = (φ9, φ10), solves
+// F(φ8(s), x) = (q9(s), q10(s)), F the closed forms of Eqs. 15–16, so along its branch
+//   dx/ds = F'⁻¹·((d9, d10) − ∂F/∂φ8·d8),  ‖dx/ds‖∞ ≤ L = β·(max(|d9|, |d10|) + |h6|max·|d8|)
+// (each |∂q_l/∂φ8| ≤ |h6| of its link: a rotation's derivative), with β ≥ ‖F'⁻¹‖∞ over a
+// region R, as long as the branch stays in R. Hence x_j(s) ≤ min(x_j(0) + L·s, x_j(1) +
+// L·(1 − s)) ≤ (x_j(0) + x_j(1) + L)/2 and alike from below, and ∫|dx_j/ds| ≤ L. Two facts
+// make this a proof, both certified once per wrist over R = [φ8 over q8's travel and its
+// joint limits] × [φ9's limits] × [φ10's limits], each widened by 1°:
+//   (1) β: R is covered by boxes C (centre c, half-widths r8, r9, r10); at c the links give
+//       F'(c) (wrist_link), and over C each entry moves by at most Σ_a |∂²g/∂φ_j∂φ_a|·r_a,
+//       with the second partials bounded as for the Kantorovich constants above (|y_a||y_b|/g
+//       + |y_ab|, |y_10|, |y_a,10| ≤ r10, the others ≤ |h6|) and g ≥ max(||h1| − |h6||, g(c) −
+//       |h6|·(r8 + r9 + r10)). With the entries as intervals, ‖F'⁻¹‖∞ ≤ (largest row sum of
+//       |adj F'|)/(least |det F'|); β is the largest over the boxes (a box is halved along its
+//       widest side until its bound is within 25 % of its centre's, at most 14 times).
+//   (2) One to one: with a fixed 2 × 2 matrix M (tried: [[1, −1], [−1, −1]] — the difference
+//       and the sum of the two link lengths, for the UPSarm's mirror-image links — and F'(c_R)⁻¹
+//       at R's centre), M·F'(x) is a P-matrix on every box (both diagonal entries and the
+//       determinant positive, as intervals). By Gale and Nikaido's theorem (1965, Thm. 4: a
+//       differentiable map of a closed rectangle whose Jacobian is a P-matrix everywhere is
+//       one to one), M∘F(φ8, ·), and so F(φ8, ·), is one to one on R's rectangle in (φ9, φ10)
+//       at every φ8 of R. So the evaluated x(1) — whatever seed found it — is the end of the
+//       branch through x(0) when both lie in R: there is no other root there.
+// The branch stays in R: if the enclosure is inside R, the first s at which the branch would
+// leave R would have it inside the enclosure, a contradiction. The ends are direct()'s
+// values, within its Newton stopping error of the roots (the 1e-9 rad widening, as above).
+// False when the certificate failed (another geometry), an end or the enclosure leaves R, or
+// the ends are farther apart than L allows (a branch that the bound cannot connect).
 #include "upsarm.hpp"
 
 #include <algorithm>
@@ -989,6 +1022,281 @@ bool UpsArm::direct_enclosure_line(const Vec& qa, const Vec& phia, const Vec& qb
   plo[9] = x10 - r;
   phi[9] = x10 + r;
   return true;
+}
+
+namespace {
+
+// A closed interval of doubles, for the certificate's boxes (widened by a relative 1e-15 at
+// each product: far above the operations' round-off, far below the margins that matter).
+struct Iv {
+  double lo, hi;
+};
+inline Iv iv_mul(Iv a, Iv b) {
+  const double p[4] = {a.lo * b.lo, a.lo * b.hi, a.hi * b.lo, a.hi * b.hi};
+  const double lo = std::min(std::min(p[0], p[1]), std::min(p[2], p[3]));
+  const double hi = std::max(std::max(p[0], p[1]), std::max(p[2], p[3]));
+  return {lo - 1e-15 * std::abs(lo) - 1e-300, hi + 1e-15 * std::abs(hi) + 1e-300};
+}
+inline Iv iv_sub(Iv a, Iv b) {
+  const double lo = a.lo - b.hi, hi = a.hi - b.lo;
+  return {lo - 1e-15 * std::abs(lo), hi + 1e-15 * std::abs(hi)};
+}
+inline double iv_mag(Iv a) { return std::max(std::abs(a.lo), std::abs(a.hi)); }
+
+struct CertKey {
+  double v[18];
+  bool operator==(const CertKey& o) const {
+    for (int i = 0; i < 18; ++i)
+      if (v[i] != o.v[i]) return false;
+    return true;
+  }
+};
+
+}  // namespace
+
+constexpr double kTight = 2.0;   // a box is halved until its bound of ‖F'⁻¹‖ is within 2× of its centre's
+const UpsArm::WristCertificate& UpsArm::wrist_certificate() const {
+  std::call_once(cert_->once, [this] {
+    CertKey key;
+    const Eigen::Vector3d* h[4] = {&g_.r1, &g_.l1w, &g_.r6, &g_.l6};
+    for (int i = 0; i < 4; ++i)
+      for (int c = 0; c < 3; ++c) key.v[3 * i + c] = (*h[i])[c];
+    const double m = kPi / 180;   // R's margin beyond the limits
+    const auto& a8 = info_.actuators[7];
+    const auto& js = info_.joints;
+    key.v[12] = std::min(a8.min, js[7].min) - m;
+    key.v[13] = std::max(a8.max, js[7].max) + m;
+    key.v[14] = js[8].min - m;
+    key.v[15] = js[8].max + m;
+    key.v[16] = js[9].min - m;
+    key.v[17] = js[9].max + m;
+    static std::mutex mu;
+    static std::vector<std::pair<CertKey, std::shared_ptr<const WristCertificate>>> cache;
+    std::lock_guard<std::mutex> lock(mu);
+    for (const auto& [k, c] : cache)
+      if (k == key) {
+        cert_->cert = c;
+        return;
+      }
+    auto cert = std::make_shared<WristCertificate>();
+    for (int k = 0; k < 3; ++k) cert->lo[k] = key.v[12 + 2 * k], cert->hi[k] = key.v[13 + 2 * k];
+    cert->n6 = std::max(g_.r6.norm(), g_.l6.norm());
+    const Eigen::Vector3d* hinge1[2] = {&g_.r1, &g_.l1w};
+    const Eigen::Vector3d* hinge6[2] = {&g_.r6, &g_.l6};
+    struct Box {
+      double c[3], r[3];
+      int depth;
+      int root;
+    };
+    // F' at a box's centre and its entries' intervals over the box; false when no bound.
+    auto entries = [&](const Box& b, Iv W[2][2], double Wc[2][2], Iv G8[2]) {
+      const double c8 = std::sin(b.c[0]), s8 = -std::cos(b.c[0]);
+      const double c9 = std::cos(b.c[1]), s9 = std::sin(b.c[1]), c10 = std::cos(b.c[2]), s10 = std::sin(b.c[2]);
+      const double rs = b.r[0] + b.r[1] + b.r[2];
+      for (int l = 0; l < 2; ++l) {
+        WristLink k;
+        if (!wrist_link(*hinge1[l], *hinge6[l], c8, s8, c9, s9, c10, s10, k)) return false;
+        const double g = std::max(k.gap, k.len * (1 - 1e-12) - k.n6 * rs);
+        if (!(g > 0)) return false;
+        const double n6 = k.n6, r10 = k.r10;
+        // Σ_a |∂²g/∂φ_j∂φ_a|·r_a for j = 9 (|y_9|, |y_9a| ≤ |h6| but |y_9,10| ≤ r10) and 10.
+        const double d9 = (n6 * n6 / g + n6) * (b.r[0] + b.r[1]) + (n6 * r10 / g + r10) * b.r[2] + 1e-12 * n6;
+        const double d10 = (r10 * n6 / g + r10) * (b.r[0] + b.r[1]) + (r10 * r10 / g + r10) * b.r[2] + 1e-12 * n6;
+        Wc[l][0] = k.w9;
+        Wc[l][1] = k.w10;
+        W[l][0] = {k.w9 - d9, k.w9 + d9};
+        W[l][1] = {k.w10 - d10, k.w10 + d10};
+        // ∂q_l/∂φ8 (the outermost rotation is about z: ∂y/∂φ8 = K·y), moved over the box as
+        // ∂q_l/∂φ9 is (|y_8|, |y_8a| ≤ |h6|, |y_8,10| ≤ r10).
+        const double g8 = -k.D.dot(kz(k.y)) / k.len;
+        G8[l] = {g8 - d9, g8 + d9};
+      }
+      return true;
+    };
+    std::vector<double> sum, diff, norm, tilt;
+    auto certify = [&](const double M[2][2], double& beta, long& cells) {
+      std::vector<Box> stack;
+      const int n[3] = {std::max(1, static_cast<int>(std::ceil((cert->hi[0] - cert->lo[0]) / 0.1))),
+                        std::max(1, static_cast<int>(std::ceil((cert->hi[1] - cert->lo[1]) / 0.1))),
+                        std::max(1, static_cast<int>(std::ceil((cert->hi[2] - cert->lo[2]) / 0.1)))};
+      const double w[3] = {(cert->hi[0] - cert->lo[0]) / n[0], (cert->hi[1] - cert->lo[1]) / n[1],
+                           (cert->hi[2] - cert->lo[2]) / n[2]};
+      for (int k = 0; k < 3; ++k) cert->n[k] = n[k], cert->w[k] = w[k];
+      const int boxes = n[0] * n[1] * n[2];
+      sum.assign(2 * boxes, 0.0);
+      diff.assign(2 * boxes, 0.0);
+      norm.assign(boxes, 0.0);
+      tilt.assign(2 * boxes, 0.0);
+      for (int i = 0; i < n[0]; ++i)
+        for (int j = 0; j < n[1]; ++j)
+          for (int k = 0; k < n[2]; ++k)
+            stack.push_back({{cert->lo[0] + (i + 0.5) * w[0], cert->lo[1] + (j + 0.5) * w[1], cert->lo[2] + (k + 0.5) * w[2]},
+                             {0.5 * w[0] * (1 + 1e-12), 0.5 * w[1] * (1 + 1e-12), 0.5 * w[2] * (1 + 1e-12)},
+                             0,
+                             (i * n[1] + j) * n[2] + k});
+      beta = 0;
+      cells = 0;
+      const double detM = M[0][0] * M[1][1] - M[0][1] * M[1][0];
+      while (!stack.empty()) {
+        const Box b = stack.back();
+        stack.pop_back();
+        Iv W[2][2], G8[2];
+        double Wc[2][2];
+        bool ok = entries(b, W, Wc, G8);
+        double bc = 0, bbox = 0, sdet = 0;
+        if (ok) {
+          // M·F' a P-matrix over the box: diagonal entries and det(M)·det F' positive.
+          Iv P00 = iv_sub(iv_mul({M[0][0], M[0][0]}, W[0][0]), iv_mul({-M[0][1], -M[0][1]}, W[1][0]));
+          Iv P11 = iv_sub(iv_mul({M[1][0], M[1][0]}, W[0][1]), iv_mul({-M[1][1], -M[1][1]}, W[1][1]));
+          Iv det = iv_sub(iv_mul(W[0][0], W[1][1]), iv_mul(W[0][1], W[1][0]));
+          sdet = detM > 0 ? det.lo : -det.hi;   // the least of sign(det M)·det F'
+          ok = P00.lo > 0 && P11.lo > 0 && sdet > 0;
+          if (ok) {
+            const double dc = std::abs(Wc[0][0] * Wc[1][1] - Wc[0][1] * Wc[1][0]);
+            bc = std::max(std::abs(Wc[1][1]) + std::abs(Wc[0][1]), std::abs(Wc[1][0]) + std::abs(Wc[0][0])) / dc;
+            bbox = std::max(iv_mag(W[1][1]) + iv_mag(W[0][1]), iv_mag(W[1][0]) + iv_mag(W[0][0])) / sdet;
+          }
+        }
+        if (ok && (bbox <= kTight * bc || b.depth >= 14)) {
+          beta = std::max(beta, bbox);
+          ++cells;
+          // F'⁻¹ = adj F' / det F': its products with (1, 1) and (1, −1), over the box.
+          const double s9 = iv_mag(iv_sub(W[1][1], W[0][1])) / sdet, s10 = iv_mag(iv_sub(W[0][0], W[1][0])) / sdet;
+          const Iv a9{W[1][1].lo + W[0][1].lo, W[1][1].hi + W[0][1].hi}, a10{W[1][0].lo + W[0][0].lo, W[1][0].hi + W[0][0].hi};
+          const double d9 = iv_mag(a9) * (1 + 1e-15) / sdet, d10 = iv_mag(a10) * (1 + 1e-15) / sdet;
+          const int r = b.root;
+          sum[2 * r] = std::max(sum[2 * r], s9 * (1 + 1e-12));
+          sum[2 * r + 1] = std::max(sum[2 * r + 1], s10 * (1 + 1e-12));
+          diff[2 * r] = std::max(diff[2 * r], d9 * (1 + 1e-12));
+          diff[2 * r + 1] = std::max(diff[2 * r + 1], d10 * (1 + 1e-12));
+          norm[r] = std::max(norm[r], bbox * (1 + 1e-12));
+          const double t9 = iv_mag(iv_sub(iv_mul(W[1][1], G8[0]), iv_mul(W[0][1], G8[1]))) / sdet;
+          const double t10 = iv_mag(iv_sub(iv_mul(W[0][0], G8[1]), iv_mul(W[1][0], G8[0]))) / sdet;
+          tilt[2 * r] = std::max(tilt[2 * r], t9 * (1 + 1e-12));
+          tilt[2 * r + 1] = std::max(tilt[2 * r + 1], t10 * (1 + 1e-12));
+          continue;
+        }
+        if (b.depth >= 14 || cells + static_cast<long>(stack.size()) > 400000) return false;
+        int wide = 0;
+        for (int d = 1; d < 3; ++d)
+          if (b.r[d] > b.r[wide]) wide = d;
+        Box lo = b, hi = b;
+        lo.r[wide] = hi.r[wide] = 0.5 * b.r[wide] * (1 + 1e-12);
+        lo.c[wide] = b.c[wide] - 0.5 * b.r[wide];
+        hi.c[wide] = b.c[wide] + 0.5 * b.r[wide];
+        lo.depth = hi.depth = b.depth + 1;
+        stack.push_back(lo);
+        stack.push_back(hi);
+      }
+      return beta > 0 && std::isfinite(beta);
+    };
+    // The candidates for M: the mirror-image links' difference and sum, and F'⁻¹ at R's centre.
+    double cands[2][2][2] = {{{1, -1}, {-1, -1}}, {{0, 0}, {0, 0}}};
+    {
+      Box centre{{0.5 * (cert->lo[0] + cert->hi[0]), 0.5 * (cert->lo[1] + cert->hi[1]), 0.5 * (cert->lo[2] + cert->hi[2])},
+                 {0, 0, 0},
+                 0,
+                 0};
+      Iv W[2][2], G8[2];
+      double Wc[2][2];
+      if (entries(centre, W, Wc, G8)) {
+        const double d = Wc[0][0] * Wc[1][1] - Wc[0][1] * Wc[1][0];
+        if (std::abs(d) > 0) {
+          cands[1][0][0] = Wc[1][1] / d, cands[1][0][1] = -Wc[0][1] / d;
+          cands[1][1][0] = -Wc[1][0] / d, cands[1][1][1] = Wc[0][0] / d;
+        }
+      }
+    }
+    for (auto& M : cands) {
+      double beta = 0;
+      long cells = 0;
+      if (certify(M, beta, cells)) {
+        cert->ok = true;
+        cert->beta = beta * (1 + 1e-12);
+        cert->cells = cells;
+        for (int i = 0; i < 2; ++i)
+          for (int j = 0; j < 2; ++j) cert->M[i][j] = M[i][j];
+        cert->sum = std::move(sum);
+        cert->diff = std::move(diff);
+        cert->norm = std::move(norm);
+        cert->tilt = std::move(tilt);
+        break;
+      }
+    }
+    cache.emplace_back(key, cert);
+    cert_->cert = std::move(cert);
+  });
+  return *cert_->cert;
+}
+
+bool UpsArm::direct_enclosure_between(const Vec& qa, const Vec& phia, const Vec& qb, const Vec& phib, Vec& plo,
+                                      Vec& phi, Vec& tv) const {
+  if (qa.size() != 10 || phia.size() != 10 || qb.size() != 10 || phib.size() != 10) return false;
+  if (!qa.allFinite() || !phia.allFinite() || !qb.allFinite() || !phib.allFinite()) return false;
+  const WristCertificate& c = wrist_certificate();
+  if (!c.ok) return false;
+  constexpr double w = 1e-13;   // libm's atan and acos, faithful to an ulp; the samples' round-off off the line
+  plo.resize(10);
+  phi.resize(10);
+  tv.resize(10);
+  for (int j = 0; j < 8; ++j) {   // monotone along the segment
+    plo[j] = std::min(phia[j], phib[j]) - w;
+    phi[j] = std::max(phia[j], phib[j]) + w;
+    tv[j] = std::abs(phib[j] - phia[j]) + 2 * w;
+  }
+  // φ8 = q8 over the segment, and both ends' wrists, inside R.
+  if (!(std::min(qa[7], qb[7]) > c.lo[0] && std::max(qa[7], qb[7]) < c.hi[0])) return false;
+  for (int j = 8; j < 10; ++j)
+    if (!(phia[j] > c.lo[j - 7] && phia[j] < c.hi[j - 7] && phib[j] > c.lo[j - 7] && phib[j] < c.hi[j - 7])) return false;
+  // The wrist's rates from the table over a region E0 of (φ9, φ10) holding both ends, then
+  // the enclosure E1 they give; E1 inside E0 proves the branch never leaves E0 (so the rates
+  // held all along). Otherwise E0 grows to hold E1 and the rates are taken again.
+  const double d8 = std::abs(qb[7] - qa[7]);
+  const double sig = 0.5 * std::abs((qb[8] - qa[8]) + (qb[9] - qa[9]));
+  const double del = 0.5 * std::abs((qb[8] - qa[8]) - (qb[9] - qa[9]));
+  constexpr double newton = 2e-9 + 1e-12;   // direct()'s stopping error at the ends and at each sample
+  auto index = [&](int d, double x) {
+    const int i = static_cast<int>(std::floor((x - c.lo[d]) / c.w[d]));
+    return std::clamp(i, 0, c.n[d] - 1);
+  };
+  const int i8a = index(0, std::min(qa[7], qb[7])), i8b = index(0, std::max(qa[7], qb[7]));
+  double e0lo[2], e0hi[2];
+  for (int j = 0; j < 2; ++j) {
+    e0lo[j] = std::max(c.lo[j + 1], std::min(phia[8 + j], phib[8 + j]) - 0.02);
+    e0hi[j] = std::min(c.hi[j + 1], std::max(phia[8 + j], phib[8 + j]) + 0.02);
+  }
+  for (int round = 0; round < 4; ++round) {
+    double L[2] = {0, 0};
+    const int i9a = index(1, e0lo[0]), i9b = index(1, e0hi[0]), i10a = index(2, e0lo[1]), i10b = index(2, e0hi[1]);
+    for (int i8 = i8a; i8 <= i8b; ++i8)
+      for (int i9 = i9a; i9 <= i9b; ++i9)
+        for (int i10 = i10a; i10 <= i10b; ++i10) {
+          const int r = (i8 * c.n[1] + i9) * c.n[2] + i10;
+          for (int j = 0; j < 2; ++j)
+            L[j] = std::max(L[j], sig * c.sum[2 * r + j] + del * c.diff[2 * r + j] + d8 * c.tilt[2 * r + j]);
+        }
+    bool inside = true;
+    double e1lo[2], e1hi[2];
+    for (int j = 0; j < 2; ++j) {
+      const double Lj = L[j] * (1 + 1e-12) + 1e-12;
+      const double a = phia[8 + j], b = phib[8 + j];
+      if (!(std::abs(b - a) <= Lj + newton)) return false;   // the bound cannot connect these ends
+      e1lo[j] = std::max(0.5 * (a + b - Lj), std::min(a, b) - Lj) - newton;
+      e1hi[j] = std::min(0.5 * (a + b + Lj), std::max(a, b) + Lj) + newton;
+      plo[8 + j] = e1lo[j];
+      phi[8 + j] = e1hi[j];
+      tv[8 + j] = Lj + newton;
+      if (!(e1lo[j] > c.lo[j + 1] && e1hi[j] < c.hi[j + 1])) return false;   // the branch may leave R
+      inside = inside && e1lo[j] > e0lo[j] && e1hi[j] < e0hi[j];
+    }
+    if (inside) return true;
+    for (int j = 0; j < 2; ++j) {
+      const double grow = 0.1 * (e1hi[j] - e1lo[j]) + 0.01;
+      e0lo[j] = std::max(c.lo[j + 1], std::min(e0lo[j], e1lo[j] - grow));
+      e0hi[j] = std::min(c.hi[j + 1], std::max(e0hi[j], e1hi[j] + grow));
+    }
+  }
+  return false;
 }
 
 bool UpsArm::tcp_rate_bounds(const Vec& lo, const Vec& hi, Vec& r) const {

@@ -3,6 +3,7 @@
 
 #include <array>
 #include <memory>
+#include <mutex>
 #include <vector>
 
 #include "chain.hpp"
@@ -57,6 +58,34 @@ class UpsArm final : public Robot {
   /// the motion's direction (DIRECT ENCLOSURE ALONG A LINE in upsarm.cpp).
   bool direct_enclosure_line(const Vec& qa, const Vec& phia, const Vec& qb, Vec& phi_lo, Vec& phi_hi) const override;
   bool tcp_rate_bounds(const Vec& lo, const Vec& hi, Vec& r) const override;
+  /// Between two evaluated ends of a straight segment: joints 1–8 between the ends' values
+  /// (monotone along it), the wrist by a bound of its rate over the certified region with
+  /// both ends (DIRECT ENCLOSURE BETWEEN TWO ENDS in upsarm.cpp).
+  bool direct_enclosure_between(const Vec& qa, const Vec& phia, const Vec& qb, const Vec& phib, Vec& phi_lo,
+                                Vec& phi_hi, Vec& tv) const override;
+
+  /// The wrist's certificate (DIRECT ENCLOSURE BETWEEN TWO ENDS in upsarm.cpp): over the
+  /// region R (φ8 over its actuator's travel and joint limits, φ9 and φ10 over their joint
+  /// limits, each widened by 1°), the wrist's Jacobian F' = ∂(q9, q10)/∂(φ9, φ10) is, after a
+  /// fixed matrix M, a P-matrix (so that at each φ8 the map (φ9, φ10) → (q9, q10) is one to
+  /// one on R), and ‖F'⁻¹‖∞ ≤ beta. Computed on first use and shared by every robot with
+  /// the same wrist in the process.
+  struct WristCertificate {
+    bool ok = false;
+    double beta = 0;        // rad/in
+    double n6 = 0;          // the larger |h6| (in): |∂q_l/∂φ8| ≤ it
+    double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};   // R over (φ8, φ9, φ10)
+    double M[2][2] = {{0, 0}, {0, 0}};
+    long cells = 0;
+    /// The table of local bounds: R cut into n[0]·n[1]·n[2] boxes of width w (index (i8·n9 +
+    /// i9)·n10 + i10), each with bounds over it of |(F'⁻¹·(1, 1))_j| (sum[2·box + j]: equal
+    /// changes of the links), |(F'⁻¹·(1, −1))_j| (diff[...]: opposite changes) for j = φ9,
+    /// φ10, |(F'⁻¹·∂F/∂φ8)_j| (tilt[...]: φ8's own turn), and of ‖F'⁻¹‖∞ (norm[box]).
+    int n[3] = {0, 0, 0};
+    double w[3] = {0, 0, 0};
+    std::vector<double> sum, diff, norm, tilt;
+  };
+  const WristCertificate& wrist_certificate() const;
 
   const UpsArmGeometry& geometry() const { return g_; }
 
@@ -99,6 +128,11 @@ class UpsArm final : public Robot {
   std::shared_ptr<const std::vector<float>> build_lut() const;
   bool same_wrist(const UpsArm& other) const;
   std::shared_ptr<const std::vector<float>> lut_;
+  struct CertificateSlot {
+    std::once_flag once;
+    std::shared_ptr<const WristCertificate> cert;
+  };
+  std::shared_ptr<CertificateSlot> cert_ = std::make_shared<CertificateSlot>();   // filled on first use
   double lut_lo_[3], lut_step_[3];
   int lut_n_[3];
 };

@@ -54,6 +54,56 @@ double distance_to_box(const Eigen::Vector3d& p, const kin::Box& b) {
   return (p - c).norm();
 }
 
+
+// The TCP of φ as Limits::check computes it: a run-time tool's, raised by the carriage.
+Eigen::Vector3d tcp_of(const kin::Robot& robot, const Limits& limits, const Vec& phi, double carriage) {
+  const auto& D = limits.tcp_offset();
+  return (D ? Eigen::Vector3d((robot.forward(phi) * *D).translation()) : Eigen::Vector3d(robot.forward(phi).translation())) +
+         Eigen::Vector3d(0, 0, carriage);
+}
+
+// 0. Between two evaluated ticks a and b of the segment (skip_check.hpp, step 0): the joints
+// by the kinematics' enclosure between both ends, the TCP inside the ellipsoid of the points
+// within a path length ℓ of both ends' TCPs. True when every tick strictly between a and b,
+// and every chord between two of them, is proven.
+struct End {
+  int k;
+  Vec q, phi;
+  Eigen::Vector3d p;
+};
+bool proven_between(const kin::Robot& robot, const End& a, const End& b, bool space, double tool,
+                    Vec& lo, Vec& hi, Vec& tv, Vec& rate) {
+  if (!robot.direct_enclosure_between(a.q, a.phi, b.q, b.phi, lo, hi, tv)) return false;
+  const auto& info = robot.info();
+  const auto& joints = info.joints;
+  for (int j = 0; j < lo.size(); ++j)
+    if (!(lo[j] >= joints[j].min - Limits::kJointTolerance && hi[j] <= joints[j].max + Limits::kJointTolerance)) return false;
+  if (!space) return true;
+  if (!robot.tcp_rate_bounds(lo, hi, rate)) return false;
+  // Every TCP between the ends lies on a path from a.p to b.p of length at most ℓ, so in
+  // the ellipsoid |x − a.p| + |x − b.p| ≤ ℓ (convex: it holds every chord between two ticks).
+  double ell = 1e-10;
+  for (int j = 0; j < lo.size(); ++j) ell += (rate[j] + tool) * tv[j];
+  const Eigen::Vector3d c = 0.5 * (a.p + b.p), f = 0.5 * (b.p - a.p);
+  const double half = 0.5 * ell, fn = f.norm();
+  if (!(half >= fn)) return false;   // the bound is below the chord itself: not a bound here
+  if (info.workspace) {
+    // The ellipsoid's reach along axis e: c·e ± √(half²·(u·e)² + minor²·(1 − (u·e)²)).
+    const double minor2 = half * half - fn * fn;
+    const kin::Box& w = *info.workspace;
+    for (int k = 0; k < 3; ++k) {
+      const double u = fn > 0 ? f[k] / fn : 0.0;
+      const double ext = std::sqrt(half * half * u * u + minor2 * (1 - u * u)) * (1 + 1e-12) + 1e-12 * (1 + c.norm());
+      if (!(c[k] - ext >= w.min[k] - Limits::kSpaceTolerance && c[k] + ext <= w.max[k] + Limits::kSpaceTolerance))
+        return false;
+    }
+  }
+  // An obstacle: the distance to a box is 1-Lipschitz, so along the path it is at least
+  // (d(a) + d(b) − ℓ)/2.
+  for (const kin::Box& o : info.obstacles)
+    if (!(distance_to_box(a.p, o) + distance_to_box(b.p, o) > ell * (1 + 1e-12) + 1e-9)) return false;
+  return true;
+}
 }  // namespace
 
 std::optional<Violation> check_ticks_dense(const Segment& seg, const Limits& limits) {
@@ -114,6 +164,61 @@ std::optional<Violation> check_ticks_fast(const Segment& seg, const Limits& limi
   Vec phia = probe.phi;
   Eigen::Vector3d pa = probe.tcp;
   const auto& joints = info.joints;
+  // 0. The whole segment from its two ends, bisected a few times where that falls short.
+  {
+    Limits::Probe pn = probe;
+    S.at(n - 1, q, qd, qdd);
+    pn.has_prev = pn.has_q = true;
+    pn.qd_prev = qd;
+    pn.q_prev = q;
+    pn.has_tcp = false;   // the chord into tick N: proven below with the rest
+    pn.count = n;
+    S.at(n, qm, qd, qdd);
+    ++st.anchors;
+    const std::optional<Violation> at_n = limits.check(qm, qd, qdd, pn);
+    if (!at_n && pn.seeded && (!space || pn.has_tcp)) {
+      // Intervals to prove, left to right; each evaluated tick in between costs a direct and a
+      // forward map.
+      std::vector<End> ends;   // a stack: the next interval is [ends.back() of done, top]
+      End first{0, qa, phia, pa}, last{n, qm, pn.phi, space ? pn.tcp : Eigen::Vector3d::Zero()};
+      Vec lo, hi, tv, r;
+      std::vector<std::pair<int, int>> done;
+      std::vector<End> todo{last};
+      End from = first;
+      int evaluations = 0;
+      bool ok = true;
+      while (ok && !todo.empty()) {
+        const End& to = todo.back();
+        if (proven_between(robot, from, to, space, tool, lo, hi, tv, r)) {
+          done.emplace_back(from.k, to.k);
+          from = to;
+          todo.pop_back();
+          continue;
+        }
+        if (to.k - from.k < 2 || evaluations == 8) {
+          ok = false;
+          break;
+        }
+        End mid;
+        mid.k = (from.k + to.k) / 2;
+        S.at(mid.k, mid.q, qd, qdd);
+        ++evaluations;
+        ++st.anchors;
+        if (!robot.direct(mid.q, mid.phi, &from.phi)) {
+          ok = false;
+          break;
+        }
+        if (space) mid.p = tcp_of(robot, limits, mid.phi, seg.c0);
+        todo.push_back(std::move(mid));
+      }
+      if (ok) {
+        st.tries += static_cast<int>(done.size());
+        if (st.keep_intervals) st.proven = done;
+        return std::nullopt;
+      }
+    }
+    // Not proven this way (or tick N itself fails): the walk below finds the first violation.
+  }
   int k = 0, step = n;
   while (k < n) {
     int m = k;   // the last tick proven from anchor k

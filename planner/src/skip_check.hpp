@@ -14,6 +14,27 @@
 // walk (check_ticks_dense). A segment whose actuator proof below does not hold with its
 // margins takes it too.
 //
+// 0. First, the whole segment from its two ends: tick 0 and tick N are checked by
+//    Limits::check (N with tick N − 1's velocity and position, its direct map seeded from
+//    tick 0's), and the ticks between are proven with no evaluation at all when the
+//    actuator rules (1.) hold and, between the ends a and b,
+//      - the joints: Robot::direct_enclosure_between(q_a, φ_a, q_b, φ_b) gives an enclosure
+//        of direct(q) along the straight segment on the branch through both ends (the
+//        UPSarm: joints 1–8 monotone, the wrist by a certified bound of its rate and its map
+//        being one to one over its joint limits; upsarm.cpp) inside the joint limits (the
+//        check's tolerance), and bounds tv_j of each joint's total variation along it;
+//      - the TCP: every TCP between the ends lies on a path from p_a to p_b of length at most
+//        ℓ = Σ_j (r_j + |D|)·tv_j + 1e-10 (r_j from tcp_rate_bounds over the enclosure), so in
+//        the ellipsoid |x − p_a| + |x − p_b| ≤ ℓ, which holds every chord between two ticks
+//        (it is convex). The workspace holds if the ellipsoid's extent along each axis, c_k ±
+//        √(a²u_k² + b²(1 − u_k²)) (c the centre, a = ℓ/2, b² = a² − |p_b − p_a|²/4, u the
+//        axis of the foci), is inside the box grown by the check's tolerance; an obstacle is
+//        missed if d(p_a) + d(p_b) > ℓ (d the distance to the box, 1-Lipschitz: along the
+//        path it stays above (d(p_a) + d(p_b) − ℓ)/2).
+//    Where that falls short the interval is halved at a tick, whose direct map (seeded from
+//    the interval's start: any root in the certified region is the branch's) and TCP are
+//    evaluated, at most 8 times; an interval of one tick that is not proven, a direct map
+//    that fails, or a violation at tick N hands the segment to the walk below, from tick 0.
 // 1. The actuator-space rules, at every tick but the first and the last (ticks 0 and N are
 //    always evaluated: the arm is at rest there, and which of the acceleration or the
 //    deceleration limit a zero velocity is judged by is the check's own rule), are proven
@@ -47,7 +68,7 @@
 //    workspace then holds if the anchor's TCP is at least ρ inside the box grown by the
 //    check's tolerance, and no chord between two ticks of k..m meets an obstacle if the
 //    anchor's TCP is farther than ρ from it (the ball is convex and holds every chord).
-// The walk: from anchor k it tries the ticks up to m = k + step (the whole segment first;
+// The walk (when 0. did not prove the segment): from anchor k it tries the ticks up to m = k + step (the whole segment first;
 // then the last proven interval's length, a quarter longer when its first try held; a quarter
 // shorter after a try that fails, halved below 5 ticks), and the next anchor is the last tick m of
 // the interval it proved; when no tick beyond k can be proven it evaluates k + 1 (the dense

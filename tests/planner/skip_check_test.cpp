@@ -382,3 +382,63 @@ TEST(SkipCheck, TheEnclosuresHoldWhatTheDirectMapReturns) {
   EXPECT_GT(given_line, n / 4);
   EXPECT_GT(given_box, n / 10);
 }
+
+// The enclosure between two evaluated ends (kin::Robot::direct_enclosure_between, the
+// UPSarm's wrist by its certificate): on random segments of every length between random
+// configurations, the direct map walked from one end to the other, seeded point to point,
+// stays inside the enclosure and each joint varies along the walk by no more than its bound;
+// the far end it reaches is the one evaluated on its own (no other branch in the region);
+// and an enclosure is given often, also for long moves.
+TEST(SkipCheck, TheEnclosureBetweenTwoEndsHoldsTheBranchAndItsVariation) {
+  auto robot = kin::default_robot();
+  Gen g{*robot, std::mt19937_64(4242)};
+  const int n = static_cast<int>(test::scaled(400));
+  int given = 0, given_long = 0, outside = 0, over = 0, other_end = 0;
+  kin::Vec phia, phib, phi, seed, plo, phh, tv;
+  // The direct map walked from qa to qb, seeded point to point, against the enclosure.
+  auto walk = [&](const kin::Vec& qa, const kin::Vec& qb) {
+    seed = phia;
+    kin::Vec var = kin::Vec::Zero(10);
+    for (int k = 1; k <= 256; ++k) {
+      const kin::Vec q = qa + (qb - qa) * (k / 256.0);
+      ASSERT_TRUE(robot->direct(q, phi, &seed));
+      var += (phi - seed).cwiseAbs();
+      seed = phi;
+      for (int j = 0; j < phi.size(); ++j)
+        if (!(phi[j] >= plo[j] && phi[j] <= phh[j])) ++outside;
+    }
+    for (int j = 0; j < 10; ++j)
+      if (!(var[j] <= tv[j])) ++over;
+    if ((phi - phib).cwiseAbs().maxCoeff() > 1e-8) ++other_end;
+  };
+  for (int s = 0; s < n; ++s) {
+    const kin::Vec qa = g.configuration();
+    kin::Vec qb = g.configuration();
+    if (g.coin(0.5)) qb = qa + (qb - qa) * g.u(0, 0.3);   // shorter ones too
+    if (!robot->direct(qa, phia) || !robot->direct(qb, phib)) continue;
+    if (!robot->direct_enclosure_between(qa, phia, qb, phib, plo, phh, tv)) continue;
+    ++given;
+    if ((phib.tail(2) - phia.tail(2)).cwiseAbs().maxCoeff() > 0.3) ++given_long;
+    walk(qa, qb);
+  }
+  // Long moves of the wrist from home: both links lengthened together (φ10 turns), one
+  // against the other (φ9 turns), with φ8 turning too.
+  const double moves[][3] = {{0.1, 1.2, 0.8}, {-0.1, -0.8, 0.8}, {0.15, 1.7, 1.7}, {0.05, -1.0, -0.5}};
+  for (const auto& m : moves) {
+    const kin::Vec qa = robot->home();
+    kin::Vec qb = qa;
+    qb[7] += m[0], qb[8] += m[1], qb[9] += m[2];
+    ASSERT_TRUE(robot->direct(qa, phia) && robot->direct(qb, phib));
+    ASSERT_TRUE(robot->direct_enclosure_between(qa, phia, qb, phib, plo, phh, tv)) << m[0] << " " << m[1] << " " << m[2];
+    ++given;
+    if ((phib.tail(2) - phia.tail(2)).cwiseAbs().maxCoeff() > 0.3) ++given_long;
+    walk(qa, qb);
+  }
+  std::cout << given << " enclosures between two ends of " << n << " random segments and 4 long ones, " << given_long
+            << " with the wrist turning more than 0.3 rad\n";
+  EXPECT_EQ(outside, 0);
+  EXPECT_EQ(over, 0);
+  EXPECT_EQ(other_end, 0);
+  EXPECT_GT(given, n / 10);
+  EXPECT_GE(given_long, 2);
+}

@@ -374,6 +374,17 @@ class Robot {
   virtual bool direct_enclosure_line(const Vec& qa, const Vec& phia, const Vec& qb, Vec& phi_lo, Vec& phi_hi) const {
     return direct_enclosure(qa, phia, qa.cwiseMin(qb), qa.cwiseMax(qb), phi_lo, phi_hi);
   }
+  /// The same for the straight segment from q_a to q_b when the direct map is known at both
+  /// ends (φ_a = direct(q_a), φ_b = direct(q_b), one configuration): an enclosure [phi_lo,
+  /// phi_hi] of direct(q(s)) for every s ∈ [0, 1] on the branch through both ends, and bounds
+  /// tv_j ≥ ∫₀¹ |dφ_j/ds| ds of each joint's total variation along it (for a bound of the
+  /// TCP's path length). Needs no evaluation between the ends, so one call can cover a whole
+  /// move. False where the model has none (the default) or cannot prove one here.
+  virtual bool direct_enclosure_between(const Vec& qa, const Vec& phia, const Vec& qb, const Vec& phib, Vec& phi_lo,
+                                        Vec& phi_hi, Vec& tv) const {
+    (void)qa, (void)phia, (void)qb, (void)phib, (void)phi_lo, (void)phi_hi, (void)tv;
+    return false;
+  }
   /// Upper bounds r_j ≥ |∂p/∂φ_j| of the rate of the TCP's position p (forward(φ)) with each
   /// joint, valid for every φ in the box [phi_lo, phi_hi] (a revolute joint: the farthest the
   /// TCP can be from its axis there; a prismatic one: 1). False where the model has none (the
