@@ -418,7 +418,7 @@ TEST(SkipCheck, TheEnclosureBetweenTwoEndsHoldsTheBranchAndItsVariation) {
     if (!robot->direct(qa, phia) || !robot->direct(qb, phib)) continue;
     if (!robot->direct_enclosure_between(qa, phia, qb, phib, plo, phh, tv)) continue;
     ++given;
-    if ((phib.tail(2) - phia.tail(2)).cwiseAbs().maxCoeff() > 0.3) ++given_long;
+    if ((phib.tail(2) - phia.tail(2)).cwiseAbs().maxCoeff() > 0.12) ++given_long;
     walk(qa, qb);
   }
   // Long moves of the wrist from home: both links lengthened together (φ10 turns), one
@@ -431,14 +431,14 @@ TEST(SkipCheck, TheEnclosureBetweenTwoEndsHoldsTheBranchAndItsVariation) {
     ASSERT_TRUE(robot->direct(qa, phia) && robot->direct(qb, phib));
     ASSERT_TRUE(robot->direct_enclosure_between(qa, phia, qb, phib, plo, phh, tv)) << m[0] << " " << m[1] << " " << m[2];
     ++given;
-    if ((phib.tail(2) - phia.tail(2)).cwiseAbs().maxCoeff() > 0.3) ++given_long;
+    if ((phib.tail(2) - phia.tail(2)).cwiseAbs().maxCoeff() > 0.12) ++given_long;
     walk(qa, qb);
   }
   std::cout << given << " enclosures between two ends of " << n << " random segments and 4 long ones, " << given_long
-            << " with the wrist turning more than 0.3 rad\n";
+            << " with the wrist turning more than 0.12 rad (7 degrees)\n";
   EXPECT_EQ(outside, 0);
   EXPECT_EQ(over, 0);
   EXPECT_EQ(other_end, 0);
   EXPECT_GT(given, n / 10);
-  EXPECT_GE(given_long, 2);
+  EXPECT_GE(given_long, 4);   // the four long moves at least
 }
