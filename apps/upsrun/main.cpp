@@ -77,7 +77,7 @@ int main(int argc, char** argv) {
                  "joints 1-6) or full (the rigid-body model); default full");
   app.add_option("--package", o.package, "the emulated arm carries a package of LB pounds (declared by the program or not)");
   app.add_option("--servo-report", o.servo_report_path, "write the emulated servos' following errors as JSON to PATH");
-  app.add_option("--servo-trace", o.servo_trace_path, "write one CSV row per servo sample to PATH (t, qN_cmd, qN, uN)");
+  app.add_option("--servo-trace", o.servo_trace_path, "write one CSV row per servo sample to PATH (t, qN_cmd, qN, uN; c_cmd, c, uc: the carriage)");
   app.add_option("--plan-json", o.plan_json_path, "write the planned segments as JSON to PATH (- for stdout)");
   auto* check = app.add_flag("--check", o.check, "run the program against the planner only, move nothing; print each motion");
   double horizon = -1;

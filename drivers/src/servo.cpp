@@ -225,12 +225,24 @@ void ServoEmulator::start_carriage(double c) {
   car_start_ = car_;
 }
 
+void ServoEmulator::carriage_sample(double& reference, double& encoder, double& drive) const {
+  const CarriageAxis& a = car_;
+  reference = a.present ? a.r / a.cpi : 0.0;
+  encoder = a.present ? a.y / a.cpi : 0.0;
+  drive = a.present ? a.u * a.dac_force : 0.0;
+}
+
 double ServoEmulator::measured_carriage() const { return car_.present ? std::round(car_.q * car_.cpi) / car_.cpi : 0.0; }
 
 // One servo sample of the carriage: the law of the arm's axes (sample_axes), on one axis.
 void ServoEmulator::sample_carriage() {
   CarriageAxis& a = car_;
-  if (a.idle) return;   // an exact fixed point (a carriage at rest on a constant target): nothing would change
+  if (a.idle) {   // an exact fixed point (a carriage at rest on a constant target): nothing would change
+    const double e = (a.r - a.y) / a.cpi;   // (its following error and saturation stay as they were)
+    stats_.carriage_sum_sq_error += e * e;
+    stats_.carriage_saturated += car_saturated_ ? 1 : 0;
+    return;
+  }
   const double q0 = a.q, qd0 = a.qd, i0 = a.integral, e0 = a.prev_e, u0 = a.u, y0 = a.y, r0 = a.r;
   const double T = servo_dt_;
   const double f = static_cast<double>(std::min(k_ - 1, per_cycle_)) / per_cycle_;   // k_ was advanced by the arm's sample
@@ -246,6 +258,9 @@ void ServoEmulator::sample_carriage() {
   a.prev_e = e;
   a.u = u;
   a.max_error_counts = std::max(a.max_error_counts, std::abs(e));
+  car_saturated_ = u != raw;
+  stats_.carriage_saturated += car_saturated_ ? 1 : 0;
+  stats_.carriage_sum_sq_error += (e / a.cpi) * (e / a.cpi);
   const double drive = u * a.dac_force - a.weight;
   const double v = a.qd;
   if (v == 0 && std::abs(drive) <= a.stiction) {   // held by static friction
@@ -439,6 +454,11 @@ void ServoEmulator::skip(long cycles) {
     const double e = (ax_.r[i] - ax_.y[i]) / ax_.cpi[i];
     stats_.sum_sq_error[i] += e * e * static_cast<double>(s);
   }
+  if (car_.present) {   // settled: the carriage's error and saturation are its last sample's
+    const double e = (car_.r - car_.y) / car_.cpi;
+    stats_.carriage_sum_sq_error += e * e * static_cast<double>(s);
+    stats_.carriage_saturated += car_saturated_ ? s : 0;
+  }
 }
 
 void ServoEmulator::clock(double dt) {
@@ -453,6 +473,7 @@ void ServoEmulator::clock(double dt) {
 ServoStats ServoEmulator::stats() const {
   ServoStats s = stats_;
   s.carriage_max_error = car_.present ? car_.max_error_counts / car_.cpi : 0.0;
+  s.carriage_max_error_counts = car_.present ? car_.max_error_counts : 0.0;
   s.max_error = Vec(n_);
   for (int i = 0; i < n_; ++i) s.max_error[i] = s.max_error_counts[i] / ax_.cpi[i];
   return s;

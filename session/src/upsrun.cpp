@@ -280,7 +280,7 @@ int upsrun(const Options& o, Streams io) {
     }
     std::unique_ptr<ServoTraceWriter> servo_trace;
     if (!o.servo_trace_path.empty() && !o.check && real.emulator) {
-      servo_trace = std::make_unique<ServoTraceWriter>(*robot, o.servo_trace_path);
+      servo_trace = std::make_unique<ServoTraceWriter>(*robot, o.servo_trace_path, real.emulator);
       real.emulator->on_sample([w = servo_trace.get()](double t, const kin::Vec& c, const kin::Vec& m, const kin::Vec& u) {
         w->row(t, c, m, u);
       });

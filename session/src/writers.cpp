@@ -190,7 +190,12 @@ void servo_summary(const rt::ServoEmulator& servo, const kin::Robot& robot, std:
   const auto& a = acts[worst];
   out << servo.name() << ": " << servo.samples() << " servo samples; largest following error "
       << num(kin::to_external(a.unit, servo.max_following_error()[worst]), 3) << " " << kin::unit_name(a.unit) << " ("
-      << a.name << ", " << num(worst_counts, 3) << " counts)\n";
+      << a.name << ", " << num(worst_counts, 3) << " counts)";
+  if (robot.info().carriage && servo.carries_carriage()) {   // the carriage's axis (Eq. 23's b_z)
+    const rt::ServoStats st = servo.stats();
+    out << "; carriage " << num(st.carriage_max_error, 3) << " in (" << num(st.carriage_max_error_counts, 3) << " counts)";
+  }
+  out << '\n';
 }
 
 // ---- the trace ----

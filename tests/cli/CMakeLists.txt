@@ -5,7 +5,7 @@ if(TARGET upsrun)
                net_driver not_a_file upscal endless_stop_after sigint_realtime sigterm killed_board killed_controller board_refuses
                timescale_trace unwritable piped_repl needs_script stdin_program check_bounds idle_wait
                version help input_repeat plot_svg plot_png repl_commands repl_pty completion progress serve_usage
-               run_bounds many_errors robot_refused realtime_loops servo_report board_servo_report carriage)
+               run_bounds many_errors robot_refused realtime_loops servo_report board_servo_report carriage servo_carriage)
     add_test(NAME cli.${case}
              COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:upsrun> ${PROJECT_SOURCE_DIR} ${case})
   endforeach()

@@ -126,8 +126,9 @@ servo_report)
 import json, sys
 off, full = (json.load(open(p)) for p in sys.argv[1:3])
 for d, m in ((off, "off"), (full, "full")):
-    assert d["feedforward"] == m and d["faults"] == [] and d["package_lb"] == 20 and len(d["axes"]) == 10, d
-worst = lambda d: max(a["max_following_error_counts"] for a in d["axes"])
+    assert d["feedforward"] == m and d["faults"] == [] and d["package_lb"] == 20 and len(d["axes"]) == 11, d
+    assert [a["name"] for a in d["axes"]] == ["q%d" % i for i in range(1, 11)] + ["carriage"], d   # the arm's, then [carriage]
+worst = lambda d: max(a["max_following_error_counts"] for a in d["axes"][:10])
 assert worst(full) * 3 <= worst(off), (worst(full), worst(off))
 PY
   fi
@@ -135,6 +136,32 @@ PY
   grep -q 'expected off, paper or full' "$T/err" || fail "$(cat "$T/err")"
   expect_rc 64 "$UPSRUN" --driver ideal --package 20 "$SRC/examples/listing2.ups"
   expect_rc 64 "$UPSRUN" --driver ideal --servo-report "$T/x.json" "$SRC/examples/listing2.ups" ;;
+servo_carriage)
+  # The carriage is one more axis of the servo report, the servo trace and the summary: a
+  # carriage move follows with a nonzero error, the trace's carriage columns after the arm's
+  # (unchanged) follow it to its target; the arm stands still.
+  printf 'carriage 2\n' >"$T/c.ups"
+  expect_rc 0 "$UPSRUN" --servo-report "$T/r.json" --servo-trace "$T/s.csv" "$T/c.ups"
+  grep -q 'servo samples; largest following error .*; carriage [0-9.e-]* in ([0-9.e+]* counts)$' "$T/out" || fail "summary: $(cat "$T/out")"
+  arm="t$(for i in $(seq 10); do printf ',q%d_cmd,q%d,u%d' $i $i $i; done)"
+  [ "$(head -1 "$T/s.csv")" = "$arm,c_cmd,c,uc" ] || fail "header: $(head -1 "$T/s.csv")"
+  awk -F, 'NR > 1 { if (NF != 34) { print "row " NR " has " NF " fields"; exit 1 }
+                    if ($32 > top) top = $32; if ($33 != 0) moved = 1; last = $0; lc = $32; lm = $33 }
+           END { e = lm - 2; if (e < 0) e = -e
+                 if (!moved || top != 2 || lc != 2 || e > 0.005) { print "top " top " last " last; exit 1 } }' "$T/s.csv" ||
+    fail "trace: $(tail -1 "$T/s.csv")"
+  if command -v python3 >/dev/null; then
+    python3 - "$T/r.json" <<'PY' || fail "report: $(cat "$T/r.json")"
+import json, sys
+d = json.load(open(sys.argv[1]))
+assert d["faults"] == [] and len(d["axes"]) == 11, d
+c = d["axes"][-1]
+assert c["name"] == "carriage" and c["unit"] == "in", c
+assert 0 < c["max_following_error"] < 0.5 and c["rms_following_error"] > 0 and c["max_following_error_counts"] >= 1, c
+assert abs(c["max_following_error"] * 2000 - c["max_following_error_counts"]) < 1e-6, c   # [carriage] counts_per_unit
+assert c["rms_following_error"] <= c["max_following_error"] and c["saturated_ms"] == 0, c
+PY
+  fi ;;
 board_servo_report)
   # The emulated board's servos are the emulator's, with the package the controller is not
   # told of: a short motion through upsboard --package 70 agrees with upsrun's own emulator

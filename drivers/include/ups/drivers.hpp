@@ -391,6 +391,9 @@ struct ServoStats {
   Vec saturated;   // samples
   long samples = 0;
   double carriage_max_error = 0;   // the carriage's largest following error (in; 0 without one)
+  double carriage_max_error_counts = 0;   // the same in counts
+  double carriage_sum_sq_error = 0;       // Σ e² over the samples (in²), for its RMS
+  long carriage_saturated = 0;            // samples its output was saturated
 };
 
 /// What the emulated plant is, beyond the robot's model (ServoEmulator).
@@ -506,6 +509,9 @@ class ServoEmulator : public Driver {
   double measured_carriage() const override;
   /// The carriage's gains (as gains()) and force limit F (lbf), for tests.
   void carriage_gains(double& kp, double& ki, double& kd, double& force_limit) const;
+  /// The carriage's last servo sample: its reference and encoder (in) and the DAC's output
+  /// (lbf); zeros without a carriage. Read between samples (the servo trace).
+  void carriage_sample(double& reference, double& encoder, double& drive) const;
   /// The axis that tripped (from 0), −1 when none has.
   int fault_axis() const { return fault_axis_; }
   static constexpr double kFollowingErrorCounts = 1000;
@@ -571,6 +577,7 @@ class ServoEmulator : public Driver {
     bool idle = false;   // the last sample changed nothing and the cycle's inputs are constant: the next changes nothing either
     bool operator==(const CarriageAxis&) const = default;
   } car_, car_start_;
+  bool car_saturated_ = false;   // the carriage's last sample saturated its output (its stats)
   FaultText fault_;   // the trip's wording (made on the clock thread: no allocation)
   int fault_axis_ = -1;
   long tick_ = 0;   // of the set point in force

@@ -105,16 +105,19 @@ void segment_table(const kin::Robot& robot, const RunSummary& run, std::ostream&
 void servo_summary(const rt::ServoEmulator& servo, const kin::Robot& robot, std::ostream& out);
 /// `--servo-report`: {"servo_hz", "feedforward", "package_lb", "axes": [{"name",
 /// "max_following_error", "rms_following_error", "max_following_error_counts",
-/// "saturated_ms"}], "faults": [...]}, errors in the axis's unit (in or deg).
+/// "saturated_ms"}], "faults": [...]}, errors in the axis's unit (in or deg); a robot's
+/// [carriage] is one more entry, named "carriage" (in).
 void servo_report(const rt::ServoEmulator& servo, const kin::Robot& robot, std::string_view feedforward,
                   const std::vector<std::string>& faults, std::ostream& out);
 /// `--servo-trace`: one CSV row per servo sample, `t` (s), then per axis qN_cmd (the board's
 /// reference), qN (its encoder), uN (the DAC's output, lbf or lbf·in); inches and degrees.
+/// With a robot's [carriage] and the emulator that runs it (`servo`), three more columns:
+/// c_cmd, c (the carriage's reference and encoder, in) and uc (its drive, lbf).
 /// Virtual time only (rows come from the servo loop). The file is created by the constructor
 /// (Failure(Io) when it cannot be); a failed write is remembered.
 class ServoTraceWriter {
  public:
-  ServoTraceWriter(const kin::Robot& robot, const std::string& path);
+  ServoTraceWriter(const kin::Robot& robot, const std::string& path, const rt::ServoEmulator* servo = nullptr);
   ~ServoTraceWriter();
   ServoTraceWriter(const ServoTraceWriter&) = delete;
   ServoTraceWriter& operator=(const ServoTraceWriter&) = delete;
@@ -124,6 +127,7 @@ class ServoTraceWriter {
   const std::string& path() const { return path_; }
 
  private:
+  void flush_pending();
   struct Impl;
   std::unique_ptr<Impl> impl_;
   std::string path_;
