@@ -197,6 +197,54 @@ test('replay of the finished run: the slider shows a recorded tick', async () =>
   assert.deepEqual(errors, []);
 });
 
+test('a carriage move raises the arm in the scene with the carriage; the readout shows its height', async () => {
+  // The script's file holds a carriage move for two runs (up 4 in, back to 0), then Listing 1
+  // again. Every state the page shows is recorded as the next one replaces it (the scene then
+  // still draws it): the base's height in the scene against the state's carriage.
+  const { page, errors } = shared();
+  const text = fs.readFileSync(listing1, 'utf8');
+  const s0 = await state(srv.base);
+  assert.equal(s0.carriage, 0, 'the carriage at home');
+  const base0 = await page.evaluate(() => window.ups.scene().base);
+  await page.evaluate(() => {
+    const v = window.ups;
+    let cur = v.state;
+    v.seen = [];
+    Object.defineProperty(v, 'state', {
+      configurable: true, get: () => cur,
+      set: (s) => { if (cur) v.seen.push([cur.carriage, v.scene().base, v.scene().carriage]); cur = s; },
+    });
+  });
+  try {
+    for (const target of [4, 0]) {
+      fs.writeFileSync(listing1, `carriage ${target}\n`);
+      const run0 = (await status(srv.base)).run;
+      await page.click('#run');
+      const st = await idleAfter(srv.base, run0 + 1);
+      assert.equal(st.exit, 0, st.outcome);
+      await page.waitForFunction((c) => window.ups.state.carriage === c && !window.ups.state.running
+        && document.querySelector('#st-carriage').textContent === ` · carriage ${c.toFixed(3)} in`, { timeout: GUARD }, target);
+      const now = await page.evaluate(() => window.ups.scene());
+      assert.ok(Math.abs(now.base[2] - (base0[2] + target)) < 1e-6, `base z ${now.base[2]} = ${base0[2]} + ${target}`);
+      assert.ok(Math.abs(now.base[0] - base0[0]) < 1e-9 && Math.abs(now.base[1] - base0[1]) < 1e-9, 'the base rises straight up');
+    }
+  } finally {
+    fs.writeFileSync(listing1, text);
+    await page.evaluate(() => {
+      const v = window.ups, cur = v.state;
+      Object.defineProperty(v, 'state', { configurable: true, writable: true, enumerable: true, value: cur });
+    });
+  }
+  const seen = await page.evaluate(() => window.ups.seen);
+  const moving = seen.filter(([c]) => c > 0.1 && c < 3.9);
+  assert.ok(moving.length >= 5, `the page showed the carriage moving: ${moving.length} states`);
+  for (const [c, base, platform] of seen) {
+    assert.ok(Math.abs(base[2] - (base0[2] + c)) < 1e-6, `carriage ${c}: base z ${base[2]}, expected ${base0[2] + c}`);
+    assert.ok(platform && platform[2] < base[2] && base[2] - platform[2] < 10, `the platform under the base: ${platform} ${base}`);
+  }
+  assert.deepEqual(errors, []);
+});
+
 test('a continuous jog moves the arm until released, and stops within limits', async () => {
   // The last test: it closes the shared page in the middle of a jog (a page load is most of
   // a browser test's cost, so no test opens a page of its own).

@@ -132,7 +132,20 @@ class Ghost {
   }
 }
 
-let arm = null, ghost = null;
+// The carriage (a robot with [carriage], Eq. 23's b_z): a platform under the arm's base, which
+// the server's frames already raise by the carriage's height.
+class Carriage {
+  constructor() {
+    this.mesh = new THREE.Mesh(unitBox, mat(0x8b6b3d));
+    this.mesh.scale.set(28, 28, 3);
+    this.group = this.mesh;
+  }
+  update(base) {
+    if (base) this.mesh.position.set(base[0], base[1], base[2] - 1.5 - 2.6);   // its top under the base's joint
+  }
+}
+
+let arm = null, ghost = null, carriage = null;
 const pathMax = 20000;
 const pathGeom = new THREE.BufferGeometry();
 pathGeom.setAttribute('position', new THREE.BufferAttribute(new Float32Array(pathMax * 3), 3));
@@ -201,6 +214,12 @@ function recAdd(tick, seg, blend, q, qd, qdd, m) {
   plotDirty = true;
 }
 view.marks = () => marks;
+// What the scene draws now, for tests: the arm's base (its first joint's position), its TCP
+// (the last joint's), and the carriage's platform (null without one), world frame, inches.
+view.scene = () => {
+  const xyz = (o) => (o ? [o.position.x, o.position.y, o.position.z] : null);
+  return { base: xyz(arm && arm.joints[0]), tcp: xyz(arm && arm.joints[arm.joints.length - 1]), carriage: xyz(carriage && carriage.mesh) };
+};
 view.plots = () => plots;
 
 function markHook(u) {
@@ -266,6 +285,8 @@ function showState(s) {
   $('st-line').textContent = s.line || '–';
   if (arm) arm.update(s.frames, s.rods, s.tool_axis);
   if (ghost) ghost.update(s.m_frames, s.m_rods);
+  if (carriage && s.frames) carriage.update(s.frames[0]);
+  $('st-carriage').textContent = s.carriage === undefined ? '' : ` · carriage ${fmt(s.carriage)} in`;
   document.querySelectorAll('#program li.current').forEach((li) => li.classList.remove('current'));
   if (s.line && view.status.job === 'run') {
     const li = $('program').children[s.line - 1];
@@ -404,7 +425,7 @@ async function replayTo(i) {
   view.live = false;
   $('replay-live').disabled = false;
   const s = replayFile
-    ? await fetch('/api/pose', { method: 'POST', body: JSON.stringify({ tick: row[0], q: replayFile[i].q, m: replayFile[i].m }) }).then((r) => r.json())
+    ? await fetch('/api/pose', { method: 'POST', body: JSON.stringify({ tick: row[0], ...replayFile[i] }) }).then((r) => r.json())
     : await getJSON(`/api/frames?index=${i}`);
   showState(s);
   $('replay-at').textContent = `tick ${row[0]} (${(row[0] * view.meta.tick_ms / 1000).toFixed(2)} s)`;
@@ -419,7 +440,7 @@ $('replay-file').addEventListener('change', async (e) => {
   const head = lines[0].split(',');
   const n = view.robot.actuators.length;
   const col = (name) => head.indexOf(name);
-  const iq = col('q1'), iqd = col('qd1'), iqdd = col('qdd1'), im = col('m1'), ix = col('x');
+  const iq = col('q1'), iqd = col('qd1'), iqdd = col('qdd1'), im = col('m1'), ix = col('x'), ic = col('c'), imc = col('mc');
   if (iq < 0 || im < 0) { $('replay-at').textContent = 'not a trace of upsrun --trace'; return; }
   replayFile = [];
   replayRows = [];
@@ -428,10 +449,10 @@ $('replay-file').addEventListener('change', async (e) => {
   for (const line of lines.slice(1)) {
     const v = line.split(',').map(Number);
     const q = v.slice(iq, iq + n), m = v.slice(im, im + n);
-    replayFile.push({ q, m });
+    replayFile.push({ q, m, ...(ic >= 0 ? { c: v[ic], mc: imc >= 0 ? v[imc] : v[ic] } : {}) });
     replayRows.push([v[0]]);
     recAdd(v[0], 0, false, q, v.slice(iqd, iqd + n), v.slice(iqdd, iqdd + n), m);
-    if (ix >= 0 && Number.isFinite(v[ix])) pathAdd([v[ix], v[ix + 1], v[ix + 2]]);
+    if (ix >= 0 && Number.isFinite(v[ix])) pathAdd([v[ix], v[ix + 1], v[ix + 2] + (ic >= 0 ? v[ic] : 0)]);   // raised by the carriage
   }
   const sl = $('replay-slider');
   sl.max = Math.max(0, replayRows.length - 1);
@@ -502,6 +523,10 @@ async function main() {
   arm = new Arm(nFrames, meta.prismatic, meta.rods.length);
   ghost = new Ghost(nFrames, meta.rods.length);
   scene.add(arm.group, ghost.group);
+  if (robot.carriage) {
+    carriage = new Carriage();
+    scene.add(carriage.group);
+  }
   const boxes = new THREE.Group();
   if (robot.workspace) boxes.add(boxMesh(robot.workspace, 0x4b5563, 1, true));
   for (const o of robot.obstacles || []) boxes.add(boxMesh(o, 0xc8241b, 0.25, false));

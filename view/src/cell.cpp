@@ -90,6 +90,8 @@ Cell::Cell(const kin::Robot& robot, session::Drivers& drivers, Config cfg, const
       s.qdd[i] = c.qdd.size() > i ? c.qdd[i] : 0;
       s.m[i] = m.size() > i ? m[i] : c.q[i];
     }
+    s.c = c.carriage;
+    s.mc = c.carriage_measured;
     ring_.push(s);
   });
   worker_ = std::thread([this] { worker(); });

@@ -36,6 +36,9 @@ struct TickSample {
   int line = 0;         // the program line of the motion in progress (the core's snapshot)
   int n = 0;            // actuators
   double q[kin::kMaxAxes], qd[kin::kMaxAxes], qdd[kin::kMaxAxes], m[kin::kMaxAxes];
+  /// The carriage (Eq. 23's b_z; a robot with [carriage]): its set point and where the driver
+  /// measured it (in); the arm's base stands c above [base].
+  double c = 0, mc = 0;
 };
 
 /// A single-producer single-consumer ring of fixed capacity, preallocated: push never blocks

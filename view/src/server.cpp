@@ -95,6 +95,9 @@ const char* mime(const std::string& path) {
 double ext(const kin::ActuatorSpec& a, double v) { return kin::to_external(a.unit, v); }
 
 json vec3(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
+// A point of the arm's drawing in the world with the carriage at c (T_b^w(c) = Tz(c)·T_b^w,
+// Eq. 23's b_z): the skeleton is drawn on [base], the carriage at 0.
+Eigen::Vector3d raised(const Eigen::Vector3d& v, double c) { return v + Eigen::Vector3d(0, 0, c); }
 
 // One connection: an HTTP transaction (request, response) or a WebSocket client.
 struct Conn {
@@ -144,6 +147,7 @@ class Server {
     std::ostringstream o;
     session::describe_robot(r, o);
     robot_json_ = o.str();
+    if (const auto& c = r.info().carriage) last_c_ = last_mc_ = c->home;   // where a session starts it
     idle_state();
   }
   ~Server() {
@@ -508,6 +512,7 @@ class Server {
     }
     json j{{"type", "state"}, {"tick", s.tick}, {"run", s.run}, {"segment", s.segment}, {"blending", s.blending},
            {"line", live ? s.line : 0}, {"running", running}, {"q", jq}, {"m", jm}, {"qd", jqd}, {"qdd", jqdd}};
+    if (r.info().carriage) j["carriage"] = s.c, j["m_carriage"] = s.mc;   // (in) the base rides on it
     kin::Vec phi;
     if (r.direct(q, phi, live && have_seed_ ? &seed_ : nullptr)) {
       if (live) seed_ = phi, have_seed_ = true;
@@ -515,8 +520,9 @@ class Server {
       const kin::Skeleton sk = r.skeleton(phi);
       const Eigen::Vector3d a = kin::to_rxyz(sk.tcp.linear());
       j["phi"] = jphi;
-      j["tcp"] = {{"rxyz", {kin::rad2deg(a[0]), kin::rad2deg(a[1]), kin::rad2deg(a[2])}}, {"vect", vec3(sk.tcp.translation())}};
-      draw(sk, j, "frames", "rods");
+      j["tcp"] = {{"rxyz", {kin::rad2deg(a[0]), kin::rad2deg(a[1]), kin::rad2deg(a[2])}},
+                  {"vect", vec3(raised(sk.tcp.translation(), s.c))}};
+      draw(sk, s.c, j, "frames", "rods");
       j["tool_axis"] = vec3(sk.tcp.linear().col(2));
     } else {
       j["phi"] = nullptr;
@@ -525,7 +531,7 @@ class Server {
     kin::Vec mphi;
     if (r.direct(m, mphi, live && have_mseed_ ? &mseed_ : nullptr)) {
       if (live) mseed_ = mphi, have_mseed_ = true;
-      draw(r.skeleton(mphi), j, "m_frames", "m_rods");
+      draw(r.skeleton(mphi), s.mc, j, "m_frames", "m_rods");
     }
     return j.dump();
   }
@@ -548,17 +554,20 @@ class Server {
         s.qd[i] = s.qdd[i] = 0;
       }
       s.tick = req.value("tick", 0L);
+      s.c = req.value("c", 0.0);          // the carriage's set point and measured (a trace's c, mc)
+      s.mc = req.value("mc", s.c);
       return state_json(s, false, false);
     } catch (const json::exception& e) {
       return json{{"ok", false}, {"error", std::string("bad request: ") + e.what()}}.dump();
     }
   }
 
-  static void draw(const kin::Skeleton& sk, json& j, const char* frames, const char* rods) {
+  // The drawing of a skeleton with the carriage at c (in): every point raised by c.
+  static void draw(const kin::Skeleton& sk, double c, json& j, const char* frames, const char* rods) {
     json fr = json::array(), rd = json::array();
-    for (const auto& f : sk.frames) fr.push_back(vec3(f.translation()));
-    fr.push_back(vec3(sk.tcp.translation()));
-    for (const auto& rod : sk.rods) rd.push_back({rod.a.x(), rod.a.y(), rod.a.z(), rod.b.x(), rod.b.y(), rod.b.z()});
+    for (const auto& f : sk.frames) fr.push_back(vec3(raised(f.translation(), c)));
+    fr.push_back(vec3(raised(sk.tcp.translation(), c)));
+    for (const auto& rod : sk.rods) rd.push_back({rod.a.x(), rod.a.y(), rod.a.z() + c, rod.b.x(), rod.b.y(), rod.b.z() + c});
     j[frames] = fr;
     j[rods] = rd;
   }
@@ -570,6 +579,8 @@ class Server {
     s.tick = last_tick_;
     s.line = last_line_;
     for (int i = 0; i < s.n; ++i) s.q[i] = s.m[i] = q[i], s.qd[i] = s.qdd[i] = 0;
+    s.c = last_c_;
+    s.mc = last_mc_;
     last_state_ = state_json(s, false);
   }
 
@@ -597,6 +608,8 @@ class Server {
       if (trace_.size() < 400000) trace_.push_back(s);
       last_tick_ = s.tick;
       last_line_ = s.line;
+      last_c_ = s.c;
+      last_mc_ = s.mc;
       last_state_ = state_json(s, st.busy);
       broadcast(last_state_);
     }
@@ -623,6 +636,7 @@ class Server {
                       std::to_string(cell_.robot().info().timing.tick_ms) + ",\"rows\":[";
     bool first = true;
     char buf[64];
+    const bool carriage = cell_.robot().info().carriage.has_value();
     for (const auto& s : trace_) {
       if (!first) out += ',';
       first = false;
@@ -632,6 +646,10 @@ class Server {
           std::snprintf(buf, sizeof buf, ",%.9g", ext(acts[i], v[i]));
           out += buf;
         }
+      if (carriage) {   // the carriage's set point and measured (in)
+        std::snprintf(buf, sizeof buf, ",%.9g,%.9g", s.c, s.mc);
+        out += buf;
+      }
       out += ']';
     }
     out += "]}";
@@ -658,6 +676,7 @@ class Server {
   bool have_seed_ = false, have_mseed_ = false;
   long last_tick_ = 0;
   int last_line_ = 0;
+  double last_c_ = 0, last_mc_ = 0;   // the carriage where the last tick left it (in)
   int trace_run_ = 0;
   std::vector<TickSample> trace_;
 };
