@@ -22,12 +22,14 @@ double number_value(double v) { return std::stod(number(v)); }
 
 std::string Motion::word() const {
   if (kind != plan::MotionKind::PointToPoint) return std::string(plan::motion_word(kind));
+  if (world) return "move trans (world)";
   switch (target.kind) {
     case Target::Kind::Actuator: return "move actuator";
     case Target::Kind::Joint: return "move joint";
     case Target::Kind::Pose: return "move trans";
     case Target::Kind::SingleActuator: return "move @";
     case Target::Kind::SingleJoint: return "move #";
+    case Target::Kind::Carriage: return "carriage";
   }
   return "move";
 }
@@ -63,6 +65,7 @@ class Generator {
     cur_.T = robot.forward(cur_.phi);
     cur_.canonical = is_canonical(cur_);
     prog_.seed = seed;
+    if (info_.carriage) carriage_ = info_.carriage->home;
   }
 
   Program run() {
@@ -70,7 +73,9 @@ class Generator {
     for (int n = 0; n < mix_.motions; ++n) {
       modal_statements();
       others();
-      motion();
+      // (the chance is drawn only on a robot with a carriage: the others' programs are as they were)
+      if (info_.carriage && rng_.chance(mix_.carriage)) carriage_move();
+      else motion();
     }
     emit("sync");
     prog_.print_here_line = emit("print here");
@@ -124,12 +129,16 @@ class Generator {
   }
 
   // ---- kinematics (the robot's maps only) ----
-  bool in_space(const Eigen::Vector3d& p) const {
-    if (info_.workspace && !info_.workspace->contains(p)) return false;
+  // The TCP p (the forward map's frame: [base] with the carriage at 0) in the space with the
+  // carriage at c: the workspace and the obstacles are in the world, where p is c higher.
+  bool in_space_at(const Eigen::Vector3d& p, double c) const {
+    const Eigen::Vector3d w = p + Eigen::Vector3d(0, 0, c);
+    if (info_.workspace && !info_.workspace->contains(w)) return false;
     for (const auto& b : info_.obstacles)
-      if (b.contains(p)) return false;
+      if (b.contains(w)) return false;
     return true;
   }
+  bool in_space(const Eigen::Vector3d& p) const { return in_space_at(p, carriage_); }
 
   // A configuration from joint values: actuator values by the indirect map, everything
   // inside its limits exactly, the TCP inside the workspace.
@@ -517,6 +526,75 @@ class Generator {
     line();
   }
 
+  // A carriage move: to a height near where it is (within 6 in), now and then exactly on a
+  // limit of its travel when that is as near; the TCP, which rises with it, in the space all the
+  // way. Then, now and then, the TCP's world pose from before it, as a world-frame target.
+  void carriage_move() {
+    const kin::CarriageSpec& cs = *info_.carriage;
+    const double c0 = carriage_;
+    const Pose before = cur_.T;
+    for (int attempt = 0; attempt < 20; ++attempt) {
+      const double lo = std::max(cs.min, c0 - 6), hi = std::min(cs.max, c0 + 6);
+      double z = rng_.u(lo, hi);
+      if (rng_.chance(mix_.at_limit * 3)) z = rng_.chance(0.5) ? lo : hi;   // lo, hi: the travel's limits when that near
+      z = number_value(z);
+      if (z < cs.min || z > cs.max || z == c0) continue;
+      bool ok = true;
+      for (int k = 0; k <= 16 && ok; ++k) ok = in_space_at(before.translation(), c0 + (z - c0) * k / 16.0);
+      if (!ok) continue;
+      Target t;
+      t.kind = Target::Kind::Carriage;
+      t.value = z;
+      record(emit("carriage " + number(z)), plan::MotionKind::Carriage, t);
+      carriage_ = z;
+      if (rng_.chance(mix_.world_repeat)) world_repeat(before, c0);
+      return;
+    }
+    motion();   // no height found: another motion instead
+  }
+
+  // The pose `before` had in the world with the carriage at c0, now a world-frame target: the
+  // arm reaches the same point of the trailer from where the carriage now is (a point-to-point
+  // move, not blended into the next, so that it ends there).
+  void world_repeat(const Pose& before, double c0) {
+    if (!cur_.canonical) return;   // (a configuration the inverse map gives back: its pose is well solved)
+    Pose world = before;
+    world.translation().z() += c0;
+    Pose w;
+    const std::string text = pose_text(world, w);
+    Pose local = w;   // Tz(−c)·w, as the planner resolves it
+    local.translation().z() += -carriage_;
+    kin::InverseOptions o = inverse_options(nullptr);
+    Vec q(robot_.num_actuators());
+    if (!robot_.to_actuator(kin::Position::trans(local), cur_.q, o, q)) return;
+    Config after;
+    after.q = q;
+    after.phi = Vec(robot_.num_joints());
+    if (!robot_.direct(after.q, after.phi, &cur_.phi)) return;
+    if (robot_.actuator_out_of_limits(after.q, 0) >= 0 || robot_.joint_out_of_limits(after.phi, 0) >= 0) return;
+    after.T = robot_.forward(after.phi);
+    // Where the maps reach the pose to 1e-10 (in, rad) only: the end's check is 1e-9, and near
+    // a singularity the inverse map lands further off than that.
+    if ((after.T.translation() - local.translation()).norm() > 1e-10 ||
+        Eigen::AngleAxisd(after.T.linear().transpose() * local.linear()).angle() > 1e-10)
+      return;
+    if (!in_space(after.T.translation()) || !line_in_space(cur_, after)) return;
+    after.canonical = is_canonical(after);
+    if (continuous_) {
+      continuous_ = false;
+      emit("disable continuouspath");
+    }
+    emit("enable worldframe");
+    Target t;
+    t.kind = Target::Kind::Pose;
+    t.pose = local;
+    record(emit("move " + text), plan::MotionKind::PointToPoint, t);
+    prog_.motions.back().world = true;
+    prog_.motions.back().world_pose = w;
+    emit("disable worldframe");
+    cur_ = after;
+  }
+
   const kin::Robot& robot_;
   const kin::RobotInfo& info_;
   Rng rng_;
@@ -528,6 +606,7 @@ class Generator {
   Config cur_;
   int variables_ = 0;
   int p2p_retries_ = 0;
+  double carriage_ = 0;   // where the carriage is (in)
   std::vector<std::string> lines_;
   Program prog_;
 };

@@ -12,6 +12,12 @@
 //     square or half-sine ramps (enable/disable sinusoidalaccel, sinusoidaldecel), blending
 //     (enable/disable continuouspath, quinticblend), the UPSarm's `loading front|top`;
 //   - `wait T`, `sync`, `set output N on|off`, `print here`, positions held in variables;
+//   - on a robot with a [carriage], carriage moves `carriage Z` (the arm at rest: the planner
+//     never blends them), now and then exactly on the carriage's travel limit, the arm's TCP
+//     (which rises with it) kept inside the workspace and out of the obstacles; after one, now
+//     and then the pose the TCP had in the world before it, `move trans(...)` between
+//     `enable worldframe` and `disable worldframe` (the arm reaching the same point of the
+//     trailer lower or higher down: Eq. 23's b_z, T_b^w(c) = Tz(c)·[base]);
 //   - and at the end `sync` and `print here`.
 //
 // Targets are drawn to be reachable, using the robot's kinematics only (never the planner):
@@ -61,12 +67,12 @@ class Rng {
 
 /// What a motion statement asks for, as its text says (internal units).
 struct Target {
-  enum class Kind { Actuator, Joint, Pose, SingleActuator, SingleJoint };
+  enum class Kind { Actuator, Joint, Pose, SingleActuator, SingleJoint, Carriage };
   Kind kind = Kind::Actuator;
   kin::Vec values;                       // Actuator, Joint
   kin::Pose pose = kin::Pose::Identity();   // Pose
   int axis = -1;                         // Single*: 0-based
-  double value = 0;                      // Single*
+  double value = 0;                      // Single*; Carriage: the carriage's target (in)
 };
 
 /// The modal fractions a statement was issued with (the program's own bookkeeping).
@@ -82,7 +88,17 @@ struct Motion {
   Fractions modal;
   bool continuous = false;               // issued with continuouspath enabled
   bool quintic = false;                  // ... and quinticblend
-  /// "move actuator", "move joint", "move trans", "move @", "move #", "moves", "movec", "movesp".
+  /// A world-frame pose (`enable worldframe`) repeated after a carriage move: the pose the TCP
+  /// had in the world when the carriage move began (world_pose, as its text denotes); the
+  /// target (pose) is the same pose in the frame of the forward map with the carriage where it
+  /// then is, Tz(−c)·world_pose. The motion is not blended into the next.
+  bool world = false;
+  kin::Pose world_pose = kin::Pose::Identity();
+  /// The TCP stood at world_pose (to its text's rounding) before the carriage move: false once
+  /// a statement before it was taken out of the program (a refusal, the minimizer).
+  bool world_start_known = true;
+  /// "move actuator", "move joint", "move trans", "move @", "move #", "moves", "movec", "movesp",
+  /// "carriage", "move trans (world)".
   std::string word() const;
 };
 
@@ -105,6 +121,8 @@ struct Mix {
   double at_limit = 0.08;                // chance that a drawn joint (or a single-axis value) sits on a limit
   double wait = 0.05, sync = 0.04, io = 0.03, here = 0.02, variable = 0.25;
   double loading_switch = 0.06;          // robots with a loading joint
+  double carriage = 0.08;                // robots with a [carriage]: chance of a carriage move before a motion
+  double world_repeat = 0.6;             // ... followed by the TCP's world pose before it
   double reach = 1.0;                    // scale of Cartesian excursions
 };
 

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cmath>
 #include <csignal>
+#include <cstdio>
 #include <cstring>
 #include <regex>
 #include <sstream>
@@ -94,6 +95,11 @@ std::string refusal_kind(const std::string& message) {
 
 namespace {
 
+// How close a world-frame pose repeated after a carriage move must be reached (in, rad): the
+// largest error seen in the quick mode is 2.9e-8 in and 1.1e-9 rad (the inverse map's accuracy
+// at those poses); a frame mistake is the carriage's travel, inches.
+constexpr double kWorldInches = 1e-6, kWorldRadians = 1e-7;
+
 struct Recorded {
   std::vector<rt::Command> ticks;
   session::Outcome outcome;
@@ -164,8 +170,9 @@ std::string first_difference(const Recorded& a, const Recorded& b) {
     return "set points: " + std::to_string(a.ticks.size()) + " then " + std::to_string(b.ticks.size());
   for (std::size_t k = 0; k < a.ticks.size(); ++k) {
     const rt::Command &x = a.ticks[k], &y = b.ticks[k];
+    const double cx[3] = {x.carriage, x.carriage_v, x.carriage_a}, cy[3] = {y.carriage, y.carriage_v, y.carriage_a};
     if (x.tick != y.tick || x.segment != y.segment || x.blending != y.blending || !same_bits(x.q, y.q) ||
-        !same_bits(x.qd, y.qd) || !same_bits(x.qdd, y.qdd))
+        !same_bits(x.qd, y.qd) || !same_bits(x.qdd, y.qdd) || std::memcmp(cx, cy, sizeof cx) != 0)
       return "set point " + std::to_string(k) + " (tick " + std::to_string(x.tick) + ") differs";
   }
   if (a.prints != b.prints) return "the prints differ";
@@ -191,6 +198,12 @@ bool parse_actuator(const std::string& s, std::vector<double>& out) {
   std::string item;
   while (std::getline(in, item, ',')) out.push_back(std::stod(item));
   return true;
+}
+
+std::string sci(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", v);
+  return buf;
 }
 
 double rotation_angle(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
@@ -285,7 +298,7 @@ RunResult run_program(const kin::Robot& robot, const Program& program, const Sch
       if (last && (st.rest_tick > last->tick || st.rest_tick < st.tick - 1))
         fail("stop", st.rest_tick, "the stop's rest tick is outside [stop tick − 1, last set point " + std::to_string(last->tick) + "]");
       for (const auto& c : rec.ticks)
-        if (c.tick >= st.rest_tick && (!c.qd.isZero(0) || c.q != last->q)) {
+        if (c.tick >= st.rest_tick && (!c.qd.isZero(0) || c.q != last->q || c.carriage_v != 0 || c.carriage != last->carriage)) {
           fail("stop", c.tick, "the arm is not at rest at its final position after the stop's rest tick " + std::to_string(st.rest_tick));
           break;
         }
@@ -358,17 +371,76 @@ RunResult run_program(const kin::Robot& robot, const Program& program, const Sch
   home.tick = -1;
   home.q = robot.home();
   home.qd = home.qdd = kin::Vec::Zero(robot.num_actuators());
+  home.carriage = plan::carriage_home(robot);
   if (!last) last = &home;
+  // World poses kept across a carriage move: a world-frame pose repeated after `carriage Z`
+  // ends with the TCP in the world (forward(φ) raised by c) on it, to kWorldInches and
+  // kWorldRadians (the arm's own pose before the carriage move is not one the inverse map
+  // drew: it solves it to about 3e-8 in, not the 1e-9 of the generator's drawn poses),
+  // and where the TCP stood in the world before the carriage move began, to the text's
+  // rounding (1e-6 in, 1e-7 rad), unless an operator's request came first. Checked when the
+  // motion ran to its end: no stop asked for before its last set point.
   {
-    if (!last->qd.isZero(0)) fail("end", last->tick, "the last set point is not at rest");
+    long stop_asked = -1;
+    for (const auto& [a, t] : rec.fired)
+      if (is_stop(a) && stop_asked < 0) stop_asked = t;
+    auto world_tcp = [&](const rt::Command& c, kin::Pose& T) {
+      kin::Vec phi(robot.num_joints());
+      if (!robot.direct(c.q, phi)) return false;
+      T = robot.forward(phi);
+      T.translation().z() += c.carriage;
+      return true;
+    };
+    for (std::size_t k = 1; k < program.motions.size(); ++k) {
+      const Motion& m = program.motions[k];
+      if (!m.world || program.motions[k - 1].kind != plan::MotionKind::Carriage || m.line >= last_line) continue;
+      const int s = static_cast<int>(k) + 1;
+      const rt::Command *end = nullptr, *before = &home;
+      bool began = false;
+      // Before: the last set point before the carriage first moves. Its end: the last set point
+      // before a later segment moves anything (it is not blended: the arm is at rest there; a
+      // move of no ticks leaves the arm where the carriage move did). A segment's first set
+      // point may be the rest the one before it ended in.
+      for (const auto& c : rec.ticks) {
+        const bool moves = !c.qd.isZero(0) || c.carriage_v != 0 || c.blending;
+        if (c.segment == s - 1 && moves) began = true;
+        if (!began) before = &c;
+        if (c.segment > s && moves) break;
+        end = &c;
+      }
+      if (!end || !end->qd.isZero(0) || end->carriage_v != 0 || (stop_asked >= 0 && stop_asked < end->tick)) continue;
+      kin::Pose T;
+      if (!world_tcp(*end, T)) {
+        fail("world pose", end->tick, "the direct map fails at the end of line " + std::to_string(m.line));
+        continue;
+      }
+      const double dp = (T.translation() - m.world_pose.translation()).norm(), da = rotation_angle(T.linear(), m.world_pose.linear());
+      if (!(dp <= kWorldInches && da <= kWorldRadians))
+        fail("world pose", end->tick, "line " + std::to_string(m.line) + " (enable worldframe) ended " + sci(dp) + " in, " +
+                                          sci(da) + " rad from its world pose");
+      kin::Pose B;
+      // (not after an operator's request: a feed hold before the carriage move may leave the arm
+      // short of the target before it, as for a single-joint move's start)
+      if (m.world_start_known && before && !(first_request >= 0 && first_request <= before->tick) && world_tcp(*before, B)) {
+        const double bp = (B.translation() - T.translation()).norm(), ba = rotation_angle(B.linear(), T.linear());
+        if (!(bp <= 1e-6 && ba <= 1e-7))
+          fail("world pose kept", end->tick, "the TCP in the world before the carriage move of line " +
+                                                 std::to_string(program.motions[k - 1].line) + " and after line " + std::to_string(m.line) +
+                                                 ": " + sci(bp) + " in, " + sci(ba) + " rad apart");
+      }
+    }
+  }
+
+  {
+    if (!last->qd.isZero(0) || last->carriage_v != 0) fail("end", last->tick, "the last set point is not at rest");
     if (!stopped) {
-      const double tol = 1e-9;
+      const double tol = reached && reached->world ? kWorldInches : 1e-9;
       double err = 0;
       std::string what;
       kin::Vec phi(robot.num_joints());
       const bool have_phi = static_cast<bool>(robot.direct(last->q, phi, oracle.has_phi() ? &oracle.last_phi() : nullptr));
       if (!reached) {
-        err = (last->q - robot.home()).cwiseAbs().maxCoeff();
+        err = std::max((last->q - robot.home()).cwiseAbs().maxCoeff(), std::abs(last->carriage - home.carriage));
         what = "home";
       } else {
         const Target& t = reached->target;
@@ -383,6 +455,7 @@ RunResult run_program(const kin::Robot& robot, const Program& program, const Sch
             break;
           }
           case Target::Kind::SingleActuator: err = std::abs(last->q[t.axis] - t.value); what = "single actuator"; break;
+          case Target::Kind::Carriage: err = std::abs(last->carriage - t.value); what = "carriage target"; break;
           case Target::Kind::SingleJoint: {
             if (!have_phi) { err = 1e300; break; }
             err = std::abs(phi[t.axis] - t.value);
@@ -397,7 +470,7 @@ RunResult run_program(const kin::Robot& robot, const Program& program, const Sch
       }
       res.end_error = err;
       if (!(err <= tol))
-        fail("end", last->tick, "the run ended " + std::to_string(err) + " from its last " + what +
+        fail("end", last->tick, "the run ended " + sci(err) + " from its last " + what +
                                     (reached ? " (line " + std::to_string(reached->line) + ")" : ""));
       if (res.end == RunResult::End::Completed) {
         // The final `print here`: the last line printed.
@@ -427,6 +500,8 @@ RunResult run_program(const kin::Robot& robot, const Program& program, const Sch
   res.violations = oracle.violations();
   res.kept = oracle.kept();
   res.violation_kinds = oracle.by_kind();
+  res.carriage_overlaps = oracle.carriage_overlaps();
+  if (res.carriage_overlaps > 0) res.overlap = "tick " + std::to_string(oracle.first_overlap_tick());
   res.headroom = oracle.headroom();
   return res;
 }
@@ -435,6 +510,8 @@ Program without_line(const Program& p, int line) {
   Program q = p;
   q.motions.erase(std::remove_if(q.motions.begin(), q.motions.end(), [&](const Motion& m) { return m.line == line; }),
                   q.motions.end());
+  for (Motion& m : q.motions)
+    if (m.line > line) m.world_start_known = false;   // the arm may stand elsewhere before its carriage move
   std::istringstream in(p.text);
   std::ostringstream out;
   std::string l;
@@ -459,6 +536,7 @@ Program keep_lines(const Program& p, const std::vector<int>& lines) {
     if (const Motion* m = p.motion_at(n)) {
       q.motions.push_back(*m);
       q.motions.back().line = now;
+      if (n != now) q.motions.back().world_start_known = false;   // lines before it were dropped
     }
     if (n == p.print_here_line) q.print_here_line = now;
   }
@@ -557,6 +635,10 @@ void Summary::add(const ProgramResult& pr) {
     if (!r.fault.empty())
       faults.push_back("seed " + std::to_string(pr.programs[k].seed) + " run " + std::to_string(k + 1) + " (schedule: " +
                        pr.schedule.text() + "): " + r.fault);
+    carriage_overlaps += r.carriage_overlaps;
+    if (!r.overlap.empty())
+      overlaps.push_back("seed " + std::to_string(pr.programs[k].seed) + " run " + std::to_string(k + 1) + " (schedule: " +
+                         pr.schedule.text() + "): " + r.overlap);
     if (r.violations == 0) continue;
     // The program of that run: the original with the refusals before it commented out.
     const Program& p = pr.programs[k];
@@ -599,6 +681,8 @@ void Summary::merge(const Summary& o) {
   ramp_set_points += o.ramp_set_points;
   reports.insert(reports.end(), o.reports.begin(), o.reports.end());
   faults.insert(faults.end(), o.faults.begin(), o.faults.end());
+  carriage_overlaps += o.carriage_overlaps;
+  overlaps.insert(overlaps.end(), o.overlaps.begin(), o.overlaps.end());
   for (const auto& [k, n] : o.violation_kinds) violation_kinds[k] += n;
   headroom.merge(o.headroom);
   end_error = std::max(end_error, o.end_error);
@@ -639,6 +723,11 @@ std::string Summary::text(int max_reports) const {
   if (headroom.clearance < 1e300) o << ", closest to an obstacle " << headroom.clearance << " in";
   o << "; end error " << end_error << "\n";
   for (int k = 0; k < static_cast<int>(faults.size()) && k < max_reports; ++k) o << "    " << faults[k] << "\n";
+  if (carriage_overlaps > 0) {   // counted, not violations (Oracle::carriage_overlaps)
+    o << "  after a feed hold, set points where the carriage moved in a tick the arm moved: " << carriage_overlaps << " in "
+      << overlaps.size() << " runs\n";
+    for (int k = 0; k < static_cast<int>(overlaps.size()) && k < max_reports; ++k) o << "    " << overlaps[k] << "\n";
+  }
   o << "  violations " << violations << " in " << reports.size() << " programs";
   for (const auto& [k, n] : violation_kinds) o << (k == violation_kinds.begin()->first ? ": " : ", ") << k << " " << n;
   o << "\n";

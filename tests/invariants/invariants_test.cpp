@@ -419,8 +419,12 @@ TEST(Generator, ProgramsCompileAndCoverTheMotionStatements) {
       const inv::Program p = inv::generate(*r, seed);
       const auto c = lang::compile_source(p.text, "p.ups", *r);
       ASSERT_TRUE(c.program) << (c.errors.empty() ? "" : lang::format(c.errors[0])) << p.text;
-      EXPECT_EQ(p.motions.size(), 20u);
-      for (const auto& m : p.motions) words.insert(m.word());
+      std::size_t world = 0;   // a world-frame pose after a carriage move is one more motion
+      for (const auto& m : p.motions) words.insert(m.word()), world += m.world ? 1 : 0;
+      EXPECT_EQ(p.motions.size() - world, 20u);
+      if (r == &puma()) {
+        EXPECT_EQ(p.text.find("carriage"), std::string::npos);   // no [carriage]
+      }
       for (const char* s : {"speed ", "acceleration ", "deceleration ", "enable continuouspath", "disable continuouspath",
                             "enable quinticblend", "sinusoidalaccel", "sinusoidaldecel", "wait ", "sync", "set output",
                             "print here"})
@@ -428,7 +432,7 @@ TEST(Generator, ProgramsCompileAndCoverTheMotionStatements) {
       if (r == &upsarm() && p.text.find("loading top") != std::string::npos) words.insert("loading top");
     }
   for (const char* w : {"move actuator", "move joint", "move trans", "move @", "move #", "moves", "movec", "movesp",
-                        "speed ", "acceleration ", "deceleration ", "enable continuouspath", "disable continuouspath",
+                        "carriage", "move trans (world)", "speed ", "acceleration ", "deceleration ", "enable continuouspath", "disable continuouspath",
                         "enable quinticblend", "sinusoidalaccel", "sinusoidaldecel", "wait ", "sync", "set output",
                         "print here", "loading top"})
     EXPECT_TRUE(words.count(w)) << w;
@@ -542,4 +546,128 @@ TEST(Findings, AFeedHoldAndResumeLetTheProgramGoOnAsPlanned) {
   EXPECT_EQ(r.pauses, 1);
   EXPECT_EQ(r.fault_stops, 0) << r.fault;
   EXPECT_EQ(r.end, inv::RunResult::End::Completed);
+}
+
+// ---- the carriage (Eq. 23's b_z) ----
+
+namespace {
+
+// The carriage from home (0) under piecewise-constant accelerations, one per tick, the arm at
+// home at rest (exact, as motion() for an actuator).
+std::vector<rt::Command> carriage_motion(const kin::Robot& r, const std::vector<double>& accel, int segment = 0) {
+  const double T = tick(r);
+  std::vector<rt::Command> out{at(r, 0, r.home(), segment)};
+  for (std::size_t k = 1; k <= accel.size(); ++k) {
+    rt::Command c = out.back();
+    c.tick = static_cast<long>(k);
+    c.carriage_v = out.back().carriage_v + accel[k - 1] * T;
+    c.carriage = out.back().carriage + T * (out.back().carriage_v + c.carriage_v) / 2;
+    c.carriage_a = accel[k - 1];
+    out.push_back(c);
+  }
+  return out;
+}
+
+inv::Motion carriage_to(int line, double z, double speed = 1) {
+  inv::Motion m = p2p(line, speed, 1, 1);
+  m.kind = plan::MotionKind::Carriage;
+  m.target.kind = inv::Target::Kind::Carriage;
+  m.target.value = z;
+  return m;
+}
+
+}  // namespace
+
+TEST(Oracle, TheCarriageIsOneMoreAxisWithItsOwnLimits) {
+  const kin::Robot& r = upsarm();
+  const auto& cs = *r.info().carriage;
+  // At amax up and dmax down: within the limits exactly.
+  std::vector<double> acc(10, cs.amax);
+  for (int k = 0; k < 10; ++k) acc.push_back(-cs.dmax);
+  {
+    Oracle o(r);
+    for (const auto& c : carriage_motion(r, acc)) o.check(c);
+    EXPECT_EQ(o.violations(), 0) << o.kept()[0].text();
+  }
+  // Faster than amax: an acceleration and a velocity step.
+  {
+    Oracle o(r);
+    for (const auto& c : carriage_motion(r, std::vector<double>(5, cs.amax * 1.01))) o.check(c);
+    EXPECT_TRUE(kinds(o).count("carriage acceleration"));
+    EXPECT_TRUE(kinds(o).count("carriage velocity step"));
+  }
+  // Below its travel (home is its min): a position.
+  {
+    Oracle o(r);
+    for (const auto& c : carriage_motion(r, std::vector<double>(3, -cs.amax))) o.check(c);
+    EXPECT_TRUE(kinds(o).count("carriage position"));
+  }
+  // A programmed speed binds a carriage segment's own time.
+  {
+    Oracle o(r);
+    o.set_segment(1, carriage_to(1, 10, 0.1));
+    for (const auto& c : carriage_motion(r, std::vector<double>(10, cs.amax), 1)) o.check(c);
+    EXPECT_TRUE(kinds(o).count("carriage velocity")) << o.violations();
+  }
+}
+
+TEST(Oracle, TheCarriageNeverMovesWithTheArmAndRaisesTheTcp) {
+  const kin::Robot& r = upsarm();
+  auto ticks = carriage_motion(r, {r.info().carriage->amax, 0, 0});
+  {   // the arm moves while the carriage does
+    Oracle o(r);
+    ticks[2].q[2] += 1e-9;
+    for (const auto& c : ticks) o.check(c);
+    EXPECT_TRUE(kinds(o).count("carriage and arm"));
+  }
+  {   // the TCP raised by the carriage leaves the workspace (its top is 86 in)
+    Oracle o(r);
+    kin::Vec phi(r.num_joints());
+    ASSERT_TRUE(r.direct(r.home(), phi));
+    const double z = r.forward(phi).translation().z();
+    rt::Command c = at(r, 0, r.home());
+    c.carriage = 86 - z + 1e-6;
+    o.check(c);
+    EXPECT_TRUE(kinds(o).count("workspace")) << z;
+  }
+}
+
+TEST(Harness, ACarriageMoveAndAWorldPoseRepeatedAfterItPass) {
+  // Line 1 stands the TCP at a pose; the carriage rises 2 in; line 4 asks for the same pose in
+  // the world: the arm reaches 2 in lower, and the TCP is where it was in the trailer.
+  const kin::Pose P = pose(0, 0, 77.6, 110, -15.9, 30);
+  inv::Motion first = p2p(1, 0.2, 0.2, 0.2);
+  first.target.kind = inv::Target::Kind::Pose;
+  first.target.pose = P;
+  inv::Motion world = first;
+  world.line = 4;
+  world.world = true;
+  world.world_pose = P;
+  world.target.pose.translation().z() -= 2;
+  const auto p = handmade("move trans(rxyz(0, 0, 77.6), vect(110, -15.9, 30))\ncarriage 2\nenable worldframe\n"
+                          "move trans(rxyz(0, 0, 77.6), vect(110, -15.9, 30))\nsync\nprint here\n",
+                          {first, carriage_to(2, 2, 1), world});
+  const inv::RunResult ok = inv::run_program(upsarm(), p, {});
+  EXPECT_EQ(ok.violations, 0) << (ok.kept.empty() ? "" : ok.kept[0].text());
+  EXPECT_EQ(ok.end, inv::RunResult::End::Completed);
+  EXPECT_EQ(ok.ran.at("carriage"), 1);
+  // The same program in the base frame: the TCP 2 in higher in the world than it was.
+  auto base = p;
+  base.text = "move trans(rxyz(0, 0, 77.6), vect(110, -15.9, 30))\ncarriage 2\ndisable worldframe\n"
+              "move trans(rxyz(0, 0, 77.6), vect(110, -15.9, 30))\nsync\nprint here\n";
+  base.motions[2].target.pose = P;
+  const inv::RunResult moved = inv::run_program(upsarm(), base, {});
+  EXPECT_TRUE(moved.violation_kinds.count("world pose")) << inv::signature(moved);
+  EXPECT_TRUE(moved.violation_kinds.count("world pose kept")) << inv::signature(moved);
+  EXPECT_FALSE(moved.violation_kinds.count("end")) << inv::signature(moved);
+}
+
+TEST(Harness, AStopInTheMiddleOfACarriageMoveRampsItDownWithinItsLimits) {
+  const auto p = handmade("carriage 6\nsync\nprint here\n", {carriage_to(1, 6, 1)});
+  inv::Schedule s;
+  s.events.push_back({inv::Event::Action::Stop, 1, 40});   // 40 set points into the move: at speed
+  const inv::RunResult r = inv::run_program(upsarm(), p, s);
+  EXPECT_EQ(r.violations, 0) << (r.kept.empty() ? "" : r.kept[0].text());
+  EXPECT_EQ(r.end, inv::RunResult::End::Stopped);
+  EXPECT_GT(r.ramp_set_points, 5);
 }

@@ -64,6 +64,12 @@ Oracle::Oracle(const kin::Robot& robot)
   prev_.qd = kin::Vec::Zero(n);
   prev_.qdd = kin::Vec::Zero(n);
   phi_ = kin::Vec(robot.num_joints());
+  if (const auto& cs = info_.carriage) {   // the carriage stands at home, at rest
+    has_carriage_ = true;
+    car_abs_ = {cs->vmax, cs->amax, cs->dmax};
+    car_m_ = std::max(cs->amax, cs->dmax);
+    prev_.carriage = cs->home;
+  }
 }
 
 void Oracle::set_segment(int s, const Motion& m) {
@@ -74,6 +80,9 @@ void Oracle::set_segment(int s, const Motion& m) {
   info.bounds.d *= m.modal.deceleration;
   info.single = m.target.kind;
   info.axis = m.target.axis;
+  info.carriage = car_abs_;
+  if (m.kind == plan::MotionKind::Carriage)
+    info.carriage = {car_abs_.v * m.modal.speed, car_abs_.a * m.modal.acceleration, car_abs_.d * m.modal.deceleration};
 }
 
 void Oracle::absolute_from(long tick) {
@@ -129,6 +138,52 @@ void Oracle::one_axis(const rt::Command& c, int i, const Bounds& here, const Bou
     add({"position step", c.tick, i, c.segment, err, bound, a.name + ": q(k) − q(k−1) − T·(v0 + v1)/2"});
 }
 
+// The carriage's axis: the rules of one_axis with [carriage]'s limits (axis n in reports).
+void Oracle::carriage_axis(const rt::Command& c, const CarriageBounds& here, const CarriageBounds& step, bool consecutive) {
+  const kin::CarriageSpec& cs = *info_.carriage;
+  const int axis = robot_.num_actuators();
+  const double x = c.carriage, v = c.carriage_v, acc = c.carriage_a;
+  if (!std::isfinite(x) || !std::isfinite(v) || !std::isfinite(acc)) {
+    add({"carriage shape", c.tick, axis, c.segment, 0, 0, "the carriage's set point is not finite"});
+    return;
+  }
+  if (!(x >= cs.min && x <= cs.max)) add({"carriage position", c.tick, axis, c.segment, x, x < cs.min ? cs.min : cs.max, "carriage"});
+  head_.velocity = std::max(head_.velocity, std::abs(v) / here.v);
+  if (!(std::abs(v) <= here.v * (1 + kRelative))) add({"carriage velocity", c.tick, axis, c.segment, v, here.v, "carriage"});
+  const double L = v * acc >= 0 ? here.a : here.d;
+  head_.acceleration = std::max(head_.acceleration, std::abs(acc) / L);
+  if (!(std::abs(acc) <= L * (1 + kRelative)))
+    add({v * acc >= 0 ? "carriage acceleration" : "carriage deceleration", c.tick, axis, c.segment, acc, L, "carriage"});
+  if (!consecutive) return;
+  const double v0 = prev_.carriage_v, v1 = v;
+  double ratio;
+  if (v0 * v1 >= 0) {
+    const double grow = std::abs(v1) - std::abs(v0);
+    ratio = std::abs(grow) / T_ / (grow >= 0 ? step.a : step.d);
+  } else {
+    ratio = (std::abs(v0) / step.d + std::abs(v1) / step.a) / T_;
+  }
+  head_.step = std::max(head_.step, ratio);
+  if (!(ratio <= 1 + kRelative))
+    add({"carriage velocity step", c.tick, axis, c.segment, ratio, 1.0,
+         "carriage: from " + std::to_string(v0) + " to " + std::to_string(v1) + " (ratio to what the limits allow)"});
+  if (prev_.tick >= 0) {
+    const double err = x - prev_.carriage - T_ * (v0 + v1) / 2;
+    const double bound = car_m_ * T_ * T_ / 4;
+    head_.trapezoid = std::max(head_.trapezoid, std::abs(err) / bound);
+    if (!(std::abs(err) <= bound * (1 + 1e-9) + 1e-12))
+      add({"carriage position step", c.tick, axis, c.segment, err, bound, "carriage: c(k) − c(k−1) − T·(v0 + v1)/2"});
+  }
+  // Never both moving: the carriage moves with the arm at rest where it stood.
+  if ((x != prev_.carriage || v != 0) && (c.q != prev_.q || !c.qd.isZero(0))) {
+    if (absolute_from_ >= 0 && c.tick >= absolute_from_) {   // after an operator's request: a finding, counted
+      if (overlaps_++ == 0) first_overlap_ = c.tick;
+    } else {
+      add({"carriage and arm", c.tick, axis, c.segment, x - prev_.carriage, 0, "the carriage moved while the arm moved"});
+    }
+  }
+}
+
 void Oracle::check(const rt::Command& c) {
   ++checked_;
   const int n = robot_.num_actuators();
@@ -140,7 +195,8 @@ void Oracle::check(const rt::Command& c) {
   // Ticks: consecutive, or a gap between two set points at rest at the same place.
   bool consecutive = true;
   if (c.tick != prev_.tick + 1) {
-    const bool rest_gap = has_prev_ && c.tick > prev_.tick + 1 && prev_.qd.isZero(0) && c.qd.isZero(0) && c.q == prev_.q;
+    const bool rest_gap = has_prev_ && c.tick > prev_.tick + 1 && prev_.qd.isZero(0) && c.qd.isZero(0) && c.q == prev_.q &&
+                          prev_.carriage_v == 0 && c.carriage_v == 0 && c.carriage == prev_.carriage;
     if (!rest_gap)
       add({"ticks", c.tick, -1, c.segment, static_cast<double>(c.tick), static_cast<double>(prev_.tick + 1),
            has_prev_ ? "not the next tick, and not idle time at rest" : "the first set point is not tick 0"});
@@ -158,6 +214,11 @@ void Oracle::check(const rt::Command& c) {
                            ? here
                            : abs_;
   for (int i = 0; i < n; ++i) one_axis(c, i, here, step, consecutive);
+  if (has_carriage_) {   // the same choice of limits for the carriage's axis
+    const auto own_seg = &here != &abs_ ? segments_.find(c.segment) : segments_.end();
+    const CarriageBounds& ch = own_seg != segments_.end() ? own_seg->second.carriage : car_abs_;
+    carriage_axis(c, ch, &step != &abs_ ? ch : car_abs_, consecutive);
+  }
 
   // A single-actuator move moves one actuator.
   auto seg = segments_.find(c.segment);
@@ -199,7 +260,8 @@ void Oracle::check(const rt::Command& c) {
     }
     phi_ = phi;
     seeded_ = true;
-    const Eigen::Vector3d tcp = robot_.forward(phi).translation();
+    // The TCP in the world: raised by the carriage (T_b^w(c) = Tz(c)·[base]).
+    const Eigen::Vector3d tcp = robot_.forward(phi).translation() + Eigen::Vector3d(0, 0, has_carriage_ ? c.carriage : 0.0);
     if (info_.workspace) {
       const auto& w = *info_.workspace;
       double excess = -1e300;

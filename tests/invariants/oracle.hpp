@@ -27,6 +27,17 @@
 //   workspace     the TCP, forward(φ), inside the [workspace] box to 1e-9 in
 //   obstacles     the chord from the previous set point's TCP to this one meets no [[obstacles]]
 //                 box (closed boxes, no tolerance)
+//   carriage      (a robot with [carriage], Eq. 23's b_z: Command::carriage, carriage_v,
+//                 carriage_a) one more axis under the rules of position, velocity,
+//                 acceleration, velocity step and trapezoid above, with [carriage]'s travel,
+//                 vmax, amax, dmax (times the fractions of its `carriage Z` in that segment's
+//                 own time); and never both moving: a set point where the carriage moved or
+//                 moves (c ≠ c(k−1) or ċ ≠ 0) has the arm where it was, at rest (q = q(k−1),
+//                 q̇ = 0, bit for bit) — a violation until the first operator request; from
+//                 it on counted apart (carriage_overlaps: after a feed hold in a carriage move
+//                 the resumed carriage reaches its target in the first tick of the arm's next
+//                 motion, a runtime finding, docs/motion-invariants.md). The TCP of the
+//                 workspace and obstacle checks is the world's: forward(φ) raised by c.
 //   single axis   in the own time of a segment made by `move @i v`, every other actuator holds
 //                 its value exactly (==) with zero velocity (`move #i v` is a straight line in
 //                 actuator space: the other joints agree only at its ends, which the harness checks)
@@ -98,6 +109,10 @@ class Oracle {
   /// The joints of the last set point checked (valid when checked() > 0 and the map succeeded).
   const kin::Vec& last_phi() const { return phi_; }
   bool has_phi() const { return seeded_; }
+  /// Set points from the first operator request on where the carriage moved in the tick the
+  /// arm moved (counted, not a violation: see carriage_axis), and the first one's tick.
+  long carriage_overlaps() const { return overlaps_; }
+  long first_overlap_tick() const { return first_overlap_; }
   /// Record a violation found outside check() (the harness's end-of-run checks).
   void add(Violation v);
   /// For a single-joint move (segment s) that began at rest: the joints of the set point at
@@ -108,19 +123,27 @@ class Oracle {
   struct Bounds {
     kin::Vec v, a, d;
   };
+  struct CarriageBounds {
+    double v = 0, a = 0, d = 0;
+  };
   struct SegmentInfo {
     Bounds bounds;
+    CarriageBounds carriage;   // a `carriage Z`'s (else the absolute ones)
     Target::Kind single = Target::Kind::Actuator;   // Actuator: not a single-axis move
     int axis = -1;
   };
   const Bounds& bounds_for(const rt::Command& c) const;
   void one_axis(const rt::Command& c, int i, const Bounds& here, const Bounds& step, bool has_step);
+  void carriage_axis(const rt::Command& c, const CarriageBounds& here, const CarriageBounds& step, bool consecutive);
 
   const kin::Robot& robot_;
   const kin::RobotInfo& info_;
   double T_;
   Bounds abs_;
   kin::Vec m_;   // max(amax, dmax) per actuator
+  bool has_carriage_ = false;
+  CarriageBounds car_abs_;
+  double car_m_ = 0;
   std::map<int, SegmentInfo> segments_;
   long absolute_from_ = -1;
 
@@ -136,6 +159,7 @@ class Oracle {
   std::map<int, kin::Vec> start_phi_;
 
   long checked_ = 0, count_ = 0;
+  long overlaps_ = 0, first_overlap_ = -1;
   std::vector<Violation> kept_;
   std::map<std::string, long> by_kind_;
   Headroom head_;
