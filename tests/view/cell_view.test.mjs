@@ -203,6 +203,9 @@ test('a carriage move raises the arm in the scene with the carriage; the readout
   // still draws it): the base's height in the scene against the state's carriage.
   const { page, errors } = shared();
   const text = fs.readFileSync(listing1, 'utf8');
+  // Back to the live view (the replay before left the page on a recorded tick).
+  await page.evaluate(() => { if (!window.ups.live) document.querySelector('#replay-live').click(); });
+  await page.waitForFunction(() => window.ups.live && window.ups.state && window.ups.state.carriage === 0, { timeout: GUARD });
   const s0 = await state(srv.base);
   assert.equal(s0.carriage, 0, 'the carriage at home');
   const base0 = await page.evaluate(() => window.ups.scene().base);
@@ -217,7 +220,7 @@ test('a carriage move raises the arm in the scene with the carriage; the readout
   });
   try {
     for (const target of [4, 0]) {
-      fs.writeFileSync(listing1, `carriage ${target}\n`);
+      fs.writeFileSync(listing1, `speed 1\nacceleration 1\ndeceleration 1\ncarriage ${target}\n`);   // 3 s of the clock
       const run0 = (await status(srv.base)).run;
       await page.click('#run');
       const st = await idleAfter(srv.base, run0 + 1);
