@@ -226,7 +226,7 @@ test('a carriage move raises the arm in the scene with the carriage; the readout
       const st = await idleAfter(srv.base, run0 + 1);
       assert.equal(st.exit, 0, st.outcome);
       await page.waitForFunction((c) => window.ups.state.carriage === c && !window.ups.state.running
-        && document.querySelector('#st-carriage').textContent === ` · carriage ${c.toFixed(3)} in`, { timeout: GUARD }, target);
+        && document.querySelector('#st-carriage').textContent === `carriage ${c.toFixed(3)} in`, { timeout: GUARD }, target);
       const now = await page.evaluate(() => window.ups.scene());
       assert.ok(Math.abs(now.base[2] - (base0[2] + target)) < 1e-6, `base z ${now.base[2]} = ${base0[2]} + ${target}`);
       assert.ok(Math.abs(now.base[0] - base0[0]) < 1e-9 && Math.abs(now.base[1] - base0[1]) < 1e-9, 'the base rises straight up');

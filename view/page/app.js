@@ -286,7 +286,8 @@ function showState(s) {
   if (arm) arm.update(s.frames, s.rods, s.tool_axis);
   if (ghost) ghost.update(s.m_frames, s.m_rods);
   if (carriage && s.frames) carriage.update(s.frames[0]);
-  $('st-carriage').textContent = s.carriage === undefined ? '' : ` · carriage ${fmt(s.carriage)} in`;
+  // (a line of its own: the status line's length changes, the layout below it must not)
+  $('st-carriage').textContent = s.carriage === undefined ? '' : `carriage ${fmt(s.carriage)} in`;
   document.querySelectorAll('#program li.current').forEach((li) => li.classList.remove('current'));
   if (s.line && view.status.job === 'run') {
     const li = $('program').children[s.line - 1];
