@@ -161,7 +161,13 @@ assert 0 < c["max_following_error"] < 0.5 and c["rms_following_error"] > 0 and c
 assert abs(c["max_following_error"] * 2000 - c["max_following_error_counts"]) < 1e-6, c   # [carriage] counts_per_unit
 assert c["rms_following_error"] <= c["max_following_error"] and c["saturated_ms"] == 0, c
 PY
-  fi ;;
+  fi
+  # A robot without a [carriage]: the arm's columns and axes alone, the summary as it was.
+  printf 'move @1 5\n' >"$T/p.ups"
+  expect_rc 0 "$UPSRUN" --robot "$SRC/examples/robots/puma560.toml" --servo-report "$T/p.json" --servo-trace "$T/p.csv" "$T/p.ups"
+  [ "$(head -1 "$T/p.csv")" = "t$(for i in $(seq 6); do printf ',q%d_cmd,q%d,u%d' $i $i $i; done)" ] || fail "puma header: $(head -1 "$T/p.csv")"
+  grep -q 'carriage' "$T/p.json" "$T/out" && fail "puma: $(cat "$T/p.json" "$T/out")"
+  grep -q 'servo samples; largest following error .* counts)$' "$T/out" || fail "puma summary: $(cat "$T/out")" ;;
 board_servo_report)
   # The emulated board's servos are the emulator's, with the package the controller is not
   # told of: a short motion through upsboard --package 70 agrees with upsrun's own emulator
