@@ -241,6 +241,10 @@ UpsArm::UpsArm(RobotInfo info, const UpsArmGeometry& g, const UpsArm* like) : Ro
     lut_step_[k] = (a[k]->max - a[k]->min) / (lut_n_[k] - 1);
   }
   lut_ = like && same_wrist(*like) ? like->lut_ : build_lut();
+  // The wrist's certificate now, with the table, not on the first plan: a few ms once per
+  // wrist geometry in the process (shared through a cache), which a planning thread running
+  // beside the clock must not pay in the middle of a run.
+  wrist_certificate();
 }
 
 bool UpsArm::same_wrist(const UpsArm& o) const {
@@ -1176,7 +1180,9 @@ const UpsArm::WristCertificate& UpsArm::wrist_certificate() const {
           tilt[2 * r + 1] = std::max(tilt[2 * r + 1], t10 * (1 + 1e-12));
           continue;
         }
-        if (b.depth >= 14 || cells + static_cast<long>(stack.size()) > 400000) return false;
+        // A wrist that needs far more boxes than the UPSarm's 12,000 is not certified (its
+        // checks take the walk): loading a robot stays a matter of milliseconds.
+        if (b.depth >= 14 || cells + static_cast<long>(stack.size()) > 60000) return false;
         int wide = 0;
         for (int d = 1; d < 3; ++d)
           if (b.r[d] > b.r[wide]) wide = d;
@@ -1223,6 +1229,7 @@ const UpsArm::WristCertificate& UpsArm::wrist_certificate() const {
         break;
       }
     }
+    if (cache.size() >= 8) cache.erase(cache.begin());   // a handful of wrists per process, at most
     cache.emplace_back(key, cert);
     cert_->cert = std::move(cert);
   });

@@ -68,8 +68,8 @@ class UpsArm final : public Robot {
   /// region R (φ8 over its actuator's travel and joint limits, φ9 and φ10 over their joint
   /// limits, each widened by 1°), the wrist's Jacobian F' = ∂(q9, q10)/∂(φ9, φ10) is, after a
   /// fixed matrix M, a P-matrix (so that at each φ8 the map (φ9, φ10) → (q9, q10) is one to
-  /// one on R), and ‖F'⁻¹‖∞ ≤ beta. Computed on first use and shared by every robot with
-  /// the same wrist in the process.
+  /// one on R), and ‖F'⁻¹‖∞ ≤ beta. Computed by the constructor (once per wrist geometry in
+  /// the process: later robots with the same wrist take it from a cache).
   struct WristCertificate {
     bool ok = false;
     double beta = 0;        // rad/in

@@ -250,6 +250,19 @@ bool Controller::Core::trim_plan(double& rho_a, long& target) const {
   return rho_a > 0 && rho_a < 1 && std::abs(rho_a - r) <= (1 - r) / (K + 1);
 }
 
+double Controller::Core::carriage_boundary(double from, double to) const {
+  double first = -1;
+  for (std::size_t i = 0; i < count_; ++i) {
+    const plan::Segment& s = seg(i);
+    if (s.kind != plan::MotionKind::Carriage) continue;
+    for (const long t : {s.start_tick, s.end_tick()}) {
+      const double b = static_cast<double>(t);
+      if (b > from + 1e-9 && b < to - 1e-9 && (first < 0 || b < first)) first = b;
+    }
+  }
+  return first;
+}
+
 // Ramp (stop, feed hold), Resume (up to kTrimRate) and Trim (back onto the planned ticks):
 // the rate ρ' this tick, the preferred one first, then gentler ones, then the rate held; the
 // first whose set point passes every limit is taken. False: none does.
@@ -291,6 +304,31 @@ bool Controller::Core::scaled_setpoint(Command& c) {
     const bool planned = mode_ == M::Trim && trim_left_ > 0 && k == 0;
     const bool lands = planned && trim_left_ == 1;
     if (lands && std::abs(tau - static_cast<double>(trim_target_)) <= 1e-7) tau = static_cast<double>(trim_target_);
+    // A step across the start or the end of a carriage move would finish one motion and begin
+    // the other in the same tick (the planned ticks never do: they meet at a whole tick, both
+    // at rest). Land on that tick at rest instead, when its limits allow; then the planned
+    // ticks go on from there (or, stopping, the arm is at rest).
+    if (const double b = carriage_boundary(tau_, tau); b >= 0) {
+      scaled_at(rho, b, c);
+      c.qd = Vec::Zero(n);
+      c.qdd = Vec::Zero(n);
+      c.carriage_v = c.carriage_a = 0;
+      plan::Limits::Probe p = probe_;
+      if (!check(c, p)) {
+        probe_ = p;
+        tau_ = b;
+        trim_left_ = 0;
+        if (mode_ == M::Ramp) {
+          rho_ = 0;
+          if (has_stop_) halt_due_ = true;
+          else mode_ = M::Hold;
+        } else {
+          rho_ = 1;
+          mode_ = M::Run;
+        }
+        return true;
+      }
+    }
     scaled_at(rho, tau, c);
     if (mode_ == M::Ramp && rho == 0) {   // exactly at rest on the path
       c.qd = Vec::Zero(n);

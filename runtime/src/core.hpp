@@ -160,6 +160,10 @@ class Controller::Core {
   void scaled_at(double rho, double tau, Command& c) const;
   bool trim_plan(double& rho_a, long& target) const;
   bool scaled_setpoint(Command& c);
+  /// The first whole tick in (from, to) at which a carriage segment starts or ends, or −1:
+  /// a ramp's fractional step must not cross it (the arm and the carriage never move in the
+  /// same tick).
+  double carriage_boundary(double from, double to) const;
   /// A set point on the planned ticks (whole timeline time) of a segment plan() proved or a
   /// transition Timeline::attach checked: trusted, only the absolute travel and speed guarded.
   bool planned_tick(double tau, const Command& c) const;

@@ -500,8 +500,6 @@ RunResult run_program(const kin::Robot& robot, const Program& program, const Sch
   res.violations = oracle.violations();
   res.kept = oracle.kept();
   res.violation_kinds = oracle.by_kind();
-  res.carriage_overlaps = oracle.carriage_overlaps();
-  if (res.carriage_overlaps > 0) res.overlap = "tick " + std::to_string(oracle.first_overlap_tick());
   res.headroom = oracle.headroom();
   return res;
 }
@@ -635,10 +633,6 @@ void Summary::add(const ProgramResult& pr) {
     if (!r.fault.empty())
       faults.push_back("seed " + std::to_string(pr.programs[k].seed) + " run " + std::to_string(k + 1) + " (schedule: " +
                        pr.schedule.text() + "): " + r.fault);
-    carriage_overlaps += r.carriage_overlaps;
-    if (!r.overlap.empty())
-      overlaps.push_back("seed " + std::to_string(pr.programs[k].seed) + " run " + std::to_string(k + 1) + " (schedule: " +
-                         pr.schedule.text() + "): " + r.overlap);
     if (r.violations == 0) continue;
     // The program of that run: the original with the refusals before it commented out.
     const Program& p = pr.programs[k];
@@ -681,8 +675,6 @@ void Summary::merge(const Summary& o) {
   ramp_set_points += o.ramp_set_points;
   reports.insert(reports.end(), o.reports.begin(), o.reports.end());
   faults.insert(faults.end(), o.faults.begin(), o.faults.end());
-  carriage_overlaps += o.carriage_overlaps;
-  overlaps.insert(overlaps.end(), o.overlaps.begin(), o.overlaps.end());
   for (const auto& [k, n] : o.violation_kinds) violation_kinds[k] += n;
   headroom.merge(o.headroom);
   end_error = std::max(end_error, o.end_error);
@@ -723,11 +715,6 @@ std::string Summary::text(int max_reports) const {
   if (headroom.clearance < 1e300) o << ", closest to an obstacle " << headroom.clearance << " in";
   o << "; end error " << end_error << "\n";
   for (int k = 0; k < static_cast<int>(faults.size()) && k < max_reports; ++k) o << "    " << faults[k] << "\n";
-  if (carriage_overlaps > 0) {   // counted, not violations (Oracle::carriage_overlaps)
-    o << "  after a feed hold, set points where the carriage moved in a tick the arm moved: " << carriage_overlaps << " in "
-      << overlaps.size() << " runs\n";
-    for (int k = 0; k < static_cast<int>(overlaps.size()) && k < max_reports; ++k) o << "    " << overlaps[k] << "\n";
-  }
   o << "  violations " << violations << " in " << reports.size() << " programs";
   for (const auto& [k, n] : violation_kinds) o << (k == violation_kinds.begin()->first ? ": " : ", ") << k << " " << n;
   o << "\n";

@@ -81,8 +81,6 @@ struct RunResult {
   std::vector<Violation> kept;
   std::map<std::string, long> violation_kinds;
   std::string fault;              // the message of a stop by the controller's own checks
-  long carriage_overlaps = 0;     // Oracle::carriage_overlaps
-  std::string overlap;            // where the first was: "tick T (segment S)"
   Headroom headroom;
   double end_error = 0;           // how far from its target the run ended (target's units)
   std::map<std::string, long> ran;   // motions that ran, by Motion::word()
@@ -143,8 +141,6 @@ struct Summary {
   std::vector<std::string> reports;       // one per program with a violation
   std::map<std::string, long> violation_kinds;
   std::vector<std::string> faults;        // "seed S run R: message" of stops by the controller's own checks
-  long carriage_overlaps = 0;             // set points (after a request) where the carriage moved with the arm
-  std::vector<std::string> overlaps;      // "seed S run R (schedule): tick T" of each run with one
   Headroom headroom;
   double end_error = 0;
   long runs = 0, reruns = 0;

@@ -176,11 +176,7 @@ void Oracle::carriage_axis(const rt::Command& c, const CarriageBounds& here, con
   }
   // Never both moving: the carriage moves with the arm at rest where it stood.
   if ((x != prev_.carriage || v != 0) && (c.q != prev_.q || !c.qd.isZero(0))) {
-    if (absolute_from_ >= 0 && c.tick >= absolute_from_) {   // after an operator's request: a finding, counted
-      if (overlaps_++ == 0) first_overlap_ = c.tick;
-    } else {
-      add({"carriage and arm", c.tick, axis, c.segment, x - prev_.carriage, 0, "the carriage moved while the arm moved"});
-    }
+    add({"carriage and arm", c.tick, axis, c.segment, x - prev_.carriage, 0, "the carriage moved while the arm moved"});
   }
 }
 

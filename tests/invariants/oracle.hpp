@@ -33,10 +33,8 @@
 //                 vmax, amax, dmax (times the fractions of its `carriage Z` in that segment's
 //                 own time); and never both moving: a set point where the carriage moved or
 //                 moves (c ≠ c(k−1) or ċ ≠ 0) has the arm where it was, at rest (q = q(k−1),
-//                 q̇ = 0, bit for bit) — a violation until the first operator request; from
-//                 it on counted apart (carriage_overlaps: after a feed hold in a carriage move
-//                 the resumed carriage reaches its target in the first tick of the arm's next
-//                 motion, a runtime finding, docs/motion-invariants.md). The TCP of the
+//                 q̇ = 0, bit for bit), through feed holds and stops too (finding 7,
+//                 docs/motion-invariants.md). The TCP of the
 //                 workspace and obstacle checks is the world's: forward(φ) raised by c.
 //   single axis   in the own time of a segment made by `move @i v`, every other actuator holds
 //                 its value exactly (==) with zero velocity (`move #i v` is a straight line in
@@ -111,8 +109,6 @@ class Oracle {
   bool has_phi() const { return seeded_; }
   /// Set points from the first operator request on where the carriage moved in the tick the
   /// arm moved (counted, not a violation: see carriage_axis), and the first one's tick.
-  long carriage_overlaps() const { return overlaps_; }
-  long first_overlap_tick() const { return first_overlap_; }
   /// Record a violation found outside check() (the harness's end-of-run checks).
   void add(Violation v);
   /// For a single-joint move (segment s) that began at rest: the joints of the set point at
@@ -159,7 +155,6 @@ class Oracle {
   std::map<int, kin::Vec> start_phi_;
 
   long checked_ = 0, count_ = 0;
-  long overlaps_ = 0, first_overlap_ = -1;
   std::vector<Violation> kept_;
   std::map<std::string, long> by_kind_;
   Headroom head_;

@@ -283,3 +283,76 @@ TEST(CarriageRun, AStopOrAFeedHoldAtAnyTickOfACarriageMoveKeepsItsLimits) {
     }
   }
 }
+
+// The carriage moves with the arm at rest, through feed holds too: a hold at any tick of a
+// carriage move between two arm moves, and its resume, never give a set point in which both
+// move (a resume's fractional steps land on the whole tick where the carriage's segment ends,
+// at rest, rather than finish the carriage and start the arm in the same tick).
+TEST(CarriageRun, AFeedHoldInACarriageMoveBetweenArmMovesNeverMovesBothInOneTick) {
+  auto robot = kin::default_robot();
+  const auto modal = [&] {
+    plan::Modal m = plan::Modal::defaults(robot->info());
+    m.speed = m.acceleration = m.deceleration = 1;
+    return m;
+  }();
+  kin::Vec q1 = robot->home();
+  q1[0] += 2, q1[1] += 2;   // the shoulder slides up 2 in
+  auto arm_to = [&](const kin::Vec& q, int line) {
+    plan::MotionCommand m;
+    m.points.push_back(kin::Position::actuator(q));
+    m.modal = modal;
+    m.loc = {std::make_shared<const std::string>("p.ups"), line, 1};
+    return m;
+  };
+  plan::MotionCommand c;
+  c.kind = plan::MotionKind::Carriage;
+  c.carriage = 4;
+  c.modal = modal;
+  c.loc = {std::make_shared<const std::string>("p.ups"), 2, 1};
+  const std::vector<plan::MotionCommand> program = {arm_to(q1, 1), c, arm_to(robot->home(), 3)};
+  long c_start = -1, c_end = -1;
+  // Where the carriage's segment runs: from the ticks of a run without a hold.
+  {
+    rt::IdealDriver d(robot->num_actuators());
+    rt::Controller ctl(*robot, d);
+    std::vector<rt::Command> ticks;
+    ctl.on_tick([&](const rt::Command& cmd, const kin::Vec&) { ticks.push_back(cmd); });
+    for (const auto& m : program) ctl.submit(m);
+    ASSERT_FALSE(ctl.finish());
+    for (const auto& t : ticks)
+      if (t.carriage_v != 0) {
+        if (c_start < 0) c_start = t.tick;
+        c_end = t.tick;
+      }
+    ASSERT_GT(c_end - c_start, 100);
+  }
+  int holds = 0;
+  for (long at = c_start; at <= c_end; at += 7) {
+    for (long rest : {0L, 20L}) {
+      SCOPED_TRACE("feed hold at tick " + std::to_string(at) + ", resumed " + std::to_string(rest) + " ticks after rest");
+      rt::IdealDriver d(robot->num_actuators());
+      rt::Controller ctl(*robot, d);
+      std::vector<rt::Command> ticks;
+      long held_at = -1;
+      ctl.on_tick([&](const rt::Command& cmd, const kin::Vec&) {
+        ticks.push_back(cmd);
+        if (cmd.tick == at) ctl.pause();
+        if (ctl.paused() && held_at < 0 && cmd.carriage_v == 0 && cmd.qd.isZero(0)) held_at = cmd.tick;
+        if (held_at >= 0 && cmd.tick == held_at + rest) ctl.resume();
+      });
+      for (const auto& m : program) ctl.submit(m);
+      const auto rep = ctl.finish();
+      EXPECT_FALSE(rep) << rep->message;
+      ++holds;
+      for (std::size_t k = 1; k < ticks.size(); ++k) {
+        const rt::Command &t = ticks[k], &p = ticks[k - 1];
+        const bool carriage_moves = t.carriage != p.carriage || t.carriage_v != 0;
+        const bool arm_moves = t.q != p.q || !t.qd.isZero(0);
+        ASSERT_FALSE(carriage_moves && arm_moves) << "tick " << t.tick << ": carriage " << p.carriage << " -> " << t.carriage;
+      }
+      EXPECT_EQ(ticks.back().carriage, 4.0);
+      EXPECT_TRUE(ticks.back().q.isApprox(robot->home(), 1e-12));
+    }
+  }
+  EXPECT_GT(holds, 20);
+}
