@@ -3,7 +3,7 @@
 //   upsboard [--robot FILE] [--package LB] [--servo-report PATH] [--port N] [--idle SECONDS]
 //            [--takeover SECONDS] [--loopback] [--time-scale X] [--watchdog PERIODS]
 //
-// Serves the servo-board protocol (docs/driver-protocol.md, version 3) with the cycle-accurate
+// Serves the servo-board protocol (docs/driver-protocol.md, version 4) with the cycle-accurate
 // servo emulator behind it: the robot's own rigid-body plant when its description has
 // [dynamics] (the shipped UPSarm's does), carrying --package LB that no controller is told
 // of, else the decoupled fallback — the same plant and code as upsrun's --driver emulator.

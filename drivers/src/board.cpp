@@ -1,5 +1,5 @@
 // ServoBoard: an emulated servo board on the other side of the protocol (docs/driver-protocol.md,
-// version 3) — sessions, the checks of every set point, the pacing law, the watchdog and the
+// version 4: the arm's axes and the carriage's) — sessions, the checks of every set point, the pacing law, the watchdog and the
 // board's own stop. The laws are stated in ups/drivers.hpp, above the declaration.
 #include <poll.h>
 #include <pthread.h>
@@ -98,7 +98,32 @@ struct AxisLimits {
   double accel = 0;              // |t(k) − 2t(k−1) + t(k−2)|
   double force = 0;              // the force at the DAC's full scale (the feedforward: FeedforwardBound)
   double dmax_step = 0;          // the own stop's change of velocity per cycle, counts/s
+  // The carriage's feedforward (DAC counts), its own law (ups/drivers.hpp, above ServoBoard).
+  double ff_lo = 0, ff_hi = 0;
 };
+
+/// The carriage's limits, as an axis's (c: counts per inch), and its feedforward's bound: the
+/// hull [l, u] of m·g ± m·ā and of 0, centre z, half-width h; DAC counts f pass when
+/// |f·F/32767 − z| ≤ 1.25·(h + C) + 2·F/32767 and −32767 ≤ f ≤ 32767.
+AxisLimits carriage_limits(const kin::CarriageSpec& c, double Tt, double margin) {
+  AxisLimits L;
+  L.c = c.counts_per_unit;
+  L.lo = std::floor(c.min * L.c) - 1;
+  L.hi = std::ceil(c.max * L.c) + 1;
+  L.step = margin * c.vmax * Tt * L.c + 2;
+  L.velocity = margin * c.vmax * L.c + 2;
+  const double abar = std::max(c.amax, c.dmax);
+  L.accel = margin * abar * Tt * Tt * L.c + 2;
+  const CarriageDrive d = carriage_drive(c);
+  L.force = d.force_limit;
+  L.dmax_step = c.dmax * L.c * Tt;
+  const double l = std::min(0.0, d.weight - d.mass * abar), u = std::max(0.0, d.weight + d.mass * abar);
+  const double z = (l + u) / 2, h = (u - l) / 2;
+  const double w = margin * (h + d.coulomb) + 2 * d.force_limit / 32767.0;
+  L.ff_lo = std::max(-32767.0, std::ceil((z - w) / d.force_limit * 32767.0 - 1e-9));
+  L.ff_hi = std::min(32767.0, std::floor((z + w) / d.force_limit * 32767.0 + 1e-9));
+  return L;
+}
 
 }  // namespace
 
@@ -130,6 +155,11 @@ void ServoBoard::serve(double idle_seconds) {
     L.force = m.force_limit;
     L.dmax_step = a.dmax * L.c * Tt;
   }
+  // The carriage (a robot with [carriage]): axis n + 1 on the wire.
+  const bool car = info_.carriage.has_value();
+  const AxisLimits clim = car ? carriage_limits(*info_.carriage, Tt, kLimitMargin) : AxisLimits{};
+  const CarriageDrive cdrive = car ? carriage_drive(*info_.carriage) : CarriageDrive{};
+  const auto car_axis = static_cast<std::uint16_t>(n + 1);
   auto log = [&](const std::string& line) {
     if (log_) log_(line);
   };
@@ -160,6 +190,11 @@ void ServoBoard::serve(double idle_seconds) {
   std::vector<std::int16_t> cycle_ff(n, 0);        // and its feedforward (DAC counts)
   long cycle_tick = 0;
   Vec at_q = Vec::Zero(n), at_qd = Vec::Zero(n), at_qdd = Vec::Zero(n), own_f = Vec::Zero(n);   // the own stop's set point
+  // The carriage's: the last two executed targets, t1's velocity, its own stop's ramp, the
+  // cycle's target and feedforward.
+  std::int32_t ct1 = 0, ct2 = 0, cv1 = 0, cycle_ct = 0;
+  std::int16_t cycle_cff = 0;
+  double ramp_cv = 0, ramp_cx = 0;
 
   wire::Request r;
   r.target.reserve(wire::kMaxAxes);
@@ -174,6 +209,7 @@ void ServoBoard::serve(double idle_seconds) {
   // carried them: the in-process emulator's own entry point.
   auto run_cycle = [&](bool mine) {
     servo_.send_counts(cycle_tick, cycle_target.data(), cycle_ff.data());
+    if (car) servo_.send_carriage_counts(cycle_ct, cycle_cff);
     for (int s = 0; s < samples; ++s) {
       servo_.clock(dt);
       if (sample_) sample_(cycle_target, servo_.measured(), mine);
@@ -200,6 +236,8 @@ void ServoBoard::serve(double idle_seconds) {
     const Vec& m = servo_.measured();
     ans.measured.resize(n);
     for (int i = 0; i < n; ++i) ans.measured[i] = to_counts(acts[i], m[i]);
+    ans.carriage = car;
+    ans.carriage_measured = car ? to_counts(*info_.carriage, servo_.measured_carriage()) : 0;
     return wire::encode(ans, out, cap);
   };
   auto own_answer_status = [&] {
@@ -216,6 +254,9 @@ void ServoBoard::serve(double idle_seconds) {
       ramp_x[i] = t1[i];
       moving = moving || ramp_v[i] != 0;
     }
+    ramp_cv = cv1;
+    ramp_cx = ct1;
+    moving = moving || ramp_cv != 0;
     settle_left = moving ? kSettleCycles : 0;
     own = moving ? Own::Stopping : Own::Stopped;
     next_ramp = now;   // the servos' time has not passed since the last cycle: the ramp follows it
@@ -254,6 +295,23 @@ void ServoBoard::serve(double idle_seconds) {
         own_f[i] = model[i].inertia * at_qdd[i] + model[i].gravity + model[i].coulomb * std::atan(at_qd[i]) * 2 / kin::kPi;
     }
     for (int i = 0; i < n; ++i) cycle_ff[i] = to_dac(own_f[i], lim[i].force);
+    if (car) {   // the carriage by the same law, its own dmax; its feedforward m·(c̈ + g)
+      const double v0 = ramp_cv, dv = clim.dmax_step;
+      double vn = std::abs(v0) <= dv ? 0.0 : v0 - std::copysign(dv, v0);
+      double x = ramp_cx + (v0 + vn) / 2 * Tt;
+      if (x < clim.lo + 1 || x > clim.hi - 1) {
+        x = std::clamp(x, clim.lo + 1, clim.hi - 1);
+        vn = 0;
+      }
+      moved = moved || v0 != 0;
+      ramp_cx = x;
+      ramp_cv = vn;
+      cv1 = static_cast<std::int32_t>(std::lround(vn));
+      cycle_ct = static_cast<std::int32_t>(std::lround(x));
+      cycle_cff = to_dac(cdrive.weight + cdrive.mass * (vn - v0) / Tt / clim.c, cdrive.force_limit);
+      ct2 = ct1;
+      ct1 = cycle_ct;
+    }
     if (!moved) --settle_left;
     std::copy(t1.begin(), t1.end(), t2.begin());
     std::copy(cycle_target.begin(), cycle_target.end(), t1.begin());
@@ -281,6 +339,20 @@ void ServoBoard::serve(double idle_seconds) {
       if (std::abs(t - 2 * a + b) > L.accel) return wire::Reason::Acceleration;
       if (i == ff_axis) return wire::Reason::Feedforward;
     }
+    if (car) {   // the carriage, axis n + 1: its own limits, then never with the arm
+      const AxisLimits& L = clim;
+      const double t = q.carriage_target, a = ct1, b = ct2, f = q.carriage_feedforward;
+      axis = car_axis;
+      if (t < L.lo || t > L.hi) return wire::Reason::Travel;
+      if (std::abs(t - a) > L.step) return wire::Reason::Step;
+      if (std::abs(static_cast<double>(q.carriage_velocity)) > L.velocity) return wire::Reason::Velocity;
+      if (std::abs(t - 2 * a + b) > L.accel) return wire::Reason::Acceleration;
+      if (f < L.ff_lo || f > L.ff_hi) return wire::Reason::Feedforward;
+      const bool carriage_moves = q.carriage_target != ct1 || q.carriage_velocity != 0;
+      bool arm_moves = false;
+      for (int i = 0; i < n; ++i) arm_moves = arm_moves || q.target[i] != t1[i] || q.velocity[i] != 0;
+      if (carriage_moves && arm_moves) return wire::Reason::CarriageWithArm;
+    }
     axis = 0;
     return wire::Reason::None;
   };
@@ -290,6 +362,10 @@ void ServoBoard::serve(double idle_seconds) {
         axis = static_cast<std::uint16_t>(i + 1);
         return false;
       }
+    if (car && (q.carriage_target < clim.lo || q.carriage_target > clim.hi)) {
+      axis = car_axis;
+      return false;
+    }
     return true;
   };
   auto seat = [&](const wire::Request& q) {   // a start: re-seat the servos at its targets
@@ -299,6 +375,12 @@ void ServoBoard::serve(double idle_seconds) {
       t1[i] = t2[i] = cycle_target[i] = q.target[i];
       v1[i] = 0;
       cycle_ff[i] = 0;
+    }
+    if (car) {   // the carriage stands at the start's counts
+      ct1 = ct2 = cycle_ct = q.carriage_target;
+      cv1 = 0;
+      cycle_cff = 0;
+      servo_.start_carriage(q.carriage_target / clim.c);
     }
     servo_.start(at);   // (a new session clears a trip)
     for (int k = 0; k < 32; ++k) servo_.set_output(k + 1, q.outputs >> k & 1u);   // I/O n is bit n − 1
@@ -319,7 +401,7 @@ void ServoBoard::serve(double idle_seconds) {
         begin_stop(wire::kLinkLostStop, wire::Reason::None, 0, now);
         if (own == Own::Stopping) log("the session ended while the axes moved: the board brings them to rest");
       }
-    } else if (static_cast<int>(q.target.size()) != n) {
+    } else if (static_cast<int>(q.target.size()) != n || q.carriage != car) {
       status = wire::kBadRequest;   // a request it cannot follow
     } else if (tripped && !((q.flags & wire::kStart) && fresh)) {
       // Tripped: no set point is followed, no output driven, no cycle run.
@@ -351,8 +433,12 @@ void ServoBoard::serve(double idle_seconds) {
         ++stats_.set_points_refused;
         char buf[200];
         std::snprintf(buf, sizeof buf, "set point of tick %lld refused: %s%s%s", static_cast<long long>(q.tick),
-                      std::string(wire::reason_name(reason)).c_str(), axis ? ", actuator " : "",
-                      axis ? (std::to_string(axis) + " (" + acts[axis - 1].name + ")").c_str() : "");
+                      std::string(wire::reason_name(reason)).c_str(),
+                      axis ? (axis == car_axis ? ", " : ", actuator ") : "",
+                      axis ? (axis == car_axis ? std::string("the carriage")
+                                               : std::to_string(axis) + " (" + acts[axis - 1].name + ")")
+                                 .c_str()
+                           : "");
         log(std::string(buf) + "; the board brings the axes to rest itself");
         begin_stop(wire::kSetPointRefused, reason, axis, now);
         status = own_answer_status();
@@ -366,6 +452,13 @@ void ServoBoard::serve(double idle_seconds) {
         std::copy(t1.begin(), t1.end(), t2.begin());
         std::copy(q.target.begin(), q.target.end(), t1.begin());
         std::copy(q.velocity.begin(), q.velocity.end(), v1.begin());
+        if (car) {
+          cycle_ct = q.carriage_target;
+          cycle_cff = q.carriage_feedforward;
+          ct2 = ct1;
+          ct1 = q.carriage_target;
+          cv1 = q.carriage_velocity;
+        }
         run_cycle(false);   // one trajectory cycle
         session.following = true;
         session.last_valid = now;
@@ -482,7 +575,7 @@ void ServoBoard::serve(double idle_seconds) {
       continue;
     }
     std::uint16_t axis = 0;
-    if (static_cast<int>(r.target.size()) != n) {   // cannot be followed: no session
+    if (static_cast<int>(r.target.size()) != n || r.carriage != car) {   // cannot be followed: no session
       ++stats_.malformed;
       wire::Answer bad;
       bad.status = wire::kBadRequest;
@@ -490,6 +583,7 @@ void ServoBoard::serve(double idle_seconds) {
       bad.seq = r.seq;
       bad.period_us = period_us_;
       bad.measured.assign(n, 0);
+      bad.carriage = car;
       const std::size_t len = wire::encode(bad, out, sizeof out);
       reply(out, len, from);
       continue;

@@ -116,7 +116,41 @@ std::optional<DriverFault> FollowingErrorMonitor::check(const Command& c, const 
 }
 
 PlausibilityCheck::PlausibilityCheck(const kin::RobotInfo& info)
-    : axes_(info.actuators), cycle_(info.timing.tick_ms / 1000.0) {}
+    : axes_(info.actuators), cycle_(info.timing.tick_ms / 1000.0), carriage_(info.carriage) {}
+
+std::optional<DriverFault> PlausibilityCheck::check_carriage(long tick, std::int32_t m) {
+  if (!carriage_) return std::nullopt;
+  const kin::CarriageSpec& c = *carriage_;
+  const double cpu = c.counts_per_unit;
+  const int axis = static_cast<int>(axes_.size());   // the carriage: the axis after the actuators
+  FaultText t;
+  auto head = [&]() -> FaultText& {
+    return at_tick(t << "implausible answer ", tick).format(": the carriage measured %d counts (%.4f in)", static_cast<int>(m), m / cpu);
+  };
+  if (m >= kSentinel || m <= -kSentinel) {
+    head() << ": an encoder overflow or sentinel value, not a position";
+    return DriverFault(DriverFault::Kind::Implausible, tick, axis, t);
+  }
+  const double lo = (c.min - c.following_error) * cpu, hi = (c.max + c.following_error) * cpu;
+  if (m < lo || m > hi) {
+    head().format(", beyond its travel %.4f in to %.4f in by more than the following-error limit %.4f in", c.min, c.max,
+                  c.following_error);
+    return DriverFault(DriverFault::Kind::Implausible, tick, axis, t);
+  }
+  if (have_previous_carriage_) {
+    const double step = std::abs(static_cast<double>(m) - previous_carriage_);
+    const double most = kSpeedMargin * c.vmax * cycle_ * cpu + kQuantisationCounts;
+    if (step > most) {
+      head().format(" after %d counts one cycle before: a move of %.0f counts (%.4f in) in one cycle, where its vmax allows "
+                    "at most %.0f counts (%.4f in)",
+                    static_cast<int>(previous_carriage_), step, step / cpu, most, most / cpu);
+      return DriverFault(DriverFault::Kind::Implausible, tick, axis, t);
+    }
+  }
+  previous_carriage_ = m;
+  have_previous_carriage_ = true;
+  return std::nullopt;
+}
 
 std::optional<DriverFault> PlausibilityCheck::check(long tick, const std::vector<std::int32_t>& counts) {
   // Worded into a FaultText: it runs on the clock thread, and so does a fault it finds.

@@ -1,5 +1,5 @@
 // NetDriver: the controller's side of the servo-board protocol (docs/driver-protocol.md,
-// version 3). Its law — one request per trajectory cycle, sent without waiting, answered
+// version 4: the arm's axes and the carriage's). Its law — one request per trajectory cycle, sent without waiting, answered
 // within the cycle or a lost link; never faster than the period — is stated in
 // ups/drivers.hpp, above the declaration. The cycle's path (send, clock and the answer's
 // checks) allocates nothing; only a fault's message does.
@@ -25,7 +25,7 @@ NetDriver::NetDriver(const kin::RobotInfo& info, std::vector<AxisDynamics> model
                      int start_timeout_ms, double time_scale)
     : info_(info), model_(std::move(model)), where_(host + ":" + std::to_string(port)),
       start_timeout_ms_(start_timeout_ms), cycle_(info.timing.tick_ms / 1000.0), plausible_(info),
-      measured_(Vec::Zero(static_cast<int>(info.actuators.size()))) {
+      measured_(Vec::Zero(static_cast<int>(info.actuators.size()))), carriage_(info.carriage) {
   if (!(time_scale > 0) || !std::isfinite(time_scale))
     throw DriverError("driver: a time scale must be a positive number");
   const double us = std::round(info.timing.tick_ms * 1000.0 / time_scale);
@@ -38,6 +38,12 @@ NetDriver::NetDriver(const kin::RobotInfo& info, std::vector<AxisDynamics> model
   req_.target.assign(n, 0);
   req_.velocity.assign(n, 0);
   req_.feedforward.assign(n, 0);
+  req_.carriage = carriage_.has_value();
+  if (carriage_) {
+    carriage_drive_ = carriage_drive(*carriage_);
+    carriage_at_ = to_counts(*carriage_, carriage_->home);
+    measured_carriage_ = carriage_at_ / carriage_->counts_per_unit;
+  }
   ans_.measured.reserve(wire::kMaxAxes);   // decoding never allocates
   const sockaddr_in a = udp::address_of(host, port);
   if (a.sin_addr.s_addr == 0 || port <= 0 || port > 65535)
@@ -61,6 +67,8 @@ NetDriver::~NetDriver() {
     bye.seq = ++seq_;
     bye.outputs = outputs_;
     bye.period_us = period_us_;
+    bye.carriage = req_.carriage;
+    bye.carriage_target = req_.carriage_target;
     unsigned char buf[wire::kMaxDatagram];
     const std::size_t len = wire::encode(bye, buf, sizeof buf);
     (void)::send(fd_, buf, len, MSG_DONTWAIT);
@@ -154,6 +162,10 @@ bool NetDriver::take(std::size_t len) {
   }
   const std::uint16_t s = ans_.status;
   const int axis = ans_.axis >= 1 && ans_.axis <= n ? ans_.axis - 1 : -1;
+  // The axis after the actuators (n + 1 on the wire) is the carriage's; its DriverFault axis is n.
+  const bool carriage_axis = carriage_ && ans_.axis == n + 1;
+  const int fault_axis = carriage_axis ? n : axis;
+  const double cpu = carriage_ ? carriage_->counts_per_unit : 1.0;
   if (s & wire::kBadVersion) {
     board() << " does not speak protocol version " << wire::kVersion;
     fail(DriverFault(Kind::Protocol, tick, -1, t));
@@ -179,14 +191,20 @@ bool NetDriver::take(std::size_t len) {
     else if (ans_.reason == wire::Reason::Travel && axis >= 0)
       std::snprintf(buf, sizeof buf, " cannot start there: actuator %d (%s) is beyond its travel", axis + 1,
                     acts[axis].name.c_str());
+    else if (ans_.reason == wire::Reason::Travel && carriage_axis)
+      std::snprintf(buf, sizeof buf, " cannot start there: the carriage, at %d counts (%.4f in), is beyond its travel",
+                    static_cast<int>(req_.carriage_target), req_.carriage_target / cpu);
     else
-      std::snprintf(buf, sizeof buf, " cannot follow the request: it has %zu axes, the robot %d", ans_.measured.size(), n);
+      std::snprintf(buf, sizeof buf,
+                    " cannot follow the request: it has %zu axes and %s carriage, the robot %d axes and %s carriage",
+                    ans_.measured.size(), ans_.carriage ? "a" : "no", n, carriage_ ? "a" : "no");
     board() << buf;
-    fail(DriverFault(Kind::Protocol, tick, axis, t));
+    fail(DriverFault(Kind::Protocol, tick, fault_axis, t));
     return true;
   }
-  if (static_cast<int>(ans_.measured.size()) != n) {
-    board() << " answers for " << ans_.measured.size() << " axes, the robot has " << n;
+  if (static_cast<int>(ans_.measured.size()) != n || ans_.carriage != carriage_.has_value()) {
+    board() << " answers for " << ans_.measured.size() << " axes and " << (ans_.carriage ? "a" : "no")
+            << " carriage, the robot has " << n << " axes and " << (carriage_ ? "a" : "no") << " carriage";
     fail(DriverFault(Kind::Protocol, tick, -1, t));
     return true;
   }
@@ -205,9 +223,13 @@ bool NetDriver::take(std::size_t len) {
       t << ": actuator " << axis + 1 << " (" << acts[axis].name << ") measured ";
       describe_counts(t, acts[axis], ans_.measured[axis] / counts_per_internal(acts[axis])) << ", commanded ";
       describe_counts(t, acts[axis], target(axis));
+    } else if (carriage_axis) {
+      t.format(": the carriage measured %d counts (%.4f in), commanded %d counts (%.4f in)",
+               static_cast<int>(ans_.carriage_measured), ans_.carriage_measured / cpu,
+               static_cast<int>(req_.carriage_target), req_.carriage_target / cpu);
     }
     t << "; its amplifiers are off and the brakes hold the arm until a new session";
-    fail(DriverFault(Kind::BoardTripped, tick, axis, t));
+    fail(DriverFault(Kind::BoardTripped, tick, fault_axis, t));
     return true;
   }
   if (s & wire::kLinkLostStop) {
@@ -222,10 +244,14 @@ bool NetDriver::take(std::size_t len) {
     if (axis >= 0) {
       t << ": actuator " << axis + 1 << " (" << acts[axis].name << "), target ";
       describe_counts(t, acts[axis], target(axis)) << " feedforward " << int{req_.feedforward[axis]} << " DAC counts,";
+    } else if (carriage_axis) {
+      t.format(": the carriage, target %d counts (%.4f in) velocity %d counts/s feedforward %d DAC counts,",
+               static_cast<int>(req_.carriage_target), req_.carriage_target / cpu, static_cast<int>(req_.carriage_velocity),
+               int{req_.carriage_feedforward});
     }
     t << " " << wire::reason_name(ans_.reason)
       << "; it did not execute it and brings the axes to rest itself within their deceleration limits";
-    fail(DriverFault(Kind::SetPointRefused, tick, axis, t));
+    fail(DriverFault(Kind::SetPointRefused, tick, fault_axis, t));
     return true;
   }
   constexpr std::uint16_t known = wire::kTripped | wire::kRefused | wire::kBadRequest | wire::kBadVersion |
@@ -243,13 +269,17 @@ bool NetDriver::take(std::size_t len) {
     return true;
   }
   if (starting_) plausible_.reset();
-  if (auto f = plausible_.check(tick, ans_.measured)) {
+  auto f = plausible_.check(tick, ans_.measured);
+  if (!f && carriage_) f = plausible_.check_carriage(tick, ans_.carriage_measured);
+  if (f) {
     board() << ": " << f->what();
     fail(DriverFault(f->kind, f->tick, f->axis, t));
     return true;
   }
-  if (!late || awaiting_)   // the newest answer the driver has
+  if (!late || awaiting_) {   // the newest answer the driver has
     for (int i = 0; i < n; ++i) measured_[i] = ans_.measured[i] / counts_per_internal(acts[i]);
+    if (carriage_) measured_carriage_ = ans_.carriage_measured / cpu;
+  }
   return true;
 }
 
@@ -274,9 +304,13 @@ void NetDriver::start(const Vec& q) {
     req_.velocity[i] = 0;
     req_.feedforward[i] = 0;
   }
+  req_.carriage_target = carriage_at_;   // the carriage stands where start_carriage put it
+  req_.carriage_velocity = 0;
+  req_.carriage_feedforward = 0;
   // Seated there already, and nothing sent since: the board's servos stand where this start
   // would re-seat them, so it changes nothing — and a start on the clock thread costs no wait.
-  if (seated_ && std::equal(req_.target.begin(), req_.target.end(), seated_at_.begin())) {
+  if (seated_ && std::equal(req_.target.begin(), req_.target.end(), seated_at_.begin()) &&
+      req_.carriage_target == seated_carriage_) {
     --seq_;
     return;
   }
@@ -320,6 +354,11 @@ void NetDriver::start(const Vec& q) {
   if (fault_) throw *fault_;
   seated_ = true;
   seated_at_.assign(req_.target.begin(), req_.target.end());
+  seated_carriage_ = req_.carriage_target;
+}
+
+void NetDriver::start_carriage(double c) {
+  if (carriage_) carriage_at_ = to_counts(*carriage_, c);
 }
 
 void NetDriver::send(const Command& c) {
@@ -365,6 +404,11 @@ void NetDriver::send(const Command& c) {
     req_.target[i] = to_counts(acts[i], c.q[i]);
     req_.velocity[i] = c.qd.size() == n ? to_counts(acts[i], c.qd[i]) : 0;   // counts/s
     req_.feedforward[i] = have_ff ? to_dac(c.feedforward[i], model_[i].force_limit) : std::int16_t{0};
+  }
+  if (carriage_) {   // the carriage's block: its set point, velocity and feedforward m·(c̈ + g), every cycle
+    req_.carriage_target = to_counts(*carriage_, c.carriage);
+    req_.carriage_velocity = to_counts(*carriage_, c.carriage_v);   // counts/s
+    req_.carriage_feedforward = to_dac(c.carriage_ff, carriage_drive_.force_limit);
   }
   tx_len_ = wire::encode(req_, tx_, sizeof tx_);
   tick_ = c.tick;

@@ -181,11 +181,12 @@ void ServoEmulator::init(std::vector<AxisDynamics> model) {
     CarriageAxis& c = car_;
     c.present = true;
     c.cpi = spec->counts_per_unit;
-    c.mass = spec->mass / kin::kGravityInches;   // lbf·s²/in
-    c.weight = spec->mass;                       // lbf
-    c.force = 2 * (c.weight + c.mass * std::max(spec->amax, spec->dmax));
+    const CarriageDrive drive = carriage_drive(*spec);   // (the board protocol's scale too)
+    c.mass = drive.mass;        // lbf·s²/in
+    c.weight = drive.weight;    // lbf
+    c.force = drive.force_limit;
     c.dac_force = c.force / 32767.0;
-    c.coulomb = 0.005 * c.weight;
+    c.coulomb = drive.coulomb;
     c.stiction = 1.5 * c.coulomb;
     const double to_dac_per_count = 32767.0 / (c.force * c.cpi);
     c.kp = 1.5 * c.mass * wn * wn * to_dac_per_count;
@@ -316,18 +317,23 @@ void ServoEmulator::send(const Command& c) {
     ff[i] = with_ff ? to_dac(c.feedforward[i], model_[i].force_limit) : std::int16_t{0};
   }
   send_counts(c.tick, target, ff);
-  if (car_.present && fault_.empty()) {   // the carriage's target and feedforward, as the arm's
-    CarriageAxis& a = car_;
-    a.c_prev = a.c_from;
-    a.c_from = a.c_to;
-    a.c_to = carriage_counts(a.cpi, c.carriage);
-    a.r1 = 0.5 * (a.c_to - a.c_prev);
-    a.r2 = 0.5 * (a.c_to + a.c_prev) - a.c_from;
-    a.d_from = a.d_to;
-    a.d_to = to_dac(c.carriage_ff, a.force);
-    a.idle = false;
-    car_start_ = car_;
-  }
+  if (car_.present)
+    send_carriage_counts(static_cast<std::int32_t>(carriage_counts(car_.cpi, c.carriage)), to_dac(c.carriage_ff, car_.force));
+}
+
+// The carriage's target and feedforward, as the arm's (send_counts).
+void ServoEmulator::send_carriage_counts(std::int32_t target, std::int16_t ff) {
+  if (!car_.present || !fault_.empty()) return;
+  CarriageAxis& a = car_;
+  a.c_prev = a.c_from;
+  a.c_from = a.c_to;
+  a.c_to = target;
+  a.r1 = 0.5 * (a.c_to - a.c_prev);
+  a.r2 = 0.5 * (a.c_to + a.c_prev) - a.c_from;
+  a.d_from = a.d_to;
+  a.d_to = ff;
+  a.idle = false;
+  car_start_ = car_;
 }
 
 void ServoEmulator::send_counts(long tick, const std::int32_t* target, const std::int16_t* ff) {

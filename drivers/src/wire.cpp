@@ -1,4 +1,4 @@
-// The servo-board protocol's wire format (docs/driver-protocol.md, version 3): explicit
+// The servo-board protocol's wire format (docs/driver-protocol.md, version 4): explicit
 // little-endian fields whatever the host, the CRC-32C that ends every datagram, and the
 // quantisation of positions and forces into the protocol's counts. The layouts are stated in
 // ups/drivers.hpp, above the declarations. Nothing here allocates except the vector forms
@@ -17,6 +17,21 @@ std::int32_t to_counts(const kin::ActuatorSpec& a, double q) {
   // Set points are within travel (the planner checks); clamp all the same rather than wrap.
   if (!(c == c)) return 0;
   return static_cast<std::int32_t>(std::clamp(c, -2147483647.0, 2147483647.0));
+}
+
+std::int32_t to_counts(const kin::CarriageSpec& spec, double c) {
+  const double x = std::round(c * spec.counts_per_unit);
+  if (!std::isfinite(x)) return 0;
+  return static_cast<std::int32_t>(std::clamp(x, -2147483647.0, 2147483647.0));
+}
+
+CarriageDrive carriage_drive(const kin::CarriageSpec& spec) {
+  CarriageDrive d;
+  d.mass = spec.mass / kin::kGravityInches;   // lbf·s²/in
+  d.weight = spec.mass;                       // lbf
+  d.force_limit = 2 * (d.weight + d.mass * std::max(spec.amax, spec.dmax));
+  d.coulomb = 0.005 * d.weight;
+  return d;
 }
 
 std::int16_t to_dac(double f, double limit) {
@@ -122,6 +137,7 @@ std::string_view reason_name(Reason r) {
     case Reason::Pacing: return "set points faster than the board's trajectory period";
     case Reason::Period: return "another trajectory period";
     case Reason::Busy: return "the board still bringing the axes to rest";
+    case Reason::CarriageWithArm: return "the carriage moving while an arm axis moves";
   }
   return "an unknown reason";
 }
@@ -160,8 +176,8 @@ std::uint32_t crc32c(const unsigned char* p, std::size_t n) {
 }
 
 std::size_t encode(const Request& r, unsigned char* out, std::size_t capacity) {
-  const std::size_t n = r.target.size();
-  if (n > kMaxAxes || capacity < request_size(n)) return 0;
+  const std::size_t n = r.target.size(), m = r.carriage ? 1 : 0;
+  if (n > kMaxAxes || capacity < request_size(n, m)) return 0;
   Writer w(out, capacity);
   w.put(kRequestMagic);
   w.put(r.version);
@@ -172,18 +188,23 @@ std::size_t encode(const Request& r, unsigned char* out, std::size_t capacity) {
   w.put(r.tick);
   w.put(r.period_us);
   w.put(static_cast<std::uint16_t>(n));
-  w.put(std::uint16_t{0});
+  w.put(static_cast<std::uint16_t>(m));   // version 3's reserved field
   for (std::size_t i = 0; i < n; ++i) {
     w.put(r.target[i]);
     w.put(i < r.velocity.size() ? r.velocity[i] : std::int32_t{0});
     w.put(i < r.feedforward.size() ? r.feedforward[i] : std::int16_t{0});
   }
+  if (m) {   // the carriage's block: the same as an axis's
+    w.put(r.carriage_target);
+    w.put(r.carriage_velocity);
+    w.put(r.carriage_feedforward);
+  }
   return w.finish();
 }
 
 std::size_t encode(const Answer& a, unsigned char* out, std::size_t capacity) {
-  const std::size_t n = a.measured.size();
-  if (n > kMaxAxes || capacity < answer_size(n)) return 0;
+  const std::size_t n = a.measured.size(), m = a.carriage ? 1 : 0;
+  if (n > kMaxAxes || capacity < answer_size(n, m)) return 0;
   Writer w(out, capacity);
   w.put(kAnswerMagic);
   w.put(a.version);
@@ -195,20 +216,21 @@ std::size_t encode(const Answer& a, unsigned char* out, std::size_t capacity) {
   w.put(static_cast<std::uint16_t>(n));
   w.put(a.axis);
   w.put(static_cast<std::uint16_t>(a.reason));
-  w.put(std::uint16_t{0});
+  w.put(static_cast<std::uint16_t>(m));   // version 3's reserved field
   w.put(a.period_us);
-  for (std::int32_t m : a.measured) w.put(m);
+  for (std::int32_t x : a.measured) w.put(x);
+  if (m) w.put(a.carriage_measured);
   return w.finish();
 }
 
 std::vector<unsigned char> encode(const Request& r) {
-  std::vector<unsigned char> b(request_size(r.target.size()));
+  std::vector<unsigned char> b(request_size(r.target.size(), r.carriage ? 1 : 0));
   b.resize(encode(r, b.data(), b.size()));
   return b;
 }
 
 std::vector<unsigned char> encode(const Answer& a) {
-  std::vector<unsigned char> b(answer_size(a.measured.size()));
+  std::vector<unsigned char> b(answer_size(a.measured.size(), a.carriage ? 1 : 0));
   b.resize(encode(a, b.data(), b.size()));
   return b;
 }
@@ -219,11 +241,11 @@ Decoded decode(const unsigned char* p, std::size_t n, Request& r) {
   if (head != Decoded::Ok) return head;
   Reader in(p, n - kCrcBytes);
   std::uint32_t magic = 0;
-  std::uint16_t axes = 0, reserved = 0;
+  std::uint16_t axes = 0, carriages = 0;
   if (!in.get(magic) || !in.get(r.version) || !in.get(r.flags) || !in.get(r.nonce) || !in.get(r.seq) ||
-      !in.get(r.outputs) || !in.get(r.tick) || !in.get(r.period_us) || !in.get(axes) || !in.get(reserved))
+      !in.get(r.outputs) || !in.get(r.tick) || !in.get(r.period_us) || !in.get(axes) || !in.get(carriages))
     return Decoded::Malformed;
-  if (axes > kMaxAxes || in.left() != 10u * axes) return Decoded::Malformed;
+  if (axes > kMaxAxes || carriages > kMaxCarriages || in.left() != 10u * (axes + carriages)) return Decoded::Malformed;
   r.target.resize(axes);
   r.velocity.resize(axes);
   r.feedforward.resize(axes);
@@ -231,6 +253,14 @@ Decoded decode(const unsigned char* p, std::size_t n, Request& r) {
     in.get(r.target[i]);
     in.get(r.velocity[i]);
     in.get(r.feedforward[i]);
+  }
+  r.carriage = carriages == 1;
+  r.carriage_target = r.carriage_velocity = 0;
+  r.carriage_feedforward = 0;
+  if (r.carriage) {
+    in.get(r.carriage_target);
+    in.get(r.carriage_velocity);
+    in.get(r.carriage_feedforward);
   }
   return Decoded::Ok;
 }
@@ -241,15 +271,18 @@ Decoded decode(const unsigned char* p, std::size_t n, Answer& a) {
   if (head != Decoded::Ok) return head;
   Reader in(p, n - kCrcBytes);
   std::uint32_t magic = 0;
-  std::uint16_t axes = 0, reason = 0, reserved = 0;
+  std::uint16_t axes = 0, reason = 0, carriages = 0;
   if (!in.get(magic) || !in.get(a.version) || !in.get(a.status) || !in.get(a.nonce) || !in.get(a.seq) ||
       !in.get(a.inputs) || !in.get(a.outputs) || !in.get(axes) || !in.get(a.axis) || !in.get(reason) ||
-      !in.get(reserved) || !in.get(a.period_us))
+      !in.get(carriages) || !in.get(a.period_us))
     return Decoded::Malformed;
-  if (axes > kMaxAxes || in.left() != 4u * axes) return Decoded::Malformed;
+  if (axes > kMaxAxes || carriages > kMaxCarriages || in.left() != 4u * (axes + carriages)) return Decoded::Malformed;
   a.reason = static_cast<Reason>(reason);
   a.measured.resize(axes);
-  for (auto& m : a.measured) in.get(m);
+  for (auto& x : a.measured) in.get(x);
+  a.carriage = carriages == 1;
+  a.carriage_measured = 0;
+  if (a.carriage) in.get(a.carriage_measured);
   return Decoded::Ok;
 }
 

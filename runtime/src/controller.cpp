@@ -292,8 +292,8 @@ void Controller::submit(const plan::MotionCommand& cmd) {
            pushed_ - returned_ < capacity;
   };
   // The carriage (Eq. 23's b_z, `carriage Z`) moves only on a driver that carries its axis
-  // (the ideal driver, the servo emulator); on another (the board protocol has no carriage
-  // axis) the move is refused at its line before anything moves.
+  // (the ideal driver, the servo emulator, the board driver from protocol version 4); on
+  // another the move is refused at its line before anything moves.
   if (cmd.kind == plan::MotionKind::Carriage && !carriage_axis_ && robot_.info().carriage)
     throw plan::PlanError(plan::PlanError::Kind::Command, cmd.loc, "carriage: the driver (" + driver_name_ + ") does not carry the carriage's axis; "
                                    "run carriage moves on the emulator or the ideal driver");

@@ -286,11 +286,14 @@ net_driver)
   expect_rc 74 "$UPSRUN" --realtime --time-scale 4 --driver "net:127.0.0.1:$port" "$SRC/examples/listing1.ups"
   grep -q "runs a trajectory period of 4.000 ms of wall time, this controller 8.000 ms" "$T/err" ||
     { kill $board; fail "$(cat "$T/err")"; }
-  # The board protocol has no carriage axis: a carriage move is refused at its line, nothing moves.
+  # The carriage is on the wire (protocol version 4): a carriage move runs on the board, whose
+  # encoder reads it at its target at the end (the trace's c and mc).
   printf 'carriage 2\n' >"$T/car.ups"
-  expect_rc 70 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" "$T/car.ups"
-  grep -q "car.ups:1:1: error: carriage: the driver (board at 127.0.0.1:$port) does not carry the carriage's axis" "$T/err" ||
-    { kill $board; fail "carriage on the board: $(cat "$T/out" "$T/err")"; }
+  expect_rc_net 0 "$UPSRUN" --realtime --time-scale 8 --driver "net:127.0.0.1:$port" --trace "$T/car.csv" "$T/car.ups"
+  awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) col[$i] = i; next }
+           { last_c = $col["c"]; last_mc = $col["mc"]; if ($col["c"] > 0) moved = 1 }
+           END { e = last_mc - 2; if (e < 0) e = -e; if (!moved || last_c != 2 || e > 0.005) { print "c " last_c " mc " last_mc; exit 1 } }' \
+    "$T/car.csv" || { kill $board; fail "carriage on the board: $(tail -2 "$T/car.csv") $(cat "$T/err")"; }
   # A program that waits for the board's input: the planning pass cannot know the input and
   # assumes it; the real run gets it from the board (upsboard --loopback: output 1 -> input 1).
   kill $board; wait $board 2>/dev/null

@@ -67,11 +67,16 @@ TEST(Wire, EverySingleAndDoubleBitFlipOfARequestOrAnAnswerIsCaught) {
     r.velocity[i] = static_cast<std::int32_t>(1000 * i);
     r.feedforward[i] = static_cast<std::int16_t>(300 * i);
   }
+  r.carriage_target = 24000;   // and the carriage's block
+  r.carriage_velocity = -1500;
+  r.carriage_feedforward = 16000;
   rt::wire::Answer a;
   a.nonce = r.nonce;
   a.seq = r.seq;
   a.period_us = 32000;
   a.measured = home;
+  a.carriage = true;
+  a.carriage_measured = 23999;
   const std::vector<std::vector<unsigned char>> datagrams = {rt::wire::encode(r), rt::wire::encode(a)};
   std::mt19937 rng(12);
   long flips = 0;
@@ -117,8 +122,8 @@ TEST(Wire, AVersionTwoDatagramIsRecognisedToBeRefused) {
 TEST(Wire, EncodingIntoABufferThatIsTooSmallWritesNothing) {
   rt::wire::Request r = request(1, 2, {1, 2, 3});
   unsigned char buf[rt::wire::kMaxDatagram];
-  EXPECT_EQ(rt::wire::encode(r, buf, rt::wire::request_size(3) - 1), 0u);
-  EXPECT_EQ(rt::wire::encode(r, buf, sizeof buf), rt::wire::request_size(3));
+  EXPECT_EQ(rt::wire::encode(r, buf, rt::wire::request_size(3, 1) - 1), 0u);   // (the carriage's block too)
+  EXPECT_EQ(rt::wire::encode(r, buf, sizeof buf), rt::wire::request_size(3, 1));
   r.target.assign(rt::wire::kMaxAxes + 1, 0);
   EXPECT_EQ(rt::wire::encode(r, buf, sizeof buf), 0u);
 }

@@ -197,9 +197,12 @@ inline std::uint32_t period_us(const kin::RobotInfo& info, double time_scale = 1
   return static_cast<std::uint32_t>(std::lround(info.timing.tick_ms * 1000.0 / time_scale));
 }
 
-/// A request as a controller would send it (a board at time scale 1 by default).
+/// A request as a controller would send it (a board at time scale 1 by default), with the
+/// carriage's block (the default robot's [carriage]) standing at `carriage` counts, or without
+/// one.
 inline rt::wire::Request request(std::uint64_t nonce, std::uint32_t seq, const std::vector<std::int32_t>& counts,
-                                 bool start = false, std::uint32_t outputs = 0, std::uint32_t period = 32000) {
+                                 bool start = false, std::uint32_t outputs = 0, std::uint32_t period = 32000,
+                                 std::optional<std::int32_t> carriage = 0) {
   rt::wire::Request r;
   r.nonce = nonce;
   r.seq = seq;
@@ -210,6 +213,8 @@ inline rt::wire::Request request(std::uint64_t nonce, std::uint32_t seq, const s
   r.target = counts;
   r.velocity.assign(counts.size(), 0);
   r.feedforward.assign(counts.size(), 0);
+  r.carriage = carriage.has_value();
+  r.carriage_target = carriage.value_or(0);
   return r;
 }
 

@@ -1,5 +1,5 @@
 add_executable(runtime_tests listing1_test.cpp trace_test.cpp servo_test.cpp listing2_test.cpp realtime_test.cpp net_test.cpp net_faults_test.cpp
-                             board_plant_test.cpp
+                             board_plant_test.cpp carriage_board_test.cpp
                              stop_test.cpp carriage_servo_test.cpp)
 target_link_libraries(runtime_tests PRIVATE ups_runtime GTest::gtest_main ups_warnings)
 # The real-time tests, and the tests that run a board on the clock (wall-clock periods of a

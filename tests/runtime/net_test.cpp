@@ -556,6 +556,8 @@ class FakeBoard {
       a.outputs = r.outputs;
       a.period_us = r.period_us;
       a.measured = r.target;
+      a.carriage = r.carriage;   // the carriage too, where it is sent
+      a.carriage_measured = r.carriage_target;
       bool send = true;
       const rt::wire::Answer honest = a;
       script_(r, a, index++);
@@ -738,6 +740,8 @@ TEST(NetDriver, AnswersOutsideTheSessionOrLateAreDroppedNotBelieved) {
       a.outputs = r.outputs;
       a.period_us = r.period_us;
       a.measured = r.target;
+      a.carriage = r.carriage;
+      a.carriage_measured = r.carriage_target;
       rt::wire::Answer wrong = a;
       for (auto& m : wrong.measured) m += 3000;
       wrong.nonce = r.nonce ^ 1;
@@ -833,9 +837,9 @@ TEST(ServoBoard, AVersionOneControllerIsIgnoredAndCounted) {
   std::thread server([&] { board.serve(); });
   Udp old;
   old.send_to(board.port(), version1_start(10));
-  // Any version but 3 in the new header: refused with the bad-version bit.
+  // Any version but 4 in the new header: refused with the bad-version bit.
   rt::wire::Request r = request(9, 1, counts_of(robot->info(), robot->home()), true);
-  r.version = 4;
+  r.version = 5;
   old.send_to(board.port(), rt::wire::encode(r));
   const auto a = old.receive();
   ASSERT_TRUE(a);
@@ -852,7 +856,7 @@ TEST(ServoBoard, AVersionOneControllerIsIgnoredAndCounted) {
             std::string::npos)
       << events[0];
   EXPECT_NE(events[0].find("update the controller"), std::string::npos) << events[0];
-  EXPECT_NE(events[1].find("a protocol version 4 request"), std::string::npos) << events[1];
+  EXPECT_NE(events[1].find("a protocol version 5 request"), std::string::npos) << events[1];
 }
 
 // ---- the wire format ----
@@ -873,8 +877,15 @@ TEST(Wire, RequestsAndAnswersRoundTrip) {
       r.velocity.push_back(static_cast<std::int32_t>(rng()));
       r.feedforward.push_back(static_cast<std::int16_t>(rng()));
     }
+    const std::size_t m = rng() % 2;   // the carriage's block, or none
+    r.carriage = m == 1;
+    if (r.carriage) {
+      r.carriage_target = static_cast<std::int32_t>(rng());
+      r.carriage_velocity = static_cast<std::int32_t>(rng());
+      r.carriage_feedforward = static_cast<std::int16_t>(rng());
+    }
     const auto bytes = rt::wire::encode(r);
-    ASSERT_EQ(bytes.size(), rt::wire::request_size(n));
+    ASSERT_EQ(bytes.size(), rt::wire::request_size(n, m));
     rt::wire::Request back;
     ASSERT_EQ(rt::wire::decode(bytes.data(), bytes.size(), back), rt::wire::Decoded::Ok);
     EXPECT_EQ(back.flags, r.flags);
@@ -886,6 +897,10 @@ TEST(Wire, RequestsAndAnswersRoundTrip) {
     EXPECT_EQ(back.target, r.target);
     EXPECT_EQ(back.velocity, r.velocity);
     EXPECT_EQ(back.feedforward, r.feedforward);
+    EXPECT_EQ(back.carriage, r.carriage);
+    EXPECT_EQ(back.carriage_target, r.carriage_target);
+    EXPECT_EQ(back.carriage_velocity, r.carriage_velocity);
+    EXPECT_EQ(back.carriage_feedforward, r.carriage_feedforward);
 
     rt::wire::Answer a;
     a.status = static_cast<std::uint16_t>(rng());
@@ -894,11 +909,13 @@ TEST(Wire, RequestsAndAnswersRoundTrip) {
     a.inputs = static_cast<std::uint32_t>(rng());
     a.outputs = static_cast<std::uint32_t>(rng());
     a.axis = static_cast<std::uint16_t>(rng());
-    a.reason = static_cast<rt::wire::Reason>(rng() % 9);
+    a.reason = static_cast<rt::wire::Reason>(rng() % 10);
     a.period_us = static_cast<std::uint32_t>(rng());
     for (std::size_t i = 0; i < n; ++i) a.measured.push_back(static_cast<std::int32_t>(rng()));
+    a.carriage = m == 1;
+    if (a.carriage) a.carriage_measured = static_cast<std::int32_t>(rng());
     const auto abytes = rt::wire::encode(a);
-    ASSERT_EQ(abytes.size(), rt::wire::answer_size(n));
+    ASSERT_EQ(abytes.size(), rt::wire::answer_size(n, m));
     rt::wire::Answer aback;
     ASSERT_EQ(rt::wire::decode(abytes.data(), abytes.size(), aback), rt::wire::Decoded::Ok);
     EXPECT_EQ(aback.status, a.status);
@@ -910,6 +927,8 @@ TEST(Wire, RequestsAndAnswersRoundTrip) {
     EXPECT_EQ(aback.reason, a.reason);
     EXPECT_EQ(aback.period_us, a.period_us);
     EXPECT_EQ(aback.measured, a.measured);
+    EXPECT_EQ(aback.carriage, a.carriage);
+    EXPECT_EQ(aback.carriage_measured, a.carriage_measured);
   }
 }
 
@@ -918,10 +937,10 @@ TEST(Wire, IsLittleEndianWithTheMagicAndVersionFirst) {
   r.nonce = 0x0102030405060708ULL;
   const auto b = rt::wire::encode(r);
   const std::vector<unsigned char> head(b.begin(), b.begin() + 16);
-  EXPECT_EQ(head, (std::vector<unsigned char>{'U', 'P', 'S', 'R', 3, 0, 0, 0, 8, 7, 6, 5, 4, 3, 2, 1}));
+  EXPECT_EQ(head, (std::vector<unsigned char>{'U', 'P', 'S', 'R', 4, 0, 0, 0, 8, 7, 6, 5, 4, 3, 2, 1}));
   rt::wire::Answer a;
   const auto ab = rt::wire::encode(a);
-  EXPECT_EQ(std::vector<unsigned char>(ab.begin(), ab.begin() + 6), (std::vector<unsigned char>{'U', 'P', 'S', 'A', 3, 0}));
+  EXPECT_EQ(std::vector<unsigned char>(ab.begin(), ab.begin() + 6), (std::vector<unsigned char>{'U', 'P', 'S', 'A', 4, 0}));
   // The last four bytes: the CRC-32C of all before, little-endian.
   const std::uint32_t crc = rt::wire::crc32c(b.data(), b.size() - 4);
   EXPECT_EQ(std::vector<unsigned char>(b.end() - 4, b.end()),

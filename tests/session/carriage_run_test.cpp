@@ -1,6 +1,6 @@
 // The moving carriage run end to end (`carriage Z`, Eq. 23's b_z as an axis the drivers carry):
-// a world pose stays where it is in the trailer through a carriage move on the ideal driver
-// and the servo emulator; a stop in the middle of a carriage move (the run's time in virtual
+// a world pose stays where it is in the trailer through a carriage move on the ideal driver,
+// the servo emulator and a servo board over UDP (protocol version 4, in real time); a stop in the middle of a carriage move (the run's time in virtual
 // time, SIGINT in real time) ramps the carriage down within its deceleration limit with the
 // program's line; the carriage's limits are refused before anything moves; a driver without
 // the carriage's axis refuses the move at its line.
@@ -9,6 +9,8 @@
 #include <csignal>
 #include <cmath>
 #include <sstream>
+
+#include <thread>
 
 #include "ups/session.hpp"
 
@@ -23,13 +25,13 @@ struct Ran {
 };
 
 Ran run(const std::string& text, session::Session::Config cfg, const std::string& driver,
-        std::function<void(const rt::Command&)> each = {}) {
+        std::function<void(const rt::Command&)> each = {}, const session::DriverOptions& dopt = {}) {
   static auto robot = kin::default_robot();
   Ran r;
   auto compiled = lang::compile_source(text, "p.ups", *robot);
   for (const auto& d : compiled.errors) ADD_FAILURE() << lang::format(d);
   if (!compiled.program) return r;
-  session::Drivers d = session::make_drivers(driver, *robot, {}, false);
+  session::Drivers d = session::make_drivers(driver, *robot, {}, false, dopt);
   std::ostringstream prints;
   session::Session s(*robot, d, cfg, prints);
   s.on_tick([&](const rt::Command& c, const kin::Vec& m) {
@@ -123,6 +125,66 @@ TEST(CarriageRun, AWorldPoseStaysPutThroughACarriageMoveOnEveryDriver) {
   }
 }
 
+// The same through a servo board (NetDriver → UDP → ServoBoard, the emulator's plant): the
+// program with `carriage 4` (3 s of carriage motion), in real time at time scale 16 against a
+// board at the same scale. The carriage's set points go on the wire and its encoder comes back:
+// measured at its target at the end, the world pose the same before and after.
+TEST(RealtimeCarriage, AWorldPoseStaysPutThroughACarriageMoveOnTheBoard) {
+  auto robot = kin::default_robot();
+  const Eigen::Vector3d W(110, -15.9, 30);
+  const std::string program =
+      "W = trans(rxyz(0, 0, 77.6), vect(110, -15.9, 30))\n"
+      "enable worldframe\n"
+      "move W\n"
+      "wait 0.5\n"
+      "carriage 4\n"
+      "move W\n"
+      "wait 0.5\n";
+  constexpr double kScale = 16;
+  for (int attempt = 1;; ++attempt) {
+    rt::ServoBoard::Options bopt;
+    bopt.time_scale = kScale;
+    rt::ServoBoard board(*robot, bopt);
+    std::thread serving([&] { board.serve(); });
+    session::Session::Config cfg;
+    cfg.realtime = true;
+    cfg.time_scale = kScale;
+    session::DriverOptions dopt;
+    dopt.time_scale = kScale;
+    Ran r = run(program, cfg, "net:127.0.0.1:" + std::to_string(board.port()), {}, dopt);
+    board.stop();
+    serving.join();
+    // A lost link on a busy machine (a thread of the link not run for a period of 2 ms) is a
+    // controlled outcome, not this test's subject: run again.
+    const bool lost = r.outcome.message.find("no answer from the board") != std::string::npos ||
+                      r.outcome.message.find("lost link") != std::string::npos ||
+                      r.outcome.message.find("ahead of the trajectory period's schedule") != std::string::npos;
+    if (r.outcome.exit != session::Exit::Ok && lost && attempt < 8) continue;
+    ASSERT_EQ(r.outcome.exit, session::Exit::Ok) << r.outcome.message;
+    ASSERT_FALSE(r.ticks.empty());
+    EXPECT_EQ(board.stats().set_points_refused, 0);
+    std::size_t first_end = 0;
+    bool in_carriage = false, carriage_moved = false;
+    for (std::size_t k = 0; k < r.ticks.size(); ++k) {
+      in_carriage = in_carriage || r.ticks[k].segment == 2;
+      if (!in_carriage) first_end = k;
+      carriage_moved = carriage_moved || r.ticks[k].carriage_v > 0;
+    }
+    EXPECT_TRUE(carriage_moved);
+    const rt::Command &before = r.ticks[first_end], &after = r.ticks.back();
+    EXPECT_EQ(after.carriage, 4.0);
+    EXPECT_LT((world_tcp(*robot, before.q, before.carriage) - W).norm(), 1e-9);
+    EXPECT_LT((world_tcp(*robot, after.q, after.carriage) - W).norm(), 1e-9);
+    // What the board's encoders read: the carriage at its target within a few counts, the TCP
+    // at W within the servos' quantisation and static friction, as on the emulator.
+    EXPECT_NEAR(r.ticks[first_end].carriage_measured, 0.0, 5e-3);
+    EXPECT_NEAR(after.carriage_measured, 4.0, 5e-3);
+    EXPECT_LT((world_tcp(*robot, r.measured.back(), after.carriage_measured) - W).norm(), 0.02);
+    expect_carriage_within_limits(*robot, r.ticks);
+    break;
+  }
+}
+
 // --stop-after in the middle of `carriage 24` (at 10 s the carriage slews at 0.4 in/s): the
 // carriage ramps down within its deceleration limit (2 in/s²: at least 0.4/(2·0.032) = 6.25
 // ticks), not at once, and the message names the line.
@@ -167,7 +229,7 @@ TEST(CarriageRun, ACarriageTargetBeyondItsTravelIsRefusedBeforeAnythingMoves) {
 }
 
 namespace {
-// A driver without the carriage's axis (as the UDP board driver is).
+// A driver without the carriage's axis (as the UDP board driver was before protocol version 4).
 class NoCarriage : public rt::IdealDriver {
  public:
   using rt::IdealDriver::IdealDriver;

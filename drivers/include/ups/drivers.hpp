@@ -157,9 +157,13 @@ class FollowingErrorMonitor {
 class PlausibilityCheck {
  public:
   explicit PlausibilityCheck(const kin::RobotInfo& info);
-  void reset() { have_previous_ = false; }
+  void reset() { have_previous_ = have_previous_carriage_ = false; }
   /// `counts`: one reading per axis. On success it becomes the previous reading.
   std::optional<DriverFault> check(long tick, const std::vector<std::int32_t>& counts);
+  /// The same law for the carriage's counts ([carriage] travel, following_error, vmax and
+  /// counts_per_unit), against its previous reading (reset() forgets it too); a robot without
+  /// a carriage has none to check (nothing). Its fault's axis is the actuators' count.
+  std::optional<DriverFault> check_carriage(long tick, std::int32_t counts);
   static constexpr std::int32_t kSentinel = 2147483647 - 65535;   // |m| at or beyond: overflow
   static constexpr double kSpeedMargin = 1.25;
   static constexpr double kQuantisationCounts = 2;
@@ -169,6 +173,9 @@ class PlausibilityCheck {
   double cycle_;
   std::vector<std::int32_t> previous_;
   bool have_previous_ = false;
+  std::optional<kin::CarriageSpec> carriage_;
+  std::int32_t previous_carriage_ = 0;
+  bool have_previous_carriage_ = false;
 };
 
 /// Encoder counts per internal unit of an actuator (the file gives counts per inch or per
@@ -339,6 +346,19 @@ std::int32_t to_counts(const kin::ActuatorSpec& a, double q);
 std::int16_t to_dac(double f, double limit);
 double from_dac(std::int16_t dac, double limit);
 
+/// The carriage's drive, the servo emulator's chosen numbers (above ServoEmulator), which the
+/// board protocol scales the carriage's feedforward by and the board checks it against: with
+/// m the [carriage] mass (lbf·s²/in; m·g lbf of weight) and ā = max(amax, dmax),
+///     force_limit F = 2·(m·g + m·ā)   (the DAC's full scale: twice holding it at its largest acceleration)
+///     coulomb     C = 0.005·m·g       (the guides)
+struct CarriageDrive {
+  double mass = 0, weight = 0, force_limit = 0, coulomb = 0;
+};
+CarriageDrive carriage_drive(const kin::CarriageSpec& spec);
+/// The carriage's position (in) as encoder counts: round(c · counts_per_unit), clamped to the
+/// 32-bit range (0 when not finite), as to_counts for an actuator.
+std::int32_t to_counts(const kin::CarriageSpec& spec, double c);
+
 /// Which feedforward the trajectory task sends (`upsrun --feedforward`).
 enum class FeedforwardMode {
   Off,     // none
@@ -482,6 +502,10 @@ class ServoEmulator : public Driver {
   void send(const Command& c) override;
   /// What the board receives: targets in encoder counts and feedforward in DAC counts.
   void send_counts(long tick, const std::int32_t* target, const std::int16_t* feedforward);
+  /// What the board receives for the carriage, after send_counts: its target in encoder
+  /// counts and its feedforward in DAC counts of its force limit (send() puts there what it
+  /// quantises). Ignored without a carriage, or once tripped.
+  void send_carriage_counts(std::int32_t target, std::int16_t feedforward);
   void clock(double dt_seconds) override;
   const Vec& measured() const override;
   int count() const override { return io_.count(); }
@@ -576,38 +600,44 @@ class ServoEmulator : public Driver {
   long tick_ = 0;   // of the set point in force
 };
 
-/// The servo-board protocol on the wire (docs/driver-protocol.md), version 3. Little-endian.
+/// The servo-board protocol on the wire (docs/driver-protocol.md), version 4. Little-endian.
 /// Every datagram starts with a magic and a version at the same offsets, so a peer of
 /// another version is recognised rather than misparsed, and — from version 3 on — ends with
 /// the CRC-32C (Castagnoli, RFC 3720 §B.4) of every byte before it, so that a datagram
 /// damaged on the way is dropped and counted like a lost one, never believed.
 ///
-///   request (controller → board), 44 + 10n bytes:
+///   request (controller → board), 44 + 10(n + m) bytes:
 ///     u32 magic "UPSR", u16 version, u16 flags (bit 0: start, bit 1: end), u64 nonce, u32 seq,
 ///     u32 outputs, i64 tick, u32 period_us (the controller's trajectory period in wall-clock
-///     µs), u16 n, u16 reserved (0), n × { i32 target (counts), i32 velocity (counts/s),
-///     i16 feedforward (DAC counts) }, u32 crc32c
-///   answer (board → controller), 44 + 4n bytes:
+///     µs), u16 n, u16 m (carriage axes: 0 or 1; version 3's reserved field), n × { i32 target
+///     (counts), i32 velocity (counts/s), i16 feedforward (DAC counts) }, m × the carriage's
+///     { i32 target, i32 velocity, i16 feedforward } (the same block), u32 crc32c
+///   answer (board → controller), 44 + 4(n + m) bytes:
 ///     u32 magic "UPSA", u16 version, u16 status, u64 nonce, u32 seq (both echoed),
 ///     u32 inputs, u32 outputs (as the board drives them), u16 n, u16 axis (the axis the
-///     status is about, from 1; 0: none), u16 reason (why a set point or start was refused),
-///     u16 reserved (0), u32 period_us (the board's), n × i32 measured, u32 crc32c
+///     status is about, from 1; n + 1: the carriage; 0: none), u16 reason (why a set point or
+///     start was refused), u16 m (version 3's reserved field), u32 period_us (the board's),
+///     n × i32 measured, m × i32 the carriage's measured counts, u32 crc32c
 ///
-/// Version 1 (magic "UPSq" / "UPSa") and version 2 (the same magics, no CRC) are recognised
-/// only to be refused.
+/// A version-4 datagram without a carriage (m = 0) is a version-3 one but for its version
+/// field. Version 1 (magic "UPSq" / "UPSa"), version 2 (the same magics, no CRC) and version 3
+/// (the same layout, m reserved 0) are recognised only to be refused.
 namespace wire {
 inline constexpr std::uint32_t kRequestMagic = 0x52535055;     // "UPSR"
 inline constexpr std::uint32_t kAnswerMagic = 0x41535055;      // "UPSA"
 inline constexpr std::uint32_t kV1RequestMagic = 0x71535055;   // "UPSq"
 inline constexpr std::uint32_t kV1AnswerMagic = 0x61535055;    // "UPSa"
-inline constexpr std::uint16_t kVersion = 3;
+inline constexpr std::uint16_t kVersion = 4;
 inline constexpr std::size_t kRequestHeader = 40, kAnswerHeader = 40, kCrcBytes = 4;
 /// The most axes a datagram may carry; more is malformed (and fixed storage suffices).
 inline constexpr std::size_t kMaxAxes = 64;
-inline constexpr std::size_t request_size(std::size_t n) { return kRequestHeader + 10 * n + kCrcBytes; }
-inline constexpr std::size_t answer_size(std::size_t n) { return kAnswerHeader + 4 * n + kCrcBytes; }
+/// The most carriage axes a datagram may carry (the cell has one carriage).
+inline constexpr std::size_t kMaxCarriages = 1;
+/// n arm axes and m carriage axes (0 or 1).
+inline constexpr std::size_t request_size(std::size_t n, std::size_t m = 0) { return kRequestHeader + 10 * (n + m) + kCrcBytes; }
+inline constexpr std::size_t answer_size(std::size_t n, std::size_t m = 0) { return kAnswerHeader + 4 * (n + m) + kCrcBytes; }
 /// The largest datagram of this version (a receive buffer of this size takes any).
-inline constexpr std::size_t kMaxDatagram = request_size(kMaxAxes);
+inline constexpr std::size_t kMaxDatagram = request_size(kMaxAxes, kMaxCarriages);
 // Request flags.
 inline constexpr std::uint16_t kStart = 1;   // the arm stands at these counts: re-seat the servos
 inline constexpr std::uint16_t kEnd = 2;     // the controller is done: end the session (no cycle)
@@ -630,6 +660,7 @@ enum class Reason : std::uint16_t {
   Pacing = 5,         // a set point sooner than the board's trajectory period allows
   Period = 6,         // a start whose trajectory period is not the board's
   Busy = 7,           // a start while the board is still bringing the axes to rest
+  CarriageWithArm = 9,   // the carriage moving in a set point in which an arm axis moves too
 };
 /// "beyond its travel", "a step too large", ...; for messages.
 std::string_view reason_name(Reason r);
@@ -654,6 +685,12 @@ struct Request {
   std::vector<std::int32_t> target;
   std::vector<std::int32_t> velocity;      // the set point's velocity, counts/s (missing ones: 0)
   std::vector<std::int16_t> feedforward;   // as many as targets (missing ones: 0)
+  /// The carriage's block (m = 1), after the arm's axes: its set point in encoder counts
+  /// ([carriage] counts_per_unit), velocity in counts/s, feedforward in DAC counts of its
+  /// drive's force limit (carriage_drive). Without a carriage (m = 0) the three are 0.
+  bool carriage = false;
+  std::int32_t carriage_target = 0, carriage_velocity = 0;
+  std::int16_t carriage_feedforward = 0;
 };
 struct Answer {
   std::uint16_t version = kVersion;
@@ -665,6 +702,8 @@ struct Answer {
   Reason reason = Reason::None;
   std::uint32_t period_us = 0;
   std::vector<std::int32_t> measured;
+  bool carriage = false;                  // m = 1: the carriage's encoder counts follow
+  std::int32_t carriage_measured = 0;
 };
 enum class Decoded {
   Ok,
@@ -743,6 +782,11 @@ class NetDriver : public Driver {
   void clock(double dt_seconds) override;
   const Vec& measured() const override { return measured_; }
   std::optional<DriverFault> fault() const override { return fault_; }
+  /// The carriage (a robot with [carriage]) is on the wire from version 4: its set point,
+  /// velocity and feedforward in every request, its encoder counts in every answer.
+  bool carries_carriage() const override { return carriage_.has_value(); }
+  void start_carriage(double c) override;
+  double measured_carriage() const override { return measured_carriage_; }
   /// I/O n (from 1) is bit n − 1 of the protocol's 32-bit words.
   int count() const override { return 32; }
   void set_output(int n, bool on) override;
@@ -794,6 +838,11 @@ class NetDriver : public Driver {
   long dropped_ = 0, corrupt_ = 0, retransmissions_ = 0;
   PlausibilityCheck plausible_;
   Vec measured_;
+  std::optional<kin::CarriageSpec> carriage_;   // the robot's [carriage], when it has one
+  CarriageDrive carriage_drive_;
+  std::int32_t carriage_at_ = 0;                // where start_carriage put it (counts)
+  double measured_carriage_ = 0;                // in, the last answer's
+  std::int32_t seated_carriage_ = 0;
   std::optional<DriverFault> fault_;
   // The cycle in progress.
   bool awaiting_ = false, starting_ = false;
@@ -887,7 +936,8 @@ class FeedforwardBound {
 /// rigid-body plant when its description has [dynamics] (carrying Options::package_lb, a
 /// package the controller need not know), else the decoupled fallback; built from a
 /// RobotInfo, the fallback. Each executed request's targets (counts) and feedforward (DAC
-/// counts) go to ServoEmulator::send_counts as the wire carried them, so a run through the
+/// counts) go to ServoEmulator::send_counts as the wire carried them (the carriage's to
+/// send_carriage_counts), so a run through the
 /// board and the same set points on an in-process ServoEmulator are the same servo cycles.
 ///
 /// Its servos run cycle by cycle: each executed request's set point runs for one trajectory
@@ -918,8 +968,21 @@ class FeedforwardBound {
 /// — with the rigid-body model (a board built from a kin::Robot whose description has
 /// [dynamics]) the feedforward any of the trajectory task's modes can ask at that set point,
 /// at any payload up to payload_max, with 25 % margin; with the decoupled fallback
-/// |f_i(k)·F_i/32767 − g_i| ≤ 1.25·(M_i·max(amax_i, dmax_i) + C_i) + 2·F_i/32767 — and that it conforms to the pacing law (NetDriver's, with tolerance kBurstPeriods·T). A
-/// set point that fails is not executed: the board answers it with kSetPointRefused, the
+/// |f_i(k)·F_i/32767 − g_i| ≤ 1.25·(M_i·max(amax_i, dmax_i) + C_i) + 2·F_i/32767 — and that it conforms to the pacing law (NetDriver's, with tolerance kBurstPeriods·T).
+///
+/// The carriage (a robot with [carriage]; axis n + 1 in the answer): every request must carry
+/// its block (m = 1; m = 0 to a board with a carriage, or 1 to one without, is a request it
+/// cannot follow), checked by the same travel, step, velocity and acceleration laws with the
+/// [carriage]'s travel, vmax, amax, dmax and counts_per_unit; its feedforward f (DAC counts
+/// of carriage_drive's F) against the hull [l, u] of m·g ± m·ā and of 0 (the trajectory
+/// task's m·(c̈ + g), or none), centre z, half-width h:
+///     |f·F/32767 − z| ≤ 1.25·(h + C) + 2·F/32767,  −32767 ≤ f ≤ 32767        (feedforward)
+/// and never together with the arm: with "moves" meaning a target other than the last
+/// executed one or a velocity other than 0, a set point in which the carriage moves and any
+/// arm axis moves is refused (Reason::CarriageWithArm, axis n + 1) — the controller moves the
+/// carriage with the arm at rest only. A start beyond the carriage's travel is refused.
+///
+/// A set point that fails is not executed: the board answers it with kSetPointRefused, the
 /// reason and the axis, and brings the axes to rest itself (below).
 ///
 /// Watchdog. While it follows set points, a session that sends no valid request for
@@ -932,7 +995,8 @@ class FeedforwardBound {
 ///
 ///     v_i(j) = sign(v_i)·max(0, |v_i(j−1)| − dmax_i·T_t·c_i),  t_i(j) = t_i(j−1) + (v_i(j−1) + v_i(j))·T_t/2
 ///
-/// (clamped to the travel), then kSettleCycles cycles on the last target so the servos come
+/// (clamped to the travel) — the carriage too, at its own dmax, with the feedforward m·(c̈ + g)
+/// — then kSettleCycles cycles on the last target so the servos come
 /// to rest, then no more cycles: the axes stay where they stopped, as brakes hold them
 /// (IEC 60204-1 stop category 1). Only a new session's start clears it; a start while the
 /// axes are still being brought to rest is refused (Reason::Busy).

@@ -152,7 +152,7 @@ struct MotionState {
 /// MotionDriver and an IoPort, owning the timeline of planned segments.
 ///
 /// The carriage (`carriage Z`) runs on a driver that carries its axis
-/// (MotionDriver::carries_carriage: the ideal driver, the servo emulator); on another, submit
+/// (MotionDriver::carries_carriage: the ideal driver, the servo emulator, the board driver); on another, submit
 /// refuses a carriage move with a PlanError at its line before anything moves.
 ///
 /// Forward processing and its bound. `submit` plans a command (plan::Planner: every set point
