@@ -126,20 +126,23 @@ TEST(CarriageRun, AWorldPoseStaysPutThroughACarriageMoveOnEveryDriver) {
 }
 
 // The same through a servo board (NetDriver → UDP → ServoBoard, the emulator's plant): the
-// program with `carriage 4` (3 s of carriage motion), in real time at time scale 16 against a
-// board at the same scale. The carriage's set points go on the wire and its encoder comes back:
+// program at full speed and acceleration with `carriage 2` (269 ticks, 8.6 s: 0.54 s of wall
+// time), in real time at time scale 16 against a board at the same scale. The carriage's set points go on the wire and its encoder comes back:
 // measured at its target at the end, the world pose the same before and after.
 TEST(RealtimeCarriage, AWorldPoseStaysPutThroughACarriageMoveOnTheBoard) {
   auto robot = kin::default_robot();
   const Eigen::Vector3d W(110, -15.9, 30);
   const std::string program =
       "W = trans(rxyz(0, 0, 77.6), vect(110, -15.9, 30))\n"
+      "speed 1\n"
+      "acceleration 1\n"
+      "deceleration 1\n"
       "enable worldframe\n"
       "move W\n"
-      "wait 0.5\n"
-      "carriage 4\n"
+      "wait 0.2\n"
+      "carriage 2\n"
       "move W\n"
-      "wait 0.5\n";
+      "wait 0.2\n";
   constexpr double kScale = 16;
   for (int attempt = 1;; ++attempt) {
     rt::ServoBoard::Options bopt;
@@ -172,13 +175,13 @@ TEST(RealtimeCarriage, AWorldPoseStaysPutThroughACarriageMoveOnTheBoard) {
     }
     EXPECT_TRUE(carriage_moved);
     const rt::Command &before = r.ticks[first_end], &after = r.ticks.back();
-    EXPECT_EQ(after.carriage, 4.0);
+    EXPECT_EQ(after.carriage, 2.0);
     EXPECT_LT((world_tcp(*robot, before.q, before.carriage) - W).norm(), 1e-9);
     EXPECT_LT((world_tcp(*robot, after.q, after.carriage) - W).norm(), 1e-9);
     // What the board's encoders read: the carriage at its target within a few counts, the TCP
     // at W within the servos' quantisation and static friction, as on the emulator.
     EXPECT_NEAR(r.ticks[first_end].carriage_measured, 0.0, 5e-3);
-    EXPECT_NEAR(after.carriage_measured, 4.0, 5e-3);
+    EXPECT_NEAR(after.carriage_measured, 2.0, 5e-3);
     EXPECT_LT((world_tcp(*robot, r.measured.back(), after.carriage_measured) - W).norm(), 0.02);
     expect_carriage_within_limits(*robot, r.ticks);
     break;
