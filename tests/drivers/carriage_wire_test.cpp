@@ -377,3 +377,79 @@ TEST(ServoBoard, AStartSeatsTheCarriageAndRefusesOneBeyondItsTravel) {
   EXPECT_EQ(rec.board.stats().sessions, 1);
   EXPECT_EQ(rec.board.servo().measured_carriage(), 12.0);
 }
+
+// ---- the controller's side ----
+
+// A carriage set point the board refuses (0.05 in in one period from rest: 100 counts where its
+// acceleration allows 7) is a typed fault naming the carriage, its DriverFault axis the one
+// after the actuators; and one that moves the carriage with the arm is refused by reason.
+TEST(NetDriver, ACarriageSetPointTheBoardRefusesIsATypedFaultNamingTheCarriage) {
+  auto robot = kin::default_robot();
+  const auto& info = robot->info();
+  const int n = robot->num_actuators();
+  for (bool with_arm : {false, true}) {
+    SCOPED_TRACE(with_arm ? "with the arm" : "too fast");
+    Recorded rec(info);
+    rt::NetDriver net(info, rt::default_dynamics(info), "127.0.0.1", rec.board.port());
+    net.start_carriage(0);
+    net.start(robot->home());
+    rt::Command c{0, robot->home(), kin::Vec::Zero(n), kin::Vec::Zero(n), kin::Vec::Zero(n)};
+    c.carriage_ff = rt::carriage_drive(*info.carriage).weight;   // m·(c̈ + g) at rest, as the controller sends
+    test::on_clock_thread([&] {
+      test::clocked_cycle(net, c, info);
+      c.tick = 1;
+      if (with_arm) {
+        c.carriage = 0.002;   // 4 counts: within its limits
+        c.q[2] += 0.001;      // q3 two counts on at once
+      } else {
+        c.carriage = 0.05;
+      }
+      test::clocked_cycle(net, c, info);
+    });
+    ASSERT_TRUE(net.fault());
+    const rt::DriverFault f = *net.fault();
+    EXPECT_EQ(f.kind, rt::DriverFault::Kind::SetPointRefused) << f.what();
+    EXPECT_EQ(f.axis, n);
+    EXPECT_TRUE(f.board_stops());
+    const std::string w = f.what();
+    EXPECT_NE(w.find(with_arm ? "refused the set point at tick 1: the carriage, target 4 counts (0.0020 in)"
+                              : "refused the set point at tick 1: the carriage, target 100 counts (0.0500 in)"),
+              std::string::npos)
+        << w;
+    EXPECT_NE(w.find(with_arm ? "the carriage moving while an arm axis moves" : "a change of step beyond its acceleration limit"),
+              std::string::npos)
+        << w;
+    rec.join();
+    EXPECT_EQ(rec.board.stats().set_points_refused, 1);
+    // Never followed: the carriage held at 0 through the cycle before and the board's stop.
+    EXPECT_NEAR(rec.board.servo().measured_carriage(), 0.0, 2 / info.carriage->counts_per_unit);
+  }
+}
+
+// The carriage's counts in an answer are checked as an axis's: an overflow value, a reading
+// beyond its travel by more than its following-error limit, a jump its vmax cannot make.
+TEST(PlausibilityCheck, TheCarriagesCountsByItsOwnLimits) {
+  auto robot = kin::default_robot();
+  const auto& info = robot->info();
+  const auto& c = *info.carriage;
+  const int n = robot->num_actuators();
+  rt::PlausibilityCheck p(info);
+  EXPECT_FALSE(p.check_carriage(0, 0));
+  EXPECT_FALSE(p.check_carriage(1, 150));   // 150 counts in a cycle: 162 is the most
+  auto f = p.check_carriage(2, 150 + 170);
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->kind, rt::DriverFault::Kind::Implausible);
+  EXPECT_EQ(f->axis, n);
+  EXPECT_NE(std::string(f->what()).find("the carriage measured 320 counts (0.1600 in) after 150 counts one cycle before"),
+            std::string::npos)
+      << f->what();
+  p.reset();
+  const auto beyond = static_cast<std::int32_t>((c.max + c.following_error) * c.counts_per_unit) + 1;
+  f = p.check_carriage(3, beyond);
+  ASSERT_TRUE(f);
+  EXPECT_NE(std::string(f->what()).find("beyond its travel"), std::string::npos) << f->what();
+  f = p.check_carriage(4, rt::PlausibilityCheck::kSentinel);
+  ASSERT_TRUE(f);
+  EXPECT_NE(std::string(f->what()).find("overflow"), std::string::npos) << f->what();
+  EXPECT_FALSE(p.check_carriage(5, static_cast<std::int32_t>(c.max * c.counts_per_unit)));
+}
