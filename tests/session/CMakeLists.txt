@@ -7,5 +7,8 @@ target_compile_definitions(session_tests PRIVATE UPS_SOURCE_DIR="${PROJECT_SOURC
 # The real-time tests and the determinism tests that load the machine with busy processes
 # never run at the same time (one CTest resource lock): neither may slow the other down.
 gtest_discover_tests(session_tests DISCOVERY_TIMEOUT 30 TEST_FILTER "-Realtime*:SessionDeterminism*")
-gtest_discover_tests(session_tests DISCOVERY_TIMEOUT 30 TEST_FILTER "Realtime*:SessionDeterminism*"
+gtest_discover_tests(session_tests DISCOVERY_TIMEOUT 30 TEST_FILTER "Realtime*:SessionDeterminism*-RealtimeBoard*"
                      PROPERTIES RESOURCE_LOCK ups_realtime TIMEOUT 300)
+# A controller and a board on the clock: alone (tests/runtime/CMakeLists.txt says why).
+gtest_discover_tests(session_tests DISCOVERY_TIMEOUT 30 TEST_FILTER "RealtimeBoard*"
+                     PROPERTIES RUN_SERIAL TRUE TIMEOUT 300)

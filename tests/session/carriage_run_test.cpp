@@ -129,7 +129,7 @@ TEST(CarriageRun, AWorldPoseStaysPutThroughACarriageMoveOnEveryDriver) {
 // program at full speed and acceleration with `carriage 2` (269 ticks, 8.6 s: 0.54 s of wall
 // time), in real time at time scale 16 against a board at the same scale. The carriage's set points go on the wire and its encoder comes back:
 // measured at its target at the end, the world pose the same before and after.
-TEST(RealtimeCarriage, AWorldPoseStaysPutThroughACarriageMoveOnTheBoard) {
+TEST(RealtimeBoardCarriage, AWorldPoseStaysPutThroughACarriageMoveOnTheBoard) {
   auto robot = kin::default_robot();
   const Eigen::Vector3d W(110, -15.9, 30);
   const std::string program =
