@@ -25,7 +25,7 @@ namespace {
 
 constexpr double kScale = 64;
 
-/// Listing 2's first motion (`move E`), `carriage 4` (the carriage's own limits: 2 in/s,
+/// Listing 2's first motion (`move E`), `carriage 4` at the carriage's own limits (2 in/s,
 /// 2 in/s²), and back home in actuator space.
 std::vector<plan::MotionCommand> carriage_program(const kin::Robot& robot) {
   std::vector<plan::MotionCommand> out;
@@ -34,6 +34,7 @@ std::vector<plan::MotionCommand> carriage_program(const kin::Robot& robot) {
   c.kind = plan::MotionKind::Carriage;
   c.carriage = 4;
   c.modal = plan::Modal::defaults(robot.info());
+  c.modal.speed = c.modal.acceleration = c.modal.deceleration = 1;   // 2 in/s, 2 in/s²: 3 s
   out.push_back(c);
   plan::MotionCommand home;
   home.modal = plan::Modal::defaults(robot.info());
@@ -68,7 +69,7 @@ TEST(ServoBoard, ACarriageProgramThroughTheBoardIsTheInProcessEmulatorsRun) {
     for (const auto& c : carriage_program(*robot)) ctl.submit(c);
     ctl.sync();
   }
-  ASSERT_GT(commands.size(), 150u);
+  ASSERT_GT(commands.size(), 100u);
   bool carriage_moved = false;
   for (const auto& c : commands) carriage_moved = carriage_moved || c.carriage_v > 0;
   ASSERT_TRUE(carriage_moved);
