@@ -11,11 +11,12 @@
 // --servo-report's format). It prints the port it listens on, then answers until it has been
 // idle for --idle seconds (default 10; 0 = forever) or is interrupted. Its trajectory period
 // is T_t / --time-scale of wall time (the controller's --time-scale must be the same); it
-// refuses set points that break an axis's limits or come faster than that period, and brings
-// the axes to rest itself when they do or when no valid request has come for --watchdog
-// periods (default 3). Sessions opened or taken over, refused starts and set points, peers of
-// another protocol version, lost links and servo trips are told on standard error as they
-// happen; at the end (also when interrupted), what it did with every datagram.
+// refuses set points that break an axis's limits (the carriage's too, and the carriage moving
+// while the arm moves) or come faster than that period, and brings the axes to rest itself
+// when they do or when no valid request has come for --watchdog periods (default 3).
+// Sessions opened or taken over, refused starts and set points, peers of another protocol
+// version, lost links and servo trips are told on standard error as they happen; at the end
+// (also when interrupted), what it did with every datagram.
 #include <CLI/CLI.hpp>
 
 #include <charconv>

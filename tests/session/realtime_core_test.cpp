@@ -274,7 +274,7 @@ TEST(RealtimeAlloc, TheClockThreadNeitherAllocatesNorFreesWithTheBoardDriver) {
       EXPECT_EQ(n.allocs.load() - n.driver_allocs.load(), 0) << "allocations on the clock thread outside the driver";
       EXPECT_EQ(n.frees.load() - n.driver_frees.load(), 0) << "frees on the clock thread outside the driver";
       // The board driver's own exchange: allocation-free in the driver that encodes into its own
-      // buffers and whose measured() is a reference to them (protocol version 3); the driver of
+      // buffers and whose measured() is a reference to them (from protocol version 3); the driver of
       // version 2 allocated per exchange, and its count is recorded instead.
       RecordProperty("net_driver_allocations", std::to_string(n.driver_allocs.load()));
       RecordProperty("net_driver_ticks", std::to_string(n.ticks.load()));

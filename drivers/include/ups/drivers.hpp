@@ -726,8 +726,9 @@ Decoded decode(const unsigned char* p, std::size_t n, Answer& a);
 
 /// The set points over UDP to a servo board (docs/driver-protocol.md): one request per
 /// trajectory cycle carrying each axis's target in encoder counts, its feedforward in DAC
-/// counts (±32767 = ± the axis's force limit) and the digital outputs; the board answers with
-/// the encoder counts it measured and its inputs.
+/// counts (±32767 = ± the axis's force limit) and the digital outputs — and, for a robot with
+/// a [carriage], the carriage's target, velocity and feedforward (version 4); the board
+/// answers with the encoder counts it measured (the carriage's too) and its inputs.
 ///
 /// It runs on the controller's clock and never waits there. Law of one trajectory cycle
 /// (T_t of robot time, T_t / time_scale of wall time), with T_c the clock period:
