@@ -453,3 +453,32 @@ TEST(PlausibilityCheck, TheCarriagesCountsByItsOwnLimits) {
   EXPECT_NE(std::string(f->what()).find("overflow"), std::string::npos) << f->what();
   EXPECT_FALSE(p.check_carriage(5, static_cast<std::int32_t>(c.max * c.counts_per_unit)));
 }
+
+// A controller whose robot has a carriage against a board without one (the same robot, its
+// [carriage] left out): the board cannot follow its requests, and the start fails before
+// anything moves, saying so; and the reverse.
+TEST(NetDriver, ACarriageOnOneEndOnlyIsAProtocolErrorAtTheStart) {
+  auto robot = kin::default_robot();
+  kin::RobotInfo without = robot->info();
+  without.carriage.reset();
+  for (bool board_has : {false, true}) {
+    SCOPED_TRACE(board_has ? "the board has the carriage" : "the controller has the carriage");
+    const kin::RobotInfo& board_info = board_has ? robot->info() : without;
+    const kin::RobotInfo& controller_info = board_has ? without : robot->info();
+    Recorded rec(board_info);
+    rt::NetDriver net(controller_info, rt::default_dynamics(controller_info), "127.0.0.1", rec.board.port());
+    EXPECT_EQ(net.carries_carriage(), !board_has);
+    try {
+      net.start(robot->home());
+      ADD_FAILURE() << "started";
+    } catch (const rt::DriverFault& f) {
+      EXPECT_EQ(f.kind, rt::DriverFault::Kind::Protocol);
+      EXPECT_NE(std::string(f.what()).find(board_has ? "cannot follow the request: it has 10 axes and a carriage, the robot 10 axes and no carriage"
+                                                     : "cannot follow the request: it has 10 axes and no carriage, the robot 10 axes and a carriage"),
+                std::string::npos)
+          << f.what();
+    }
+    rec.join();
+    EXPECT_EQ(rec.board.stats().sessions, 0);
+  }
+}
