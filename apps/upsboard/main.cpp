@@ -80,6 +80,13 @@ void servo_report(const ups::rt::ServoEmulator& servo, const ups::kin::RobotInfo
         << ", \"max_following_error_counts\": " << json_number(st.max_error_counts[k])
         << ", \"saturated_ms\": " << json_number(st.saturated[k] * info.timing.servo_ms) << "}";
   }
+  if (info.carriage) {   // the moving carriage (Eq. 23's b_z), version 4's axis n + 1: in inches
+    const double rms = st.samples > 0 ? std::sqrt(st.carriage_sum_sq_error / static_cast<double>(st.samples)) : 0.0;
+    out << ",\n    {\"name\": \"carriage\", \"unit\": \"in\", \"max_following_error\": " << json_number(st.carriage_max_error)
+        << ", \"rms_following_error\": " << json_number(rms)
+        << ", \"max_following_error_counts\": " << json_number(st.carriage_max_error_counts)
+        << ", \"saturated_ms\": " << json_number(static_cast<double>(st.carriage_saturated) * info.timing.servo_ms) << "}";
+  }
   out << "\n  ],\n  \"faults\": [";
   if (auto f = servo.fault()) out << json_string(f->what());
   out << "]\n}\n";

@@ -197,7 +197,8 @@ board_servo_report)
     python3 - "$T/local.json" "$T/board.json" <<'PY' || fail "local $(cat "$T/local.json") board $(cat "$T/board.json")"
 import json, sys
 local, board = (json.load(open(p)) for p in sys.argv[1:3])
-assert board["faults"] == [] and board["package_lb"] == 70 and len(board["axes"]) == 10 and board["servo_hz"] == 1000, board
+assert board["faults"] == [] and board["package_lb"] == 70 and len(board["axes"]) == 11 and board["servo_hz"] == 1000, board
+assert len(local["axes"]) == 11 and board["axes"][10]["name"] == "carriage", board   # the arm's ten, then the carriage
 for a, b in zip(local["axes"], board["axes"]):
     assert a["name"] == b["name"] and abs(a["max_following_error_counts"] - b["max_following_error_counts"]) <= 2, (a, b)
 PY
