@@ -102,21 +102,30 @@ struct AxisLimits {
   double ff_lo = 0, ff_hi = 0;
 };
 
+/// An axis's motion limits in counts (cpu: counts per internal unit; Tt: the cycle's robot
+/// time): its travel, step, velocity and change of step with the margin, and its own stop's
+/// change of velocity per cycle. The force is the caller's.
+template <class Spec>
+AxisLimits motion_limits(const Spec& a, double cpu, double Tt, double margin) {
+  AxisLimits L;
+  L.c = cpu;
+  L.lo = std::floor(a.min * L.c) - 1;
+  L.hi = std::ceil(a.max * L.c) + 1;
+  L.step = margin * a.vmax * Tt * L.c + 2;
+  L.velocity = margin * a.vmax * L.c + 2;
+  L.accel = margin * std::max(a.amax, a.dmax) * Tt * Tt * L.c + 2;
+  L.dmax_step = a.dmax * L.c * Tt;
+  return L;
+}
+
 /// The carriage's limits, as an axis's (c: counts per inch), and its feedforward's bound: the
 /// hull [l, u] of m·g ± m·ā and of 0, centre z, half-width h; DAC counts f pass when
 /// |f·F/32767 − z| ≤ 1.25·(h + C) + 2·F/32767 and −32767 ≤ f ≤ 32767.
 AxisLimits carriage_limits(const kin::CarriageSpec& c, double Tt, double margin) {
-  AxisLimits L;
-  L.c = c.counts_per_unit;
-  L.lo = std::floor(c.min * L.c) - 1;
-  L.hi = std::ceil(c.max * L.c) + 1;
-  L.step = margin * c.vmax * Tt * L.c + 2;
-  L.velocity = margin * c.vmax * L.c + 2;
+  AxisLimits L = motion_limits(c, c.counts_per_unit, Tt, margin);
   const double abar = std::max(c.amax, c.dmax);
-  L.accel = margin * abar * Tt * Tt * L.c + 2;
   const CarriageDrive d = carriage_drive(c);
   L.force = d.force_limit;
-  L.dmax_step = c.dmax * L.c * Tt;
   const double l = std::min(0.0, d.weight - d.mass * abar), u = std::max(0.0, d.weight + d.mass * abar);
   const double z = (l + u) / 2, h = (u - l) / 2;
   const double w = margin * (h + d.coulomb) + 2 * d.force_limit / 32767.0;
@@ -142,18 +151,8 @@ void ServoBoard::serve(double idle_seconds) {
   const double watchdog = opt_.watchdog_periods * Tw;
   std::vector<AxisLimits> lim(n);
   for (int i = 0; i < n; ++i) {
-    const auto& a = acts[i];
-    const auto& m = ff_bound_.axes()[i];
-    AxisLimits& L = lim[i];
-    L.c = counts_per_internal(a);
-    L.lo = std::floor(a.min * L.c) - 1;
-    L.hi = std::ceil(a.max * L.c) + 1;
-    L.step = kLimitMargin * a.vmax * Tt * L.c + 2;
-    L.velocity = kLimitMargin * a.vmax * L.c + 2;
-    const double amax = std::max(a.amax, a.dmax);
-    L.accel = kLimitMargin * amax * Tt * Tt * L.c + 2;
-    L.force = m.force_limit;
-    L.dmax_step = a.dmax * L.c * Tt;
+    lim[i] = motion_limits(acts[i], counts_per_internal(acts[i]), Tt, kLimitMargin);
+    lim[i].force = ff_bound_.axes()[i].force_limit;
   }
   // The carriage (a robot with [carriage]): axis n + 1 on the wire.
   const bool car = info_.carriage.has_value();
