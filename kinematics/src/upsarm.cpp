@@ -871,12 +871,10 @@ std::unique_ptr<Robot> make_upsarm(RobotInfo info, const Fields& kin, const Robo
 
 // ---- proven enclosures (DIRECT ENCLOSURE above) -----------------------------------------
 
-bool UpsArm::direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, const Vec& hi, Vec& plo,
-                              Vec& phi) const {
-  if (qa.size() != 10 || phia.size() != 10 || lo.size() != 10 || hi.size() != 10) return false;
-  if (!qa.allFinite() || !phia.allFinite() || !lo.allFinite() || !hi.allFinite()) return false;
-  for (int i = 0; i < 10; ++i)
-    if (!(lo[i] <= qa[i] && qa[i] <= hi[i])) return false;
+// φ1..φ8 over a box [lo, hi] of actuator values (DIRECT ENCLOSURE above): identities, the
+// atan of Eq. 4 at the box's corners, the slider-crank's monotone Eqs. 5–6 at its ends. Sizes
+// plo and phi to 10; the wrist's entries are the caller's.
+bool UpsArm::shoulder_enclosure(const Vec& lo, const Vec& hi, Vec& plo, Vec& phi) const {
   constexpr double w = 1e-13;   // libm's atan and acos, faithful to an ulp
   plo.resize(10);
   phi.resize(10);
@@ -889,6 +887,16 @@ bool UpsArm::direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, con
   plo[2] = a3 - w;
   phi[2] = b3 + w;
   for (int i = 3; i < 8; ++i) plo[i] = lo[i], phi[i] = hi[i];
+  return true;
+}
+
+bool UpsArm::direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, const Vec& hi, Vec& plo,
+                              Vec& phi) const {
+  if (qa.size() != 10 || phia.size() != 10 || lo.size() != 10 || hi.size() != 10) return false;
+  if (!qa.allFinite() || !phia.allFinite() || !lo.allFinite() || !hi.allFinite()) return false;
+  for (int i = 0; i < 10; ++i)
+    if (!(lo[i] <= qa[i] && qa[i] <= hi[i])) return false;
+  if (!shoulder_enclosure(lo, hi, plo, phi)) return false;
   // The wrist: Newton–Kantorovich about x0 = (φ9, φ10) of the anchor, at φ8 = q8_a.
   const double p8 = phia[7], x9 = phia[8], x10 = phia[9];
   const double c8 = std::sin(p8), s8 = -std::cos(p8);
@@ -948,21 +956,12 @@ bool UpsArm::direct_enclosure(const Vec& qa, const Vec& phia, const Vec& lo, con
 bool UpsArm::direct_enclosure_line(const Vec& qa, const Vec& phia, const Vec& qb, Vec& plo, Vec& phi) const {
   if (qa.size() != 10 || phia.size() != 10 || qb.size() != 10) return false;
   if (!qa.allFinite() || !phia.allFinite() || !qb.allFinite()) return false;
-  constexpr double w = 1e-13;   // libm's atan and acos, faithful to an ulp; the samples' round-off off the line
-  plo.resize(10);
-  phi.resize(10);
-  const Vec lo = qa.cwiseMin(qb), hi = qa.cwiseMax(qb);
-  plo[0] = lo[1];
-  phi[0] = hi[1];
+  constexpr double w = 1e-13;   // libm's atan, faithful to an ulp; the samples' round-off off the line
+  if (!shoulder_enclosure(qa.cwiseMin(qb), qa.cwiseMax(qb), plo, phi)) return false;
   // q1 − q2 is linear along the segment: φ2 lies between its values at the ends.
   const double da = std::atan((qa[0] - qa[1]) / g_.l1), db = std::atan((qb[0] - qb[1]) / g_.l1);
   plo[1] = std::min(da, db) - w;
   phi[1] = std::max(da, db) + w;
-  double a3 = 0, b3 = 0;
-  if (!slider_crank_direct(lo[2], a3) || !slider_crank_direct(hi[2], b3) || !(lo[2] > 0)) return false;
-  plo[2] = a3 - w;
-  phi[2] = b3 + w;
-  for (int i = 3; i < 8; ++i) plo[i] = lo[i], phi[i] = hi[i];
   // The wrist: Kantorovich on G_s(x) = Y·F_s(x), F_s(x) = G(φ8(s), x) − (q9(s), q10(s)), Y the
   // computed inverse of F'(x0) at the anchor (DIRECT ENCLOSURE ALONG A LINE, above).
   const double p8 = phia[7], x9 = phia[8], x10 = phia[9];

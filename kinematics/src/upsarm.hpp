@@ -128,6 +128,7 @@ class UpsArm final : public Robot {
   std::shared_ptr<const std::vector<float>> build_lut() const;
   bool same_wrist(const UpsArm& other) const;
   std::shared_ptr<const std::vector<float>> lut_;
+  bool shoulder_enclosure(const Vec& lo, const Vec& hi, Vec& plo, Vec& phi) const;
   struct CertificateSlot {
     std::once_flag once;
     std::shared_ptr<const WristCertificate> cert;

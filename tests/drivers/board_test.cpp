@@ -18,6 +18,7 @@
 
 using namespace ups;
 using test::answer_of;
+using test::exchange;
 using test::counts_of;
 using test::request;
 using test::Udp;
@@ -31,12 +32,6 @@ long frees();
 
 namespace {
 
-rt::wire::Answer exchange(Udp& u, int port, const rt::wire::Request& r) {
-  u.send_to(port, rt::wire::encode(r));
-  const auto got = u.receive();
-  EXPECT_TRUE(got);
-  return got ? answer_of(*got) : rt::wire::Answer{};
-}
 
 }  // namespace
 

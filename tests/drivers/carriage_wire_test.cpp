@@ -18,6 +18,7 @@
 
 using namespace ups;
 using test::answer_of;
+using test::exchange;
 using test::counts_of;
 using test::Recorded;
 using test::request;
@@ -25,12 +26,6 @@ using test::Udp;
 
 namespace {
 
-rt::wire::Answer exchange(Udp& u, int port, const rt::wire::Request& r) {
-  u.send_to(port, rt::wire::encode(r));
-  const auto got = u.receive();
-  EXPECT_TRUE(got);
-  return got ? answer_of(*got) : rt::wire::Answer{};
-}
 
 std::uint16_t le16(const std::vector<unsigned char>& b, std::size_t at) {
   return static_cast<std::uint16_t>(b[at] | b[at + 1] << 8);

@@ -27,6 +27,8 @@
 #include <thread>
 #include <vector>
 
+#include <gtest/gtest.h>
+
 #include "ups/drivers.hpp"
 
 namespace ups::test {
@@ -228,6 +230,24 @@ inline rt::wire::Answer answer_of(const std::vector<unsigned char>& bytes) {
   rt::wire::Answer a;
   rt::wire::decode(bytes.data(), bytes.size(), a);
   return a;
+}
+
+/// One request to a board and its answer (a failure of the test when none comes).
+inline rt::wire::Answer exchange(Udp& u, int port, const rt::wire::Request& r) {
+  u.send_to(port, rt::wire::encode(r));
+  const auto got = u.receive();
+  EXPECT_TRUE(got);
+  return got ? answer_of(*got) : rt::wire::Answer{};
+}
+
+/// Where the board seats the servos at a start: the start's counts, back in internal units.
+inline kin::Vec seated(const kin::RobotInfo& info, const kin::Vec& q) {
+  kin::Vec s(q.size());
+  for (int i = 0; i < q.size(); ++i) {
+    const auto& a = info.actuators[static_cast<std::size_t>(i)];
+    s[i] = rt::to_counts(a, q[i]) / rt::counts_per_internal(a);
+  }
+  return s;
 }
 
 /// One trajectory cycle of a driver the test clocks itself, as the controller does: send,

@@ -52,15 +52,6 @@ EmulatedRun listing2_on_emulator(const kin::Robot& robot, rt::FeedforwardMode mo
   return run;
 }
 
-/// Where the board seats the servos at a start: the start's counts, back in internal units.
-kin::Vec seated(const kin::RobotInfo& info, const kin::Vec& q) {
-  kin::Vec s(q.size());
-  for (int i = 0; i < q.size(); ++i) {
-    const auto& a = info.actuators[static_cast<std::size_t>(i)];
-    s[i] = rt::to_counts(a, q[i]) / rt::counts_per_internal(a);
-  }
-  return s;
-}
 
 double worst(const kin::Vec& v) { return v.maxCoeff(); }
 
@@ -78,7 +69,7 @@ TEST(ServoBoard, ListingTwoThroughTheBoardIsTheInProcessEmulatorsRigidBodyRun) {
   rt::ServoOptions so;
   so.package_lb = kPackage;
   rt::ServoEmulator local(*robot, so);
-  local.start(seated(info, robot->home()));
+  local.start(test::seated(info, robot->home()));
   const int samples = static_cast<int>(std::lround(info.timing.tick_ms / info.timing.servo_ms));
   std::vector<kin::Vec> local_measured;
   for (const auto& c : emulated.commands) {

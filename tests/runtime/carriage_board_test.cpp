@@ -43,14 +43,6 @@ std::vector<plan::MotionCommand> carriage_program(const kin::Robot& robot) {
   return out;
 }
 
-kin::Vec seated(const kin::RobotInfo& info, const kin::Vec& q) {
-  kin::Vec s(q.size());
-  for (int i = 0; i < q.size(); ++i) {
-    const auto& a = info.actuators[static_cast<std::size_t>(i)];
-    s[i] = rt::to_counts(a, q[i]) / rt::counts_per_internal(a);
-  }
-  return s;
-}
 
 }  // namespace
 
@@ -78,7 +70,7 @@ TEST(ServoBoard, ACarriageProgramThroughTheBoardIsTheInProcessEmulatorsRun) {
   // The same set points on an in-process emulator seated where the board seats its servos.
   rt::ServoEmulator local(*robot);
   local.start_carriage(info.carriage->home);
-  local.start(seated(info, robot->home()));
+  local.start(test::seated(info, robot->home()));
   const int samples = static_cast<int>(std::lround(info.timing.tick_ms / info.timing.servo_ms));
   std::vector<kin::Vec> local_measured;
   std::vector<double> local_carriage;
