@@ -393,7 +393,7 @@ TEST(RealtimePark, ASegmentHandedOverAfterItsBlendsStartIsStartedAtRestAndCounte
   std::atomic<int> planned{0};
   rt::Controller::Options opt;
   opt.realtime = true;
-  opt.time_scale = 100;
+  opt.time_scale = 20;   // 1.6 ms a tick: the second segment is planned (and proposed blended) well inside the first
   opt.planning_hook = [&](P p) {
     if (p != P::Planned || planned.fetch_add(1) != 1) return;   // the second segment
     while (!release.load()) release.wait(false);
